@@ -1,0 +1,55 @@
+"""Disturbances: the paper's buffeting d_i(t) = D1 + D2 sin(w t) (eq. 29, Appendix C.2), and payloads."""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass
+
+import numpy as np
+
+
+@dataclass(frozen=True)
+class Disturbance:
+    """d_i(t) enters as an acceleration opposing channel i: m/s^2 on Z0, rad/s^2 on roll, pitch, yaw.
+
+    kind "none" switches it off; "paper" is eq. (29) on the channels flagged in `channels`.
+    """
+
+    kind: str = "none"
+    D1: float = 1.0
+    D2: float = 0.5
+    omega: float = 2.0 * np.pi
+    channels: tuple[bool, bool, bool, bool] = (True, True, True, True)
+
+    def __post_init__(self) -> None:
+        if self.kind not in ("none", "paper"):
+            raise ValueError(f"disturbance kind must be 'none' or 'paper', not {self.kind!r}")
+        for name in ("D1", "D2", "omega"):
+            v = getattr(self, name)
+            if not np.isfinite(v):
+                raise ValueError(f"disturbance {name} must be finite, got {v}")
+
+    def as_array(self) -> np.ndarray:
+        """Packed for the compiled integrator: D1, D2, omega, then a 0/1 gain per channel."""
+        on = 1.0 if self.kind == "paper" else 0.0
+        return np.array(
+            [self.D1, self.D2, self.omega] + [on * float(c) for c in self.channels], dtype=np.float64
+        )
+
+    def at(self, t: float) -> np.ndarray:
+        """d(t) for the four channels."""
+        a = self.as_array()
+        return a[3:7] * (a[0] + a[1] * np.sin(a[2] * t))
+
+    def to_dict(self) -> dict[str, object]:
+        return asdict(self)
+
+
+@dataclass(frozen=True)
+class Payload:
+    """A mass of `mass_kg` picked up (positive) or dropped (negative) at time `t_s`."""
+
+    mass_kg: float = 0.0
+    t_s: float = 0.0
+
+    def to_dict(self) -> dict[str, float]:
+        return asdict(self)

@@ -1,0 +1,43 @@
+"""Table 1 of the paper: the physical parameters of the real quadrotor."""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass
+
+import numpy as np
+
+
+@dataclass(frozen=True)
+class QuadParams:
+    """Physical parameters (SI). Defaults are the paper's Table 1."""
+
+    b: float = 3.13e-5  # thrust factor, N s^2
+    d: float = 7.5e-7  # drag factor, N m s^2
+    Jx: float = 6.228e-3  # kg m^2
+    Jy: float = 6.225e-3
+    Jz: float = 1.121e-2
+    Jr: float = 6e-5  # rotor inertia, kg m^2
+    m: float = 0.52  # kg
+    L: float = 0.232  # m, rotor centre to centre of mass
+    g: float = 9.81
+    w_max: float = 0.0  # rotor speed cap in rad/s; 0 = no cap (the paper has none)
+
+    def as_array(self) -> np.ndarray:
+        """Packed for the compiled integrator: b, d, Jx, Jy, Jz, Jr, m, L, g, w_max."""
+        return np.array(
+            [self.b, self.d, self.Jx, self.Jy, self.Jz, self.Jr, self.m, self.L, self.g, self.w_max],
+            dtype=np.float64,
+        )
+
+    def to_dict(self) -> dict[str, float]:
+        return asdict(self)
+
+    @property
+    def hover_u1(self) -> float:
+        """u1 = F3 / b that balances gravity: m g / b."""
+        return self.m * self.g / self.b
+
+    @property
+    def hover_speed(self) -> float:
+        """Rotor speed at hover, each rotor carrying a quarter of the weight."""
+        return float(np.sqrt(self.m * self.g / (4.0 * self.b)))
