@@ -54,7 +54,7 @@ class ControllerParams:
     rho: float = 0.02
     delta: float = 0.01
     # --- not in the paper: chosen by experiment (docs/reproduction.md)
-    lam: tuple[float, float, float, float] = (1.0, 5.0, 5.0, 5.0)  # Lambda of (47)
+    lam: tuple[float, float, float, float] = (5.0, 5.0, 5.0, 5.0)  # Lambda of (47), one per channel
     K1: float = 0.1  # outer loop position gain (5)-(6)
     K2: float = 0.14  # outer loop velocity gain
     asin_clip: float = 0.5  # |argument| of the asin in (5), (6), (40) is clipped here (30 deg)
@@ -66,7 +66,7 @@ class ControllerParams:
     )
     hash_size: int = 2048  # weight slots per channel (each slot holds w and p)
     displacement: tuple[int, ...] = (1, 3, 7, 9, 11, 13)  # layer offset of input i: (j * d_i mod m) / m
-    tau_norm: str = "channel"  # "channel": |tau_i| per channel; "vector": ||tau|| over all four
+    tau_norm: str = "vector"  # "vector": ||tau|| over all four, as printed; "channel": |tau_i| per channel
     pbar: str = "table"  # "table": mean of p over the channel's allocated cells; "active": its active cells
     scope: str = "active"  # "active": update the activated weights; "all": every allocated weight
     ref_hold: str = "extrapolate"  # between 5 Hz outer updates: "extrapolate" (Taylor) or "zoh"
@@ -147,8 +147,8 @@ PRESETS: dict[str, ControllerParams] = {
     "paper": ControllerParams(f_inner=1000.0),
     "mcu": ControllerParams(
         f_inner=50.0,
-        b_hat=(1e-5, 5e-5, 5e-5, 3e-6),
-        lam=(1.0, 4.0, 4.0, 4.0),
+        b_hat=(2.5e-6, 5e-5, 5e-5, 3e-6),
+        lam=(3.0, 4.0, 4.0, 4.0),
     ),
 }
 

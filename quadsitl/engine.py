@@ -96,6 +96,9 @@ def run(cfg: RunConfig) -> tuple[dict[str, Any], np.ndarray]:
     w_r = 0.0
     w_at: dict[str, list[float]] = {}
     next_w_at = 30.0
+    jit0 = time.perf_counter()
+    warm_up()
+    jit_s = time.perf_counter() - jit0
     wall0 = time.perf_counter()
     t = 0.0
     for k in range(n_ticks):
@@ -133,7 +136,18 @@ def run(cfg: RunConfig) -> tuple[dict[str, Any], np.ndarray]:
     sim_s = t_unstable if unstable and t_unstable is not None else n_ticks * dt_c
     trace = trace[:rows]
     summary = summarise(cfg, cp, qp, trace, ctrl, sim_s, wall, unstable, t_unstable, w_at)
+    summary["jit_s"] = jit_s
     return summary, trace
+
+
+def warm_up() -> None:
+    """Load (or compile, the first time) the numba kernels, so `rtf` measures flying, not compiling."""
+    p = Plant()
+    p.step(1)
+    c = Controller(preset(DEFAULT_PRESET))
+    c.step(Measurement.from_vec([0.0] * 12))
+    c = Controller(preset(DEFAULT_PRESET).with_(adapt="emod"))
+    c.step(Measurement.from_vec([0.0] * 12))
 
 
 def summarise(

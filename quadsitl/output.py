@@ -1,0 +1,42 @@
+"""Run outputs: summary.json and trace.csv."""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from quadsitl.engine import TRACE_COLUMNS
+
+
+def _clean(o: Any) -> Any:
+    """JSON has no NaN or infinity: write them as null."""
+    if isinstance(o, float):
+        return o if math.isfinite(o) else None
+    if isinstance(o, dict):
+        return {str(k): _clean(v) for k, v in o.items()}
+    if isinstance(o, list | tuple):
+        return [_clean(v) for v in o]
+    return o
+
+
+def write_json(path: Path, obj: Any) -> None:
+    path.write_text(json.dumps(_clean(obj), indent=2, allow_nan=False) + "\n")
+
+
+def write_trace(path: Path, trace: np.ndarray) -> None:
+    np.savetxt(path, trace, delimiter=",", header=",".join(TRACE_COLUMNS), comments="", fmt="%.9g")
+
+
+def read_trace(path: Path) -> dict[str, np.ndarray]:
+    data = np.genfromtxt(path, delimiter=",", names=True)
+    return {n: np.asarray(data[n]) for n in data.dtype.names or ()}
+
+
+def write_run(out: Path, summary: dict[str, Any], trace: np.ndarray) -> None:
+    out.mkdir(parents=True, exist_ok=True)
+    write_json(out / "summary.json", summary)
+    write_trace(out / "trace.csv", trace)
