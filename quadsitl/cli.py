@@ -56,6 +56,8 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--payload", type=_finite, default=0.0, help="kg added (or dropped if < 0)")
     r.add_argument("--payload-t", type=_nonneg, default=0.0, help="when the payload changes, s")
     r.add_argument("--mode", choices=("hover", "orient", "fly"), default="hover")
+    r.add_argument("--heading", type=_finite, default=0.0, help="rad; orientation mode turns to it")
+    r.add_argument("--vx", type=_finite, default=0.0, help="m/s; forward speed of the flying mode")
     r.add_argument("--dt", type=_positive, default=1e-3, help="physics step, s")
     r.add_argument("--out", type=Path, default=Path("out/run"), metavar="DIR")
 
@@ -77,7 +79,7 @@ def _cmd_run(a: argparse.Namespace) -> int:
     cfg = RunConfig(
         preset=a.preset, overrides=overrides, wind=a.wind, D1=a.D1, D2=a.D2, omega=a.omega,
         duration=a.duration, window_s=a.window, seed=a.seed, payload_kg=a.payload,
-        payload_t=a.payload_t, mode=a.mode, dt_physics=a.dt,
+        payload_t=a.payload_t, mode=a.mode, heading=a.heading, vx=a.vx, dt_physics=a.dt,
     )
     summary, trace = run(cfg)
     write_run(a.out, summary, trace)

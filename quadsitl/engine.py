@@ -45,6 +45,8 @@ class RunConfig:
     payload_kg: float = 0.0
     payload_t: float = 0.0
     mode: str = "hover"
+    heading: float = 0.0  # rad, world yaw the orientation mode turns to (mode "orient")
+    vx: float = 0.0  # m/s, forward speed of the flying mode (40) (mode "fly")
     seed: int = 0  # recorded; the ideal engine itself draws no random numbers
     window_s: float = 30.0
     trace_hz: float = 50.0
@@ -64,7 +66,7 @@ def _check(cfg: RunConfig) -> None:
         raise ValueError(f"window must be positive, got {cfg.window_s}")
     if not (cfg.dt_physics > 0 and cfg.dt_physics <= 0.02):
         raise ValueError(f"physics step must be in (0, 0.02] s, got {cfg.dt_physics}")
-    for name in ("D1", "D2", "omega", "theta0", "payload_kg", "payload_t"):
+    for name in ("D1", "D2", "omega", "theta0", "payload_kg", "payload_t", "heading", "vx"):
         if not math.isfinite(getattr(cfg, name)):
             raise ValueError(f"{name} must be finite")
     if not (cfg.trace_hz > 0):
@@ -80,7 +82,9 @@ def run(cfg: RunConfig) -> tuple[dict[str, Any], np.ndarray]:
     x0 = np.zeros(12)
     x0[7] = cfg.theta0
     plant = Plant(qp, dist, Payload(cfg.payload_kg, cfg.payload_t), cfg.dt_physics, x0)
-    ctrl = Controller(cp, mode=cfg.mode, setpoint=Setpoint())
+    ctrl = Controller(
+        cp, mode=cfg.mode, setpoint=Setpoint(heading=cfg.heading, vx=cfg.vx if cfg.mode == "fly" else None)
+    )
     dt_c = 1.0 / cp.f_inner
     sub = int(round(dt_c / cfg.dt_physics))
     if sub < 1 or abs(sub * cfg.dt_physics - dt_c) > 1e-9:

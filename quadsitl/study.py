@@ -32,14 +32,12 @@ class Case:
 
 def cases(quick: bool) -> list[Case]:
     """The study: per preset, no-disturbance pair, disturbance sweep, long drift pair; plus paper-literal."""
-    short = 60.0 if quick else 120.0
-    long = 240.0 if quick else 600.0
     out: list[Case] = []
     presets = ("mcu", "paper")
     for pr in presets:
-        # the 1 kHz paper preset is 20x the work of mcu: quick mode shortens it further
-        s = short if pr == "mcu" or not quick else 40.0
-        lg = long if pr == "mcu" or not quick else 120.0
+        # the 1 kHz paper preset is 20x the work of mcu: only it is shortened in quick mode
+        s = 40.0 if quick and pr == "paper" else 120.0
+        lg = 120.0 if quick and pr == "paper" else 600.0
         def add(name: str, adapt: str, nu: float, wind: str, dur: float, pr: str = pr) -> None:
             w = min(30.0, dur / 2)
             ov: dict[str, Any] = {"adapt": adapt, "nu": nu}
@@ -142,6 +140,13 @@ def wmax_growth(tr: np.ndarray, t_from: float) -> float:
     return float((b - a) / a) if a > 0 else math.inf
 
 
+def channel_growth(tr: np.ndarray, t_from: float, i: int) -> float:
+    """Relative growth of channel i's largest |w| from t_from to the end."""
+    k = min(int(np.searchsorted(tr[:, 0], t_from)), len(tr) - 1)
+    a, b = tr[k, COL[f"wmax{i + 1}"]], tr[-1, COL[f"wmax{i + 1}"]]
+    return float((b - a) / a) if a > 0 else math.inf
+
+
 def total_rms(s: dict[str, Any]) -> float:
     r = s["rms_m"]
     return math.sqrt(r["x"] ** 2 + r["y"] ** 2 + r["z"] ** 2)
@@ -239,15 +244,17 @@ def claims_for(pr: str, res: dict[str, tuple[dict[str, Any], np.ndarray]]) -> li
     # --- drift over a long run
     (sle, tle), (sla, tla) = get("long-emod-0.05"), get("long-alt")
     half = float(tle[-1, 0]) / 2
-    gle, gla = wmax_growth(tle, half), wmax_growth(tla, half)
+    gle = [channel_growth(tle, half, i) for i in range(4)]
+    gla = [channel_growth(tla, half, i) for i in range(4)]
     ch = [sle["chatter"][i] / sla["chatter"][i] if sla["chatter"][i] > 0 else math.inf for i in range(4)]
     att = min(ch[1:])
     add("drift-chatter", "Long run with disturbance: e-mod (small nu) weights drift and its controls "
         "chatter; alternate weights level off with no visible chatter",
         "e-mod weights drift, severe chatter (Figs. 8, 12); alternate: no drift, no chatter (Figs. 11, 12)",
-        f"max|w| growth over the second half: {gle * 100:.0f}% (e-mod) vs {gla * 100:.1f}% (alternate); "
+        f"max|w| growth per channel over the second half: e-mod {[f'{v * 100:.0f}%' for v in gle]}, "
+        f"alternate {[f'{v * 100:.1f}%' for v in gla]}; "
         f"chatter ratio e-mod/alt per channel {[round(v, 1) for v in ch]}",
-        gle > 0.10 and gla < 0.05 and att >= 10.0,
+        max(gle[1:]) > 0.10 and max(gla) < 0.05 and att >= 10.0,
         "drift or chatter ratio below the bar (channel 1's du/dt is mostly the response to d1's 1 Hz "
         "sinusoid in both laws, so the attitude channels 2-4 carry the comparison)")
     return out

@@ -1,0 +1,71 @@
+"""The `quadsitl` command as a user runs it: real subprocesses, real files."""
+
+from __future__ import annotations
+
+import csv
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from quadsitl.engine import TRACE_COLUMNS
+
+REQUIRED_TRACE = ("t", "x", "y", "z", "phi", "theta", "psi", "phi_d", "theta_d", "u1", "u2", "u3", "u4",
+                  "z1", "z2", "z3", "z4", "wmax1", "wmax2", "wmax3", "wmax4")
+
+
+def _quadsitl(*args: str, timeout: float = 300) -> subprocess.CompletedProcess[str]:
+    return subprocess.run([sys.executable, "-m", "quadsitl.cli", *args], capture_output=True, text=True,
+                          timeout=timeout)
+
+
+def test_run_writes_summary_and_trace(tmp_path: Path) -> None:
+    out = tmp_path / "r"
+    p = _quadsitl("run", "--adapt", "emod", "--nu", "5", "--duration", "65", "--window", "20",
+                  "--out", str(out))
+    assert p.returncode == 0, p.stderr
+    assert "RMS" in p.stdout
+    s = json.loads((out / "summary.json").read_text())
+    for key in ("config", "sim_s", "wall_s", "rtf", "unstable", "t_unstable", "window_s", "rms_m",
+                "max_abs_m", "max_abs_w", "max_abs_w_at", "chatter", "cells"):
+        assert key in s, key
+    assert s["config"]["controller"]["adapt"] == "emod" and s["config"]["controller"]["nu"] == 5.0
+    assert s["config"]["controller"]["beta"] == [0.4, 0.2, 0.2, 0.2]  # every parameter recorded
+    assert s["config"]["plant"]["m"] == 0.52
+    assert set(s["rms_m"]) == {"x", "y", "z"} and len(s["max_abs_w"]) == 4 and len(s["chatter"]) == 4
+    assert sorted(s["max_abs_w_at"]) == ["30", "60"] and len(s["max_abs_w_at"]["60"]) == 4
+    assert s["sim_s"] == pytest.approx(65.0) and s["unstable"] is False and s["window_s"] == 20.0
+    with (out / "trace.csv").open() as f:
+        rows = list(csv.reader(f))
+    assert tuple(rows[0]) == TRACE_COLUMNS and set(REQUIRED_TRACE) <= set(rows[0])
+    assert len(rows) == 1 + 65 * 50
+
+
+def test_unstable_run_ends_cleanly(tmp_path: Path) -> None:
+    p = _quadsitl("run", "--preset", "paper-literal", "--duration", "30", "--out", str(tmp_path))
+    assert p.returncode == 0, p.stderr
+    s = json.loads((tmp_path / "summary.json").read_text())
+    assert s["unstable"] is True and 0 < s["t_unstable"] < 30 and "UNSTABLE" in p.stdout
+
+
+@pytest.mark.parametrize(
+    "args, needle",
+    [
+        (["run", "--preset", "nope"], "invalid choice"),
+        (["run", "--adapt", "sgd"], "invalid choice"),
+        (["run", "--nu", "-1"], "must not be negative"),
+        (["run", "--duration", "inf"], "must be finite"),
+        (["run", "--duration", "abc"], "not a number"),
+        (["run", "--D1", "nan"], "must be finite"),
+        (["run", "--dt", "0.003", "--duration", "1"], "whole number of physics steps"),
+        (["reproduce", "--jobs", "0"], "at least 1"),
+        (["fly"], "invalid choice"),
+    ],
+)
+def test_bad_options_get_a_clear_error(args: list[str], needle: str, tmp_path: Path) -> None:
+    p = _quadsitl(*args, "--out", str(tmp_path)) if args[0] in ("run", "reproduce") else _quadsitl(*args)
+    assert p.returncode == 2
+    assert needle in p.stderr
+    assert "Traceback" not in p.stderr
