@@ -14,6 +14,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+import numpy as np
+
 from autopilot.cmac import Cmac
 from autopilot.outer_loop import AttitudeRef, outer_loop
 from autopilot.params import ControllerParams
@@ -42,7 +44,8 @@ class Measurement:
 
     @staticmethod
     def from_vec(v: list[float] | tuple[float, ...], w_r: float = 0.0) -> Measurement:
-        return Measurement(*(float(a) for a in v[:12]), w_r=w_r)
+        x, y, z, vx, vy, vz, ph, th, ps, p, q, r = (float(a) for a in v[:12])
+        return Measurement(x, y, z, vx, vy, vz, ph, th, ps, p, q, r, w_r)
 
 
 @dataclass
@@ -163,7 +166,7 @@ class Controller:
         self._ref_age += self.dt
         return u
 
-    def _learn(self, acts: list[tuple[list[int], list[float]]], z: list[float], tau: list[float]) -> None:
+    def _learn(self, acts: list[tuple[np.ndarray, np.ndarray]], z: list[float], tau: list[float]) -> None:
         prm = self.p
         dt = self.dt
         if prm.adapt == "emod":

@@ -90,7 +90,7 @@ class ControllerParams:
 
     @property
     def outer_ratio(self) -> int:
-        return int(round(self.f_inner / self.f_outer))
+        return round(self.f_inner / self.f_outer)
 
 
 def _positive(name: str, v: float) -> None:

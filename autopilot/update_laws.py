@@ -112,7 +112,8 @@ def alt_step(
     """Eqs. (27)-(28); `learning` is ||tau|| > delta (the learning dead zone), decided by the caller.
 
     p' = kappa [alpha Gamma^T tau + rho (p_bar - p) - eta p]  (learning), else without the tau term;
-    w' = beta (Gamma^T z - alpha Gamma^T tau + zeta1 (p - w)) (learning), else beta (Gamma^T z + zeta2 (p - w)).
+    w' = beta (Gamma^T z - alpha Gamma^T tau + zeta1 (p - w)) (learning),
+    else beta (Gamma^T z + zeta2 (p - w)).
     """
     _alt(
         cm.w, cm.p, slots, gam, z, tau, learning, beta, alpha, zeta1, zeta2, kappa, eta, rho, dt,

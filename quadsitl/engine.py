@@ -86,13 +86,13 @@ def run(cfg: RunConfig) -> tuple[dict[str, Any], np.ndarray]:
         cp, mode=cfg.mode, setpoint=Setpoint(heading=cfg.heading, vx=cfg.vx if cfg.mode == "fly" else None)
     )
     dt_c = 1.0 / cp.f_inner
-    sub = int(round(dt_c / cfg.dt_physics))
+    sub = round(dt_c / cfg.dt_physics)
     if sub < 1 or abs(sub * cfg.dt_physics - dt_c) > 1e-9:
         raise ValueError(
             f"control period {dt_c} s must be a whole number of physics steps of {cfg.dt_physics} s"
         )
-    n_ticks = int(round(cfg.duration * cp.f_inner))
-    every = max(1, int(round(cp.f_inner / cfg.trace_hz)))
+    n_ticks = round(cfg.duration * cp.f_inner)
+    every = max(1, round(cp.f_inner / cfg.trace_hz))
     trace = np.zeros((n_ticks // every + 1, len(TRACE_COLUMNS)))
     rows = 0
     unstable = False

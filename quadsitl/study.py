@@ -193,7 +193,8 @@ def claims_for(pr: str, res: dict[str, tuple[dict[str, Any], np.ndarray]]) -> li
         f"RMS difference of the X0 traces {_cm(diff)}; peak |X0| {_cm(float(np.max(np.abs(_col(te, 'x')))))}"
         f" vs {_cm(float(np.max(np.abs(_col(ta, 'x')))))}",
         diff < 0.02, "the alternate-weights law learns the Z0 channel differently (leakage eta on p)")
-    ge, ga = wmax_growth(te, float(te[-1, 0]) - se["window_s"]), wmax_growth(ta, float(ta[-1, 0]) - sa["window_s"])
+    ge = wmax_growth(te, float(te[-1, 0]) - se["window_s"])
+    ga = wmax_growth(ta, float(ta[-1, 0]) - sa["window_s"])
     add("nodist-weights-converge", "No disturbance: the weights converge to constant values",
         "weights converge, so bursting never occurs",
         f"growth of sum max|w| over the last window: {ge * 100:.1f}% (e-mod), {ga * 100:.1f}% (alternate)",
@@ -288,7 +289,7 @@ def results_md(runs: list[dict[str, Any]], claims: list[Claim], quick: bool) -> 
               "|---|---|---|---|---|---|---|---|---|"]
     for s in runs:
         r = s["rms_m"]
-        st = "no (t=%.2f s)" % s["t_unstable"] if s["unstable"] else "yes"
+        st = "no (t={:.2f} s)".format(s["t_unstable"]) if s["unstable"] else "yes"
         lines.append(
             f"| {s['name']} | {s['sim_s']:.0f} | {st} | {r['x'] * 100:.2f} | {r['y'] * 100:.2f} | "
             f"{r['z'] * 100:.2f} | {', '.join(f'{v:.3g}' for v in s['max_abs_w'])} | "
@@ -310,7 +311,7 @@ def results_md(runs: list[dict[str, Any]], claims: list[Claim], quick: bool) -> 
 
 
 def reproduce(out: Path, quick: bool = False, jobs: int = 1, progress: bool = True,
-              figures: Callable[..., None] | None = None) -> dict[str, Any]:
+              figures: Callable[..., object] | None = None) -> dict[str, Any]:
     out.mkdir(parents=True, exist_ok=True)
     cs = cases(quick)
     res = run_all(cs, jobs, progress)
@@ -323,7 +324,9 @@ def reproduce(out: Path, quick: bool = False, jobs: int = 1, progress: bool = Tr
     write_json(out / "results.json", doc)
     (out / "results.md").write_text(results_md(runs, claims, quick))
     if figures is None:
-        from quadsitl.figures import make_figures as figures
+        from quadsitl.figures import make_figures
+
+        figures = make_figures
     for pr in ("paper", "mcu"):
         figures(out, pr, {k.split("/", 1)[1]: v for k, v in res.items() if k.startswith(pr + "/")})
     return doc

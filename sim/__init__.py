@@ -10,10 +10,10 @@ from sim.params import QuadParams
 from sim.plant import STATE_NAMES, Plant
 
 __all__ = [
+    "STATE_NAMES",
     "Disturbance",
     "Payload",
     "Plant",
-    "STATE_NAMES",
     "QuadParams",
     "controls_from_speeds_sq",
     "rotor_speeds_sq",

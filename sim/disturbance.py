@@ -38,7 +38,8 @@ class Disturbance:
     def at(self, t: float) -> np.ndarray:
         """d(t) for the four channels."""
         a = self.as_array()
-        return a[3:7] * (a[0] + a[1] * np.sin(a[2] * t))
+        out: np.ndarray = a[3:7] * (a[0] + a[1] * np.sin(a[2] * t))
+        return out
 
     def to_dict(self) -> dict[str, object]:
         return asdict(self)

@@ -10,8 +10,8 @@ a control period (zero-order hold); the disturbance d_i(t) is evaluated continuo
 from __future__ import annotations
 
 import numpy as np
-
 from numba import njit
+
 from sim.disturbance import Disturbance, Payload
 from sim.mixer import rotor_speeds_sq
 from sim.params import QuadParams
@@ -111,7 +111,7 @@ class Plant:
         if not self._payload_applied and self.payload.mass_kg != 0.0:
             t_end = self.t + n * self.dt
             if t_end > self.payload.t_s:
-                k = max(0, int(round((self.payload.t_s - self.t) / self.dt)))
+                k = max(0, round((self.payload.t_s - self.t) / self.dt))
                 if k > 0:
                     self.x = rk4_steps(self.x, self.t, self.w2, self._prm, self._dist, self.dt, k)
                     self.t += k * self.dt

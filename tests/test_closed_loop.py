@@ -26,7 +26,7 @@ def test_short_hover_converges_without_disturbance() -> None:
 
 
 def test_paper_literal_goes_unstable_at_50hz() -> None:
-    s, tr = run(RunConfig(preset="paper-literal", wind="none", duration=5.0))
+    s, _tr = run(RunConfig(preset="paper-literal", wind="none", duration=5.0))
     assert s["unstable"] and s["t_unstable"] < 2.0
     assert s["sim_s"] == s["t_unstable"]
     # the same gains with a 1 kHz inner loop stay up

@@ -28,7 +28,8 @@ def _integrate(t_end: float, dt: float = 1e-4) -> list[tuple[float, ...]]:
         phi, th, dphi, dth = _traj(t)
         out.append((t, x, y, vx, vy, phi, th, dphi, dth))
         ax, ay, _, _ = accel_estimate(phi, th, dphi, dth, G)
-        x, y, vx, vy = x + vx * dt + 0.5 * ax * dt * dt, y + vy * dt + 0.5 * ay * dt * dt, vx + ax * dt, vy + ay * dt
+        x, y = x + vx * dt + 0.5 * ax * dt * dt, y + vy * dt + 0.5 * ay * dt * dt
+        vx, vy = vx + ax * dt, vy + ay * dt
     return out
 
 
