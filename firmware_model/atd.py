@@ -1,0 +1,64 @@
+"""The ATD converters of the MC9S12XDP512: sixteen 10-bit channels between VRL and VRH.
+
+The ideal transfer function of the S12 ATD for 10-bit right-justified results: 1 LSB = (VRH - VRL) / 1024,
+code transitions at odd half LSBs, so code = floor(1024 (V - VRL) / (VRH - VRL) + 1/2), held at 1023 for
+the top one and a half LSB. Inputs are clipped to the rails (the pins' clamp diodes hold them there) and
+counted. Channel map of the paper's Appendix A (design.md).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+
+CHANNELS = 16
+FULL_SCALE = 1023
+STEPS = 1024
+
+# AN0-AN2 gyro rate roll, pitch, yaw; AN3-AN5 gyro temperatures; AN6-AN8 accelerometer X, Y, Z;
+# AN9 battery through its divider; AN10-AN15 spare
+CHANNEL_MAP: dict[str, int] = {
+    "gyro_roll": 0, "gyro_pitch": 1, "gyro_yaw": 2,
+    "temp_roll": 3, "temp_pitch": 4, "temp_yaw": 5,
+    "accel_x": 6, "accel_y": 7, "accel_z": 8,
+    "battery": 9,
+}
+
+
+@dataclass
+class Atd:
+    """Both ATD blocks as one 16-channel converter with result registers."""
+
+    vrl: float = 0.0
+    vrh: float = 5.0
+    results: list[int] = field(default_factory=lambda: [0] * CHANNELS)
+    clipped: int = 0  # conversions whose input lay outside [VRL, VRH]
+
+    def __post_init__(self) -> None:
+        if not (math.isfinite(self.vrl) and math.isfinite(self.vrh) and self.vrh > self.vrl):
+            raise ValueError(f"need VRH > VRL, got VRL {self.vrl} V, VRH {self.vrh} V")
+
+    def code(self, volts: float) -> int:
+        """One conversion. A non-finite input (a broken wire in the model) reads as VRL and is counted."""
+        if not math.isfinite(volts):
+            self.clipped += 1
+            return 0
+        if volts < self.vrl or volts > self.vrh:
+            self.clipped += 1
+        v = min(max(volts, self.vrl), self.vrh)
+        return min(FULL_SCALE, math.floor(STEPS * (v - self.vrl) / (self.vrh - self.vrl) + 0.5))
+
+    def convert(self, volts: Sequence[float]) -> list[int]:
+        """A conversion sequence over all sixteen channels into the result registers."""
+        if len(volts) != CHANNELS:
+            raise ValueError(f"the ATD samples {CHANNELS} channels, got {len(volts)} voltages")
+        self.results = [self.code(v) for v in volts]
+        return self.results
+
+    def read(self, name: str) -> int:
+        return self.results[CHANNEL_MAP[name]]
+
+    @property
+    def lsb_volts(self) -> float:
+        return (self.vrh - self.vrl) / STEPS
