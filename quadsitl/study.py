@@ -129,22 +129,22 @@ def settle_time(tr: np.ndarray, cols: tuple[str, ...], tol: float) -> float:
     return float(tr[idx[-1] + 1, 0])
 
 
+def _growth(tr: np.ndarray, t_from: float, channels: tuple[int, ...]) -> float:
+    """Relative growth, from t_from to the end, of the summed largest |w| of the given channels (0-3)."""
+    k = min(int(np.searchsorted(tr[:, 0], t_from)), len(tr) - 1)
+    cols = [COL[f"wmax{i + 1}"] for i in channels]
+    a, b = float(tr[k, cols].sum()), float(tr[-1, cols].sum())
+    return (b - a) / a if a > 0 else math.inf
+
+
 def wmax_growth(tr: np.ndarray, t_from: float) -> float:
-    """Relative growth of the largest |w| over all channels from t_from to the end."""
-    t = tr[:, 0]
-    w = tr[:, [COL[f"wmax{i}"] for i in range(1, 5)]]
-    k = int(np.searchsorted(t, t_from))
-    k = min(k, len(t) - 1)
-    a = w[k].sum()
-    b = w[-1].sum()
-    return float((b - a) / a) if a > 0 else math.inf
+    """Relative growth of the largest |w| summed over all channels."""
+    return _growth(tr, t_from, (0, 1, 2, 3))
 
 
 def channel_growth(tr: np.ndarray, t_from: float, i: int) -> float:
-    """Relative growth of channel i's largest |w| from t_from to the end."""
-    k = min(int(np.searchsorted(tr[:, 0], t_from)), len(tr) - 1)
-    a, b = tr[k, COL[f"wmax{i + 1}"]], tr[-1, COL[f"wmax{i + 1}"]]
-    return float((b - a) / a) if a > 0 else math.inf
+    """Relative growth of channel i's largest |w|."""
+    return _growth(tr, t_from, (i,))
 
 
 def total_rms(s: dict[str, Any]) -> float:
