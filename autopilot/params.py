@@ -149,6 +149,7 @@ PRESETS: dict[str, ControllerParams] = {
         f_inner=50.0,
         b_hat=(2.5e-6, 5e-5, 5e-5, 3e-6),
         lam=(3.0, 4.0, 4.0, 4.0),
+        hash_size=512,  # fits the MC9S12's 32 KB with w and p in 32 bits (docs/firmware.md)
     ),
 }
 

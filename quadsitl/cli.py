@@ -1,4 +1,4 @@
-"""The `quadsitl` command: `run` (one headless flight) and `reproduce` (the paper's study)."""
+"""The `quadsitl` command: `run` (one headless flight), `reproduce` (the paper's study) and `fw-report`."""
 
 from __future__ import annotations
 
@@ -59,7 +59,23 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--heading", type=_finite, default=0.0, help="rad; orientation mode turns to it")
     r.add_argument("--vx", type=_finite, default=0.0, help="m/s; forward speed of the flying mode")
     r.add_argument("--dt", type=_positive, default=1e-3, help="physics step, s")
+    r.add_argument("--engine", choices=("ideal", "firmware"), default="ideal",
+                   help="ideal: the paper's loop on the true state; firmware: the emulated MC9S12XDP512")
+    r.add_argument("--arith", choices=("fixed", "float"), default="fixed",
+                   help="firmware engine: the fixed-point controller or the float reference")
+    r.add_argument("--sensors", choices=("ideal", "real"), default="ideal",
+                   help="firmware engine: sensors without noise and bias, or with them")
+    r.add_argument("--boot", type=_positive, default=2.0, help="firmware engine: held-still boot time, s")
+    r.add_argument("--hash-size", type=int, default=None, help="CMAC slots per channel (default: preset)")
     r.add_argument("--out", type=Path, default=Path("out/run"), metavar="DIR")
+
+    f = sub.add_parser("fw-report", help="RAM and CPU use of the firmware on the MC9S12XDP512")
+    f.add_argument("--preset", choices=sorted(PRESETS), default=DEFAULT_PRESET)
+    f.add_argument("--adapt", choices=("alt", "emod"), default="alt")
+    f.add_argument("--hash-size", type=int, default=None, help="CMAC slots per channel (default: preset)")
+    f.add_argument("--duration", type=_positive, default=20.0,
+                   help="seconds of flight (paper disturbance) over which the CPU load is measured")
+    f.add_argument("--json", type=Path, default=None, metavar="FILE", help="also write the report as JSON")
 
     p = sub.add_parser("reproduce", help="run the study of Section 5; writes results, table, figures")
     p.add_argument("--quick", action="store_true", help="shorter runs (CI); under two minutes")
@@ -76,20 +92,56 @@ def _cmd_run(a: argparse.Namespace) -> int:
     overrides: dict[str, object] = {"adapt": a.adapt}
     if a.nu is not None:
         overrides["nu"] = a.nu
+    if a.hash_size is not None:
+        overrides["hash_size"] = a.hash_size
     cfg = RunConfig(
         preset=a.preset, overrides=overrides, wind=a.wind, D1=a.D1, D2=a.D2, omega=a.omega,
         duration=a.duration, window_s=a.window, seed=a.seed, payload_kg=a.payload,
         payload_t=a.payload_t, mode=a.mode, heading=a.heading, vx=a.vx, dt_physics=a.dt,
+        engine=a.engine, arith=a.arith, sensors=a.sensors, boot_s=a.boot,
     )
     summary, trace = run(cfg)
-    write_run(a.out, summary, trace)
+    write_run(a.out, summary, trace, columns=_columns(cfg.engine))
     rm = summary["rms_m"]
     state = f"UNSTABLE at t = {summary['t_unstable']:.2f} s" if summary["unstable"] else "stable"
+    eng = f" firmware/{a.arith}/{a.sensors} sensors" if a.engine == "firmware" else ""
     print(
-        f"{a.preset} {a.adapt} wind={a.wind}: {state}; RMS over last {a.window:g} s "
+        f"{a.preset} {a.adapt}{eng} wind={a.wind}: {state}; RMS over last {a.window:g} s "
         f"X0 {rm['x'] * 100:.2f} cm, Y0 {rm['y'] * 100:.2f} cm, Z0 {rm['z'] * 100:.2f} cm; "
         f"{summary['sim_s']:.0f} s simulated at {summary['rtf']:.0f}x real time -> {a.out}"
     )
+    if "fw" in summary:
+        fw = summary["fw"]
+        print(f"firmware: RAM {fw['ram_bytes']} of {fw['ram_limit_bytes']} bytes, CPU load "
+              f"{fw['cpu_load_max'] * 100:.1f}% worst / {fw['cpu_load_mean'] * 100:.1f}% mean "
+              f"of the 20 ms tick, {fw['overflows']} overflows")
+    return 0
+
+
+def _columns(engine: str) -> tuple[str, ...]:
+    if engine == "firmware":
+        from quadsitl.fw_engine import FW_TRACE_COLUMNS
+
+        return FW_TRACE_COLUMNS
+    from quadsitl.engine import TRACE_COLUMNS
+
+    return TRACE_COLUMNS
+
+
+def _cmd_fw_report(a: argparse.Namespace) -> int:
+    from quadsitl.engine import RunConfig, run
+    from quadsitl.output import write_json
+    from quadsitl.report import format_fw_report
+
+    overrides: dict[str, object] = {"adapt": a.adapt}
+    if a.hash_size is not None:
+        overrides["hash_size"] = a.hash_size
+    cfg = RunConfig(preset=a.preset, overrides=overrides, duration=a.duration, engine="firmware",
+                    arith="fixed", window_s=min(30.0, a.duration))
+    summary, _ = run(cfg)
+    print(format_fw_report(summary["fw"], a.preset, summary["cells"]))
+    if a.json is not None:
+        write_json(a.json, summary["fw"])
     return 0
 
 
@@ -109,6 +161,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         if a.cmd == "run":
             return _cmd_run(a)
+        if a.cmd == "fw-report":
+            return _cmd_fw_report(a)
         return _cmd_reproduce(a)
     except (ValueError, OSError) as e:
         print(f"quadsitl {a.cmd}: error: {e}", file=sys.stderr)

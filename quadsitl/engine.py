@@ -51,6 +51,10 @@ class RunConfig:
     window_s: float = 30.0
     trace_hz: float = 50.0
     plant: dict[str, float] = field(default_factory=dict)  # QuadParams fields over Table 1
+    engine: str = "ideal"  # "ideal": plant state to the float controller; "firmware": the emulated MCU
+    arith: str = "fixed"  # firmware engine: the fixed-point port or the float reference
+    sensors: str = "ideal"  # firmware engine: "ideal" (no noise, no bias) or "real"
+    boot_s: float = 2.0  # firmware engine: held still while the firmware calibrates, then released
 
     def controller_params(self) -> ControllerParams:
         return preset(self.preset).with_(**self.overrides)
@@ -71,11 +75,21 @@ def _check(cfg: RunConfig) -> None:
             raise ValueError(f"{name} must be finite")
     if not (cfg.trace_hz > 0):
         raise ValueError("trace rate must be positive")
+    for name, allowed in (("engine", ("ideal", "firmware")), ("arith", ("fixed", "float")),
+                          ("sensors", ("ideal", "real"))):
+        if getattr(cfg, name) not in allowed:
+            raise ValueError(f"{name} must be one of {', '.join(allowed)}, not {getattr(cfg, name)!r}")
+    if not (cfg.boot_s >= 0.02 and math.isfinite(cfg.boot_s)):
+        raise ValueError(f"boot time must be at least one 20 ms tick, got {cfg.boot_s}")
 
 
 def run(cfg: RunConfig) -> tuple[dict[str, Any], np.ndarray]:
-    """Fly one run; return (summary, trace array with TRACE_COLUMNS)."""
+    """Fly one run; return (summary, trace array with TRACE_COLUMNS, or FW_TRACE_COLUMNS)."""
     _check(cfg)
+    if cfg.engine == "firmware":
+        from quadsitl.fw_engine import run_firmware
+
+        return run_firmware(cfg)
     cp = cfg.controller_params()
     qp = cfg.quad_params()
     dist = Disturbance("paper" if cfg.wind == "paper" else "none", cfg.D1, cfg.D2, cfg.omega)

@@ -14,8 +14,10 @@ from quadsitl.engine import TRACE_COLUMNS
 
 def _clean(o: Any) -> Any:
     """JSON has no NaN or infinity: write them as null."""
-    if isinstance(o, float):
-        return o if math.isfinite(o) else None
+    if isinstance(o, np.integer):
+        return int(o)
+    if isinstance(o, float | np.floating):
+        return float(o) if math.isfinite(o) else None
     if isinstance(o, dict):
         return {str(k): _clean(v) for k, v in o.items()}
     if isinstance(o, list | tuple):
@@ -27,8 +29,10 @@ def write_json(path: Path, obj: Any) -> None:
     path.write_text(json.dumps(_clean(obj), indent=2, allow_nan=False) + "\n")
 
 
-def write_trace(path: Path, trace: np.ndarray) -> None:
-    np.savetxt(path, trace, delimiter=",", header=",".join(TRACE_COLUMNS), comments="", fmt="%.9g")
+def write_trace(path: Path, trace: np.ndarray, columns: tuple[str, ...] = TRACE_COLUMNS) -> None:
+    if trace.ndim != 2 or trace.shape[1] != len(columns):
+        raise ValueError(f"trace has {trace.shape[-1]} columns, the header {len(columns)}")
+    np.savetxt(path, trace, delimiter=",", header=",".join(columns), comments="", fmt="%.9g")
 
 
 def read_trace(path: Path) -> dict[str, np.ndarray]:
@@ -36,7 +40,8 @@ def read_trace(path: Path) -> dict[str, np.ndarray]:
     return {n: np.asarray(data[n]) for n in data.dtype.names or ()}
 
 
-def write_run(out: Path, summary: dict[str, Any], trace: np.ndarray) -> None:
+def write_run(out: Path, summary: dict[str, Any], trace: np.ndarray,
+              columns: tuple[str, ...] = TRACE_COLUMNS) -> None:
     out.mkdir(parents=True, exist_ok=True)
     write_json(out / "summary.json", summary)
-    write_trace(out / "trace.csv", trace)
+    write_trace(out / "trace.csv", trace, columns)

@@ -1,0 +1,230 @@
+"""State estimation in the firmware, in fixed point, at the 50 Hz tick from the oversampled ATD.
+
+- Gyros: the ATD samples four times per tick; the sum of four 10-bit codes is a 12-bit reading. At boot,
+  with the aircraft held still, the firmware averages the gyro and temperature channels: the gyro nulls
+  and the temperature at calibration. In flight the null follows the temperature channel with the
+  part's nominal temperature coefficient.
+- Roll and pitch: a complementary filter. Gyro rates integrate; the accelerometers' tilt pulls the
+  estimate with time constant `tau_att_s`. The start comes from the accelerometers at rest at boot. In
+  flight the accelerometers see mostly thrust, so the pull goes to level. That is right in hover, where
+  the paper's model has no horizontal force.
+- Yaw: the yaw-rate gyro integrated, pulled gently to the position fix's yaw when it has one.
+- Position and velocity: a second-order complementary filter per axis. The world acceleration comes from
+  the accelerometers rotated by the attitude estimate, minus g; the position fix is compared with the
+  estimate of `fix_latency_s` ago (the fix is that old) and corrects it at the crossover frequency
+  `fix_hz`.
+Everything is in G (Q15.16) inside; the outputs are the controller's measurement formats.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass
+
+import numpy as np
+from numba import njit
+
+from firmware_model.controller_fx import MEAS_FRAC
+from firmware_model.fixedpoint import OP_ADD, OP_LOAD, add32, charge, div32, shift_round
+from firmware_model.fxmath import G_FRAC, G_ONE, const, gasin, gcos, gdiv, gmul, gsin, gsqrt, scale
+
+GRAVITY = 9.81
+HIST = 16  # ticks of position history for the latency compensation (0.32 s at 50 Hz)
+
+
+@dataclass(frozen=True)
+class EstimatorParams:
+    """The estimator's knowledge of its sensors (data-sheet nominal figures) and its filter settings."""
+
+    adc_vref: float = 5.0  # V, VRH - VRL (the sensors are ratiometric to it)
+    gyro_mv_per_dps: float = 12.5  # ADXRS150 nominal sensitivity
+    gyro_tempco_dps_per_k: float = 0.05  # nominal null drift with temperature
+    temp_mv_per_k: float = 8.4  # gyro temperature output slope
+    accel_v_per_g: float = 1.0  # ADXL203 at 5 V, ratiometric
+    battery_divider: float = 3.0  # V_batt / V_pin: R1 20k over R2 10k
+    tau_att_s: float = 2.0  # complementary filter time constant
+    yaw_gain: float = 0.02  # fraction of the fix's yaw error taken per tick
+    fix_hz: float = 1.0  # crossover of the position filter
+    fix_zeta: float = 0.8
+    fix_latency_s: float = 0.02  # age of a position fix when it arrives
+    calib_s: float = 2.0  # boot calibration time, aircraft held still
+
+    def to_dict(self) -> dict[str, float]:
+        return asdict(self)
+
+
+# ---- the constants vector
+(E_KG, E_KT, E_KA, E_KB, E_KATT, E_KYAW, E_KX, E_KV, E_DT, E_GRAV, E_LAT, E_HALF_DT2) = (
+    0, 2, 4, 6, 8, 10, 12, 14, 16, 17, 18, 19)
+N_ECONSTS = 20
+# ---- the state vector (G unless noted)
+S_PHI, S_THETA, S_PSI, S_X, S_Y, S_Z, S_VX, S_VY, S_VZ = range(9)
+S_BIAS, S_T0, S_HEAD, S_HIST = 9, 12, 15, 16  # gyro nulls and temperatures at calibration: Q.8 counts
+N_STATE = S_HIST + 3 * HIST
+
+
+@njit(cache=True)
+def _tilt(fx: int, fy: int, fz: int, ctr: np.ndarray) -> tuple[int, int]:
+    """Roll and pitch from the specific force at rest: f = g (sin th, -sin ph cos th, cos ph cos th)."""
+    nyz = gsqrt(add32(gmul(fy, fy, ctr), gmul(fz, fz, ctr), ctr), ctr)
+    n = gsqrt(add32(gmul(nyz, nyz, ctr), gmul(fx, fx, ctr), ctr), ctr)
+    if n == 0 or nyz == 0:
+        return 0, 0
+    th = gasin(gdiv(fx, n, ctr), ctr)
+    ph = gasin(gdiv(-fy, nyz, ctr), ctr)
+    return ph, th
+
+
+@njit(cache=True)
+def _wrap(a: int) -> int:
+    two_pi = 411775  # 2 pi in G
+    while a > two_pi // 2:
+        a -= two_pi
+    while a < -two_pi // 2:
+        a += two_pi
+    return a
+
+
+@njit(cache=True)
+def _update(
+    st: np.ndarray, E: np.ndarray, gyro4: np.ndarray, temp4: np.ndarray, acc4: np.ndarray,
+    fix: np.ndarray, new_fix: bool, out: np.ndarray, ctr: np.ndarray,
+) -> None:
+    """One tick: sums of four ATD codes in, the measurement (controller formats) out."""
+    rates = np.zeros(3, dtype=np.int64)
+    for i in range(3):
+        dtq8 = add32(temp4[i] << 8, -st[S_T0 + i], ctr)
+        null = add32(st[S_BIAS + i], scale(dtq8, E[E_KT], E[E_KT + 1], ctr), ctr)
+        rates[i] = scale(add32(gyro4[i] << 8, -null, ctr), E[E_KG], E[E_KG + 1] + 8 - G_FRAC, ctr)
+    f = np.zeros(3, dtype=np.int64)
+    for i in range(3):
+        f[i] = scale(add32(acc4[i] << 8, -(2048 << 8), ctr), E[E_KA], E[E_KA + 1] + 8 - G_FRAC, ctr)
+    dt = E[E_DT]
+    # attitude: integrate the gyros, pull toward the accelerometers' tilt
+    ph_a, th_a = _tilt(f[0], f[1], f[2], ctr)
+    for k, ang in ((S_PHI, ph_a), (S_THETA, th_a)):
+        a = add32(st[k], gmul(rates[k - S_PHI], dt, ctr), ctr)
+        st[k] = add32(a, scale(add32(ang, -a, ctr), E[E_KATT], E[E_KATT + 1], ctr), ctr)
+    st[S_PSI] = _wrap(add32(st[S_PSI], gmul(rates[2], dt, ctr), ctr))
+    # world acceleration: R f - g e3, R = Rz(psi) Ry(-theta) Rx(-phi)
+    cph, sph = gcos(st[S_PHI], ctr), gsin(st[S_PHI], ctr)
+    cth, sth = gcos(st[S_THETA], ctr), gsin(st[S_THETA], ctr)
+    cps, sps = gcos(st[S_PSI], ctr), gsin(st[S_PSI], ctr)
+    # Rx(-phi) f
+    y1 = add32(gmul(cph, f[1], ctr), gmul(sph, f[2], ctr), ctr)
+    z1 = add32(-gmul(sph, f[1], ctr), gmul(cph, f[2], ctr), ctr)
+    # Ry(-theta)
+    x2 = add32(gmul(cth, f[0], ctr), -gmul(sth, z1, ctr), ctr)
+    z2 = add32(gmul(sth, f[0], ctr), gmul(cth, z1, ctr), ctr)
+    # Rz(psi)
+    acc = np.zeros(3, dtype=np.int64)
+    acc[0] = add32(gmul(cps, x2, ctr), -gmul(sps, y1, ctr), ctr)
+    acc[1] = add32(gmul(sps, x2, ctr), gmul(cps, y1, ctr), ctr)
+    acc[2] = add32(z2, -E[E_GRAV], ctr)
+    # position: predict, keep history, correct with the (delayed) fix
+    for ax in range(3):
+        p, v = S_X + ax, S_VX + ax
+        st[p] = add32(add32(st[p], gmul(st[v], dt, ctr), ctr), gmul(acc[ax], E[E_HALF_DT2], ctr), ctr)
+        st[v] = add32(st[v], gmul(acc[ax], dt, ctr), ctr)
+        st[S_HIST + ax * HIST + st[S_HEAD]] = st[p]
+    lat = E[E_LAT]
+    if new_fix:
+        for ax in range(3):
+            p, v = S_X + ax, S_VX + ax
+            base = S_HIST + ax * HIST
+            old = st[base + (st[S_HEAD] - lat) % HIST]
+            r = add32(fix[ax], -old, ctr)
+            dp = scale(r, E[E_KX], E[E_KX + 1], ctr)
+            st[p] = add32(st[p], dp, ctr)
+            st[v] = add32(st[v], scale(r, E[E_KV], E[E_KV + 1], ctr), ctr)
+            for k in range(HIST):
+                st[base + k] = add32(st[base + k], dp, ctr)
+        dpsi = _wrap(add32(fix[3], -st[S_PSI], ctr))
+        st[S_PSI] = _wrap(add32(st[S_PSI], scale(dpsi, E[E_KYAW], E[E_KYAW + 1], ctr), ctr))
+    st[S_HEAD] = (st[S_HEAD] + 1) % HIST
+    charge(ctr, OP_LOAD, 12)
+    # outputs in the controller's formats
+    vals = (st[S_X], st[S_Y], st[S_Z], st[S_VX], st[S_VY], st[S_VZ], st[S_PHI], st[S_THETA], st[S_PSI],
+            rates[0], rates[1], rates[2])
+    for i in range(12):
+        sh = G_FRAC - MEAS_FRAC[i]
+        out[i] = shift_round(vals[i], sh, ctr) if sh > 0 else vals[i]
+
+
+class Estimator:
+    """The firmware's estimator: `calibrate` while held still at boot, then `update` every tick."""
+
+    def __init__(self, params: EstimatorParams, f_tick: float, ctr: np.ndarray) -> None:
+        self.p = params
+        self.ctr = ctr
+        dt = 1.0 / f_tick
+        lsb_mv = params.adc_vref / 1024 * 1000
+        E = np.zeros(N_ECONSTS, dtype=np.int64)
+        # rad/s per count of a four-sample sum; gyro counts per temperature count; m/s^2 per count
+        E[E_KG], E[E_KG + 1] = const(lsb_mv / params.gyro_mv_per_dps * math.pi / 180 / 4)
+        E[E_KT], E[E_KT + 1] = const(params.gyro_tempco_dps_per_k * params.gyro_mv_per_dps
+                                     / params.temp_mv_per_k)
+        E[E_KA], E[E_KA + 1] = const(lsb_mv / 1000 / params.accel_v_per_g * GRAVITY / 4)
+        E[E_KB], E[E_KB + 1] = const(params.adc_vref / 1024 / 4 * params.battery_divider)
+        E[E_KATT], E[E_KATT + 1] = const(dt / params.tau_att_s)
+        E[E_KYAW], E[E_KYAW + 1] = const(params.yaw_gain)
+        w = 2 * math.pi * params.fix_hz
+        E[E_KX], E[E_KX + 1] = const(2 * params.fix_zeta * w * dt)
+        E[E_KV], E[E_KV + 1] = const(w * w * dt)
+        g = 1 << G_FRAC
+        E[E_DT] = round(dt * g)
+        E[E_GRAV] = round(GRAVITY * g)
+        E[E_HALF_DT2] = round(0.5 * dt * dt * g)
+        lat = round(params.fix_latency_s * f_tick)
+        if not (0 <= lat < HIST):
+            raise ValueError(f"fix latency {params.fix_latency_s} s is beyond the {HIST}-tick history")
+        E[E_LAT] = lat
+        self.E = E
+        self.st = np.zeros(N_STATE, dtype=np.int64)
+        self.out = np.zeros(12, dtype=np.int64)
+        self._cal: list[np.ndarray] = []
+        self.calibrated = False
+        self.vbatt_q10 = 0
+
+    def calibrate(self, gyro4: np.ndarray, temp4: np.ndarray, acc4: np.ndarray) -> None:
+        """Accumulate one tick of readings while the aircraft is held still."""
+        self._cal.append(np.concatenate([gyro4, temp4, acc4]))
+        charge(self.ctr, OP_ADD, 18)
+
+    def finish_calibration(self, fix: np.ndarray | None) -> None:
+        """Gyro nulls and calibration temperature from the average; attitude from the tilt at rest."""
+        if not self._cal:
+            raise ValueError("no calibration samples: the boot calibration needs at least one tick")
+        tot = np.sum(np.array(self._cal, dtype=np.int64), axis=0)
+        n = len(self._cal)
+        ctr = self.ctr
+        for i in range(3):
+            self.st[S_BIAS + i] = div32(int(tot[i]) << 8, n, ctr)
+            self.st[S_T0 + i] = div32(int(tot[3 + i]) << 8, n, ctr)
+        acc = [scale(add32(div32(int(tot[6 + i]) << 8, n, ctr), -(2048 << 8), ctr), int(self.E[E_KA]),
+                     int(self.E[E_KA + 1]) + 8 - G_FRAC, ctr) for i in range(3)]
+        ph, th = _tilt(acc[0], acc[1], acc[2], ctr)
+        self.st[S_PHI], self.st[S_THETA] = ph, th
+        if fix is not None:
+            self.st[S_X], self.st[S_Y], self.st[S_Z], self.st[S_PSI] = fix
+            for ax in range(3):
+                self.st[S_HIST + ax * HIST: S_HIST + (ax + 1) * HIST] = fix[ax]
+        self.calibrated = True
+        self._cal = []
+
+    def update(self, gyro4: np.ndarray, temp4: np.ndarray, acc4: np.ndarray, fix: np.ndarray,
+               new_fix: bool) -> np.ndarray:
+        _update(self.st, self.E, gyro4, temp4, acc4, fix, new_fix, self.out, self.ctr)
+        return self.out
+
+    def battery(self, batt4: int) -> int:
+        """Battery volts in Q5.10 from a four-sample sum of AN9."""
+        self.vbatt_q10 = scale(batt4, int(self.E[E_KB]), int(self.E[E_KB + 1]) - 10, self.ctr)
+        return self.vbatt_q10
+
+    def state_float(self) -> dict[str, float]:
+        g = float(G_ONE)
+        names = ("phi", "theta", "psi", "x")
+        d = {n: float(self.st[i]) / g for n, i in zip(names, (S_PHI, S_THETA, S_PSI, S_X), strict=True)}
+        d.update(y=float(self.st[S_Y]) / g, z=float(self.st[S_Z]) / g)
+        return d

@@ -1,0 +1,37 @@
+"""Harness frames: what crosses between the sim and the firmware, and nothing else.
+
+Sim -> firmware: the sixteen ATD input voltages at one sampling instant and the newest position fix.
+Firmware -> sim: the four 16-bit PWM outputs as the pins show them (duty and period in counts of the PWM
+clock, so the sim sees the real resolution) and when the written values reach the pins.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+ATD_CHANNELS = 16
+
+
+@dataclass(frozen=True)
+class SensorFrame:
+    seq: int  # increments by one per frame; the answer echoes it
+    time_us: int  # sim time of the sampling instant
+    volts: tuple[float, ...]  # AN0..AN15
+    fix_seq: int  # sequence number of the newest position fix, 0 before the first
+    fix: tuple[float, float, float, float]  # X0, Y0, Z0 (m), yaw (rad) in the sim's frame
+
+
+@dataclass(frozen=True)
+class ActuatorFrame:
+    seq: int  # the sensor frame answered
+    time_us: int  # its time
+    duty: tuple[int, int, int, int]  # high time of each ESC output, PWM clock counts
+    period: tuple[int, int, int, int]  # frame of each output, PWM clock counts (0: no pulses)
+    clock_hz: tuple[float, float, float, float]
+    apply_us: int  # sim time from which these values are on the pins (double buffering, CPU time)
+
+    def pulses_us(self) -> tuple[float, float, float, float]:
+        """Pulse widths in microseconds; an output without a period carries no pulse (0)."""
+        out = [d / c * 1e6 if p > 0 and c > 0 else 0.0
+               for d, p, c in zip(self.duty, self.period, self.clock_hz, strict=True)]
+        return out[0], out[1], out[2], out[3]

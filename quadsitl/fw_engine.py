@@ -1,0 +1,144 @@
+"""The firmware engine: sim (vehicle, sensors, ESCs) and firmware in one process, through the lockstep.
+
+The sim is the time master: every 5 ms (the ATD's 200 Hz sampling) it integrates the vehicle to the frame
+time with the PWM pulses in force, samples the sixteen ATD voltages and the position fix, sends the frame
+and applies the answer's pulses from the time the firmware says they reach the pins. For the first
+`boot_s` the aircraft is held still at its initial state (the firmware calibrates its gyros); flight
+time 0 is the release, with the rotors at the hover speed, as the ideal engine starts.
+"""
+
+from __future__ import annotations
+
+import time
+from typing import Any
+
+import numpy as np
+
+from firmware_model.estimator import EstimatorParams
+from firmware_model.firmware import Firmware, FirmwareConfig
+from harness import InMemoryTransport, Lockstep
+from quadsitl.engine import ANGLE_LIMIT, POSITION_LIMIT, TRACE_COLUMNS, RunConfig, summarise, warm_up
+from sim import Disturbance, Payload
+from sim.esc import EscParams
+from sim.sensors import SensorParams
+from sim.vehicle import Vehicle
+
+FW_TRACE_COLUMNS = TRACE_COLUMNS + tuple(f"pwm{i}" for i in range(1, 5)) + tuple(f"adc{i}" for i in range(10))
+FRAME_US = 5000
+
+
+def firmware_config(cfg: RunConfig, sensors: SensorParams) -> FirmwareConfig:
+    """The firmware's build for a run: the estimator knows the fix latency the sensors have."""
+    latency = sensors.fix.latency_s if sensors.mode == "real" else 0.0
+    est = EstimatorParams(fix_latency_s=latency, calib_s=cfg.boot_s)
+    return FirmwareConfig(controller=cfg.controller_params(), arith=cfg.arith, estimator=est, mode=cfg.mode,
+                          heading=cfg.heading, vx=cfg.vx)
+
+
+def run_firmware(cfg: RunConfig) -> tuple[dict[str, Any], np.ndarray]:
+    """Fly one run through the firmware; return (summary with `fw`, trace with FW_TRACE_COLUMNS)."""
+    sensors = SensorParams.ideal() if cfg.sensors == "ideal" else SensorParams()
+    fw = Firmware(firmware_config(cfg, sensors))
+    cp = fw.cfg.controller
+    qp = cfg.quad_params()
+    dist = Disturbance("paper" if cfg.wind == "paper" else "none", cfg.D1, cfg.D2, cfg.omega)
+    x0 = np.zeros(12)
+    x0[7] = cfg.theta0
+    esc = EscParams()
+    vehicle = Vehicle(qp, dist, Payload(cfg.payload_kg, cfg.payload_t), sensors, esc, dt=cfg.dt_physics,
+                      x0=x0, seed=cfg.seed, w0=qp.hover_speed)
+    hover_pulse = esc.pulse_for_speed(qp.hover_speed, vehicle.battery_voltage)
+    vehicle.set_pulses([hover_pulse] * 4, 0.0)
+    lock = Lockstep(InMemoryTransport(fw))
+    boot_frames = round(cfg.boot_s * 1e6 / FRAME_US)
+    per_tick = round(1e6 / cp.f_inner / FRAME_US)
+    n_frames = boot_frames + round(cfg.duration * 1e6 / FRAME_US)
+    every = max(1, round(cp.f_inner / cfg.trace_hz)) * per_tick
+    trace = np.zeros(((n_frames - boot_frames) // every + 1, len(FW_TRACE_COLUMNS)))
+    rows = 0
+    unstable, t_unstable = False, None
+    w_at: dict[str, list[float]] = {}
+    next_w_at = 30.0
+    jit0 = time.perf_counter()
+    warm_up()
+    _warm_firmware(cfg)
+    jit_s = time.perf_counter() - jit0
+    wall0 = time.perf_counter()
+    boot_us = boot_frames * FRAME_US
+    t = 0.0
+    for k in range(n_frames):
+        t_us = k * FRAME_US
+        flying = k >= boot_frames
+        if flying:
+            t = (t_us - boot_us) / 1e6
+            vehicle.advance(t)
+            s = vehicle.state
+            if (not np.all(np.isfinite(s)) or abs(s[6]) > ANGLE_LIMIT or abs(s[7]) > ANGLE_LIMIT
+                    or max(abs(s[0]), abs(s[1]), abs(s[2])) > POSITION_LIMIT):
+                unstable, t_unstable = True, t
+                break
+            volts = vehicle.adc_voltages()
+        else:
+            volts = vehicle.held_adc_voltages(FRAME_US / 1e6)
+        fix = vehicle.position_fix()
+        ans = lock.step(t_us, tuple(volts), fix.seq if fix else 0,
+                        (fix.x, fix.y, fix.z, fix.yaw) if fix else (0.0, 0.0, 0.0, 0.0))
+        if ans is None:
+            raise RuntimeError("the firmware did not answer a frame in process")
+        if flying and fw.armed:
+            vehicle.set_pulses(ans.pulses_us(), max(t, (ans.apply_us - boot_us) / 1e6))
+            if (k - boot_frames) % every == 0:
+                v = fw.controller_view()
+                s = vehicle.state
+                row = trace[rows]
+                row[:9] = (t, s[0], s[1], s[2], s[6], s[7], s[8], v["ref"][0], v["ref"][1])
+                row[9:13] = v["u"]
+                row[13:17] = v["z"]
+                row[17:21] = v["wmax"]
+                row[21:25] = v["pmax"]
+                row[25:29] = v["c"]
+                row[29:33] = ans.duty
+                row[33:43] = fw.atd.results[:10]
+                rows += 1
+            if t + 1.0 / cp.f_inner >= next_w_at - 1e-9 and (k - boot_frames) % per_tick == 0:
+                w_at[f"{next_w_at:g}"] = fw.controller_view()["wmax"]
+                next_w_at += 30.0
+    wall = time.perf_counter() - wall0
+    sim_s = t_unstable if unstable and t_unstable is not None else cfg.duration
+    trace = trace[:rows]
+    view = _ControllerView(fw)
+    summary = summarise(cfg, cp, qp, trace, view, sim_s, wall, unstable, t_unstable, w_at)  # type: ignore[arg-type]
+    summary["jit_s"] = jit_s
+    rep = fw.report()
+    summary["fw"] = rep
+    summary["lockstep"] = {
+        "frames": lock.frames, "unanswered": lock.unanswered, "mismatched": lock.mismatched}
+    summary["config"]["firmware"] = fw.cfg.to_dict()
+    summary["config"]["sensors"] = {"mode": sensors.mode}
+    return summary, trace
+
+
+class _ControllerView:
+    """What `summarise` asks of a controller, from the firmware."""
+
+    def __init__(self, fw: Firmware) -> None:
+        self.fw = fw
+
+    def max_abs_w(self) -> list[float]:
+        return self.fw.controller_view()["wmax"]
+
+    def max_abs_p(self) -> list[float]:
+        return self.fw.controller_view()["pmax"]
+
+    def cells(self) -> list[dict[str, int]]:
+        return self.fw.cells()
+
+
+def _warm_firmware(cfg: RunConfig) -> None:
+    """Compile (or load) the firmware's kernels before the clock starts."""
+    from firmware_model.controller_fx import FxController, quantise_measurement
+
+    c = FxController(cfg.controller_params().with_(adapt="alt"))
+    c.step(quantise_measurement([0.0] * 12), 0)
+    c = FxController(cfg.controller_params().with_(adapt="emod"))
+    c.step(quantise_measurement([0.0] * 12), 0)

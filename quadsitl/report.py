@@ -1,0 +1,33 @@
+"""The firmware resource report in words: RAM per item, CPU per task, load against the 20 ms tick."""
+
+from __future__ import annotations
+
+from typing import Any
+
+
+def format_fw_report(fw: dict[str, Any], preset: str, cells: list[dict[str, int]]) -> str:
+    ram = fw["ram"]
+    head = f"MC9S12XDP512 at {fw['bus_hz'] / 1e6:g} MHz, preset {preset}, {fw['arith']}-point controller"
+    lines = [head, "",
+             f"RAM {fw['ram_bytes']} of {fw['ram_limit_bytes']} bytes "
+             f"({fw['ram_bytes'] / fw['ram_limit_bytes'] * 100:.1f}%), {fw['ram_free_bytes']} bytes free"]
+    for k, v in ram.items():
+        if k not in ("total", "per_slot_bits"):
+            lines.append(f"  {k:<20} {v:>7} bytes")
+    lines.append(f"  (a CMAC slot is {ram['per_slot_bits']} bits: 32-bit w and p, 16-bit tag, shared bit)")
+    used = ", ".join(f"{c['used']}/{c['size']}" for c in cells)
+    lines += [f"  cells used per channel: {used}", ""]
+    budget = fw["tick_cycles_budget"]
+    lines.append(f"CPU per 20 ms tick ({budget:.0f} cycles): worst {fw['cpu_load_max'] * 100:.2f}%, "
+                 f"mean {fw['cpu_load_mean'] * 100:.2f}%; "
+                 f"{100 - fw['cpu_load_max'] * 100:.1f}% left at worst")
+    lines.append(f"  {'task':<10} {'runs':>7} {'worst cycles':>13} {'mean cycles':>12} "
+                 f"{'worst % of tick':>16}")
+    for task, t in fw["tasks"].items():
+        lines.append(f"  {task:<10} {t['runs']:>7} {t['cycles_worst']:>13} {t['cycles_mean']:>12.0f} "
+                     f"{t['cycles_worst'] / budget * 100:>15.2f}%")
+    lines += ["", f"overflows (saturations counted): {fw['overflows']}; "
+              f"ATD inputs clipped: {fw['atd_clipped']}"]
+    if fw.get("cycles_note"):
+        lines.append(fw["cycles_note"])
+    return "\n".join(lines)

@@ -1,0 +1,355 @@
+"""The vehicle a lockstep harness drives: plant + four ESCs/motors + battery + sensors, on one time grid.
+
+The sim is the time master. The harness sets the ESC pulse widths (`set_pulses`, zero-order hold from a
+given time), integrates (`advance`), then samples the ATD voltages (`adc_voltages`) and the position fix
+(`position_fix`). All events (new pulses, the payload change, the fix sampling instants) fall on the
+physics-step grid t = k dt, so a run is the same whatever the harness's frame length.
+
+Speed: one compiled kernel (`_run`) does n RK4 steps of the plant's `sim.plant._deriv` with the motor lag
+and the battery updated per step; Python is entered only at events and frames. Motor lag: exact first-order
+update of W per step with W_ss held, the plant sees the step mean of W^2 (see sim/esc.py). Battery: the bus
+voltage and current solved from the rotor speeds at each step start, the SoC integrated by the left-point
+rule (it changes by ~1e-6 per step). Numba's cache keys on this file only: after editing plant.py, esc.py
+or battery.py, the tests comparing this kernel with `Plant` and the stand-alone models catch a stale cache
+(remove sim/__pycache__/vehicle.*.nb* to rebuild).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+
+import numpy as np
+from numba import njit
+
+from sim.battery import BatteryParams, _bus, _ocv_cell
+from sim.disturbance import Disturbance, Payload
+from sim.esc import EscParams, _motor_step, _w_ss, lag_coeffs
+from sim.params import QuadParams
+from sim.plant import Plant, _deriv
+from sim.sensors import N_ADC, Accel, Fix, Gyro, PositionFix, SensorParams, specific_force
+
+# layout of the packed motor/battery constants handed to the kernel
+_KM, _A, _C1, _C2, _WMAX, _ETA, _IAV, _RTOT, _CAP, _CELLS = range(10)
+# layout of the battery state array: state of charge, terminal volts, current, charge drawn (C)
+_SOC, _VOLT, _AMP, _CHARGE = range(4)
+# the vehicle's one work array (fewer arguments = cheaper calls into the kernel, ~0.15 us each):
+# plant state, rotor speeds, W^2, plant derivative, battery state, throttles
+_WX, _WW, _WW2, _WXD, _WBAT, _WTHR, _WEND = 0, 12, 16, 20, 32, 36, 40
+_NMC = 10  # the constants array: motor/battery constants, table length, SoC column, OCV column
+
+
+@njit(cache=True)
+def _run(
+    x: np.ndarray, w: np.ndarray, w2: np.ndarray, xdot: np.ndarray, bat: np.ndarray, thr: np.ndarray,
+    prm: np.ndarray, dist: np.ndarray, mc: np.ndarray, soc_tab: np.ndarray, ocv_tab: np.ndarray,
+    k0: int, n: int, dt: float,
+) -> None:
+    """n physics steps from step k0, in place: plant state x, rotor speeds w, battery bat; on return w2 holds
+    W^2 now and xdot the plant derivative now (what the accelerometers need). n = 0 only refreshes these."""
+    km, a, c1, c2, wmax = mc[_KM], mc[_A], mc[_C1], mc[_C2], mc[_WMAX]
+    eta, iav, rtot, cap, cells = mc[_ETA], mc[_IAV], mc[_RTOT], mc[_CAP], mc[_CELLS]
+    drag = prm[1]
+    soc, v, cur, q = bat[_SOC], bat[_VOLT], bat[_AMP], bat[_CHARGE]
+    wn = np.empty(4)
+    tmp = np.empty(12)
+    h2, h6 = 0.5 * dt, dt / 6.0
+    for i in range(n):
+        t = (k0 + i) * dt
+        for j in range(4):
+            wn[j], w2[j] = _motor_step(w[j], _w_ss(thr[j], v, km, wmax), a, c1, c2)
+        k1 = _deriv(x, t, w2, prm, dist)
+        for m in range(12):
+            tmp[m] = x[m] + h2 * k1[m]
+        k2 = _deriv(tmp, t + h2, w2, prm, dist)
+        for m in range(12):
+            tmp[m] = x[m] + h2 * k2[m]
+        k3 = _deriv(tmp, t + h2, w2, prm, dist)
+        for m in range(12):
+            tmp[m] = x[m] + dt * k3[m]
+        k4 = _deriv(tmp, t + dt, w2, prm, dist)
+        for m in range(12):
+            x[m] += h6 * (k1[m] + 2.0 * k2[m] + 2.0 * k3[m] + k4[m])
+        q += cur * dt
+        soc = min(1.0, max(0.0, soc - cur * dt / cap))
+        for j in range(4):
+            w[j] = wn[j]
+        p_mech = drag * (w[0] ** 3 + w[1] ** 3 + w[2] ** 3 + w[3] ** 3)
+        v, cur = _bus(cells * _ocv_cell(soc, soc_tab, ocv_tab), rtot, p_mech / eta, iav)
+    if n == 0:  # initial state or a parameter change: solve the bus for the present speeds
+        p_mech = drag * (w[0] ** 3 + w[1] ** 3 + w[2] ** 3 + w[3] ** 3)
+        v, cur = _bus(cells * _ocv_cell(soc, soc_tab, ocv_tab), rtot, p_mech / eta, iav)
+    for j in range(4):
+        w2[j] = w[j] * w[j]
+    d = _deriv(x, (k0 + n) * dt, w2, prm, dist)
+    for m in range(12):
+        xdot[m] = d[m]
+    bat[_SOC], bat[_VOLT], bat[_AMP], bat[_CHARGE] = soc, v, cur, q
+
+
+@njit(cache=True)
+def _run_packed(work: np.ndarray, prm: np.ndarray, dist: np.ndarray, cst: np.ndarray, k0: int, n: int,
+                dt: float) -> None:
+    """`_run` on the vehicle's packed work and constants arrays (views, no copies)."""
+    nt = int(cst[_NMC])
+    _run(work[_WX:_WW], work[_WW:_WW2], work[_WW2:_WXD], work[_WXD:_WBAT], work[_WBAT:_WTHR],
+         work[_WTHR:_WEND], prm, dist, cst[:_NMC], cst[_NMC + 1:_NMC + 1 + nt],
+         cst[_NMC + 1 + nt:_NMC + 1 + 2 * nt], k0, n, dt)
+
+
+def _finite_floats(values: Sequence[float], n: int, what: str) -> list[float]:
+    try:
+        out = [float(v) for v in values]
+    except (TypeError, ValueError) as e:
+        raise ValueError(f"{what} must be a sequence of {n} numbers, got {values!r}") from e
+    if len(out) != n:
+        raise ValueError(f"{what} needs {n} values, got {len(out)}")
+    bad = [v for v in out if not math.isfinite(v)]
+    if bad:
+        raise ValueError(f"{what} must be finite, got {out}")
+    return out
+
+
+class Vehicle:
+    """Plant + ESCs/motors + battery + sensors on the physics-step grid; the sim's side of the lockstep."""
+
+    def __init__(
+        self,
+        params: QuadParams | None = None,
+        disturbance: Disturbance | None = None,
+        payload: Payload | None = None,
+        sensors: SensorParams | None = None,
+        esc: EscParams | None = None,
+        battery: BatteryParams | None = None,
+        dt: float = 1e-3,
+        x0: Sequence[float] | np.ndarray | None = None,
+        seed: int = 0,
+        w0: float | Sequence[float] = 0.0,
+    ) -> None:
+        if not (math.isfinite(dt) and dt > 0.0):
+            raise ValueError(f"physics step must be positive, got {dt}")
+        x_init = None if x0 is None else np.array(_finite_floats(list(x0), 12, "initial state x0"))
+        if np.ndim(w0) == 0:
+            w_init = [float(w0)] * 4  # type: ignore[arg-type]
+        else:
+            w_init = _finite_floats(w0, 4, "initial speeds w0")  # type: ignore[arg-type]
+        if not all(math.isfinite(w) and w >= 0.0 for w in w_init):
+            raise ValueError(f"initial rotor speeds must be finite and >= 0 rad/s, got {w_init}")
+        # the Plant holds params, disturbance and payload and is there for inspection; the kernel integrates
+        self.plant = Plant(params, disturbance, payload, dt, x_init)
+        self.params = self.plant.params
+        self.sensor_params = sensors or SensorParams()
+        self.esc = esc or EscParams()
+        self.battery_params = battery or BatteryParams()
+        self.dt = dt
+        ideal = self.sensor_params.is_ideal
+        s_gyro, s_accel, s_fix = np.random.SeedSequence(seed).spawn(3)
+        self.gyro = Gyro(self.sensor_params.gyro, ideal, s_gyro)
+        self.accel = Accel(self.sensor_params.accel, ideal, s_accel)
+        self.fix = PositionFix(self.sensor_params.fix, ideal, dt, s_fix)
+        self._divider_ratio = self.sensor_params.divider.ratio
+        self._g = self.params.g
+
+        bp = self.battery_params
+        a, c1, c2 = lag_coeffs(dt, self.esc.tau_m_s)
+        soc_tab, ocv_tab = bp.tables()
+        self._cst = np.concatenate([
+            [self.esc.km_rad_s_per_v, a, c1, c2, self.params.w_max, self.esc.eta, self.esc.i_avionics_a,
+             bp.r_total_ohm, bp.capacity_c, float(bp.cells), float(len(soc_tab))], soc_tab, ocv_tab])
+        self._work = np.zeros(_WEND)
+        self._work[_WX:_WW] = self.plant.x
+        self._work[_WW:_WW2] = w_init
+        self._work[_WBAT + _SOC] = bp.soc0
+        # views into the work array: the kernel updates them in place, the Plant sees its state and W^2
+        self._x = self.plant.x = self._work[_WX:_WW]
+        self._w = self._work[_WW:_WW2]
+        self._w2 = self.plant.w2 = self._work[_WW2:_WXD]
+        self._xdot = self._work[_WXD:_WBAT]
+        self._bat = self._work[_WBAT:_WTHR]
+        self._thr = self._work[_WTHR:_WEND]
+        self._pulses = (self.esc.pulse_min_us,) * 4
+        self._k = 0
+        self._pending: list[tuple[int, tuple[float, float, float, float], list[float]]] = []
+        pl = self.plant.payload
+        self._k_payload: int | None = max(0, round(pl.t_s / dt)) if pl.mass_kg != 0.0 else None
+        self._prm, self._dist = self.plant._prm, self.plant._dist  # payload changes _prm in place
+        self._next_event = 0
+        self._adc = [0.0] * N_ADC
+        self._adc_k: int | None = None  # step of the previous ATD sample
+        self._held_h: float | None = None  # its frame length if it was a held sample
+        self._t_held = 0.0  # time spent held still, s (the sensors' clock ran on)
+        self._integrate(0)
+        self._events()
+
+    # ----------------------------------------------------------------------------------- the harness
+    def set_pulses(self, pulse_us: Sequence[float], t_apply: float) -> None:
+        """The four ESC pulse widths (us), in force from sim time t_apply (rounded to the step grid, not
+        before now) until the next command. A command supersedes any pending one due at or after it."""
+        vals = _finite_floats(pulse_us, 4, "ESC pulse widths")
+        if not math.isfinite(t_apply):
+            raise ValueError(f"t_apply must be finite, got {t_apply}")
+        k = round(t_apply / self.dt)
+        if k < self._k:
+            raise ValueError(f"t_apply {t_apply} s is before now ({self.t} s): pulses cannot act in the past")
+        thr = [self.esc.throttle(v) for v in vals]
+        self._pending = [c for c in self._pending if c[0] < k]
+        self._pending.append((k, (vals[0], vals[1], vals[2], vals[3]), thr))
+        if k == self._k:
+            self._apply_pulses()
+        self._schedule()
+
+    def advance(self, t_end: float) -> None:
+        """Integrate plant, motors and battery to t_end (rounded to the step grid), stopping at events."""
+        if not math.isfinite(t_end):
+            raise ValueError(f"t_end must be finite, got {t_end}")
+        k_end = round(t_end / self.dt)
+        if k_end < self._k:
+            raise ValueError(f"cannot advance backwards: t_end {t_end} s is before now ({self.t} s)")
+        dt = self.dt
+        while self._k < k_end:
+            nxt = self._next_event if self._next_event < k_end else k_end
+            _run_packed(self._work, self._prm, self._dist, self._cst, self._k, nxt - self._k, dt)
+            self._k = nxt
+            if nxt == self._next_event:
+                self._events()
+        self.plant.t = self._k * dt
+
+    def adc_voltages(self) -> list[float]:
+        """The 16 ATD input voltages now, in `sim.sensors.ADC_CHANNELS` order. Each call at a new time is one
+        sampling instant (noise drawn, filters stepped by the time since the last one); a second call at the
+        same time returns the same sample."""
+        k = self._k
+        if k == self._adc_k:
+            if self._held_h is None:
+                return self._adc.copy()
+            h = self._held_h  # the first sample after a hold: one more frame of the same length
+        elif self._adc_k is None:
+            h = self.sensor_params.first_sample_dt_s
+        else:
+            h = (k - self._adc_k) * self.dt
+        self._adc_k, self._held_h = k, None
+        x, a = self._x.tolist(), self._xdot.tolist()
+        return self._sample(h, x[9], x[10], x[11], a[3], a[4], a[5], x)
+
+    def held_adc_voltages(self, h: float) -> list[float]:
+        """A sampling instant h seconds after the previous one while the aircraft is held still (on the
+        stand before release, while the firmware calibrates its gyros): the plant's clock and state do not
+        move, the gyros read zero rate, the accelerometers gravity alone (a_w = 0) at the present attitude.
+        The parts' power-on clock (warm-up, bias drift) runs on through the hold."""
+        if not (math.isfinite(h) and h > 0.0):
+            raise ValueError(f"the time since the previous sample must be positive, got {h} s")
+        self._t_held += h
+        self._adc_k, self._held_h = self._k, h
+        return self._sample(h, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, self._x.tolist())
+
+    def _sample(self, h: float, p: float, q: float, r: float, ax: float, ay: float, az: float,
+                x: list[float]) -> list[float]:
+        out = self._adc
+        t_on = self._k * self.dt + self._t_held  # the sensors' power-on clock
+        self.gyro.sample_into(out, 0, t_on, h, p, q, r, 3)
+        fx, fy, fz = specific_force(ax, ay, az, x[6], x[7], x[8], self._g)
+        self.accel.sample_into(out, 6, h, fx, fy, fz)
+        out[9] = self._bat.item(_VOLT) * self._divider_ratio
+        return out.copy()
+
+    def position_fix(self) -> Fix | None:
+        """The newest position fix available now (after its latency), None before the first arrives."""
+        return self.fix.latest(self._k)
+
+    # ------------------------------------------------------------------------------------- read-outs
+    @property
+    def t(self) -> float:
+        return self._k * self.dt
+
+    @property
+    def step_index(self) -> int:
+        return self._k
+
+    @property
+    def state(self) -> np.ndarray:
+        """Plant state (12, paper frame), a copy."""
+        return self._x.copy()
+
+    @property
+    def W(self) -> np.ndarray:
+        """Rotor speeds, rad/s, a copy."""
+        return self._w.copy()
+
+    @property
+    def pulses(self) -> tuple[float, float, float, float]:
+        """The pulse widths in force now, us."""
+        return self._pulses
+
+    @property
+    def throttles(self) -> tuple[float, float, float, float]:
+        t = self._thr
+        return (t.item(0), t.item(1), t.item(2), t.item(3))
+
+    @property
+    def battery_voltage(self) -> float:
+        return float(self._bat[_VOLT])
+
+    @property
+    def current(self) -> float:
+        return float(self._bat[_AMP])
+
+    @property
+    def soc(self) -> float:
+        return float(self._bat[_SOC])
+
+    @property
+    def charge_drawn_c(self) -> float:
+        return float(self._bat[_CHARGE])
+
+    @property
+    def battery_empty(self) -> bool:
+        bp = self.battery_params
+        return self.soc <= 0.0 or self.battery_voltage < bp.cells * bp.cutoff_v_per_cell
+
+    @property
+    def mass(self) -> float:
+        return self.plant.mass
+
+    def derivative(self) -> np.ndarray:
+        """The plant's state derivative now (motors' W^2 now), a copy."""
+        return self._xdot.copy()
+
+    def specific_force(self) -> tuple[float, float, float]:
+        """True specific force in body axes now, m/s^2 (what ideal accelerometers measure)."""
+        x, a = self._x, self._xdot
+        return specific_force(a.item(3), a.item(4), a.item(5), x.item(6), x.item(7), x.item(8), self._g)
+
+    # -------------------------------------------------------------------------------------- internals
+    def _integrate(self, n: int) -> None:
+        _run_packed(self._work, self._prm, self._dist, self._cst, self._k, n, self.dt)
+
+    def _apply_pulses(self) -> None:
+        while self._pending and self._pending[0][0] <= self._k:
+            _, self._pulses, thr = self._pending.pop(0)
+            for j in range(4):
+                self._thr[j] = thr[j]
+
+    def _events(self) -> None:
+        """Whatever is due at the present step: new pulses, the payload, a fix sample."""
+        k = self._k
+        if self._pending and self._pending[0][0] <= k:
+            self._apply_pulses()
+        if self._k_payload is not None and k >= self._k_payload:
+            p = self.plant
+            p._prm[6] = p.params.m + p.payload.mass_kg
+            p._payload_applied = True
+            self._k_payload = None
+            self._integrate(0)  # the accelerometers feel the new mass from now
+        if k >= self.fix.next_step:
+            x = self._x
+            self.fix.take(k, float(x[0]), float(x[1]), float(x[2]), float(x[8]))
+        self._schedule()
+
+    def _schedule(self) -> None:
+        """The next step at which something happens (pulses, payload, fix sample)."""
+        nxt = self.fix.next_step
+        if self._pending and self._pending[0][0] < nxt:
+            nxt = self._pending[0][0]
+        if self._k_payload is not None and self._k_payload < nxt:
+            nxt = self._k_payload
+        self._next_event = nxt
