@@ -49,12 +49,24 @@ class Atd:
         v = min(max(volts, self.vrl), self.vrh)
         return min(FULL_SCALE, math.floor(STEPS * (v - self.vrl) / (self.vrh - self.vrl) + 0.5))
 
-    def convert(self, volts: Sequence[float]) -> list[int]:
-        """A conversion sequence over all sixteen channels into the result registers."""
+    def convert(self, volts: Sequence[float], length: int = CHANNELS) -> list[int]:
+        """A conversion sequence of `length` channels from AN0 into the result registers (ATDCTL3's
+        sequence length; the transfer function of `code`, inlined: this runs at 200 Hz per channel)."""
         if len(volts) != CHANNELS:
             raise ValueError(f"the ATD samples {CHANNELS} channels, got {len(volts)} voltages")
-        self.results = [self.code(v) for v in volts]
-        return self.results
+        if not (1 <= length <= CHANNELS):
+            raise ValueError(f"a conversion sequence is 1 to {CHANNELS} channels long, got {length}")
+        lo, hi = self.vrl, self.vrh
+        k = STEPS / (hi - lo)
+        out = self.results
+        for i in range(length):
+            v = volts[i]
+            if lo <= v <= hi:
+                c = int(k * (v - lo) + 0.5)
+                out[i] = c if c < FULL_SCALE else FULL_SCALE
+            else:
+                out[i] = self.code(v)
+        return out
 
     def read(self, name: str) -> int:
         return self.results[CHANNEL_MAP[name]]

@@ -403,6 +403,17 @@ def _extrapolate(ref: np.ndarray, t: int, t2h: int, out: np.ndarray, ctr: np.nda
         out[k + 2] = ref[k + 2]
 
 
+@njit(cache=True)
+def _max_abs_used(arr: np.ndarray, tags: np.ndarray) -> np.ndarray:
+    """max |weight| over the allocated slots of each channel (a debug read-out: no cycles charged)."""
+    out = np.zeros(arr.shape[0], dtype=np.int64)
+    for i in range(arr.shape[0]):
+        for s in range(arr.shape[1]):
+            if tags[i, s] != 0 and abs(arr[i, s]) > out[i]:
+                out[i] = abs(arr[i, s])
+    return out
+
+
 def _g(x: float) -> int:
     return QFormat(G_FRAC, 32).from_float(x)
 
@@ -468,6 +479,8 @@ class FxController:
         self.tick = 0
         dt = 1.0 / params.f_inner
         self._age = [(_g(k * dt), _g(0.5 * (k * dt) ** 2)) for k in range(params.outer_ratio)]
+        self._sp_key: tuple[float, ...] = ()
+        self._spv = np.zeros(5, dtype=np.int64)
         self._tol = QFormat(F_ANG).from_float(params.orient_tol)
         self._tol_rate = QFormat(F_RATE).from_float(10 * params.orient_tol)
 
@@ -551,9 +564,12 @@ class FxController:
             _extrapolate(self.ref, t, t2h, self.ref_now, ctr)
         else:
             self.ref_now[:] = self.ref
-        spv = np.array([_g(sp.x), _g(sp.y), _g(sp.z), _g(sp.heading), _g(prm.orient_yaw_step)],
-                       dtype=np.int64)
-        _inner(m, wr, self.ref_now, spv, self.mode == ORIENT, self.origin, self.K, self.idx, self.n_in,
+        key = (sp.x, sp.y, sp.z, sp.heading)
+        if key != self._sp_key:  # the setpoint in G, converted when it changes
+            self._sp_key = key
+            self._spv = np.array([_g(sp.x), _g(sp.y), _g(sp.z), _g(sp.heading), _g(prm.orient_yaw_step)],
+                                 dtype=np.int64)
+        _inner(m, wr, self.ref_now, self._spv, self.mode == ORIENT, self.origin, self.K, self.idx, self.n_in,
                self.invw, self.qsh, self.offs, self.w, self.pw, self.tags, self.shared, self.n_alloc,
                self.slots, self.gam, self.graw, self.mask, self.sig, self.z, self.c, self.tau, self.u, ctr)
         self.tick += 1
@@ -579,11 +595,8 @@ class FxController:
         return [arr[i] / float(1 << F_W[i]) for i in range(4)]
 
     def _max_abs(self, arr: np.ndarray) -> list[float]:
-        out = []
-        for i in range(4):
-            used = self.tags[i] != 0
-            out.append(float(np.max(np.abs(arr[i][used]))) / (1 << F_W[i]) if used.any() else 0.0)
-        return out
+        m = _max_abs_used(arr, self.tags)
+        return [float(m[i]) / (1 << F_W[i]) for i in range(4)]
 
     def max_abs_w(self) -> list[float]:
         return self._max_abs(self.w)

@@ -26,8 +26,6 @@ from firmware_model.controller_fx import F_U, F_WR, MEAS_FRAC, FxController
 from firmware_model.estimator import Estimator, EstimatorParams
 from firmware_model.fixedpoint import (
     N_COUNTERS,
-    OP_ADD,
-    OP_LOAD,
     OP_STORE,
     add32,
     charge,
@@ -43,6 +41,9 @@ from firmware_model.timer import Pit
 from harness.frames import ActuatorFrame, SensorFrame
 
 TASKS = ("atd", "estimator", "outer", "inner", "mixer")
+_DTY = ("PWMDTY01", "PWMDTY23", "PWMDTY45", "PWMDTY67")
+ATD_SEQUENCE = 10  # ATDCTL3 sequence length: AN0..AN9, the wired channels (AN10-15 are spare)
+ATD_ISR_CYCLES = 10 * (3 + 2 + 2 + 3) + 12  # ten channels: load, add, add with carry, store; entry, RTI
 
 
 @dataclass(frozen=True)
@@ -165,8 +166,12 @@ class Firmware:
         self.booted_us: int | None = None
         self.armed = False
         self.now_us = -1
-        self.acc = np.zeros(16, dtype=np.int64)
+        self._acc_py = [0] * 10  # AN0..AN9 sums of the tick's samples
         self.n_acc = 0
+        # what the answer frames carry: the PWM outputs as they will be on the pins from apply_us
+        self._pins: tuple[int, int, int, int] = (0, 0, 0, 0)
+        self._period: tuple[int, int, int, int] = (0, 0, 0, 0)
+        self._clock: tuple[float, float, float, float] = (1.0, 1.0, 1.0, 1.0)
         self.last_fix_seq = 0
         self.fix_g = np.zeros(4, dtype=np.int64)
         self.duty = np.zeros(4, dtype=np.int64)
@@ -185,16 +190,13 @@ class Firmware:
         if self.booted_us is None:
             self._boot(t)
         self.now_us = t
-        self.pwm.advance(t)
-        c0 = int(self.ctr[0])
-        codes = self.atd.convert(frame.volts)
+        codes = self.atd.convert(frame.volts, ATD_SEQUENCE)
+        acc = self._acc_py
         for i in range(10):
-            self.acc[i] += codes[i]
-        charge(self.ctr, OP_LOAD, 10)
-        charge(self.ctr, OP_ADD, 20)
-        charge(self.ctr, OP_STORE, 10)
+            acc[i] += codes[i]
+        # the ATD sequence-complete ISR: ten result loads, adds with carry, stores
+        self.ctr[0] += ATD_ISR_CYCLES
         self.n_acc += 1
-        self.stats.add("atd", int(self.ctr[0]) - c0)
         if frame.fix_seq != self.last_fix_seq:
             self._new_fix = True
             self.last_fix_seq = frame.fix_seq
@@ -205,27 +207,28 @@ class Firmware:
             if self.n_acc == self.cfg.samples_per_tick:
                 self._tick(t)
             else:  # the tick at boot has one sample: discard it, so every sum has four
-                self.acc[:] = 0
+                self._acc_py = [0] * 10
                 self.n_acc = 0
-        regs = self.pwm.registers(t)
-        return ActuatorFrame(
-            frame.seq, t, tuple(regs.duty), tuple(regs.period), tuple(regs.clock_hz),  # type: ignore[arg-type]
-            self.apply_us)
+        return ActuatorFrame(frame.seq, t, self._pins, self._period, self._clock, self.apply_us)
 
     _new_fix = False
 
     def _boot(self, t: int) -> None:
         self.booted_us = t
-        self.esc.configure_esc(self.cfg.pwm_hz, self.cfg.pwm_prescaler_exp, self.cfg.pulse_min_us,
-                               self.cfg.pulse_max_us, t_us=t)
+        esc = self.esc.configure_esc(self.cfg.pwm_hz, self.cfg.pwm_prescaler_exp, self.cfg.pulse_min_us,
+                                     self.cfg.pulse_max_us, t_us=t)
+        self._pins_from_registers(t)
+        self._period = (esc.period_counts,) * 4
+        self._clock = (esc.clock_hz,) * 4
         self.pit.enable(t, phase_us=-self.tick_us)  # tick 0 at boot: the tick grid starts at the boot time
 
     def _tick(self, t: int) -> None:
         c_start = int(self.ctr[0])
-        a = self.acc
-        gyro4, temp4, acc4 = a[0:3].copy(), a[3:6].copy(), a[6:9].copy()
+        self.stats.add("atd", ATD_ISR_CYCLES)  # the same fixed cost every sample: booked once per tick
+        a = np.array(self._acc_py, dtype=np.int64)
+        gyro4, temp4, acc4 = a[0:3], a[3:6], a[6:9]
         batt4 = int(a[9])
-        self.acc[:] = 0
+        self._acc_py = [0] * 10
         self.n_acc = 0
         assert self.booted_us is not None
         if not self.armed:
@@ -263,14 +266,21 @@ class Firmware:
             duty, wr = _mix_float(self._u_float, kmv_q6 / 64.0, span, lo)
             self.duty[:] = duty
             self.wr_q6 = round(wr * (1 << F_WR))
+        d = [int(v) for v in self.duty]
         for k in range(4):
-            self.pwm.write_reg(f"PWMDTY{('01', '23', '45', '67')[k]}", int(self.duty[k]), t)
+            self.pwm.write_reg(_DTY[k], d[k], t)
+        self._pins = (d[0], d[1], d[2], d[3])  # what read_reg returns: the buffer, on the pins next period
         c3 = int(self.ctr[0])
         self.stats.add("mixer", c3 - c2)
         cycles = c3 - c_start
         self.stats.add_tick(cycles)
         write_us = t + math.ceil(cycles * 1e6 / cfg.bus_hz)
         self.apply_us = self.pwm.next_latch_us(0, write_us)
+
+    def _pins_from_registers(self, t: int) -> None:
+        """The duty registers just written: on the pins from the next period start (double buffering)."""
+        d = [self.pwm.read_reg(_DTY[k], t) for k in range(4)]
+        self._pins = (d[0], d[1], d[2], d[3])
 
     def _controller_tick(self) -> int:
         if self.fx is not None:

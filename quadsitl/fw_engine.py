@@ -10,6 +10,7 @@ time 0 is the release, with the rotors at the hover speed, as the ideal engine s
 from __future__ import annotations
 
 import time
+from dataclasses import replace
 from typing import Any
 
 import numpy as np
@@ -37,6 +38,13 @@ def firmware_config(cfg: RunConfig, sensors: SensorParams) -> FirmwareConfig:
 
 def run_firmware(cfg: RunConfig) -> tuple[dict[str, Any], np.ndarray]:
     """Fly one run through the firmware; return (summary with `fw`, trace with FW_TRACE_COLUMNS)."""
+    jit0 = time.perf_counter()
+    warm_up()
+    _fly(replace(cfg, duration=0.1, boot_s=0.04, payload_kg=0.0), 0.0)  # load every kernel first
+    return _fly(cfg, time.perf_counter() - jit0)
+
+
+def _fly(cfg: RunConfig, jit_s: float) -> tuple[dict[str, Any], np.ndarray]:
     sensors = SensorParams.ideal() if cfg.sensors == "ideal" else SensorParams()
     fw = Firmware(firmware_config(cfg, sensors))
     cp = fw.cfg.controller
@@ -59,13 +67,10 @@ def run_firmware(cfg: RunConfig) -> tuple[dict[str, Any], np.ndarray]:
     unstable, t_unstable = False, None
     w_at: dict[str, list[float]] = {}
     next_w_at = 30.0
-    jit0 = time.perf_counter()
-    warm_up()
-    _warm_firmware(cfg)
-    jit_s = time.perf_counter() - jit0
     wall0 = time.perf_counter()
     boot_us = boot_frames * FRAME_US
     t = 0.0
+    last: tuple[tuple[int, ...], int] = ((), -1)
     for k in range(n_frames):
         t_us = k * FRAME_US
         flying = k >= boot_frames
@@ -73,8 +78,9 @@ def run_firmware(cfg: RunConfig) -> tuple[dict[str, Any], np.ndarray]:
             t = (t_us - boot_us) / 1e6
             vehicle.advance(t)
             s = vehicle.state
-            if (not np.all(np.isfinite(s)) or abs(s[6]) > ANGLE_LIMIT or abs(s[7]) > ANGLE_LIMIT
-                    or max(abs(s[0]), abs(s[1]), abs(s[2])) > POSITION_LIMIT):
+            # NaN fails every comparison: written so that a NaN state counts as lost
+            if not (abs(s[6]) <= ANGLE_LIMIT and abs(s[7]) <= ANGLE_LIMIT and abs(s[0]) <= POSITION_LIMIT
+                    and abs(s[1]) <= POSITION_LIMIT and abs(s[2]) <= POSITION_LIMIT):
                 unstable, t_unstable = True, t
                 break
             volts = vehicle.adc_voltages()
@@ -86,7 +92,9 @@ def run_firmware(cfg: RunConfig) -> tuple[dict[str, Any], np.ndarray]:
         if ans is None:
             raise RuntimeError("the firmware did not answer a frame in process")
         if flying and fw.armed:
-            vehicle.set_pulses(ans.pulses_us(), max(t, (ans.apply_us - boot_us) / 1e6))
+            if (ans.duty, ans.apply_us) != last:  # new values on the pins
+                vehicle.set_pulses(ans.pulses_us(), max(t, (ans.apply_us - boot_us) / 1e6))
+                last = (ans.duty, ans.apply_us)
             if (k - boot_frames) % every == 0:
                 v = fw.controller_view()
                 s = vehicle.state
@@ -132,13 +140,3 @@ class _ControllerView:
 
     def cells(self) -> list[dict[str, int]]:
         return self.fw.cells()
-
-
-def _warm_firmware(cfg: RunConfig) -> None:
-    """Compile (or load) the firmware's kernels before the clock starts."""
-    from firmware_model.controller_fx import FxController, quantise_measurement
-
-    c = FxController(cfg.controller_params().with_(adapt="alt"))
-    c.step(quantise_measurement([0.0] * 12), 0)
-    c = FxController(cfg.controller_params().with_(adapt="emod"))
-    c.step(quantise_measurement([0.0] * 12), 0)
