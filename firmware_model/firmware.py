@@ -40,7 +40,7 @@ from firmware_model.resources import RAM_BYTES, ram_budget
 from firmware_model.timer import Pit
 from harness.frames import ActuatorFrame, SensorFrame
 
-TASKS = ("atd", "estimator", "outer", "inner", "mixer")
+TASKS = ("atd", "estimator", "outer+inner", "inner", "mixer")
 _DTY = ("PWMDTY01", "PWMDTY23", "PWMDTY45", "PWMDTY67")
 ATD_SEQUENCE = 10  # ATDCTL3 sequence length: AN0..AN9, the wired channels (AN10-15 are spare)
 ATD_ISR_CYCLES = 10 * (3 + 2 + 2 + 3) + 12  # ten channels: load, add, add with carry, store; entry, RTI
@@ -255,9 +255,8 @@ class Firmware:
         else:
             u = self._float_step(m)
         c2 = int(self.ctr[0])
-        # the outer loop's share is not separable in the fixed kernels' counter: book the tick's controller
-        # cycles to "inner", and to "outer" the difference of outer ticks over the others (see report)
-        self.stats.add("outer" if outer_due else "inner", c2 - c1)
+        # a tick that runs the outer loop runs the inner loop after it: booked together as "outer+inner"
+        self.stats.add("outer+inner" if outer_due else "inner", c2 - c1)
         kmv_q6 = scale(vq10, self._km[0], self._km[1] + 10 - 6, self.ctr)
         kmv_q6 = min(max(kmv_q6, 1), 0xFFFF)
         if self.fx is not None:

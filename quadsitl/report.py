@@ -21,10 +21,10 @@ def format_fw_report(fw: dict[str, Any], preset: str, cells: list[dict[str, int]
     lines.append(f"CPU per 20 ms tick ({budget:.0f} cycles): worst {fw['cpu_load_max'] * 100:.2f}%, "
                  f"mean {fw['cpu_load_mean'] * 100:.2f}%; "
                  f"{100 - fw['cpu_load_max'] * 100:.1f}% left at worst")
-    lines.append(f"  {'task':<10} {'runs':>7} {'worst cycles':>13} {'mean cycles':>12} "
+    lines.append(f"  {'task':<12} {'runs':>7} {'worst cycles':>13} {'mean cycles':>12} "
                  f"{'worst % of tick':>16}")
     for task, t in fw["tasks"].items():
-        lines.append(f"  {task:<10} {t['runs']:>7} {t['cycles_worst']:>13} {t['cycles_mean']:>12.0f} "
+        lines.append(f"  {task:<12} {t['runs']:>7} {t['cycles_worst']:>13} {t['cycles_mean']:>12.0f} "
                      f"{t['cycles_worst'] / budget * 100:>15.2f}%")
     lines += ["", f"overflows (saturations counted): {fw['overflows']}; "
               f"ATD inputs clipped: {fw['atd_clipped']}"]

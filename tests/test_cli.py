@@ -69,3 +69,27 @@ def test_bad_options_get_a_clear_error(args: list[str], needle: str, tmp_path: P
     assert p.returncode == 2
     assert needle in p.stderr
     assert "Traceback" not in p.stderr
+
+
+def test_run_on_the_firmware_engine_writes_the_fw_block_and_raw_columns(tmp_path: Path) -> None:
+    out = tmp_path / "fw"
+    p = _quadsitl("run", "--engine", "firmware", "--arith", "fixed", "--sensors", "real", "--duration", "6",
+                  "--window", "4", "--out", str(out))
+    assert p.returncode == 0, p.stderr
+    assert "firmware: RAM" in p.stdout
+    s = json.loads((out / "summary.json").read_text())
+    for key in ("ram_bytes", "ram_limit_bytes", "cpu_load_max", "cpu_load_mean", "overflows"):
+        assert key in s["fw"]
+    with (out / "trace.csv").open() as f:
+        header = next(csv.reader(f))
+    assert header[-14:] == [f"pwm{i}" for i in range(1, 5)] + [f"adc{i}" for i in range(10)]
+
+
+def test_fw_report_prints_the_budget_and_refuses_what_does_not_fit(tmp_path: Path) -> None:
+    p = _quadsitl("fw-report", "--duration", "3", "--json", str(tmp_path / "fw.json"))
+    assert p.returncode == 0, p.stderr
+    assert "RAM 24639 of 32768 bytes" in p.stdout and "% left at worst" in p.stdout
+    assert json.loads((tmp_path / "fw.json").read_text())["ram_free_bytes"] == 32768 - 24639
+    p = _quadsitl("fw-report", "--hash-size", "4096")
+    assert p.returncode == 2
+    assert "bytes of RAM and the MC9S12XDP512 has 32768" in p.stderr and "Traceback" not in p.stderr

@@ -1,0 +1,97 @@
+"""The firmware engine end to end: the emulated MCU flies the paper's scenario, fixed against float."""
+
+from __future__ import annotations
+
+from functools import cache
+from typing import Any
+
+import numpy as np
+import pytest
+
+from autopilot.params import preset
+from firmware_model.firmware import Firmware, FirmwareConfig
+from harness import SensorFrame
+from quadsitl.engine import RunConfig, run
+from quadsitl.fw_engine import FW_TRACE_COLUMNS
+
+C = {n: i for i, n in enumerate(FW_TRACE_COLUMNS)}
+
+
+@cache
+def _run(**kw: Any) -> tuple[dict[str, Any], np.ndarray]:
+    return run(RunConfig(**kw))
+
+
+def _fw(arith: str, sensors: str = "ideal", theta0: float = 0.1) -> tuple[dict[str, Any], np.ndarray]:
+    return _run(engine="firmware", arith=arith, sensors=sensors, duration=120.0, theta0=theta0)
+
+
+def _rms_diff(a: np.ndarray, b: np.ndarray, col: str) -> float:
+    n = min(len(a), len(b))
+    d = a[:n, C[col]] - b[:n, C[col]]
+    return float(np.sqrt(np.mean(d * d)))
+
+
+def test_fixed_and_float_firmware_fly_the_same_trajectory() -> None:
+    """The bar is 5 mm RMS. The loop itself spreads any perturbation over ~6 mm in X0, Y0: the float
+    firmware against itself with theta0 moved by one microradian differs that much. So the fixed-point
+    difference must be no larger than that floor (plus 25%), and Z0 must agree within 1 mm."""
+    fx, fl, fl2 = _fw("fixed")[1], _fw("float")[1], _fw("float", theta0=0.1 + 1e-6)[1]
+    for col in ("x", "y"):
+        floor = _rms_diff(fl, fl2, col)
+        assert _rms_diff(fx, fl, col) <= max(0.005, 1.25 * floor), (col, _rms_diff(fx, fl, col), floor)
+        assert _rms_diff(fx, fl, col) <= 0.008
+    assert _rms_diff(fx, fl, "z") <= 0.001
+
+
+def test_both_meet_the_ideal_engine_accuracy_within_a_centimetre() -> None:
+    ideal = _run(duration=120.0)[0]["rms_m"]
+    for arith in ("fixed", "float"):
+        s = _fw(arith)[0]
+        assert not s["unstable"]
+        for ax in "xyz":
+            assert s["rms_m"][ax] <= ideal[ax] + 0.01, (arith, ax, s["rms_m"][ax], ideal[ax])
+
+
+def test_summary_and_trace_carry_the_firmware_figures() -> None:
+    s, tr = _fw("fixed")
+    fw = s["fw"]
+    assert fw["ram_bytes"] <= fw["ram_limit_bytes"] == 32768
+    assert 0.0 < fw["cpu_load_mean"] <= fw["cpu_load_max"] <= 0.25
+    assert fw["overflows"] == 0 and fw["ticks"] == 6000
+    pwm = tr[:, [C[f"pwm{i}"] for i in range(1, 5)]]
+    assert np.all((pwm >= 5000) & (pwm <= 10000))  # 1000..2000 us at 5 MHz
+    adc = tr[:, [C[f"adc{i}"] for i in range(10)]]
+    assert np.all((adc >= 0) & (adc <= 1023))
+    assert abs(np.median(adc[:, 0]) - 512) <= 3  # gyro null at mid-scale in hover
+    assert s["lockstep"] == {"frames": 24400, "unanswered": 0, "mismatched": 0}
+
+
+def test_real_sensors_fly_and_fixed_still_agrees_with_float() -> None:
+    """Noise, bias and latency: the flight is stable and the two arithmetics agree. The 3 cm hover is not
+    met: the accelerometers' zero-g offsets (25 mg) tilt the attitude estimate and the paper's outer loop,
+    with no integral, turns a tilt b into a position offset b / K1 (docs/firmware.md)."""
+    a, b = _fw("fixed", "real")[0], _fw("float", "real")[0]
+    for s in (a, b):
+        assert not s["unstable"] and s["rms_m"]["z"] < 0.03
+    for ax in "xyz":
+        assert abs(a["rms_m"][ax] - b["rms_m"][ax]) < 0.01
+
+
+def test_a_configuration_that_does_not_fit_is_refused() -> None:
+    with pytest.raises(ValueError, match=r"needs \d+ bytes of RAM .* 32768"):
+        Firmware(FirmwareConfig(controller=preset("mcu").with_(hash_size=2048)))
+    with pytest.raises(ValueError, match="power of two"):
+        Firmware(FirmwareConfig(controller=preset("mcu").with_(hash_size=500)))
+
+
+def test_ticks_every_fourth_frame_and_the_outer_loop_every_tenth_tick() -> None:
+    fw = Firmware(FirmwareConfig(controller=preset("mcu"), arith="fixed"))
+    volts = tuple([2.5] * 6 + [2.5, 2.5, 3.5, 3.7] + [0.0] * 6)
+    for k in range(400 + 4 * 25):  # boot calibration (2 s), then 25 ticks
+        fw.on_frame(SensorFrame(k + 1, k * 5000, volts, 0, (0.0, 0.0, 0.0, 0.0)))
+    # the boot tick has one sample and is skipped: 99 calibration ticks, then 25 flying ticks
+    assert fw.stats.runs["estimator"] == 124
+    assert fw.stats.runs["outer+inner"] == 3 and fw.stats.runs["inner"] == 22  # ticks 0, 10, 20 of the flight
+    with pytest.raises(ValueError, match="backwards"):
+        fw.on_frame(SensorFrame(999, 0, volts, 0, (0.0, 0.0, 0.0, 0.0)))
