@@ -21,6 +21,7 @@ from numba import njit
 from autopilot.cmac import _PRIMES, _mix
 from autopilot.controller import FLY, HOVER, ORIENT, Setpoint
 from autopilot.params import INPUT_NAMES, ControllerParams
+from autopilot.update_laws import _first
 from firmware_model.fixedpoint import (
     OP_ADD,
     OP_BRANCH,
@@ -36,13 +37,14 @@ from firmware_model.fixedpoint import (
     emacs,
     emul,
     isqrt32,
+    isqrt_bits,
     mul32x16,
     mul32x32,
     sat16,
     sat32,
     shift_round,
 )
-from firmware_model.fxmath import G_FRAC, G_ONE, _isqrt64, const, gasin, gcos, gdiv, gmul, gsin, gsqrt, scale
+from firmware_model.fxmath import G_FRAC, G_ONE, const, gasin, gcos, gdiv, gmul, gsin, gsqrt, scale
 
 # ---- the Q formats (fractional bits) of every signal
 F_POS, F_VEL, F_ANG, F_RATE = 16, 12, 13, 12  # estimator outputs: Q15.16 (32 bit), Q3.12, Q2.13, Q3.12
@@ -105,7 +107,7 @@ def _norm(v: np.ndarray, ctr: np.ndarray) -> int:
         charge(ctr, OP_ADD, 8)
     isqrt32(0, ctr)
     isqrt32(0, ctr)
-    return _isqrt64(acc)
+    return isqrt_bits(acc)
 
 
 @njit(cache=True)
@@ -165,14 +167,6 @@ def _activate(
         gam[j] = min(q, 32767)
     charge(ctr, OP_SHIFT, 2 * layers)
     return n_alloc
-
-
-@njit(cache=True)
-def _first(slots: np.ndarray, j: int) -> bool:
-    for k in range(j):
-        if slots[k] == slots[j]:
-            return False
-    return True
 
 
 @njit(cache=True)

@@ -255,8 +255,14 @@ def isqrt32(v: int, ctr: np.ndarray) -> int:
     if v > (1 << 32) - 1:
         ctr[1] += 1
         return UINT16_MAX
+    return isqrt_bits(v)
+
+
+@njit(cache=True)
+def isqrt_bits(v: int) -> int:
+    """floor(sqrt(v)) of a non-negative value below 2^62, bit by bit (the cost is the caller's to charge)."""
     r = 0
-    bit = 1 << 30
+    bit = 1 << 62
     x = v
     while bit > x:
         bit >>= 2

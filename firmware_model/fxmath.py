@@ -22,6 +22,7 @@ from firmware_model.fixedpoint import (
     OP_SHIFT,
     charge,
     isqrt32,
+    isqrt_bits,
     mul32x16,
     mul32x32,
     sat32,
@@ -139,21 +140,4 @@ def gsqrt(x: int, ctr: np.ndarray) -> int:
     if v <= 0xFFFFFFFF:
         return isqrt32(v, ctr)
     isqrt32(0xFFFFFFFF, ctr)  # the second pass: charge it
-    return _isqrt64(v)
-
-
-@njit(cache=True)
-def _isqrt64(v: int) -> int:
-    r = 0
-    bit = 1 << 62
-    x = v
-    while bit > x:
-        bit >>= 2
-    while bit != 0:
-        if x >= r + bit:
-            x -= r + bit
-            r = (r >> 1) + bit
-        else:
-            r >>= 1
-        bit >>= 2
-    return r
+    return isqrt_bits(v)
