@@ -44,23 +44,31 @@ class EstimatorParams:
     battery_divider: float = 3.0  # V_batt / V_pin: R1 20k over R2 10k
     tau_att_s: float = 2.0  # complementary filter time constant
     yaw_gain: float = 0.02  # fraction of the fix's yaw error taken per tick
-    fix_hz: float = 1.0  # crossover of the position filter
-    fix_zeta: float = 0.8
+    fix_hz: float = 1.0  # the position filter's triple pole
+    tau_tilt_s: float = 1.0  # in flight: time constant of the fix-aided roll and pitch correction
+    tau_gbias_s: float = 2.0  # its integral: the roll and pitch gyro nulls (critically damped at 2 x tilt)
     fix_latency_s: float = 0.02  # age of a position fix when it arrives
     calib_s: float = 2.0  # boot calibration time, aircraft held still
+    accel_bias_tau_s: float = 5.0  # in flight: time constant of the x and y zero-g offset learning
 
     def to_dict(self) -> dict[str, float]:
         return asdict(self)
 
 
 # ---- the constants vector
-(E_KG, E_KT, E_KA, E_KB, E_KATT, E_KYAW, E_KX, E_KV, E_DT, E_GRAV, E_LAT, E_HALF_DT2) = (
-    0, 2, 4, 6, 8, 10, 12, 14, 16, 17, 18, 19)
-N_ECONSTS = 20
-# ---- the state vector (G unless noted)
-S_PHI, S_THETA, S_PSI, S_X, S_Y, S_Z, S_VX, S_VY, S_VZ = range(9)
+(E_KG, E_KT, E_KA, E_KB, E_KATT, E_KYAW, E_KX, E_KV, E_DT, E_GRAV, E_LAT, E_HALF_DT2, E_KOFF, E_KBETA,
+ E_KTILT, E_KGB, E_KDT) = (0, 2, 4, 6, 8, 10, 12, 14, 16, 17, 18, 19, 20, 22, 24, 26, 28)
+N_ECONSTS = 30
+# ---- the state vector (G unless noted). The slow states are in the fine format Q7.24 (G << FINE): their
+# increments per tick (a tilt correction of 5e-6 rad, a gyro null step of 1e-6 rad/s) are below one LSB of G
+FINE = 8
+S_PHI, S_THETA, S_PSI, S_X, S_Y, S_Z, S_VX, S_VY, S_VZ = range(9)  # roll and pitch: fine
 S_BIAS, S_T0, S_HEAD, S_HIST = 9, 12, 15, 16  # gyro nulls and temperatures at calibration: Q.8 counts
-N_STATE = S_HIST + 3 * HIST
+S_AOFF = S_HIST + 3 * HIST  # the x and y accelerometers' zero-g offsets learnt in flight (fine, m/s^2)
+S_BETA = S_AOFF + 2  # the position filter's world acceleration bias, x y z (fine, m/s^2)
+S_FIXOK = S_BETA + 3  # 1 once a position fix has arrived
+S_GB = S_FIXOK + 1  # roll and pitch gyro null corrections learnt in flight (fine, rad/s)
+N_STATE = S_GB + 2
 
 
 @njit(cache=True)
@@ -96,19 +104,42 @@ def _update(
         dtq8 = add32(temp4[i] << 8, -st[S_T0 + i], ctr)
         null = add32(st[S_BIAS + i], scale(dtq8, E[E_KT], E[E_KT + 1], ctr), ctr)
         rates[i] = scale(add32(gyro4[i] << 8, -null, ctr), E[E_KG], E[E_KG + 1] + 8 - G_FRAC, ctr)
+    rates[0] = add32(rates[0], -shift_round(st[S_GB], FINE, ctr), ctr)
+    rates[1] = add32(rates[1], -shift_round(st[S_GB + 1], FINE, ctr), ctr)
     f = np.zeros(3, dtype=np.int64)
     for i in range(3):
         f[i] = scale(add32(acc4[i] << 8, -(2048 << 8), ctr), E[E_KA], E[E_KA + 1] + 8 - G_FRAC, ctr)
+    # in flight the airframe's only force is thrust along body z: the x and y channels read their offsets
+    for i in range(2):
+        o = S_AOFF + i
+        st[o] = add32(st[o], scale(add32(f[i] << FINE, -st[o], ctr), E[E_KOFF], E[E_KOFF + 1], ctr), ctr)
+        f[i] = add32(f[i], -shift_round(st[o], FINE, ctr), ctr)
     dt = E[E_DT]
-    # attitude: integrate the gyros, pull toward the accelerometers' tilt
-    ph_a, th_a = _tilt(f[0], f[1], f[2], ctr)
-    for k, ang in ((S_PHI, ph_a), (S_THETA, th_a)):
-        a = add32(st[k], gmul(rates[k - S_PHI], dt, ctr), ctr)
-        st[k] = add32(a, scale(add32(ang, -a, ctr), E[E_KATT], E[E_KATT + 1], ctr), ctr)
+    # attitude: integrate the gyros (into the fine format), then correct roll and pitch
+    ph = add32(st[S_PHI], scale(rates[0], E[E_KDT], E[E_KDT + 1] - FINE, ctr), ctr)
+    th = add32(st[S_THETA], scale(rates[1], E[E_KDT], E[E_KDT + 1] - FINE, ctr), ctr)
+    if st[S_FIXOK]:
+        # fix-aided: the position filter's acceleration bias is the tilt error seen from the fix. World
+        # (a_x, a_y) = g Rz(psi) (-theta, phi), so in the heading frame b = Rz(-psi) beta gives
+        # the errors d_phi = b_y / g, d_theta = -b_x / g.
+        cps, sps = gcos(st[S_PSI], ctr), gsin(st[S_PSI], ctr)
+        bx = add32(gmul(cps, st[S_BETA], ctr), gmul(sps, st[S_BETA + 1], ctr), ctr)
+        by = add32(gmul(cps, st[S_BETA + 1], ctr), -gmul(sps, st[S_BETA], ctr), ctr)
+        ph = add32(ph, -scale(by, E[E_KTILT], E[E_KTILT + 1], ctr), ctr)
+        th = add32(th, scale(bx, E[E_KTILT], E[E_KTILT + 1], ctr), ctr)
+        # the integral: an error that persists is a gyro null the boot calibration missed
+        st[S_GB] = add32(st[S_GB], scale(by, E[E_KGB], E[E_KGB + 1], ctr), ctr)
+        st[S_GB + 1] = add32(st[S_GB + 1], -scale(bx, E[E_KGB], E[E_KGB + 1], ctr), ctr)
+    else:  # no fix yet: the accelerometers' tilt, right while the aircraft is not accelerating
+        ph_a, th_a = _tilt(f[0], f[1], f[2], ctr)
+        ph = add32(ph, scale(add32(ph_a << FINE, -ph, ctr), E[E_KATT], E[E_KATT + 1], ctr), ctr)
+        th = add32(th, scale(add32(th_a << FINE, -th, ctr), E[E_KATT], E[E_KATT + 1], ctr), ctr)
+    st[S_PHI], st[S_THETA] = ph, th
+    phi, theta = shift_round(ph, FINE, ctr), shift_round(th, FINE, ctr)
     st[S_PSI] = _wrap(add32(st[S_PSI], gmul(rates[2], dt, ctr), ctr))
     # world acceleration: R f - g e3, R = Rz(psi) Ry(-theta) Rx(-phi)
-    cph, sph = gcos(st[S_PHI], ctr), gsin(st[S_PHI], ctr)
-    cth, sth = gcos(st[S_THETA], ctr), gsin(st[S_THETA], ctr)
+    cph, sph = gcos(phi, ctr), gsin(phi, ctr)
+    cth, sth = gcos(theta, ctr), gsin(theta, ctr)
     cps, sps = gcos(st[S_PSI], ctr), gsin(st[S_PSI], ctr)
     # Rx(-phi) f
     y1 = add32(gmul(cph, f[1], ctr), gmul(sph, f[2], ctr), ctr)
@@ -124,8 +155,9 @@ def _update(
     # position: predict, keep history, correct with the (delayed) fix
     for ax in range(3):
         p, v = S_X + ax, S_VX + ax
-        st[p] = add32(add32(st[p], gmul(st[v], dt, ctr), ctr), gmul(acc[ax], E[E_HALF_DT2], ctr), ctr)
-        st[v] = add32(st[v], gmul(acc[ax], dt, ctr), ctr)
+        a = add32(acc[ax], -shift_round(st[S_BETA + ax], FINE, ctr), ctr)
+        st[p] = add32(add32(st[p], gmul(st[v], dt, ctr), ctr), gmul(a, E[E_HALF_DT2], ctr), ctr)
+        st[v] = add32(st[v], gmul(a, dt, ctr), ctr)
         st[S_HIST + ax * HIST + st[S_HEAD]] = st[p]
     lat = E[E_LAT]
     if new_fix:
@@ -137,14 +169,16 @@ def _update(
             dp = scale(r, E[E_KX], E[E_KX + 1], ctr)
             st[p] = add32(st[p], dp, ctr)
             st[v] = add32(st[v], scale(r, E[E_KV], E[E_KV + 1], ctr), ctr)
+            st[S_BETA + ax] = add32(st[S_BETA + ax], -scale(r, E[E_KBETA], E[E_KBETA + 1] - FINE, ctr), ctr)
             for k in range(HIST):
                 st[base + k] = add32(st[base + k], dp, ctr)
         dpsi = _wrap(add32(fix[3], -st[S_PSI], ctr))
         st[S_PSI] = _wrap(add32(st[S_PSI], scale(dpsi, E[E_KYAW], E[E_KYAW + 1], ctr), ctr))
+        st[S_FIXOK] = 1
     st[S_HEAD] = (st[S_HEAD] + 1) % HIST
     charge(ctr, OP_LOAD, 12)
     # outputs in the controller's formats
-    vals = (st[S_X], st[S_Y], st[S_Z], st[S_VX], st[S_VY], st[S_VZ], st[S_PHI], st[S_THETA], st[S_PSI],
+    vals = (st[S_X], st[S_Y], st[S_Z], st[S_VX], st[S_VY], st[S_VZ], phi, theta, st[S_PSI],
             rates[0], rates[1], rates[2])
     for i in range(12):
         sh = G_FRAC - MEAS_FRAC[i]
@@ -168,9 +202,14 @@ class Estimator:
         E[E_KB], E[E_KB + 1] = const(params.adc_vref / 1024 / 4 * params.battery_divider)
         E[E_KATT], E[E_KATT + 1] = const(dt / params.tau_att_s)
         E[E_KYAW], E[E_KYAW + 1] = const(params.yaw_gain)
+        E[E_KOFF], E[E_KOFF + 1] = const(dt / params.accel_bias_tau_s)
         w = 2 * math.pi * params.fix_hz
-        E[E_KX], E[E_KX + 1] = const(2 * params.fix_zeta * w * dt)
-        E[E_KV], E[E_KV + 1] = const(w * w * dt)
+        E[E_KX], E[E_KX + 1] = const(3 * w * dt)  # (s + w)^3: position, velocity, acceleration bias
+        E[E_KV], E[E_KV + 1] = const(3 * w * w * dt)
+        E[E_KBETA], E[E_KBETA + 1] = const(w ** 3 * dt)
+        E[E_KTILT], E[E_KTILT + 1] = const(dt / (params.tau_tilt_s * GRAVITY))
+        E[E_KGB], E[E_KGB + 1] = const(dt / (params.tau_gbias_s ** 2 * GRAVITY))
+        E[E_KDT], E[E_KDT + 1] = const(dt)
         g = 1 << G_FRAC
         E[E_DT] = round(dt * g)
         E[E_GRAV] = round(GRAVITY * g)
@@ -204,7 +243,7 @@ class Estimator:
         acc = [scale(add32(div32(int(tot[6 + i]) << 8, n, ctr), -(2048 << 8), ctr), int(self.E[E_KA]),
                      int(self.E[E_KA + 1]) + 8 - G_FRAC, ctr) for i in range(3)]
         ph, th = _tilt(acc[0], acc[1], acc[2], ctr)
-        self.st[S_PHI], self.st[S_THETA] = ph, th
+        self.st[S_PHI], self.st[S_THETA] = ph << FINE, th << FINE
         if fix is not None:
             self.st[S_X], self.st[S_Y], self.st[S_Z], self.st[S_PSI] = fix
             for ax in range(3):
@@ -223,8 +262,6 @@ class Estimator:
         return self.vbatt_q10
 
     def state_float(self) -> dict[str, float]:
-        g = float(G_ONE)
-        names = ("phi", "theta", "psi", "x")
-        d = {n: float(self.st[i]) / g for n, i in zip(names, (S_PHI, S_THETA, S_PSI, S_X), strict=True)}
-        d.update(y=float(self.st[S_Y]) / g, z=float(self.st[S_Z]) / g)
-        return d
+        g, fine = float(G_ONE), float(G_ONE << FINE)
+        return {"phi": self.st[S_PHI] / fine, "theta": self.st[S_THETA] / fine, "psi": self.st[S_PSI] / g,
+                "x": self.st[S_X] / g, "y": self.st[S_Y] / g, "z": self.st[S_Z] / g}

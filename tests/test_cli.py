@@ -10,6 +10,8 @@ from pathlib import Path
 
 import pytest
 
+from autopilot.params import preset
+from firmware_model.resources import ram_budget
 from quadsitl.engine import TRACE_COLUMNS
 
 REQUIRED_TRACE = ("t", "x", "y", "z", "phi", "theta", "psi", "phi_d", "theta_d", "u1", "u2", "u3", "u4",
@@ -88,8 +90,9 @@ def test_run_on_the_firmware_engine_writes_the_fw_block_and_raw_columns(tmp_path
 def test_fw_report_prints_the_budget_and_refuses_what_does_not_fit(tmp_path: Path) -> None:
     p = _quadsitl("fw-report", "--duration", "3", "--json", str(tmp_path / "fw.json"))
     assert p.returncode == 0, p.stderr
-    assert "RAM 24639 of 32768 bytes" in p.stdout and "% left at worst" in p.stdout
-    assert json.loads((tmp_path / "fw.json").read_text())["ram_free_bytes"] == 32768 - 24639
+    ram = ram_budget(preset("mcu"))["total"]
+    assert f"RAM {ram} of 32768 bytes" in p.stdout and "% left at worst" in p.stdout
+    assert json.loads((tmp_path / "fw.json").read_text())["ram_free_bytes"] == 32768 - ram
     p = _quadsitl("fw-report", "--hash-size", "4096")
     assert p.returncode == 2
     assert "bytes of RAM and the MC9S12XDP512 has 32768" in p.stderr and "Traceback" not in p.stderr

@@ -33,14 +33,11 @@ def _rms_diff(a: np.ndarray, b: np.ndarray, col: str) -> float:
 
 
 def test_fixed_and_float_firmware_fly_the_same_trajectory() -> None:
-    """The bar is 5 mm RMS. The loop itself spreads any perturbation over ~6 mm in X0, Y0: the float
-    firmware against itself with theta0 moved by one microradian differs that much. So the fixed-point
-    difference must be no larger than that floor (plus 25%), and Z0 must agree within 1 mm."""
-    fx, fl, fl2 = _fw("fixed")[1], _fw("float")[1], _fw("float", theta0=0.1 + 1e-6)[1]
-    for col in ("x", "y"):
-        floor = _rms_diff(fl, fl2, col)
-        assert _rms_diff(fx, fl, col) <= max(0.005, 1.25 * floor), (col, _rms_diff(fx, fl, col), floor)
-        assert _rms_diff(fx, fl, col) <= 0.008
+    """The bar: 5 mm RMS on X0, Y0, Z0. For scale, the loop's own sensitivity: the float firmware against
+    itself with theta0 moved by one microradian differs by ~3 mm in X0, Y0 (docs/firmware.md)."""
+    fx, fl = _fw("fixed")[1], _fw("float")[1]
+    for col in ("x", "y", "z"):
+        assert _rms_diff(fx, fl, col) <= 0.005, (col, _rms_diff(fx, fl, col))
     assert _rms_diff(fx, fl, "z") <= 0.001
 
 
@@ -67,15 +64,16 @@ def test_summary_and_trace_carry_the_firmware_figures() -> None:
     assert s["lockstep"] == {"frames": 24400, "unanswered": 0, "mismatched": 0}
 
 
-def test_real_sensors_fly_and_fixed_still_agrees_with_float() -> None:
-    """Noise, bias and latency: the flight is stable and the two arithmetics agree. The 3 cm hover is not
-    met: the accelerometers' zero-g offsets (25 mg) tilt the attitude estimate and the paper's outer loop,
-    with no integral, turns a tilt b into a position offset b / K1 (docs/firmware.md)."""
+def test_real_sensors_hover_within_3_cm_and_fixed_still_agrees_with_float() -> None:
+    """Noise, gyro nulls drifting with temperature, accelerometer offsets, fix latency: both arithmetics
+    hover within 3 cm RMS, and within 5 mm of each other."""
     a, b = _fw("fixed", "real")[0], _fw("float", "real")[0]
     for s in (a, b):
-        assert not s["unstable"] and s["rms_m"]["z"] < 0.03
+        assert not s["unstable"]
+        for ax in "xyz":
+            assert s["rms_m"][ax] <= 0.03, (s["config"]["firmware"]["arith"], ax, s["rms_m"][ax])
     for ax in "xyz":
-        assert abs(a["rms_m"][ax] - b["rms_m"][ax]) < 0.01
+        assert abs(a["rms_m"][ax] - b["rms_m"][ax]) < 0.005
 
 
 def test_a_configuration_that_does_not_fit_is_refused() -> None:
