@@ -4,16 +4,21 @@
   with the aircraft held still, the firmware averages the gyro and temperature channels: the gyro nulls
   and the temperature at calibration. In flight the null follows the temperature channel with the
   part's nominal temperature coefficient.
-- Roll and pitch: a complementary filter. Gyro rates integrate; the accelerometers' tilt pulls the
-  estimate with time constant `tau_att_s`. The start comes from the accelerometers at rest at boot. In
-  flight the accelerometers see mostly thrust, so the pull goes to level. That is right in hover, where
-  the paper's model has no horizontal force.
+- Roll and pitch at boot: the accelerometers' tilt at rest. In flight the accelerometers cannot give the
+  tilt: the paper's airframe has no force but thrust along body z (no drag, the disturbance acts on Z0 and
+  the angles), so the x and y channels read their zero-g offsets only. The firmware learns those offsets
+  there (`accel_bias_tau_s`), and takes the tilt from the position fix: the position filter's
+  acceleration-bias state is, in the heading frame, g times the tilt error. Roll and pitch integrate the
+  gyros and are corrected by it (`tau_tilt_s`) with an integral that learns the gyro nulls the boot
+  calibration missed (`tau_gbias_s`): a Mahony-style PI correction with the fix as the reference, as
+  ArduPilot's DCM corrects its drift with GPS velocity. Without a fix it falls back to the accelerometers.
 - Yaw: the yaw-rate gyro integrated, pulled gently to the position fix's yaw when it has one.
-- Position and velocity: a second-order complementary filter per axis. The world acceleration comes from
-  the accelerometers rotated by the attitude estimate, minus g; the position fix is compared with the
-  estimate of `fix_latency_s` ago (the fix is that old) and corrects it at the crossover frequency
-  `fix_hz`.
-Everything is in G (Q15.16) inside; the outputs are the controller's measurement formats.
+- Position and velocity: a third-order complementary filter per axis (triple pole at `fix_hz`): the world
+  acceleration from the accelerometers rotated by the attitude estimate, minus g and an acceleration bias
+  that the fix residual integrates; the fix is compared with the estimate of `fix_latency_s` ago.
+Everything is in G (Q15.16) inside, except the slow states (roll, pitch, the offsets, the biases) in the
+fine format Q7.24, whose per-tick increments are below one LSB of G; the outputs are the controller's
+measurement formats.
 """
 
 from __future__ import annotations
