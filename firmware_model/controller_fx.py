@@ -408,6 +408,28 @@ def _max_abs_used(arr: np.ndarray, tags: np.ndarray) -> np.ndarray:
     return out
 
 
+@njit(cache=True)
+def _view_into(row: np.ndarray, ref_now: np.ndarray, u: np.ndarray, z: np.ndarray, c: np.ndarray,
+               w: np.ndarray, pw: np.ndarray, tags: np.ndarray, wscale: np.ndarray) -> None:
+    """The trace's controller columns phi_d, theta_d, u1-4, z1-4, wmax1-4, pmax1-4, c1-4 as floats."""
+    row[0] = ref_now[0] / G_ONE
+    row[1] = ref_now[3] / G_ONE
+    for i in range(4):
+        row[2 + i] = u[i] / (1 << F_U)
+        row[6 + i] = z[i] / (1 << F_Z)
+        mw, mp = 0, 0
+        for s in range(tags.shape[1]):
+            if tags[i, s] != 0:
+                mw = max(mw, abs(w[i, s]))
+                mp = max(mp, abs(pw[i, s]))
+        row[10 + i] = mw * wscale[i]
+        row[14 + i] = mp * wscale[i]
+        row[18 + i] = c[i] / (1 << F_Z)
+
+
+_WSCALE = np.array([2.0 ** -f for f in F_W])
+
+
 def _g(x: float) -> int:
     return QFormat(G_FRAC, 32).from_float(x)
 
@@ -597,6 +619,10 @@ class FxController:
 
     def max_abs_p(self) -> list[float]:
         return self._max_abs(self.pw)
+
+    def view_into(self, row: np.ndarray) -> None:
+        """Fill 22 floats: phi_d, theta_d, u, z, max |w|, max |p|, c (the trace's controller columns)."""
+        _view_into(row, self.ref_now, self.u, self.z, self.c, self.w, self.pw, self.tags, _WSCALE)
 
     def u_float(self) -> list[float]:
         return [float(v) / (1 << F_U) for v in self.u]

@@ -191,9 +191,7 @@ class Firmware:
             self._boot(t)
         self.now_us = t
         codes = self.atd.convert(frame.volts, ATD_SEQUENCE)
-        acc = self._acc_py
-        for i in range(10):
-            acc[i] += codes[i]
+        self._acc_py = [a + c for a, c in zip(self._acc_py, codes, strict=False)]
         # the ATD sequence-complete ISR: ten result loads, adds with carry, stores
         self.ctr[0] += ATD_ISR_CYCLES
         self.n_acc += 1
@@ -307,6 +305,14 @@ class Firmware:
         assert self.fl is not None
         return {"u": list(self.fl.u), "z": list(self.fl.z), "c": list(self.fl.c), "wmax": self.fl.max_abs_w(),
                 "pmax": self.fl.max_abs_p(), "ref": [self.fl.ref_now.phi, self.fl.ref_now.theta]}
+
+    def view_into(self, row: np.ndarray) -> None:
+        """The trace's controller columns phi_d ... c4 (22 floats) into row, without building dicts."""
+        if self.fx is not None:
+            self.fx.view_into(row)
+            return
+        v = self.controller_view()
+        row[:] = v["ref"] + v["u"] + v["z"] + v["wmax"] + v["pmax"] + v["c"]
 
     def cells(self) -> list[dict[str, int]]:
         if self.fx is not None:

@@ -55,6 +55,20 @@ class PwmRegisters(NamedTuple):
     clock_hz: list[float]
 
 
+def _register_table() -> dict[str, tuple[str, tuple[int, ...], int]]:
+    """Every PWMCNT/PER/DTY name: (kind, channels, width), looked up once per access."""
+    t: dict[str, tuple[str, tuple[int, ...], int]] = {}
+    for kind in ("PWMCNT", "PWMPER", "PWMDTY"):
+        for ch in range(CHANNELS):
+            t[f"{kind}{ch}"] = (kind, (ch,), 8)
+        for pair in _PAIR_NAMES:
+            t[f"{kind}{pair}"] = (kind, (int(pair[0]), int(pair[1])), 16)
+    return t
+
+
+_REGISTERS = _register_table()
+
+
 def _check_byte(name: str, value: int, bits: int = 8) -> int:
     if isinstance(value, bool) or not isinstance(value, int) or not 0 <= value < (1 << bits):
         raise ValueError(f"{name} is a {bits}-bit register, got {value!r}")
@@ -79,6 +93,13 @@ class Pwm:
         self._origin = [0] * CHANNELS
         self._held = [0] * CHANNELS
         self._pending = [False] * CHANNELS
+        # derived from the control registers, recomputed when one is written: per output its register
+        # bytes, bus cycles per clock tick and 2 if centre aligned else 1; per channel its owner; per
+        # output whether it is enabled
+        self._geo: list[tuple[tuple[int, ...], int, int]] = []
+        self._own: list[int] = []
+        self._en: list[bool] = []
+        self._derive()
 
     # --- time -------------------------------------------------------------------------------------------
 
@@ -127,13 +148,20 @@ class Pwm:
         return div
 
     def _bytes_of(self, o: int) -> tuple[int, ...]:
-        return (o - 1, o) if o & 1 and self._concat(o // 2) else (o,)
+        return self._geom(o)[0]
+
+    def _geom(self, o: int) -> tuple[tuple[int, ...], int, int]:
+        return self._geo[o]
+
+    def _derive(self) -> None:
+        self._geo = [((o - 1, o) if o & 1 and self._concat(o // 2) else (o,), self._div(o),
+                      2 if self._bit("PWMCAE", o) else 1) for o in range(CHANNELS)]
+        self._own = [self._owner(ch) for ch in range(CHANNELS)]
+        self._en = [self._enabled(o) for o in range(CHANNELS)]
 
     def _value(self, regs: list[int], o: int) -> int:
-        v = 0
-        for ch in self._bytes_of(o):
-            v = v << 8 | regs[ch]
-        return v
+        b = self._geom(o)[0]
+        return regs[b[0]] << 8 | regs[b[1]] if len(b) == 2 else regs[b[0]]
 
     def _ticks(self, o: int, per: int) -> int:
         """Counter ticks in one period (a PER of 0 restarts on every tick)."""
@@ -144,14 +172,19 @@ class Pwm:
     def _view(self, o: int, cyc: int) -> tuple[int, int, int, bool]:
         """(start cycle, PER, DTY, buffer latched on the way) of the period of enabled output o running at
         cycle cyc; pure, so queries about the future change nothing."""
+        b, div, k = self._geom(o)
         origin = self._origin[o]
-        per, dty = self._value(self._per_lat, o), self._value(self._dty_lat, o)
-        p = self._ticks(o, per) * self._div(o)
+        lat_p, lat_d = self._per_lat, self._dty_lat
+        if len(b) == 2:
+            per, dty = lat_p[b[0]] << 8 | lat_p[b[1]], lat_d[b[0]] << 8 | lat_d[b[1]]
+        else:
+            per, dty = lat_p[b[0]], lat_d[b[0]]
+        p = max(1, per * k) * div
         latched = self._pending[o] and cyc >= origin + p
         if latched:
             origin += p
             per, dty = self._value(self._per_buf, o), self._value(self._dty_buf, o)
-            p = self._ticks(o, per) * self._div(o)
+            p = max(1, per * k) * div
         origin += (cyc - origin) // p * p
         return origin, per, dty, latched
 
@@ -181,14 +214,17 @@ class Pwm:
         16-bit word accesses PWMCNTxy, PWMPERxy, PWMDTYxy (xy = 01, 23, 45, 67; high byte to channel x).
         """
         if t_us is not None:
-            self.advance(t_us)
-        cyc = self._cycle(None)
+            if t_us < self.now_us:
+                raise ValueError(f"firmware time went backwards ({t_us} us < {self.now_us} us)")
+            self.now_us = t_us
+        cyc = self.now_us * self.bus_hz // 1_000_000
         if name in _CONTROL:
             self._write_control(name, _check_byte(name, value) & _MASK.get(name, 0xFF), cyc)
             return
         kind, chans, bits = self._parse(name)
-        _check_byte(name, value, bits)
-        parts = [value >> 8 & 0xFF, value & 0xFF] if len(chans) == 2 else [value]
+        if isinstance(value, bool) or not isinstance(value, int) or not 0 <= value < (1 << bits):
+            _check_byte(name, value, bits)  # raises with the message
+        parts = (value >> 8, value & 0xFF) if bits == 16 else (value,)
         if kind == "PWMCNT":
             for o in dict.fromkeys(self._owner(ch) for ch in chans):
                 self._latch(o)
@@ -197,16 +233,23 @@ class Pwm:
                 else:
                     self._held[o] = 0
             return
-        buf = self._per_buf if kind == "PWMPER" else self._dty_buf
+        per = kind == "PWMPER"
+        buf, lat = (self._per_buf, self._per_lat) if per else (self._dty_buf, self._dty_lat)
+        settled = -1
         for ch, byte in zip(chans, parts, strict=True):
-            o = self._owner(ch)
-            self._settle(o, cyc)
-            buf[ch] = byte
-            if self._enabled(o):
+            o = self._own[ch]
+            if self._en[o]:
+                if o != settled:  # both bytes of a 16-bit channel: one output, brought up to date once
+                    origin, _, _, latched = self._view(o, cyc)
+                    if latched:
+                        self._latch(o)
+                    self._origin[o] = origin
+                    settled = o
+                buf[ch] = byte
                 self._pending[o] = True
             else:
-                (self._per_lat if kind == "PWMPER" else self._dty_lat)[ch] = byte
-                if kind == "PWMPER" and self._value(self._per_buf, o) == 0:
+                buf[ch] = lat[ch] = byte
+                if per and self._value(self._per_buf, o) == 0:
                     self._held[o] = 0  # a PER of 0 written while disabled resets the counter
 
     def read_reg(self, name: str, t_us: int | None = None) -> int:
@@ -247,14 +290,10 @@ class Pwm:
 
     @staticmethod
     def _parse(name: str) -> tuple[str, tuple[int, ...], int]:
-        for kind in ("PWMCNT", "PWMPER", "PWMDTY"):
-            if name.startswith(kind):
-                idx = name[len(kind):]
-                if len(idx) == 1 and idx in "01234567":
-                    return kind, (int(idx),), 8
-                if idx in _PAIR_NAMES:
-                    return kind, (int(idx[0]), int(idx[1])), 16
-        raise ValueError(f"no PWM register named {name!r}")
+        r = _REGISTERS.get(name)
+        if r is None:
+            raise ValueError(f"no PWM register named {name!r}")
+        return r
 
     def _write_control(self, name: str, value: int, cyc: int) -> None:
         old = self._ctl[name]
@@ -281,6 +320,7 @@ class Pwm:
                     ticks = (cyc - self._origin[o]) // self._div(o)
                     self._origin[o] = cyc - ticks * self._div(o, new)
         self._ctl[name] = value
+        self._derive()
 
     def _switch(self, old: int, new: int, cyc: int) -> None:
         for o in self._outputs():

@@ -3,17 +3,17 @@
 Sim -> firmware: the sixteen ATD input voltages at one sampling instant and the newest position fix.
 Firmware -> sim: the four 16-bit PWM outputs as the pins show them (duty and period in counts of the PWM
 clock, so the sim sees the real resolution) and when the written values reach the pins.
+Named tuples, immutable and cheap: 200 of each cross per simulated second.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from typing import NamedTuple
 
 ATD_CHANNELS = 16
 
 
-@dataclass(frozen=True)
-class SensorFrame:
+class SensorFrame(NamedTuple):
     seq: int  # increments by one per frame; the answer echoes it
     time_us: int  # sim time of the sampling instant
     volts: tuple[float, ...]  # AN0..AN15
@@ -21,8 +21,7 @@ class SensorFrame:
     fix: tuple[float, float, float, float]  # X0, Y0, Z0 (m), yaw (rad) in the sim's frame
 
 
-@dataclass(frozen=True)
-class ActuatorFrame:
+class ActuatorFrame(NamedTuple):
     seq: int  # the sensor frame answered
     time_us: int  # its time
     duty: tuple[int, int, int, int]  # high time of each ESC output, PWM clock counts

@@ -96,15 +96,10 @@ def _fly(cfg: RunConfig, jit_s: float) -> tuple[dict[str, Any], np.ndarray]:
                 vehicle.set_pulses(ans.pulses_us(), max(t, (ans.apply_us - boot_us) / 1e6))
                 last = (ans.duty, ans.apply_us)
             if (k - boot_frames) % every == 0:
-                v = fw.controller_view()
                 s = vehicle.state
                 row = trace[rows]
-                row[:9] = (t, s[0], s[1], s[2], s[6], s[7], s[8], v["ref"][0], v["ref"][1])
-                row[9:13] = v["u"]
-                row[13:17] = v["z"]
-                row[17:21] = v["wmax"]
-                row[21:25] = v["pmax"]
-                row[25:29] = v["c"]
+                row[:7] = (t, s[0], s[1], s[2], s[6], s[7], s[8])
+                fw.view_into(row[7:29])
                 row[29:33] = ans.duty
                 row[33:43] = fw.atd.results[:10]
                 rows += 1
