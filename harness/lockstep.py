@@ -7,6 +7,7 @@ process, no sockets) and the UDP transport of the multi-process setup has the sa
 
 from __future__ import annotations
 
+import struct
 from typing import Protocol
 
 from harness.frames import ActuatorFrame, SensorFrame
@@ -44,7 +45,9 @@ class Lockstep:
              fix: tuple[float, float, float, float]) -> ActuatorFrame | None:
         """Send one sampling instant; the firmware's answer, or None if it gave none that fits."""
         self.seq += 1
-        frame = SensorFrame(self.seq, time_us, volts, fix_seq, fix)
+        # float32, as the wire carries them: an in-memory run and a UDP run see the same numbers
+        f = struct.unpack("<20f", struct.pack("<20f", *volts, *fix))
+        frame = SensorFrame(self.seq, time_us, f[:16], fix_seq, (f[16], f[17], f[18], f[19]))
         ans = self.transport.exchange(frame)
         self.frames += 1
         if ans is None:

@@ -45,6 +45,9 @@ def yaw_from_ned(yaw: float) -> float:
 
 
 def wrap_pi(a: float) -> float:
+    """a in (-pi, pi]; unchanged (bit for bit) if it is there already."""
+    if -math.pi < a <= math.pi:
+        return a
     a = math.fmod(a + math.pi, 2.0 * math.pi)
     if a <= 0.0:
         a += 2.0 * math.pi

@@ -10,6 +10,7 @@ time 0 is the release, with the rotors at the hover speed, as the ideal engine s
 from __future__ import annotations
 
 import time
+from collections.abc import Callable
 from dataclasses import replace
 from typing import Any
 
@@ -18,6 +19,7 @@ import numpy as np
 from firmware_model.estimator import EstimatorParams
 from firmware_model.firmware import Firmware, FirmwareConfig
 from harness import InMemoryTransport, Lockstep
+from harness.lockstep import Transport
 from quadsitl.engine import ANGLE_LIMIT, POSITION_LIMIT, TRACE_COLUMNS, RunConfig, summarise, warm_up
 from sim import Disturbance, Payload
 from sim.esc import EscParams
@@ -44,7 +46,10 @@ def run_firmware(cfg: RunConfig) -> tuple[dict[str, Any], np.ndarray]:
     return _fly(cfg, time.perf_counter() - jit0)
 
 
-def _fly(cfg: RunConfig, jit_s: float) -> tuple[dict[str, Any], np.ndarray]:
+def _fly(cfg: RunConfig, jit_s: float, transport: Callable[[Firmware], Transport] = InMemoryTransport,
+         ) -> tuple[dict[str, Any], np.ndarray]:
+    """One flight; `transport` joins the sim's lockstep end to the firmware (in memory by default; the
+    UDP harness in the tests, to show both give the same flight)."""
     sensors = SensorParams.ideal() if cfg.sensors == "ideal" else SensorParams()
     fw = Firmware(firmware_config(cfg, sensors))
     cp = fw.cfg.controller
@@ -57,7 +62,7 @@ def _fly(cfg: RunConfig, jit_s: float) -> tuple[dict[str, Any], np.ndarray]:
                       x0=x0, seed=cfg.seed, w0=qp.hover_speed)
     hover_pulse = esc.pulse_for_speed(qp.hover_speed, vehicle.battery_voltage)
     vehicle.set_pulses([hover_pulse] * 4, 0.0)
-    lock = Lockstep(InMemoryTransport(fw))
+    lock = Lockstep(transport(fw))
     boot_frames = round(cfg.boot_s * 1e6 / FRAME_US)
     per_tick = round(1e6 / cp.f_inner / FRAME_US)
     n_frames = boot_frames + round(cfg.duration * 1e6 / FRAME_US)

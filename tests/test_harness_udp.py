@@ -1,0 +1,148 @@
+"""The lockstep over UDP on 127.0.0.1: the same flight as in memory, whatever the link loses.
+
+The firmware end runs in a thread here (the process-level tests start real processes); every byte goes
+through real sockets as MAVLink 2.
+"""
+
+from __future__ import annotations
+
+import threading
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
+
+import numpy as np
+import pytest
+
+from firmware_model.firmware import Firmware
+from harness import ActuatorFrame, SensorFrame
+from harness.lockstep import Lockstep, Transport
+from harness.udp import UdpFirmwareEnd, UdpSimEnd
+from quadsitl.engine import RunConfig
+from quadsitl.fw_engine import _fly
+
+CFG = RunConfig(engine="firmware", duration=8.0, boot_s=0.5, window_s=5.0)
+
+
+@contextmanager
+def _udp(loss: float = 0.0) -> Iterator[tuple[Callable[[Firmware], Transport], dict[str, UdpSimEnd]]]:
+    """A transport factory for `_fly`: sim end here, firmware end served by a thread."""
+    stop = threading.Event()
+    ends: dict[str, UdpSimEnd] = {}
+    threads: list[threading.Thread] = []
+    fw_ends: list[UdpFirmwareEnd] = []
+
+    def factory(fw: Firmware) -> Transport:
+        sim = UdpSimEnd(port=0, loss=loss, seed=11)
+        fw_end = UdpFirmwareEnd(fw.on_frame, port=sim.address[1], loss=loss, seed=12)
+        ends["sim"] = sim
+        fw_ends.append(fw_end)
+
+        def serve() -> None:
+            while not stop.is_set():
+                fw_end.poll(0.05)
+
+        th = threading.Thread(target=serve, daemon=True)
+        th.start()
+        threads.append(th)
+        return sim
+
+    try:
+        yield factory, ends
+    finally:
+        stop.set()
+        for th in threads:
+            th.join(timeout=5)
+        for e in fw_ends:
+            e.close()
+        if "sim" in ends:
+            ends["sim"].close()
+
+
+def _trace_of(transport: Callable[[Firmware], Transport] | None = None) -> np.ndarray:
+    if transport is None:
+        return _fly(CFG, 0.0)[1]
+    return _fly(CFG, 0.0, transport)[1]
+
+
+@pytest.fixture(scope="module")
+def in_memory() -> np.ndarray:
+    return _trace_of()
+
+
+def test_udp_flight_is_the_in_memory_flight(in_memory: np.ndarray) -> None:
+    with _udp() as (factory, ends):
+        tr = _trace_of(factory)
+        st = ends["sim"].stats
+    assert np.array_equal(tr, in_memory)
+    assert st.frames == round((CFG.boot_s + CFG.duration) * 200) and st.resent == 0
+
+
+def test_five_percent_loss_each_way_changes_nothing(in_memory: np.ndarray) -> None:
+    with _udp(loss=0.05) as (factory, ends):
+        tr = _trace_of(factory)
+        st = ends["sim"].stats
+    assert np.array_equal(tr, in_memory)  # the firmware never ran a frame twice, nor skipped one
+    n = round((CFG.boot_s + CFG.duration) * 200)
+    assert st.frames == n
+    # every lost frame or answer was resent: about 10% of the frames, since both directions lose 5%
+    assert 0.06 * n < st.resent < 0.16 * n
+    assert st.dropped > 0
+
+
+def _frame(seq: int, t_us: int) -> SensorFrame:
+    return SensorFrame(seq, t_us, tuple([2.5] * 16), 0, (0.0, 0.0, 0.0, 0.0))
+
+
+def test_duplicates_and_restarts_are_detected() -> None:
+    runs: list[int] = []
+
+    def on_frame(f: SensorFrame) -> ActuatorFrame:
+        runs.append(f.seq)
+        return ActuatorFrame(f.seq, f.time_us, (5000,) * 4, (12500,) * 4, (5e6,) * 4, f.time_us)
+
+    sim = UdpSimEnd(port=0, sim_boot=1)
+    fw = UdpFirmwareEnd(on_frame, port=sim.address[1])
+    restarts: list[str] = []
+    fw.on_restart = restarts.append
+    stop = threading.Event()
+
+    def serve() -> None:
+        while not stop.is_set():
+            fw.poll(0.02)
+
+    th = threading.Thread(target=serve, daemon=True)
+    th.start()
+    try:
+        lock = Lockstep(sim)
+        for k in range(5):
+            assert lock.step(k * 5000, tuple([2.5] * 16), 0, (0.0, 0.0, 0.0, 0.0)) is not None
+        # a resent frame (the sim's answer lost): answered from the cache, the firmware not run again
+        assert sim.exchange(_frame(5, 20000)) is not None
+        assert runs == [1, 2, 3, 4, 5] and fw.stats.duplicates == 1
+        # the sim restarts: a new run number, time from 0
+        sim2 = UdpSimEnd(port=0, sim_boot=2)
+        fw.sim_addr = sim2.address
+        lock2 = Lockstep(sim2)
+        ans = lock2.step(0, tuple([2.5] * 16), 0, (0.0, 0.0, 0.0, 0.0))
+        assert ans is not None and restarts and "restarted" in restarts[0] and fw.fw_boot == 1
+        sim2.close()
+    finally:
+        stop.set()
+        th.join(timeout=5)
+        fw.close()
+        sim.close()
+
+
+def test_a_missing_firmware_makes_the_sim_wait_and_say_so(caplog: pytest.LogCaptureFixture) -> None:
+    sim = UdpSimEnd(port=0, say_every_s=0.2)
+    t0 = [0]
+
+    def stop() -> bool:
+        t0[0] += 1
+        return sim.stats.waits >= 2
+
+    sim.stop = stop
+    with caplog.at_level("WARNING"):
+        assert sim.exchange(_frame(1, 0)) is None
+    sim.close()
+    assert sim.stats.waits == 2 and "waiting for the firmware" in caplog.text
