@@ -1,10 +1,9 @@
 """The firmware engine: sim (vehicle, sensors, ESCs) and firmware in one process, through the lockstep.
 
-The sim is the time master: every 5 ms (the ATD's 200 Hz sampling) it integrates the vehicle to the frame
-time with the PWM pulses in force, samples the sixteen ATD voltages and the position fix, sends the frame
-and applies the answer's pulses from the time the firmware says they reach the pins. For the first
-`boot_s` the aircraft is held still at its initial state (the firmware calibrates its gyros); flight
-time 0 is the release, with the rotors at the hover speed, as the ideal engine starts.
+The sim's frame loop is `sim.runner.SimRunner`, the one the sim process runs over UDP: for the first
+`boot_s` the aircraft is held still at its initial state (the firmware calibrates its gyros); flight time
+0 is the release, with the rotors at the hover speed, as the ideal engine starts. This module adds the
+trace and the summary, read from the firmware object it runs in the same process.
 """
 
 from __future__ import annotations
@@ -23,11 +22,11 @@ from harness.lockstep import Transport
 from quadsitl.engine import ANGLE_LIMIT, POSITION_LIMIT, TRACE_COLUMNS, RunConfig, summarise, warm_up
 from sim import Disturbance, Payload
 from sim.esc import EscParams
+from sim.runner import FRAME_US, SimRunner
 from sim.sensors import SensorParams
 from sim.vehicle import Vehicle
 
 FW_TRACE_COLUMNS = TRACE_COLUMNS + tuple(f"pwm{i}" for i in range(1, 5)) + tuple(f"adc{i}" for i in range(10))
-FRAME_US = 5000
 
 
 def firmware_config(cfg: RunConfig, sensors: SensorParams) -> FirmwareConfig:
@@ -63,7 +62,8 @@ def _fly(cfg: RunConfig, jit_s: float, transport: Callable[[Firmware], Transport
     hover_pulse = esc.pulse_for_speed(qp.hover_speed, vehicle.battery_voltage)
     vehicle.set_pulses([hover_pulse] * 4, 0.0)
     lock = Lockstep(transport(fw))
-    boot_frames = round(cfg.boot_s * 1e6 / FRAME_US)
+    runner = SimRunner(vehicle, lock, cfg.boot_s, FRAME_US)
+    boot_frames = runner.boot_frames
     per_tick = round(1e6 / cp.f_inner / FRAME_US)
     n_frames = boot_frames + round(cfg.duration * 1e6 / FRAME_US)
     every = max(1, round(cp.f_inner / cfg.trace_hz)) * per_tick
@@ -73,44 +73,29 @@ def _fly(cfg: RunConfig, jit_s: float, transport: Callable[[Firmware], Transport
     w_at: dict[str, list[float]] = {}
     next_w_at = 30.0
     wall0 = time.perf_counter()
-    boot_us = boot_frames * FRAME_US
-    t = 0.0
-    last: tuple[tuple[int, ...], int] = ((), -1)
     for k in range(n_frames):
-        t_us = k * FRAME_US
-        flying = k >= boot_frames
-        if flying:
-            t = (t_us - boot_us) / 1e6
-            vehicle.advance(t)
-            s = vehicle.state
-            # NaN fails every comparison: written so that a NaN state counts as lost
-            if not (abs(s[6]) <= ANGLE_LIMIT and abs(s[7]) <= ANGLE_LIMIT and abs(s[0]) <= POSITION_LIMIT
-                    and abs(s[1]) <= POSITION_LIMIT and abs(s[2]) <= POSITION_LIMIT):
-                unstable, t_unstable = True, t
-                break
-            volts = vehicle.adc_voltages()
-        else:
-            volts = vehicle.held_adc_voltages(FRAME_US / 1e6)
-        fix = vehicle.position_fix()
-        ans = lock.step(t_us, tuple(volts), fix.seq if fix else 0,
-                        (fix.x, fix.y, fix.z, fix.yaw) if fix else (0.0, 0.0, 0.0, 0.0))
+        ans = runner.step()
         if ans is None:
-            raise RuntimeError("the firmware did not answer a frame in process")
-        if flying and fw.armed:
-            if (ans.duty, ans.apply_us) != last:  # new values on the pins
-                vehicle.set_pulses(ans.pulses_us(), max(t, (ans.apply_us - boot_us) / 1e6))
-                last = (ans.duty, ans.apply_us)
-            if (k - boot_frames) % every == 0:
-                s = vehicle.state
-                row = trace[rows]
-                row[:7] = (t, s[0], s[1], s[2], s[6], s[7], s[8])
-                fw.view_into(row[7:29])
-                row[29:33] = ans.duty
-                row[33:43] = fw.atd.results[:10]
-                rows += 1
-            if t + 1.0 / cp.f_inner >= next_w_at - 1e-9 and (k - boot_frames) % per_tick == 0:
-                w_at[f"{next_w_at:g}"] = fw.controller_view()["wmax"]
-                next_w_at += 30.0
+            raise RuntimeError("the firmware did not answer a frame")
+        if k < boot_frames:
+            continue
+        t = runner.t
+        s = vehicle.state
+        # NaN fails every comparison: written so that a NaN state counts as lost
+        if not (abs(s[6]) <= ANGLE_LIMIT and abs(s[7]) <= ANGLE_LIMIT and abs(s[0]) <= POSITION_LIMIT
+                and abs(s[1]) <= POSITION_LIMIT and abs(s[2]) <= POSITION_LIMIT):
+            unstable, t_unstable = True, t
+            break
+        if (k - boot_frames) % every == 0:
+            row = trace[rows]
+            row[:7] = (t, s[0], s[1], s[2], s[6], s[7], s[8])
+            fw.view_into(row[7:29])
+            row[29:33] = ans.duty
+            row[33:43] = fw.atd.results[:10]
+            rows += 1
+        if t + 1.0 / cp.f_inner >= next_w_at - 1e-9 and (k - boot_frames) % per_tick == 0:
+            w_at[f"{next_w_at:g}"] = fw.controller_view()["wmax"]
+            next_w_at += 30.0
     wall = time.perf_counter() - wall0
     sim_s = t_unstable if unstable and t_unstable is not None else cfg.duration
     trace = trace[:rows]
