@@ -10,30 +10,9 @@ from collections.abc import Sequence
 from pathlib import Path
 
 from autopilot.params import DEFAULT_PRESET, PRESETS
-
-
-def _finite(text: str) -> float:
-    try:
-        v = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
-    if not math.isfinite(v):
-        raise argparse.ArgumentTypeError(f"must be finite, got {text!r}")
-    return v
-
-
-def _positive(text: str) -> float:
-    v = _finite(text)
-    if v <= 0:
-        raise argparse.ArgumentTypeError(f"must be positive, got {text!r}")
-    return v
-
-
-def _nonneg(text: str) -> float:
-    v = _finite(text)
-    if v < 0:
-        raise argparse.ArgumentTypeError(f"must not be negative, got {text!r}")
-    return v
+from harness.options import finite as _finite
+from harness.options import nonneg as _nonneg
+from harness.options import positive as _positive
 
 
 def build_parser() -> argparse.ArgumentParser:

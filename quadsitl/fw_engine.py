@@ -21,10 +21,9 @@ from harness import InMemoryTransport, Lockstep
 from harness.lockstep import Transport
 from quadsitl.engine import ANGLE_LIMIT, POSITION_LIMIT, TRACE_COLUMNS, RunConfig, summarise, warm_up
 from sim import Disturbance, Payload
-from sim.esc import EscParams
 from sim.runner import FRAME_US, SimRunner
+from sim.scenario import Scenario
 from sim.sensors import SensorParams
-from sim.vehicle import Vehicle
 
 FW_TRACE_COLUMNS = TRACE_COLUMNS + tuple(f"pwm{i}" for i in range(1, 5)) + tuple(f"adc{i}" for i in range(10))
 
@@ -35,6 +34,13 @@ def firmware_config(cfg: RunConfig, sensors: SensorParams) -> FirmwareConfig:
     est = EstimatorParams(fix_latency_s=latency, calib_s=cfg.boot_s)
     return FirmwareConfig(controller=cfg.controller_params(), arith=cfg.arith, estimator=est, mode=cfg.mode,
                           heading=cfg.heading, vx=cfg.vx)
+
+
+def scenario(cfg: RunConfig) -> Scenario:
+    """The sim's side of a run: what the sim process builds from the same options."""
+    dist = Disturbance("paper" if cfg.wind == "paper" else "none", cfg.D1, cfg.D2, cfg.omega)
+    return Scenario(cfg.quad_params(), dist, Payload(cfg.payload_kg, cfg.payload_t), cfg.sensors, cfg.theta0,
+                    cfg.seed, cfg.dt_physics, cfg.boot_s)
 
 
 def run_firmware(cfg: RunConfig) -> tuple[dict[str, Any], np.ndarray]:
@@ -49,18 +55,12 @@ def _fly(cfg: RunConfig, jit_s: float, transport: Callable[[Firmware], Transport
          ) -> tuple[dict[str, Any], np.ndarray]:
     """One flight; `transport` joins the sim's lockstep end to the firmware (in memory by default; the
     UDP harness in the tests, to show both give the same flight)."""
-    sensors = SensorParams.ideal() if cfg.sensors == "ideal" else SensorParams()
+    scen = scenario(cfg)
+    sensors = scen.sensor_params()
     fw = Firmware(firmware_config(cfg, sensors))
     cp = fw.cfg.controller
-    qp = cfg.quad_params()
-    dist = Disturbance("paper" if cfg.wind == "paper" else "none", cfg.D1, cfg.D2, cfg.omega)
-    x0 = np.zeros(12)
-    x0[7] = cfg.theta0
-    esc = EscParams()
-    vehicle = Vehicle(qp, dist, Payload(cfg.payload_kg, cfg.payload_t), sensors, esc, dt=cfg.dt_physics,
-                      x0=x0, seed=cfg.seed, w0=qp.hover_speed)
-    hover_pulse = esc.pulse_for_speed(qp.hover_speed, vehicle.battery_voltage)
-    vehicle.set_pulses([hover_pulse] * 4, 0.0)
+    qp = scen.quad
+    vehicle = scen.build()
     lock = Lockstep(transport(fw))
     runner = SimRunner(vehicle, lock, cfg.boot_s, FRAME_US)
     boot_frames = runner.boot_frames

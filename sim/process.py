@@ -1,0 +1,154 @@
+"""`quadsitl-sim`: the plant as a process, time master of the lockstep over UDP (design.md).
+
+It serves the harness on 127.0.0.1:9002 (+10 per instance), waits for the firmware, and flies: one frame
+per 5 ms of sim time, paced to `--speed` (0: as fast as the lockstep goes, 1: real time, N: N times).
+It says what it listens on, reports the achieved speed every few seconds, and stops cleanly on SIGINT or
+SIGTERM, or after `--duration` seconds of flight; `--summary FILE` then writes the flight's figures.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import logging
+import math
+import signal
+import sys
+import time
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from harness.lockstep import Lockstep
+from harness.options import HARNESS_PORT, finite, fraction, instance, nonneg, port, positive
+from harness.udp import UdpSimEnd
+from sim.disturbance import Disturbance
+from sim.runner import SimRunner
+from sim.scenario import Scenario
+
+log = logging.getLogger("quadsitl-sim")
+ANGLE_LIMIT = 1.2  # rad: beyond it the paper's model is near singular; the aircraft is lost
+POSITION_LIMIT = 100.0  # m
+
+
+def build_parser() -> argparse.ArgumentParser:
+    ap = argparse.ArgumentParser(prog="quadsitl-sim", description=__doc__,
+                                 formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--instance", type=instance, default=0, help="shifts every port by 10 per instance")
+    ap.add_argument("--harness-port", type=int, default=None, help="lockstep server port (default 9002)")
+    ap.add_argument("--speed", type=nonneg, default=0.0, help="0: as fast as possible, 1: real time, N")
+    ap.add_argument("--duration", type=nonneg, default=0.0, help="seconds of flight, then stop (0: run on)")
+    ap.add_argument("--boot", type=nonneg, default=2.0, help="held still while the firmware calibrates, s")
+    ap.add_argument("--sensors", choices=("ideal", "real"), default="real")
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--theta0", type=finite, default=0.1, help="initial pitch, rad (the paper's 0.1)")
+    ap.add_argument("--wind", choices=("none", "paper"), default="none",
+                    help="the paper's disturbance from the start (the bench link sets it in flight)")
+    ap.add_argument("--D1", type=finite, default=1.0)
+    ap.add_argument("--D2", type=finite, default=0.5)
+    ap.add_argument("--omega", type=finite, default=2 * math.pi)
+    ap.add_argument("--dt", type=positive, default=1e-3, help="physics step, s")
+    ap.add_argument("--harness-timeout-ms", type=positive, default=5.0, help="resend a frame after this")
+    ap.add_argument("--harness-loss", type=fraction, default=0.0, help="drop this fraction of frames sent")
+    ap.add_argument("--summary", type=Path, default=None, metavar="FILE", help="write the figures at exit")
+    ap.add_argument("--window", type=positive, default=30.0, help="RMS window of the summary, s")
+    ap.add_argument("--log-level", default="INFO", choices=("DEBUG", "INFO", "WARNING", "ERROR"))
+    return ap
+
+
+class _Pacer:
+    """Holds sim time to `speed` x wall time and measures the speed achieved."""
+
+    def __init__(self, speed: float) -> None:
+        self.speed = speed
+        self.wall0 = time.monotonic()
+        self._mark = (self.wall0, 0.0)
+        self.achieved = 0.0
+
+    def pace(self, sim_s: float) -> None:
+        now = time.monotonic()
+        if self.speed > 0:
+            ahead = sim_s / self.speed - (now - self.wall0)
+            if ahead > 0:
+                time.sleep(ahead)
+                now = time.monotonic()
+        w, s = self._mark
+        if now - w >= 1.0:
+            self.achieved = (sim_s - s) / (now - w)
+            self._mark = (now, sim_s)
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    a = build_parser().parse_args(argv)
+    logging.basicConfig(level=a.log_level, format="%(asctime)s quadsitl-sim %(levelname)s %(message)s",
+                        stream=sys.stderr)
+    dist = Disturbance("paper" if a.wind == "paper" else "none", a.D1, a.D2, a.omega)
+    scen = Scenario(disturbance=dist, sensors=a.sensors, theta0=a.theta0, seed=a.seed, dt=a.dt, boot_s=a.boot)
+    vehicle = scen.build()
+    hport = a.harness_port if a.harness_port is not None else port(HARNESS_PORT, a.instance)
+    try:
+        end = UdpSimEnd("127.0.0.1", hport, timeout_s=a.harness_timeout_ms / 1e3, loss=a.harness_loss,
+                        seed=a.seed + 101)
+    except OSError as e:
+        log.error("cannot listen on udp 127.0.0.1:%d: %s", hport, e)
+        return 2
+    stopping = [False]
+
+    def on_signal(signum: int, _frame: Any) -> None:
+        stopping[0] = True
+
+    signal.signal(signal.SIGINT, on_signal)
+    signal.signal(signal.SIGTERM, on_signal)
+    end.stop = lambda: stopping[0]
+    print(f"quadsitl-sim: harness on udp 127.0.0.1:{end.address[1]}; speed "
+          f"{'as fast as possible' if a.speed == 0 else f'{a.speed:g}x'}", flush=True)
+    runner = SimRunner(vehicle, Lockstep(end), a.boot)
+    pacer = _Pacer(a.speed)
+    per_trace = 4  # 50 Hz rows: t, x, y, z, phi, theta, psi
+    rows: list[tuple[float, ...]] = []
+    last_say = time.monotonic()
+    lost = ""
+    while not stopping[0]:
+        ans = runner.step()
+        if ans is None:
+            break
+        if not runner.flying:
+            continue
+        s = vehicle.state
+        if not (abs(s[6]) <= ANGLE_LIMIT and abs(s[7]) <= ANGLE_LIMIT and abs(s[0]) <= POSITION_LIMIT
+                and abs(s[1]) <= POSITION_LIMIT and abs(s[2]) <= POSITION_LIMIT):
+            lost = f"the aircraft is lost at t = {runner.t:.3f} s (state {np.round(s[:9], 3).tolist()})"
+            log.error(lost)
+            break
+        if (runner.k - 1 - runner.boot_frames) % per_trace == 0:
+            rows.append((runner.t, s[0], s[1], s[2], s[6], s[7], s[8]))
+        pacer.pace(runner.time_us / 1e6)
+        now = time.monotonic()
+        if now - last_say >= 5.0:
+            st = end.stats
+            log.info("t %.1f s, speed %.1fx, frames %d, resent %d, duplicates %d, stale %d", runner.t,
+                     pacer.achieved, st.frames, st.resent, st.duplicates, st.stale)
+            last_say = now
+        if a.duration and runner.k >= runner.boot_frames + round(a.duration * 1e6 / runner.frame_us):
+            break
+    wall = time.monotonic() - pacer.wall0
+    end.close()
+    if a.summary is not None:
+        tr = np.array(rows) if rows else np.zeros((0, 7))
+        win = tr[tr[:, 0] >= tr[-1, 0] - a.window] if len(tr) else tr
+        summary = {
+            "sim_s": runner.t, "wall_s": wall, "rtf": (runner.time_us / 1e6) / wall if wall > 0 else 0.0,
+            "lost": lost, "lockstep": end.stats.as_dict(), "fw_boot": end.fw_boot,
+            "rms_m": {ax: float(np.sqrt(np.mean(win[:, i + 1] ** 2))) if len(win) else None
+                      for i, ax in enumerate("xyz")},
+            "trace_columns": ["t", "x", "y", "z", "phi", "theta", "psi"], "trace": tr.tolist(),
+        }
+        a.summary.write_text(json.dumps(summary))
+    log.info("stopped at t %.2f s after %.1f s of wall time", runner.t, wall)
+    return 3 if lost else 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,76 @@
+"""quadsitl-sim and quadsitl-fw as real processes on loopback UDP: the lockstep between them."""
+
+from __future__ import annotations
+
+import json
+from functools import cache
+from pathlib import Path
+
+import numpy as np
+
+from procs import free_udp_port, running, start
+from quadsitl.engine import RunConfig
+from quadsitl.fw_engine import _fly
+
+DURATION = 10.0
+
+
+@cache
+def _in_process() -> np.ndarray:
+    cfg = RunConfig(engine="firmware", sensors="ideal", wind="paper", duration=DURATION)
+    return _fly(cfg, 0.0)[1][:, :7]
+
+
+def _fly_processes(tmp: Path, *extra_sim: str, fw_extra: tuple[str, ...] = ()) -> dict[str, object]:
+    hport = free_udp_port()
+    out = tmp / "summary.json"
+    with running(tmp) as procs:
+        sim = start(procs, tmp, "sim", "sim.process", "--harness-port", str(hport), "--duration",
+                    str(DURATION), "--sensors", "ideal", "--wind", "paper", "--summary", str(out), *extra_sim)
+        assert sim.wait_for("harness on udp", 30), sim.text()
+        start(procs, tmp, "fw", "firmware_model.process", "--sim-port", str(hport), "--fix-latency-ms", "0",
+              *fw_extra)
+        assert sim.wait(120) == 0, sim.text()
+    s: dict[str, object] = json.loads(out.read_text())
+    return s
+
+
+def test_the_processes_fly_the_in_process_flight_exactly(tmp_path: Path) -> None:
+    s = _fly_processes(tmp_path)
+    tr = np.array(s["trace"])
+    ref = _in_process()
+    assert tr.shape == ref.shape
+    assert np.array_equal(tr, ref)  # bit for bit: the same code on both sides of the UDP harness
+    assert s["lockstep"]["frames"] == round((2.0 + DURATION) * 200)  # type: ignore[index]
+
+
+def test_five_percent_harness_loss_leaves_the_flight_unchanged(tmp_path: Path) -> None:
+    s = _fly_processes(tmp_path, "--harness-loss", "0.05", fw_extra=("--harness-loss", "0.05"))
+    assert np.array_equal(np.array(s["trace"]), _in_process())
+    st = s["lockstep"]
+    assert st["resent"] > 0.05 * st["frames"] and st["dropped"] > 0  # type: ignore[index,operator]
+
+
+def test_a_restarted_sim_reboots_the_firmware(tmp_path: Path) -> None:
+    hport = free_udp_port()
+    with running(tmp_path) as procs:
+        fw = start(procs, tmp_path, "fw", "firmware_model.process", "--sim-port", str(hport))
+        sim1 = start(procs, tmp_path, "sim1", "sim.process", "--harness-port", str(hport), "--duration", "3")
+        assert sim1.wait(60) == 0, sim1.text()
+        sim2 = start(procs, tmp_path, "sim2", "sim.process", "--harness-port", str(hport), "--duration", "1",
+                     "--summary", str(tmp_path / "s2.json"))
+        assert sim2.wait(60) == 0, sim2.text()
+        assert fw.wait_for("rebooting the firmware", 10), fw.text()
+        s2 = json.loads((tmp_path / "s2.json").read_text())
+        assert s2["fw_boot"] == 1 and not s2["lost"]
+        assert "the sim restarted" in fw.text() or "backwards" in fw.text()
+
+
+def test_a_missing_firmware_is_waited_for_and_reported(tmp_path: Path) -> None:
+    hport = free_udp_port()
+    with running(tmp_path) as procs:
+        sim = start(procs, tmp_path, "sim", "sim.process", "--harness-port", str(hport), "--duration", "1")
+        assert sim.wait_for("waiting for the firmware", 15), sim.text()
+        assert sim.p.poll() is None  # still there, waiting
+        start(procs, tmp_path, "fw", "firmware_model.process", "--sim-port", str(hport))
+        assert sim.wait(60) == 0, sim.text()
