@@ -19,7 +19,9 @@ from sim.vehicle import Vehicle
 
 @dataclass(frozen=True)
 class Scenario:
-    """The paper's start: held at pitch theta0 for `boot_s`, rotors at the hover speed, then released."""
+    """Where a flight starts. "air": the paper's start, held at pitch theta0 for `boot_s` with the rotors
+    at the hover speed, then released. "ground": at rest on the ground at the origin, rotors stopped, with
+    ground contact for the whole flight (take off, land); `boot_s` and theta0 do not apply."""
 
     quad: QuadParams = field(default_factory=QuadParams)
     disturbance: Disturbance = field(default_factory=Disturbance)
@@ -29,8 +31,11 @@ class Scenario:
     seed: int = 0
     dt: float = 1e-3
     boot_s: float = 2.0
+    start: str = "air"
 
     def __post_init__(self) -> None:
+        if self.start not in ("air", "ground"):
+            raise ValueError(f"start must be 'air' or 'ground', not {self.start!r}")
         if self.sensors not in ("ideal", "real"):
             raise ValueError(f"sensors must be 'ideal' or 'real', not {self.sensors!r}")
         if not (self.boot_s >= 0.0 and np.isfinite(self.boot_s)):
@@ -39,12 +44,23 @@ class Scenario:
     def sensor_params(self) -> SensorParams:
         return SensorParams.ideal() if self.sensors == "ideal" else SensorParams()
 
+    @property
+    def hold_s(self) -> float:
+        """How long the sim holds the aircraft still before the release."""
+        return self.boot_s if self.start == "air" else 0.0
+
     def build(self) -> Vehicle:
-        """The vehicle at its initial state, the ESCs commanded to the hover speed."""
+        """The vehicle at its initial state: in the air with the ESCs at the hover speed, or on the ground
+        with them at the minimum pulse."""
         qp = self.quad
+        esc = EscParams()
+        if self.start == "ground":
+            v = Vehicle(qp, self.disturbance, self.payload, self.sensor_params(), esc, dt=self.dt,
+                        seed=self.seed, ground=True)
+            v.set_pulses([esc.pulse_min_us] * 4, 0.0)
+            return v
         x0 = np.zeros(12)
         x0[7] = self.theta0
-        esc = EscParams()
         v = Vehicle(qp, self.disturbance, self.payload, self.sensor_params(), esc, dt=self.dt, x0=x0,
                     seed=self.seed, w0=qp.hover_speed)
         v.set_pulses([esc.pulse_for_speed(qp.hover_speed, v.battery_voltage)] * 4, 0.0)

@@ -30,13 +30,23 @@ from sim.plant import Plant, _deriv
 from sim.sensors import N_ADC, Accel, Fix, Gyro, PositionFix, SensorParams, specific_force
 
 # layout of the packed motor/battery constants handed to the kernel
-_KM, _A, _C1, _C2, _WMAX, _ETA, _IAV, _RTOT, _CAP, _CELLS = range(10)
+_KM, _A, _C1, _C2, _WMAX, _ETA, _IAV, _RTOT, _CAP, _CELLS, _GROUND = range(11)
 # layout of the battery state array: state of charge, terminal volts, current, charge drawn (C)
 _SOC, _VOLT, _AMP, _CHARGE = range(4)
 # the vehicle's one work array (fewer arguments = cheaper calls into the kernel, ~0.15 us each):
 # plant state, rotor speeds, W^2, plant derivative, battery state, throttles
 _WX, _WW, _WW2, _WXD, _WBAT, _WTHR, _WEND = 0, 12, 16, 20, 32, 36, 40
-_NMC = 10  # the constants array: motor/battery constants, table length, SoC column, OCV column
+_NMC = 11  # the constants array: motor/battery constants and the ground flag, table length, SoC, OCV
+
+
+@njit(cache=True)
+def _on_ground(x: np.ndarray) -> None:
+    """Contact with flat ground at Z0 = 0: no sinking, the legs level the airframe, friction holds it."""
+    x[2] = 0.0
+    if x[5] < 0.0:
+        x[5] = 0.0
+    for m in (3, 4, 6, 7, 9, 10, 11):
+        x[m] = 0.0
 
 
 @njit(cache=True)
@@ -49,6 +59,7 @@ def _run(
     W^2 now and xdot the plant derivative now (what the accelerometers need). n = 0 only refreshes these."""
     km, a, c1, c2, wmax = mc[_KM], mc[_A], mc[_C1], mc[_C2], mc[_WMAX]
     eta, iav, rtot, cap, cells = mc[_ETA], mc[_IAV], mc[_RTOT], mc[_CAP], mc[_CELLS]
+    ground = mc[_GROUND] > 0.5
     drag = prm[1]
     soc, v, cur, q = bat[_SOC], bat[_VOLT], bat[_AMP], bat[_CHARGE]
     wn = np.empty(4)
@@ -70,6 +81,8 @@ def _run(
         k4 = _deriv(tmp, t + dt, w2, prm, dist)
         for m in range(12):
             x[m] += h6 * (k1[m] + 2.0 * k2[m] + 2.0 * k3[m] + k4[m])
+        if ground and x[2] <= 0.0:
+            _on_ground(x)
         q += cur * dt
         soc = min(1.0, max(0.0, soc - cur * dt / cap))
         for j in range(4):
@@ -82,6 +95,9 @@ def _run(
     for j in range(4):
         w2[j] = w[j] * w[j]
     d = _deriv(x, (k0 + n) * dt, w2, prm, dist)
+    if ground and x[2] <= 0.0 and d[5] <= 0.0:  # resting: the ground's reaction cancels the net force
+        for m in range(3, 12):
+            d[m] = 0.0
     for m in range(12):
         xdot[m] = d[m]
     bat[_SOC], bat[_VOLT], bat[_AMP], bat[_CHARGE] = soc, v, cur, q
@@ -111,7 +127,10 @@ def _finite_floats(values: Sequence[float], n: int, what: str) -> list[float]:
 
 
 class Vehicle:
-    """Plant + ESCs/motors + battery + sensors on the physics-step grid; the sim's side of the lockstep."""
+    """Plant + ESCs/motors + battery + sensors on the physics-step grid; the sim's side of the lockstep.
+
+    `ground`: flat ground at Z0 = 0 that the aircraft rests on, takes off from and lands on (the sim
+    process starts there); the paper's runs, which start in the air, have none."""
 
     def __init__(
         self,
@@ -125,6 +144,7 @@ class Vehicle:
         x0: Sequence[float] | np.ndarray | None = None,
         seed: int = 0,
         w0: float | Sequence[float] = 0.0,
+        ground: bool = False,
     ) -> None:
         if not (math.isfinite(dt) and dt > 0.0):
             raise ValueError(f"physics step must be positive, got {dt}")
@@ -155,7 +175,8 @@ class Vehicle:
         soc_tab, ocv_tab = bp.tables()
         self._cst = np.concatenate([
             [self.esc.km_rad_s_per_v, a, c1, c2, self.params.w_max, self.esc.eta, self.esc.i_avionics_a,
-             bp.r_total_ohm, bp.capacity_c, float(bp.cells), float(len(soc_tab))], soc_tab, ocv_tab])
+             bp.r_total_ohm, bp.capacity_c, float(bp.cells), 1.0 if ground else 0.0, float(len(soc_tab))],
+            soc_tab, ocv_tab])
         self._work = np.zeros(_WEND)
         self._work[_WX:_WW] = self.plant.x
         self._work[_WW:_WW2] = w_init

@@ -313,3 +313,32 @@ def test_bad_inputs_raise() -> None:
         Vehicle(w0=-1.0)
     with pytest.raises(ValueError, match="physics step"):
         Vehicle(dt=0.0)
+
+
+def test_ground_holds_the_aircraft_until_thrust_lifts_it_and_takes_it_back() -> None:
+    esc = EscParams()
+    v = Vehicle(sensors=IDEAL, ground=True, battery=STIFF)
+    v.set_pulses([esc.pulse_min_us] * 4, 0.0)
+    v.advance(1.0)
+    assert np.all(v.state == 0.0)  # at rest: no sinking, no drift
+    volts = v.adc_voltages()
+    assert volts[0:3] == pytest.approx([2.5] * 3, abs=1e-12)
+    assert volts[8] == pytest.approx(3.5, abs=1e-9)  # 1 g up: the ground carries the weight
+    # just below the weight: still on the ground; above it: off it, climbing
+    pw = esc.pulse_for_speed(0.99 * WH, v.battery_voltage)
+    v.set_pulses([pw] * 4, v.t)
+    v.advance(2.0)
+    assert v.state[2] == 0.0 and v.state[5] == 0.0
+    pw = esc.pulse_for_speed(1.05 * WH, v.battery_voltage)
+    v.set_pulses([pw] * 4, v.t)
+    v.advance(3.0)
+    assert v.state[2] > 0.1 and v.state[5] > 0.0
+    # motors cut: it falls, lands, and stays down
+    v.set_pulses([esc.pulse_min_us] * 4, v.t)
+    v.advance(6.0)
+    assert v.state[2] == 0.0 and v.state[5] == 0.0
+    # without ground (the paper's runs) the same cut falls through Z0 = 0
+    w = hovering(sensors=IDEAL)
+    w.set_pulses([esc.pulse_min_us] * 4, 0.0)
+    w.advance(1.0)
+    assert w.state[2] < -1.0
