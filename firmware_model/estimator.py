@@ -269,4 +269,5 @@ class Estimator:
     def state_float(self) -> dict[str, float]:
         g, fine = float(G_ONE), float(G_ONE << FINE)
         return {"phi": self.st[S_PHI] / fine, "theta": self.st[S_THETA] / fine, "psi": self.st[S_PSI] / g,
-                "x": self.st[S_X] / g, "y": self.st[S_Y] / g, "z": self.st[S_Z] / g}
+                "x": self.st[S_X] / g, "y": self.st[S_Y] / g, "z": self.st[S_Z] / g,
+                "vx": self.st[S_VX] / g, "vy": self.st[S_VY] / g, "vz": self.st[S_VZ] / g}

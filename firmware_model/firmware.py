@@ -34,6 +34,7 @@ from firmware_model.fixedpoint import (
     isqrt32,
     sat,
 )
+from firmware_model.flight import ARMED, Flight
 from firmware_model.fxmath import const, scale
 from firmware_model.pwm import EscDriver, Pwm
 from firmware_model.resources import RAM_BYTES, ram_budget
@@ -63,6 +64,8 @@ class FirmwareConfig:
     pwm_prescaler_exp: int = 3
     samples_per_tick: int = 4  # ATD sampling instants per 50 Hz tick (200 Hz frames)
     bus_hz: int = 40_000_000
+    autostart: bool = True  # the paper's runs: fly from the end of the boot calibration; False: the
+    # flight state machine (disarmed on the ground until armed and told to take off)
 
     def __post_init__(self) -> None:
         if self.arith not in ("fixed", "float"):
@@ -164,7 +167,8 @@ class Firmware:
             self.fl = Controller(cp, cfg.mode, sp)
         self.stats = TaskStats()
         self.booted_us: int | None = None
-        self.armed = False
+        self.calibrated = False
+        self.flight = Flight(1.0 / cp.f_inner, autostart=cfg.autostart)
         self.now_us = -1
         self._acc_py = [0] * 10  # AN0..AN9 sums of the tick's samples
         self.n_acc = 0
@@ -229,13 +233,15 @@ class Firmware:
         self._acc_py = [0] * 10
         self.n_acc = 0
         assert self.booted_us is not None
-        if not self.armed:
+        if not self.calibrated:
             if t - self.booted_us < round(self.cfg.estimator.calib_s * 1e6):
                 self.est.calibrate(gyro4, temp4, acc4)
                 self.stats.add("estimator", int(self.ctr[0]) - c_start)
                 return
             self.est.finish_calibration(self.fix_g.copy() if self.last_fix_seq else None)
-            self.armed = True
+            self.calibrated = True
+            e = self.est.state_float()
+            self.flight.booted(e["x"], e["y"], e["z"], e["psi"])
         c0 = int(self.ctr[0])
         vq10 = self.est.battery(batt4)
         m = self.est.update(gyro4, temp4, acc4, self.fix_g, self._new_fix)
@@ -247,6 +253,20 @@ class Firmware:
         clock = self.esc.config.clock_hz if self.esc.config else 1.0
         lo = round(cfg.pulse_min_us * clock / 1e6)
         span = round((cfg.pulse_max_us - cfg.pulse_min_us) * clock / 1e6)
+        fl = self.flight
+        if not cfg.autostart:
+            e = self.est.state_float()
+            fl.tick(e["x"], e["y"], e["z"], e["vz"])
+        if not fl.controller_on:
+            # on the ground: the controller does not run (nor learn); the ESCs get zero or idle throttle
+            idle = round(fl.p.idle_throttle * span) if fl.state == ARMED else 0
+            self.duty[:] = lo + idle
+            self.wr_q6 = 0
+            self._write_duties(t, c_start, int(self.ctr[0]))
+            return
+        if not cfg.autostart:
+            sp = self.fx.setpoint if self.fx is not None else self.fl.setpoint  # type: ignore[union-attr]
+            sp.x, sp.y, sp.z, sp.heading = fl.sp
         outer_due = self._controller_tick() % cfg.controller.outer_ratio == 0
         if self.fx is not None:
             u = self.fx.step(m, self.wr_q6)
@@ -263,15 +283,19 @@ class Firmware:
             duty, wr = _mix_float(self._u_float, kmv_q6 / 64.0, span, lo)
             self.duty[:] = duty
             self.wr_q6 = round(wr * (1 << F_WR))
+        self._write_duties(t, c_start, c2)
+
+    def _write_duties(self, t: int, c_start: int, c_mix: int) -> None:
+        """The mixer's last step: the duty registers, then when they reach the pins."""
         d = [int(v) for v in self.duty]
         for k in range(4):
             self.pwm.write_reg(_DTY[k], d[k], t)
         self._pins = (d[0], d[1], d[2], d[3])  # what read_reg returns: the buffer, on the pins next period
         c3 = int(self.ctr[0])
-        self.stats.add("mixer", c3 - c2)
+        self.stats.add("mixer", c3 - c_mix)
         cycles = c3 - c_start
         self.stats.add_tick(cycles)
-        write_us = t + math.ceil(cycles * 1e6 / cfg.bus_hz)
+        write_us = t + math.ceil(cycles * 1e6 / self.cfg.bus_hz)
         self.apply_us = self.pwm.next_latch_us(0, write_us)
 
     def _pins_from_registers(self, t: int) -> None:

@@ -1,0 +1,188 @@
+"""The flight state machine: what the firmware does with its controller, and what commands it takes when.
+
+    boot -> disarmed -> armed -> takeoff -> hover (position or velocity setpoints) -> land -> disarmed
+
+Pure logic on the estimator's state (paper frame, Z0 up), run once per 50 Hz tick; the vehicle link
+turns MAVLink commands into calls here and the answers (a MAV_RESULT and the reason) into COMMAND_ACK and
+STATUSTEXT. Takeoff and landing move the height setpoint at a bounded rate, so the paper's controller,
+designed for hover, is never handed a step it was not designed for.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+# states: also HEARTBEAT custom_mode
+BOOT, DISARMED, ARMED, TAKEOFF, HOVER, LAND = range(6)
+STATE_NAMES = ("boot", "disarmed", "armed", "takeoff", "hover", "land")
+# results (MAV_RESULT values)
+ACCEPTED, TEMPORARILY_REJECTED, DENIED, UNSUPPORTED, FAILED = 0, 1, 2, 3, 4
+FORCE_DISARM = 21196.0  # MAVLink's magic param2 of COMPONENT_ARM_DISARM
+
+
+@dataclass(frozen=True)
+class FlightParams:
+    climb_mps: float = 0.5  # takeoff: height setpoint rate
+    descend_mps: float = 0.3  # land: height setpoint rate
+    max_alt_m: float = 10.0  # takeoff and setpoints above this are refused
+    max_dist_m: float = 20.0  # horizontal setpoints further than this from the takeoff point are refused
+    max_speed_mps: float = 2.0  # velocity setpoints
+    touchdown_alt_m: float = 0.05  # land: below this estimate, still for touchdown_s, is landed
+    touchdown_s: float = 1.0
+    idle_throttle: float = 0.05  # armed on the ground: the rotors turn slowly
+
+
+@dataclass
+class Answer:
+    result: int
+    text: str
+
+
+class Flight:
+    """The state, the setpoint (paper frame) and the rules; `tick` once per control period."""
+
+    def __init__(self, dt: float, params: FlightParams | None = None, autostart: bool = False) -> None:
+        self.p = params or FlightParams()
+        self.dt = dt
+        self.autostart = autostart  # the paper's runs: flying from the end of the boot calibration
+        self.state = BOOT
+        self.sp = [0.0, 0.0, 0.0, 0.0]  # x, y, z, heading: what the controller holds now
+        self.target_z = 0.0
+        self.vel: tuple[float, float, float] | None = None  # a velocity setpoint moves sp at this rate
+        self.home = (0.0, 0.0)
+        self._still = 0.0
+        self.events: list[str] = []  # STATUSTEXT for the vehicle link to send
+
+    # ---- what the firmware asks
+    @property
+    def armed(self) -> bool:
+        return self.state in (ARMED, TAKEOFF, HOVER, LAND)
+
+    @property
+    def controller_on(self) -> bool:
+        return self.state in (TAKEOFF, HOVER, LAND)
+
+    @property
+    def name(self) -> str:
+        return STATE_NAMES[self.state]
+
+    def _say(self, text: str) -> None:
+        self.events.append(text)
+
+    def booted(self, x: float, y: float, z: float, psi: float) -> None:
+        """The boot calibration is done: disarmed on the ground, or (autostart) holding where it is."""
+        self.sp = [x, y, z, psi]
+        self.target_z = z
+        self.home = (x, y)
+        if self.autostart:
+            self.state = HOVER
+            self._say("calibrated: flying (autostart)")
+        else:
+            self.state = DISARMED
+            self._say("calibrated: ready to arm")
+
+    def tick(self, x: float, y: float, z: float, vz: float) -> None:
+        """One control period: move the setpoint, detect the end of takeoff and the touchdown."""
+        if self.state == TAKEOFF:
+            self.sp[2] = min(self.target_z, self.sp[2] + self.p.climb_mps * self.dt)
+            if self.sp[2] >= self.target_z:
+                self.state = HOVER
+                self._say(f"takeoff complete: holding {self.target_z:.2f} m")
+        elif self.state == HOVER and self.vel is not None:
+            vx, vy, vz_sp = self.vel
+            self.sp[0] += vx * self.dt
+            self.sp[1] += vy * self.dt
+            self.sp[2] = min(self.p.max_alt_m, max(0.0, self.sp[2] + vz_sp * self.dt))
+        elif self.state == LAND:
+            self.sp[2] = max(-0.5, self.sp[2] - self.p.descend_mps * self.dt)
+            if z < self.p.touchdown_alt_m and abs(vz) < 0.1:
+                self._still += self.dt
+            else:
+                self._still = 0.0
+            if self._still >= self.p.touchdown_s:
+                self.state = DISARMED
+                self._say("landed: disarmed")
+
+    # ---- commands
+    def arm(self, on: bool, force: bool = False) -> Answer:
+        if on:
+            if self.state == BOOT:
+                return Answer(TEMPORARILY_REJECTED, "arm refused: calibrating the gyros, keep still")
+            if self.armed:
+                return Answer(ACCEPTED, "already armed")
+            self.state = ARMED
+            self._say("armed")
+            return Answer(ACCEPTED, "armed")
+        if not self.armed:
+            return Answer(ACCEPTED, "already disarmed")
+        in_flight = self.state != ARMED
+        if in_flight and not force:
+            return Answer(DENIED, f"disarm refused: in flight ({self.name}); land first, or force")
+        self.state = DISARMED
+        self.vel = None
+        self._say("disarmed" + (" (forced in flight)" if in_flight else ""))
+        return Answer(ACCEPTED, "disarmed")
+
+    def takeoff(self, alt: float, z_now: float) -> Answer:
+        if not math.isfinite(alt) or alt <= 0.0 or alt > self.p.max_alt_m:
+            return Answer(DENIED, f"takeoff refused: altitude {alt} m is outside (0, {self.p.max_alt_m:g}] m")
+        if self.state == BOOT:
+            return Answer(TEMPORARILY_REJECTED, "takeoff refused: calibrating the gyros")
+        if self.state == DISARMED:
+            return Answer(DENIED, "takeoff refused: disarmed; arm first")
+        if self.state != ARMED:
+            return Answer(DENIED, f"takeoff refused: already flying ({self.name})")
+        self.sp[2] = max(0.0, z_now)
+        self.target_z = alt
+        self.vel = None
+        self.state = TAKEOFF
+        self._say(f"taking off to {alt:.2f} m")
+        return Answer(ACCEPTED, f"taking off to {alt:.2f} m")
+
+    def land(self) -> Answer:
+        if self.state in (TAKEOFF, HOVER):
+            self.state = LAND
+            self.vel = None
+            self._still = 0.0
+            self._say("landing")
+            return Answer(ACCEPTED, "landing")
+        if self.state == LAND:
+            return Answer(ACCEPTED, "already landing")
+        return Answer(DENIED, f"land refused: not flying ({self.name})")
+
+    def goto(self, x: float, y: float, z: float, heading: float | None) -> Answer:
+        vals = (x, y, z) if heading is None else (x, y, z, heading)
+        if not all(math.isfinite(v) for v in vals):
+            return Answer(DENIED, "setpoint refused: not a finite number")
+        if self.state != HOVER:
+            return Answer(DENIED, f"setpoint refused: not hovering ({self.name})")
+        if not (0.0 < z <= self.p.max_alt_m):
+            return Answer(DENIED, f"setpoint refused: altitude {z:.2f} m is outside "
+                                  f"(0, {self.p.max_alt_m:g}] m")
+        if math.hypot(x - self.home[0], y - self.home[1]) > self.p.max_dist_m:
+            return Answer(DENIED, f"setpoint refused: more than {self.p.max_dist_m:g} m from the "
+                                  "takeoff point")
+        self.vel = None
+        self.sp[0], self.sp[1], self.sp[2] = x, y, z
+        if heading is not None:
+            self.sp[3] = heading
+        return Answer(ACCEPTED, "position setpoint")
+
+    def velocity(self, vx: float, vy: float, vz: float) -> Answer:
+        if not all(math.isfinite(v) for v in (vx, vy, vz)):
+            return Answer(DENIED, "velocity refused: not a finite number")
+        if self.state != HOVER:
+            return Answer(DENIED, f"velocity refused: not hovering ({self.name})")
+        if math.sqrt(vx * vx + vy * vy + vz * vz) > self.p.max_speed_mps:
+            return Answer(DENIED, f"velocity refused: faster than {self.p.max_speed_mps:g} m/s")
+        self.vel = None if vx == vy == vz == 0.0 else (vx, vy, vz)
+        return Answer(ACCEPTED, "velocity setpoint")
+
+    def hold(self, x: float, y: float, z: float) -> Answer:
+        """Stop a velocity setpoint where the aircraft is."""
+        if self.state != HOVER:
+            return Answer(DENIED, f"hold refused: not hovering ({self.name})")
+        self.vel = None
+        self.sp[0], self.sp[1], self.sp[2] = x, y, max(0.1, z)
+        return Answer(ACCEPTED, "holding")

@@ -1,0 +1,93 @@
+"""The flight state machine: its rules alone, then a whole flight from the ground through the firmware."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from autopilot.params import preset
+from firmware_model.estimator import EstimatorParams
+from firmware_model.firmware import Firmware, FirmwareConfig
+from firmware_model.flight import (
+    ACCEPTED,
+    ARMED,
+    BOOT,
+    DENIED,
+    DISARMED,
+    HOVER,
+    LAND,
+    TAKEOFF,
+    TEMPORARILY_REJECTED,
+    Flight,
+)
+from harness import InMemoryTransport, Lockstep
+from sim.disturbance import Disturbance
+from sim.runner import SimRunner
+from sim.scenario import Scenario
+
+
+def test_refusals_say_why() -> None:
+    f = Flight(0.02)
+    assert f.state == BOOT
+    a = f.arm(True)
+    assert a.result == TEMPORARILY_REJECTED and "calibrating" in a.text
+    f.booted(0.0, 0.0, 0.0, 0.0)
+    assert f.state == DISARMED
+    a = f.takeoff(1.0, 0.0)
+    assert a.result == DENIED and "disarmed" in a.text
+    assert f.land().result == DENIED
+    assert f.arm(True).result == ACCEPTED and f.state == ARMED
+    for bad in (float("nan"), -1.0, 0.0, 11.0, float("inf")):
+        assert f.takeoff(bad, 0.0).result == DENIED
+    assert f.goto(1.0, 0.0, 1.0, None).result == DENIED  # not hovering yet
+    assert f.takeoff(1.0, 0.0).result == ACCEPTED and f.state == TAKEOFF
+    a = f.arm(False)
+    assert a.result == DENIED and "in flight" in a.text
+    for _ in range(200):  # 4 s at 0.5 m/s: the ramp reaches 1 m
+        f.tick(0.0, 0.0, f.sp[2], 0.0)
+    assert f.state == HOVER and f.sp[2] == pytest.approx(1.0)
+    assert f.goto(float("nan"), 0.0, 1.0, None).result == DENIED
+    assert f.goto(0.0, 0.0, 50.0, None).result == DENIED
+    assert f.goto(100.0, 0.0, 1.0, None).result == DENIED
+    assert f.goto(1.0, -0.5, 1.5, 0.3).result == ACCEPTED and f.sp == [1.0, -0.5, 1.5, 0.3]
+    assert f.velocity(5.0, 0.0, 0.0).result == DENIED
+    assert f.velocity(0.5, 0.0, 0.0).result == ACCEPTED
+    f.tick(1.0, -0.5, 1.5, 0.0)
+    assert f.sp[0] == pytest.approx(1.0 + 0.5 * 0.02)
+    assert f.land().result == ACCEPTED and f.state == LAND
+    for _ in range(100):
+        f.tick(1.0, -0.5, 0.0, 0.0)  # on the ground, still
+    assert f.state == DISARMED and "landed: disarmed" in f.events
+    # a forced disarm in flight cuts the motors
+    g = Flight(0.02, autostart=True)
+    g.booted(0.0, 0.0, 1.0, 0.0)
+    assert g.state == HOVER
+    assert g.arm(False, force=True).result == ACCEPTED and g.state == DISARMED
+
+
+def test_a_flight_from_the_ground_in_the_paper_disturbance() -> None:
+    """Real sensors: calibrate on the ground, arm, take off to 1 m, hover through the disturbance, land."""
+    scen = Scenario(start="ground", sensors="real", disturbance=Disturbance("paper"))
+    v = scen.build()
+    fw = Firmware(FirmwareConfig(controller=preset("mcu"), autostart=False,
+                                 estimator=EstimatorParams(fix_latency_s=0.02)))
+    run = SimRunner(v, Lockstep(InMemoryTransport(fw)), scen.hold_s)
+    states, rows = [], []
+    for k in range(200 * 50):
+        run.step()
+        if k == 200 * 3:
+            assert fw.flight.arm(True).result == ACCEPTED
+        if k == 200 * 4:
+            assert fw.flight.takeoff(1.0, fw.est.state_float()["z"]).result == ACCEPTED
+        if k == 200 * 40:
+            assert fw.flight.land().result == ACCEPTED
+        if k % 20 == 0:
+            states.append(fw.flight.state)
+            rows.append((run.t, *v.state[:3]))
+    tr = np.array(rows)
+    assert states[0] == BOOT and DISARMED in states and ARMED in states and TAKEOFF in states
+    assert tr[(tr[:, 0] > 2.0) & (tr[:, 0] < 3.0), 3].max() == 0.0  # on the ground until takeoff
+    hover = tr[(tr[:, 0] > 25.0) & (tr[:, 0] < 40.0)]
+    assert np.all(np.abs(hover[:, 3] - 1.0) < 0.08) and np.all(np.hypot(hover[:, 1], hover[:, 2]) < 0.1)
+    assert fw.flight.state == DISARMED and v.state[2] == 0.0  # landed and disarmed itself
+    assert fw.flight.events[-1] == "landed: disarmed"
