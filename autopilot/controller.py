@@ -102,6 +102,10 @@ class Controller:
             m.psi - opsi,
         )
 
+    def set_law(self, adapt: str, nu: float) -> None:
+        """Switch the update law in flight; the weights stay."""
+        self.p = self.p.with_(adapt=adapt, nu=nu)
+
     def set_mode(self, mode: str, m: Measurement | None = None) -> None:
         """Switch mode; entering HOVER/FLY from ORIENT re-zeroes position and yaw at the current state."""
         if mode not in (ORIENT, HOVER, FLY):

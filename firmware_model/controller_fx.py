@@ -547,6 +547,13 @@ class FxController:
     def learning_on(self, on: bool) -> None:
         self.K[K_LEARN] = 1 if on else 0
 
+    def set_law(self, adapt: str, nu: float) -> None:
+        """Switch the update law in flight (the weights stay): its flag and the e-mod leak constants."""
+        self.p = self.p.with_(adapt=adapt, nu=nu)
+        K = self._constants(self.p)
+        self.K[K_ADAPT] = K[K_ADAPT]
+        self.K[K_AN:K_AN + 8] = K[K_AN:K_AN + 8]
+
     def set_mode(self, mode: str, m: np.ndarray | None = None) -> None:
         """As autopilot.Controller.set_mode: leaving ORIENT re-zeroes position and yaw at `m`."""
         if mode not in (ORIENT, HOVER, FLY):

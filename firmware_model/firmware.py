@@ -13,6 +13,7 @@ reference from `autopilot`, with the same peripherals, estimator and PWM.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import asdict, dataclass, field
 from typing import Any
 
@@ -34,7 +35,7 @@ from firmware_model.fixedpoint import (
     isqrt32,
     sat,
 )
-from firmware_model.flight import ARMED, Flight
+from firmware_model.flight import ARMED, Flight, FlightParams
 from firmware_model.fxmath import const, scale
 from firmware_model.pwm import EscDriver, Pwm
 from firmware_model.resources import RAM_BYTES, ram_budget
@@ -66,6 +67,7 @@ class FirmwareConfig:
     bus_hz: int = 40_000_000
     autostart: bool = True  # the paper's runs: fly from the end of the boot calibration; False: the
     # flight state machine (disarmed on the ground until armed and told to take off)
+    flight: FlightParams = field(default_factory=FlightParams)
 
     def __post_init__(self) -> None:
         if self.arith not in ("fixed", "float"):
@@ -168,7 +170,8 @@ class Firmware:
         self.stats = TaskStats()
         self.booted_us: int | None = None
         self.calibrated = False
-        self.flight = Flight(1.0 / cp.f_inner, autostart=cfg.autostart)
+        self.flight = Flight(1.0 / cp.f_inner, cfg.flight, autostart=cfg.autostart)
+        self.on_tick: Callable[[int], None] | None = None  # after every 50 Hz tick: the vehicle link
         self.now_us = -1
         self._acc_py = [0] * 10  # AN0..AN9 sums of the tick's samples
         self.n_acc = 0
@@ -208,6 +211,8 @@ class Firmware:
         if self.pit.expired(t):
             if self.n_acc == self.cfg.samples_per_tick:
                 self._tick(t)
+                if self.on_tick is not None:
+                    self.on_tick(t)
             else:  # the tick at boot has one sample: discard it, so every sum has four
                 self._acc_py = [0] * 10
                 self.n_acc = 0
@@ -318,6 +323,21 @@ class Firmware:
         u = self.fl.step(Measurement.from_vec(vals, self.wr_q6 / (1 << F_WR)))
         self._u_float = list(u)
         return np.array([round(v * (1 << F_U)) for v in u], dtype=np.int64)
+
+    # ---- what the vehicle link changes in flight
+    def set_law(self, adapt: str, nu: float) -> None:
+        if self.fx is not None:
+            self.fx.set_law(adapt, nu)
+        else:
+            assert self.fl is not None
+            self.fl.set_law(adapt, nu)
+
+    def controller_learning(self, on: bool) -> None:
+        if self.fx is not None:
+            self.fx.learning_on = on
+        else:
+            assert self.fl is not None
+            self.fl.learning_on = on
 
     # ---- views
     def controller_view(self) -> dict[str, list[float]]:

@@ -1,27 +1,38 @@
-"""`quadsitl-fw`: the MC9S12XDP512 as a process, the firmware end of the lockstep (design.md).
+"""`quadsitl-fw`: the MC9S12XDP512 as a process: the firmware end of the lockstep, and a MAVLink vehicle.
 
 It finds the sim at 127.0.0.1:9002 (+10 per instance), answers its frames, and reboots when the sim
-restarts (time going backwards, or a new run number). An error inside the firmware is logged and
-reboots it; the process keeps serving. SIGINT or SIGTERM stop it cleanly.
+restarts (time going backwards, or a new run number). Its vehicle link speaks MAVLink 2 on any mavutil
+connection string (default udpout:127.0.0.1:14550), so any ground station can fly it. Parameters live in
+the EEPROM image file. An error inside the firmware is logged and reboots it; the process keeps serving.
+SIGINT or SIGTERM stop it cleanly.
 """
 
 from __future__ import annotations
 
 import argparse
 import logging
+import select
 import signal
 import sys
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
+from dataclasses import replace
+from pathlib import Path
 from typing import Any
+
+from pymavlink import mavutil
 
 from autopilot.params import DEFAULT_PRESET, PRESETS, preset
 from firmware_model.estimator import EstimatorParams
 from firmware_model.firmware import Firmware, FirmwareConfig
+from firmware_model.params import Params
+from firmware_model.vehicle_link import VehicleLink
 from harness.frames import ActuatorFrame, SensorFrame
-from harness.options import HARNESS_PORT, fraction, instance, nonneg, port
+from harness.options import HARNESS_PORT, VEHICLE_PORT, fraction, instance, nonneg, port
 from harness.udp import UdpFirmwareEnd
+from mavdialect import mavlink, use
 
 log = logging.getLogger("quadsitl-fw")
+use()  # mavutil on the project's dialect
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -29,39 +40,91 @@ def build_parser() -> argparse.ArgumentParser:
                                  formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--instance", type=instance, default=0, help="shifts every port by 10 per instance")
     ap.add_argument("--sim-port", type=int, default=None, help="the sim's lockstep port (default 9002)")
+    ap.add_argument("--link", default=None, metavar="URL",
+                    help="vehicle link, a mavutil connection string (default udpout:127.0.0.1:14550; "
+                         "a serial device such as /dev/ttyUSB0 works too); 'none' for no link")
+    ap.add_argument("--baud", type=int, default=57600, help="serial vehicle link baud rate")
+    ap.add_argument("--eeprom", type=Path, default=None,
+                    help="EEPROM image file (default eeprom.bin, eeprom-N.bin for instance N)")
     ap.add_argument("--preset", choices=sorted(PRESETS), default=DEFAULT_PRESET)
-    ap.add_argument("--adapt", choices=("alt", "emod"), default="alt")
-    ap.add_argument("--nu", type=nonneg, default=None, help="e-modification gain")
+    ap.add_argument("--adapt", choices=("alt", "emod"), default=None, help="overrides CMAC_ADAPT this run")
+    ap.add_argument("--nu", type=nonneg, default=None, help="overrides CMAC_NU this run")
     ap.add_argument("--arith", choices=("fixed", "float"), default="fixed")
-    ap.add_argument("--boot", type=nonneg, default=2.0, help="gyro calibration time at boot, s")
-    ap.add_argument("--fix-latency-ms", type=nonneg, default=20.0,
-                    help="age of the position fix the estimator compensates (0 for ideal sensors)")
+    ap.add_argument("--boot", type=nonneg, default=None, help="overrides EST_CAL_TIME this run, s")
+    ap.add_argument("--fix-latency-ms", type=nonneg, default=None, help="overrides EST_FIX_LAT this run")
+    ap.add_argument("--autostart", action="store_true",
+                    help="fly from the end of the boot calibration (the paper's runs), no arming")
     ap.add_argument("--harness-loss", type=fraction, default=0.0, help="drop this fraction of answers sent")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--log-level", default="INFO", choices=("DEBUG", "INFO", "WARNING", "ERROR"))
     return ap
 
 
-def config_from(a: argparse.Namespace) -> FirmwareConfig:
-    over: dict[str, object] = {"adapt": a.adapt}
+def _overrides(a: argparse.Namespace) -> dict[str, float]:
+    o: dict[str, float] = {}
+    if a.adapt is not None:
+        o["CMAC_ADAPT"] = 1.0 if a.adapt == "emod" else 0.0
     if a.nu is not None:
-        over["nu"] = a.nu
-    est = EstimatorParams(fix_latency_s=a.fix_latency_ms / 1e3, calib_s=a.boot)
-    return FirmwareConfig(controller=preset(a.preset).with_(**over), arith=a.arith, estimator=est)
+        o["CMAC_NU"] = a.nu
+    if a.boot is not None:
+        o["EST_CAL_TIME"] = a.boot
+    if a.fix_latency_ms is not None:
+        o["EST_FIX_LAT"] = a.fix_latency_ms / 1e3
+    return o
 
 
 class FirmwareHost:
-    """Holds the running firmware and reboots it: on a sim restart, or after an error inside it."""
+    """The running firmware with its vehicle link; reboots it on a sim restart or after a fault.
 
-    def __init__(self, cfg: FirmwareConfig) -> None:
-        self.cfg = cfg
-        self.fw = Firmware(cfg)
-        self.boots = 1
+    Bytes from the GCS wait in the SCI's receive buffer (`rx`) and are handled at the next control tick,
+    on sim time, as the firmware's main loop would."""
+
+    def __init__(self, params: Params, base: FirmwareConfig, send: Callable[[bytes], None] | None) -> None:
+        self.params = params
+        self.base = base
+        self.send = send
+        self.boots = 0
+        self.rx: list[bytes] = []
+        self.fw: Firmware
+        self.link: VehicleLink | None = None
+        self._start("boot")
+
+    def _config(self) -> FirmwareConfig:
+        p = self.params
+        return replace(self.base, controller=p.controller(self.base.controller),
+                       estimator=p.estimator(self.base.estimator), flight=p.flight())
+
+    def _start(self, why: str) -> None:
+        self.fw = Firmware(self._config())
+        self.fw.controller_learning(self.params.values["CMAC_LEARN"] == 1.0)
+        self.boots += 1
+        if self.send is not None:
+            self.link = VehicleLink(self.fw, self.params, self.send, self.apply_live)
+            if self.boots > 1:
+                self.link.statustext(mavlink.MAV_SEVERITY_WARNING, f"rebooted: {why}")
+        self.fw.on_tick = self._on_tick
 
     def reboot(self, why: str) -> None:
         log.warning("%s: rebooting the firmware", why)
-        self.fw = Firmware(self.cfg)
-        self.boots += 1
+        self._start(why)
+
+    def apply_live(self, name: str, v: float) -> None:
+        fw = self.fw
+        if name in ("CMAC_ADAPT", "CMAC_NU"):
+            law = "emod" if self.params.values["CMAC_ADAPT"] == 1.0 else "alt"
+            fw.set_law(law, self.params.values["CMAC_NU"])
+        elif name == "CMAC_LEARN":
+            fw.controller_learning(v == 1.0)
+        else:
+            fw.flight.p = self.params.flight()
+
+    def _on_tick(self, t_us: int) -> None:
+        if self.link is None:
+            return
+        if self.rx:
+            data, self.rx = b"".join(self.rx), []
+            self.link.receive(data)
+        self.link.tick(t_us)
 
     def on_frame(self, frame: SensorFrame) -> ActuatorFrame:
         try:
@@ -76,8 +139,25 @@ def main(argv: Sequence[str] | None = None) -> int:
     a = build_parser().parse_args(argv)
     logging.basicConfig(level=a.log_level, format="%(asctime)s quadsitl-fw %(levelname)s %(message)s",
                         stream=sys.stderr)
+    eeprom = a.eeprom or Path("eeprom.bin" if a.instance == 0 else f"eeprom-{a.instance}.bin")
     try:
-        host = FirmwareHost(config_from(a))
+        params = Params(eeprom, _overrides(a))
+    except (ValueError, OSError) as e:
+        log.error("parameters: %s", e)
+        return 2
+    url = a.link or f"udpout:127.0.0.1:{port(VEHICLE_PORT, a.instance)}"
+    conn = None
+    if url != "none":
+        try:
+            conn = mavutil.mavlink_connection(url, baud=a.baud, source_system=1, source_component=1,
+                                              input=not url.startswith("udpout:"))
+        except Exception as e:  # a bad connection string or device: say so, do not fly blind
+            log.error("vehicle link %s: %s", url, e)
+            return 2
+    base = FirmwareConfig(controller=preset(a.preset), arith=a.arith, estimator=EstimatorParams(),
+                          autostart=a.autostart)
+    try:
+        host = FirmwareHost(params, base, conn.write if conn is not None else None)
     except ValueError as e:
         log.error("%s", e)
         return 2
@@ -91,11 +171,24 @@ def main(argv: Sequence[str] | None = None) -> int:
 
     signal.signal(signal.SIGINT, on_signal)
     signal.signal(signal.SIGTERM, on_signal)
-    print(f"quadsitl-fw: lockstep client of udp 127.0.0.1:{sport} from udp 127.0.0.1:"
-          f"{end.sock.getsockname()[1]}", flush=True)
+    print(f"quadsitl-fw: lockstep client of udp 127.0.0.1:{sport}; vehicle link {url}; EEPROM {eeprom}",
+          flush=True)
+    fds: list[Any] = [end.sock] + ([conn.fd] if conn is not None and conn.fd is not None else [])
     while not stopping[0]:
-        end.poll(0.2)
+        r, _, _ = select.select(fds, [], [], 0.2)
+        if conn is not None and conn.fd in r:
+            try:
+                data = conn.recv(4096)
+            except OSError:
+                data = b""
+            if data:
+                host.rx.append(bytes(data) if not isinstance(data, str) else data.encode("latin-1"))
+        if end.sock in r or not r:
+            while end.poll(0.0):
+                pass
     end.close()
+    if conn is not None:
+        conn.close()
     st = end.stats
     log.info("stopped: %d frames answered, %d repeats answered from the cache, %d sim restarts", st.frames,
              st.duplicates, st.restarts)

@@ -40,7 +40,10 @@ def build_parser() -> argparse.ArgumentParser:
     ap.add_argument("--harness-port", type=int, default=None, help="lockstep server port (default 9002)")
     ap.add_argument("--speed", type=nonneg, default=0.0, help="0: as fast as possible, 1: real time, N")
     ap.add_argument("--duration", type=nonneg, default=0.0, help="seconds of flight, then stop (0: run on)")
-    ap.add_argument("--boot", type=nonneg, default=2.0, help="held still while the firmware calibrates, s")
+    ap.add_argument("--start", choices=("ground", "air"), default="ground",
+                    help="on the ground at the origin (take off by command), or the paper's start in the air")
+    ap.add_argument("--boot", type=nonneg, default=2.0,
+                    help="air start: held still while the firmware calibrates, s")
     ap.add_argument("--sensors", choices=("ideal", "real"), default="real")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--theta0", type=finite, default=0.1, help="initial pitch, rad (the paper's 0.1)")
@@ -85,7 +88,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     logging.basicConfig(level=a.log_level, format="%(asctime)s quadsitl-sim %(levelname)s %(message)s",
                         stream=sys.stderr)
     dist = Disturbance("paper" if a.wind == "paper" else "none", a.D1, a.D2, a.omega)
-    scen = Scenario(disturbance=dist, sensors=a.sensors, theta0=a.theta0, seed=a.seed, dt=a.dt, boot_s=a.boot)
+    scen = Scenario(disturbance=dist, sensors=a.sensors, theta0=a.theta0, seed=a.seed, dt=a.dt, boot_s=a.boot,
+                    start=a.start)
     vehicle = scen.build()
     hport = a.harness_port if a.harness_port is not None else port(HARNESS_PORT, a.instance)
     try:
@@ -104,7 +108,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     end.stop = lambda: stopping[0]
     print(f"quadsitl-sim: harness on udp 127.0.0.1:{end.address[1]}; speed "
           f"{'as fast as possible' if a.speed == 0 else f'{a.speed:g}x'}", flush=True)
-    runner = SimRunner(vehicle, Lockstep(end), a.boot)
+    runner = SimRunner(vehicle, Lockstep(end), scen.hold_s)
     pacer = _Pacer(a.speed)
     per_trace = 4  # 50 Hz rows: t, x, y, z, phi, theta, psi
     rows: list[tuple[float, ...]] = []

@@ -13,6 +13,8 @@ from quadsitl.engine import RunConfig
 from quadsitl.fw_engine import _fly
 
 DURATION = 10.0
+FW = ("--autostart", "--link", "none")  # the paper's run: flying from the end of the calibration
+SIM = ("--start", "air")
 
 
 @cache
@@ -26,10 +28,11 @@ def _fly_processes(tmp: Path, *extra_sim: str, fw_extra: tuple[str, ...] = ()) -
     out = tmp / "summary.json"
     with running(tmp) as procs:
         sim = start(procs, tmp, "sim", "sim.process", "--harness-port", str(hport), "--duration",
-                    str(DURATION), "--sensors", "ideal", "--wind", "paper", "--summary", str(out), *extra_sim)
+                    str(DURATION), "--sensors", "ideal", "--wind", "paper", "--summary", str(out), *SIM,
+                    *extra_sim)
         assert sim.wait_for("harness on udp", 30), sim.text()
         start(procs, tmp, "fw", "firmware_model.process", "--sim-port", str(hport), "--fix-latency-ms", "0",
-              *fw_extra)
+              *FW, "--eeprom", str(tmp / "eeprom.bin"), *fw_extra)
         assert sim.wait(120) == 0, sim.text()
     s: dict[str, object] = json.loads(out.read_text())
     return s
@@ -54,11 +57,13 @@ def test_five_percent_harness_loss_leaves_the_flight_unchanged(tmp_path: Path) -
 def test_a_restarted_sim_reboots_the_firmware(tmp_path: Path) -> None:
     hport = free_udp_port()
     with running(tmp_path) as procs:
-        fw = start(procs, tmp_path, "fw", "firmware_model.process", "--sim-port", str(hport))
-        sim1 = start(procs, tmp_path, "sim1", "sim.process", "--harness-port", str(hport), "--duration", "3")
+        fw = start(procs, tmp_path, "fw", "firmware_model.process", "--sim-port", str(hport), *FW,
+                   "--eeprom", str(tmp_path / "eeprom.bin"))
+        sim1 = start(procs, tmp_path, "sim1", "sim.process", "--harness-port", str(hport), "--duration", "3",
+                     *SIM)
         assert sim1.wait(60) == 0, sim1.text()
         sim2 = start(procs, tmp_path, "sim2", "sim.process", "--harness-port", str(hport), "--duration", "1",
-                     "--summary", str(tmp_path / "s2.json"))
+                     "--summary", str(tmp_path / "s2.json"), *SIM)
         assert sim2.wait(60) == 0, sim2.text()
         assert fw.wait_for("rebooting the firmware", 10), fw.text()
         s2 = json.loads((tmp_path / "s2.json").read_text())
@@ -69,8 +74,10 @@ def test_a_restarted_sim_reboots_the_firmware(tmp_path: Path) -> None:
 def test_a_missing_firmware_is_waited_for_and_reported(tmp_path: Path) -> None:
     hport = free_udp_port()
     with running(tmp_path) as procs:
-        sim = start(procs, tmp_path, "sim", "sim.process", "--harness-port", str(hport), "--duration", "1")
+        sim = start(procs, tmp_path, "sim", "sim.process", "--harness-port", str(hport), "--duration", "1",
+                    *SIM)
         assert sim.wait_for("waiting for the firmware", 15), sim.text()
         assert sim.p.poll() is None  # still there, waiting
-        start(procs, tmp_path, "fw", "firmware_model.process", "--sim-port", str(hport))
+        start(procs, tmp_path, "fw", "firmware_model.process", "--sim-port", str(hport), *FW,
+              "--eeprom", str(tmp_path / "eeprom.bin"))
         assert sim.wait(60) == 0, sim.text()

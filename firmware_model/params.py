@@ -1,0 +1,119 @@
+"""The firmware's parameters: MAVLink names (at most 16 characters), ranges, and where each one acts.
+
+Values live in the EEPROM's parameter store, so they survive a restart. A "live" parameter acts at once;
+the others are read at boot (the estimator's and the outer loop's constants are built then), as many
+autopilots mark some parameters "reboot required". ArduPilot's names are used where one exists.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, replace
+from pathlib import Path
+
+from autopilot.params import ControllerParams
+from firmware_model.eeprom import Eeprom, EepromFullError, ParamStore
+from firmware_model.estimator import EstimatorParams
+from firmware_model.flight import FlightParams
+
+
+@dataclass(frozen=True)
+class Param:
+    name: str
+    default: float
+    lo: float
+    hi: float
+    integer: bool
+    live: bool
+    doc: str
+
+
+TABLE: tuple[Param, ...] = (
+    Param("SYSID_THISMAV", 1, 1, 255, True, False, "MAVLink system id of the vehicle"),
+    Param("CMAC_ADAPT", 0, 0, 1, True, True, "update law: 0 alternate weights (27)-(28), 1 e-mod (21)"),
+    Param("CMAC_NU", 0.05, 0, 1000, False, True, "e-modification gain nu"),
+    Param("CMAC_LEARN", 1, 0, 1, True, True, "1: the weights learn; 0: frozen"),
+    Param("OUT_K1", 0.1, 0, 2, False, False, "outer loop position gain (5)-(6), rad/m"),
+    Param("OUT_K2", 0.14, 0, 2, False, False, "outer loop velocity gain, rad/(m/s)"),
+    Param("TKOFF_SPD", 0.5, 0.05, 2, False, True, "takeoff climb rate of the setpoint, m/s"),
+    Param("LAND_SPEED", 0.3, 0.05, 1.5, False, True, "landing descent rate of the setpoint, m/s"),
+    Param("FENCE_ALT_MAX", 10, 0.5, 100, False, True, "highest takeoff or setpoint altitude, m"),
+    Param("FENCE_RADIUS", 20, 1, 1000, False, True, "furthest setpoint from the takeoff point, m"),
+    Param("WPNAV_SPEED", 2, 0.1, 5, False, True, "fastest velocity setpoint, m/s"),
+    Param("EST_TAU_TILT", 1.0, 0.1, 20, False, False, "fix-aided roll/pitch correction time constant, s"),
+    Param("EST_FIX_HZ", 1.0, 0.2, 3, False, False, "position filter pole, Hz"),
+    Param("EST_FIX_LAT", 0.02, 0, 0.3, False, False, "age of the position fix the estimator allows for, s"),
+    Param("EST_CAL_TIME", 2.0, 0.1, 30, False, False, "gyro calibration at boot, s (keep still)"),
+)
+BY_NAME = {p.name: p for p in TABLE}
+assert all(len(p.name) <= 16 for p in TABLE)
+
+
+class ParamError(ValueError):
+    """A PARAM_SET refused: the reason goes to the GCS."""
+
+
+class Params:
+    """The table's values, backed by the EEPROM's parameter store (a file, or memory with path None)."""
+
+    def __init__(self, eeprom_path: Path | None, overrides: dict[str, float] | None = None) -> None:
+        self.eeprom = Eeprom(eeprom_path)
+        try:
+            self.store = ParamStore(self.eeprom)
+        except ValueError:  # an image that is not ours: start afresh rather than refuse to fly
+            self.store = ParamStore(self.eeprom, reformat=True)
+        self.values = {p.name: float(p.default) for p in TABLE}
+        for name, v in self.store.items():
+            if name in BY_NAME and self._valid(BY_NAME[name], v) is None:
+                self.values[name] = v
+        for name, v in (overrides or {}).items():  # command-line values win for this run, not stored
+            self.values[name] = self.check(name, v)
+
+    @staticmethod
+    def _valid(p: Param, v: float) -> str | None:
+        if not math.isfinite(v):
+            return f"{p.name} must be a finite number, got {v}"
+        if not p.lo <= v <= p.hi:
+            return f"{p.name} = {v:g} is outside {p.lo:g} .. {p.hi:g}"
+        if p.integer and v != round(v):
+            return f"{p.name} takes whole numbers, got {v:g}"
+        return None
+
+    def check(self, name: str, v: float) -> float:
+        p = BY_NAME.get(name)
+        if p is None:
+            raise ParamError(f"no parameter named {name!r}")
+        why = self._valid(p, v)
+        if why:
+            raise ParamError(why)
+        return float(v)
+
+    def set(self, name: str, v: float) -> float:
+        """Check, store in the EEPROM, and return the value as stored (float32)."""
+        v = self.check(name, v)
+        try:
+            stored = self.store.set(name, v)
+        except EepromFullError as e:
+            raise ParamError(str(e)) from None
+        self.values[name] = stored
+        return stored
+
+    def index(self, name: str) -> int:
+        return [p.name for p in TABLE].index(name)
+
+    # ---- what the firmware is built with at boot
+    def controller(self, base: ControllerParams) -> ControllerParams:
+        v = self.values
+        return base.with_(adapt="emod" if v["CMAC_ADAPT"] == 1 else "alt", nu=v["CMAC_NU"], K1=v["OUT_K1"],
+                          K2=v["OUT_K2"])
+
+    def estimator(self, base: EstimatorParams) -> EstimatorParams:
+        v = self.values
+        return replace(base, tau_tilt_s=v["EST_TAU_TILT"], tau_gbias_s=2 * v["EST_TAU_TILT"],
+                       fix_hz=v["EST_FIX_HZ"], fix_latency_s=v["EST_FIX_LAT"], calib_s=v["EST_CAL_TIME"])
+
+    def flight(self) -> FlightParams:
+        v = self.values
+        return FlightParams(climb_mps=v["TKOFF_SPD"], descend_mps=v["LAND_SPEED"],
+                            max_alt_m=v["FENCE_ALT_MAX"], max_dist_m=v["FENCE_RADIUS"],
+                            max_speed_mps=v["WPNAV_SPEED"])

@@ -1,0 +1,384 @@
+"""The firmware's MAVLink 2 vehicle link: telemetry on sim time, commands, the parameter protocol.
+
+Bytes in (`receive`), bytes out (the `send` callable): whatever carries them (a UDP socket, a serial
+port, the AC4490 radio model) is not this module's business. Telemetry runs on the firmware's clock, so
+its rates hold at any sim speed. Every command gets a COMMAND_ACK; a refusal also gets a STATUSTEXT that
+says why. Positions and angles go out in NED (mavdialect.ned).
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+from collections.abc import Callable
+from typing import Any
+
+import numpy as np
+
+from firmware_model.controller_fx import F_W, F_Z, MEAS_FRAC
+from firmware_model.firmware import Firmware
+from firmware_model.flight import ACCEPTED, DENIED, HOVER, LAND, UNSUPPORTED, Answer
+from firmware_model.params import TABLE, ParamError, Params
+from mavdialect import mavlink as ml
+from mavdialect import ned
+
+log = logging.getLogger(__name__)
+
+COMPID = 1
+VERSION = (0, 1, 0)
+# design.md's telemetry set and default rates (Hz)
+DEFAULT_HZ: dict[int, float] = {
+    ml.MAVLINK_MSG_ID_HEARTBEAT: 1.0,
+    ml.MAVLINK_MSG_ID_SYS_STATUS: 1.0,
+    ml.MAVLINK_MSG_ID_ATTITUDE: 10.0,
+    ml.MAVLINK_MSG_ID_LOCAL_POSITION_NED: 10.0,
+    ml.MAVLINK_MSG_ID_RAW_IMU: 10.0,
+    ml.MAVLINK_MSG_ID_SERVO_OUTPUT_RAW: 10.0,
+    ml.MAVLINK_MSG_ID_QS_CMAC_STATUS: 5.0,
+}
+# REQUEST_DATA_STREAM's groups, as ArduPilot maps them
+STREAMS: dict[int, tuple[int, ...]] = {
+    ml.MAV_DATA_STREAM_RAW_SENSORS: (ml.MAVLINK_MSG_ID_RAW_IMU,),
+    ml.MAV_DATA_STREAM_EXTENDED_STATUS: (ml.MAVLINK_MSG_ID_SYS_STATUS,),
+    ml.MAV_DATA_STREAM_RC_CHANNELS: (ml.MAVLINK_MSG_ID_SERVO_OUTPUT_RAW,),
+    ml.MAV_DATA_STREAM_POSITION: (ml.MAVLINK_MSG_ID_LOCAL_POSITION_NED,),
+    ml.MAV_DATA_STREAM_EXTRA1: (ml.MAVLINK_MSG_ID_ATTITUDE,),
+    ml.MAV_DATA_STREAM_EXTRA2: (ml.MAVLINK_MSG_ID_QS_CMAC_STATUS,),
+}
+STREAMS[ml.MAV_DATA_STREAM_ALL] = tuple(m for g in STREAMS.values() for m in g)
+PARAMS_PER_TICK = 5  # PARAM_VALUE messages per 20 ms tick while a list is streamed: 250/s
+CAPABILITIES = (ml.MAV_PROTOCOL_CAPABILITY_MAVLINK2 | ml.MAV_PROTOCOL_CAPABILITY_PARAM_FLOAT
+                | ml.MAV_PROTOCOL_CAPABILITY_SET_POSITION_TARGET_LOCAL_NED
+                | ml.MAV_PROTOCOL_CAPABILITY_COMMAND_INT)
+POS_IGNORED = 0x7
+VEL_IGNORED = 0x38
+YAW_IGNORED = 0x400
+
+
+class _Out:
+    """The file-like object pymavlink writes packed messages to."""
+
+    def __init__(self, send: Callable[[bytes], None]) -> None:
+        self.send = send
+
+    def write(self, buf: bytes) -> None:
+        self.send(bytes(buf))
+
+
+class VehicleLink:
+    """One GCS link of the firmware. `tick(t_us)` after every control tick; `receive(bytes)` as they come."""
+
+    def __init__(self, fw: Firmware, params: Params, send: Callable[[bytes], None],
+                 apply_live: Callable[[str, float], None] | None = None) -> None:
+        self.fw = fw
+        self.params = params
+        self.sysid = int(params.values["SYSID_THISMAV"])
+        self.mav = ml.MAVLink(_Out(send), srcSystem=self.sysid, srcComponent=COMPID)
+        self.rx = ml.MAVLink(None)
+        self.rx.robust_parsing = True
+        self.apply_live = apply_live or (lambda name, v: None)
+        self.interval_us = {m: round(1e6 / hz) for m, hz in DEFAULT_HZ.items()}
+        self.next_us = dict.fromkeys(DEFAULT_HZ, 0)
+        self._param_queue: list[int] = []
+        self._events_sent = 0
+        self.now_us = 0
+        self.rx_messages = 0
+        self.rx_errors = 0  # bytes that did not make a valid frame (bad CRC, garbage)
+        self.tx_messages = 0
+        self.gcs_seen_us: int | None = None
+        self._status_seq = 0
+
+    # ---- out
+    def _send(self, msg: Any) -> None:
+        self.mav.send(msg)
+        self.tx_messages += 1
+
+    def statustext(self, severity: int, text: str) -> None:
+        """STATUSTEXT, in 50-byte chunks with an id when longer (MAVLink 2's extension)."""
+        data = text.encode("ascii", "replace")
+        if len(data) <= 50:
+            self._send(ml.MAVLink_statustext_message(severity, data, 0, 0))
+            return
+        self._status_seq = (self._status_seq % 0xFFFF) + 1
+        for k in range(0, len(data), 50):
+            self._send(ml.MAVLink_statustext_message(severity, data[k:k + 50], self._status_seq, k // 50))
+
+    def tick(self, t_us: int) -> None:
+        self.now_us = t_us
+        ev = self.fw.flight.events
+        while self._events_sent < len(ev):
+            self.statustext(ml.MAV_SEVERITY_INFO, ev[self._events_sent])
+            self._events_sent += 1
+        for mid, iv in self.interval_us.items():
+            if iv > 0 and t_us >= self.next_us[mid]:
+                self._send(self._message(mid))
+                nxt = self.next_us[mid] + iv
+                self.next_us[mid] = nxt if nxt > t_us else t_us + iv
+        for _ in range(min(PARAMS_PER_TICK, len(self._param_queue))):
+            self._send(self._param_value(self._param_queue.pop(0)))
+
+    # ---- telemetry
+    def _meas(self) -> list[float]:
+        m = self.fw.meas
+        return [float(m[i]) / (1 << int(MEAS_FRAC[i])) for i in range(12)]
+
+    def heartbeat(self) -> Any:
+        fl = self.fw.flight
+        base = ml.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED | ml.MAV_MODE_FLAG_GUIDED_ENABLED
+        if fl.armed:
+            base |= ml.MAV_MODE_FLAG_SAFETY_ARMED
+        status = (ml.MAV_STATE_BOOT if fl.state == 0 else ml.MAV_STATE_ACTIVE if fl.armed
+                  else ml.MAV_STATE_STANDBY)
+        return ml.MAVLink_heartbeat_message(ml.MAV_TYPE_QUADROTOR, ml.MAV_AUTOPILOT_GENERIC, base, fl.state,
+                                            status, 3)
+
+    def _message(self, mid: int) -> Any:
+        fw = self.fw
+        t_ms = (self.now_us // 1000) & 0xFFFFFFFF
+        if mid == ml.MAVLINK_MSG_ID_HEARTBEAT:
+            return self.heartbeat()
+        if mid == ml.MAVLINK_MSG_ID_SYS_STATUS:
+            s = fw.stats
+            load = (s.tick_total / s.ticks / (fw.cfg.bus_hz / fw.cfg.controller.f_inner)) if s.ticks else 0.0
+            sensors = (ml.MAV_SYS_STATUS_SENSOR_3D_GYRO | ml.MAV_SYS_STATUS_SENSOR_3D_ACCEL
+                       | ml.MAV_SYS_STATUS_SENSOR_VISION_POSITION)
+            return ml.MAVLink_sys_status_message(
+                sensors, sensors, sensors if fw.calibrated else 0, min(1000, round(load * 1000)),
+                round(fw.est.vbatt_q10 * 1000 / 1024), -1, -1, 0, self.rx_errors, 0, 0, 0, 0)
+        m = self._meas()
+        if mid == ml.MAVLINK_MSG_ID_ATTITUDE:
+            r, p, y = ned.attitude_to_ned(m[6], m[7], m[8])
+            pr, qr, rr = ned.attitude_to_ned(m[9], m[10], m[11])
+            return ml.MAVLink_attitude_message(t_ms, r, p, ned.wrap_pi(y), pr, qr, rr)
+        if mid == ml.MAVLINK_MSG_ID_LOCAL_POSITION_NED:
+            n, e, d = ned.to_ned(m[0], m[1], m[2])
+            vn, ve, vd = ned.to_ned(m[3], m[4], m[5])
+            return ml.MAVLink_local_position_ned_message(t_ms, n, e, d, vn, ve, vd)
+        if mid == ml.MAVLINK_MSG_ID_RAW_IMU:
+            c = fw.atd.results  # raw 10-bit codes: accel x y z on AN6-8, gyros AN0-2, temperatures AN3-5
+            return ml.MAVLink_raw_imu_message(self.now_us, c[6], c[7], c[8], c[0], c[1], c[2], c[3], c[4],
+                                              c[5], 0, 0)
+        if mid == ml.MAVLINK_MSG_ID_SERVO_OUTPUT_RAW:
+            cfg = fw.esc.config
+            us = [round(d * 1e6 / cfg.clock_hz) if cfg else 0 for d in fw.duty]
+            return ml.MAVLink_servo_output_raw_message(self.now_us & 0xFFFFFFFF, 0, *us, 0, 0, 0, 0)
+        if mid == ml.MAVLINK_MSG_ID_QS_CMAC_STATUS:
+            return self._cmac(t_ms)
+        raise KeyError(mid)
+
+    def _cmac(self, t_ms: int) -> Any:
+        fw = self.fw
+        if fw.fx is not None:
+            used = [fw.fx.tags[i] != 0 for i in range(4)]
+            w = [fw.fx.w[i][used[i]] / 2.0 ** F_W[i] for i in range(4)]
+            p = [fw.fx.pw[i][used[i]] / 2.0 ** F_W[i] for i in range(4)]
+            tau_n = [abs(float(v)) / 2.0 ** F_Z for v in fw.fx.tau]
+            cells = [int(n) for n in fw.fx.n_alloc]
+            law, learn = fw.fx.p.adapt, fw.fx.learning_on
+        else:
+            assert fw.fl is not None
+            w = [cm.w for cm in fw.fl.cmacs]
+            p = [cm.p for cm in fw.fl.cmacs]
+            tau_n = [abs(v) for v in fw.fl.tau]
+            cells = [c["used"] for c in fw.fl.cells()]
+            law, learn = fw.fl.p.adapt, fw.fl.learning_on
+        return ml.MAVLink_qs_cmac_status_message(
+            t_ms, [float(np.linalg.norm(x)) for x in w], [float(np.linalg.norm(x)) for x in p], tau_n,
+            [float(np.max(np.abs(x))) if len(x) else 0.0 for x in w], cells,
+            ml.QS_ADAPT_LAW_EMOD if law == "emod" else ml.QS_ADAPT_LAW_ALTERNATE, 1 if learn else 0)
+
+    def autopilot_version(self) -> Any:
+        v = VERSION[0] << 24 | VERSION[1] << 16 | VERSION[2] << 8 | 0xFF  # FIRMWARE_VERSION_TYPE_OFFICIAL
+        return ml.MAVLink_autopilot_version_message(CAPABILITIES, v, 0, 0, 0, b"\0" * 8, b"\0" * 8,
+                                                    b"\0" * 8, 0, 0, 0x4D433953_31325844, b"\0" * 18)
+
+    # ---- in
+    def receive(self, data: bytes) -> None:
+        before = self.rx.total_receive_errors
+        try:
+            msgs = self.rx.parse_buffer(data) or []
+        except ml.MAVError:
+            msgs = []
+        self.rx_errors += self.rx.total_receive_errors - before
+        for m in msgs:
+            if m.get_type() == "BAD_DATA":
+                continue
+            self.rx_messages += 1
+            try:
+                self._handle(m)
+            except Exception:  # one bad message must not take the link down
+                log.exception("handling %s", m.get_type())
+                self.statustext(ml.MAV_SEVERITY_ERROR, f"internal error handling {m.get_type()}")
+
+    def _for_us(self, m: Any) -> bool:
+        return m.target_system in (0, self.sysid) and getattr(m, "target_component", 0) in (0, COMPID)
+
+    def _handle(self, m: Any) -> None:
+        t = m.get_type()
+        if t == "HEARTBEAT":
+            self.gcs_seen_us = self.now_us
+        elif t in ("COMMAND_LONG", "COMMAND_INT") and self._for_us(m):
+            self._command(m)
+        elif t == "PARAM_REQUEST_LIST" and self._for_us(m):
+            self._param_queue = list(range(len(TABLE)))
+        elif t == "PARAM_REQUEST_READ" and self._for_us(m):
+            self._param_read(m)
+        elif t == "PARAM_SET" and self._for_us(m):
+            self._param_set(m)
+        elif t == "SET_POSITION_TARGET_LOCAL_NED" and self._for_us(m):
+            self._position_target(m)
+        elif t == "REQUEST_DATA_STREAM" and self._for_us(m):
+            on = m.start_stop and m.req_message_rate > 0
+            for mid in STREAMS.get(m.req_stream_id, ()):
+                self.interval_us[mid] = round(1e6 / m.req_message_rate) if on else 0
+
+    def _ack(self, cmd: int, ans: Answer) -> None:
+        self._send(ml.MAVLink_command_ack_message(cmd, ans.result, 0, 0, 0, 0))
+        if ans.result != ACCEPTED:
+            self.statustext(ml.MAV_SEVERITY_WARNING, ans.text)
+
+    def _command(self, m: Any) -> None:
+        c = m.command
+        p = (m.param1, m.param2, m.param3, m.param4)
+        p7 = m.param7 if m.get_type() == "COMMAND_LONG" else float(m.z)
+        fl = self.fw.flight
+        est = self.fw.est.state_float()
+        if c == ml.MAV_CMD_COMPONENT_ARM_DISARM:
+            ans = fl.arm(p[0] == 1.0, force=p[1] == 21196.0) if p[0] in (0.0, 1.0) else \
+                Answer(DENIED, f"arm/disarm: param1 must be 0 or 1, got {p[0]}")
+        elif c == ml.MAV_CMD_NAV_TAKEOFF:
+            ans = fl.takeoff(p7, est["z"])
+        elif c == ml.MAV_CMD_NAV_LAND:
+            ans = fl.land()
+        elif c == ml.MAV_CMD_DO_SET_MODE:
+            ans = self._set_mode(p[0], p[1], p[2])
+        elif c == ml.MAV_CMD_SET_MESSAGE_INTERVAL:
+            ans = self._set_interval(p[0], p[1])
+        elif c == ml.MAV_CMD_REQUEST_MESSAGE:
+            ans = self._request_message(p[0])
+        elif c == ml.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES:
+            self._send(self.autopilot_version())
+            ans = Answer(ACCEPTED, "")
+        elif c == ml.MAV_CMD_QS_SET_ADAPT:
+            ans = self._set_adapt(p[0], p[1])
+        elif c == ml.MAV_CMD_QS_SET_LEARNING:
+            ans = self._set_param_live("CMAC_LEARN", p[0], "learning")
+        else:
+            ans = Answer(UNSUPPORTED, f"command {c} is not supported by this vehicle")
+        self._ack(c, ans)
+
+    def _set_mode(self, base: float, custom: float, sub: float) -> Answer:
+        if not math.isfinite(base) or not int(base) & ml.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED:
+            return Answer(DENIED, "set mode: only custom modes (base mode flag 1)")
+        fl = self.fw.flight
+        if custom == LAND:
+            ans = fl.land()
+        elif custom == HOVER:
+            e = self.fw.est.state_float()
+            ans = fl.hold(e["x"], e["y"], e["z"]) if fl.state == HOVER else \
+                Answer(DENIED, f"set mode hover: not flying ({fl.name})")
+        elif custom == fl.state:
+            ans = Answer(ACCEPTED, "")
+        else:
+            return Answer(DENIED, f"set mode {custom:g}: only hover (4) and land (5) can be selected; "
+                                  "takeoff, arm and disarm are commands")
+        if ans.result == ACCEPTED and sub in (0.0, 1.0):  # the custom submode: the adaptation law
+            self._set_adapt(sub, float("nan"))
+        return ans
+
+    def _set_adapt(self, law: float, nu: float) -> Answer:
+        if law not in (0.0, 1.0):
+            return Answer(DENIED, f"adaptation law must be 0 (alternate weights) or 1 (e-mod), got {law}")
+        if not math.isnan(nu):
+            a = self._set_param_live("CMAC_NU", nu, "nu")
+            if a.result != ACCEPTED:
+                return a
+        return self._set_param_live("CMAC_ADAPT", law, "adaptation law")
+
+    def _set_param_live(self, name: str, value: float, what: str) -> Answer:
+        try:
+            v = self.params.set(name, value)
+        except ParamError as e:
+            return Answer(DENIED, f"{what} refused: {e}")
+        self.apply_live(name, v)
+        self._send(self._param_value(self.params.index(name)))
+        return Answer(ACCEPTED, f"{what} {v:g}")
+
+    def _set_interval(self, mid: float, interval: float) -> Answer:
+        if not (math.isfinite(mid) and int(mid) in DEFAULT_HZ):
+            return Answer(DENIED, f"message interval: message {mid:g} is not streamed by this vehicle")
+        k = int(mid)
+        if interval == -1:
+            self.interval_us[k] = 0
+        elif interval == 0:
+            self.interval_us[k] = round(1e6 / DEFAULT_HZ[k])
+        elif math.isfinite(interval) and 2000 <= interval <= 60e6:
+            self.interval_us[k] = round(interval)
+        else:
+            return Answer(DENIED, f"message interval {interval:g} us: -1, 0 or 2000 .. 6e7 us")
+        self.next_us[k] = self.now_us
+        return Answer(ACCEPTED, "")
+
+    def _request_message(self, mid: float) -> Answer:
+        k = int(mid) if math.isfinite(mid) else -1
+        if k == ml.MAVLINK_MSG_ID_AUTOPILOT_VERSION:
+            self._send(self.autopilot_version())
+        elif k in DEFAULT_HZ:
+            self._send(self._message(k))
+        else:
+            return Answer(UNSUPPORTED, f"request message: {mid:g} is not available")
+        return Answer(ACCEPTED, "")
+
+    def _param_value(self, i: int) -> Any:
+        p = TABLE[i]
+        return ml.MAVLink_param_value_message(p.name.encode(), self.params.values[p.name],
+                                              ml.MAV_PARAM_TYPE_REAL32, len(TABLE), i)
+
+    def _param_read(self, m: Any) -> None:
+        name = m.param_id.rstrip("\0") if isinstance(m.param_id, str) else m.param_id.decode().rstrip("\0")
+        if m.param_index >= 0:
+            if m.param_index < len(TABLE):
+                self._send(self._param_value(m.param_index))
+            else:
+                self.statustext(ml.MAV_SEVERITY_WARNING, f"param read: no index {m.param_index}")
+            return
+        names = [p.name for p in TABLE]
+        if name in names:
+            self._send(self._param_value(names.index(name)))
+        else:
+            self.statustext(ml.MAV_SEVERITY_WARNING, f"param read: no parameter named {name}")
+
+    def _param_set(self, m: Any) -> None:
+        name = m.param_id.rstrip("\0") if isinstance(m.param_id, str) else m.param_id.decode().rstrip("\0")
+        try:
+            v = self.params.set(name, float(m.param_value))
+        except ParamError as e:
+            self.statustext(ml.MAV_SEVERITY_WARNING, f"param set refused: {e}")
+            if name in self.params.values:  # the GCS learns the value that stands
+                self._send(self._param_value(self.params.index(name)))
+            return
+        spec = TABLE[self.params.index(name)]
+        if spec.live:
+            self.apply_live(name, v)
+        else:
+            self.statustext(ml.MAV_SEVERITY_INFO, f"{name} stored: takes effect at the next boot")
+        self._send(self._param_value(self.params.index(name)))
+
+    def _position_target(self, m: Any) -> None:
+        fl = self.fw.flight
+        if m.coordinate_frame != ml.MAV_FRAME_LOCAL_NED:
+            self.statustext(ml.MAV_SEVERITY_WARNING, f"setpoint refused: frame {m.coordinate_frame}; "
+                                                     "only MAV_FRAME_LOCAL_NED (1)")
+            return
+        mask = m.type_mask
+        heading = None if mask & YAW_IGNORED else ned.yaw_from_ned(m.yaw)
+        if not mask & POS_IGNORED:
+            x, y, z = ned.from_ned(m.x, m.y, m.z)
+            ans = fl.goto(x, y, z, heading)
+        elif not mask & VEL_IGNORED:
+            vx, vy, vz = ned.from_ned(m.vx, m.vy, m.vz)
+            ans = fl.velocity(vx, vy, vz)
+        else:
+            ans = Answer(DENIED, "setpoint refused: neither position nor velocity given")
+        if ans.result != ACCEPTED:
+            self.statustext(ml.MAV_SEVERITY_WARNING, ans.text)
