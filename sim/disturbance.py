@@ -6,6 +6,9 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
+N_AIR = 4  # air velocity x y z and the drag coefficient, after the paper's seven entries
+AIR = 7  # their first index
+
 
 @dataclass(frozen=True)
 class Disturbance:
@@ -29,16 +32,19 @@ class Disturbance:
                 raise ValueError(f"disturbance {name} must be finite, got {v}")
 
     def as_array(self) -> np.ndarray:
-        """Packed for the compiled integrator: D1, D2, omega, then a 0/1 gain per channel."""
+        """Packed for the compiled integrator: D1, D2, omega, a 0/1 gain per channel, then the air's
+        velocity (paper frame, m/s) and the drag coefficient (N per (m/s)^2), zero here: the paper's model
+        has no drag; `sim.wind` sets them where a physical wind blows."""
         on = 1.0 if self.kind == "paper" else 0.0
         return np.array(
-            [self.D1, self.D2, self.omega] + [on * float(c) for c in self.channels], dtype=np.float64
+            [self.D1, self.D2, self.omega] + [on * float(c) for c in self.channels] + [0.0] * N_AIR,
+            dtype=np.float64,
         )
 
     def at(self, t: float) -> np.ndarray:
         """d(t) for the four channels."""
         a = self.as_array()
-        out: np.ndarray = a[3:7] * (a[0] + a[1] * np.sin(a[2] * t))
+        out: np.ndarray = a[3:AIR] * (a[0] + a[1] * np.sin(a[2] * t))
         return out
 
     def to_dict(self) -> dict[str, object]:

@@ -43,6 +43,13 @@ def _deriv(s: np.ndarray, t: float, w2: np.ndarray, prm: np.ndarray, dist: np.nd
     out[3] = cps * ax_b - sps * ay_b
     out[4] = sps * ax_b + cps * ay_b
     out[5] = -g + np.cos(th) * np.cos(ph) * f - dist[3] * dd  # (37) with d1
+    kd = dist[10]
+    if kd != 0.0:  # quadratic drag in the moving air (not in the paper's model: zero in its runs)
+        rx, ry, rz = dist[7] - s[3], dist[8] - s[4], dist[9] - s[5]
+        k = kd * np.sqrt(rx * rx + ry * ry + rz * rz) / m
+        out[3] += k * rx
+        out[4] += k * ry
+        out[5] += k * rz
     out[6] = p
     out[7] = q
     out[8] = r

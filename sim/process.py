@@ -20,15 +20,20 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from pymavlink import mavutil
 
 from harness.lockstep import Lockstep
-from harness.options import HARNESS_PORT, finite, fraction, instance, nonneg, port, positive
+from harness.options import BENCH_PORT, HARNESS_PORT, finite, fraction, instance, nonneg, port, positive
 from harness.udp import UdpSimEnd
+from mavdialect import use
+from sim.bench import Bench
 from sim.disturbance import Disturbance
 from sim.runner import SimRunner
 from sim.scenario import Scenario
+from sim.wind import DRAG_N_PER_MPS2, Wind
 
 log = logging.getLogger("quadsitl-sim")
+use()  # mavutil on the project's dialect
 ANGLE_LIMIT = 1.2  # rad: beyond it the paper's model is near singular; the aircraft is lost
 POSITION_LIMIT = 100.0  # m
 
@@ -38,6 +43,8 @@ def build_parser() -> argparse.ArgumentParser:
                                  formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--instance", type=instance, default=0, help="shifts every port by 10 per instance")
     ap.add_argument("--harness-port", type=int, default=None, help="lockstep server port (default 9002)")
+    ap.add_argument("--bench", default=None, metavar="URL",
+                    help="bench link, a mavutil connection string (default udpin:127.0.0.1:14560); 'none'")
     ap.add_argument("--speed", type=nonneg, default=0.0, help="0: as fast as possible, 1: real time, N")
     ap.add_argument("--duration", type=nonneg, default=0.0, help="seconds of flight, then stop (0: run on)")
     ap.add_argument("--start", choices=("ground", "air"), default="ground",
@@ -53,6 +60,8 @@ def build_parser() -> argparse.ArgumentParser:
     ap.add_argument("--D2", type=finite, default=0.5)
     ap.add_argument("--omega", type=finite, default=2 * math.pi)
     ap.add_argument("--dt", type=positive, default=1e-3, help="physics step, s")
+    ap.add_argument("--drag", type=nonneg, default=DRAG_N_PER_MPS2,
+                    help="airframe drag, N per (m/s)^2, through which the wind acts (0: the paper's model)")
     ap.add_argument("--harness-timeout-ms", type=positive, default=5.0, help="resend a frame after this")
     ap.add_argument("--harness-loss", type=fraction, default=0.0, help="drop this fraction of frames sent")
     ap.add_argument("--summary", type=Path, default=None, metavar="FILE", help="write the figures at exit")
@@ -106,15 +115,41 @@ def main(argv: Sequence[str] | None = None) -> int:
     signal.signal(signal.SIGINT, on_signal)
     signal.signal(signal.SIGTERM, on_signal)
     end.stop = lambda: stopping[0]
-    print(f"quadsitl-sim: harness on udp 127.0.0.1:{end.address[1]}; speed "
-          f"{'as fast as possible' if a.speed == 0 else f'{a.speed:g}x'}", flush=True)
     runner = SimRunner(vehicle, Lockstep(end), scen.hold_s)
     pacer = _Pacer(a.speed)
+    burl = a.bench or f"udpin:127.0.0.1:{port(BENCH_PORT, a.instance)}"
+    bconn = None
+    if burl != "none":
+        try:
+            bconn = mavutil.mavlink_connection(burl, source_system=1, source_component=25)
+        except Exception as e:  # the port taken, a bad string: say so and stop before flying
+            log.error("bench link %s: %s", burl, e)
+            end.close()
+            return 2
+
+    def status() -> dict[str, float]:
+        st = end.stats
+        return {"frames": st.frames, "resent": st.resent, "duplicates": st.duplicates, "stale": st.stale,
+                "speed": pacer.achieved, "connected": 1.0 if end.connected else 0.0}
+
+    bench = Bench(vehicle, Wind(a.seed + 303, a.drag), bconn.write if bconn is not None else (lambda b: None),
+                  a.speed, status)
     per_trace = 4  # 50 Hz rows: t, x, y, z, phi, theta, psi
     rows: list[tuple[float, ...]] = []
     last_say = time.monotonic()
     lost = ""
+    print(f"quadsitl-sim: harness on udp 127.0.0.1:{end.address[1]}; bench link {burl}; speed "
+          f"{'as fast as possible' if a.speed == 0 else f'{a.speed:g}x'}", flush=True)
     while not stopping[0]:
+        try:
+            if bconn is not None:
+                data = bconn.recv()
+                if data:
+                    bench.receive(bytes(data) if not isinstance(data, str) else data.encode("latin-1"))
+            bench.tick(runner.time_us / 1e6, time.monotonic())
+        except Exception:  # the bench must never stop the flight
+            log.exception("bench link")
+        pacer.speed = bench.speed
         ans = runner.step()
         if ans is None:
             break
@@ -139,12 +174,15 @@ def main(argv: Sequence[str] | None = None) -> int:
             break
     wall = time.monotonic() - pacer.wall0
     end.close()
+    if bconn is not None:
+        bconn.close()
     if a.summary is not None:
         tr = np.array(rows) if rows else np.zeros((0, 7))
         win = tr[tr[:, 0] >= tr[-1, 0] - a.window] if len(tr) else tr
         summary = {
             "sim_s": runner.t, "wall_s": wall, "rtf": (runner.time_us / 1e6) / wall if wall > 0 else 0.0,
             "lost": lost, "lockstep": end.stats.as_dict(), "fw_boot": end.fw_boot,
+            "environment": [list(p) for p in bench.periods],
             "rms_m": {ax: float(np.sqrt(np.mean(win[:, i + 1] ** 2))) if len(win) else None
                       for i, ax in enumerate("xyz")},
             "trace_columns": ["t", "x", "y", "z", "phi", "theta", "psi"], "trace": tr.tolist(),

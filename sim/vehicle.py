@@ -23,7 +23,7 @@ import numpy as np
 from numba import njit
 
 from sim.battery import BatteryParams, _bus, _ocv_cell
-from sim.disturbance import Disturbance, Payload
+from sim.disturbance import AIR, Disturbance, Payload
 from sim.esc import EscParams, _motor_step, _w_ss, lag_coeffs
 from sim.params import QuadParams
 from sim.plant import Plant, _deriv
@@ -272,6 +272,26 @@ class Vehicle:
         self.accel.sample_into(out, 6, h, fx, fy, fz)
         out[9] = self._bat.item(_VOLT) * self._divider_ratio
         return out.copy()
+
+    # ------------------------------------------------------------------------------ the environment
+    def set_disturbance(self, d: Disturbance) -> None:
+        """The paper's disturbance from now on (the kernel reads it every step)."""
+        self._dist[:AIR] = d.as_array()[:AIR]
+        self.plant.disturbance = d
+
+    def set_air(self, velocity: Sequence[float], drag: float) -> None:
+        """The air's velocity (paper frame, m/s) and the drag coefficient (N per (m/s)^2) from now on."""
+        v = _finite_floats(velocity, 3, "air velocity")
+        if not (math.isfinite(drag) and drag >= 0.0):
+            raise ValueError(f"drag coefficient must be >= 0, got {drag}")
+        self._dist[AIR:AIR + 3] = v
+        self._dist[AIR + 3] = drag
+
+    def set_payload(self, kg: float) -> None:
+        """The payload carried from now on (0 drops it): the airframe's mass is m + kg."""
+        if not (math.isfinite(kg) and 0.0 <= kg <= 10.0 * self.params.m):
+            raise ValueError(f"payload must be 0 .. {10 * self.params.m:g} kg, got {kg}")
+        self._prm[6] = self.params.m + kg
 
     def position_fix(self) -> Fix | None:
         """The newest position fix available now (after its latency), None before the first arrives."""

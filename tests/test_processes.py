@@ -14,7 +14,7 @@ from quadsitl.fw_engine import _fly
 
 DURATION = 10.0
 FW = ("--autostart", "--link", "none")  # the paper's run: flying from the end of the calibration
-SIM = ("--start", "air")
+SIM = ("--start", "air", "--drag", "0", "--bench", "none")
 
 
 @cache

@@ -1,0 +1,219 @@
+"""The sim's bench endpoint (MAVLink 2, udpin:127.0.0.1:14560): the environment, set while flying.
+
+The wind is not an aircraft command: it reaches the sim on this link and never through the firmware or
+the radio (design.md). It takes the dialect's commands (the paper's disturbance, a physical wind, the
+payload) and SIM_* parameters with ArduPilot's names where they exist; every command gets a COMMAND_ACK,
+and NaN, infinite or out-of-range values are DENIED with a STATUSTEXT that names the limit. It sends a
+HEARTBEAT (sysid 1, compid 25, MAV_TYPE_GENERIC, MAV_AUTOPILOT_INVALID) and QS_LOCKSTEP_STATUS at 1 Hz.
+Bytes in, bytes out: the process owns the socket.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any
+
+from mavdialect import mavlink as ml
+from sim.disturbance import Disturbance
+from sim.vehicle import Vehicle
+from sim.wind import LIMITS, Wind, WindSetting
+
+SYSID, COMPID = 1, 25
+ACCEPTED, DENIED, UNSUPPORTED = ml.MAV_RESULT_ACCEPTED, ml.MAV_RESULT_DENIED, ml.MAV_RESULT_UNSUPPORTED
+
+
+@dataclass(frozen=True)
+class SimParam:
+    name: str
+    lo: float
+    hi: float
+    doc: str
+
+
+PARAMS = (
+    SimParam("SIM_WIND_SPD", *LIMITS["speed"], "mean wind speed, m/s"),
+    SimParam("SIM_WIND_DIR", *LIMITS["direction"], "direction the wind blows from, deg clockwise from north"),
+    SimParam("SIM_WIND_TURB", *LIMITS["turb"], "Dryden turbulence intensity, m/s"),
+    SimParam("SIM_WIND_TC", *LIMITS["tc"], "time constant of wind changes, s"),
+    SimParam("SIM_WIND_GUST", *LIMITS["gust"], "sinusoidal gust amplitude, m/s (project name)"),
+    SimParam("SIM_WIND_GUSTHZ", *LIMITS["gust_hz"], "sinusoidal gust frequency, Hz (project name)"),
+    SimParam("SIM_DIST_ENABLE", 0, 1, "the paper's disturbance d_i = D1 + D2 sin(w t): 0 off, 1 on"),
+    SimParam("SIM_DIST_D1", -20, 20, "its constant part"),
+    SimParam("SIM_DIST_D2", -20, 20, "its sinusoid's amplitude"),
+    SimParam("SIM_DIST_W", 0, 200, "its angular frequency, rad/s"),
+    SimParam("SIM_PAYLOAD", 0, 2, "payload carried, kg"),
+    SimParam("SIM_SPEED", 0, 1000, "target speed: 0 as fast as possible, 1 real time"),
+)
+BY_NAME = {p.name: p for p in PARAMS}
+_WIND_FIELDS = {"SIM_WIND_SPD": "speed", "SIM_WIND_DIR": "direction", "SIM_WIND_TURB": "turb",
+                "SIM_WIND_TC": "tc", "SIM_WIND_GUST": "gust", "SIM_WIND_GUSTHZ": "gust_hz"}
+
+
+class Bench:
+    """The environment's state and the bench protocol. `tick` on every frame with sim and wall time."""
+
+    def __init__(self, vehicle: Vehicle, wind: Wind, send: Callable[[bytes], None], speed: float = 0.0,
+                 status: Callable[[], dict[str, float]] | None = None) -> None:
+        self.vehicle = vehicle
+        self.wind = wind
+        self.mav = ml.MAVLink(_Out(send), srcSystem=SYSID, srcComponent=COMPID)
+        self.rx = ml.MAVLink(None)
+        self.rx.robust_parsing = True
+        d = vehicle.plant.disturbance
+        self.values: dict[str, float] = {
+            "SIM_WIND_SPD": 0.0, "SIM_WIND_DIR": 0.0, "SIM_WIND_TURB": 0.0, "SIM_WIND_TC": 0.0,
+            "SIM_WIND_GUST": 0.0, "SIM_WIND_GUSTHZ": 0.0,
+            "SIM_DIST_ENABLE": 1.0 if d.kind == "paper" else 0.0, "SIM_DIST_D1": d.D1, "SIM_DIST_D2": d.D2,
+            "SIM_DIST_W": d.omega, "SIM_PAYLOAD": 0.0, "SIM_SPEED": speed,
+        }
+        self.status = status or (lambda: {})
+        self._next_hb = -1.0
+        self.periods: list[tuple[float, str]] = []  # (sim time, what changed): for logs and plots
+        self.now = 0.0
+
+    @property
+    def speed(self) -> float:
+        return self.values["SIM_SPEED"]
+
+    # ---- out
+    def _send(self, msg: Any) -> None:
+        self.mav.send(msg)
+
+    def _text(self, severity: int, text: str) -> None:
+        self._send(ml.MAVLink_statustext_message(severity, text.encode("ascii", "replace")[:50], 0, 0))
+
+    def tick(self, t: float, wall: float) -> None:
+        """Every frame: the wind's velocity into the plant; once a wall second, the status."""
+        self.now = t
+        self.vehicle.set_air(self.wind.velocity(t), self.wind.drag)
+        if wall >= self._next_hb:
+            self._next_hb = wall + 1.0
+            self._send(ml.MAVLink_heartbeat_message(ml.MAV_TYPE_GENERIC, ml.MAV_AUTOPILOT_INVALID, 0, 0,
+                                                    ml.MAV_STATE_ACTIVE, 3))
+            s = self.status()
+            self._send(ml.MAVLink_qs_lockstep_status_message(
+                round(t * 1e6), int(s.get("frames", 0)), int(s.get("resent", 0)), int(s.get("duplicates", 0)),
+                int(s.get("stale", 0)), float(s.get("speed", 0.0)), self.speed, int(s.get("connected", 0))))
+
+    # ---- in
+    def receive(self, data: bytes) -> None:
+        try:
+            msgs = self.rx.parse_buffer(data) or []
+        except ml.MAVError:
+            msgs = []
+        for m in msgs:
+            t = m.get_type()
+            if t == "COMMAND_LONG" and m.target_system in (0, SYSID) and m.target_component in (0, COMPID):
+                res, text = self._command(m)
+                self._send(ml.MAVLink_command_ack_message(m.command, res, 0, 0, 0, 0))
+                if text:
+                    self._text(ml.MAV_SEVERITY_WARNING if res != ACCEPTED else ml.MAV_SEVERITY_INFO, text)
+            elif t == "PARAM_REQUEST_LIST":
+                for i in range(len(PARAMS)):
+                    self._send(self._param_value(i))
+            elif t == "PARAM_REQUEST_READ":
+                name = _name(m.param_id)
+                i = m.param_index if 0 <= m.param_index < len(PARAMS) else \
+                    next((k for k, p in enumerate(PARAMS) if p.name == name), -1)
+                if i < 0:
+                    self._text(ml.MAV_SEVERITY_WARNING, f"no sim parameter {name}")
+                else:
+                    self._send(self._param_value(i))
+            elif t == "PARAM_SET":
+                self._param_set(_name(m.param_id), float(m.param_value))
+
+    def _param_value(self, i: int) -> Any:
+        p = PARAMS[i]
+        return ml.MAVLink_param_value_message(p.name.encode(), self.values[p.name], ml.MAV_PARAM_TYPE_REAL32,
+                                              len(PARAMS), i)
+
+    def _param_set(self, name: str, v: float) -> None:
+        p = BY_NAME.get(name)
+        if p is None:
+            self._text(ml.MAV_SEVERITY_WARNING, f"no sim parameter {name}")
+            return
+        why = _range(name, v, p.lo, p.hi)
+        if why is None:
+            new = dict(self.values)
+            new[name] = v
+            why = self._apply(new, f"{name} {v:g}")
+        if why:
+            self._text(ml.MAV_SEVERITY_WARNING, why)
+        self._send(self._param_value(PARAMS.index(p)))
+
+    def _apply(self, new: dict[str, float], what: str) -> str | None:
+        """Make the environment what `new` says; None, or why not."""
+        ws = WindSetting(**{f: new[n] for n, f in _WIND_FIELDS.items()})
+        why = ws.check()
+        if why:
+            return why
+        kind = "none" if new["SIM_DIST_ENABLE"] == 0.0 else "paper"
+        dist = Disturbance(kind, new["SIM_DIST_D1"], new["SIM_DIST_D2"], new["SIM_DIST_W"])
+        try:
+            self.vehicle.set_payload(new["SIM_PAYLOAD"])
+        except ValueError as e:
+            return str(e)
+        self.wind.set(ws)
+        self.vehicle.set_disturbance(dist)
+        self.values = new
+        self.periods.append((self.now, what))
+        return None
+
+    def _command(self, m: Any) -> tuple[int, str]:
+        c = m.command
+        p = (m.param1, m.param2, m.param3, m.param4, m.param5, m.param6)
+        new = dict(self.values)
+        if c == ml.MAV_CMD_QS_SIM_DISTURBANCE:
+            checks = [("enable", p[0], 0, 1), ("D1", p[1], -20, 20), ("D2", p[2], -20, 20),
+                      ("omega", p[3], 0, 200)]
+            for name, v, lo, hi in checks:
+                why = _range(f"disturbance {name}", v, lo, hi)
+                if why:
+                    return DENIED, why
+            if p[0] not in (0.0, 1.0):
+                return DENIED, "disturbance enable must be 0 or 1"
+            new.update(SIM_DIST_ENABLE=p[0], SIM_DIST_D1=p[1], SIM_DIST_D2=p[2], SIM_DIST_W=p[3])
+            what = f"paper disturbance D1 {p[1]:g} D2 {p[2]:g} w {p[3]:g}" if p[0] else "disturbance off"
+        elif c == ml.MAV_CMD_QS_SIM_WIND:
+            names = ("SIM_WIND_SPD", "SIM_WIND_DIR", "SIM_WIND_GUST", "SIM_WIND_GUSTHZ", "SIM_WIND_TURB",
+                     "SIM_WIND_TC")
+            for n, v in zip(names, p, strict=True):
+                b = BY_NAME[n]
+                why = _range(_WIND_FIELDS[n].replace("_", " "), v, b.lo, b.hi)
+                if why:
+                    return DENIED, f"wind {why}"
+                new[n] = v
+            what = f"wind {p[0]:g} m/s from {p[1]:g} deg" if p[0] else "wind calm"
+        elif c == ml.MAV_CMD_QS_SIM_PAYLOAD:
+            why = _range("payload", p[0], 0, 2)
+            if why:
+                return DENIED, why
+            new["SIM_PAYLOAD"] = p[0]
+            what = f"payload {p[0]:g} kg"
+        else:
+            return UNSUPPORTED, f"command {c} is not a sim bench command"
+        why = self._apply(new, what)
+        return (DENIED, why) if why else (ACCEPTED, what)
+
+
+class _Out:
+    def __init__(self, send: Callable[[bytes], None]) -> None:
+        self.send = send
+
+    def write(self, buf: bytes) -> None:
+        self.send(bytes(buf))
+
+
+def _name(pid: Any) -> str:
+    return (pid if isinstance(pid, str) else pid.decode(errors="replace")).rstrip("\0")
+
+
+def _range(name: str, v: float, lo: float, hi: float) -> str | None:
+    if not math.isfinite(v):
+        return f"{name} must be a finite number, got {v}"
+    if not lo <= v <= hi:
+        return f"{name} {v:g} outside {lo:g}..{hi:g}"
+    return None
+
