@@ -25,6 +25,8 @@ from autopilot.params import DEFAULT_PRESET, PRESETS, preset
 from firmware_model.estimator import EstimatorParams
 from firmware_model.firmware import Firmware, FirmwareConfig
 from firmware_model.params import Params
+from firmware_model.radio import Ac4490, RadioParams
+from firmware_model.sci import Sci
 from firmware_model.vehicle_link import VehicleLink
 from harness.frames import ActuatorFrame, SensorFrame
 from harness.options import HARNESS_PORT, VEHICLE_PORT, fraction, instance, nonneg, port
@@ -44,6 +46,11 @@ def build_parser() -> argparse.ArgumentParser:
                     help="vehicle link, a mavutil connection string (default udpout:127.0.0.1:14550; "
                          "a serial device such as /dev/ttyUSB0 works too); 'none' for no link")
     ap.add_argument("--baud", type=int, default=57600, help="serial vehicle link baud rate")
+    ap.add_argument("--radio", choices=("ac4490", "ideal"), default="ac4490",
+                    help="the vehicle link through the AC4490 radio model, or straight")
+    ap.add_argument("--radio-loss", type=fraction, default=0.0, help="RF packet loss per attempt")
+    ap.add_argument("--radio-ber", type=fraction, default=0.0, help="bit errors the RF CRC misses")
+    ap.add_argument("--radio-retries", type=int, default=4, help="addressed-mode retries")
     ap.add_argument("--eeprom", type=Path, default=None,
                     help="EEPROM image file (default eeprom.bin, eeprom-N.bin for instance N)")
     ap.add_argument("--preset", choices=sorted(PRESETS), default=DEFAULT_PRESET)
@@ -79,12 +86,17 @@ class FirmwareHost:
     Bytes from the GCS wait in the SCI's receive buffer (`rx`) and are handled at the next control tick,
     on sim time, as the firmware's main loop would."""
 
-    def __init__(self, params: Params, base: FirmwareConfig, send: Callable[[bytes], None] | None) -> None:
+    def __init__(self, params: Params, base: FirmwareConfig, send: Callable[[bytes], None] | None,
+                 radio: RadioParams | None = None) -> None:
         self.params = params
         self.base = base
-        self.send = send
+        self.gcs_send = send
         self.boots = 0
         self.rx: list[bytes] = []
+        # with the radio: telemetry through the SCI's TX ring into the AC4490 and over the air
+        self.radio = Ac4490(radio) if radio is not None and send is not None else None
+        self.sci = Sci()
+        self.send = self._sci_send if self.radio is not None else send
         self.fw: Firmware
         self.link: VehicleLink | None = None
         self._start("boot")
@@ -104,6 +116,30 @@ class FirmwareHost:
                 self.link.statustext(mavlink.MAV_SEVERITY_WARNING, f"rebooted: {why}")
         self.fw.on_tick = self._on_tick
 
+    def _sci_send(self, msg: bytes) -> None:
+        self.sci.send(msg, max(self.fw.now_us, 0))  # dropped whole (and counted) if the ring is full
+
+    def gcs_in(self, data: bytes) -> None:
+        """Bytes from the GCS: over the air with the radio, else straight into the SCI's receive buffer."""
+        if self.radio is not None:
+            self.radio.from_gcs(data, max(self.fw.now_us, 0) / 1e6)
+        else:
+            self.rx.append(data)
+
+    def pump(self) -> None:
+        """After every frame: the SCI's line into the vehicle radio, the air, what the radios deliver."""
+        if self.radio is None or self.gcs_send is None:
+            return
+        t_us = max(self.fw.now_us, 0)
+        out = self.sci.drain(t_us)
+        if out:
+            self.radio.from_vehicle(out, t_us / 1e6)
+        to_gcs, to_vehicle = self.radio.advance(t_us / 1e6)
+        if to_gcs:
+            self.gcs_send(to_gcs)
+        if to_vehicle:
+            self.sci.receive(to_vehicle, t_us)
+
     def reboot(self, why: str) -> None:
         log.warning("%s: rebooting the firmware", why)
         self._start(why)
@@ -121,18 +157,24 @@ class FirmwareHost:
     def _on_tick(self, t_us: int) -> None:
         if self.link is None:
             return
-        if self.rx:
+        if self.radio is not None:
+            data = self.sci.read()
+            if data:
+                self.link.receive(data)
+        elif self.rx:
             data, self.rx = b"".join(self.rx), []
             self.link.receive(data)
         self.link.tick(t_us)
 
     def on_frame(self, frame: SensorFrame) -> ActuatorFrame:
         try:
-            return self.fw.on_frame(frame)
+            ans = self.fw.on_frame(frame)
         except Exception as e:  # a firmware fault must not take the process down: reboot, as a watchdog would
             log.exception("firmware fault at %d us", frame.time_us)
             self.reboot(f"fault ({type(e).__name__}: {e})")
-            return self.fw.on_frame(frame)
+            ans = self.fw.on_frame(frame)
+        self.pump()
+        return ans
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -157,7 +199,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     base = FirmwareConfig(controller=preset(a.preset), arith=a.arith, estimator=EstimatorParams(),
                           autostart=a.autostart)
     try:
-        host = FirmwareHost(params, base, conn.write if conn is not None else None)
+        radio = None if a.radio == "ideal" else RadioParams(loss=a.radio_loss, ber=a.radio_ber,
+                                                               retries=a.radio_retries, seed=a.seed + 404)
+        host = FirmwareHost(params, base, conn.write if conn is not None else None, radio)
     except ValueError as e:
         log.error("%s", e)
         return 2
@@ -171,8 +215,8 @@ def main(argv: Sequence[str] | None = None) -> int:
 
     signal.signal(signal.SIGINT, on_signal)
     signal.signal(signal.SIGTERM, on_signal)
-    print(f"quadsitl-fw: lockstep client of udp 127.0.0.1:{sport}; vehicle link {url}; EEPROM {eeprom}",
-          flush=True)
+    print(f"quadsitl-fw: lockstep client of udp 127.0.0.1:{sport}; vehicle link {url} "
+          f"({'AC4490 radio model' if host.radio else 'no radio model'}); EEPROM {eeprom}", flush=True)
     fds: list[Any] = [end.sock] + ([conn.fd] if conn is not None and conn.fd is not None else [])
     while not stopping[0]:
         r, _, _ = select.select(fds, [], [], 0.2)
@@ -182,7 +226,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             except OSError:
                 data = b""
             if data:
-                host.rx.append(bytes(data) if not isinstance(data, str) else data.encode("latin-1"))
+                host.gcs_in(bytes(data) if not isinstance(data, str) else data.encode("latin-1"))
         if end.sock in r or not r:
             while end.poll(0.0):
                 pass

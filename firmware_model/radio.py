@@ -1,0 +1,240 @@
+"""The AC4490 radio link: the vehicle's radio on the MCU's SCI, the ground radio at the GCS, and the air.
+
+What the model keeps of the AC4490-900 (Laird/Aerocomm) in addressed point-to-point mode:
+- Each radio takes bytes from its serial port (57600 baud 8N1, 10 bits a byte) into its 256-byte
+  interface buffer. CTS flow control holds the sender while it is full, so no byte is lost there: a
+  sender that outpaces the link backs up into its own buffer (the MCU's SCI ring, which drops whole
+  messages and counts them). `high_water` is the most the radio's buffer held.
+- It sends an RF packet when the buffer holds a full packet (`packet_max`, 80 bytes) or when no byte has
+  come for the interface timeout (2 ms).
+- RF at 76.8 kbps, `overhead` bytes of preamble, header and CRC a packet. The channel is half-duplex and
+  shared by both directions: a packet waits until the air is free.
+- Each attempt is lost with probability `loss`. A lost packet is retried (addressed mode, `retries`
+  times) after its missing acknowledgement's time; it is dropped after the last.
+- A delivered packet leaves the receiving radio after `hop_latency` (the frequency-hopping slot it waits
+  for) and goes out its serial port at 57600 baud.
+- `ber`: bit errors the RF CRC does not catch, on the delivered bytes: a corrupted MAVLink frame then
+  fails its own CRC at the receiver, as on a real link.
+The ground radio reports RADIO_STATUS at 1 Hz as SiK radios do (sysid 51, compid 68): rssi and remrssi
+from the loss, txbuf the free percentage of its buffer, rxerrors the packets lost for good, fixed those
+that got through on a retry.
+
+Times are seconds of sim time (the firmware's clock), so the link behaves the same at every sim speed.
+"""
+
+from __future__ import annotations
+
+import math
+import random
+from dataclasses import asdict, dataclass
+
+from mavdialect import mavlink as ml
+
+RADIO_SYSID, RADIO_COMPID = 51, 68  # what SiK radios use for the RADIO_STATUS they inject
+
+
+@dataclass(frozen=True)
+class RadioParams:
+    baud: int = 57_600
+    rf_bps: float = 76_800.0
+    packet_max: int = 80
+    interface_timeout_s: float = 0.002
+    overhead: int = 12  # bytes of preamble, sync, header and CRC per RF packet
+    hop_latency_s: float = 0.004
+    buffer: int = 256
+    loss: float = 0.0
+    ber: float = 0.0
+    retries: int = 4
+    seed: int = 0
+
+    def __post_init__(self) -> None:
+        if not 0.0 <= self.loss < 1.0:
+            raise ValueError(f"radio loss must be in [0, 1), got {self.loss}")
+        if not 0.0 <= self.ber < 0.01:
+            raise ValueError(f"radio bit error rate must be in [0, 0.01), got {self.ber}")
+        for name in ("baud", "packet_max", "buffer"):
+            if getattr(self, name) <= 0:
+                raise ValueError(f"radio {name} must be positive")
+        if self.retries < 0 or not math.isfinite(self.hop_latency_s) or self.hop_latency_s < 0:
+            raise ValueError("radio retries and hop latency must be >= 0")
+
+    @property
+    def byte_s(self) -> float:
+        return 10.0 / self.baud
+
+    def to_dict(self) -> dict[str, float]:
+        return asdict(self)
+
+
+class _Side:
+    """One radio's transmit path: its interface buffer and the bytes' arrival times."""
+
+    def __init__(self, name: str) -> None:
+        self.name = name
+        self.buf: list[tuple[float, int]] = []
+        self.high_water = 0  # most bytes waiting in the interface buffer
+        self.sent = 0  # packets delivered
+        self.lost = 0  # packets dropped after the last retry
+        self.fixed = 0  # packets delivered on a retry
+        self.line_free = 0.0  # when the serial line into this radio is free (for bytes given as a burst)
+
+
+class _Frames:
+    """Where MAVLink frames end in a byte stream, so the ground radio injects RADIO_STATUS between frames
+    (as SiK firmware does) and never into one that a packet boundary split."""
+
+    def __init__(self) -> None:
+        self.left = 0  # bytes of the current frame still to come
+        self.head = bytearray()  # the start of a frame whose length is not known yet
+
+    def feed(self, data: bytes) -> bool:
+        """True if the stream is at a frame boundary after these bytes."""
+        i = 0
+        n = len(data)
+        while i < n:
+            if self.left:
+                k = min(self.left, n - i)
+                self.left -= k
+                i += k
+                continue
+            if not self.head and data[i] not in (0xFD, 0xFE):
+                i += 1  # junk between frames (bit errors): skip
+                continue
+            self.head.append(data[i])
+            i += 1
+            h = self.head
+            if h[0] == 0xFE and len(h) >= 2:
+                self.left, self.head = 8 + h[1] - len(h), bytearray()
+            elif h[0] == 0xFD and len(h) >= 3:
+                self.left, self.head = 12 + h[1] + (13 if h[2] & 1 else 0) - len(h), bytearray()
+        return self.left == 0 and not self.head
+
+
+class Ac4490:
+    """Both radios and the air. Feed bytes with `from_vehicle` / `from_gcs`, then `advance(t)`."""
+
+    def __init__(self, p: RadioParams | None = None) -> None:
+        self.p = p or RadioParams()
+        self._rng = random.Random(self.p.seed)
+        self.up = _Side("vehicle")  # vehicle -> ground
+        self.down = _Side("ground")  # ground -> vehicle
+        self.air_free = 0.0
+        self.air_busy_s = 0.0
+        self._out: list[tuple[float, str, bytes]] = []  # (time the last byte is out, to, bytes)
+        self.bit_errors = 0
+        self.now = 0.0
+        self._next_status = 0.0
+        self.mav = ml.MAVLink(None, srcSystem=RADIO_SYSID, srcComponent=RADIO_COMPID)
+        self._to_gcs = _Frames()
+        self._serial_out = {"gcs": 0.0, "vehicle": 0.0}  # when each receiving radio's serial line is free
+
+    # ---- serial in
+    def _serial_in(self, side: _Side, data: bytes, t_last: float) -> None:
+        """Bytes that came over the serial line, the last at t_last, back to back before it."""
+        bt = self.p.byte_s
+        n = len(data)
+        for i, b in enumerate(data):
+            t = max(t_last - (n - 1 - i) * bt, side.line_free + bt)
+            side.line_free = t
+            side.buf.append((t, b))
+        side.high_water = max(side.high_water, len(side.buf))
+
+    def from_vehicle(self, data: bytes, t_last: float) -> None:
+        """What the MCU's SCI put on the line, the last stop bit at t_last."""
+        self._serial_in(self.up, data, t_last)
+
+    def from_gcs(self, data: bytes, t: float) -> None:
+        """What the GCS wrote to the ground radio's serial port at t: it arrives at the baud rate."""
+        self._serial_in(self.down, data, t + len(data) * self.p.byte_s)
+
+    # ---- the air
+    def _ready(self, side: _Side, t: float) -> tuple[float, int] | None:
+        """(ready time, bytes) of the next packet of this side formed by t, or None."""
+        b = side.buf
+        if not b:
+            return None
+        pm = self.p.packet_max
+        m = min(len(b), pm)
+        # a short packet: the interface timeout after a byte with no byte following within it
+        for i in range(1, m):
+            if b[i][0] - b[i - 1][0] > self.p.interface_timeout_s:
+                r = b[i - 1][0] + self.p.interface_timeout_s
+                return (r, i) if r <= t else None
+        if len(b) >= pm:  # a full packet
+            return (b[pm - 1][0], pm) if b[pm - 1][0] <= t else None
+        r = b[-1][0] + self.p.interface_timeout_s
+        return (r, len(b)) if r <= t else None
+
+    def _transmit(self, side: _Side, ready: float, n: int, to: str) -> None:
+        p = self.p
+        data = bytes(x for _, x in side.buf[:n])
+        del side.buf[:n]
+        dur = (n + p.overhead) * 8.0 / p.rf_bps
+        ack = p.overhead * 8.0 / p.rf_bps + 0.0005  # the acknowledgement's air time and the turnaround
+        start = max(ready, self.air_free)
+        for attempt in range(p.retries + 1):
+            end = start + dur
+            self.air_busy_s += dur
+            self.air_free = end + ack
+            if self._rng.random() >= p.loss:
+                side.sent += 1
+                if attempt:
+                    side.fixed += 1
+                if p.ber > 0.0:
+                    data = self._corrupt(data)
+                # out of the receiving radio's serial port, after what it is still sending
+                first = max(end + p.hop_latency_s, self._serial_out[to])
+                out = first + n * p.byte_s
+                self._serial_out[to] = out
+                self._out.append((out, to, data))
+                return
+            start = end + ack  # no acknowledgement: try again
+        side.lost += 1
+
+    def _corrupt(self, data: bytes) -> bytes:
+        out = bytearray(data)
+        for i in range(len(out)):
+            for bit in range(8):
+                if self._rng.random() < self.p.ber:
+                    out[i] ^= 1 << bit
+                    self.bit_errors += 1
+        return bytes(out)
+
+    def advance(self, t: float) -> tuple[bytes, bytes]:
+        """Run the air to t; the bytes delivered by t: (to the GCS, to the vehicle's SCI)."""
+        self.now = t
+        while True:
+            a, b = self._ready(self.up, t), self._ready(self.down, t)
+            if a is None and b is None:
+                break
+            if b is None or (a is not None and a[0] <= b[0]):
+                assert a is not None
+                self._transmit(self.up, a[0], a[1], "gcs")
+            else:
+                self._transmit(self.down, b[0], b[1], "vehicle")
+        gcs, veh = bytearray(), bytearray()
+        keep = []
+        for item in self._out:
+            if item[0] <= t:
+                (gcs if item[1] == "gcs" else veh).extend(item[2])
+            else:
+                keep.append(item)
+        self._out = keep
+        boundary = self._to_gcs.feed(bytes(gcs))
+        if t >= self._next_status and boundary:
+            self._next_status = t + 1.0
+            gcs.extend(self.radio_status().pack(self.mav))
+        return bytes(gcs), bytes(veh)
+
+    def radio_status(self) -> ml.MAVLink_radio_status_message:
+        rssi = max(0, min(254, round(200 * (1.0 - self.p.loss))))
+        free = max(0, 100 * (self.p.buffer - len(self.down.buf)) // self.p.buffer)
+        lost = (self.up.lost + self.down.lost) & 0xFFFF
+        fixed = (self.up.fixed + self.down.fixed) & 0xFFFF
+        return ml.MAVLink_radio_status_message(rssi, rssi, free, 30, 30, lost, fixed)
+
+    def stats(self) -> dict[str, float]:
+        return {"up_sent": self.up.sent, "up_lost": self.up.lost, "up_fixed": self.up.fixed,
+                "up_high_water": self.up.high_water, "down_sent": self.down.sent, "down_lost": self.down.lost,
+                "down_fixed": self.down.fixed, "down_high_water": self.down.high_water,
+                "bit_errors": self.bit_errors, "air_busy_s": self.air_busy_s}

@@ -1,0 +1,121 @@
+"""The AC4490 radio model against its data-sheet behaviour and what a MAVLink link needs of it."""
+
+from __future__ import annotations
+
+import pytest
+
+from firmware_model.radio import Ac4490, RadioParams
+from mavdialect import mavlink as ml
+
+BT = 10 / 57600  # one byte on the 8N1 serial line
+
+
+def _frames(n: int, payload: str = "x" * 40) -> list[bytes]:
+    mav = ml.MAVLink(None, srcSystem=1, srcComponent=1)
+    return [ml.MAVLink_statustext_message(6, f"{i:04d}{payload}".encode()[:50], 0, 0).pack(mav)
+            for i in range(n)]
+
+
+def _run(radio: Ac4490, chunks: list[bytes], every_s: float, until_s: float) -> tuple[bytes, list[float]]:
+    """Chunks from the vehicle, one every `every_s`; collect what reaches the GCS, with delivery times."""
+    got, times = bytearray(), []
+    t, k = 0.0, 0
+    while t <= until_s:
+        if k < len(chunks) and t >= k * every_s:
+            radio.from_vehicle(chunks[k], t)
+            k += 1
+        out, _ = radio.advance(t)
+        if out:
+            got += out
+            times.append(t)
+        t = round(t + 0.0005, 6)
+    return bytes(got), times
+
+
+def _parse(data: bytes) -> tuple[list[str], int]:
+    rx = ml.MAVLink(None)
+    rx.robust_parsing = True
+    msgs = [m for m in rx.parse_buffer(data) or [] if m.get_type() != "BAD_DATA"]
+    return [m.get_type() + (":" + m.text[:4] if m.get_type() == "STATUSTEXT" else "") for m in msgs], \
+        rx.total_receive_errors
+
+
+def test_a_stream_arrives_whole_and_in_order_with_status_between_frames() -> None:
+    frames = _frames(200)  # 58 bytes every 11 ms: 5.3 kB/s, near the line's 5.76, so packets fill up
+    radio = Ac4490()
+    data, _ = _run(radio, frames, 0.011, 5.0)
+    names, errors = _parse(data)
+    texts = [n for n in names if n.startswith("STATUSTEXT")]
+    assert texts == [f"STATUSTEXT:{i:04d}" for i in range(200)] and errors == 0
+    assert names.count("RADIO_STATUS") >= 4  # once a second, always between whole frames
+    assert radio.up.sent >= len(b"".join(frames)) // 80
+
+
+def test_a_short_message_goes_after_the_interface_timeout() -> None:
+    """10 bytes: 1.74 ms on the line, the 2 ms timeout, (10 + 12) bytes of air at 76.8 kbps, the hop,
+    1.74 ms out of the far radio."""
+    p = RadioParams()
+    radio = Ac4490(p)
+    radio.advance(0.0)  # the first RADIO_STATUS
+    msg = bytes(range(10))
+    radio.from_gcs(msg, 0.1)
+    t = 0.1
+    while True:
+        _, veh = radio.advance(t)
+        if veh:
+            break
+        t = round(t + 0.0001, 6)
+    want = 0.1 + 10 * BT + p.interface_timeout_s + 22 * 8 / p.rf_bps + p.hop_latency_s + 10 * BT
+    assert veh == msg and t == pytest.approx(want, abs=2e-4)
+
+
+def test_both_directions_share_the_air() -> None:
+    radio = Ac4490()
+    up = b"u" * 800
+    down = b"d" * 800
+    radio.from_vehicle(up, 0.0 + 800 * BT)
+    radio.from_gcs(down, 0.0)
+    got_up, got_down = bytearray(), bytearray()
+    t = 0.0
+    while t < 2.0:
+        a, b = radio.advance(t)
+        got_up += a
+        got_down += b
+        t = round(t + 0.001, 6)
+    assert got_down == down and got_up.count(b"u") == 800
+    # ten packets each way, one at a time: (80 + 12) * 8 bits at 76.8 kbps each, plus acknowledgements
+    assert radio.air_busy_s == pytest.approx(20 * 92 * 8 / 76800)
+
+
+@pytest.mark.parametrize("retries", [0, 4])
+def test_loss_is_retried_in_addressed_mode(retries: int) -> None:
+    radio = Ac4490(RadioParams(loss=0.2, retries=retries, seed=3))
+    frames = _frames(400)
+    data, _ = _run(radio, frames, 0.02, 10.0)
+    names, _ = _parse(data)
+    delivered = sum(1 for n in names if n.startswith("STATUSTEXT"))
+    lost, fixed = radio.up.lost, radio.up.fixed
+    if retries == 0:
+        assert 0.12 < lost / (lost + radio.up.sent) < 0.28 and delivered < 0.9 * 400
+    else:
+        assert lost <= 1 and delivered >= 399  # 0.2^5: one packet in 3000 is still lost
+        assert 0.12 < fixed / radio.up.sent < 0.3
+    status = [m for m in ml.MAVLink(None).parse_buffer(data) or [] if m.get_type() == "RADIO_STATUS"]
+    assert status and status[-1].rxerrors == lost % 65536 and status[-1].fixed == fixed % 65536
+    assert status[-1].rssi < 200
+
+
+def test_bit_errors_make_frames_fail_their_crc() -> None:
+    radio = Ac4490(RadioParams(ber=2e-4, seed=5))
+    frames = _frames(300)
+    data, _ = _run(radio, frames, 0.02, 10.0)
+    names, errors = _parse(data)
+    delivered = sum(1 for n in names if n.startswith("STATUSTEXT"))
+    assert radio.bit_errors > 0 and errors > 0
+    assert 0.5 * 300 < delivered < 300  # the corrupted ones are dropped by the receiver, the rest pass
+
+
+def test_bad_settings_are_refused() -> None:
+    for kw in ({"loss": 1.5}, {"loss": -0.1}, {"ber": 0.5}, {"retries": -1}, {"packet_max": 0}):
+        with pytest.raises(ValueError):
+            RadioParams(**kw)  # type: ignore[arg-type]
