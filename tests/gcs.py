@@ -19,6 +19,7 @@ class Gcs:
         self.target = target
         self.texts: list[str] = []
         self.last: dict[str, Any] = {}
+        self._chunks: dict[int, str] = {}
 
     def close(self) -> None:
         self.c.close()
@@ -27,7 +28,15 @@ class Gcs:
         t = m.get_type()
         self.last[t] = m
         if t == "STATUSTEXT":
-            self.texts.append(m.text)
+            if not m.id:
+                self.texts.append(m.text)
+                return
+            part = self._chunks.get(m.id, "") + m.text  # MAVLink 2's chunks: joined by id, the last short
+            if len(m.text) < 50:
+                self._chunks.pop(m.id, None)
+                self.texts.append(part)
+            else:
+                self._chunks[m.id] = part
 
     def recv(self, types: list[str] | str | None = None, timeout: float = 10.0) -> Any:
         """The next message of these types (everything seen on the way is noted)."""

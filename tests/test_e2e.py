@@ -10,8 +10,8 @@ from __future__ import annotations
 from pathlib import Path
 
 import numpy as np
-from gcs import Gcs
 
+from gcs import Gcs
 from mavdialect import mavlink as ml
 from procs import free_udp_port, running, start
 from quadsitl.engine import RunConfig

@@ -1,0 +1,72 @@
+"""Faults with real processes: a restarted firmware keeps its parameters, a restarted sim reboots the
+firmware and it says so, a lossy radio still carries the commands and shows the loss."""
+
+from __future__ import annotations
+
+from collections.abc import Iterator
+from contextlib import contextmanager
+from pathlib import Path
+
+from gcs import Gcs
+from mavdialect import mavlink as ml
+from procs import Proc, free_udp_port, running, start
+
+DISARMED = 1
+
+
+@contextmanager
+def _system(tmp: Path, *fw_args: str) -> Iterator[tuple[dict[str, Proc], Gcs, list[str]]]:
+    hport, vport = free_udp_port(), free_udp_port()
+    fw_cmd = ["firmware_model.process", "--sim-port", str(hport), "--link", f"udpout:127.0.0.1:{vport}",
+              "--eeprom", str(tmp / "eeprom.bin"), *fw_args]
+    sim_cmd = ["sim.process", "--harness-port", str(hport), "--bench", "none", "--speed", "5"]
+    with running(tmp) as procs:
+        gcs = Gcs(f"udpin:127.0.0.1:{vport}")
+        try:
+            start(procs, tmp, "sim", *sim_cmd)
+            start(procs, tmp, "fw", *fw_cmd)
+            assert gcs.wait_heartbeat(30) is not None, procs["fw"].text()
+            yield procs, gcs, fw_cmd
+        finally:
+            gcs.close()
+
+
+def test_parameters_survive_a_firmware_restart(tmp_path: Path) -> None:
+    with _system(tmp_path, "--radio", "ideal") as (procs, gcs, fw_cmd):
+        v, texts = gcs.set_param("CMAC_NU", 0.5)
+        assert v == 0.5
+        v, texts = gcs.set_param("FENCE_ALT_MAX", 1e9)  # out of range: refused with the reason
+        assert v == 10.0 and any("outside" in t for t in texts)
+        v, texts = gcs.set_param("NO_SUCH_PARAM", 1.0, timeout=3)
+        assert v is None and any("no parameter named" in t for t in texts)
+        procs["fw"].stop()
+        start(procs, tmp_path, "fw2", *fw_cmd)
+        assert gcs.wait_heartbeat(30) is not None
+        assert gcs.params()["CMAC_NU"] == 0.5
+
+
+def test_a_restarted_sim_reboots_the_firmware_which_says_so(tmp_path: Path) -> None:
+    with _system(tmp_path, "--radio", "ideal") as (procs, gcs, _):
+        assert gcs.wait_mode(DISARMED, 30)
+        sim_cmd = ["sim.process", "--harness-port", procs["fw"].p.args[4], "--bench", "none", "--speed", "5"]
+        procs["sim"].stop()
+        start(procs, tmp_path, "sim2", *sim_cmd)
+        end = len(gcs.texts)
+        for _ in range(40):
+            gcs.recv("STATUSTEXT", 1.0)
+            if any("rebooted" in t for t in gcs.texts[end:]):
+                break
+        assert any("rebooted" in t and "sim" in t for t in gcs.texts[end:]), gcs.texts
+
+
+def test_commands_get_through_a_lossy_radio_and_the_loss_shows(tmp_path: Path) -> None:
+    with _system(tmp_path, "--radio-loss", "0.2") as (_, gcs, _):
+        assert gcs.wait_mode(DISARMED, 30)
+        for _ in range(5):  # each command and its ACK cross the air, retried when lost
+            assert gcs.command(ml.MAV_CMD_COMPONENT_ARM_DISARM, 1)[0] == ml.MAV_RESULT_ACCEPTED
+            assert gcs.command(ml.MAV_CMD_COMPONENT_ARM_DISARM, 0)[0] == ml.MAV_RESULT_ACCEPTED
+        rs = gcs.recv("RADIO_STATUS", 10)
+        for _ in range(5):
+            rs = gcs.recv("RADIO_STATUS", 10)
+        assert rs is not None and rs.get_srcSystem() == 51
+        assert rs.fixed > 0 and rs.rssi < 200  # retried packets, and the signal shows the loss
