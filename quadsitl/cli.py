@@ -1,4 +1,5 @@
-"""The `quadsitl` command: `run` (one headless flight), `reproduce` (the paper's study) and `fw-report`."""
+"""The `quadsitl` command: `run` (one headless flight), `reproduce` (the paper's study), `fw-report`, and
+`up` (the sim and firmware processes)."""
 
 from __future__ import annotations
 
@@ -13,6 +14,7 @@ from autopilot.params import DEFAULT_PRESET, PRESETS
 from harness.options import finite as _finite
 from harness.options import nonneg as _nonneg
 from harness.options import positive as _positive
+from quadsitl import launcher
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -61,6 +63,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", type=Path, default=Path("out/reproduce"), metavar="DIR")
     p.add_argument("--jobs", type=int, default=os.cpu_count() or 1, help="parallel runs")
     p.add_argument("--no-progress", action="store_true")
+
+    u = sub.add_parser("up", help="start quadsitl-sim and quadsitl-fw; Ctrl-C stops both")
+    launcher.add_arguments(u)
     return ap
 
 
@@ -142,6 +147,8 @@ def main(argv: Sequence[str] | None = None) -> int:
             return _cmd_run(a)
         if a.cmd == "fw-report":
             return _cmd_fw_report(a)
+        if a.cmd == "up":
+            return launcher.main(a)
         return _cmd_reproduce(a)
     except (ValueError, OSError) as e:
         print(f"quadsitl {a.cmd}: error: {e}", file=sys.stderr)

@@ -1,0 +1,75 @@
+"""`quadsitl up`: both processes start, a GCS sees the vehicle, Ctrl-C stops everything cleanly, and a
+process that dies is named and brings the rest down."""
+
+from __future__ import annotations
+
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+from gcs import Gcs
+from procs import ROOT
+
+INSTANCE = 37  # ports 9372, 14920, 14930: away from a real session's
+
+
+def _up(tmp: Path) -> subprocess.Popen[str]:
+    cmd = [sys.executable, "-m", "quadsitl.cli", "up", "--instance", str(INSTANCE), "--speed", "2",
+           "--eeprom", str(tmp / "ee.bin")]
+    return subprocess.Popen(cmd, cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+
+
+def _children(pid: int) -> list[int]:
+    kids = []
+    for d in Path("/proc").iterdir():
+        if d.name.isdigit():
+            try:
+                stat = (d / "stat").read_text()
+            except OSError:
+                continue
+            if int(stat.rsplit(")", 1)[1].split()[1]) == pid:
+                kids.append(int(d.name))
+    return kids
+
+
+def test_up_starts_both_and_ctrl_c_stops_all(tmp_path: Path) -> None:
+    gcs = Gcs(f"udpin:127.0.0.1:{14550 + 10 * INSTANCE}")
+    p = _up(tmp_path)
+    try:
+        assert gcs.wait_heartbeat(30) is not None
+        kids = _children(p.pid)
+        assert len(kids) == 2
+        p.send_signal(signal.SIGINT)
+        out, _ = p.communicate(timeout=30)
+        assert p.returncode == 0
+        assert f"udpin:127.0.0.1:{14550 + 10 * INSTANCE}" in out and "[sim]" in out and "[fw]" in out
+        assert "stopped" in out
+        time.sleep(0.5)
+        assert not [k for k in kids if Path(f"/proc/{k}").exists()]
+    finally:
+        gcs.close()
+        if p.poll() is None:
+            p.kill()
+            p.communicate(timeout=10)
+
+
+def test_a_dying_process_is_named_and_the_rest_stop(tmp_path: Path) -> None:
+    gcs = Gcs(f"udpin:127.0.0.1:{14550 + 10 * INSTANCE}")
+    p = _up(tmp_path)
+    try:
+        assert gcs.wait_heartbeat(30) is not None
+        kids = _children(p.pid)
+        fw = [k for k in kids if "firmware_model" in Path(f"/proc/{k}/cmdline").read_text()]
+        assert len(fw) == 1
+        subprocess.run(["kill", "-9", str(fw[0])], check=True)
+        out, _ = p.communicate(timeout=30)
+        assert p.returncode == 1 and "quadsitl-fw exited with code -9" in out
+        time.sleep(0.5)
+        assert not [k for k in kids if Path(f"/proc/{k}").exists()]
+    finally:
+        gcs.close()
+        if p.poll() is None:
+            p.kill()
+            p.communicate(timeout=10)
