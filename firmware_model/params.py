@@ -12,7 +12,7 @@ from dataclasses import dataclass, replace
 from pathlib import Path
 
 from autopilot.params import ControllerParams
-from firmware_model.eeprom import Eeprom, EepromFullError, ParamStore
+from firmware_model.eeprom import EEPROM_SIZE, Eeprom, EepromFullError, ParamStore, crc16_ccitt_false
 from firmware_model.estimator import EstimatorParams
 from firmware_model.flight import FlightParams
 
@@ -46,6 +46,8 @@ TABLE: tuple[Param, ...] = (
     Param("EST_CAL_TIME", 2.0, 0.1, 30, False, False, "gyro calibration at boot, s (keep still)"),
 )
 BY_NAME = {p.name: p for p in TABLE}
+KEY_LEN = 32
+KEY_BASE = EEPROM_SIZE - 64  # the last 64 bytes: the signing key record; the parameters before it
 assert all(len(p.name) <= 16 for p in TABLE)
 
 
@@ -59,9 +61,9 @@ class Params:
     def __init__(self, eeprom_path: Path | None, overrides: dict[str, float] | None = None) -> None:
         self.eeprom = Eeprom(eeprom_path)
         try:
-            self.store = ParamStore(self.eeprom)
+            self.store = ParamStore(self.eeprom, 0, KEY_BASE)
         except ValueError:  # an image that is not ours: start afresh rather than refuse to fly
-            self.store = ParamStore(self.eeprom, reformat=True)
+            self.store = ParamStore(self.eeprom, 0, KEY_BASE, reformat=True)
         self.values = {p.name: float(p.default) for p in TABLE}
         for name, v in self.store.items():
             if name in BY_NAME and self._valid(BY_NAME[name], v) is None:
@@ -97,6 +99,21 @@ class Params:
             raise ParamError(str(e)) from None
         self.values[name] = stored
         return stored
+
+    # ---- the MAVLink 2 signing key, in its own EEPROM record (32 bytes and a CRC)
+    def signing_key(self) -> bytes | None:
+        raw = self.eeprom.read(KEY_BASE, KEY_LEN + 2)
+        key, crc = raw[:KEY_LEN], int.from_bytes(raw[KEY_LEN:], "big")
+        if crc != crc16_ccitt_false(key) or key == bytes(KEY_LEN):
+            return None
+        return key
+
+    def set_signing_key(self, key: bytes | None) -> None:
+        """Store the key (None or all zeros: signing off)."""
+        k = bytes(KEY_LEN) if key is None else key
+        if len(k) != KEY_LEN:
+            raise ParamError(f"a signing key is {KEY_LEN} bytes, got {len(k)}")
+        self.eeprom.write(KEY_BASE, k + crc16_ccitt_false(k).to_bytes(2, "big"))
 
     def index(self, name: str) -> int:
         return [p.name for p in TABLE].index(name)

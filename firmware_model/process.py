@@ -10,6 +10,7 @@ SIGINT or SIGTERM stop it cleanly.
 from __future__ import annotations
 
 import argparse
+import hashlib
 import logging
 import select
 import signal
@@ -51,6 +52,9 @@ def build_parser() -> argparse.ArgumentParser:
     ap.add_argument("--radio-loss", type=fraction, default=0.0, help="RF packet loss per attempt")
     ap.add_argument("--radio-ber", type=fraction, default=0.0, help="bit errors the RF CRC misses")
     ap.add_argument("--radio-retries", type=int, default=4, help="addressed-mode retries")
+    ap.add_argument("--signing-passphrase", default=None,
+                    help="MAVLink 2 signing with key sha256(passphrase), as MAVProxy's `signing setup`; "
+                         "stored in the EEPROM")
     ap.add_argument("--eeprom", type=Path, default=None,
                     help="EEPROM image file (default eeprom.bin, eeprom-N.bin for instance N)")
     ap.add_argument("--preset", choices=sorted(PRESETS), default=DEFAULT_PRESET)
@@ -187,6 +191,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     except (ValueError, OSError) as e:
         log.error("parameters: %s", e)
         return 2
+    if a.signing_passphrase:
+        params.set_signing_key(hashlib.sha256(a.signing_passphrase.encode()).digest())
     url = a.link or f"udpout:127.0.0.1:{port(VEHICLE_PORT, a.instance)}"
     conn = None
     if url != "none":

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import logging
 import math
+import time
 from collections.abc import Callable
 from typing import Any
 
@@ -87,6 +88,26 @@ class VehicleLink:
         self.tx_messages = 0
         self.gcs_seen_us: int | None = None
         self._status_seq = 0
+        self.refused_unsigned = 0  # messages refused for a missing or wrong signature (signing on)
+        self._refused_said = 0
+        self.set_key(params.signing_key())
+
+    # ---- MAVLink 2 signing
+    @property
+    def signing(self) -> bool:
+        return self.rx.signing.secret_key is not None
+
+    def set_key(self, key: bytes | None) -> None:
+        """Signing on with this 32-byte key (telemetry signed, unsigned commands refused), or off (None)."""
+        for m in (self.mav, self.rx):
+            m.signing.secret_key = key
+            m.signing.sign_outgoing = key is not None
+        # the spec's timestamp: 10 us units since 2015-01-01, from the host's clock (it must only increase,
+        # across restarts too; MAVLink counts on it, not on sim time)
+        self.mav.signing.timestamp = max(self.mav.signing.timestamp, int((time.time() - 1420070400) * 1e5))
+        # unsigned, still accepted: heartbeats and the local radio's RADIO_STATUS, as ArduPilot does
+        self.rx.signing.allow_unsigned_callback = lambda mav, msgid: msgid in (
+            ml.MAVLINK_MSG_ID_HEARTBEAT, ml.MAVLINK_MSG_ID_RADIO_STATUS)
 
     # ---- out
     def _send(self, msg: Any) -> None:
@@ -105,6 +126,12 @@ class VehicleLink:
 
     def tick(self, t_us: int) -> None:
         self.now_us = t_us
+        if self.refused_unsigned != self._refused_said:  # say so, at most once a second
+            if t_us // 1_000_000 != getattr(self, "_refused_at", -1):
+                self._refused_at = t_us // 1_000_000
+                self.statustext(ml.MAV_SEVERITY_WARNING,
+                                f"signing: refused {self.refused_unsigned} unsigned/badly signed")
+                self._refused_said = self.refused_unsigned
         ev = self.fw.flight.events
         while self._events_sent < len(ev):
             self.statustext(ml.MAV_SEVERITY_INFO, ev[self._events_sent])
@@ -202,6 +229,8 @@ class VehicleLink:
         self.rx_errors += self.rx.total_receive_errors - before
         for m in msgs:
             if m.get_type() == "BAD_DATA":
+                if self.signing and "signature" in str(getattr(m, "reason", "")):
+                    self.refused_unsigned += 1
                 continue
             self.rx_messages += 1
             try:
@@ -225,12 +254,24 @@ class VehicleLink:
             self._param_read(m)
         elif t == "PARAM_SET" and self._for_us(m):
             self._param_set(m)
+        elif t == "SETUP_SIGNING" and self._for_us(m):
+            self._setup_signing(m)
         elif t == "SET_POSITION_TARGET_LOCAL_NED" and self._for_us(m):
             self._position_target(m)
         elif t == "REQUEST_DATA_STREAM" and self._for_us(m):
             on = m.start_stop and m.req_message_rate > 0
             for mid in STREAMS.get(m.req_stream_id, ()):
                 self.interval_us[mid] = round(1e6 / m.req_message_rate) if on else 0
+
+    def _setup_signing(self, m: Any) -> None:
+        """A new key: taken when signing is off, or when the message itself was signed with the current
+        key (the parser has already refused it otherwise). All zeros turn signing off."""
+        key = bytes(m.secret_key)
+        off = key == bytes(len(key))
+        self.params.set_signing_key(None if off else key)
+        self.set_key(None if off else key)
+        self.statustext(ml.MAV_SEVERITY_NOTICE, "signing off" if off else "signing on: unsigned commands "
+                                                                          "are refused")
 
     def _ack(self, cmd: int, ans: Answer) -> None:
         self._send(ml.MAVLink_command_ack_message(cmd, ans.result, 0, 0, 0, 0))
