@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 from typing import Any
 
 import numpy as np
@@ -137,6 +137,15 @@ class TaskStats:
         self.ticks += 1
 
 
+def warm_up(cfg: FirmwareConfig) -> None:
+    """Run a throwaway firmware through its boot and a second of flight, so that every compiled kernel is
+    loaded before the first real frame (a process would otherwise stall its first frames on it)."""
+    fw = Firmware(replace(cfg, estimator=replace(cfg.estimator, calib_s=0.1), autostart=True))
+    volts = tuple([2.5] * 6 + [2.5, 2.5, 3.5, 3.7] + [0.0] * 6)
+    for k in range(220):
+        fw.on_frame(SensorFrame(k + 1, k * 5000, volts, 1, (0.0, 0.0, 0.0, 0.0)))
+
+
 class Firmware:
     """The MC9S12XDP512 running the paper's controller; the firmware end of the lockstep."""
 
@@ -216,7 +225,9 @@ class Firmware:
             else:  # the tick at boot has one sample: discard it, so every sum has four
                 self._acc_py = [0] * 10
                 self.n_acc = 0
-        return ActuatorFrame(frame.seq, t, self._pins, self._period, self._clock, self.apply_us)
+        # nothing writes the PWM registers before the next tick: the sim need not wait for frames before it
+        return ActuatorFrame(frame.seq, t, self._pins, self._period, self._clock, self.apply_us,
+                             self.pit.next_timeout_us(t))
 
     _new_fix = False
 

@@ -24,7 +24,7 @@ from pymavlink import mavutil
 
 from autopilot.params import DEFAULT_PRESET, PRESETS, preset
 from firmware_model.estimator import EstimatorParams
-from firmware_model.firmware import Firmware, FirmwareConfig
+from firmware_model.firmware import Firmware, FirmwareConfig, warm_up
 from firmware_model.params import Params
 from firmware_model.radio import Ac4490, RadioParams
 from firmware_model.sci import Sci
@@ -111,6 +111,8 @@ class FirmwareHost:
                        estimator=p.estimator(self.base.estimator), flight=p.flight())
 
     def _start(self, why: str) -> None:
+        if self.boots == 0:
+            warm_up(self._config())
         self.fw = Firmware(self._config())
         self.fw.controller_learning(self.params.values["CMAC_LEARN"] == 1.0)
         self.boots += 1

@@ -26,6 +26,7 @@ from __future__ import annotations
 
 import math
 import random
+from collections import deque
 from dataclasses import asdict, dataclass
 
 from mavdialect import mavlink as ml
@@ -67,16 +68,23 @@ class RadioParams:
 
 
 class _Side:
-    """One radio's transmit path: its interface buffer and the bytes' arrival times."""
+    """One radio's transmit path: the packet being filled from the serial port, and those formed."""
 
     def __init__(self, name: str) -> None:
         self.name = name
-        self.buf: list[tuple[float, int]] = []
+        self.cur = bytearray()
+        self.cur_last = 0.0  # arrival of the last byte in `cur`
+        self.packets: deque[tuple[float, bytes]] = deque()  # (ready time, bytes), in order
+        self.queued = 0  # bytes in `cur` and `packets`
         self.high_water = 0  # most bytes waiting in the interface buffer
         self.sent = 0  # packets delivered
         self.lost = 0  # packets dropped after the last retry
         self.fixed = 0  # packets delivered on a retry
         self.line_free = 0.0  # when the serial line into this radio is free (for bytes given as a burst)
+
+    def close(self, ready: float) -> None:
+        self.packets.append((ready, bytes(self.cur)))
+        self.cur.clear()
 
 
 class _Frames:
@@ -130,14 +138,21 @@ class Ac4490:
 
     # ---- serial in
     def _serial_in(self, side: _Side, data: bytes, t_last: float) -> None:
-        """Bytes that came over the serial line, the last at t_last, back to back before it."""
-        bt = self.p.byte_s
+        """Bytes that came over the serial line, the last at t_last, back to back before it. A packet
+        closes when it is full or when the interface timeout passes without a byte."""
+        bt, to, pm = self.p.byte_s, self.p.interface_timeout_s, self.p.packet_max
         n = len(data)
         for i, b in enumerate(data):
             t = max(t_last - (n - 1 - i) * bt, side.line_free + bt)
             side.line_free = t
-            side.buf.append((t, b))
-        side.high_water = max(side.high_water, len(side.buf))
+            if side.cur and t - side.cur_last > to:
+                side.close(side.cur_last + to)
+            side.cur.append(b)
+            side.cur_last = t
+            if len(side.cur) == pm:
+                side.close(t)
+        side.queued += n
+        side.high_water = max(side.high_water, side.queued)
 
     def from_vehicle(self, data: bytes, t_last: float) -> None:
         """What the MCU's SCI put on the line, the last stop bit at t_last."""
@@ -148,27 +163,19 @@ class Ac4490:
         self._serial_in(self.down, data, t + len(data) * self.p.byte_s)
 
     # ---- the air
-    def _ready(self, side: _Side, t: float) -> tuple[float, int] | None:
-        """(ready time, bytes) of the next packet of this side formed by t, or None."""
-        b = side.buf
-        if not b:
-            return None
-        pm = self.p.packet_max
-        m = min(len(b), pm)
-        # a short packet: the interface timeout after a byte with no byte following within it
-        for i in range(1, m):
-            if b[i][0] - b[i - 1][0] > self.p.interface_timeout_s:
-                r = b[i - 1][0] + self.p.interface_timeout_s
-                return (r, i) if r <= t else None
-        if len(b) >= pm:  # a full packet
-            return (b[pm - 1][0], pm) if b[pm - 1][0] <= t else None
-        r = b[-1][0] + self.p.interface_timeout_s
-        return (r, len(b)) if r <= t else None
+    def _ready(self, side: _Side, t: float) -> tuple[float, bytes] | None:
+        """The next packet of this side ready by t, or None."""
+        if side.cur and t >= side.cur_last + self.p.interface_timeout_s:
+            side.close(side.cur_last + self.p.interface_timeout_s)
+        if side.packets and side.packets[0][0] <= t:
+            return side.packets[0]
+        return None
 
-    def _transmit(self, side: _Side, ready: float, n: int, to: str) -> None:
+    def _transmit(self, side: _Side, ready: float, data: bytes, to: str) -> None:
         p = self.p
-        data = bytes(x for _, x in side.buf[:n])
-        del side.buf[:n]
+        side.packets.popleft()
+        n = len(data)
+        side.queued -= n
         dur = (n + p.overhead) * 8.0 / p.rf_bps
         ack = p.overhead * 8.0 / p.rf_bps + 0.0005  # the acknowledgement's air time and the turnaround
         start = max(ready, self.air_free)
@@ -203,6 +210,9 @@ class Ac4490:
     def advance(self, t: float) -> tuple[bytes, bytes]:
         """Run the air to t; the bytes delivered by t: (to the GCS, to the vehicle's SCI)."""
         self.now = t
+        up, down = self.up, self.down
+        if not (up.cur or up.packets or down.cur or down.packets or self._out) and t < self._next_status:
+            return b"", b""
         while True:
             a, b = self._ready(self.up, t), self._ready(self.down, t)
             if a is None and b is None:
@@ -228,7 +238,7 @@ class Ac4490:
 
     def radio_status(self) -> ml.MAVLink_radio_status_message:
         rssi = max(0, min(254, round(200 * (1.0 - self.p.loss))))
-        free = max(0, 100 * (self.p.buffer - len(self.down.buf)) // self.p.buffer)
+        free = max(0, 100 * (self.p.buffer - self.down.queued) // self.p.buffer)
         lost = (self.up.lost + self.down.lost) & 0xFFFF
         fixed = (self.up.fixed + self.down.fixed) & 0xFFFF
         return ml.MAVLink_radio_status_message(rssi, rssi, free, 30, 30, lost, fixed)

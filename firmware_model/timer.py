@@ -105,6 +105,10 @@ class Pit:
         cyc = self._start + (i + 1) * self.period_cycles
         return -(-cyc * 1_000_000 // self.bus_hz)
 
+    def next_timeout_us(self, t_us: int) -> int:
+        """The first timeout after t_us (the next tick), in whole microseconds."""
+        return self.timeout_us(self._count_by(self._cycle(t_us)))
+
     def expired(self, t_us: int) -> list[int]:
         """Indices of the timeouts in (previous call, t_us], in order; empty while disabled."""
         cyc = self._cycle(t_us)

@@ -28,6 +28,7 @@ class ActuatorFrame(NamedTuple):
     period: tuple[int, int, int, int]  # frame of each output, PWM clock counts (0: no pulses)
     clock_hz: tuple[float, float, float, float]
     apply_us: int  # sim time from which these values are on the pins (double buffering, CPU time)
+    hold_us: int = 0  # the outputs cannot change before this sim time (the next control tick)
 
     def pulses_us(self) -> tuple[float, float, float, float]:
         """Pulse widths in microseconds; an output without a period carries no pulse (0)."""

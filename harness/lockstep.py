@@ -2,7 +2,13 @@
 
 `Lockstep` is the sim's end: it numbers frames, hands them to a transport and checks that the answer
 belongs to the frame. A transport moves frames; `InMemoryTransport` calls the firmware directly (one
-process, no sockets) and the UDP transport of the multi-process setup has the same two methods.
+process, no sockets) and the UDP transport of the multi-process setup has the same methods.
+
+Lookahead: an answer says until when the firmware's outputs cannot change (`hold_us`, its next control
+tick). Frames before that time need no answer before the sim integrates on, so the sim `post`s them and
+waits (`step`) only at a frame that can change the outputs; the transport still delivers and answers every
+frame, in order, and the wait collects all the answers outstanding. Three frames in four cross without a
+round trip, with the same flight as waiting on each.
 """
 
 from __future__ import annotations
@@ -18,7 +24,18 @@ class FirmwareEnd(Protocol):
 
 
 class Transport(Protocol):
-    def exchange(self, frame: SensorFrame) -> ActuatorFrame | None: ...
+    def exchange(self, frame: SensorFrame) -> ActuatorFrame | None:
+        """Send the frame; its answer, once every frame posted before it is answered too."""
+
+    def post(self, frame: SensorFrame) -> None:
+        """Send the frame; its answer is collected by the next exchange."""
+
+    def flush(self) -> bool:
+        """Collect every answer still outstanding; False if the link stopped first."""
+
+
+class HoldBrokenError(RuntimeError):
+    """The firmware changed its outputs before the time it promised not to."""
 
 
 class InMemoryTransport:
@@ -26,9 +43,22 @@ class InMemoryTransport:
 
     def __init__(self, firmware: FirmwareEnd) -> None:
         self.firmware = firmware
+        self._last: ActuatorFrame | None = None
 
     def exchange(self, frame: SensorFrame) -> ActuatorFrame | None:
-        return self.firmware.on_frame(frame)
+        self._last = self.firmware.on_frame(frame)
+        return self._last
+
+    def flush(self) -> bool:
+        return True
+
+    def post(self, frame: SensorFrame) -> None:
+        ans = self.firmware.on_frame(frame)
+        last = self._last
+        if last is not None and (ans.duty, ans.apply_us) != (last.duty, last.apply_us):
+            raise HoldBrokenError(f"frame {frame.seq} at {frame.time_us} us changed the outputs before "
+                             f"{last.hold_us} us")
+        self._last = ans
 
 
 class Lockstep:
@@ -41,13 +71,27 @@ class Lockstep:
         self.unanswered = 0
         self.mismatched = 0
 
-    def step(self, time_us: int, volts: tuple[float, ...], fix_seq: int,
-             fix: tuple[float, float, float, float]) -> ActuatorFrame | None:
-        """Send one sampling instant; the firmware's answer, or None if it gave none that fits."""
+    def _frame(self, time_us: int, volts: tuple[float, ...], fix_seq: int,
+               fix: tuple[float, float, float, float]) -> SensorFrame:
         self.seq += 1
         # float32, as the wire carries them: an in-memory run and a UDP run see the same numbers
         f = struct.unpack("<20f", struct.pack("<20f", *volts, *fix))
-        frame = SensorFrame(self.seq, time_us, f[:16], fix_seq, (f[16], f[17], f[18], f[19]))
+        return SensorFrame(self.seq, time_us, f[:16], fix_seq, (f[16], f[17], f[18], f[19]))
+
+    def post(self, time_us: int, volts: tuple[float, ...], fix_seq: int,
+             fix: tuple[float, float, float, float]) -> None:
+        """Send one sampling instant that cannot change the outputs (before the last answer's hold_us)."""
+        self.transport.post(self._frame(time_us, volts, fix_seq, fix))
+        self.frames += 1
+
+    def flush(self) -> bool:
+        """The end of a run: wait for the answers to the frames posted last."""
+        return self.transport.flush()
+
+    def step(self, time_us: int, volts: tuple[float, ...], fix_seq: int,
+             fix: tuple[float, float, float, float]) -> ActuatorFrame | None:
+        """Send one sampling instant; the firmware's answer, or None if it gave none that fits."""
+        frame = self._frame(time_us, volts, fix_seq, fix)
         ans = self.transport.exchange(frame)
         self.frames += 1
         if ans is None:

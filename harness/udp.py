@@ -8,8 +8,11 @@ crosses in NED. What the protocol guarantees, on a lossy, duplicating, reorderin
 - The firmware answers a repeated frame with its cached answer and does not run it twice, so a resend
   cannot advance the firmware. A frame older than the last one is ignored (`stale`).
 - Answers to a frame already answered are `duplicates`; answers to an older frame are `stale`.
-- The sim's run number (`sim_boot`) and time travel on every frame: when the number changes or time goes
-  backwards, the sim restarted and the firmware reboots (`on_restart`).
+- The sim's run number (`sim_boot`) and time travel on every frame: when the number changes, or a new
+  frame is earlier than the last one, the sim restarted and the firmware reboots (`on_restart`).
+- Lookahead (harness.lockstep): frames before the last answer's `hold_us` are sent without waiting;
+  the firmware end takes frames strictly in order (one after a gap waits for the missing one's resend)
+  and answers repeats from a cache of its last answers; the sim resends everything unanswered, in order.
 - The firmware says hello (a HEARTBEAT) until frames come, so a sim started later, or restarted, learns
   where it is; a firmware restarted on a new port is found by its next datagram.
 
@@ -25,7 +28,10 @@ import socket
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
+from typing import Any
 
+from harness.codec import ACTUATORS, SENSORS, Framer
+from harness.codec import parse as codec_parse
 from harness.frames import ActuatorFrame, SensorFrame
 from mavdialect import mavlink, ned
 
@@ -34,6 +40,7 @@ log = logging.getLogger(__name__)
 SIM_SYSID, SIM_COMPID = 1, 25
 FW_SYSID, FW_COMPID = 1, 1
 DEFAULT_PORT = 9002
+ANSWER_CACHE = 64  # answers the firmware end keeps for resends: more than the frames in flight
 
 
 @dataclass
@@ -60,12 +67,13 @@ class _Endpoint:
         self.sock = sock
         self.mav = mavlink.MAVLink(None, srcSystem=sysid, srcComponent=compid)
         self.mav.robust_parsing = True
+        self.framer = Framer(sysid, compid)
         self.loss = loss
         self._rng = random.Random(seed)
         self.stats = LinkStats()
 
-    def _send(self, msg: mavlink.MAVLink_message, addr: tuple[str, int]) -> None:
-        buf = msg.pack(self.mav)
+    def _send(self, msg: mavlink.MAVLink_message | bytes, addr: tuple[str, int]) -> None:
+        buf = msg if isinstance(msg, bytes) else msg.pack(self.mav)
         if self.loss and self._rng.random() < self.loss:
             self.stats.dropped += 1
             return
@@ -74,15 +82,24 @@ class _Endpoint:
         except OSError as e:  # e.g. the peer's port closed (ICMP unreachable on some systems)
             log.debug("send to %s failed: %s", addr, e)
 
-    def _recv(self, timeout: float) -> tuple[mavlink.MAVLink_message | None, tuple[str, int] | None]:
-        """One datagram within `timeout` seconds, decoded; (None, None) on timeout."""
-        r, _, _ = select.select([self.sock], [], [], max(0.0, timeout))
-        if not r:
-            return None, None
+    def _recv(self, timeout: float) -> tuple[Any, tuple[str, int] | None]:
+        """One datagram within `timeout` seconds, decoded: a harness frame as (message id, fields) by the
+        fast codec, anything else as a pymavlink message; (None, None) on timeout."""
         try:
-            data, addr = self.sock.recvfrom(2048)
-        except (ConnectionResetError, OSError):
+            data, addr = self.sock.recvfrom(2048)  # often already there: no select needed
+        except BlockingIOError:
+            r, _, _ = select.select([self.sock], [], [], max(0.0, timeout))
+            if not r:
+                return None, None
+            try:
+                data, addr = self.sock.recvfrom(2048)
+            except OSError:
+                return None, None
+        except OSError:
             return None, None
+        fast = codec_parse(data)
+        if fast is not None:
+            return fast, addr
         try:
             msgs = self.mav.parse_buffer(data)
         except mavlink.MAVError:
@@ -104,6 +121,7 @@ class UdpSimEnd(_Endpoint):
                  say_every_s: float = 5.0) -> None:
         sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         sock.bind((host, port))
+        sock.setblocking(False)
         super().__init__(sock, SIM_SYSID, SIM_COMPID, loss, seed)
         self.address = sock.getsockname()
         self.timeout_s = timeout_s
@@ -114,23 +132,45 @@ class UdpSimEnd(_Endpoint):
         self.connected = False
         self.stop: Callable[[], bool] = lambda: False  # the sim's shutdown flag: stop waiting when true
         self.on_fw_reboot: Callable[[int], None] = lambda boot: None
+        self._outstanding: dict[int, bytes] = {}  # frames sent and not yet answered, in seq order
+        self._unsent: set[int] = set()  # of those, the ones held until the firmware was found
 
-    def exchange(self, frame: SensorFrame) -> ActuatorFrame | None:
+    def _encode(self, frame: SensorFrame) -> bytes:
         n, e, d = ned.to_ned(frame.fix[0], frame.fix[1], frame.fix[2])
         yaw = ned.yaw_to_ned(frame.fix[3]) if frame.fix_seq else 0.0
-        msg = mavlink.MAVLink_qs_harness_sensors_message(
-            frame.time_us, frame.seq, frame.fix_seq, list(frame.volts), [n, e, d], yaw, self.sim_boot)
-        waited = 0.0
+        return self.framer.sensors(frame.time_us, frame.seq, frame.fix_seq, frame.volts, (n, e, d), yaw,
+                                   self.sim_boot)
+
+    def post(self, frame: SensorFrame) -> None:
+        """Send a frame whose answer the sim does not wait for (lookahead); a later exchange collects it."""
+        buf = self._encode(frame)
+        self._outstanding[frame.seq] = buf
+        if self.fw_addr is not None:
+            self._send(buf, self.fw_addr)
+        else:
+            self._unsent.add(frame.seq)
+
+    def flush(self) -> bool:
+        """Collect the answers still outstanding (the end of a run); False if the link stopped first."""
+        if not self._outstanding:
+            return True
+        seq = max(self._outstanding)
+        self._wait(seq)
+        return not self._outstanding
+
+    def exchange(self, frame: SensorFrame) -> ActuatorFrame | None:
+        """Send the frame, then wait for its answer and every outstanding one; resend (in order) what
+        is unanswered after the timeout."""
+        self.post(frame)
+        return self._wait(frame.seq, frame.time_us)
+
+    def _wait(self, want: int, t_us: int = 0) -> ActuatorFrame | None:
+        out = self._outstanding
         last_say = time.monotonic()
-        sent = False
+        got: ActuatorFrame | None = None
         while not self.stop():
-            if self.fw_addr is not None:
-                if sent:
-                    self.stats.resent += 1
-                self._send(msg, self.fw_addr)
-                sent = True
             deadline = time.monotonic() + (self.timeout_s if self.fw_addr is not None else 0.2)
-            while True:
+            while out:
                 left = deadline - time.monotonic()
                 if left <= 0:
                     break
@@ -140,40 +180,47 @@ class UdpSimEnd(_Endpoint):
                 if addr is not None and addr != self.fw_addr:
                     log.info("firmware at %s:%d", addr[0], addr[1])
                     self.fw_addr = addr
-                    if m.get_type() == "HEARTBEAT":
-                        break  # send the frame there now
-                if m.get_type() != "QS_HARNESS_ACTUATORS":
+                    if not isinstance(m, tuple) and m.get_type() == "HEARTBEAT":
+                        break  # send the outstanding frames there now
+                if not isinstance(m, tuple) or m[0] != ACTUATORS.id:
                     continue
-                if self.fw_boot is not None and m.fw_boot != self.fw_boot:
-                    log.warning("the firmware rebooted (boot %d -> %d)", self.fw_boot, m.fw_boot)
-                    self.on_fw_reboot(m.fw_boot)
-                self.fw_boot = m.fw_boot
-                if m.seq == frame.seq:
+                f = m[1]  # time, apply, hold, seq, clock_hz[4], duty[4], period[4], fw_boot
+                fw_boot, seq = int(f[16]), int(f[3])
+                if self.fw_boot is not None and fw_boot != self.fw_boot:
+                    log.warning("the firmware rebooted (boot %d -> %d)", self.fw_boot, fw_boot)
+                    self.on_fw_reboot(fw_boot)
+                self.fw_boot = fw_boot
+                if seq in out:
+                    del out[seq]
+                    self._unsent.discard(seq)
                     self.stats.frames += 1
                     self.connected = True
-                    return _actuators(m)
-                if m.seq < frame.seq:
-                    if m.seq == frame.seq - 1:
-                        self.stats.duplicates += 1
-                    else:
-                        self.stats.stale += 1
+                    if seq == want:
+                        got = ActuatorFrame(seq, int(f[0]), (int(f[8]), int(f[9]), int(f[10]), int(f[11])),
+                                            (int(f[12]), int(f[13]), int(f[14]), int(f[15])),
+                                            (float(f[4]), float(f[5]), float(f[6]), float(f[7])), int(f[1]),
+                                            int(f[2]))
+                elif seq <= want:
+                    self.stats.duplicates += 1  # answered already: a resend's second answer
                 else:
                     self.stats.stale += 1  # from a frame numbering we no longer run
+            if not out:
+                return got
+            if self.fw_addr is not None:  # go back N: everything unanswered, in order
+                for seq, buf in out.items():
+                    if seq in self._unsent:
+                        self._unsent.discard(seq)
+                    else:
+                        self.stats.resent += 1
+                    self._send(buf, self.fw_addr)
             now = time.monotonic()
-            waited = now - last_say
-            if waited >= self.say_every_s:
+            if now - last_say >= self.say_every_s:
                 self.connected = False
                 self.stats.waits += 1
                 log.warning("waiting for the firmware on udp %s:%d (frame %d at %.3f s unanswered)",
-                            self.address[0], self.address[1], frame.seq, frame.time_us / 1e6)
+                            self.address[0], self.address[1], want, t_us / 1e6)
                 last_say = now
         return None
-
-
-def _actuators(m: mavlink.MAVLink_qs_harness_actuators_message) -> ActuatorFrame:
-    d, p, c = m.duty, m.period, m.clock_hz
-    return ActuatorFrame(m.seq, int(m.time_usec), (d[0], d[1], d[2], d[3]), (p[0], p[1], p[2], p[3]),
-                         (c[0], c[1], c[2], c[3]), int(m.apply_usec))
 
 
 class UdpFirmwareEnd(_Endpoint):
@@ -184,6 +231,7 @@ class UdpFirmwareEnd(_Endpoint):
                  hello_every_s: float = 0.5) -> None:
         sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         sock.bind(("127.0.0.1" if host in ("127.0.0.1", "localhost") else "0.0.0.0", 0))
+        sock.setblocking(False)
         super().__init__(sock, FW_SYSID, FW_COMPID, loss, seed)
         self.sim_addr = (host, port)
         self.on_frame = on_frame
@@ -195,7 +243,8 @@ class UdpFirmwareEnd(_Endpoint):
         self._sim_boot: int | None = None
         self._last_seq = 0
         self._last_time = -1
-        self._answer: mavlink.MAVLink_qs_harness_actuators_message | None = None
+        self._answer: bytes | None = None
+        self._answers: dict[int, bytes] = {}  # the last ANSWER_CACHE answers, for resent frames
 
     def hello(self) -> None:
         hb = mavlink.MAVLink_heartbeat_message(mavlink.MAV_TYPE_QUADROTOR, mavlink.MAV_AUTOPILOT_GENERIC,
@@ -209,36 +258,42 @@ class UdpFirmwareEnd(_Endpoint):
         if now - self._last_rx > self.hello_every_s and now - self._last_hello > self.hello_every_s:
             self.hello()
         m, _ = self._recv(timeout)
-        if m is None or m.get_type() != "QS_HARNESS_SENSORS":
+        if not isinstance(m, tuple) or m[0] != SENSORS.id:
             return False
+        f = m[1]  # time_usec, seq, fix_seq, volts[16], fix_pos[3], fix_yaw, sim_boot
         self._last_rx = time.monotonic()
-        t = int(m.time_usec)
+        t, seq, sim_boot = int(f[0]), int(f[1]), int(f[23])
         restarted = ""
-        if self._sim_boot is not None and m.sim_boot != self._sim_boot:
-            restarted = f"the sim restarted (run {self._sim_boot} -> {m.sim_boot})"
-        elif t < self._last_time:
+        if self._sim_boot is not None and sim_boot != self._sim_boot:
+            restarted = f"the sim restarted (run {self._sim_boot} -> {sim_boot})"
+        elif t < self._last_time and seq > self._last_seq:  # a new frame, earlier: not a resend
             restarted = f"sim time went backwards ({self._last_time} -> {t} us)"
         if restarted:
             self.stats.restarts += 1
             self.fw_boot = (self.fw_boot + 1) & 0xFFFF
             self._last_seq, self._last_time, self._answer = 0, -1, None
+            self._answers.clear()
             self.on_restart(restarted)
-        self._sim_boot = m.sim_boot
-        if m.seq == self._last_seq and self._answer is not None:
-            self.stats.duplicates += 1
-            self._send(self._answer, self.sim_addr)  # a resend: the same answer, the firmware not run twice
+        self._sim_boot = sim_boot
+        if seq <= self._last_seq:
+            cached = self._answers.get(seq)
+            if cached is not None:
+                self.stats.duplicates += 1
+                self._send(cached, self.sim_addr)  # a resend: the same answer, the firmware not run twice
+            else:
+                self.stats.stale += 1
             return False
-        if m.seq < self._last_seq:
-            self.stats.stale += 1
+        if seq != self._last_seq + 1 and self._last_seq:
+            self.stats.stale += 1  # a frame before it was lost: it comes again, then this one
             return False
-        n, e, d = m.fix_pos
-        x, y, z = ned.from_ned(n, e, d)
-        frame = SensorFrame(m.seq, t, tuple(m.volts), m.fix_seq, (x, y, z, ned.yaw_from_ned(m.fix_yaw)))
+        x, y, z = ned.from_ned(f[19], f[20], f[21])
+        frame = SensorFrame(seq, t, f[3:19], int(f[2]), (x, y, z, ned.yaw_from_ned(f[22])))
         ans = self.on_frame(frame)
-        self._answer = mavlink.MAVLink_qs_harness_actuators_message(
-            ans.time_us, ans.apply_us, ans.seq, list(ans.clock_hz), list(ans.duty), list(ans.period),
-            self.fw_boot)
-        self._last_seq, self._last_time = m.seq, t
+        self._answer = self.framer.actuators(ans.time_us, ans.apply_us, ans.hold_us, ans.seq, ans.clock_hz,
+                                             ans.duty, ans.period, self.fw_boot)
+        self._answers[seq] = self._answer
+        self._answers.pop(seq - ANSWER_CACHE, None)
+        self._last_seq, self._last_time = seq, t
         self.stats.frames += 1
         self._send(self._answer, self.sim_addr)
         return True

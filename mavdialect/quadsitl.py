@@ -6654,28 +6654,29 @@ class MAVLink_qs_harness_actuators_message(MAVLink_message):
 
     id = MAVLINK_MSG_ID_QS_HARNESS_ACTUATORS
     msgname = "QS_HARNESS_ACTUATORS"
-    fieldnames = ["time_usec", "apply_usec", "seq", "clock_hz", "duty", "period", "fw_boot"]
-    ordered_fieldnames = ["time_usec", "apply_usec", "seq", "clock_hz", "duty", "period", "fw_boot"]
-    fieldtypes = ["uint64_t", "uint64_t", "uint32_t", "float", "uint16_t", "uint16_t", "uint16_t"]
+    fieldnames = ["time_usec", "apply_usec", "hold_usec", "seq", "clock_hz", "duty", "period", "fw_boot"]
+    ordered_fieldnames = ["time_usec", "apply_usec", "hold_usec", "seq", "clock_hz", "duty", "period", "fw_boot"]
+    fieldtypes = ["uint64_t", "uint64_t", "uint64_t", "uint32_t", "float", "uint16_t", "uint16_t", "uint16_t"]
     fielddisplays_by_name: Dict[str, str] = {}
     fieldenums_by_name: Dict[str, str] = {}
-    fieldunits_by_name: Dict[str, str] = {"time_usec": "us", "apply_usec": "us", "clock_hz": "Hz"}
-    native_format = bytearray(b"<QQIfHHH")
-    orders = [0, 1, 2, 3, 4, 5, 6]
-    lengths = [1, 1, 1, 4, 4, 4, 1]
-    array_lengths = [0, 0, 0, 4, 4, 4, 0]
-    crc_extra = 231
-    unpacker = struct.Struct("<QQI4f4H4HH")
+    fieldunits_by_name: Dict[str, str] = {"time_usec": "us", "apply_usec": "us", "hold_usec": "us", "clock_hz": "Hz"}
+    native_format = bytearray(b"<QQQIfHHH")
+    orders = [0, 1, 2, 3, 4, 5, 6, 7]
+    lengths = [1, 1, 1, 1, 4, 4, 4, 1]
+    array_lengths = [0, 0, 0, 0, 4, 4, 4, 0]
+    crc_extra = 199
+    unpacker = struct.Struct("<QQQI4f4H4HH")
     instance_field = None
     instance_offset = -1
 
-    def __init__(self, time_usec: int, apply_usec: int, seq: int, clock_hz: Sequence[float], duty: Sequence[int], period: Sequence[int], fw_boot: int):
+    def __init__(self, time_usec: int, apply_usec: int, hold_usec: int, seq: int, clock_hz: Sequence[float], duty: Sequence[int], period: Sequence[int], fw_boot: int):
         MAVLink_message.__init__(self, MAVLink_qs_harness_actuators_message.id, MAVLink_qs_harness_actuators_message.msgname)
         self._fieldnames = MAVLink_qs_harness_actuators_message.fieldnames
         self._instance_field = MAVLink_qs_harness_actuators_message.instance_field
         self._instance_offset = MAVLink_qs_harness_actuators_message.instance_offset
         self.time_usec = time_usec
         self.apply_usec = apply_usec
+        self.hold_usec = hold_usec
         self.seq = seq
         self.clock_hz = clock_hz
         self.duty = duty
@@ -6683,7 +6684,7 @@ class MAVLink_qs_harness_actuators_message(MAVLink_message):
         self.fw_boot = fw_boot
 
     def pack(self, mav: "MAVLink", force_mavlink1: bool = False) -> bytes:
-        return self._pack(mav, self.crc_extra, self.unpacker.pack(self.time_usec, self.apply_usec, self.seq, self.clock_hz[0], self.clock_hz[1], self.clock_hz[2], self.clock_hz[3], self.duty[0], self.duty[1], self.duty[2], self.duty[3], self.period[0], self.period[1], self.period[2], self.period[3], self.fw_boot), force_mavlink1=force_mavlink1)
+        return self._pack(mav, self.crc_extra, self.unpacker.pack(self.time_usec, self.apply_usec, self.hold_usec, self.seq, self.clock_hz[0], self.clock_hz[1], self.clock_hz[2], self.clock_hz[3], self.duty[0], self.duty[1], self.duty[2], self.duty[3], self.period[0], self.period[1], self.period[2], self.period[3], self.fw_boot), force_mavlink1=force_mavlink1)
 
 
 # Define name on the class for backwards compatibility (it is now msgname).
@@ -17497,13 +17498,14 @@ class MAVLink(object):
         """
         self.send(self.qs_harness_sensors_encode(time_usec, seq, fix_seq, volts, fix_pos, fix_yaw, sim_boot), force_mavlink1=force_mavlink1)
 
-    def qs_harness_actuators_encode(self, time_usec: int, apply_usec: int, seq: int, clock_hz: Sequence[float], duty: Sequence[int], period: Sequence[int], fw_boot: int) -> MAVLink_qs_harness_actuators_message:
+    def qs_harness_actuators_encode(self, time_usec: int, apply_usec: int, hold_usec: int, seq: int, clock_hz: Sequence[float], duty: Sequence[int], period: Sequence[int], fw_boot: int) -> MAVLink_qs_harness_actuators_message:
         """
         Lockstep, firmware to sim: the four 16-bit PWM outputs as the pins
         show them, and from when.
 
         time_usec                 : Time of the frame answered. [us] (type:uint64_t)
         apply_usec                : Sim time from which these values are on the pins. [us] (type:uint64_t)
+        hold_usec                 : The outputs cannot change before this sim time (the firmware's next control tick): the sim may send the frames before it without waiting for their answers. [us] (type:uint64_t)
         seq                       : The frame answered. (type:uint32_t)
         clock_hz                  : PWM clock of each output. [Hz] (type:float)
         duty                      : High time of each output, PWM clock counts. (type:uint16_t)
@@ -17511,15 +17513,16 @@ class MAVLink(object):
         fw_boot                   : Firmware boot number: changes when the firmware reboots. (type:uint16_t)
 
         """
-        return MAVLink_qs_harness_actuators_message(time_usec, apply_usec, seq, clock_hz, duty, period, fw_boot)
+        return MAVLink_qs_harness_actuators_message(time_usec, apply_usec, hold_usec, seq, clock_hz, duty, period, fw_boot)
 
-    def qs_harness_actuators_send(self, time_usec: int, apply_usec: int, seq: int, clock_hz: Sequence[float], duty: Sequence[int], period: Sequence[int], fw_boot: int, force_mavlink1: bool = False) -> None:
+    def qs_harness_actuators_send(self, time_usec: int, apply_usec: int, hold_usec: int, seq: int, clock_hz: Sequence[float], duty: Sequence[int], period: Sequence[int], fw_boot: int, force_mavlink1: bool = False) -> None:
         """
         Lockstep, firmware to sim: the four 16-bit PWM outputs as the pins
         show them, and from when.
 
         time_usec                 : Time of the frame answered. [us] (type:uint64_t)
         apply_usec                : Sim time from which these values are on the pins. [us] (type:uint64_t)
+        hold_usec                 : The outputs cannot change before this sim time (the firmware's next control tick): the sim may send the frames before it without waiting for their answers. [us] (type:uint64_t)
         seq                       : The frame answered. (type:uint32_t)
         clock_hz                  : PWM clock of each output. [Hz] (type:float)
         duty                      : High time of each output, PWM clock counts. (type:uint16_t)
@@ -17527,7 +17530,7 @@ class MAVLink(object):
         fw_boot                   : Firmware boot number: changes when the firmware reboots. (type:uint16_t)
 
         """
-        self.send(self.qs_harness_actuators_encode(time_usec, apply_usec, seq, clock_hz, duty, period, fw_boot), force_mavlink1=force_mavlink1)
+        self.send(self.qs_harness_actuators_encode(time_usec, apply_usec, hold_usec, seq, clock_hz, duty, period, fw_boot), force_mavlink1=force_mavlink1)
 
     def qs_cmac_status_encode(self, time_boot_ms: int, w_norm: Sequence[float], p_norm: Sequence[float], tau_norm: Sequence[float], w_max: Sequence[float], cells: Sequence[int], law: int, learning: int) -> MAVLink_qs_cmac_status_message:
         """

@@ -87,6 +87,7 @@
       <description>Lockstep, firmware to sim: the four 16-bit PWM outputs as the pins show them, and from when.</description>
       <field type="uint64_t" name="time_usec" units="us">Time of the frame answered.</field>
       <field type="uint64_t" name="apply_usec" units="us">Sim time from which these values are on the pins.</field>
+      <field type="uint64_t" name="hold_usec" units="us">The outputs cannot change before this sim time (the firmware's next control tick): the sim may send the frames before it without waiting for their answers.</field>
       <field type="uint32_t" name="seq">The frame answered.</field>
       <field type="float[4]" name="clock_hz" units="Hz">PWM clock of each output.</field>
       <field type="uint16_t[4]" name="duty">High time of each output, PWM clock counts.</field>

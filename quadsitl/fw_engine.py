@@ -96,6 +96,7 @@ def _fly(cfg: RunConfig, jit_s: float, transport: Callable[[Firmware], Transport
         if t + 1.0 / cp.f_inner >= next_w_at - 1e-9 and (k - boot_frames) % per_tick == 0:
             w_at[f"{next_w_at:g}"] = fw.controller_view()["wmax"]
             next_w_at += 30.0
+    lock.flush()
     wall = time.perf_counter() - wall0
     sim_s = t_unstable if unstable and t_unstable is not None else cfg.duration
     trace = trace[:rows]

@@ -76,13 +76,20 @@ class _Pacer:
     def __init__(self, speed: float) -> None:
         self.speed = speed
         self.wall0 = time.monotonic()
+        self.sim0 = 0.0
         self._mark = (self.wall0, 0.0)
         self.achieved = 0.0
+
+    def start(self, sim_s: float) -> None:
+        """The firmware answered: pace (and measure) from here, not from the wait for it."""
+        self.wall0 = time.monotonic()
+        self.sim0 = sim_s
+        self._mark = (self.wall0, sim_s)
 
     def pace(self, sim_s: float) -> None:
         now = time.monotonic()
         if self.speed > 0:
-            ahead = sim_s / self.speed - (now - self.wall0)
+            ahead = (sim_s - self.sim0) / self.speed - (now - self.wall0)
             if ahead > 0:
                 time.sleep(ahead)
                 now = time.monotonic()
@@ -137,6 +144,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     per_trace = 4  # 50 Hz rows: t, x, y, z, phi, theta, psi
     rows: list[tuple[float, ...]] = []
     last_say = time.monotonic()
+    t_start = time.monotonic()
+    wait_s = 0.0
     lost = ""
     print(f"quadsitl-sim: harness on udp 127.0.0.1:{end.address[1]}; bench link {burl}; speed "
           f"{'as fast as possible' if a.speed == 0 else f'{a.speed:g}x'}", flush=True)
@@ -153,6 +162,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         ans = runner.step()
         if ans is None:
             break
+        if runner.k == 1:
+            wait_s = time.monotonic() - t_start
+            pacer.start(runner.time_us / 1e6)
         if not runner.flying:
             continue
         s = vehicle.state
@@ -172,6 +184,8 @@ def main(argv: Sequence[str] | None = None) -> int:
             last_say = now
         if a.duration and runner.k >= runner.boot_frames + round(a.duration * 1e6 / runner.frame_us):
             break
+    if not stopping[0]:
+        runner.lock.flush()
     wall = time.monotonic() - pacer.wall0
     end.close()
     if bconn is not None:
@@ -180,7 +194,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         tr = np.array(rows) if rows else np.zeros((0, 7))
         win = tr[tr[:, 0] >= tr[-1, 0] - a.window] if len(tr) else tr
         summary = {
-            "sim_s": runner.t, "wall_s": wall, "rtf": (runner.time_us / 1e6) / wall if wall > 0 else 0.0,
+            "sim_s": runner.t, "wall_s": wall, "wait_s": wait_s,
+            "rtf": (runner.time_us / 1e6 - pacer.sim0) / wall if wall > 0 else 0.0,
             "lost": lost, "lockstep": end.stats.as_dict(), "fw_boot": end.fw_boot,
             "environment": [list(p) for p in bench.periods],
             "rms_m": {ax: float(np.sqrt(np.mean(win[:, i + 1] ** 2))) if len(win) else None

@@ -56,10 +56,14 @@ class SimRunner:
         else:
             volts = v.held_adc_voltages(self.frame_us / 1e6)
         fix = v.position_fix()
-        if fix is None:
-            ans = self.lock.step(t_us, tuple(volts), 0, (0.0, 0.0, 0.0, 0.0))
-        else:
-            ans = self.lock.step(t_us, tuple(volts), fix.seq, (fix.x, fix.y, fix.z, fix.yaw))
+        args = (t_us, tuple(volts), 0, (0.0, 0.0, 0.0, 0.0)) if fix is None else \
+            (t_us, tuple(volts), fix.seq, (fix.x, fix.y, fix.z, fix.yaw))
+        last = self.last
+        if last is not None and t_us < last.hold_us:  # this frame cannot change the outputs
+            self.lock.post(*args)
+            self.k += 1
+            return last
+        ans = self.lock.step(*args)
         if ans is None:
             return None
         self.k += 1

@@ -52,8 +52,9 @@ def test_harness_frames_survive_the_wire() -> None:
     assert m.get_msgId() == 61000 and m.time_usec == 123456789012 and m.seq == 42 and m.fix_seq == 7
     assert np.allclose(m.volts, volts, atol=1e-6) and list(m.fix_pos) == [1.0, -2.0, -0.5]
     a = _roundtrip(mavlink.MAVLink_qs_harness_actuators_message(
-        10, 2500, 42, [5e6] * 4, [7500, 7501, 7502, 7503], [12500] * 4, 2))
+        10, 2500, 20000, 42, [5e6] * 4, [7500, 7501, 7502, 7503], [12500] * 4, 2))
     assert list(a.duty) == [7500, 7501, 7502, 7503] and a.apply_usec == 2500 and a.fw_boot == 2
+    assert a.hold_usec == 20000
 
 
 def test_a_corrupted_frame_fails_its_crc() -> None:

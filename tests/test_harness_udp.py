@@ -84,8 +84,9 @@ def test_five_percent_loss_each_way_changes_nothing(in_memory: np.ndarray) -> No
     assert np.array_equal(tr, in_memory)  # the firmware never ran a frame twice, nor skipped one
     n = round((CFG.boot_s + CFG.duration) * 200)
     assert st.frames == n
-    # every lost frame or answer was resent: about 10% of the frames, since both directions lose 5%
-    assert 0.06 * n < st.resent < 0.16 * n
+    # every lost frame or answer was resent, with the frames after it (go back N over the up to four
+    # frames of a control tick in flight): between the 10% lost and four times that
+    assert 0.06 * n < st.resent < 0.4 * n
     assert st.dropped > 0
 
 
@@ -146,3 +147,26 @@ def test_a_missing_firmware_makes_the_sim_wait_and_say_so(caplog: pytest.LogCapt
         assert sim.exchange(_frame(1, 0)) is None
     sim.close()
     assert sim.stats.waits == 2 and "waiting for the firmware" in caplog.text
+
+
+def test_the_fast_codec_is_pymavlink_s_wire_format() -> None:
+    from harness.codec import Framer, parse
+    from mavdialect import mavlink as ml
+
+    f = Framer(1, 25)
+    volts = tuple(0.25 * i for i in range(16))
+    buf = f.sensors(123456789, 42, 7, volts, (1.0, -2.0, -0.5), 0.25, 3)
+    rx = ml.MAVLink(None)
+    m = rx.parse_buffer(buf)[0]
+    assert m.get_type() == "QS_HARNESS_SENSORS" and m.seq == 42 and list(m.volts) == list(volts)
+    assert m.get_srcSystem() == 1 and m.get_srcComponent() == 25
+    tx = ml.MAVLink(None, srcSystem=1, srcComponent=1)
+    ref = ml.MAVLink_qs_harness_actuators_message(10, 2500, 20000, 42, [5e6] * 4, [7500, 0, 0, 0],
+                                                  [0] * 4, 0).pack(tx)
+    mine = Framer(1, 1).actuators(10, 2500, 20000, 42, (5e6,) * 4, (7500, 0, 0, 0), (0,) * 4, 0)
+    assert mine == bytes(ref)  # the same bytes, trailing-zero truncation included
+    got = parse(mine)
+    assert got is not None and got[0] == 61001 and got[1][3] == 42 and got[1][8] == 7500
+    bad = bytearray(mine)
+    bad[12] ^= 1
+    assert parse(bytes(bad)) is None  # CRC
