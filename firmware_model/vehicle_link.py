@@ -88,6 +88,7 @@ class VehicleLink:
         self.tx_messages = 0
         self.gcs_seen_us: int | None = None
         self._status_seq = 0
+        self._unsupported_said: set[int] = set()
         self.refused_unsigned = 0  # messages refused for a missing or wrong signature (signing on)
         self._refused_said = 0
         self.set_key(params.signing_key())
@@ -214,6 +215,12 @@ class VehicleLink:
             [float(np.max(np.abs(x))) if len(x) else 0.0 for x in w], cells,
             ml.QS_ADAPT_LAW_EMOD if law == "emod" else ml.QS_ADAPT_LAW_ALTERNATE, 1 if learn else 0)
 
+    def home_position(self) -> Any:
+        """The takeoff point, local NED (no GPS: latitude, longitude and altitude are 0)."""
+        n, e, _ = ned.to_ned(self.fw.flight.home[0], self.fw.flight.home[1], 0.0)
+        return ml.MAVLink_home_position_message(0, 0, 0, n, e, 0.0, [1.0, 0.0, 0.0, 0.0], 0.0, 0.0, 0.0,
+                                                self.now_us)
+
     def autopilot_version(self) -> Any:
         v = VERSION[0] << 24 | VERSION[1] << 16 | VERSION[2] << 8 | 0xFF  # FIRMWARE_VERSION_TYPE_OFFICIAL
         return ml.MAVLink_autopilot_version_message(CAPABILITIES, v, 0, 0, 0, b"\0" * 8, b"\0" * 8,
@@ -300,12 +307,19 @@ class VehicleLink:
         elif c == ml.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES:
             self._send(self.autopilot_version())
             ans = Answer(ACCEPTED, "")
+        elif c == ml.MAV_CMD_GET_HOME_POSITION:  # MAVProxy and MAVSDK ask for it
+            self._send(self.home_position())
+            ans = Answer(ACCEPTED, "")
         elif c == ml.MAV_CMD_QS_SET_ADAPT:
             ans = self._set_adapt(p[0], p[1])
         elif c == ml.MAV_CMD_QS_SET_LEARNING:
             ans = self._set_param_live("CMAC_LEARN", p[0], "learning")
         else:
             ans = Answer(UNSUPPORTED, f"command {c} is not supported by this vehicle")
+            if c in self._unsupported_said:  # ACK every time, say why once
+                self._send(ml.MAVLink_command_ack_message(c, ans.result, 0, 0, 0, 0))
+                return
+            self._unsupported_said.add(c)
         self._ack(c, ans)
 
     def _set_mode(self, base: float, custom: float, sub: float) -> Answer:
@@ -364,6 +378,8 @@ class VehicleLink:
         k = int(mid) if math.isfinite(mid) else -1
         if k == ml.MAVLINK_MSG_ID_AUTOPILOT_VERSION:
             self._send(self.autopilot_version())
+        elif k == ml.MAVLINK_MSG_ID_HOME_POSITION:
+            self._send(self.home_position())
         elif k in DEFAULT_HZ:
             self._send(self._message(k))
         else:

@@ -1,0 +1,103 @@
+"""The vehicle link's MAVLink sequences, as MAVProxy and MAVSDK drive them (checked on the bytes).
+
+MAVProxy (1.8.75) was run by hand against `quadsitl up`: it detects the vehicle, fetches the 15
+parameters, and polls MAV_CMD_GET_HOME_POSITION. MAVSDK finds an autopilot by its HEARTBEAT, asks for
+AUTOPILOT_VERSION (MAV_CMD_REQUEST_MESSAGE) and sets stream rates with SET_MESSAGE_INTERVAL.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+from autopilot.params import preset
+from firmware_model.firmware import Firmware, FirmwareConfig
+from firmware_model.params import TABLE, Params
+from firmware_model.vehicle_link import VehicleLink
+from mavdialect import mavlink as ml
+
+G = ml.MAVLink(None, srcSystem=255, srcComponent=190)
+
+
+def _link() -> tuple[VehicleLink, list[bytes]]:
+    out: list[bytes] = []
+    fw = Firmware(FirmwareConfig(controller=preset("mcu"), autostart=False))
+    return VehicleLink(fw, Params(None), out.append), out
+
+
+def _msgs(out: list[bytes]) -> list[Any]:
+    rx = ml.MAVLink(None)
+    msgs = [m for m in rx.parse_buffer(b"".join(out)) or [] if m.get_type() != "BAD_DATA"]
+    out.clear()
+    return msgs
+
+
+def _cmd(link: VehicleLink, out: list[bytes], cmd: int, *p: float) -> list[Any]:
+    args = list(p) + [0.0] * (7 - len(p))
+    link.receive(ml.MAVLink_command_long_message(1, 1, cmd, 0, *args).pack(G))
+    return _msgs(out)
+
+
+def _run(link: VehicleLink, t0_us: int, seconds: float) -> None:
+    for k in range(round(seconds * 50)):
+        link.tick(t0_us + k * 20_000)
+
+
+def test_default_telemetry_rates() -> None:
+    link, out = _link()
+    _run(link, 0, 2.0)
+    names = [m.get_type() for m in _msgs(out)]
+    for name, n in (("HEARTBEAT", 2), ("SYS_STATUS", 2), ("ATTITUDE", 20), ("LOCAL_POSITION_NED", 20),
+                    ("RAW_IMU", 20), ("SERVO_OUTPUT_RAW", 20), ("QS_CMAC_STATUS", 10)):
+        assert names.count(name) == n, (name, names.count(name))
+
+
+def test_heartbeat_identity_and_armed_flag() -> None:
+    link, out = _link()
+    link.fw.flight.booted(0.0, 0.0, 0.0, 0.0)
+    link.tick(0)
+    hb = next(m for m in _msgs(out) if m.get_type() == "HEARTBEAT")
+    assert (hb.type, hb.autopilot, hb.custom_mode) == (ml.MAV_TYPE_QUADROTOR, ml.MAV_AUTOPILOT_GENERIC, 1)
+    assert hb.get_srcSystem() == 1 and hb.get_srcComponent() == 1
+    assert not hb.base_mode & ml.MAV_MODE_FLAG_SAFETY_ARMED
+    acks = [m for m in _cmd(link, out, ml.MAV_CMD_COMPONENT_ARM_DISARM, 1) if m.get_type() == "COMMAND_ACK"]
+    assert acks[0].result == ml.MAV_RESULT_ACCEPTED
+    link.tick(1_000_000)
+    hb = next(m for m in _msgs(out) if m.get_type() == "HEARTBEAT")
+    assert hb.base_mode & ml.MAV_MODE_FLAG_SAFETY_ARMED and hb.custom_mode == 2
+    assert hb.system_status == ml.MAV_STATE_ACTIVE
+
+
+def test_autopilot_version_home_and_message_interval() -> None:
+    link, out = _link()
+    got = _cmd(link, out, ml.MAV_CMD_REQUEST_MESSAGE, ml.MAVLINK_MSG_ID_AUTOPILOT_VERSION)
+    av = next(m for m in got if m.get_type() == "AUTOPILOT_VERSION")
+    assert av.capabilities & ml.MAV_PROTOCOL_CAPABILITY_MAVLINK2
+    assert [m.result for m in got if m.get_type() == "COMMAND_ACK"] == [ml.MAV_RESULT_ACCEPTED]
+    got = _cmd(link, out, ml.MAV_CMD_GET_HOME_POSITION)
+    assert [m.get_type() for m in got] == ["HOME_POSITION", "COMMAND_ACK"]
+    # ATTITUDE at 50 Hz, RAW_IMU off, for one second
+    _cmd(link, out, ml.MAV_CMD_SET_MESSAGE_INTERVAL, ml.MAVLINK_MSG_ID_ATTITUDE, 20_000)
+    _cmd(link, out, ml.MAV_CMD_SET_MESSAGE_INTERVAL, ml.MAVLINK_MSG_ID_RAW_IMU, -1)
+    _run(link, 0, 1.0)
+    names = [m.get_type() for m in _msgs(out)]
+    assert names.count("ATTITUDE") == 50 and names.count("RAW_IMU") == 0
+    bad = _cmd(link, out, ml.MAV_CMD_SET_MESSAGE_INTERVAL, ml.MAVLINK_MSG_ID_ATTITUDE, 10)
+    assert [m.result for m in bad if m.get_type() == "COMMAND_ACK"] == [ml.MAV_RESULT_DENIED]
+    # REQUEST_DATA_STREAM, as MAVProxy sends it: all streams at 2 Hz
+    link.receive(ml.MAVLink_request_data_stream_message(1, 1, ml.MAV_DATA_STREAM_ALL, 2, 1).pack(G))
+    _run(link, 2_000_000, 1.0)
+    names = [m.get_type() for m in _msgs(out)]
+    assert names.count("ATTITUDE") == 2 and names.count("RAW_IMU") == 2
+
+
+def test_parameter_list_and_an_unsupported_command() -> None:
+    link, out = _link()
+    link.receive(ml.MAVLink_param_request_list_message(1, 1).pack(G))
+    _run(link, 0, 1.0)
+    pv = [m for m in _msgs(out) if m.get_type() == "PARAM_VALUE"]
+    assert [m.param_index for m in pv] == list(range(len(TABLE)))
+    assert all(m.param_count == len(TABLE) and len(m.param_id) <= 16 for m in pv)
+    for k in range(3):
+        got = _cmd(link, out, 12345)
+        assert [m.result for m in got if m.get_type() == "COMMAND_ACK"] == [ml.MAV_RESULT_UNSUPPORTED]
+        assert len([m for m in got if m.get_type() == "STATUSTEXT"]) == (1 if k == 0 else 0)
