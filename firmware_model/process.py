@@ -118,6 +118,7 @@ class FirmwareHost:
         self.boots += 1
         if self.send is not None:
             self.link = VehicleLink(self.fw, self.params, self.send, self.apply_live)
+            self.link.tx_dropped = lambda: self.sci.messages_dropped
             if self.boots > 1:
                 self.link.statustext(mavlink.MAV_SEVERITY_WARNING, f"rebooted: {why}")
         self.fw.on_tick = self._on_tick
@@ -244,6 +245,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     st = end.stats
     log.info("stopped: %d frames answered, %d repeats answered from the cache, %d sim restarts", st.frames,
              st.duplicates, st.restarts)
+    if host.radio is not None:
+        log.info("radio: %s; SCI: %d messages sent, %d dropped at the full TX ring", host.radio.stats(),
+                 host.sci.messages_sent, host.sci.messages_dropped)
     return 0
 
 

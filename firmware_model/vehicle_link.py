@@ -89,6 +89,7 @@ class VehicleLink:
         self.gcs_seen_us: int | None = None
         self._status_seq = 0
         self._unsupported_said: set[int] = set()
+        self.tx_dropped: Callable[[], int] = lambda: 0  # the host's SCI: messages dropped at its TX ring
         self.refused_unsigned = 0  # messages refused for a missing or wrong signature (signing on)
         self._refused_said = 0
         self.set_key(params.signing_key())
@@ -170,9 +171,12 @@ class VehicleLink:
             load = (s.tick_total / s.ticks / (fw.cfg.bus_hz / fw.cfg.controller.f_inner)) if s.ticks else 0.0
             sensors = (ml.MAV_SYS_STATUS_SENSOR_3D_GYRO | ml.MAV_SYS_STATUS_SENSOR_3D_ACCEL
                        | ml.MAV_SYS_STATUS_SENSOR_VISION_POSITION)
+            # errors_comm: frames that failed their CRC here; errors_count1: telemetry dropped at the full SCI
+            # ring; errors_count2: messages refused for their signature
             return ml.MAVLink_sys_status_message(
                 sensors, sensors, sensors if fw.calibrated else 0, min(1000, round(load * 1000)),
-                round(fw.est.vbatt_q10 * 1000 / 1024), -1, -1, 0, self.rx_errors, 0, 0, 0, 0)
+                round(fw.est.vbatt_q10 * 1000 / 1024), -1, -1, 0, self.rx_errors & 0xFFFF,
+                self.tx_dropped() & 0xFFFF, self.refused_unsigned & 0xFFFF, 0, 0)
         m = self._meas()
         if mid == ml.MAVLINK_MSG_ID_ATTITUDE:
             r, p, y = ned.attitude_to_ned(m[6], m[7], m[8])

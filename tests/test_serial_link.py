@@ -1,0 +1,54 @@
+"""The vehicle link on a serial device (pyserial through mavutil): a pseudo-terminal stands in for the
+USB-serial adapter, the test holds its other end as a ground station would."""
+
+from __future__ import annotations
+
+import os
+import select
+import time
+import tty
+from pathlib import Path
+
+from mavdialect import mavlink as ml
+from procs import free_udp_port, running, start
+
+
+def _read_until(fd: int, rx: ml.MAVLink, want: str, timeout: float) -> object | None:
+    end = time.monotonic() + timeout
+    while time.monotonic() < end:
+        r, _, _ = select.select([fd], [], [], 0.2)
+        if not r:
+            continue
+        for m in rx.parse_buffer(os.read(fd, 4096)) or []:
+            if m.get_type() == want:
+                return m
+    return None
+
+
+def test_the_vehicle_link_works_over_a_serial_device(tmp_path: Path) -> None:
+    master, slave = os.openpty()
+    tty.setraw(master)
+    device = os.ttyname(slave)
+    hport = free_udp_port()
+    rx = ml.MAVLink(None)
+    rx.robust_parsing = True
+    gcs = ml.MAVLink(None, srcSystem=255, srcComponent=190)
+    try:
+        with running(tmp_path) as procs:
+            start(procs, tmp_path, "sim", "sim.process", "--harness-port", str(hport), "--bench", "none",
+                  "--speed", "2")
+            start(procs, tmp_path, "fw", "firmware_model.process", "--sim-port", str(hport), "--link", device,
+                  "--baud", "57600", "--eeprom", str(tmp_path / "ee.bin"))
+            hb = _read_until(master, rx, "HEARTBEAT", 30)
+            assert hb is not None, procs["fw"].text()
+            end = time.monotonic() + 20
+            while time.monotonic() < end:  # arm once the calibration is over
+                os.write(master, ml.MAVLink_command_long_message(1, 1, 400, 0, 1, 0, 0, 0, 0, 0, 0).pack(gcs))
+                ack = _read_until(master, rx, "COMMAND_ACK", 2)
+                if ack is not None and ack.result == ml.MAV_RESULT_ACCEPTED:  # type: ignore[attr-defined]
+                    break
+            else:
+                raise AssertionError("no accepted arm over the serial link")
+    finally:
+        os.close(master)
+        os.close(slave)
