@@ -117,7 +117,7 @@ class FirmwareHost:
         self.fw.controller_learning(self.params.values["CMAC_LEARN"] == 1.0)
         self.boots += 1
         if self.send is not None:
-            self.link = VehicleLink(self.fw, self.params, self.send, self.apply_live)
+            self.link = VehicleLink(self.fw, self.params, self.send)
             self.link.tx_dropped = lambda: self.sci.messages_dropped
             if self.boots > 1:
                 self.link.statustext(mavlink.MAV_SEVERITY_WARNING, f"rebooted: {why}")
@@ -150,16 +150,6 @@ class FirmwareHost:
     def reboot(self, why: str) -> None:
         log.warning("%s: rebooting the firmware", why)
         self._start(why)
-
-    def apply_live(self, name: str, v: float) -> None:
-        fw = self.fw
-        if name in ("CMAC_ADAPT", "CMAC_NU"):
-            law = "emod" if self.params.values["CMAC_ADAPT"] == 1.0 else "alt"
-            fw.set_law(law, self.params.values["CMAC_NU"])
-        elif name == "CMAC_LEARN":
-            fw.controller_learning(v == 1.0)
-        else:
-            fw.flight.p = self.params.flight()
 
     def _on_tick(self, t_us: int) -> None:
         if self.link is None:

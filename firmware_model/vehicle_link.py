@@ -77,7 +77,7 @@ class VehicleLink:
         self.mav = ml.MAVLink(_Out(send), srcSystem=self.sysid, srcComponent=COMPID)
         self.rx = ml.MAVLink(None)
         self.rx.robust_parsing = True
-        self.apply_live = apply_live or (lambda name, v: None)
+        self.apply_live = apply_live or self._apply_live
         self.interval_us = {m: round(1e6 / hz) for m, hz in DEFAULT_HZ.items()}
         self.next_us = dict.fromkeys(DEFAULT_HZ, 0)
         self._param_queue: list[int] = []
@@ -93,6 +93,16 @@ class VehicleLink:
         self.refused_unsigned = 0  # messages refused for a missing or wrong signature (signing on)
         self._refused_said = 0
         self.set_key(params.signing_key())
+
+    def _apply_live(self, name: str, v: float) -> None:
+        """A parameter that acts at once: into the running firmware."""
+        fw, vals = self.fw, self.params.values
+        if name in ("CMAC_ADAPT", "CMAC_NU"):
+            fw.set_law("emod" if vals["CMAC_ADAPT"] == 1.0 else "alt", vals["CMAC_NU"])
+        elif name == "CMAC_LEARN":
+            fw.controller_learning(v == 1.0)
+        else:
+            fw.flight.p = self.params.flight()
 
     # ---- MAVLink 2 signing
     @property
@@ -428,8 +438,8 @@ class VehicleLink:
     def _position_target(self, m: Any) -> None:
         fl = self.fw.flight
         if m.coordinate_frame != ml.MAV_FRAME_LOCAL_NED:
-            self.statustext(ml.MAV_SEVERITY_WARNING, f"setpoint refused: frame {m.coordinate_frame}; "
-                                                     "only MAV_FRAME_LOCAL_NED (1)")
+            self.statustext(ml.MAV_SEVERITY_WARNING,
+                            f"setpoint refused: frame {m.coordinate_frame}, use LOCAL_NED (1)")
             return
         mask = m.type_mask
         heading = None if mask & YAW_IGNORED else ned.yaw_from_ned(m.yaw)

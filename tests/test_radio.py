@@ -119,3 +119,45 @@ def test_bad_settings_are_refused() -> None:
     for kw in ({"loss": 1.5}, {"loss": -0.1}, {"ber": 0.5}, {"retries": -1}, {"packet_max": 0}):
         with pytest.raises(ValueError):
             RadioParams(**kw)  # type: ignore[arg-type]
+
+
+def test_telemetry_beyond_the_link_is_dropped_at_the_sci_and_counted() -> None:
+    """Four streams at 500 Hz want ~85 kB/s of a 5.76 kB/s line: the SCI ring drops whole messages, counts
+    them, and what gets through is intact; SYS_STATUS tells the GCS."""
+    from autopilot.params import preset
+    from firmware_model.estimator import EstimatorParams
+    from firmware_model.firmware import FirmwareConfig
+    from firmware_model.params import Params
+    from firmware_model.process import FirmwareHost
+    from harness import Lockstep
+    from sim.runner import SimRunner
+    from sim.scenario import Scenario
+
+    out: list[bytes] = []
+    cfg = FirmwareConfig(controller=preset("mcu"), estimator=EstimatorParams(), autostart=False)
+    host = FirmwareHost(Params(None), cfg, out.append, RadioParams())
+
+    class _T:
+        def exchange(self, f):  # type: ignore[no-untyped-def]
+            return host.on_frame(f)
+
+        def post(self, f):  # type: ignore[no-untyped-def]
+            host.on_frame(f)
+
+        def flush(self) -> bool:
+            return True
+
+    scen = Scenario(start="ground")
+    run = SimRunner(scen.build(), Lockstep(_T()), 0.0)
+    gcs = ml.MAVLink(None, srcSystem=255, srcComponent=190)
+    for k in range(200 * 4):
+        if k == 10:
+            for mid in (30, 32, 27, 36):  # ATTITUDE, LOCAL_POSITION_NED, RAW_IMU, SERVO_OUTPUT_RAW
+                host.gcs_in(ml.MAVLink_command_long_message(1, 1, 511, 0, mid, 2000, 0, 0, 0, 0, 0).pack(gcs))
+        run.step()
+    rx = ml.MAVLink(None)
+    rx.robust_parsing = True
+    msgs = [m for m in rx.parse_buffer(b"".join(out)) or [] if m.get_type() != "BAD_DATA"]
+    assert host.sci.messages_dropped > 100 and rx.total_receive_errors == 0
+    status = [m for m in msgs if m.get_type() == "SYS_STATUS"]
+    assert status and status[-1].errors_count1 > 0

@@ -101,3 +101,41 @@ def test_parameter_list_and_an_unsupported_command() -> None:
         got = _cmd(link, out, 12345)
         assert [m.result for m in got if m.get_type() == "COMMAND_ACK"] == [ml.MAV_RESULT_UNSUPPORTED]
         assert len([m for m in got if m.get_type() == "STATUSTEXT"]) == (1 if k == 0 else 0)
+
+
+def test_mode_adaptation_law_learning_and_velocity_commands() -> None:
+    link, out = _link()
+    fw = link.fw
+    fw.flight.booted(0.0, 0.0, 0.0, 0.0)
+    assert fw.fx is not None and fw.fx.p.adapt == "alt"
+
+    def result(msgs: list[Any]) -> int:
+        return next(m.result for m in msgs if m.get_type() == "COMMAND_ACK")
+
+    # the project's commands: the law with its nu, then learning off; a bad law is refused
+    assert result(_cmd(link, out, ml.MAV_CMD_QS_SET_ADAPT, 1, 0.5)) == ml.MAV_RESULT_ACCEPTED
+    assert fw.fx.p.adapt == "emod" and fw.fx.p.nu == 0.5 and link.params.values["CMAC_ADAPT"] == 1
+    assert result(_cmd(link, out, ml.MAV_CMD_QS_SET_ADAPT, 7)) == ml.MAV_RESULT_DENIED
+    assert result(_cmd(link, out, ml.MAV_CMD_QS_SET_ADAPT, 0, float("inf"))) == ml.MAV_RESULT_DENIED
+    assert fw.fx.p.adapt == "emod"
+    assert result(_cmd(link, out, ml.MAV_CMD_QS_SET_LEARNING, 0)) == ml.MAV_RESULT_ACCEPTED
+    assert not fw.fx.learning_on
+    # DO_SET_MODE: land needs flight; hover (hold) with the law as the custom submode
+    assert result(_cmd(link, out, ml.MAV_CMD_DO_SET_MODE, 1, 5)) == ml.MAV_RESULT_DENIED
+    assert result(_cmd(link, out, ml.MAV_CMD_DO_SET_MODE, 0, 4)) == ml.MAV_RESULT_DENIED  # no custom flag
+    fw.flight.arm(True)
+    fw.flight.takeoff(1.0, 0.0)
+    for _ in range(150):
+        fw.flight.tick(0.0, 0.0, fw.flight.sp[2], 0.0)
+    assert fw.flight.name == "hover"
+    assert result(_cmd(link, out, ml.MAV_CMD_DO_SET_MODE, 1, 4, 0)) == ml.MAV_RESULT_ACCEPTED
+    assert fw.fx.p.adapt == "alt"
+    # a velocity setpoint in NED: 0.5 m/s east is -Y0 in the paper's frame
+    link.receive(ml.MAVLink_set_position_target_local_ned_message(
+        0, 1, 1, ml.MAV_FRAME_LOCAL_NED, 0x0DC7, 0, 0, 0, 0.0, 0.5, 0.0, 0, 0, 0, 0, 0).pack(G))
+    assert fw.flight.vel == (0.0, -0.5, -0.0)
+    link.receive(ml.MAVLink_set_position_target_local_ned_message(
+        0, 1, 1, ml.MAV_FRAME_BODY_NED, 0x0DF8, 1, 0, -1, 0, 0, 0, 0, 0, 0, 0, 0).pack(G))
+    assert any("use LOCAL_NED" in m.text for m in _msgs(out) if m.get_type() == "STATUSTEXT")
+    assert result(_cmd(link, out, ml.MAV_CMD_DO_SET_MODE, 1, 5)) == ml.MAV_RESULT_ACCEPTED
+    assert fw.flight.name == "land"
