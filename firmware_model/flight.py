@@ -91,9 +91,13 @@ class Flight:
                 self._say(f"takeoff complete: holding {self.target_z:.2f} m")
         elif self.state == HOVER and self.vel is not None:
             vx, vy, vz_sp = self.vel
-            self.sp[0] += vx * self.dt
-            self.sp[1] += vy * self.dt
-            self.sp[2] = min(self.p.max_alt_m, max(0.0, self.sp[2] + vz_sp * self.dt))
+            nx, ny = self.sp[0] + vx * self.dt, self.sp[1] + vy * self.dt
+            if math.hypot(nx - self.home[0], ny - self.home[1]) > self.p.max_dist_m:
+                self.vel = None  # the fence: stop there
+                self._say(f"velocity stopped at the {self.p.max_dist_m:g} m fence")
+            else:
+                self.sp[0], self.sp[1] = nx, ny
+                self.sp[2] = min(self.p.max_alt_m, max(0.1, self.sp[2] + vz_sp * self.dt))
         elif self.state == LAND:
             self.sp[2] = max(-0.5, self.sp[2] - self.p.descend_mps * self.dt)
             if z < self.p.touchdown_alt_m and abs(vz) < 0.1:

@@ -98,9 +98,11 @@ class FirmwareHost:
         self.boots = 0
         self.rx: list[bytes] = []
         # with the radio: telemetry through the SCI's TX ring into the AC4490 and over the air
-        self.radio = Ac4490(radio) if radio is not None and send is not None else None
+        self.radio_params = radio if send is not None else None
+        self.radio: Ac4490 | None = None
         self.sci = Sci()
-        self.send = self._sci_send if self.radio is not None else send
+        self.t_us = 0  # the latest frame's time: the SCI and radio run on it
+        self.send = self._sci_send if self.radio_params is not None else send
         self.fw: Firmware
         self.link: VehicleLink | None = None
         self._start("boot")
@@ -113,6 +115,10 @@ class FirmwareHost:
     def _start(self, why: str) -> None:
         if self.boots == 0:
             warm_up(self._config())
+        # a power cycle: the SCI and the radios start again, with the sim's clock
+        self.sci = Sci()
+        self.radio = Ac4490(self.radio_params) if self.radio_params is not None else None
+        self.t_us = 0
         self.fw = Firmware(self._config())
         self.fw.controller_learning(self.params.values["CMAC_LEARN"] == 1.0)
         self.boots += 1
@@ -124,12 +130,12 @@ class FirmwareHost:
         self.fw.on_tick = self._on_tick
 
     def _sci_send(self, msg: bytes) -> None:
-        self.sci.send(msg, max(self.fw.now_us, 0))  # dropped whole (and counted) if the ring is full
+        self.sci.send(msg, self.t_us)  # dropped whole (and counted) if the ring is full
 
     def gcs_in(self, data: bytes) -> None:
         """Bytes from the GCS: over the air with the radio, else straight into the SCI's receive buffer."""
         if self.radio is not None:
-            self.radio.from_gcs(data, max(self.fw.now_us, 0) / 1e6)
+            self.radio.from_gcs(data, self.t_us / 1e6)
         else:
             self.rx.append(data)
 
@@ -137,7 +143,7 @@ class FirmwareHost:
         """After every frame: the SCI's line into the vehicle radio, the air, what the radios deliver."""
         if self.radio is None or self.gcs_send is None:
             return
-        t_us = max(self.fw.now_us, 0)
+        t_us = self.t_us
         out = self.sci.drain(t_us)
         if out:
             self.radio.from_vehicle(out, t_us / 1e6)
@@ -164,11 +170,13 @@ class FirmwareHost:
         self.link.tick(t_us)
 
     def on_frame(self, frame: SensorFrame) -> ActuatorFrame:
+        self.t_us = max(self.t_us, frame.time_us)
         try:
             ans = self.fw.on_frame(frame)
         except Exception as e:  # a firmware fault must not take the process down: reboot, as a watchdog would
             log.exception("firmware fault at %d us", frame.time_us)
             self.reboot(f"fault ({type(e).__name__}: {e})")
+            self.t_us = frame.time_us
             ans = self.fw.on_frame(frame)
         self.pump()
         return ans

@@ -116,7 +116,11 @@ class VehicleLink:
             m.signing.sign_outgoing = key is not None
         # the spec's timestamp: 10 us units since 2015-01-01, from the host's clock (it must only increase,
         # across restarts too; MAVLink counts on it, not on sim time)
-        self.mav.signing.timestamp = max(self.mav.signing.timestamp, int((time.time() - 1420070400) * 1e5))
+        now = int((time.time() - 1420070400) * 1e5)
+        self.mav.signing.timestamp = max(self.mav.signing.timestamp, now)
+        # incoming: a stream the link has not seen may be at most a minute old (pymavlink's rule, against
+        # replays, measured from this clock)
+        self.rx.signing.timestamp = max(self.rx.signing.timestamp, now)
         # unsigned, still accepted: heartbeats and the local radio's RADIO_STATUS, as ArduPilot does
         self.rx.signing.allow_unsigned_callback = lambda mav, msgid: msgid in (
             ml.MAVLINK_MSG_ID_HEARTBEAT, ml.MAVLINK_MSG_ID_RADIO_STATUS)
@@ -256,9 +260,11 @@ class VehicleLink:
             self.rx_messages += 1
             try:
                 self._handle(m)
-            except Exception:  # one bad message must not take the link down
+            except Exception as e:  # one bad message must not take the link down
                 log.exception("handling %s", m.get_type())
-                self.statustext(ml.MAV_SEVERITY_ERROR, f"internal error handling {m.get_type()}")
+                if m.get_type() in ("COMMAND_LONG", "COMMAND_INT"):
+                    self._send(ml.MAVLink_command_ack_message(m.command, ml.MAV_RESULT_FAILED, 0, 0, 0, 0))
+                self.statustext(ml.MAV_SEVERITY_ERROR, f"{m.get_type()} failed: {type(e).__name__}")
 
     def _for_us(self, m: Any) -> bool:
         return m.target_system in (0, self.sysid) and getattr(m, "target_component", 0) in (0, COMPID)
@@ -351,8 +357,8 @@ class VehicleLink:
         else:
             return Answer(DENIED, f"set mode {custom:g}: only hover (4) and land (5) can be selected; "
                                   "takeoff, arm and disarm are commands")
-        if ans.result == ACCEPTED and sub in (0.0, 1.0):  # the custom submode: the adaptation law
-            self._set_adapt(sub, float("nan"))
+        if ans.result == ACCEPTED and sub in (1.0, 2.0):  # custom submode: 0 keeps the law, 1 alt, 2 e-mod
+            self._set_adapt(sub - 1.0, float("nan"))
         return ans
 
     def _set_adapt(self, law: float, nu: float) -> Answer:

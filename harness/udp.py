@@ -178,9 +178,14 @@ class UdpSimEnd(_Endpoint):
                 if m is None:
                     continue
                 if addr is not None and addr != self.fw_addr:
+                    fw_hello = not isinstance(m, tuple) and m.get_type() == "HEARTBEAT" and \
+                        (m.get_srcSystem(), m.get_srcComponent()) == (FW_SYSID, FW_COMPID)
+                    if not (fw_hello or (isinstance(m, tuple) and m[0] == ACTUATORS.id)):
+                        self.stats.bad += 1  # not the firmware: a stray sender does not take the frames
+                        continue
                     log.info("firmware at %s:%d", addr[0], addr[1])
                     self.fw_addr = addr
-                    if not isinstance(m, tuple) and m.get_type() == "HEARTBEAT":
+                    if fw_hello:
                         break  # send the outstanding frames there now
                 if not isinstance(m, tuple) or m[0] != ACTUATORS.id:
                     continue
@@ -245,6 +250,7 @@ class UdpFirmwareEnd(_Endpoint):
         self._last_time = -1
         self._answer: bytes | None = None
         self._answers: dict[int, bytes] = {}  # the last ANSWER_CACHE answers, for resent frames
+        self._latest: ActuatorFrame | None = None
 
     def hello(self) -> None:
         hb = mavlink.MAVLink_heartbeat_message(mavlink.MAV_TYPE_QUADROTOR, mavlink.MAV_AUTOPILOT_GENERIC,
@@ -273,6 +279,7 @@ class UdpFirmwareEnd(_Endpoint):
             self.fw_boot = (self.fw_boot + 1) & 0xFFFF
             self._last_seq, self._last_time, self._answer = 0, -1, None
             self._answers.clear()
+            self._latest = None
             self.on_restart(restarted)
         self._sim_boot = sim_boot
         if seq <= self._last_seq:
@@ -280,8 +287,13 @@ class UdpFirmwareEnd(_Endpoint):
             if cached is not None:
                 self.stats.duplicates += 1
                 self._send(cached, self.sim_addr)  # a resend: the same answer, the firmware not run twice
-            else:
+            elif self._latest is not None:
+                # older than anything this end has run (it started after the sim did): the sim still
+                # waits for it, so it gets the outputs as they are, without running the firmware
+                a = self._latest
                 self.stats.stale += 1
+                self._send(self.framer.actuators(t, a.apply_us, a.hold_us, seq, a.clock_hz, a.duty, a.period,
+                                                 self.fw_boot), self.sim_addr)
             return False
         if seq != self._last_seq + 1 and self._last_seq:
             self.stats.stale += 1  # a frame before it was lost: it comes again, then this one
@@ -289,6 +301,7 @@ class UdpFirmwareEnd(_Endpoint):
         x, y, z = ned.from_ned(f[19], f[20], f[21])
         frame = SensorFrame(seq, t, f[3:19], int(f[2]), (x, y, z, ned.yaw_from_ned(f[22])))
         ans = self.on_frame(frame)
+        self._latest = ans
         self._answer = self.framer.actuators(ans.time_us, ans.apply_us, ans.hold_us, ans.seq, ans.clock_hz,
                                              ans.duty, ans.period, self.fw_boot)
         self._answers[seq] = self._answer

@@ -84,9 +84,10 @@ class Bench:
     def _text(self, severity: int, text: str) -> None:
         self._send(ml.MAVLink_statustext_message(severity, text.encode("ascii", "replace")[:50], 0, 0))
 
-    def tick(self, t: float, wall: float) -> None:
-        """Every frame: the wind's velocity into the plant; once a wall second, the status."""
-        self.now = t
+    def tick(self, t: float, wall: float, flight_t: float | None = None) -> None:
+        """Every frame: the wind's velocity into the plant; once a wall second, the status. `flight_t`
+        (time since the release) stamps the environment changes, as the trace is stamped."""
+        self.now = t if flight_t is None else flight_t
         self.vehicle.set_air(self.wind.velocity(t), self.wind.drag)
         if wall >= self._next_hb:
             self._next_hb = wall + 1.0
@@ -105,7 +106,8 @@ class Bench:
             msgs = []
         for m in msgs:
             t = m.get_type()
-            if t == "COMMAND_LONG" and m.target_system in (0, SYSID) and m.target_component in (0, COMPID):
+            if t in ("COMMAND_LONG", "COMMAND_INT") and m.target_system in (0, SYSID) \
+                    and m.target_component in (0, COMPID):
                 res, text = self._command(m)
                 self._send(ml.MAVLink_command_ack_message(m.command, res, 0, 0, 0, 0))
                 if text:
@@ -163,7 +165,10 @@ class Bench:
 
     def _command(self, m: Any) -> tuple[int, str]:
         c = m.command
-        p = (m.param1, m.param2, m.param3, m.param4, m.param5, m.param6)
+        if m.get_type() == "COMMAND_INT":  # x and y are integers there: as numbers they mean the same
+            p = (m.param1, m.param2, m.param3, m.param4, float(m.x), float(m.y))
+        else:
+            p = (m.param1, m.param2, m.param3, m.param4, m.param5, m.param6)
         new = dict(self.values)
         if c == ml.MAV_CMD_QS_SIM_DISTURBANCE:
             checks = [("enable", p[0], 0, 1), ("D1", p[1], -20, 20), ("D2", p[2], -20, 20),

@@ -91,7 +91,7 @@ class _Pacer:
         if self.speed > 0:
             ahead = (sim_s - self.sim0) / self.speed - (now - self.wall0)
             if ahead > 0:
-                time.sleep(ahead)
+                time.sleep(min(ahead, 0.1))  # short: signals and the bench are served in between
                 now = time.monotonic()
         w, s = self._mark
         if now - w >= 1.0:
@@ -155,10 +155,12 @@ def main(argv: Sequence[str] | None = None) -> int:
                 data = bconn.recv()
                 if data:
                     bench.receive(bytes(data) if not isinstance(data, str) else data.encode("latin-1"))
-            bench.tick(runner.time_us / 1e6, time.monotonic())
+            bench.tick(runner.time_us / 1e6, time.monotonic(), max(0.0, runner.time_us / 1e6 - scen.hold_s))
         except Exception:  # the bench must never stop the flight
             log.exception("bench link")
-        pacer.speed = bench.speed
+        if bench.speed != pacer.speed:  # SIM_SPEED in flight: pace from here at the new speed
+            pacer.speed = bench.speed
+            pacer.start(runner.time_us / 1e6)
         ans = runner.step()
         if ans is None:
             break

@@ -46,7 +46,8 @@ def test_parameters_survive_a_firmware_restart(tmp_path: Path) -> None:
 
 
 def test_a_restarted_sim_reboots_the_firmware_which_says_so(tmp_path: Path) -> None:
-    with _system(tmp_path, "--radio", "ideal") as (procs, gcs, _):
+    """Through the radio model (its SCI and radios restart with the firmware, on the new sim clock)."""
+    with _system(tmp_path) as (procs, gcs, _):
         assert gcs.wait_mode(DISARMED, 30)
         sim_cmd = ["sim.process", "--harness-port", procs["fw"].p.args[4], "--bench", "none", "--speed", "5"]
         procs["sim"].stop()
@@ -57,6 +58,8 @@ def test_a_restarted_sim_reboots_the_firmware_which_says_so(tmp_path: Path) -> N
             if any("rebooted" in t for t in gcs.texts[end:]):
                 break
         assert any("rebooted" in t and "sim" in t for t in gcs.texts[end:]), gcs.texts
+        assert gcs.wait_mode(DISARMED, 30)  # calibrated again, and the link alive
+        assert procs["fw"].p.poll() is None
 
 
 def test_commands_get_through_a_lossy_radio_and_the_loss_shows(tmp_path: Path) -> None:

@@ -54,6 +54,10 @@ def test_refusals_say_why() -> None:
     assert f.velocity(0.5, 0.0, 0.0).result == ACCEPTED
     f.tick(1.0, -0.5, 1.5, 0.0)
     assert f.sp[0] == pytest.approx(1.0 + 0.5 * 0.02)
+    # a velocity setpoint stops at the fence, it does not fly on
+    for _ in range(50 * 60):
+        f.tick(0.0, 0.0, 1.5, 0.0)
+    assert f.vel is None and f.sp[0] <= 20.0 and any("fence" in e for e in f.events)
     assert f.land().result == ACCEPTED and f.state == LAND
     for _ in range(100):
         f.tick(1.0, -0.5, 0.0, 0.0)  # on the ground, still

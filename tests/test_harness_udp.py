@@ -170,3 +170,38 @@ def test_the_fast_codec_is_pymavlink_s_wire_format() -> None:
     bad = bytearray(mine)
     bad[12] ^= 1
     assert parse(bytes(bad)) is None  # CRC
+
+
+def test_a_firmware_end_that_starts_mid_run_answers_the_frames_before_its_first() -> None:
+    """Frames 101-103 in flight, 101 lost: the fresh end runs 102 first; 101's resend must still get an
+    answer (the outputs as they are), or the sim would wait for it forever."""
+    runs: list[int] = []
+
+    def on_frame(f: SensorFrame) -> ActuatorFrame:
+        runs.append(f.seq)
+        return ActuatorFrame(f.seq, f.time_us, (5000,) * 4, (12500,) * 4, (5e6,) * 4, f.time_us,
+                             f.time_us + 20000)
+
+    sim = UdpSimEnd(port=0, sim_boot=9)
+    fw = UdpFirmwareEnd(on_frame, port=sim.address[1])
+    stop = threading.Event()
+
+    def serve() -> None:
+        while not stop.is_set():
+            fw.poll(0.02)
+
+    th = threading.Thread(target=serve, daemon=True)
+    th.start()
+    try:
+        fw.hello()
+        sim.fw_addr = fw.sock.getsockname()
+        sim._outstanding[101] = sim._encode(_frame(101, 500000))  # posted, its datagram lost
+        sim.post(_frame(102, 505000))
+        ans = sim.exchange(_frame(103, 510000))
+        assert ans is not None and ans.seq == 103 and not sim._outstanding
+        assert runs == [102, 103] and fw.stats.stale >= 1
+    finally:
+        stop.set()
+        th.join(timeout=5)
+        fw.close()
+        sim.close()

@@ -4,6 +4,7 @@ signed and unsigned or wrongly signed commands are refused and counted."""
 from __future__ import annotations
 
 import hashlib
+import time
 from pathlib import Path
 from typing import Any
 
@@ -42,7 +43,8 @@ def _gcs(key: bytes | None) -> ml.MAVLink:
     if key is not None:
         g.signing.secret_key = key
         g.signing.sign_outgoing = True
-        _TS[0] += 1000  # signing timestamps only go forward (a GCS takes them from its clock)
+        # signing timestamps only go forward, and a GCS takes them from its clock
+        _TS[0] = max(_TS[0] + 1000, int((time.time() - 1420070400) * 1e5))
         g.signing.timestamp = _TS[0]
     return g
 
@@ -97,3 +99,14 @@ def test_a_passphrase_signs_the_process_link(tmp_path: Path) -> None:
             assert gcs.command(ml.MAV_CMD_COMPONENT_ARM_DISARM, 1)[0] == ml.MAV_RESULT_ACCEPTED
         finally:
             gcs.close()
+
+
+def test_an_old_signed_message_is_refused_as_a_replay(tmp_path: Path) -> None:
+    link, _ = _link(tmp_path)
+    link.set_key(KEY)
+    old = ml.MAVLink(None, srcSystem=255, srcComponent=190)
+    old.signing.secret_key = KEY
+    old.signing.sign_outgoing = True
+    old.signing.timestamp = int((time.time() - 30 * 86400 - 1420070400) * 1e5)  # signed a month ago
+    link.receive(ml.MAVLink_setup_signing_message(1, 1, bytes(32), 0).pack(old))
+    assert link.signing and link.refused_unsigned == 1

@@ -129,7 +129,9 @@ def test_mode_adaptation_law_learning_and_velocity_commands() -> None:
         fw.flight.tick(0.0, 0.0, fw.flight.sp[2], 0.0)
     assert fw.flight.name == "hover"
     assert result(_cmd(link, out, ml.MAV_CMD_DO_SET_MODE, 1, 4, 0)) == ml.MAV_RESULT_ACCEPTED
-    assert fw.fx.p.adapt == "alt"
+    assert fw.fx.p.adapt == "emod"  # submode 0, what ground stations send: the law stays
+    assert result(_cmd(link, out, ml.MAV_CMD_DO_SET_MODE, 1, 4, 1)) == ml.MAV_RESULT_ACCEPTED
+    assert fw.fx.p.adapt == "alt"  # submode 1: alternate weights (2: e-modification)
     # a velocity setpoint in NED: 0.5 m/s east is -Y0 in the paper's frame
     link.receive(ml.MAVLink_set_position_target_local_ned_message(
         0, 1, 1, ml.MAV_FRAME_LOCAL_NED, 0x0DC7, 0, 0, 0, 0.0, 0.5, 0.0, 0, 0, 0, 0, 0).pack(G))
@@ -139,3 +141,14 @@ def test_mode_adaptation_law_learning_and_velocity_commands() -> None:
     assert any("use LOCAL_NED" in m.text for m in _msgs(out) if m.get_type() == "STATUSTEXT")
     assert result(_cmd(link, out, ml.MAV_CMD_DO_SET_MODE, 1, 5)) == ml.MAV_RESULT_ACCEPTED
     assert fw.flight.name == "land"
+
+
+def test_a_command_that_fails_inside_gets_failed_not_silence(monkeypatch: Any) -> None:
+    link, out = _link()
+
+    def broken(name: str, v: float) -> float:
+        raise OSError("EEPROM image not writable")
+
+    monkeypatch.setattr(link.params, "set", broken)
+    got = _cmd(link, out, ml.MAV_CMD_QS_SET_LEARNING, 0)
+    assert [m.result for m in got if m.get_type() == "COMMAND_ACK"] == [ml.MAV_RESULT_FAILED]

@@ -73,6 +73,12 @@ def test_bench_commands_are_acked_and_bad_values_denied_with_the_limit() -> None
     assert b.vehicle._prm[6] == pytest.approx(b.vehicle.params.m + 0.2)
     assert _send(b, out, ml.MAV_CMD_QS_SIM_PAYLOAD, -1.0)[0].result == ml.MAV_RESULT_DENIED
     assert _send(b, out, 12345)[0].result == ml.MAV_RESULT_UNSUPPORTED
+    g = ml.MAVLink(None, srcSystem=255, srcComponent=190)
+    b.receive(ml.MAVLink_command_int_message(1, 25, 0, ml.MAV_CMD_QS_SIM_PAYLOAD, 0, 0, 0.1, 0, 0, 0, 0, 0,
+                                             0).pack(g))
+    acks = [m for m in ml.MAVLink(None).parse_buffer(b"".join(out)) or [] if m.get_type() == "COMMAND_ACK"]
+    out.clear()
+    assert acks and acks[0].result == ml.MAV_RESULT_ACCEPTED  # COMMAND_INT too
     # the same through the parameters, ArduPilot's names
     g = ml.MAVLink(None, srcSystem=255, srcComponent=190)
     b.receive(ml.MAVLink_param_set_message(1, 25, b"SIM_WIND_SPD", 2.5, ml.MAV_PARAM_TYPE_REAL32).pack(g))
