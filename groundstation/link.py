@@ -1,0 +1,173 @@
+"""The ground station's two MAVLink links: the vehicle (the firmware) and the sim's bench.
+
+A link owns a mavutil connection on the project's dialect and keeps what a person needs to see: the last
+HEARTBEAT and its flight state, the last of every message, the STATUSTEXTs (MAVLink 2 chunks joined),
+RADIO_STATUS, and whether the link is alive. `command` sends COMMAND_LONG and returns the COMMAND_ACK's
+result with the vehicle's reasons; `params`, `get_param` and `set_param` speak the parameter protocol.
+Nothing here prints: the shell decides what to say.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Any
+
+from pymavlink import mavutil
+
+from mavdialect import mavlink as ml
+from mavdialect import use
+
+GCS_SYSID, GCS_COMPID = 255, 190  # MAV_COMP_ID_MISSIONPLANNER, as design.md fixes
+RESULT_NAMES = {v: e.name.replace("MAV_RESULT_", "") for v, e in ml.enums["MAV_RESULT"].items()}
+STATE_NAMES = ("boot", "disarmed", "armed", "takeoff", "hover", "land")
+
+
+@dataclass
+class Reply:
+    """A command's outcome: the ACK's result (None: no answer) and what the vehicle said with it."""
+
+    command: int
+    result: int | None
+    texts: list[str] = field(default_factory=list)
+
+    @property
+    def ok(self) -> bool:
+        return bool(self.result == ml.MAV_RESULT_ACCEPTED)
+
+    def describe(self) -> str:
+        name = ml.enums["MAV_CMD"][self.command].name if self.command in ml.enums["MAV_CMD"] else str(
+            self.command)
+        if self.result is None:
+            return f"{name}: no answer"
+        why = f" ({'; '.join(self.texts)})" if self.texts and not self.ok else ""
+        return f"{name}: {RESULT_NAMES.get(self.result, str(self.result))}{why}"
+
+
+class Link:
+    """One MAVLink link of the ground station to a target system and component."""
+
+    def __init__(self, url: str, target: tuple[int, int], lost_after_s: float = 3.0, **kw: Any) -> None:
+        use()
+        self.url = url
+        self.c = mavutil.mavlink_connection(url, source_system=GCS_SYSID, source_component=GCS_COMPID, **kw)
+        self.target = target
+        self.lost_after_s = lost_after_s
+        self.last: dict[str, Any] = {}
+        self.texts: list[str] = []
+        self.heard_at: float | None = None  # wall time of the target's last HEARTBEAT
+        self.on_message: Callable[[Any], None] = lambda m: None  # the log recorder hooks in here
+        self._chunks: dict[int, str] = {}
+        self._ping_at = 0.0
+
+    def close(self) -> None:
+        self.c.close()
+
+    # ---- what came in
+    @property
+    def alive(self) -> bool:
+        return self.heard_at is not None and time.monotonic() - self.heard_at < self.lost_after_s
+
+    @property
+    def state(self) -> str:
+        hb = self.last.get("HEARTBEAT")
+        if hb is None:
+            return "unknown"
+        return STATE_NAMES[hb.custom_mode] if 0 <= hb.custom_mode < len(STATE_NAMES) else str(hb.custom_mode)
+
+    def _note(self, m: Any) -> None:
+        t = m.get_type()
+        src = (m.get_srcSystem(), m.get_srcComponent())
+        if t == "HEARTBEAT" and src == self.target:
+            self.heard_at = time.monotonic()
+        if t != "HEARTBEAT" or src == self.target:
+            self.last[t] = m
+        if t == "STATUSTEXT":
+            if not m.id:
+                self.texts.append(m.text)
+            else:  # MAVLink 2 chunks, joined by id; the last one is short
+                part = self._chunks.get(m.id, "") + m.text
+                if len(m.text) < 50:
+                    self._chunks.pop(m.id, None)
+                    self.texts.append(part)
+                else:
+                    self._chunks[m.id] = part
+        self.on_message(m)
+
+    def pump(self, timeout: float = 0.0, want: str | list[str] | None = None) -> Any:
+        """Read what has come (waiting up to `timeout` s for a message of type `want`); return it or None."""
+        wanted = [want] if isinstance(want, str) else want
+        end = time.monotonic() + timeout
+        while True:
+            left = end - time.monotonic()
+            m = self.c.recv_match(blocking=left > 0, timeout=max(0.0, min(0.2, left)))
+            if m is not None and m.get_type() != "BAD_DATA":
+                self._note(m)
+                if wanted is not None and m.get_type() in wanted:
+                    return m
+                continue
+            if left <= 0:
+                return None
+            now = time.monotonic()
+            if now - self._ping_at > 1.0:  # a GCS heartbeat once a second: udpin peers learn of us
+                self.ping()
+
+    def ping(self) -> None:
+        self._ping_at = time.monotonic()
+        self.c.mav.heartbeat_send(ml.MAV_TYPE_GCS, ml.MAV_AUTOPILOT_INVALID, 0, 0, ml.MAV_STATE_ACTIVE)
+
+    # ---- what goes out
+    def command(self, cmd: int, *params: float, timeout: float = 5.0, retries: int = 2) -> Reply:
+        """COMMAND_LONG, resent (confirmation counting up) until its COMMAND_ACK or the last retry."""
+        p = [float(v) for v in params] + [0.0] * (7 - len(params))
+        n0 = len(self.texts)
+        for attempt in range(retries + 1):
+            self.c.mav.command_long_send(self.target[0], self.target[1], cmd, attempt, *p)
+            end = time.monotonic() + timeout / (retries + 1)
+            while time.monotonic() < end:
+                m = self.pump(end - time.monotonic(), "COMMAND_ACK")
+                if m is not None and m.command == cmd:
+                    self.pump(0.3, "STATUSTEXT")  # a refusal's reason follows its ACK
+                    return Reply(cmd, m.result, self.texts[n0:])
+        return Reply(cmd, None, self.texts[n0:])
+
+    def params(self, timeout: float = 20.0) -> dict[str, float]:
+        """Every parameter (PARAM_REQUEST_LIST; the missing ones asked for by index)."""
+        self.c.mav.param_request_list_send(*self.target)
+        got: dict[int, tuple[str, float]] = {}
+        count = None
+        end = time.monotonic() + timeout
+        asked_missing = False
+        while time.monotonic() < end and (count is None or len(got) < count):
+            m = self.pump(min(1.0, end - time.monotonic()), "PARAM_VALUE")
+            if m is not None:
+                got[m.param_index] = (m.param_id, float(m.param_value))
+                count = m.param_count
+            elif count is not None and not asked_missing:  # a gap: the link lost some
+                for i in set(range(count)) - set(got):
+                    self.c.mav.param_request_read_send(self.target[0], self.target[1], b"", i)
+                asked_missing = True
+        return dict(got[i] for i in sorted(got))
+
+    def get_param(self, name: str, timeout: float = 5.0) -> float | None:
+        self.c.mav.param_request_read_send(self.target[0], self.target[1], name.encode(), -1)
+        end = time.monotonic() + timeout
+        while time.monotonic() < end:
+            m = self.pump(end - time.monotonic(), "PARAM_VALUE")
+            if m is not None and m.param_id == name:
+                return float(m.param_value)
+        return None
+
+    def set_param(self, name: str, value: float, timeout: float = 5.0) -> tuple[float | None, list[str]]:
+        """PARAM_SET; the value that stands (the vehicle's PARAM_VALUE) and what it said."""
+        n0 = len(self.texts)
+        self.c.mav.param_set_send(self.target[0], self.target[1], name.encode(), value,
+                                  ml.MAV_PARAM_TYPE_REAL32)
+        end = time.monotonic() + timeout
+        while time.monotonic() < end:
+            m = self.pump(end - time.monotonic(), "PARAM_VALUE")
+            if m is not None and m.param_id == name:
+                self.pump(0.2, "STATUSTEXT")
+                return float(m.param_value), self.texts[n0:]
+        return None, self.texts[n0:]
