@@ -13,7 +13,6 @@ import argparse
 import hashlib
 import logging
 import select
-import signal
 import sys
 from collections.abc import Callable, Sequence
 from dataclasses import replace
@@ -30,7 +29,16 @@ from firmware_model.radio import Ac4490, RadioParams
 from firmware_model.sci import Sci
 from firmware_model.vehicle_link import VehicleLink
 from harness.frames import ActuatorFrame, SensorFrame
-from harness.options import HARNESS_PORT, VEHICLE_PORT, fraction, instance, nonneg, port
+from harness.options import (
+    HARNESS_PORT,
+    VEHICLE_PORT,
+    fraction,
+    instance,
+    nonneg,
+    port,
+    setup_logging,
+    stop_on_signals,
+)
 from harness.udp import UdpFirmwareEnd
 from mavdialect import mavlink, use
 
@@ -184,8 +192,7 @@ class FirmwareHost:
 
 def main(argv: Sequence[str] | None = None) -> int:
     a = build_parser().parse_args(argv)
-    logging.basicConfig(level=a.log_level, format="%(asctime)s quadsitl-fw %(levelname)s %(message)s",
-                        stream=sys.stderr)
+    setup_logging("quadsitl-fw", a.log_level)
     eeprom = a.eeprom or Path("eeprom.bin" if a.instance == 0 else f"eeprom-{a.instance}.bin")
     try:
         params = Params(eeprom, _overrides(a))
@@ -215,17 +222,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     sport = a.sim_port if a.sim_port is not None else port(HARNESS_PORT, a.instance)
     end = UdpFirmwareEnd(host.on_frame, "127.0.0.1", sport, loss=a.harness_loss, seed=a.seed + 202)
     end.on_restart = host.reboot
-    stopping = [False]
-
-    def on_signal(signum: int, _frame: Any) -> None:
-        stopping[0] = True
-
-    signal.signal(signal.SIGINT, on_signal)
-    signal.signal(signal.SIGTERM, on_signal)
+    stopping = stop_on_signals()
     print(f"quadsitl-fw: lockstep client of udp 127.0.0.1:{sport}; vehicle link {url} "
           f"({'AC4490 radio model' if host.radio else 'no radio model'}); EEPROM {eeprom}", flush=True)
     fds: list[Any] = [end.sock] + ([conn.fd] if conn is not None and conn.fd is not None else [])
-    while not stopping[0]:
+    while not stopping.is_set():
         r, _, _ = select.select(fds, [], [], 0.2)
         if conn is not None and conn.fd in r:
             try:

@@ -1,4 +1,4 @@
-"""What every process's command line shares: the instance's ports and the number checks.
+"""What every process shares: the instance's ports, the number checks, the stop signals and the log format.
 
 Instance N shifts every port by 10 N, as ArduPilot SITL does (design.md).
 """
@@ -6,7 +6,11 @@ Instance N shifts every port by 10 N, as ArduPilot SITL does (design.md).
 from __future__ import annotations
 
 import argparse
+import logging
 import math
+import signal
+import sys
+import threading
 
 HARNESS_PORT = 9002  # sim's lockstep server
 VEHICLE_PORT = 14550  # the GCS listens; the firmware sends there
@@ -59,3 +63,20 @@ def instance(text: str) -> int:
     if not 0 <= n <= 100:
         raise argparse.ArgumentTypeError(f"instance must be 0..100, got {text!r}")
     return n
+
+
+def stop_on_signals() -> threading.Event:
+    """An event set by SIGINT or SIGTERM: every process stops cleanly on either."""
+    stop = threading.Event()
+
+    def on_signal(signum: int, _frame: object) -> None:
+        stop.set()
+
+    signal.signal(signal.SIGINT, on_signal)
+    signal.signal(signal.SIGTERM, on_signal)
+    return stop
+
+
+def setup_logging(prog: str, level: str) -> None:
+    logging.basicConfig(level=level, format=f"%(asctime)s {prog} %(levelname)s %(message)s",
+                        stream=sys.stderr)

@@ -15,9 +15,18 @@ import sys
 import threading
 import time
 from collections.abc import Sequence
-from typing import IO, Any
+from typing import IO
 
-from harness.options import BENCH_PORT, HARNESS_PORT, VEHICLE_PORT, fraction, instance, nonneg, port
+from harness.options import (
+    BENCH_PORT,
+    HARNESS_PORT,
+    VEHICLE_PORT,
+    fraction,
+    instance,
+    nonneg,
+    port,
+    stop_on_signals,
+)
 
 
 def add_arguments(ap: argparse.ArgumentParser) -> None:
@@ -51,13 +60,7 @@ def main(a: argparse.Namespace) -> int:
           f"there), sim bench udpout:127.0.0.1:{port(BENCH_PORT, n)}, harness udp 127.0.0.1:"
           f"{port(HARNESS_PORT, n)}; Ctrl-C stops all", flush=True)
     procs: dict[str, subprocess.Popen[str]] = {}
-    stop = threading.Event()
-
-    def on_signal(signum: int, _frame: Any) -> None:
-        stop.set()
-
-    signal.signal(signal.SIGINT, on_signal)
-    signal.signal(signal.SIGTERM, on_signal)
+    stop = stop_on_signals()
     for name, cmd in (("sim", sim_cmd), ("fw", fw_cmd)):
         p = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, bufsize=1)
         procs[name] = p

@@ -12,18 +12,27 @@ import argparse
 import json
 import logging
 import math
-import signal
 import sys
 import time
 from collections.abc import Sequence
 from pathlib import Path
-from typing import Any
 
 import numpy as np
 from pymavlink import mavutil
 
 from harness.lockstep import Lockstep
-from harness.options import BENCH_PORT, HARNESS_PORT, finite, fraction, instance, nonneg, port, positive
+from harness.options import (
+    BENCH_PORT,
+    HARNESS_PORT,
+    finite,
+    fraction,
+    instance,
+    nonneg,
+    port,
+    positive,
+    setup_logging,
+    stop_on_signals,
+)
 from harness.udp import UdpSimEnd
 from mavdialect import use
 from sim.bench import Bench
@@ -101,8 +110,7 @@ class _Pacer:
 
 def main(argv: Sequence[str] | None = None) -> int:
     a = build_parser().parse_args(argv)
-    logging.basicConfig(level=a.log_level, format="%(asctime)s quadsitl-sim %(levelname)s %(message)s",
-                        stream=sys.stderr)
+    setup_logging("quadsitl-sim", a.log_level)
     dist = Disturbance("paper" if a.wind == "paper" else "none", a.D1, a.D2, a.omega)
     scen = Scenario(disturbance=dist, sensors=a.sensors, theta0=a.theta0, seed=a.seed, dt=a.dt, boot_s=a.boot,
                     start=a.start)
@@ -114,14 +122,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     except OSError as e:
         log.error("cannot listen on udp 127.0.0.1:%d: %s", hport, e)
         return 2
-    stopping = [False]
-
-    def on_signal(signum: int, _frame: Any) -> None:
-        stopping[0] = True
-
-    signal.signal(signal.SIGINT, on_signal)
-    signal.signal(signal.SIGTERM, on_signal)
-    end.stop = lambda: stopping[0]
+    stopping = stop_on_signals()
+    end.stop = stopping.is_set
     runner = SimRunner(vehicle, Lockstep(end), scen.hold_s)
     pacer = _Pacer(a.speed)
     burl = a.bench or f"udpin:127.0.0.1:{port(BENCH_PORT, a.instance)}"
@@ -149,7 +151,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     lost = ""
     print(f"quadsitl-sim: harness on udp 127.0.0.1:{end.address[1]}; bench link {burl}; speed "
           f"{'as fast as possible' if a.speed == 0 else f'{a.speed:g}x'}", flush=True)
-    while not stopping[0]:
+    while not stopping.is_set():
         try:
             if bconn is not None:
                 data = bconn.recv()
@@ -186,7 +188,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             last_say = now
         if a.duration and runner.k >= runner.boot_frames + round(a.duration * 1e6 / runner.frame_us):
             break
-    if not stopping[0]:
+    if not stopping.is_set():
         runner.lock.flush()
     wall = time.monotonic() - pacer.wall0
     end.close()

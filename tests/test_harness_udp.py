@@ -90,6 +90,26 @@ def test_five_percent_loss_each_way_changes_nothing(in_memory: np.ndarray) -> No
     assert st.dropped > 0
 
 
+@contextmanager
+def _serving(fw: UdpFirmwareEnd, sim: UdpSimEnd) -> Iterator[None]:
+    """The firmware end answering in a thread for the duration of the block; both ends closed after."""
+    stop = threading.Event()
+
+    def serve() -> None:
+        while not stop.is_set():
+            fw.poll(0.02)
+
+    th = threading.Thread(target=serve, daemon=True)
+    th.start()
+    try:
+        yield
+    finally:
+        stop.set()
+        th.join(timeout=5)
+        fw.close()
+        sim.close()
+
+
 def _frame(seq: int, t_us: int) -> SensorFrame:
     return SensorFrame(seq, t_us, tuple([2.5] * 16), 0, (0.0, 0.0, 0.0, 0.0))
 
@@ -105,15 +125,7 @@ def test_duplicates_and_restarts_are_detected() -> None:
     fw = UdpFirmwareEnd(on_frame, port=sim.address[1])
     restarts: list[str] = []
     fw.on_restart = restarts.append
-    stop = threading.Event()
-
-    def serve() -> None:
-        while not stop.is_set():
-            fw.poll(0.02)
-
-    th = threading.Thread(target=serve, daemon=True)
-    th.start()
-    try:
+    with _serving(fw, sim):
         lock = Lockstep(sim)
         for k in range(5):
             assert lock.step(k * 5000, tuple([2.5] * 16), 0, (0.0, 0.0, 0.0, 0.0)) is not None
@@ -127,11 +139,6 @@ def test_duplicates_and_restarts_are_detected() -> None:
         ans = lock2.step(0, tuple([2.5] * 16), 0, (0.0, 0.0, 0.0, 0.0))
         assert ans is not None and restarts and "restarted" in restarts[0] and fw.fw_boot == 1
         sim2.close()
-    finally:
-        stop.set()
-        th.join(timeout=5)
-        fw.close()
-        sim.close()
 
 
 def test_a_missing_firmware_makes_the_sim_wait_and_say_so(caplog: pytest.LogCaptureFixture) -> None:
@@ -184,15 +191,7 @@ def test_a_firmware_end_that_starts_mid_run_answers_the_frames_before_its_first(
 
     sim = UdpSimEnd(port=0, sim_boot=9)
     fw = UdpFirmwareEnd(on_frame, port=sim.address[1])
-    stop = threading.Event()
-
-    def serve() -> None:
-        while not stop.is_set():
-            fw.poll(0.02)
-
-    th = threading.Thread(target=serve, daemon=True)
-    th.start()
-    try:
+    with _serving(fw, sim):
         fw.hello()
         sim.fw_addr = fw.sock.getsockname()
         sim._outstanding[101] = sim._encode(_frame(101, 500000))  # posted, its datagram lost
@@ -200,8 +199,3 @@ def test_a_firmware_end_that_starts_mid_run_answers_the_frames_before_its_first(
         ans = sim.exchange(_frame(103, 510000))
         assert ans is not None and ans.seq == 103 and not sim._outstanding
         assert runs == [102, 103] and fw.stats.stale >= 1
-    finally:
-        stop.set()
-        th.join(timeout=5)
-        fw.close()
-        sim.close()

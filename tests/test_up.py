@@ -7,6 +7,8 @@ import signal
 import subprocess
 import sys
 import time
+from collections.abc import Iterator
+from contextlib import contextmanager
 from pathlib import Path
 
 from gcs import Gcs
@@ -34,42 +36,42 @@ def _children(pid: int) -> list[int]:
     return kids
 
 
-def test_up_starts_both_and_ctrl_c_stops_all(tmp_path: Path) -> None:
+@contextmanager
+def _up_running(tmp: Path) -> Iterator[tuple[subprocess.Popen[str], list[int]]]:
+    """`quadsitl up` with a GCS seeing the vehicle: the launcher and its two children's pids."""
     gcs = Gcs(f"udpin:127.0.0.1:{14550 + 10 * INSTANCE}")
-    p = _up(tmp_path)
+    p = _up(tmp)
     try:
         assert gcs.wait_heartbeat(30) is not None
-        kids = _children(p.pid)
+        yield p, _children(p.pid)
+    finally:
+        gcs.close()
+        if p.poll() is None:
+            p.kill()
+            p.communicate(timeout=10)
+
+
+def _all_gone(kids: list[int]) -> bool:
+    time.sleep(0.5)
+    return not [k for k in kids if Path(f"/proc/{k}").exists()]
+
+
+def test_up_starts_both_and_ctrl_c_stops_all(tmp_path: Path) -> None:
+    with _up_running(tmp_path) as (p, kids):
         assert len(kids) == 2
         p.send_signal(signal.SIGINT)
         out, _ = p.communicate(timeout=30)
         assert p.returncode == 0
         assert f"udpin:127.0.0.1:{14550 + 10 * INSTANCE}" in out and "[sim]" in out and "[fw]" in out
         assert "stopped" in out
-        time.sleep(0.5)
-        assert not [k for k in kids if Path(f"/proc/{k}").exists()]
-    finally:
-        gcs.close()
-        if p.poll() is None:
-            p.kill()
-            p.communicate(timeout=10)
+        assert _all_gone(kids)
 
 
 def test_a_dying_process_is_named_and_the_rest_stop(tmp_path: Path) -> None:
-    gcs = Gcs(f"udpin:127.0.0.1:{14550 + 10 * INSTANCE}")
-    p = _up(tmp_path)
-    try:
-        assert gcs.wait_heartbeat(30) is not None
-        kids = _children(p.pid)
+    with _up_running(tmp_path) as (p, kids):
         fw = [k for k in kids if "firmware_model" in Path(f"/proc/{k}/cmdline").read_text()]
         assert len(fw) == 1
         subprocess.run(["kill", "-9", str(fw[0])], check=True)
         out, _ = p.communicate(timeout=30)
         assert p.returncode == 1 and "quadsitl-fw exited with code -9" in out
-        time.sleep(0.5)
-        assert not [k for k in kids if Path(f"/proc/{k}").exists()]
-    finally:
-        gcs.close()
-        if p.poll() is None:
-            p.kill()
-            p.communicate(timeout=10)
+        assert _all_gone(kids)
