@@ -36,13 +36,15 @@ DEFAULT_HZ: dict[int, float] = {
     ml.MAVLINK_MSG_ID_RAW_IMU: 10.0,
     ml.MAVLINK_MSG_ID_SERVO_OUTPUT_RAW: 10.0,
     ml.MAVLINK_MSG_ID_QS_CMAC_STATUS: 5.0,
+    ml.MAVLINK_MSG_ID_POSITION_TARGET_LOCAL_NED: 5.0,  # the setpoint held: a GCS's position error
 }
 # REQUEST_DATA_STREAM's groups, as ArduPilot maps them
 STREAMS: dict[int, tuple[int, ...]] = {
     ml.MAV_DATA_STREAM_RAW_SENSORS: (ml.MAVLINK_MSG_ID_RAW_IMU,),
     ml.MAV_DATA_STREAM_EXTENDED_STATUS: (ml.MAVLINK_MSG_ID_SYS_STATUS,),
     ml.MAV_DATA_STREAM_RC_CHANNELS: (ml.MAVLINK_MSG_ID_SERVO_OUTPUT_RAW,),
-    ml.MAV_DATA_STREAM_POSITION: (ml.MAVLINK_MSG_ID_LOCAL_POSITION_NED,),
+    ml.MAV_DATA_STREAM_POSITION: (ml.MAVLINK_MSG_ID_LOCAL_POSITION_NED,
+                                  ml.MAVLINK_MSG_ID_POSITION_TARGET_LOCAL_NED),
     ml.MAV_DATA_STREAM_EXTRA1: (ml.MAVLINK_MSG_ID_ATTITUDE,),
     ml.MAV_DATA_STREAM_EXTRA2: (ml.MAVLINK_MSG_ID_QS_CMAC_STATUS,),
 }
@@ -210,6 +212,15 @@ class VehicleLink:
             return ml.MAVLink_servo_output_raw_message(self.now_us & 0xFFFFFFFF, 0, *us, 0, 0, 0, 0)
         if mid == ml.MAVLINK_MSG_ID_QS_CMAC_STATUS:
             return self._cmac(t_ms)
+        if mid == ml.MAVLINK_MSG_ID_POSITION_TARGET_LOCAL_NED:
+            sp = self.fw.flight.sp
+            n, e, d = ned.to_ned(sp[0], sp[1], sp[2])
+            vel = self.fw.flight.vel
+            vn, ve, vd = ned.to_ned(*vel) if vel is not None else (0.0, 0.0, 0.0)
+            mask = 0x0DC0 if vel is not None else 0x0DF8  # position (+ velocity while one moves it), yaw
+            return ml.MAVLink_position_target_local_ned_message(
+                t_ms, ml.MAV_FRAME_LOCAL_NED, mask & ~YAW_IGNORED, n, e, d, vn, ve, vd, 0, 0, 0,
+                ned.wrap_pi(ned.yaw_to_ned(sp[3])), 0)
         raise KeyError(mid)
 
     def _cmac(self, t_ms: int) -> Any:
@@ -230,8 +241,8 @@ class VehicleLink:
             law, learn = fw.fl.p.adapt, fw.fl.learning_on
         return ml.MAVLink_qs_cmac_status_message(
             t_ms, [float(np.linalg.norm(x)) for x in w], [float(np.linalg.norm(x)) for x in p], tau_n,
-            [float(np.max(np.abs(x))) if len(x) else 0.0 for x in w], cells,
-            ml.QS_ADAPT_LAW_EMOD if law == "emod" else ml.QS_ADAPT_LAW_ALTERNATE, 1 if learn else 0)
+            _max_abs(w), cells, ml.QS_ADAPT_LAW_EMOD if law == "emod" else ml.QS_ADAPT_LAW_ALTERNATE,
+            1 if learn else 0, _max_abs(p))
 
     def home_position(self) -> Any:
         """The takeoff point, local NED (no GPS: latitude, longitude and altitude are 0)."""
@@ -459,3 +470,7 @@ class VehicleLink:
             ans = Answer(DENIED, "setpoint refused: neither position nor velocity given")
         if ans.result != ACCEPTED:
             self.statustext(ml.MAV_SEVERITY_WARNING, ans.text)
+
+
+def _max_abs(tables: list[Any]) -> list[float]:
+    return [float(np.max(np.abs(x))) if len(x) else 0.0 for x in tables]

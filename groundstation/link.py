@@ -101,7 +101,8 @@ class Link:
         end = time.monotonic() + timeout
         while True:
             left = end - time.monotonic()
-            m = self.c.recv_match(blocking=left > 0, timeout=max(0.0, min(0.2, left)))
+            m = self.c.recv_match(blocking=True, timeout=min(0.2, left)) if left > 0 else \
+                self.c.recv_match(blocking=False)  # (a timeout of 0 would return before reading)
             if m is not None and m.get_type() != "BAD_DATA":
                 self._note(m)
                 if wanted is not None and m.get_type() in wanted:
@@ -128,7 +129,10 @@ class Link:
             while time.monotonic() < end:
                 m = self.pump(end - time.monotonic(), "COMMAND_ACK")
                 if m is not None and m.command == cmd:
-                    self.pump(0.3, "STATUSTEXT")  # a refusal's reason follows its ACK
+                    if m.result != ml.MAV_RESULT_ACCEPTED:
+                        self.pump(0.3, "STATUSTEXT")  # a refusal's reason follows its ACK
+                    else:  # what the vehicle says as it does it comes in its next control tick
+                        self.pump(0.05)
                     return Reply(cmd, m.result, self.texts[n0:])
         return Reply(cmd, None, self.texts[n0:])
 

@@ -6700,22 +6700,22 @@ class MAVLink_qs_cmac_status_message(MAVLink_message):
 
     id = MAVLINK_MSG_ID_QS_CMAC_STATUS
     msgname = "QS_CMAC_STATUS"
-    fieldnames = ["time_boot_ms", "w_norm", "p_norm", "tau_norm", "w_max", "cells", "law", "learning"]
-    ordered_fieldnames = ["time_boot_ms", "w_norm", "p_norm", "tau_norm", "w_max", "cells", "law", "learning"]
-    fieldtypes = ["uint32_t", "float", "float", "float", "float", "uint16_t", "uint8_t", "uint8_t"]
+    fieldnames = ["time_boot_ms", "w_norm", "p_norm", "tau_norm", "w_max", "cells", "law", "learning", "p_max"]
+    ordered_fieldnames = ["time_boot_ms", "w_norm", "p_norm", "tau_norm", "w_max", "cells", "law", "learning", "p_max"]
+    fieldtypes = ["uint32_t", "float", "float", "float", "float", "uint16_t", "uint8_t", "uint8_t", "float"]
     fielddisplays_by_name: Dict[str, str] = {}
     fieldenums_by_name: Dict[str, str] = {"law": "QS_ADAPT_LAW"}
     fieldunits_by_name: Dict[str, str] = {"time_boot_ms": "ms"}
-    native_format = bytearray(b"<IffffHBB")
-    orders = [0, 1, 2, 3, 4, 5, 6, 7]
-    lengths = [1, 4, 4, 4, 4, 4, 1, 1]
-    array_lengths = [0, 4, 4, 4, 4, 4, 0, 0]
+    native_format = bytearray(b"<IffffHBBf")
+    orders = [0, 1, 2, 3, 4, 5, 6, 7, 8]
+    lengths = [1, 4, 4, 4, 4, 4, 1, 1, 4]
+    array_lengths = [0, 4, 4, 4, 4, 4, 0, 0, 4]
     crc_extra = 237
-    unpacker = struct.Struct("<I4f4f4f4f4HBB")
+    unpacker = struct.Struct("<I4f4f4f4f4HBB4f")
     instance_field = None
     instance_offset = -1
 
-    def __init__(self, time_boot_ms: int, w_norm: Sequence[float], p_norm: Sequence[float], tau_norm: Sequence[float], w_max: Sequence[float], cells: Sequence[int], law: int, learning: int):
+    def __init__(self, time_boot_ms: int, w_norm: Sequence[float], p_norm: Sequence[float], tau_norm: Sequence[float], w_max: Sequence[float], cells: Sequence[int], law: int, learning: int, p_max: Sequence[float] = (0, 0, 0, 0)):
         MAVLink_message.__init__(self, MAVLink_qs_cmac_status_message.id, MAVLink_qs_cmac_status_message.msgname)
         self._fieldnames = MAVLink_qs_cmac_status_message.fieldnames
         self._instance_field = MAVLink_qs_cmac_status_message.instance_field
@@ -6728,9 +6728,10 @@ class MAVLink_qs_cmac_status_message(MAVLink_message):
         self.cells = cells
         self.law = law
         self.learning = learning
+        self.p_max = p_max
 
     def pack(self, mav: "MAVLink", force_mavlink1: bool = False) -> bytes:
-        return self._pack(mav, self.crc_extra, self.unpacker.pack(self.time_boot_ms, self.w_norm[0], self.w_norm[1], self.w_norm[2], self.w_norm[3], self.p_norm[0], self.p_norm[1], self.p_norm[2], self.p_norm[3], self.tau_norm[0], self.tau_norm[1], self.tau_norm[2], self.tau_norm[3], self.w_max[0], self.w_max[1], self.w_max[2], self.w_max[3], self.cells[0], self.cells[1], self.cells[2], self.cells[3], self.law, self.learning), force_mavlink1=force_mavlink1)
+        return self._pack(mav, self.crc_extra, self.unpacker.pack(self.time_boot_ms, self.w_norm[0], self.w_norm[1], self.w_norm[2], self.w_norm[3], self.p_norm[0], self.p_norm[1], self.p_norm[2], self.p_norm[3], self.tau_norm[0], self.tau_norm[1], self.tau_norm[2], self.tau_norm[3], self.w_max[0], self.w_max[1], self.w_max[2], self.w_max[3], self.cells[0], self.cells[1], self.cells[2], self.cells[3], self.law, self.learning, self.p_max[0], self.p_max[1], self.p_max[2], self.p_max[3]), force_mavlink1=force_mavlink1)
 
 
 # Define name on the class for backwards compatibility (it is now msgname).
@@ -17532,7 +17533,7 @@ class MAVLink(object):
         """
         self.send(self.qs_harness_actuators_encode(time_usec, apply_usec, hold_usec, seq, clock_hz, duty, period, fw_boot), force_mavlink1=force_mavlink1)
 
-    def qs_cmac_status_encode(self, time_boot_ms: int, w_norm: Sequence[float], p_norm: Sequence[float], tau_norm: Sequence[float], w_max: Sequence[float], cells: Sequence[int], law: int, learning: int) -> MAVLink_qs_cmac_status_message:
+    def qs_cmac_status_encode(self, time_boot_ms: int, w_norm: Sequence[float], p_norm: Sequence[float], tau_norm: Sequence[float], w_max: Sequence[float], cells: Sequence[int], law: int, learning: int, p_max: Sequence[float] = (0, 0, 0, 0)) -> MAVLink_qs_cmac_status_message:
         """
         The adaptive fuzzy controller's state, per channel Z0, roll, pitch,
         yaw.
@@ -17545,11 +17546,12 @@ class MAVLink(object):
         cells                     : CMAC cells allocated. (type:uint16_t)
         law                       : Update law in use. (type:uint8_t, values:QS_ADAPT_LAW)
         learning                  : 1 while learning, 0 frozen. (type:uint8_t)
+        p_max                     : max |p| of the alternate weights. (type:float)
 
         """
-        return MAVLink_qs_cmac_status_message(time_boot_ms, w_norm, p_norm, tau_norm, w_max, cells, law, learning)
+        return MAVLink_qs_cmac_status_message(time_boot_ms, w_norm, p_norm, tau_norm, w_max, cells, law, learning, p_max)
 
-    def qs_cmac_status_send(self, time_boot_ms: int, w_norm: Sequence[float], p_norm: Sequence[float], tau_norm: Sequence[float], w_max: Sequence[float], cells: Sequence[int], law: int, learning: int, force_mavlink1: bool = False) -> None:
+    def qs_cmac_status_send(self, time_boot_ms: int, w_norm: Sequence[float], p_norm: Sequence[float], tau_norm: Sequence[float], w_max: Sequence[float], cells: Sequence[int], law: int, learning: int, p_max: Sequence[float] = (0, 0, 0, 0), force_mavlink1: bool = False) -> None:
         """
         The adaptive fuzzy controller's state, per channel Z0, roll, pitch,
         yaw.
@@ -17562,9 +17564,10 @@ class MAVLink(object):
         cells                     : CMAC cells allocated. (type:uint16_t)
         law                       : Update law in use. (type:uint8_t, values:QS_ADAPT_LAW)
         learning                  : 1 while learning, 0 frozen. (type:uint8_t)
+        p_max                     : max |p| of the alternate weights. (type:float)
 
         """
-        self.send(self.qs_cmac_status_encode(time_boot_ms, w_norm, p_norm, tau_norm, w_max, cells, law, learning), force_mavlink1=force_mavlink1)
+        self.send(self.qs_cmac_status_encode(time_boot_ms, w_norm, p_norm, tau_norm, w_max, cells, law, learning, p_max), force_mavlink1=force_mavlink1)
 
     def qs_lockstep_status_encode(self, time_usec: int, frames: int, resent: int, duplicates: int, stale: int, speed: float, speed_target: float, fw_connected: int) -> MAVLink_qs_lockstep_status_message:
         """

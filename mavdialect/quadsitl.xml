@@ -104,6 +104,8 @@
       <field type="uint16_t[4]" name="cells">CMAC cells allocated.</field>
       <field type="uint8_t" name="law" enum="QS_ADAPT_LAW">Update law in use.</field>
       <field type="uint8_t" name="learning">1 while learning, 0 frozen.</field>
+      <extensions/>
+      <field type="float[4]" name="p_max">max |p| of the alternate weights.</field>
     </message>
     <message id="61003" name="QS_LOCKSTEP_STATUS">
       <description>Sim bench: lockstep statistics and speed.</description>

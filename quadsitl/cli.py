@@ -1,5 +1,5 @@
-"""The `quadsitl` command: `run` (one headless flight), `reproduce` (the paper's study), `fw-report`, and
-`up` (the sim and firmware processes)."""
+"""The `quadsitl` command: `fly` (a ground-station script on the three processes), `up` (the processes and
+the ground-station shell), `run` (one in-process flight), `reproduce` (the paper's study), `fw-report`."""
 
 from __future__ import annotations
 
@@ -14,7 +14,7 @@ from autopilot.params import DEFAULT_PRESET, PRESETS
 from harness.options import finite as _finite
 from harness.options import nonneg as _nonneg
 from harness.options import positive as _positive
-from quadsitl import launcher
+from quadsitl import fly, launcher
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -64,8 +64,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--jobs", type=int, default=os.cpu_count() or 1, help="parallel runs")
     p.add_argument("--no-progress", action="store_true")
 
-    u = sub.add_parser("up", help="start quadsitl-sim and quadsitl-fw; Ctrl-C stops both")
+    u = sub.add_parser("up", help="start quadsitl-sim and quadsitl-fw and open the ground-station shell")
     launcher.add_arguments(u)
+
+    fl = sub.add_parser("fly", help="run a ground-station script on the three processes; summary and plot")
+    fly.add_arguments(fl)
     return ap
 
 
@@ -149,6 +152,8 @@ def main(argv: Sequence[str] | None = None) -> int:
             return _cmd_fw_report(a)
         if a.cmd == "up":
             return launcher.main(a)
+        if a.cmd == "fly":
+            return fly.main(a)
         return _cmd_reproduce(a)
     except (ValueError, OSError) as e:
         print(f"quadsitl {a.cmd}: error: {e}", file=sys.stderr)

@@ -1,20 +1,25 @@
-"""`quadsitl up`: start quadsitl-sim and quadsitl-fw together, forward their logs, stop them together.
+"""`quadsitl up`: start quadsitl-sim and quadsitl-fw, open the ground-station shell on them, stop all
+together.
 
-Instance N shifts every port by 10 N. It prints the endpoints a ground station needs, prefixes each
-process's log lines with its name, and on Ctrl-C (SIGINT) or SIGTERM stops both cleanly; if one dies it
-says which, with its exit code, and stops the other. Until the ground-station shell exists, fly it from
-any MAVLink GCS on the vehicle link (e.g. `mavproxy.py --master udpin:127.0.0.1:14550`).
+Instance N shifts every port by 10 N. The two processes run in their own session, so a Ctrl-C in the shell
+stops the shell's command and not the aircraft; their logs go to files (`--logs DIR`, default out/up)
+while the shell is open, or to this terminal, each line prefixed with its name, with `--no-shell` (then
+any MAVLink GCS flies it, e.g. `mavproxy.py --master udpin:127.0.0.1:14550`). Leaving the shell, Ctrl-C
+without it, or SIGTERM stops both cleanly; if one dies it is named, with its exit code, and the other is
+stopped.
 """
 
 from __future__ import annotations
 
 import argparse
+import ctypes
 import signal
 import subprocess
 import sys
 import threading
 import time
 from collections.abc import Sequence
+from pathlib import Path
 from typing import IO
 
 from harness.options import (
@@ -28,18 +33,35 @@ from harness.options import (
     stop_on_signals,
 )
 
+PR_SET_PDEATHSIG = 1
+
 
 def add_arguments(ap: argparse.ArgumentParser) -> None:
     ap.add_argument("--instance", type=instance, default=0, help="shifts every port by 10 per instance")
     ap.add_argument("--speed", type=nonneg, default=1.0, help="0: as fast as possible, 1: real time, N")
+    add_vehicle_arguments(ap)
+    ap.add_argument("--wind", choices=("none", "paper"), default="none",
+                    help="the paper's disturbance from the start")
+    ap.add_argument("--eeprom", default=None, help="the firmware's EEPROM image (default eeprom[-N].bin)")
+    ap.add_argument("--no-shell", action="store_true", help="no ground-station shell: logs to this terminal")
+    ap.add_argument("--logs", type=Path, default=Path("out/up"), metavar="DIR",
+                    help="where the processes' logs go while the shell is open")
+
+
+def add_vehicle_arguments(ap: argparse.ArgumentParser) -> None:
     ap.add_argument("--radio", choices=("ac4490", "ideal"), default="ac4490")
     ap.add_argument("--radio-loss", type=fraction, default=0.0)
     ap.add_argument("--sensors", choices=("ideal", "real"), default="real")
     ap.add_argument("--arith", choices=("fixed", "float"), default="fixed")
-    ap.add_argument("--wind", choices=("none", "paper"), default="none",
-                    help="the paper's disturbance from the start")
-    ap.add_argument("--eeprom", default=None, help="the firmware's EEPROM image (default eeprom[-N].bin)")
     ap.add_argument("--seed", type=int, default=0)
+
+
+def _die_with_parent() -> None:
+    """In the child: SIGTERM when the launcher goes, even by SIGKILL (Linux), so no aircraft is orphaned."""
+    try:
+        ctypes.CDLL(None, use_errno=True).prctl(PR_SET_PDEATHSIG, signal.SIGTERM)
+    except (OSError, AttributeError):
+        pass
 
 
 def _forward(name: str, stream: IO[str]) -> None:
@@ -48,45 +70,130 @@ def _forward(name: str, stream: IO[str]) -> None:
         sys.stdout.flush()
 
 
+class Processes:
+    """quadsitl-sim and quadsitl-fw as children: logs forwarded (or to DIR/NAME.log), stopped together."""
+
+    def __init__(self, cmds: dict[str, list[str]], logdir: Path | None = None) -> None:
+        self.procs: dict[str, subprocess.Popen[str]] = {}
+        self.logs: dict[str, Path] = {}
+        self._files: list[IO[str]] = []
+        try:
+            for name, cmd in cmds.items():
+                if logdir is None:
+                    p = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
+                                         bufsize=1, start_new_session=True, preexec_fn=_die_with_parent)
+                    assert p.stdout is not None
+                    threading.Thread(target=_forward, args=(name, p.stdout), daemon=True).start()
+                else:
+                    logdir.mkdir(parents=True, exist_ok=True)
+                    self.logs[name] = logdir / f"{name}.log"
+                    f = self.logs[name].open("w")
+                    self._files.append(f)
+                    p = subprocess.Popen(cmd, stdout=f, stderr=subprocess.STDOUT, text=True,
+                                         start_new_session=True, preexec_fn=_die_with_parent)
+                self.procs[name] = p
+        except BaseException:
+            self.stop()
+            raise
+
+    def dead(self) -> tuple[str, int] | None:
+        for k, p in self.procs.items():
+            if p.poll() is not None:
+                return k, p.returncode
+        return None
+
+    def stop(self, say: bool = True) -> None:
+        for p in self.procs.values():
+            if p.poll() is None:
+                p.send_signal(signal.SIGTERM)
+        for k, p in self.procs.items():
+            try:
+                p.wait(timeout=10)
+            except subprocess.TimeoutExpired:
+                if say:
+                    print(f"quadsitl: quadsitl-{k} did not stop; killing it", flush=True)
+                p.kill()
+                p.wait(timeout=10)
+        for f in self._files:
+            f.close()
+
+
+def commands(a: argparse.Namespace, harness: int, vehicle: int, bench: int) -> dict[str, list[str]]:
+    """The sim's and the firmware's command lines on these ports."""
+    sim = [sys.executable, "-m", "sim.process", "--harness-port", str(harness), "--bench",
+           f"udpin:127.0.0.1:{bench}", "--speed", str(a.speed), "--sensors", a.sensors, "--wind", a.wind,
+           "--seed", str(a.seed)]
+    fw = [sys.executable, "-m", "firmware_model.process", "--sim-port", str(harness), "--link",
+          f"udpout:127.0.0.1:{vehicle}", "--radio", a.radio, "--radio-loss", str(a.radio_loss), "--arith",
+          a.arith, "--seed", str(a.seed)]
+    if a.eeprom:
+        fw += ["--eeprom", str(a.eeprom)]
+    return {"sim": sim, "fw": fw}
+
+
 def main(a: argparse.Namespace) -> int:
     n = a.instance
-    sim_cmd = [sys.executable, "-m", "sim.process", "--instance", str(n), "--speed", str(a.speed),
-               "--sensors", a.sensors, "--wind", a.wind, "--seed", str(a.seed)]
-    fw_cmd = [sys.executable, "-m", "firmware_model.process", "--instance", str(n), "--radio", a.radio,
-              "--radio-loss", str(a.radio_loss), "--arith", a.arith, "--seed", str(a.seed)]
-    if a.eeprom:
-        fw_cmd += ["--eeprom", a.eeprom]
-    print(f"quadsitl up (instance {n}): vehicle link udpin:127.0.0.1:{port(VEHICLE_PORT, n)} (a GCS listens "
-          f"there), sim bench udpout:127.0.0.1:{port(BENCH_PORT, n)}, harness udp 127.0.0.1:"
-          f"{port(HARNESS_PORT, n)}; Ctrl-C stops all", flush=True)
-    procs: dict[str, subprocess.Popen[str]] = {}
+    if a.eeprom is None:
+        a.eeprom = "eeprom.bin" if n == 0 else f"eeprom-{n}.bin"
+    h, v, b = port(HARNESS_PORT, n), port(VEHICLE_PORT, n), port(BENCH_PORT, n)
+    print(f"quadsitl up (instance {n}): vehicle link udpin:127.0.0.1:{v} (a GCS listens there), sim bench "
+          f"udpout:127.0.0.1:{b}, harness udp 127.0.0.1:{h}", flush=True)
+    if a.no_shell:
+        return _headless(Processes(commands(a, h, v, b)))
+    return _with_shell(a, Processes(commands(a, h, v, b), a.logs), v, b)
+
+
+def _headless(procs: Processes) -> int:
+    print("quadsitl up: Ctrl-C stops all", flush=True)
     stop = stop_on_signals()
-    for name, cmd in (("sim", sim_cmd), ("fw", fw_cmd)):
-        p = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, bufsize=1)
-        procs[name] = p
-        assert p.stdout is not None
-        threading.Thread(target=_forward, args=(name, p.stdout), daemon=True).start()
     code = 0
     while not stop.is_set():
-        dead = [(k, p.returncode) for k, p in procs.items() if p.poll() is not None]
+        dead = procs.dead()
         if dead:
-            k, rc = dead[0]
-            print(f"quadsitl up: quadsitl-{k} exited with code {rc}; stopping the rest", flush=True)
+            print(f"quadsitl up: quadsitl-{dead[0]} exited with code {dead[1]}; stopping the rest",
+                  flush=True)
             code = 1
             break
         time.sleep(0.1)
-    for p in procs.values():
-        if p.poll() is None:
-            p.send_signal(signal.SIGTERM)
-    for k, p in procs.items():
-        try:
-            p.wait(timeout=10)
-        except subprocess.TimeoutExpired:
-            print(f"quadsitl up: quadsitl-{k} did not stop; killing it", flush=True)
-            p.kill()
-            p.wait(timeout=10)
+    procs.stop()
     print("quadsitl up: stopped", flush=True)
     return code
+
+
+def _with_shell(a: argparse.Namespace, procs: Processes, vport: int, bport: int) -> int:
+    from groundstation.commands import Commands
+    from groundstation.shell import Printer, Shell, exit_on_sigterm
+    from groundstation.station import Station
+
+    print(f"quadsitl up: sim and firmware logs in {procs.logs['sim']} and {procs.logs['fw']}", flush=True)
+    printer = Printer(tty=sys.stdin.isatty() and sys.stdout.isatty())
+    exit_on_sigterm()
+    st = Station(f"udpin:127.0.0.1:{vport}", f"udpout:127.0.0.1:{bport}", printer)
+    shell = Shell(Commands(st, printer, tty=printer.tty), printer)
+    died: list[tuple[str, int]] = []
+
+    def watchdog() -> None:
+        while not shell.stop.is_set():
+            dead = procs.dead()
+            if dead:
+                died.append(dead)
+                printer(f"quadsitl up: quadsitl-{dead[0]} exited with code {dead[1]} (its log: "
+                        f"{procs.logs[dead[0]]}); `quit` stops the rest")
+                return
+            time.sleep(0.2)
+
+    threading.Thread(target=watchdog, daemon=True).start()
+    try:
+        shell.loop("quadsitl-gcs: `help` lists the commands, Tab completes, `quit` stops everything.")
+    except KeyboardInterrupt:
+        pass
+    finally:
+        if st.log is not None:
+            shell.cmds.execute("log stop")
+        st.close()
+        procs.stop()
+        print("quadsitl up: stopped", flush=True)
+    return 1 if died else 0
 
 
 def run(argv: Sequence[str] | None = None) -> int:

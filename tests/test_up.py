@@ -18,8 +18,8 @@ INSTANCE = 37  # ports 9372, 14920, 14930: away from a real session's
 
 
 def _up(tmp: Path) -> subprocess.Popen[str]:
-    cmd = [sys.executable, "-m", "quadsitl.cli", "up", "--instance", str(INSTANCE), "--speed", "2",
-           "--eeprom", str(tmp / "ee.bin")]
+    cmd = [sys.executable, "-m", "quadsitl.cli", "up", "--no-shell", "--instance", str(INSTANCE), "--speed",
+           "2", "--eeprom", str(tmp / "ee.bin")]
     return subprocess.Popen(cmd, cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
 
 

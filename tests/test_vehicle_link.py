@@ -9,6 +9,8 @@ from __future__ import annotations
 
 from typing import Any
 
+import pytest
+
 from autopilot.params import preset
 from firmware_model.firmware import Firmware, FirmwareConfig
 from firmware_model.params import TABLE, Params
@@ -47,7 +49,8 @@ def test_default_telemetry_rates() -> None:
     _run(link, 0, 2.0)
     names = [m.get_type() for m in _msgs(out)]
     for name, n in (("HEARTBEAT", 2), ("SYS_STATUS", 2), ("ATTITUDE", 20), ("LOCAL_POSITION_NED", 20),
-                    ("RAW_IMU", 20), ("SERVO_OUTPUT_RAW", 20), ("QS_CMAC_STATUS", 10)):
+                    ("RAW_IMU", 20), ("SERVO_OUTPUT_RAW", 20), ("QS_CMAC_STATUS", 10),
+                    ("POSITION_TARGET_LOCAL_NED", 10)):
         assert names.count(name) == n, (name, names.count(name))
 
 
@@ -136,6 +139,13 @@ def test_mode_adaptation_law_learning_and_velocity_commands() -> None:
     link.receive(ml.MAVLink_set_position_target_local_ned_message(
         0, 1, 1, ml.MAV_FRAME_LOCAL_NED, 0x0DC7, 0, 0, 0, 0.0, 0.5, 0.0, 0, 0, 0, 0, 0).pack(G))
     assert fw.flight.vel == (0.0, -0.5, -0.0)
+    # the setpoint held comes back in NED with its velocity: a GCS computes the position error from it
+    link.receive(ml.MAVLink_command_long_message(1, 1, ml.MAV_CMD_REQUEST_MESSAGE, 0,
+                                                 ml.MAVLINK_MSG_ID_POSITION_TARGET_LOCAL_NED, 0, 0, 0, 0, 0,
+                                                 0).pack(G))
+    tgt = next(m for m in _msgs(out) if m.get_type() == "POSITION_TARGET_LOCAL_NED")
+    assert (tgt.x, tgt.y, tgt.vy) == (0.0, 0.0, 0.5) and tgt.z == pytest.approx(-fw.flight.sp[2])
+    assert tgt.coordinate_frame == ml.MAV_FRAME_LOCAL_NED and not tgt.type_mask & 0x38
     link.receive(ml.MAVLink_set_position_target_local_ned_message(
         0, 1, 1, ml.MAV_FRAME_BODY_NED, 0x0DF8, 1, 0, -1, 0, 0, 0, 0, 0, 0, 0, 0).pack(G))
     assert any("use LOCAL_NED" in m.text for m in _msgs(out) if m.get_type() == "STATUSTEXT")

@@ -1,0 +1,838 @@
+"""The ground station's commands: parse a line, do it on the links, say the outcome in words.
+
+Every command either succeeds with a sentence, fails with the vehicle's (or the sim's) own reason, or is
+refused here with its usage when the line is wrong. `execute` returns OK, FAILED or USAGE, which the
+scripts turn into exit codes. Units are SI; positions and velocities are local NED (x north, y east, z
+down: `goto 0 0 -1` is 1 m above the takeoff point), angles typed by a person are in degrees.
+"""
+
+from __future__ import annotations
+
+import fnmatch
+import math
+import operator
+import shlex
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from groundstation import record
+from groundstation.link import RESULT_NAMES, STATE_NAMES, Link, Reply
+from groundstation.station import Station
+from mavdialect import mavlink as ml
+
+OK, FAILED, USAGE = 0, 1, 2
+CUSTOM_MODE = float(ml.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED)
+HOVER = 4.0
+POS_ONLY, POS_YAW, VEL_ONLY = 0x0DF8, 0x09F8, 0x0DC7  # SET_POSITION_TARGET_LOCAL_NED type masks
+STREAMABLE = ("HEARTBEAT", "SYS_STATUS", "ATTITUDE", "LOCAL_POSITION_NED", "POSITION_TARGET_LOCAL_NED",
+              "RAW_IMU", "SERVO_OUTPUT_RAW", "QS_CMAC_STATUS")
+WAIT_VARS = ("t", "alt", "n", "e", "d", "err", "wmax", "link", "battery", "speed")
+OPS: dict[str, Callable[[float, float], bool]] = {"<": operator.lt, "<=": operator.le, ">": operator.gt,
+                                                  ">=": operator.ge, "==": operator.eq, "!=": operator.ne}
+DEFAULT_WAIT_TIMEOUT = 60.0
+
+
+class UsageError(Exception):
+    """The line is wrong: the message says how, and the usage follows."""
+
+
+class CommandError(Exception):
+    """The command was understood but did not happen: the reason, in words."""
+
+
+@dataclass(frozen=True)
+class Command:
+    name: str
+    usage: str
+    help: str
+    words: tuple[str, ...] = ()  # what the first argument may be, for tab completion
+
+
+COMMANDS = (
+    Command("status", "status", "the vehicle, its setpoint and error, the controller, the link and the sim"),
+    Command("arm", "arm", "arm the motors (on the ground, after the boot calibration)"),
+    Command("disarm", "disarm [force]", "disarm; in flight only with force"),
+    Command("takeoff", "takeoff ALT", "climb to ALT metres above the takeoff point, then hover"),
+    Command("goto", "goto X Y Z [YAW]", "hold the position X north, Y east, Z down (m, local NED; "
+                                        "Z = -1 is 1 m up), YAW in degrees clockwise from north"),
+    Command("vel", "vel VX VY VZ", "move the setpoint at this velocity (m/s, NED) until `hold` or `goto`"),
+    Command("hold", "hold", "stop and hold the position where the aircraft is"),
+    Command("land", "land", "descend and disarm on touchdown"),
+    Command("adapt", "adapt alt|emod [NU]", "the CMAC's update law: alternate weights, or e-modification "
+                                            "with gain NU", ("alt", "emod")),
+    Command("learn", "learn on|off", "let the weights learn, or freeze them", ("on", "off")),
+    Command("wind", "wind paper [D1 D2 W] | set SPEED DIR [gust AMP FREQ] [turb I] [tc S] | off | show",
+            "the environment on the sim bench: the paper's disturbance d = D1 + D2 sin(W t) (default 1 0.5 "
+            "6.283), a physical wind (m/s, from DIR degrees, gusts in m/s at Hz, Dryden turbulence in m/s, "
+            "time constant in s), all off, or what is set", ("paper", "set", "off", "show")),
+    Command("payload", "payload KG", "the payload carried from now on (0 drops it)"),
+    Command("param", "param list [PATTERN] | get NAME | set NAME VALUE | save FILE | load FILE",
+            "vehicle parameters (SIM_* are the sim's); files are NAME VALUE lines as MAVProxy writes them",
+            ("list", "get", "set", "save", "load")),
+    Command("stream", "stream MSG RATE", "the rate of a telemetry message in Hz (0 stops it)", STREAMABLE),
+    Command("link", "link", "radio, MAVLink sequence and lockstep statistics"),
+    Command("watch", "watch [SECONDS]", "a live table of the key telemetry (Ctrl-C stops it)"),
+    Command("log", "log start FILE | stop", "record a tlog (MAVProxy's format); stop also writes FILE.csv",
+            ("start", "stop")),
+    Command("plot", "plot LOG [--out PNG]", "draw a tlog: position error, max |w| and |p|, PWM, link; "
+                                           "wind periods shaded"),
+    Command("phase", "phase NAME [settle S] | phase end", "mark the start of a phase in the log (for the "
+                                                          "summary); its first S seconds are not in the RMS"),
+    Command("wait", "wait SECONDS | wait until CONDITION [timeout S]",
+            "wait on the vehicle's clock; CONDITION is a state (" + ", ".join(STATE_NAMES) + ") or VAR OP "
+            "NUMBER with VAR one of " + ", ".join(WAIT_VARS) + " and OP one of " + " ".join(OPS)
+            + f" (default timeout {DEFAULT_WAIT_TIMEOUT:g} s)", ("until",)),
+    Command("speed", "speed X", "the sim's target speed: 1 real time, N times faster, 0 as fast as it goes"),
+    Command("help", "help [COMMAND]", "the commands, or one command's usage"),
+    Command("quit", "quit", "leave the ground station (the vehicle flies on)"),
+)
+BY_NAME = {c.name: c for c in COMMANDS}
+ALIASES = {"exit": "quit", "?": "help"}
+
+
+def _num(s: str, what: str) -> float:
+    try:
+        v = float(s)
+    except ValueError:
+        raise UsageError(f"{what} must be a number, got '{s}'") from None
+    if not math.isfinite(v):
+        raise UsageError(f"{what} must be a finite number, got '{s}'")
+    return v
+
+
+def _pname(name: str) -> str:
+    n = name.upper()
+    if len(n) > 16 or not n.replace("_", "").isalnum():
+        raise UsageError(f"'{name}' is not a parameter name (letters, digits and _, at most 16)")
+    return n
+
+
+class Commands:
+    """The command layer over a Station. `say` prints; `tty` says whether a person watches a terminal."""
+
+    def __init__(self, st: Station, say: Callable[[str], None], tty: bool = False) -> None:
+        self.st = st
+        self.say = say
+        self.tty = tty
+        self.quit = False
+        self.script_dir = Path.cwd()  # relative paths in a script are relative to the working directory
+
+    # ---- entry
+    def execute(self, line: str) -> int:
+        """Run one line (several commands may be separated by ';'); stop at the first that fails."""
+        for part in split_commands(line):
+            code = self._one(part)
+            if code != OK or self.quit:
+                return code
+        return OK
+
+    def _one(self, line: str) -> int:
+        try:
+            words = shlex.split(line, comments=True)
+        except ValueError as e:
+            self.say(f"error: {e}")
+            return USAGE
+        if not words:
+            return OK
+        name = ALIASES.get(words[0].lower(), words[0].lower())
+        cmd = BY_NAME.get(name)
+        if cmd is None:
+            close = [c.name for c in COMMANDS if c.name.startswith(name[:2])]
+            hint = f"; did you mean {' or '.join(close)}?" if close else ""
+            self.say(f"unknown command '{words[0]}'{hint} (`help` lists them)")
+            return USAGE
+        try:
+            with self.st.lock:
+                text = getattr(self, f"c_{name}")(words[1:])
+                self.st.mark_texts_said()
+        except UsageError as e:
+            self.say(f"{name}: {e}\nusage: {cmd.usage}")
+            return USAGE
+        except CommandError as e:
+            self.st.mark_texts_said()
+            self.say(f"{name}: {e}")
+            return FAILED
+        except KeyboardInterrupt:
+            self.say(f"{name}: interrupted")
+            return FAILED
+        if text:
+            self.say(text)
+        return OK
+
+    # ---- helpers
+    def _argc(self, a: list[str], lo: int, hi: int | None = None) -> None:
+        hi = lo if hi is None else hi
+        if not lo <= len(a) <= hi:
+            want = f"{lo}" if lo == hi else f"{lo} to {hi}"
+            raise UsageError(f"takes {want} argument{'s' if hi != 1 else ''}, got {len(a)}")
+
+    def _bench(self) -> Link:
+        if self.st.bench is None:
+            raise CommandError("no sim bench link (the ground station was started with --bench none)")
+        return self.st.bench
+
+    def _reply(self, what: str, r: Reply, link: Link) -> str:
+        texts = "; ".join(r.texts)
+        if r.result is None:
+            who = "vehicle" if link is self.st.vehicle else "sim"
+            down = "" if link.alive else f" (the {who} link is down)"
+            raise CommandError(f"no answer{down}")
+        word = RESULT_NAMES.get(r.result, str(r.result))
+        if not r.ok:
+            raise CommandError(f"{word}" + (f": {texts}" if texts else ""))
+        return f"{what}: {word}" + (f" ({texts})" if texts else "")
+
+    def _vcmd(self, what: str, cmd: int, *p: float) -> str:
+        return self._reply(what, self.st.vehicle.command(cmd, *p), self.st.vehicle)
+
+    def _bcmd(self, what: str, cmd: int, *p: float) -> str:
+        b = self._bench()
+        return self._reply(what, b.command(cmd, *p), b)
+
+    # ---- flying
+    def c_status(self, a: list[str]) -> str:
+        self._argc(a, 0)
+        st, v = self.st, self.st.vehicle
+        last = v.last
+        lines = []
+        hb = last.get("HEARTBEAT")
+        armed = bool(hb.base_mode & ml.MAV_MODE_FLAG_SAFETY_ARMED) if hb is not None else False
+        t = f"t {st.vtime:.1f} s" if not math.isnan(st.vtime) else "no clock yet"
+        sysst = last.get("SYS_STATUS")
+        batt = f", battery {sysst.voltage_battery / 1000:.2f} V" if sysst is not None else ""
+        linkword = "up" if v.alive else "DOWN"
+        lines.append(f"vehicle  {v.state}, {'armed' if armed else 'disarmed'}, {t}{batt}; link {linkword}")
+        p = last.get("LOCAL_POSITION_NED")
+        s = last.get("POSITION_TARGET_LOCAL_NED")
+        if p is not None:
+            lines.append(f"position N {p.x:+.3f} E {p.y:+.3f} D {p.z:+.3f} m, velocity {p.vx:+.2f} "
+                         f"{p.vy:+.2f} {p.vz:+.2f} m/s")
+        if s is not None:
+            e = st.position_error()
+            err = f", error {math.sqrt(sum(x * x for x in e)) * 100:.1f} cm" if e else ""
+            lines.append(f"setpoint N {s.x:+.3f} E {s.y:+.3f} D {s.z:+.3f} m, yaw "
+                         f"{math.degrees(s.yaw):.1f} deg{err}")
+        at = last.get("ATTITUDE")
+        if at is not None:
+            lines.append(f"attitude roll {math.degrees(at.roll):+.2f} pitch {math.degrees(at.pitch):+.2f} "
+                         f"yaw {math.degrees(at.yaw):+.2f} deg")
+        c = last.get("QS_CMAC_STATUS")
+        if c is not None:
+            law = "e-modification" if c.law == ml.QS_ADAPT_LAW_EMOD else "alternate weights"
+            nu = st.vparams.get("CMAC_NU")
+            nus = f" (nu {nu:g})" if c.law == ml.QS_ADAPT_LAW_EMOD and nu is not None else ""
+            ws = " ".join(f"{n} {w:.3g}" for n, w in zip(record.CHANNELS, c.w_max, strict=True))
+            lines.append(f"cmac     {law}{nus}, learning {'on' if c.learning else 'off'}; max|w| {ws}")
+        lines.append("link     " + self._link_line())
+        lines.append("sim      " + self._sim_line())
+        return "\n".join(lines)
+
+    def _link_line(self) -> str:
+        st = self.st
+        q = st.link_quality()
+        qs = f"{q * 100:.1f}% of packets ({st.seq_lost} lost)" if q is not None else "no packets yet"
+        r = st.vehicle.last.get("RADIO_STATUS")
+        rs = f", rssi {r.rssi}/{r.remrssi}" if r is not None else ""
+        return qs + rs
+
+    def _sim_line(self) -> str:
+        b = self.st.bench
+        if b is None:
+            return "no bench link"
+        ls = b.last.get("QS_LOCKSTEP_STATUS")
+        if ls is None or not b.alive:
+            return "bench silent"
+        tgt = "as fast as it goes" if ls.speed_target == 0 else f"target {ls.speed_target:g}x"
+        return f"speed {ls.speed:.1f}x ({tgt}); {self.st.env.label or 'calm'}"
+
+    def c_arm(self, a: list[str]) -> str:
+        self._argc(a, 0)
+        return self._vcmd("arm", ml.MAV_CMD_COMPONENT_ARM_DISARM, 1)
+
+    def c_disarm(self, a: list[str]) -> str:
+        self._argc(a, 0, 1)
+        if a and a[0] != "force":
+            raise UsageError(f"the only option is 'force', got '{a[0]}'")
+        return self._vcmd("disarm", ml.MAV_CMD_COMPONENT_ARM_DISARM, 0, 21196.0 if a else 0.0)
+
+    def c_takeoff(self, a: list[str]) -> str:
+        self._argc(a, 1)
+        alt = _num(a[0], "ALT")
+        return self._vcmd(f"takeoff to {alt:g} m", ml.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, 0, 0, 0, alt)
+
+    def c_land(self, a: list[str]) -> str:
+        self._argc(a, 0)
+        return self._vcmd("land", ml.MAV_CMD_NAV_LAND)
+
+    def c_hold(self, a: list[str]) -> str:
+        self._argc(a, 0)
+        return self._vcmd("hold", ml.MAV_CMD_DO_SET_MODE, CUSTOM_MODE, HOVER, 0)
+
+    def c_goto(self, a: list[str]) -> str:
+        self._argc(a, 3, 4)
+        n, e, d = (_num(s, w) for s, w in zip(a, "XYZ", strict=False))
+        yaw = math.radians(_num(a[3], "YAW")) if len(a) == 4 else None
+        yaw_ned = math.remainder(yaw, 2 * math.pi) if yaw is not None else 0.0
+
+        def done(m: Any) -> bool:
+            same = abs(m.x - n) < 1e-3 and abs(m.y - e) < 1e-3 and abs(m.z - d) < 1e-3
+            return same and (yaw is None or abs(math.remainder(m.yaw - yaw_ned, 2 * math.pi)) < 1e-3)
+
+        self._setpoint(POS_ONLY if yaw is None else POS_YAW, (n, e, d), (0.0, 0.0, 0.0), yaw_ned, done)
+        ys = f", yaw {math.degrees(yaw_ned):g} deg" if yaw is not None else ""
+        return f"goto: holding N {n:g} E {e:g} D {d:g} m{ys}"
+
+    def c_vel(self, a: list[str]) -> str:
+        self._argc(a, 3)
+        vn, ve, vd = (_num(s, w) for s, w in zip(a, ("VX", "VY", "VZ"), strict=True))
+
+        def done(m: Any) -> bool:
+            return bool(abs(m.vx - vn) < 1e-3 and abs(m.vy - ve) < 1e-3 and abs(m.vz - vd) < 1e-3)
+
+        self._setpoint(VEL_ONLY, (0.0, 0.0, 0.0), (vn, ve, vd), 0.0, done)
+        return f"vel: moving N {vn:g} E {ve:g} D {vd:g} m/s" if (vn, ve, vd) != (0, 0, 0) else "vel: stopped"
+
+    def _setpoint(self, mask: int, pos: tuple[float, float, float], vel: tuple[float, float, float],
+                  yaw: float, done: Callable[[Any], bool]) -> None:
+        """SET_POSITION_TARGET_LOCAL_NED has no ACK: it is confirmed by the setpoint the vehicle reports
+        (POSITION_TARGET_LOCAL_NED, stamped after it was sent) or refused by its STATUSTEXT; resent
+        twice, as setpoints are idempotent."""
+        v = self.st.vehicle
+        for _ in range(3):
+            t_sent = self.st.vtime
+            n0 = len(v.texts)
+            v.c.mav.set_position_target_local_ned_send(0, v.target[0], v.target[1], ml.MAV_FRAME_LOCAL_NED,
+                                                       mask, *pos, *vel, 0, 0, 0, yaw, 0)
+            end = time.monotonic() + 1.5
+            while time.monotonic() < end:
+                m = v.pump(end - time.monotonic(), ["POSITION_TARGET_LOCAL_NED", "STATUSTEXT"])
+                refused = [t for t in v.texts[n0:] if "refused" in t]
+                if refused:
+                    raise CommandError("; ".join(refused))
+                if m is not None and m.get_type() == "POSITION_TARGET_LOCAL_NED" and \
+                        (math.isnan(t_sent) or m.time_boot_ms / 1000 > t_sent) and done(m):
+                    return
+        raise CommandError("no confirmation: the vehicle did not report the new setpoint"
+                     + ("" if v.alive else " (the vehicle link is down)"))
+
+    def c_adapt(self, a: list[str]) -> str:
+        self._argc(a, 1, 2)
+        law = {"alt": 0.0, "emod": 1.0}.get(a[0].lower())
+        if law is None:
+            raise UsageError(f"the law is alt or emod, got '{a[0]}'")
+        if len(a) == 2 and law == 0.0:
+            raise UsageError("NU is the e-modification gain: `adapt emod NU`")
+        nu = _num(a[1], "NU") if len(a) == 2 else math.nan
+        if nu < 0:
+            raise UsageError(f"NU must be at least 0, got {nu:g}")
+        name = "alternate weights" if law == 0.0 else \
+            "e-modification" + (f" nu {nu:g}" if len(a) == 2 else "")
+        text = self._vcmd(f"adapt: {name}", ml.MAV_CMD_QS_SET_ADAPT, law, nu)
+        self.st.mark(f"adapt {a[0].lower()}" + (f" {nu:g}" if len(a) == 2 else ""))
+        return text
+
+    def c_learn(self, a: list[str]) -> str:
+        self._argc(a, 1)
+        on = {"on": 1.0, "off": 0.0}.get(a[0].lower())
+        if on is None:
+            raise UsageError(f"on or off, got '{a[0]}'")
+        return self._vcmd(f"learning {a[0].lower()}", ml.MAV_CMD_QS_SET_LEARNING, on)
+
+    # ---- the environment
+    def c_wind(self, a: list[str]) -> str:
+        if not a:
+            raise UsageError("what: paper, set, off or show")
+        sub, rest = a[0].lower(), a[1:]
+        if sub == "paper":
+            if len(rest) not in (0, 3):
+                raise UsageError("`wind paper` alone, or with all of D1 D2 W")
+            d1, d2, w = (_num(s, n) for s, n in zip(rest, ("D1", "D2", "W"), strict=True)) if rest else \
+                (1.0, 0.5, 2 * math.pi)
+            return self._bcmd(f"wind paper D1 {d1:g} D2 {d2:g} W {w:g}", ml.MAV_CMD_QS_SIM_DISTURBANCE, 1,
+                              d1, d2, w)
+        if sub == "set":
+            return self._wind_set(rest)
+        if sub == "off":
+            if rest:
+                raise UsageError("`wind off` takes no arguments")
+            sp = self.st.sparams
+            t1 = self._bcmd("disturbance off", ml.MAV_CMD_QS_SIM_DISTURBANCE, 0, sp.get("SIM_DIST_D1", 1.0),
+                            sp.get("SIM_DIST_D2", 0.5), sp.get("SIM_DIST_W", 2 * math.pi))
+            t2 = self._bcmd("wind calm", ml.MAV_CMD_QS_SIM_WIND, 0, 0, 0, 0, 0, 0)
+            return f"{t1}; {t2}"
+        if sub == "show":
+            if rest:
+                raise UsageError("`wind show` takes no arguments")
+            vals = self._bench().params(timeout=5.0)
+            if not vals:
+                raise CommandError("the sim bench did not send its parameters")
+            self.st.sparams.update(vals)
+            return "\n".join(f"{k:<16} {v:g}" for k, v in vals.items()
+                             if k.startswith(("SIM_WIND", "SIM_DIST")))
+        raise UsageError(f"unknown wind command '{a[0]}'")
+
+    def _wind_set(self, a: list[str]) -> str:
+        if len(a) < 2:
+            raise UsageError("SPEED and DIR are needed")
+        speed, direction = _num(a[0], "SPEED"), _num(a[1], "DIR")
+        gust = gust_hz = turb = tc = 0.0
+        k = 2
+        while k < len(a):
+            key = a[k].lower()
+            if key == "gust":
+                if len(a) - k < 3:
+                    raise UsageError("gust needs AMP and FREQ")
+                gust, gust_hz = _num(a[k + 1], "gust AMP"), _num(a[k + 2], "gust FREQ")
+                k += 3
+            elif key in ("turb", "tc"):
+                if len(a) - k < 2:
+                    raise UsageError(f"{key} needs a value")
+                v = _num(a[k + 1], f"{key} value")
+                if key == "turb":
+                    turb = v
+                else:
+                    tc = v
+                k += 2
+            else:
+                raise UsageError(f"unknown option '{a[k]}' (gust, turb or tc)")
+        return self._bcmd(f"wind {speed:g} m/s from {direction:g} deg", ml.MAV_CMD_QS_SIM_WIND, speed,
+                          direction, gust, gust_hz, turb, tc)
+
+    def c_payload(self, a: list[str]) -> str:
+        self._argc(a, 1)
+        kg = _num(a[0], "KG")
+        return self._bcmd(f"payload {kg:g} kg", ml.MAV_CMD_QS_SIM_PAYLOAD, kg)
+
+    def c_speed(self, a: list[str]) -> str:
+        self._argc(a, 1)
+        x = _num(a[0], "X")
+        return self._set_param("SIM_SPEED", x)
+
+    # ---- parameters
+    def c_param(self, a: list[str]) -> str:
+        if not a:
+            raise UsageError("what: list, get, set, save or load")
+        sub, rest = a[0].lower(), a[1:]
+        if sub == "list":
+            self._argc(rest, 0, 1)
+            pat = rest[0].upper() if rest else "*"
+            if not any(ch in pat for ch in "*?["):
+                pat += "*"
+            vals = self._all_params()
+            shown = [f"{k:<16} {v:g}" for k, v in vals.items() if fnmatch.fnmatchcase(k, pat)]
+            if not shown:
+                raise CommandError(f"no parameter matches {pat}")
+            return "\n".join(shown)
+        if sub == "get":
+            self._argc(rest, 1)
+            name = _pname(rest[0])
+            link = self._param_link(name)
+            v = link.get_param(name, timeout=3.0)
+            if v is None:
+                raise CommandError(f"no parameter {name}" + ("" if link.alive else " (the link is down)"))
+            return f"{name} = {v:g}"
+        if sub == "set":
+            self._argc(rest, 2)
+            return self._set_param(_pname(rest[0]), _num(rest[1], "VALUE"))
+        if sub == "save":
+            self._argc(rest, 1)
+            vals = self.st.vehicle.params(timeout=20.0)
+            if not vals:
+                raise CommandError("the vehicle sent no parameters")
+            path = Path(rest[0])
+            try:
+                path.parent.mkdir(parents=True, exist_ok=True)
+                path.write_text("# quadsitl vehicle parameters: NAME VALUE\n"
+                                + "".join(f"{k:<16} {v:.9g}\n" for k, v in vals.items()))
+            except OSError as e:
+                raise CommandError(f"cannot write {path}: {e.strerror}") from None
+            return f"saved {len(vals)} parameters to {path}"
+        if sub == "load":
+            self._argc(rest, 1)
+            return self._load_params(Path(rest[0]))
+        raise UsageError(f"unknown param command '{a[0]}'")
+
+    def _all_params(self) -> dict[str, float]:
+        vals = self.st.vehicle.params(timeout=20.0)
+        if not vals:
+            raise CommandError("the vehicle sent no parameters" + ("" if self.st.vehicle.alive else
+                                                              " (the vehicle link is down)"))
+        if self.st.bench is not None and self.st.bench.alive:
+            vals.update(self.st.bench.params(timeout=5.0))
+        return vals
+
+    def _param_link(self, name: str) -> Link:
+        return self._bench() if name.startswith("SIM_") else self.st.vehicle
+
+    def _set_param(self, name: str, value: float) -> str:
+        link = self._param_link(name)
+        known = self.st.sparams if link is self.st.bench else self.st.vparams
+        if name not in known:
+            known.update(link.params(timeout=10.0))
+            if name not in known:
+                raise CommandError(f"no parameter {name}" + ("" if link.alive else " (the link is down)"))
+        v, texts = link.set_param(name, value, timeout=3.0)
+        said = "; ".join(texts)
+        if v is None:
+            raise CommandError(f"{name}: no answer" + (f" ({said})" if said else ""))
+        if not math.isclose(v, value, rel_tol=1e-6, abs_tol=1e-6):
+            raise CommandError(f"{name} stays {v:g}" + (f": {said}" if said else ""))
+        return f"{name} = {v:g}" + (f" ({said})" if said else "")
+
+    def _load_params(self, path: Path) -> str:
+        try:
+            lines = path.read_text().splitlines()
+        except OSError as e:
+            raise CommandError(f"cannot read {path}: {e.strerror}") from None
+        todo: list[tuple[str, float]] = []
+        for k, raw in enumerate(lines, 1):
+            line = raw.split("#", 1)[0].strip()
+            if not line:
+                continue
+            parts = line.replace(",", " ").split()
+            if len(parts) != 2:
+                raise UsageError(f"{path}:{k}: expected NAME VALUE, got '{raw.strip()}'")
+            try:
+                todo.append((_pname(parts[0]), _num(parts[1], f"{path}:{k}: the value")))
+            except UsageError as e:
+                raise UsageError(f"{path}:{k}: {e}") from None
+        current = self.st.vehicle.params(timeout=20.0)
+        changed, same, refused = 0, 0, []
+        for name, value in todo:
+            if name in current and math.isclose(current[name], value, rel_tol=1e-6, abs_tol=1e-6):
+                same += 1
+                continue
+            try:
+                self._set_param(name, value)
+                changed += 1
+            except CommandError as e:
+                refused.append(str(e))
+        text = f"loaded {path}: {changed} set, {same} unchanged"
+        if refused:
+            raise CommandError(f"{text}, {len(refused)} refused: " + "; ".join(refused))
+        return text
+
+    def c_stream(self, a: list[str]) -> str:
+        self._argc(a, 2)
+        name = a[0].upper()
+        mid = getattr(ml, f"MAVLINK_MSG_ID_{name}", None) if not name.isdigit() else int(name)
+        if mid is None:
+            raise UsageError(f"no message {a[0]} (streamed: {', '.join(STREAMABLE)})")
+        hz = _num(a[1], "RATE")
+        if hz < 0:
+            raise UsageError("RATE is in Hz, 0 or more")
+        interval = -1.0 if hz == 0 else 1e6 / hz
+        what = f"stream {name} {'off' if hz == 0 else f'at {hz:g} Hz'}"
+        return self._vcmd(what, ml.MAV_CMD_SET_MESSAGE_INTERVAL, float(mid), interval)
+
+    # ---- looking
+    def c_link(self, a: list[str]) -> str:
+        self._argc(a, 0)
+        st, v = self.st, self.st.vehicle
+        hb_age = f"{time.monotonic() - v.heard_at:.1f} s ago" if v.heard_at is not None else "never"
+        lines = [f"vehicle  {v.url}: {'up' if v.alive else 'DOWN'}, last HEARTBEAT {hb_age}; "
+                 f"{st.seq_received} packets, {st.seq_lost} lost by sequence"
+                 f" ({100 * st.seq_lost / max(1, st.seq_lost + st.seq_received):.2f}%), "
+                 f"{v.c.mav.total_receive_errors} bad frames"]
+        r = v.last.get("RADIO_STATUS")
+        if r is not None:
+            lines.append(f"radio    rssi {r.rssi} remrssi {r.remrssi}, tx buffer {r.txbuf}% free, noise "
+                         f"{r.noise}/{r.remnoise}, rx errors {r.rxerrors}, corrected {r.fixed}")
+        s = v.last.get("SYS_STATUS")
+        if s is not None:
+            lines.append(f"vehicle  bad frames received {s.errors_comm}, telemetry dropped at the SCI "
+                         f"{s.errors_count1}, refused for signing {s.errors_count2}")
+        b = st.bench
+        ls = b.last.get("QS_LOCKSTEP_STATUS") if b is not None else None
+        if b is None:
+            lines.append("sim      no bench link")
+        elif ls is None:
+            lines.append(f"sim      {b.url}: silent")
+        else:
+            lines.append(f"lockstep {ls.frames} frames, {ls.resent} resent, {ls.duplicates} duplicates, "
+                         f"{ls.stale} stale; firmware {'answering' if ls.fw_connected else 'NOT answering'}; "
+                         f"speed {ls.speed:.2f}x (target {ls.speed_target:g})")
+        return "\n".join(lines)
+
+    def status_line(self) -> str:
+        """The prompt's one line: mode, armed state, position error, link quality, sim speed."""
+        st, v = self.st, self.st.vehicle
+        if not v.alive:
+            return "NO VEHICLE"
+        hb = v.last.get("HEARTBEAT")
+        armed = hb is not None and bool(hb.base_mode & ml.MAV_MODE_FLAG_SAFETY_ARMED)
+        e = st.position_error()
+        err = f"err {math.sqrt(sum(x * x for x in e)) * 100:.1f} cm" if e is not None and armed else "err -"
+        q = st.recent_link_quality()
+        link = f"link {q * 100:.0f}%" if q is not None else "link -"
+        b = st.bench
+        ls = b.last.get("QS_LOCKSTEP_STATUS") if b is not None and b.alive else None
+        sim = f"sim {ls.speed:.1f}x" if ls is not None else "sim -"
+        return f"{v.state} {'ARMED' if armed else 'SAFE'} | {err} | {link} | {sim}"
+
+    def c_watch(self, a: list[str]) -> str:
+        self._argc(a, 0, 1)
+        seconds = _num(a[0], "SECONDS") if a else (math.inf if self.tty else 10.0)
+        head = (f"{'t s':>7} {'state':<8} {'N':>7} {'E':>7} {'D':>7} {'err cm':>6} {'roll':>6} {'pitch':>6} "
+                f"{'max|w| Z0 r p y':>23} {'PWM us':>19} {'link':>5}")
+        self.say(head)
+        end = time.monotonic() + seconds
+        try:
+            while time.monotonic() < end:
+                self.st.pump(min(0.5 if self.tty else 1.0, max(0.0, end - time.monotonic())))
+                row = self._watch_row()
+                if self.tty:
+                    self.say("\x1b[1A\x1b[2K" + row if getattr(self, "_watched", False) else row)
+                    self._watched = True
+                else:
+                    self.say(row)
+        except KeyboardInterrupt:
+            pass
+        finally:
+            self._watched = False
+        return ""
+
+    def _watch_row(self) -> str:
+        st, last = self.st, self.st.vehicle.last
+        p, at, c, sv = (last.get(k) for k in ("LOCAL_POSITION_NED", "ATTITUDE", "QS_CMAC_STATUS",
+                                              "SERVO_OUTPUT_RAW"))
+        e = st.position_error()
+        q = st.recent_link_quality()
+        pos = f"{p.x:7.3f} {p.y:7.3f} {p.z:7.3f}" if p is not None else f"{'-':>7} {'-':>7} {'-':>7}"
+        err = f"{math.sqrt(sum(x * x for x in e)) * 100:6.1f}" if e is not None else f"{'-':>6}"
+        att = f"{math.degrees(at.roll):6.2f} {math.degrees(at.pitch):6.2f}" if at is not None else \
+            f"{'-':>13}"
+        w = " ".join(f"{x:5.2f}" for x in c.w_max) if c is not None else f"{'-':>23}"
+        pwm = " ".join(f"{x:4d}" for x in (sv.servo1_raw, sv.servo2_raw, sv.servo3_raw, sv.servo4_raw)) \
+            if sv is not None else f"{'-':>19}"
+        lk = f"{q * 100:4.0f}%" if q is not None else f"{'-':>5}"
+        t = f"{st.vtime:7.1f}" if not math.isnan(st.vtime) else f"{'-':>7}"
+        return f"{t} {st.vehicle.state:<8} {pos} {err} {att} {w} {pwm} {lk}"
+
+    # ---- logs and plots
+    def c_log(self, a: list[str]) -> str:
+        if not a:
+            raise UsageError("start FILE or stop")
+        sub = a[0].lower()
+        if sub == "start":
+            self._argc(a[1:], 1)
+            try:
+                self.st.start_log(Path(a[1]))
+            except RuntimeError as e:
+                raise CommandError(str(e)) from None
+            except OSError as e:
+                raise CommandError(f"cannot write {a[1]}: {e.strerror}") from None
+            return f"logging to {a[1]}"
+        if sub == "stop":
+            self._argc(a[1:], 0)
+            path = self.st.stop_log()
+            if path is None:
+                raise CommandError("no log is being written")
+            rec = record.load(path)
+            csv = path.with_suffix(".csv")
+            rec.write_csv(csv)
+            return f"log stopped: {path} ({len(rec.pos)} position samples), CSV {csv}"
+        raise UsageError(f"unknown log command '{a[0]}'")
+
+    def c_plot(self, a: list[str]) -> str:
+        if not a or len(a) not in (1, 3) or (len(a) == 3 and a[1] != "--out"):
+            raise UsageError("a LOG, and optionally --out PNG")
+        log = Path(a[0])
+        if self.st.log is not None and self.st.log.path.resolve() == log.resolve():
+            raise CommandError(f"{log} is still being written: `log stop` first")
+        out = Path(a[2]) if len(a) == 3 else log.with_suffix(".png")
+        from groundstation.plot import plot
+
+        try:
+            rec = record.load(log)
+        except OSError as e:
+            raise CommandError(f"cannot read {log}: {e.strerror}") from None
+        if not len(rec.pos):
+            raise CommandError(f"{log} has no position telemetry to plot")
+        plot(rec, out, title=str(log))
+        return f"plot: {out}"
+
+    def c_phase(self, a: list[str]) -> str:
+        self._argc(a, 1, 3)
+        if a[0] == "end":
+            self._argc(a, 1)
+            self.st.mark("end")
+            return "phase ended"
+        settle = 0.0
+        if len(a) == 3:
+            if a[1] != "settle":
+                raise UsageError(f"expected 'settle S', got '{a[1]}'")
+            settle = _num(a[2], "settle S")
+        elif len(a) == 2:
+            raise UsageError("expected 'settle S'")
+        if len(a[0]) > 24 or not a[0].isprintable():
+            raise UsageError("NAME: one word of at most 24 characters")
+        if self.st.log is None:
+            raise CommandError("no log is being written: `log start FILE` first (a phase is a mark in it)")
+        self.st.mark(record.phase_mark(a[0], settle))
+        t = f" at t {self.st.vtime:.1f} s" if not math.isnan(self.st.vtime) else ""
+        return f"phase {a[0]}{t}"
+
+    # ---- scripts
+    def c_wait(self, a: list[str]) -> str:
+        if not a:
+            raise UsageError("SECONDS, or until CONDITION")
+        if a[0].lower() != "until":
+            self._argc(a, 1)
+            s = _num(a[0], "SECONDS")
+            if s < 0:
+                raise UsageError("SECONDS must be at least 0")
+            self.st.wait(s)
+            return ""
+        cond = a[1:]
+        timeout = DEFAULT_WAIT_TIMEOUT
+        if len(cond) >= 2 and cond[-2].lower() == "timeout":
+            timeout = _num(cond[-1], "timeout")
+            cond = cond[:-2]
+        test, what = self._condition(cond)
+        if not self.st.wait(timeout, until=test):
+            raise CommandError(f"timed out after {timeout:g} s waiting for {what} ({self._now(cond)})")
+        return ""
+
+    def _condition(self, c: list[str]) -> tuple[Callable[[], bool], str]:
+        v = self.st.vehicle
+        if len(c) == 2 and c[0].lower() == "mode":
+            c = c[1:]
+        if len(c) == 1:
+            state = c[0].lower()
+            if state not in STATE_NAMES:
+                raise UsageError(f"'{c[0]}' is not a state ({', '.join(STATE_NAMES)})")
+            return (lambda: v.alive and v.state == state), state
+        if len(c) == 3:
+            var, op, num = c[0].lower(), c[1], _num(c[2], "the number")
+            if var not in WAIT_VARS:
+                raise UsageError(f"'{c[0]}' is not a variable ({', '.join(WAIT_VARS)})")
+            if op not in OPS:
+                raise UsageError(f"'{op}' is not a comparison ({' '.join(OPS)})")
+            f = OPS[op]
+
+            def test() -> bool:
+                x = self.value(var)
+                return x is not None and v.alive and f(x, num)
+
+            return test, " ".join(c)
+        raise UsageError("CONDITION is a state, or VAR OP NUMBER")
+
+    def _now(self, c: list[str]) -> str:
+        if len(c) == 3 and c[0].lower() in WAIT_VARS:
+            x = self.value(c[0].lower())
+            return f"{c[0]} is {'unknown' if x is None else f'{x:.4g}'}"
+        return f"state is {self.st.vehicle.state}" + ("" if self.st.vehicle.alive else ", vehicle link down")
+
+    def value(self, var: str) -> float | None:
+        """A `wait until` variable's present value (None: not known yet)."""
+        st, last = self.st, self.st.vehicle.last
+        p = last.get("LOCAL_POSITION_NED")
+        if var == "t":
+            return None if math.isnan(st.vtime) else st.vtime
+        if var in ("alt", "n", "e", "d"):
+            if p is None:
+                return None
+            return float({"alt": -p.z, "n": p.x, "e": p.y, "d": p.z}[var])
+        if var == "err":
+            e = st.position_error()
+            return None if e is None else math.sqrt(sum(x * x for x in e))
+        if var == "wmax":
+            c = last.get("QS_CMAC_STATUS")
+            return None if c is None else max(c.w_max)
+        if var == "link":
+            q = st.recent_link_quality()
+            return None if q is None else 100 * q
+        if var == "battery":
+            s = last.get("SYS_STATUS")
+            return None if s is None else s.voltage_battery / 1000
+        if var == "speed":
+            ls = st.bench.last.get("QS_LOCKSTEP_STATUS") if st.bench is not None else None
+            return None if ls is None else float(ls.speed)
+        raise UsageError(f"no variable {var}")
+
+    # ---- the shell itself
+    def c_help(self, a: list[str]) -> str:
+        self._argc(a, 0, 1)
+        if a:
+            c = BY_NAME.get(ALIASES.get(a[0].lower(), a[0].lower()))
+            if c is None:
+                raise UsageError(f"no command '{a[0]}'")
+            return f"usage: {c.usage}\n  {c.help}"
+        width = max(len(c.usage) for c in COMMANDS if len(c.usage) < 40)
+        lines = ["commands (`help COMMAND` for one):"]
+        for c in COMMANDS:
+            u = c.usage if len(c.usage) < 40 else f"{c.name} ..."
+            lines.append(f"  {u:<{width}}  {c.help.split(';')[0].split(':')[0]}")
+        return "\n".join(lines)
+
+    def c_quit(self, a: list[str]) -> str:
+        self._argc(a, 0)
+        self.quit = True
+        return ""
+
+    # ---- completion
+    def complete(self, line: str, text: str) -> list[str]:
+        """Words that complete `text`, the word being typed at the end of `line`."""
+        words = line.split()
+        if line.endswith(" "):
+            words.append("")
+        if len(words) <= 1:
+            names = [c.name for c in COMMANDS]
+            return [n + " " for n in names if n.startswith(text.lower())]
+        cmd = BY_NAME.get(ALIASES.get(words[0].lower(), words[0].lower()))
+        if cmd is None:
+            return []
+        if len(words) == 2:
+            if cmd.name == "help":
+                opts = [c.name for c in COMMANDS]
+            elif cmd.name == "plot":
+                return _paths(text)
+            else:
+                opts = list(cmd.words)
+            return [o + " " for o in opts if o.lower().startswith(text.lower())]
+        sub = words[1].lower()
+        if cmd.name == "param" and sub in ("get", "set") and len(words) == 3:
+            names = sorted({*self.st.vparams, *self.st.sparams})
+            return [n + " " for n in names if n.startswith(text.upper())]
+        if (cmd.name == "param" and sub in ("save", "load")) or (cmd.name == "log" and sub == "start") \
+                or cmd.name == "plot":
+            return _paths(text)
+        if cmd.name == "wait" and sub == "until" and len(words) == 3:
+            return [o + " " for o in (*STATE_NAMES, *WAIT_VARS, "mode") if o.startswith(text.lower())]
+        if cmd.name == "wind" and sub == "set" and len(words) > 4:
+            return [o + " " for o in ("gust", "turb", "tc") if o.startswith(text.lower())]
+        return []
+
+
+def _paths(text: str) -> list[str]:
+    p = Path(text or ".")
+    base = p if text.endswith("/") or not text else p.parent
+    stem = "" if text.endswith("/") or not text else p.name
+    try:
+        entries = sorted(base.iterdir())
+    except OSError:
+        return []
+    bare = not text or (base == Path(".") and not text.startswith("./"))
+    prefix = "" if bare else str(base).rstrip("/") + "/"
+    return [prefix + e.name + ("/" if e.is_dir() else " ") for e in entries if e.name.startswith(stem)]
+
+
+def split_commands(line: str) -> list[str]:
+    """Commands separated by ';' (outside quotes)."""
+    out, cur, quote = [], "", ""
+    for ch in line:
+        if quote:
+            quote = "" if ch == quote else quote
+        elif ch in "'\"":
+            quote = ch
+        elif ch == ";":
+            out.append(cur)
+            cur = ""
+            continue
+        cur += ch
+    out.append(cur)
+    return [s for s in out if s.strip()]

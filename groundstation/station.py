@@ -1,0 +1,226 @@
+"""The ground station without a terminal: its two links, what it knows of the vehicle and the sim, the
+telemetry log, and waiting on the vehicle's clock.
+
+`pump` reads both links (select on their sockets), notes link loss and return, and hands every new
+STATUSTEXT and link event to `say`. The shell's reader thread pumps while a person types; a command holds
+`lock` while it runs and pumps itself. `wait` counts the vehicle's time (sim time), so a script means the
+same at `--speed 0` and at real time; while the vehicle is silent it counts wall time, so no wait hangs.
+"""
+
+from __future__ import annotations
+
+import collections
+import math
+import select
+import threading
+import time
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+from groundstation import record, tlog
+from groundstation.link import Link
+
+VEHICLE_TARGET, BENCH_TARGET = (1, 1), (1, 25)
+Say = Callable[[str], None]
+
+
+class Station:
+    def __init__(self, vehicle_url: str, bench_url: str | None, say: Say, lost_after_s: float = 3.0,
+                 baud: int = 57600) -> None:
+        self.say = say
+        kw: dict[str, Any] = {}
+        if not vehicle_url.startswith(("udp", "tcp")):  # a serial device: reopen it if it goes away
+            kw = {"baud": baud, "autoreconnect": True}
+        self.vehicle = Link(vehicle_url, VEHICLE_TARGET, lost_after_s, **kw)
+        self.bench = Link(bench_url, BENCH_TARGET, lost_after_s) if bench_url else None
+        self.lock = threading.RLock()
+        self.log: tlog.TlogWriter | None = None
+        self.vparams: dict[str, float] = {}  # PARAM_VALUEs seen, vehicle and sim
+        self.sparams: dict[str, float] = {}
+        self.vtime = math.nan  # the vehicle's clock (time_boot_ms), s
+        self.seq_lost = 0  # gaps in the vehicle's MAVLink sequence
+        self.seq_received = 0
+        self._last_seq: int | None = None
+        self._was_alive = {"vehicle": False, "sim": False}
+        self._lost_at: dict[str, float] = {}
+        self._said = {"vehicle": 0, "sim": 0}
+        self._ping_at = 0.0
+        self.env = record.Environment()  # the sim's environment, from the bench's answers
+        self._quality: collections.deque[tuple[int, int]] = collections.deque(maxlen=11)  # 10 s window
+        self.vehicle.on_message = self._from_vehicle
+        self.vehicle.c.mav.set_send_callback(self._sent)
+        if self.bench is not None:
+            self.bench.on_message = self._from_bench
+            self.bench.c.mav.set_send_callback(self._sent)
+
+    def links(self) -> list[tuple[str, Link]]:
+        out = [("vehicle", self.vehicle)]
+        if self.bench is not None:
+            out.append(("sim", self.bench))
+        return out
+
+    def close(self) -> None:
+        self.stop_log()
+        for _, link in self.links():
+            link.close()
+
+    # ---- what comes in, what goes out
+    def _from_vehicle(self, m: Any) -> None:
+        if self.log is not None:
+            self.log.message(m)
+        if (m.get_srcSystem(), m.get_srcComponent()) != VEHICLE_TARGET:
+            return
+        seq = m.get_seq()
+        if self._last_seq is not None:
+            self.seq_lost += (seq - self._last_seq - 1) % 256
+        self._last_seq = seq
+        self.seq_received += 1
+        tb = getattr(m, "time_boot_ms", None)
+        if tb is not None:
+            self.vtime = tb / 1000.0
+        if m.get_type() == "PARAM_VALUE":
+            self.vparams[_name(m.param_id)] = float(m.param_value)
+
+    def _from_bench(self, m: Any) -> None:
+        if self.log is not None:
+            self.log.message(m)
+        t = m.get_type()
+        if t == "PARAM_VALUE":
+            self.env.param(_name(m.param_id), float(m.param_value), self.sparams)
+        elif t == "COMMAND_ACK":
+            self.env.acked(m)
+
+    def _sent(self, m: Any) -> None:
+        if self.log is not None:
+            self.log.message(m)
+        if m.get_type() == "COMMAND_LONG" and (m.target_system, m.target_component) == BENCH_TARGET:
+            self.env.sent(m)
+
+    def pump(self, timeout: float = 0.0) -> None:
+        """Read both links for `timeout` s (at least once), say what happened."""
+        end = time.monotonic() + timeout
+        links = self.links()
+        while True:
+            with self.lock:
+                for _, link in links:
+                    link.pump(0.0)
+                self._housekeeping()
+            left = end - time.monotonic()
+            if left <= 0:
+                return
+            fds = [fd for _, link in links if (fd := getattr(link.c, "fd", None)) is not None]
+            if fds:
+                select.select(fds, [], [], min(left, 0.1))
+            else:
+                time.sleep(min(left, 0.01))
+
+    def _housekeeping(self) -> None:
+        now = time.monotonic()
+        if now - self._ping_at >= 1.0:  # a GCS heartbeat once a second on both links
+            self._ping_at = now
+            for _, link in self.links():
+                link.ping()
+            self._quality.append((self.seq_received, self.seq_lost))
+        for name, link in self.links():
+            alive = link.alive
+            if alive != self._was_alive[name]:
+                self._was_alive[name] = alive
+                if alive:
+                    link.c.mav.param_request_list_send(*link.target)  # names for completion, the sim's wind
+                    gone = self._lost_at.pop(name, None)
+                    back = f"back after {now - gone:.1f} s" if gone is not None else "connected"
+                    state = f": {link.state}" if name == "vehicle" else ""
+                    self.say(f"{name} link {back}{state}")
+                else:
+                    self._lost_at[name] = now - link.lost_after_s
+                    self.say(f"{name} link lost: no HEARTBEAT for {link.lost_after_s:g} s; "
+                             f"{'listening' if link.url.startswith('udpin') else 'retrying'}")
+        self.flush_texts()
+
+    def flush_texts(self) -> None:
+        """Say the STATUSTEXTs not said yet (a command's reply says its own: see `mark_texts_said`)."""
+        for name, link in self.links():
+            for text in link.texts[self._said[name]:]:
+                self.say(f"{name}: {text}")
+            self._said[name] = len(link.texts)
+
+    def mark_texts_said(self) -> None:
+        for name, link in self.links():
+            self._said[name] = len(link.texts)
+
+    # ---- logs
+    def start_log(self, path: Path) -> None:
+        if self.log is not None:
+            raise RuntimeError(f"already logging to {self.log.path}; `log stop` first")
+        self.log = tlog.TlogWriter(path)
+
+    def stop_log(self) -> Path | None:
+        log, self.log = self.log, None
+        if log is None:
+            return None
+        log.close()
+        return log.path
+
+    def mark(self, text: str) -> None:
+        if self.log is not None:
+            self.log.mark(text)
+
+    # ---- waiting
+    def wait(self, seconds: float, until: Callable[[], bool] | None = None,
+             interrupt: Callable[[], bool] | None = None) -> bool:
+        """Pump for `seconds` of the vehicle's clock (wall time while it is silent); with `until`, return
+        True as soon as it holds and False at the timeout."""
+        clock = _WaitClock(self)
+        while True:
+            self.pump(0.05)
+            if until is not None and until():
+                return True
+            if interrupt is not None and interrupt():
+                return False
+            if clock.elapsed() >= seconds:
+                return until is None
+
+    def position_error(self) -> tuple[float, float, float] | None:
+        """Position minus the setpoint held, NED, m (None until both have come)."""
+        p = self.vehicle.last.get("LOCAL_POSITION_NED")
+        s = self.vehicle.last.get("POSITION_TARGET_LOCAL_NED")
+        if p is None or s is None:
+            return None
+        return p.x - s.x, p.y - s.y, p.z - s.z
+
+    def recent_link_quality(self) -> float | None:
+        """The same over the last ten seconds."""
+        if len(self._quality) < 2:
+            return self.link_quality()
+        (r0, l0), (r1, l1) = self._quality[0], (self.seq_received, self.seq_lost)
+        return (r1 - r0) / (r1 - r0 + l1 - l0) if r1 - r0 + l1 - l0 else None
+
+    def link_quality(self) -> float | None:
+        """Share of the vehicle's packets received, from the MAVLink sequence numbers."""
+        total = self.seq_received + self.seq_lost
+        return self.seq_received / total if total else None
+
+
+class _WaitClock:
+    """Elapsed time for waits: the vehicle's clock while it talks, the wall clock while it does not."""
+
+    def __init__(self, st: Station) -> None:
+        self.st = st
+        self.total = 0.0
+        self.v0 = st.vtime
+        self.w0 = time.monotonic()
+
+    def elapsed(self) -> float:
+        v, w = self.st.vtime, time.monotonic()
+        if not math.isnan(v) and not math.isnan(self.v0) and v > self.v0:
+            self.total += v - self.v0
+            self.v0, self.w0 = v, w
+        elif w - self.w0 >= 1.0:  # silent for a wall second (or rebooted, or no clock yet)
+            self.total += w - self.w0
+            self.v0, self.w0 = v, w
+        return self.total
+
+
+def _name(pid: Any) -> str:
+    return (pid if isinstance(pid, str) else pid.decode(errors="replace")).rstrip("\0")
