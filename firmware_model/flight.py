@@ -31,6 +31,9 @@ class FlightParams:
     touchdown_alt_m: float = 0.05  # land: below this estimate, still for touchdown_s, is landed
     touchdown_s: float = 1.0
     idle_throttle: float = 0.05  # armed on the ground: the rotors turn slowly
+    gcs_failsafe: bool = False  # GCS silent for gcs_timeout_s while hovering: fly home and hold there
+    gcs_timeout_s: float = 5.0
+    return_mps: float = 0.5  # the failsafe's speed home
 
 
 @dataclass
@@ -52,6 +55,8 @@ class Flight:
         self.vel: tuple[float, float, float] | None = None  # a velocity setpoint moves sp at this rate
         self.home = (0.0, 0.0)
         self._still = 0.0
+        self.gcs_silent_s: float | None = None  # since the ground station's last HEARTBEAT (None: never)
+        self.returning = False  # the GCS failsafe is flying home
         self.events: list[str] = []  # STATUSTEXT for the vehicle link to send
 
     # ---- what the firmware asks
@@ -82,9 +87,43 @@ class Flight:
             self.state = DISARMED
             self._say("calibrated: ready to arm")
 
+    def gcs_seen(self) -> None:
+        """A ground station's HEARTBEAT came."""
+        if self.gcs_silent_s is not None and self.gcs_silent_s > self.p.gcs_timeout_s:
+            self._say(f"GCS back after {self.gcs_silent_s:.1f} s")
+        self.gcs_silent_s = 0.0
+
+    def _failsafe(self) -> None:
+        if self.gcs_silent_s is None:
+            return
+        self.gcs_silent_s += self.dt
+        if (self.p.gcs_failsafe and self.state == HOVER and not self.returning
+                and self.gcs_silent_s > self.p.gcs_timeout_s
+                and self.gcs_silent_s - self.dt <= self.p.gcs_timeout_s):
+            far = math.hypot(self.sp[0] - self.home[0], self.sp[1] - self.home[1])
+            self.vel = None
+            self.returning = far > 0.0
+            self._say(f"GCS lost for {self.p.gcs_timeout_s:g} s: "
+                      + (f"returning home ({far:.1f} m)" if far > 0.0 else "holding at home"))
+
+    def _return_step(self) -> None:
+        dx, dy = self.home[0] - self.sp[0], self.home[1] - self.sp[1]
+        d = math.hypot(dx, dy)
+        step = self.p.return_mps * self.dt
+        if d <= step:
+            self.sp[0], self.sp[1] = self.home
+            self.returning = False
+            self._say("home: holding")
+        else:
+            self.sp[0] += dx / d * step
+            self.sp[1] += dy / d * step
+
     def tick(self, x: float, y: float, z: float, vz: float) -> None:
         """One control period: move the setpoint, detect the end of takeoff and the touchdown."""
-        if self.state == TAKEOFF:
+        self._failsafe()
+        if self.state == HOVER and self.returning:
+            self._return_step()
+        elif self.state == TAKEOFF:
             self.sp[2] = min(self.target_z, self.sp[2] + self.p.climb_mps * self.dt)
             if self.sp[2] >= self.target_z:
                 self.state = HOVER
@@ -148,6 +187,7 @@ class Flight:
         if self.state in (TAKEOFF, HOVER):
             self.state = LAND
             self.vel = None
+            self.returning = False
             self._still = 0.0
             self._say("landing")
             return Answer(ACCEPTED, "landing")
@@ -167,6 +207,7 @@ class Flight:
         if math.hypot(x - self.home[0], y - self.home[1]) > self.p.max_dist_m:
             return Answer(DENIED, f"setpoint refused: more than {self.p.max_dist_m:g} m from the "
                                   "takeoff point")
+        self.returning = False
         self.vel = None
         self.sp[0], self.sp[1], self.sp[2] = x, y, z
         if heading is not None:
@@ -180,6 +221,7 @@ class Flight:
             return Answer(DENIED, f"velocity refused: not hovering ({self.name})")
         if math.sqrt(vx * vx + vy * vy + vz * vz) > self.p.max_speed_mps:
             return Answer(DENIED, f"velocity refused: faster than {self.p.max_speed_mps:g} m/s")
+        self.returning = False
         self.vel = None if vx == vy == vz == 0.0 else (vx, vy, vz)
         return Answer(ACCEPTED, "velocity setpoint")
 
@@ -187,6 +229,7 @@ class Flight:
         """Stop a velocity setpoint where the aircraft is."""
         if self.state != HOVER:
             return Answer(DENIED, f"hold refused: not hovering ({self.name})")
+        self.returning = False
         self.vel = None
         self.sp[0], self.sp[1], self.sp[2] = x, y, max(0.1, z)
         return Answer(ACCEPTED, "holding")

@@ -40,6 +40,8 @@ TABLE: tuple[Param, ...] = (
     Param("FENCE_ALT_MAX", 10, 0.5, 100, False, True, "highest takeoff or setpoint altitude, m"),
     Param("FENCE_RADIUS", 20, 1, 1000, False, True, "furthest setpoint from the takeoff point, m"),
     Param("WPNAV_SPEED", 2, 0.1, 5, False, True, "fastest velocity setpoint, m/s"),
+    Param("FS_GCS_ENABLE", 0, 0, 1, True, True, "GCS failsafe: 1 flies home and holds there"),
+    Param("FS_GCS_TIMEOUT", 5, 1, 120, False, True, "GCS failsafe: seconds without a GCS HEARTBEAT"),
     Param("EST_TAU_TILT", 1.0, 0.1, 20, False, False, "fix-aided roll/pitch correction time constant, s"),
     Param("EST_FIX_HZ", 1.0, 0.2, 3, False, False, "position filter pole, Hz"),
     Param("EST_FIX_LAT", 0.02, 0, 0.3, False, False, "age of the position fix the estimator allows for, s"),
@@ -133,4 +135,5 @@ class Params:
         v = self.values
         return FlightParams(climb_mps=v["TKOFF_SPD"], descend_mps=v["LAND_SPEED"],
                             max_alt_m=v["FENCE_ALT_MAX"], max_dist_m=v["FENCE_RADIUS"],
-                            max_speed_mps=v["WPNAV_SPEED"])
+                            max_speed_mps=v["WPNAV_SPEED"], gcs_failsafe=v["FS_GCS_ENABLE"] == 1.0,
+                            gcs_timeout_s=v["FS_GCS_TIMEOUT"])

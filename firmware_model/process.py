@@ -12,6 +12,7 @@ from __future__ import annotations
 import argparse
 import hashlib
 import logging
+import math
 import select
 import sys
 from collections.abc import Callable, Sequence
@@ -36,6 +37,7 @@ from harness.options import (
     instance,
     nonneg,
     port,
+    positive,
     setup_logging,
     stop_on_signals,
 )
@@ -60,6 +62,8 @@ def build_parser() -> argparse.ArgumentParser:
     ap.add_argument("--radio-loss", type=fraction, default=0.0, help="RF packet loss per attempt")
     ap.add_argument("--radio-ber", type=fraction, default=0.0, help="bit errors the RF CRC misses")
     ap.add_argument("--radio-retries", type=int, default=4, help="addressed-mode retries")
+    ap.add_argument("--radio-range", type=positive, default=math.inf,
+                    help="m from the takeoff point: the link fades beyond 80%% of it and is gone beyond it")
     ap.add_argument("--signing-passphrase", default=None,
                     help="MAVLink 2 signing with key sha256(passphrase), as MAVProxy's `signing setup`; "
                          "stored in the EEPROM")
@@ -124,8 +128,9 @@ class FirmwareHost:
         if self.boots == 0:
             warm_up(self._config())
         # a power cycle: the SCI and the radios start again, with the sim's clock
-        self.sci = Sci()
         self.radio = Ac4490(self.radio_params) if self.radio_params is not None else None
+        radio = self.radio
+        self.sci = Sci(cts=(lambda t_us: radio.vehicle_room(t_us / 1e6)) if radio is not None else None)
         self.t_us = 0
         self.fw = Firmware(self._config())
         self.fw.controller_learning(self.params.values["CMAC_LEARN"] == 1.0)
@@ -168,6 +173,9 @@ class FirmwareHost:
     def _on_tick(self, t_us: int) -> None:
         if self.link is None:
             return
+        if self.radio is not None and math.isfinite(self.radio.p.range_m):
+            e, home = self.fw.est.state_float(), self.fw.flight.home
+            self.radio.set_distance(math.dist((e["x"], e["y"], e["z"]), (home[0], home[1], 0.0)))
         if self.radio is not None:
             data = self.sci.read()
             if data:
@@ -214,7 +222,8 @@ def main(argv: Sequence[str] | None = None) -> int:
                           autostart=a.autostart)
     try:
         radio = None if a.radio == "ideal" else RadioParams(loss=a.radio_loss, ber=a.radio_ber,
-                                                               retries=a.radio_retries, seed=a.seed + 404)
+                                                               retries=a.radio_retries, range_m=a.radio_range,
+                                                               seed=a.seed + 404)
         host = FirmwareHost(params, base, conn.write if conn is not None else None, radio)
     except ValueError as e:
         log.error("%s", e)

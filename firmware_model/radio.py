@@ -2,9 +2,12 @@
 
 What the model keeps of the AC4490-900 (Laird/Aerocomm) in addressed point-to-point mode:
 - Each radio takes bytes from its serial port (57600 baud 8N1, 10 bits a byte) into its 256-byte
-  interface buffer. CTS flow control holds the sender while it is full, so no byte is lost there: a
-  sender that outpaces the link backs up into its own buffer (the MCU's SCI ring, which drops whole
-  messages and counts them). `high_water` is the most the radio's buffer held.
+  interface buffer, where a packet stays until it is acknowledged or given up. CTS flow control holds
+  the vehicle's SCI while the buffer is full (`vehicle_room`), so no byte is lost there: a sender that
+  outpaces the link (a lossy or out-of-range link retrying) backs up into the MCU's SCI ring, which drops
+  whole messages and counts them. At the ground radio the PC's serial driver buffers what the radio
+  cannot take yet (`host_buffer`); a write that does not fit there either is dropped whole and counted
+  (`gcs_dropped`). `high_water` is the most a radio's buffer held.
 - It sends an RF packet when the buffer holds a full packet (`packet_max`, 80 bytes) or when no byte has
   come for the interface timeout (2 ms).
 - RF at 76.8 kbps, `overhead` bytes of preamble, header and CRC a packet. The channel is half-duplex and
@@ -13,6 +16,10 @@ What the model keeps of the AC4490-900 (Laird/Aerocomm) in addressed point-to-po
   times) after its missing acknowledgement's time; it is dropped after the last.
 - A delivered packet leaves the receiving radio after `hop_latency` (the frequency-hopping slot it waits
   for) and goes out its serial port at 57600 baud.
+- Range: within 80% of `range_m` of the ground radio (at the takeoff point) the loss is `loss`; it grows
+  linearly to every attempt lost at `range_m` and beyond, so an aircraft flown out of range loses the link
+  both ways and gets it back as it returns. The distance is the firmware's position estimate (the model
+  lives in the firmware process), within centimetres of the truth. The default range is unlimited.
 - `ber`: bit errors the RF CRC does not catch, on the delivered bytes: a corrupted MAVLink frame then
   fails its own CRC at the receiver, as on a real link.
 The ground radio reports RADIO_STATUS at 1 Hz as SiK radios do (sysid 51, compid 68): rssi and remrssi
@@ -43,9 +50,11 @@ class RadioParams:
     overhead: int = 12  # bytes of preamble, sync, header and CRC per RF packet
     hop_latency_s: float = 0.004
     buffer: int = 256
+    host_buffer: int = 4096  # the ground PC's serial driver, in front of the ground radio's CTS
     loss: float = 0.0
     ber: float = 0.0
     retries: int = 4
+    range_m: float = math.inf
     seed: int = 0
 
     def __post_init__(self) -> None:
@@ -56,6 +65,8 @@ class RadioParams:
         for name in ("baud", "packet_max", "buffer"):
             if getattr(self, name) <= 0:
                 raise ValueError(f"radio {name} must be positive")
+        if not self.range_m > 0.0:
+            raise ValueError(f"radio range must be positive, got {self.range_m}")
         if self.retries < 0 or not math.isfinite(self.hop_latency_s) or self.hop_latency_s < 0:
             raise ValueError("radio retries and hop latency must be >= 0")
 
@@ -65,6 +76,14 @@ class RadioParams:
 
     def to_dict(self) -> dict[str, float]:
         return asdict(self)
+
+    def loss_at(self, distance_m: float) -> float:
+        """Loss per attempt at this distance from the ground radio."""
+        near = 0.8 * self.range_m
+        if distance_m <= near:
+            return self.loss
+        reach = max(0.0, (self.range_m - distance_m) / (self.range_m - near))
+        return 1.0 - (1.0 - self.loss) * reach
 
 
 class _Side:
@@ -76,6 +95,7 @@ class _Side:
         self.cur_last = 0.0  # arrival of the last byte in `cur`
         self.packets: deque[tuple[float, bytes]] = deque()  # (ready time, bytes), in order
         self.queued = 0  # bytes in `cur` and `packets`
+        self.inflight: deque[tuple[float, int]] = deque()  # (released at, bytes): on the air, unacknowledged
         self.high_water = 0  # most bytes waiting in the interface buffer
         self.sent = 0  # packets delivered
         self.lost = 0  # packets dropped after the last retry
@@ -135,6 +155,14 @@ class Ac4490:
         self.mav = ml.MAVLink(None, srcSystem=RADIO_SYSID, srcComponent=RADIO_COMPID)
         self._to_gcs = _Frames()
         self._serial_out = {"gcs": 0.0, "vehicle": 0.0}  # when each receiving radio's serial line is free
+        self.loss = self.p.loss  # per attempt, at the present distance
+        self.gcs_dropped = 0  # GCS writes that found the ground radio's buffer full
+        self.distance_m = 0.0
+
+    def set_distance(self, d: float) -> None:
+        """The aircraft's distance from the ground radio now."""
+        self.distance_m = d
+        self.loss = self.p.loss_at(d)
 
     # ---- serial in
     def _serial_in(self, side: _Side, data: bytes, t_last: float) -> None:
@@ -159,7 +187,11 @@ class Ac4490:
         self._serial_in(self.up, data, t_last)
 
     def from_gcs(self, data: bytes, t: float) -> None:
-        """What the GCS wrote to the ground radio's serial port at t: it arrives at the baud rate."""
+        """What the GCS wrote to the ground radio's serial port at t: it arrives at the baud rate; a write
+        the buffer has no room for is dropped whole."""
+        if len(data) > self._room(self.down, t, self.p.host_buffer):
+            self.gcs_dropped += 1
+            return
         self._serial_in(self.down, data, t + len(data) * self.p.byte_s)
 
     # ---- the air
@@ -183,7 +215,8 @@ class Ac4490:
             end = start + dur
             self.air_busy_s += dur
             self.air_free = end + ack
-            if self._rng.random() >= p.loss:
+            if self._rng.random() >= self.loss:
+                side.inflight.append((end + ack, n))
                 side.sent += 1
                 if attempt:
                     side.fixed += 1
@@ -196,7 +229,17 @@ class Ac4490:
                 self._out.append((out, to, data))
                 return
             start = end + ack  # no acknowledgement: try again
+        side.inflight.append((start, n))
         side.lost += 1
+
+    def _room(self, side: _Side, t: float, extra: int = 0) -> int:
+        while side.inflight and side.inflight[0][0] <= t:
+            side.inflight.popleft()
+        return max(0, self.p.buffer + extra - side.queued - sum(n for _, n in side.inflight))
+
+    def vehicle_room(self, t: float) -> int:
+        """Free bytes in the vehicle radio's interface buffer at t: CTS for the MCU's SCI."""
+        return self._room(self.up, t)
 
     def _corrupt(self, data: bytes) -> bytes:
         out = bytearray(data)
@@ -237,7 +280,7 @@ class Ac4490:
         return bytes(gcs), bytes(veh)
 
     def radio_status(self) -> ml.MAVLink_radio_status_message:
-        rssi = max(0, min(254, round(200 * (1.0 - self.p.loss))))
+        rssi = max(0, min(254, round(200 * (1.0 - self.loss))))
         free = max(0, 100 * (self.p.buffer - self.down.queued) // self.p.buffer)
         lost = (self.up.lost + self.down.lost) & 0xFFFF
         fixed = (self.up.fixed + self.down.fixed) & 0xFFFF
@@ -247,4 +290,4 @@ class Ac4490:
         return {"up_sent": self.up.sent, "up_lost": self.up.lost, "up_fixed": self.up.fixed,
                 "up_high_water": self.up.high_water, "down_sent": self.down.sent, "down_lost": self.down.lost,
                 "down_fixed": self.down.fixed, "down_high_water": self.down.high_water,
-                "bit_errors": self.bit_errors, "air_busy_s": self.air_busy_s}
+                "bit_errors": self.bit_errors, "air_busy_s": self.air_busy_s, "gcs_dropped": self.gcs_dropped}

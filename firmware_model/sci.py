@@ -8,6 +8,9 @@ the moment the line became busy, timed in integer arithmetic so no rounding buil
 line sits in the data register, not in the ring (the TDR/shift-register pipeline is modelled as that one
 byte: it changes neither throughput nor, beyond one byte, capacity).
 
+With `cts` (the radio's room, its CTS line) the line stops while the radio is full and goes on from
+the moment it has room again; the ring then fills and drops, as above.
+
 Receive: bytes from the radio go into a finite ring (default 256 bytes); bytes arriving with the ring
 full are lost and counted as overruns, as a real RX interrupt that finds no room would drop them.
 
@@ -17,6 +20,7 @@ The baud rate is the nominal one. The chip's divider SBR = round(bus / (16 baud)
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 BAUD = 57_600
@@ -34,6 +38,7 @@ class Sci:
     tx_ring: int = TX_RING
     rx_ring: int = RX_RING
     bus_hz: int = 40_000_000
+    cts: Callable[[int], int] | None = field(default=None, repr=False)  # room the far device has at t_us
     messages_sent: int = field(default=0, init=False)
     messages_dropped: int = field(default=0, init=False)
     bytes_dropped: int = field(default=0, init=False)
@@ -70,6 +75,10 @@ class Sci:
             return
         finished = (t_us - self._t0) * self.baud // (BITS_PER_BYTE * 1_000_000)
         k = min(finished - self._done, len(self._tx))
+        stalled = False
+        if self.cts is not None:  # CTS: no more than the radio can take (less what it has not been given)
+            room = max(0, self.cts(t_us) - len(self._out))
+            stalled, k = k > room, min(k, room)
         if k > 0:
             self._out += self._tx[:k]
             del self._tx[:k]
@@ -77,6 +86,8 @@ class Sci:
             self.bytes_sent += k
         if not self._tx:
             self._t0, self._done = None, 0
+        elif stalled:  # the line waited for CTS: it goes on from now
+            self._t0, self._done = t_us, 0
 
     def _ring_used(self) -> int:
         return max(len(self._tx) - 1, 0)  # the head byte is in the data register

@@ -283,7 +283,9 @@ class VehicleLink:
     def _handle(self, m: Any) -> None:
         t = m.get_type()
         if t == "HEARTBEAT":
-            self.gcs_seen_us = self.now_us
+            if m.type == ml.MAV_TYPE_GCS:
+                self.gcs_seen_us = self.now_us
+                self.fw.flight.gcs_seen()
         elif t in ("COMMAND_LONG", "COMMAND_INT") and self._for_us(m):
             self._command(m)
         elif t == "PARAM_REQUEST_LIST" and self._for_us(m):

@@ -9,6 +9,7 @@ Nothing here prints: the shell decides what to say.
 
 from __future__ import annotations
 
+import math
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -58,8 +59,15 @@ class Link:
         self.texts: list[str] = []
         self.heard_at: float | None = None  # wall time of the target's last HEARTBEAT
         self.on_message: Callable[[Any], None] = lambda m: None  # the log recorder hooks in here
+        # The target's own clock (time_boot_ms), and a clock that runs on while the target is silent (the
+        # sim's, from its bench): a sim faster than real time is lost after lost_after_s of either.
+        self.vtime = math.nan
+        self.clock: Callable[[], float] = lambda: math.nan
+        self.idle: Callable[[], None] = lambda: None  # while this link waits: read the other links
+        self.heard_clock = math.nan
         self._chunks: dict[int, str] = {}
-        self._ping_at = 0.0
+        self._ping_at = -math.inf
+        self._ping_vtime = math.nan
 
     def close(self) -> None:
         self.c.close()
@@ -67,7 +75,9 @@ class Link:
     # ---- what came in
     @property
     def alive(self) -> bool:
-        return self.heard_at is not None and time.monotonic() - self.heard_at < self.lost_after_s
+        if self.heard_at is None or time.monotonic() - self.heard_at >= self.lost_after_s:
+            return False
+        return not self.clock() - self.heard_clock >= self.lost_after_s  # (NaN: no such clock)
 
     @property
     def state(self) -> str:
@@ -81,6 +91,9 @@ class Link:
         src = (m.get_srcSystem(), m.get_srcComponent())
         if t == "HEARTBEAT" and src == self.target:
             self.heard_at = time.monotonic()
+            self.heard_clock = self.clock()
+        if src == self.target and (tb := getattr(m, "time_boot_ms", None)) is not None:
+            self.vtime = tb / 1000.0
         if t != "HEARTBEAT" or src == self.target:
             self.last[t] = m
         if t == "STATUSTEXT":
@@ -100,8 +113,11 @@ class Link:
         wanted = [want] if isinstance(want, str) else want
         end = time.monotonic() + timeout
         while True:
+            self.ping_if_due()
             left = end - time.monotonic()
-            m = self.c.recv_match(blocking=True, timeout=min(0.2, left)) if left > 0 else \
+            if left > 0:
+                self.idle()
+            m = self.c.recv_match(blocking=True, timeout=min(0.02, left)) if left > 0 else \
                 self.c.recv_match(blocking=False)  # (a timeout of 0 would return before reading)
             if m is not None and m.get_type() != "BAD_DATA":
                 self._note(m)
@@ -110,12 +126,16 @@ class Link:
                 continue
             if left <= 0:
                 return None
-            now = time.monotonic()
-            if now - self._ping_at > 1.0:  # a GCS heartbeat once a second: udpin peers learn of us
-                self.ping()
+
+    def ping_if_due(self) -> None:
+        """A GCS HEARTBEAT once a second (udpin peers learn of us by it), of wall time or of the target's
+        time if that runs faster: the vehicle's GCS failsafe counts its own (sim) seconds."""
+        v = self.vtime
+        if time.monotonic() - self._ping_at >= 1.0 or not v - 1.0 < self._ping_vtime <= v:
+            self.ping()
 
     def ping(self) -> None:
-        self._ping_at = time.monotonic()
+        self._ping_at, self._ping_vtime = time.monotonic(), self.vtime
         self.c.mav.heartbeat_send(ml.MAV_TYPE_GCS, ml.MAV_AUTOPILOT_INVALID, 0, 0, ml.MAV_STATE_ACTIVE)
 
     # ---- what goes out
@@ -172,6 +192,6 @@ class Link:
         while time.monotonic() < end:
             m = self.pump(end - time.monotonic(), "PARAM_VALUE")
             if m is not None and m.param_id == name:
-                self.pump(0.2, "STATUSTEXT")
+                self.pump(0.02)  # the vehicle says why before its PARAM_VALUE: this is what follows
                 return float(m.param_value), self.texts[n0:]
         return None, self.texts[n0:]

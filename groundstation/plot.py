@@ -33,7 +33,7 @@ def plot(rec: FlightRecord, out: Path, title: str = "") -> Path:
     for k in range(4):
         ax[2].plot(s[:, 0], s[:, 1 + k], lw=0.6, color=COLOURS[k], label=f"PWM{k + 1}")
     ax[2].set_ylabel("pulse width, us")
-    lk = rec.link
+    lk = rec.link_per_second()
     if len(lk):
         total = lk[:, 1] + lk[:, 2]
         ok = np.where(total > 0, 100.0 * lk[:, 1] / np.maximum(total, 1), np.nan)

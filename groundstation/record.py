@@ -53,7 +53,7 @@ class FlightRecord:
     att: np.ndarray  # t, roll, pitch, yaw (rad, NED)
     cmac: np.ndarray  # t, max|w| x4, max|p| x4, law, learning
     servo: np.ndarray  # t, pwm x4 (us)
-    link: np.ndarray  # t (whole seconds), received, lost
+    packets: np.ndarray  # t, packets lost just before it (sequence gap): one row per vehicle message
     rssi: np.ndarray  # t, rssi, remrssi
     states: list[tuple[float, str]] = field(default_factory=list)
     wind: list[tuple[float, float, str]] = field(default_factory=list)  # periods with wind, and what
@@ -67,17 +67,29 @@ class FlightRecord:
 
     def _phase_summary(self, p: Phase) -> PhaseSummary:
         e = self.err
-        sel = (e[:, 0] >= p.t0 + p.settle) & (e[:, 0] < p.t1) & ~np.isnan(e[:, 1]) & self._hovering(e[:, 0])
+        sel = self._within(e[:, 0], p.t0 + p.settle, p.t1) & ~np.isnan(e[:, 1]) & self._hovering(e[:, 0])
         rms = tuple(float(np.sqrt(np.mean(e[sel, k] ** 2))) if sel.any() else math.nan for k in (1, 2, 3))
-        c = self.cmac[(self.cmac[:, 0] >= p.t0) & (self.cmac[:, 0] < p.t1)]
-        lk = self.link[(self.link[:, 0] >= math.floor(p.t0)) & (self.link[:, 0] < p.t1)]
+        c = self.cmac[self._within(self.cmac[:, 0], p.t0, p.t1)]
+        pk = self.packets[self._within(self.packets[:, 0], p.t0, p.t1)]
         settled = c[c[:, 0] >= p.t0 + p.settle]  # the law over the RMS window
         laws = sorted({self._law_name(v, t) for t, v in zip(settled[:, 0], settled[:, 9], strict=True)})
         winds = [w for (a, b, w) in self.wind if a < p.t1 and b > p.t0]
         return PhaseSummary(p.name, p.t0, p.t1, (rms[0], rms[1], rms[2]),
-                            float(settled[:, 1:5].max()) if len(settled) else math.nan, int(lk[:, 2].sum()),
-                            int(lk[:, 1].sum()), "+".join(laws) or "-",
+                            float(settled[:, 1:5].max()) if len(settled) else math.nan, int(pk[:, 1].sum()),
+                            len(pk), "+".join(laws) or "-",
                             "; ".join(dict.fromkeys(winds)) or "calm")
+
+    def _within(self, t: np.ndarray, t0: float, t1: float) -> np.ndarray:
+        """t0 <= t < t1, and the record's last instant belongs to the phase that ends there."""
+        return (t >= t0) & ((t < t1) | (t1 >= self.t_end))
+
+    def link_per_second(self) -> np.ndarray:
+        """Whole seconds of vehicle time: t, packets received, packets lost."""
+        if not len(self.packets):
+            return np.zeros((0, 3))
+        sec = np.floor(self.packets[:, 0]).astype(int)
+        ks = np.unique(sec)
+        return np.array([(k, np.sum(sec == k), self.packets[sec == k, 1].sum()) for k in ks], dtype=float)
 
     def _law_name(self, law: float, t: float) -> str:
         if law != ml.QS_ADAPT_LAW_EMOD:
@@ -199,7 +211,7 @@ def load(path: Path) -> FlightRecord:
     cmac: list[tuple[float, ...]] = []
     servo: list[tuple[float, ...]] = []
     rssi: list[tuple[float, ...]] = []
-    bins: dict[int, list[int]] = {}
+    packets: list[tuple[float, ...]] = []
     states: list[tuple[float, str]] = []
     nu: list[tuple[float, str]] = []
     marks: list[tuple[float | None, str]] = []
@@ -223,10 +235,7 @@ def load(path: Path) -> FlightRecord:
             seq = m.get_seq()
             lost = 0 if last_seq is None else (seq - last_seq - 1) % 256
             last_seq = seq
-            if not math.isnan(t):
-                b = bins.setdefault(int(t), [0, 0])
-                b[0] += 1
-                b[1] += lost
+            packets.append((t, lost))
             if typ == "LOCAL_POSITION_NED":
                 pos.append((t, m.x, m.y, m.z, m.vx, m.vy, m.vz))
                 if target is None:
@@ -263,11 +272,12 @@ def load(path: Path) -> FlightRecord:
     t_end = 0.0 if math.isnan(t) else t
     t0 = pos[0][0] if pos else 0.0
     fixed_marks = [(t0 if tm is None else tm, text) for tm, text in marks]
+    states = [(t0 if math.isnan(ts) else ts, name) for ts, name in states]  # heard before the first clock
     wind = [(a, b, label) for (a, label), (b, _) in zip(env_changes, [*env_changes[1:], (t_end, "")],
                                                           strict=True) if label and b > a]
     return FlightRecord(
         pos=_arr(pos, 7), err=_arr(err, 4), att=_arr(att, 4), cmac=_arr(cmac, 11), servo=_arr(servo, 5),
-        link=_arr([(k, v[0], v[1]) for k, v in sorted(bins.items())], 3), rssi=_arr(rssi, 3),
+        packets=_arr([(t0 if math.isnan(tp) else tp, n) for tp, n in packets], 2), rssi=_arr(rssi, 3),
         states=states, wind=wind, phases=_phases(fixed_marks, t_end), marks=fixed_marks, nu=nu, t_end=t_end)
 
 

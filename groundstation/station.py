@@ -43,11 +43,17 @@ class Station:
         self.seq_received = 0
         self._last_seq: int | None = None
         self._was_alive = {"vehicle": False, "sim": False}
-        self._lost_at: dict[str, float] = {}
+        self._lost_at: dict[str, tuple[float, float]] = {}  # vehicle time and wall time last heard
         self._said = {"vehicle": 0, "sim": 0}
-        self._ping_at = 0.0
+        self._quality_at = 0.0
+        self.sim_time = math.nan  # the sim's clock, from the bench's QS_LOCKSTEP_STATUS
         self.env = record.Environment()  # the sim's environment, from the bench's answers
         self._quality: collections.deque[tuple[int, int]] = collections.deque(maxlen=11)  # 10 s window
+        self._draining = False
+        if self.bench is not None:
+            self.vehicle.clock = lambda: self.sim_time  # the vehicle is lost after 3 s of sim time too
+            self.vehicle.idle = lambda: self._drain(self.bench)
+            self.bench.idle = lambda: self._drain(self.vehicle)
         self.vehicle.on_message = self._from_vehicle
         self.vehicle.c.mav.set_send_callback(self._sent)
         if self.bench is not None:
@@ -66,11 +72,24 @@ class Station:
             link.close()
 
     # ---- what comes in, what goes out
+    def _drain(self, link: Link | None) -> None:
+        """Read another link while one waits (not recursively): both stay read in time order."""
+        if link is None or self._draining:
+            return
+        self._draining = True
+        try:
+            link.pump(0.0)
+        finally:
+            self._draining = False
+
     def _from_vehicle(self, m: Any) -> None:
         if self.log is not None:
             self.log.message(m)
         if (m.get_srcSystem(), m.get_srcComponent()) != VEHICLE_TARGET:
             return
+        if m.get_type() == "HEARTBEAT" and self.bench is not None:
+            self._drain(self.bench)  # the sim's clock now, against which the vehicle's silence counts
+            self.vehicle.heard_clock = self.sim_time
         seq = m.get_seq()
         if self._last_seq is not None:
             self.seq_lost += (seq - self._last_seq - 1) % 256
@@ -90,6 +109,8 @@ class Station:
             self.env.param(_name(m.param_id), float(m.param_value), self.sparams)
         elif t == "COMMAND_ACK":
             self.env.acked(m)
+        elif t == "QS_LOCKSTEP_STATUS":
+            self.sim_time = m.time_usec / 1e6
 
     def _sent(self, m: Any) -> None:
         if self.log is not None:
@@ -117,10 +138,8 @@ class Station:
 
     def _housekeeping(self) -> None:
         now = time.monotonic()
-        if now - self._ping_at >= 1.0:  # a GCS heartbeat once a second on both links
-            self._ping_at = now
-            for _, link in self.links():
-                link.ping()
+        if now - self._quality_at >= 1.0:
+            self._quality_at = now
             self._quality.append((self.seq_received, self.seq_lost))
         for name, link in self.links():
             alive = link.alive
@@ -129,11 +148,15 @@ class Station:
                 if alive:
                     link.c.mav.param_request_list_send(*link.target)  # names for completion, the sim's wind
                     gone = self._lost_at.pop(name, None)
-                    back = f"back after {now - gone:.1f} s" if gone is not None else "connected"
+                    if gone is None:
+                        back = "connected"
+                    else:  # the outage in the vehicle's seconds where it has a clock
+                        v0, w0 = gone
+                        back = f"back after {link.vtime - v0 if link.vtime > v0 else now - w0:.1f} s"
                     state = f": {link.state}" if name == "vehicle" else ""
                     self.say(f"{name} link {back}{state}")
                 else:
-                    self._lost_at[name] = now - link.lost_after_s
+                    self._lost_at[name] = (link.vtime, link.heard_at or now)
                     self.say(f"{name} link lost: no HEARTBEAT for {link.lost_after_s:g} s; "
                              f"{'listening' if link.url.startswith('udpin') else 'retrying'}")
         self.flush_texts()

@@ -30,6 +30,7 @@ from harness.options import (
     instance,
     nonneg,
     port,
+    positive,
     stop_on_signals,
 )
 
@@ -50,7 +51,9 @@ def add_arguments(ap: argparse.ArgumentParser) -> None:
 
 def add_vehicle_arguments(ap: argparse.ArgumentParser) -> None:
     ap.add_argument("--radio", choices=("ac4490", "ideal"), default="ac4490")
-    ap.add_argument("--radio-loss", type=fraction, default=0.0)
+    ap.add_argument("--radio-loss", type=fraction, default=0.0, help="RF packet loss per attempt")
+    ap.add_argument("--radio-range", type=positive, default=None, metavar="M",
+                    help="the radio's range from the takeoff point (default unlimited)")
     ap.add_argument("--sensors", choices=("ideal", "real"), default="real")
     ap.add_argument("--arith", choices=("fixed", "float"), default="fixed")
     ap.add_argument("--seed", type=int, default=0)
@@ -128,6 +131,8 @@ def commands(a: argparse.Namespace, harness: int, vehicle: int, bench: int) -> d
           a.arith, "--seed", str(a.seed)]
     if a.eeprom:
         fw += ["--eeprom", str(a.eeprom)]
+    if a.radio_range is not None:
+        fw += ["--radio-range", str(a.radio_range)]
     return {"sim": sim, "fw": fw}
 
 

@@ -4,8 +4,9 @@ The wind is not an aircraft command: it reaches the sim on this link and never t
 the radio (design.md). It takes the dialect's commands (the paper's disturbance, a physical wind, the
 payload) and SIM_* parameters with ArduPilot's names where they exist; every command gets a COMMAND_ACK,
 and NaN, infinite or out-of-range values are DENIED with a STATUSTEXT that names the limit. It sends a
-HEARTBEAT (sysid 1, compid 25, MAV_TYPE_GENERIC, MAV_AUTOPILOT_INVALID) and QS_LOCKSTEP_STATUS at 1 Hz.
-Bytes in, bytes out: the process owns the socket.
+HEARTBEAT (sysid 1, compid 25, MAV_TYPE_GENERIC, MAV_AUTOPILOT_INVALID) and QS_LOCKSTEP_STATUS at 1 Hz of
+wall time, or of sim time when that runs faster: a ground station then has the sim's clock while the
+vehicle is silent. Bytes in, bytes out: the process owns the socket.
 """
 
 from __future__ import annotations
@@ -70,6 +71,7 @@ class Bench:
         }
         self.status = status or (lambda: {})
         self._next_hb = -1.0
+        self._status_t = -1.0
         self.periods: list[tuple[float, str]] = []  # (sim time, what changed): for logs and plots
         self.now = 0.0
 
@@ -89,8 +91,8 @@ class Bench:
         (time since the release) stamps the environment changes, as the trace is stamped."""
         self.now = t if flight_t is None else flight_t
         self.vehicle.set_air(self.wind.velocity(t), self.wind.drag)
-        if wall >= self._next_hb:
-            self._next_hb = wall + 1.0
+        if wall >= self._next_hb or not t - 1.0 < self._status_t <= t:  # 1 Hz of wall or of sim time
+            self._next_hb, self._status_t = wall + 1.0, t
             self._send(ml.MAVLink_heartbeat_message(ml.MAV_TYPE_GENERIC, ml.MAV_AUTOPILOT_INVALID, 0, 0,
                                                     ml.MAV_STATE_ACTIVE, 3))
             s = self.status()

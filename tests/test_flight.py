@@ -19,6 +19,7 @@ from firmware_model.flight import (
     TAKEOFF,
     TEMPORARILY_REJECTED,
     Flight,
+    FlightParams,
 )
 from harness import InMemoryTransport, Lockstep
 from sim.disturbance import Disturbance
@@ -95,3 +96,47 @@ def test_a_flight_from_the_ground_in_the_paper_disturbance() -> None:
     assert np.all(np.abs(hover[:, 3] - 1.0) < 0.08) and np.all(np.hypot(hover[:, 1], hover[:, 2]) < 0.1)
     assert fw.flight.state == DISARMED and v.state[2] == 0.0  # landed and disarmed itself
     assert fw.flight.events[-1] == "landed: disarmed"
+
+
+def _hovering(fs: bool = True) -> Flight:
+    f = Flight(0.02, FlightParams(gcs_failsafe=fs, gcs_timeout_s=5.0, return_mps=0.5))
+    f.booted(0.0, 0.0, 0.0, 0.0)
+    f.arm(True)
+    f.takeoff(1.0, 0.0)
+    for _ in range(200):
+        f.tick(0.0, 0.0, f.sp[2], 0.0)
+    assert f.state == HOVER
+    return f
+
+
+def test_the_gcs_failsafe_flies_home_and_holds_when_the_gcs_goes_silent() -> None:
+    f = _hovering()
+    f.gcs_seen()
+    assert f.goto(3.0, 4.0, 1.0, None).result == ACCEPTED
+    for _ in range(250):  # 5 s of silence: not yet
+        f.tick(3.0, 4.0, 1.0, 0.0)
+    assert not f.returning and f.sp[:2] == [3.0, 4.0]
+    f.tick(3.0, 4.0, 1.0, 0.0)
+    assert f.returning and "GCS lost for 5 s: returning home (5.0 m)" in f.events
+    for _ in range(50 * 10 + 5):  # 5 m at 0.5 m/s
+        f.tick(*f.sp[:3], 0.0)
+    assert not f.returning and f.sp[:3] == [0.0, 0.0, 1.0] and f.events[-1] == "home: holding"
+    f.gcs_seen()
+    assert f.events[-1].startswith("GCS back after 15")
+    # a setpoint from the GCS takes over from a return
+    g = _hovering()
+    g.gcs_seen()
+    g.goto(2.0, 0.0, 1.0, None)
+    for _ in range(300):
+        g.tick(2.0, 0.0, 1.0, 0.0)
+    assert g.returning
+    g.gcs_seen()
+    assert g.goto(2.0, 1.0, 1.0, None).result == ACCEPTED and not g.returning
+    # off (the default, as ArduCopter's FS_GCS_ENABLE), or no GCS ever heard: it holds where it is
+    for h in (_hovering(fs=False), _hovering()):
+        if not h.p.gcs_failsafe:
+            h.gcs_seen()
+        h.goto(2.0, 0.0, 1.0, None)
+        for _ in range(1000):
+            h.tick(2.0, 0.0, 1.0, 0.0)
+        assert not h.returning and h.sp[0] == 2.0

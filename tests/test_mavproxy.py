@@ -10,6 +10,7 @@ from pathlib import Path
 
 import pytest
 
+from firmware_model.params import TABLE
 from procs import free_udp_port, running, start
 
 MAVPROXY = shutil.which("mavproxy.py")
@@ -40,7 +41,7 @@ def test_mavproxy_flies_the_vehicle(tmp_path: Path) -> None:
                 mp.kill()
                 mp.communicate(timeout=10)
     assert "Detected vehicle 1:1" in out
-    assert "Received 15 parameters" in out
+    assert f"Received {len(TABLE)} parameters" in out
     assert "Got COMMAND_ACK: COMPONENT_ARM_DISARM: ACCEPTED" in out
     assert "Got COMMAND_ACK: NAV_TAKEOFF: ACCEPTED" in out
     assert "takeoff complete" in out

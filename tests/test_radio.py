@@ -161,3 +161,36 @@ def test_telemetry_beyond_the_link_is_dropped_at_the_sci_and_counted() -> None:
     assert host.sci.messages_dropped > 100 and rx.total_receive_errors == 0
     status = [m for m in msgs if m.get_type() == "SYS_STATUS"]
     assert status and status[-1].errors_count1 > 0
+
+
+def test_out_of_range_the_link_fades_and_comes_back() -> None:
+    p = RadioParams(range_m=100.0, loss=0.1)
+    assert p.loss_at(50.0) == p.loss_at(80.0) == 0.1
+    assert p.loss_at(90.0) == pytest.approx(0.55) and p.loss_at(100.0) == p.loss_at(500.0) == 1.0
+    radio = Ac4490(RadioParams(range_m=100.0, seed=2))
+    frames = _frames(300)
+    got = bytearray()
+    t = 0.0
+    held = []
+    for k, f in enumerate(frames):  # 2 s in range, 2 s out, 2 s back
+        radio.set_distance(150.0 if 2.0 <= t < 4.0 else 10.0)
+        if radio.vehicle_room(t) >= len(f):  # CTS: the sender holds (the SCI ring then drops)
+            radio.from_vehicle(f, t)
+        else:
+            held.append(k)
+        for _ in range(40):
+            t = round(t + 0.0005, 6)
+            out, _ = radio.advance(t)
+            got += out
+    for _ in range(100):  # 50 ms more: the last frame's packet
+        t = round(t + 0.0005, 6)
+        got += radio.advance(t)[0]
+    names, _ = _parse(bytes(got))
+    seqs = [int(n.split(":")[1]) for n in names if n.startswith("STATUSTEXT")]
+    assert seqs[0] == 0 and seqs[-1] == 299
+    missing = sorted(set(range(300)) - set(seqs))
+    # what went while it was out, and what the retries still held for 0.3 s after: no more
+    assert missing and all(95 <= i <= 215 for i in missing)
+    assert held and set(held) <= set(missing) and radio.up.high_water <= 256 + len(frames[0])
+    status = [m for m in ml.MAVLink(None).parse_buffer(bytes(got)) or [] if m.get_type() == "RADIO_STATUS"]
+    assert min(m.rssi for m in status) == 0 and status[-1].rssi == 200

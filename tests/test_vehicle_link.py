@@ -1,6 +1,6 @@
 """The vehicle link's MAVLink sequences, as MAVProxy and MAVSDK drive them (checked on the bytes).
 
-MAVProxy (1.8.75) was run by hand against `quadsitl up`: it detects the vehicle, fetches the 15
+MAVProxy (1.8.75) was run by hand against `quadsitl up`: it detects the vehicle, fetches the 17
 parameters, and polls MAV_CMD_GET_HOME_POSITION. MAVSDK finds an autopilot by its HEARTBEAT, asks for
 AUTOPILOT_VERSION (MAV_CMD_REQUEST_MESSAGE) and sets stream rates with SET_MESSAGE_INTERVAL.
 """

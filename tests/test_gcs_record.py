@@ -1,0 +1,215 @@
+"""The ground station without processes: tlogs written and read back, the flight record's phases, wind
+periods, RMS and packet loss against a log whose numbers are known, the CSV and the plot, the command
+layer's usage errors and its tab completion."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from groundstation import record, tlog
+from groundstation.commands import OK, USAGE, Commands, split_commands
+from groundstation.plot import plot
+from groundstation.station import Station
+from mavdialect import mavlink as ml
+from procs import free_udp_port
+
+VEH = ml.MAVLink(None, srcSystem=1, srcComponent=1)
+BENCH = ml.MAVLink(None, srcSystem=1, srcComponent=25)
+GCS = ml.MAVLink(None, srcSystem=255, srcComponent=190)
+
+
+def _write(w: tlog.TlogWriter, mav: ml.MAVLink, m: object) -> None:
+    w.write(bytes(m.pack(mav)))  # type: ignore[attr-defined]
+    mav.seq = (mav.seq + 1) % 256  # as MAVLink.send counts them
+
+
+def _flight(path: Path) -> None:
+    """10 s of hover at 10 Hz: phase A (0-5 s) with errors (3, 4, 5) cm in X0, Y0, Z0, phase B (5-10 s,
+    settle 1 s) with 6 cm in X0 and the paper's disturbance from 5 to 8 s; 3 packets lost in B."""
+    w = tlog.TlogWriter(path)
+    _write(w, VEH, ml.MAVLink_heartbeat_message(2, 0, 129, 4, 4, 3))
+    _write(w, VEH, ml.MAVLink_position_target_local_ned_message(0, 1, 0x0DF8, 0, 0, -1, 0, 0, 0, 0, 0, 0,
+                                                                  0, 0))
+    w.mark(record.phase_mark("A", 0.0))
+    for k in range(100):
+        t_ms = k * 100
+        if k == 50:
+            w.mark(record.phase_mark("B", 1.0))
+            _write(w, GCS, ml.MAVLink_command_long_message(1, 25, ml.MAV_CMD_QS_SIM_DISTURBANCE, 0, 1, 1,
+                                                           0.5, 6.283, 0, 0, 0))
+            _write(w, BENCH, ml.MAVLink_command_ack_message(ml.MAV_CMD_QS_SIM_DISTURBANCE, 0, 0, 0, 0, 0))
+        if k == 80:
+            _write(w, GCS, ml.MAVLink_command_long_message(1, 25, ml.MAV_CMD_QS_SIM_DISTURBANCE, 0, 0, 1,
+                                                           0.5, 6.283, 0, 0, 0))
+            _write(w, BENCH, ml.MAVLink_command_ack_message(ml.MAV_CMD_QS_SIM_DISTURBANCE, 0, 0, 0, 0, 0))
+        if k == 70:
+            VEH.seq = (VEH.seq + 3) % 256  # three sent, never received
+        sign = 1 if k % 2 else -1
+        x = sign * (0.03 if k < 50 else 0.06)
+        _write(w, VEH, ml.MAVLink_local_position_ned_message(t_ms, x, 0.04, -1 + 0.05, 0, 0, 0))
+        if k % 2 == 0:
+            _write(w, VEH, ml.MAVLink_qs_cmac_status_message(t_ms, [0.0] * 4, [0.0] * 4, [0.0] * 4,
+                                                               [0.1 * k / 100, 0.01, 0.02, 0.03], [1] * 4,
+                                                               0 if k < 50 else 1, 1, [0.2, 0, 0, 0]))
+            _write(w, VEH, ml.MAVLink_servo_output_raw_message(t_ms * 1000, 0, 1500, 1510, 1520, 1530, 0, 0,
+                                                                 0, 0))
+    w.close()
+
+
+def test_a_tlog_reads_back_with_its_marks_and_a_torn_tail_is_ignored(tmp_path: Path) -> None:
+    p = tmp_path / "a.tlog"
+    w = tlog.TlogWriter(p)
+    _write(w, VEH, ml.MAVLink_heartbeat_message(2, 0, 0, 1, 3, 3))
+    w.mark("phase calm")
+    w.close()
+    p.write_bytes(p.read_bytes() + b"\x00" * 8 + b"\xfd\x10")  # a record cut short by a crash
+    msgs = [m for _, m in tlog.read(p)]
+    assert [m.get_type() for m in msgs] == ["HEARTBEAT", "STATUSTEXT"]
+    assert msgs[1].text == "gcs: phase calm" and msgs[1].get_srcSystem() == 255
+
+
+def test_the_record_knows_its_phases_wind_rms_and_losses(tmp_path: Path) -> None:
+    p = tmp_path / "f.tlog"
+    _flight(p)
+    rec = record.load(p)
+    assert len(rec.pos) == 100 and rec.t_end == pytest.approx(9.9)
+    assert [(ph.name, ph.t0, ph.t1, ph.settle) for ph in rec.phases] == [("A", 0.0, 4.9, 0.0),
+                                                                         ("B", 4.9, 9.9, 1.0)]
+    assert rec.wind == [(4.9, 7.9, "paper D1 1 D2 0.5 w 6.28")]
+    a, b = rec.summary()
+    assert a.rms_m == pytest.approx((0.03, 0.04, 0.05)) and a.laws == "alt" and a.wind == "calm"
+    assert b.rms_m == pytest.approx((0.06, 0.04, 0.05)) and b.laws == "emod" and b.wind.startswith("paper")
+    assert a.lost == 0 and b.lost == 3 and a.received + b.received == 202
+    assert b.max_w == pytest.approx(0.098)  # the largest of the four over B after its settling time
+    table = record.format_table([a, b])
+    assert "| A | 0-5 | alt | calm | 3.00 | 4.00 | 5.00 |" in table and "| 3 (" in table
+
+
+def test_csv_and_plot_from_a_record(tmp_path: Path) -> None:
+    import matplotlib.image as mpimg
+
+    p = tmp_path / "f.tlog"
+    _flight(p)
+    rec = record.load(p)
+    rec.write_csv(tmp_path / "f.csv")
+    lines = (tmp_path / "f.csv").read_text().splitlines()
+    head = lines[0].split(",")
+    assert len(lines) == 101 and head[:4] == ["t_s", "n_m", "e_m", "d_m"] and "wmax_Z0" in head
+    row = dict(zip(head, lines[60].split(","), strict=True))
+    assert row["phase"] == "B" and row["wind"].startswith("paper") and row["law"] == "emod"
+    assert float(row["err_y0_m"]) == pytest.approx(-0.04) and row["pwm1_us"] == "1500"
+    png = plot(rec, tmp_path / "f.png")
+    img = mpimg.imread(png)
+    assert img.shape[0] > 500 and float(np.std(img[..., :3])) > 0.05  # drawn, not blank
+
+
+@pytest.fixture
+def cmds() -> Commands:
+    said: list[str] = []
+    st = Station(f"udpin:127.0.0.1:{free_udp_port()}", f"udpout:127.0.0.1:{free_udp_port()}", said.append)
+    c = Commands(st, said.append)
+    c.said = said  # type: ignore[attr-defined]
+    yield c
+    st.close()
+
+
+BAD = [
+    ("takof 1", "unknown command 'takof'; did you mean takeoff?"),
+    ("takeoff", "takeoff: takes 1 argument, got 0"),
+    ("takeoff high", "ALT must be a number, got 'high'"),
+    ("takeoff nan", "ALT must be a finite number, got 'nan'"),
+    ("goto 1 2", "goto: takes 3 to 4 arguments, got 2"),
+    ("goto 1 2 x", "Z must be a number, got 'x'"),
+    ("vel 1 2 3 4", "vel: takes 3 arguments, got 4"),
+    ("adapt fast", "the law is alt or emod, got 'fast'"),
+    ("adapt alt 3", "NU is the e-modification gain"),
+    ("adapt emod -1", "NU must be at least 0"),
+    ("learn maybe", "on or off, got 'maybe'"),
+    ("wind", "what: paper, set, off or show"),
+    ("wind blow", "unknown wind command 'blow'"),
+    ("wind paper 1 2", "`wind paper` alone, or with all of D1 D2 W"),
+    ("wind set 3", "SPEED and DIR are needed"),
+    ("wind set 3 90 gust 1", "gust needs AMP and FREQ"),
+    ("wind set 3 90 turb", "turb needs a value"),
+    ("wind set 3 90 storm 2", "unknown option 'storm'"),
+    ("payload heavy", "KG must be a number"),
+    ("param", "what: list, get, set, save or load"),
+    ("param set CMAC_NU abc", "VALUE must be a number, got 'abc'"),
+    ("param get A_NAME_FAR_TOO_LONG", "is not a parameter name"),
+    ("stream FOO 1", "no message FOO"),
+    ("stream ATTITUDE -1", "RATE is in Hz, 0 or more"),
+    ("log", "start FILE or stop"),
+    ("plot", "a LOG, and optionally --out PNG"),
+    ("phase a b", "expected 'settle S'"),
+    ("wait", "SECONDS, or until CONDITION"),
+    ("wait -1", "SECONDS must be at least 0"),
+    ("wait until banana", "'banana' is not a state"),
+    ("wait until alt ~ 1", "'~' is not a comparison"),
+    ("wait until height > 1", "'height' is not a variable"),
+    ("wait until alt > 1 timeout x", "timeout must be a number"),
+    ("disarm now", "the only option is 'force'"),
+    ("help nothing", "no command 'nothing'"),
+    ("speed fast", "X must be a number"),
+    ("status 'unclosed", "No closing quotation"),
+]
+
+
+@pytest.mark.parametrize(("line", "says"), BAD)
+def test_bad_commands_and_numbers_get_their_usage(cmds: Commands, line: str, says: str) -> None:
+    assert cmds.execute(line) == USAGE
+    out = "\n".join(cmds.said)  # type: ignore[attr-defined]
+    assert says in out
+    if not line.startswith(("takof", "status")):
+        assert "usage: " + line.split()[0] in out  # the usage of the command follows the error
+
+
+def test_a_bad_parameter_file_is_refused_with_its_line(cmds: Commands, tmp_path: Path) -> None:
+    f = tmp_path / "p.param"
+    f.write_text("# a comment\nCMAC_NU 0.1\nCMAC_ADAPT one\n")
+    assert cmds.execute(f"param load {f}") == USAGE
+    assert f"{f}:3: the value must be a number, got 'one'" in "\n".join(cmds.said)  # type: ignore[attr-defined]
+
+
+def test_help_lists_every_command_and_each_has_usage(cmds: Commands) -> None:
+    from groundstation.commands import COMMANDS
+
+    assert cmds.execute("help") == OK
+    listing = cmds.said[-1]  # type: ignore[attr-defined]
+    for c in COMMANDS:
+        assert f"  {c.name}" in listing
+        assert cmds.execute(f"help {c.name}") == OK
+        assert cmds.said[-1].startswith(f"usage: {c.usage}")  # type: ignore[attr-defined]
+
+
+def test_tab_completion(cmds: Commands, tmp_path: Path) -> None:
+    assert cmds.complete("wi", "wi") == ["wind "]
+    assert cmds.complete("wind ", "") == ["paper ", "set ", "off ", "show "]
+    assert cmds.complete("adapt e", "e") == ["emod "]
+    assert cmds.complete("help ta", "ta") == ["takeoff "]
+    assert cmds.complete("wait until ho", "ho") == ["hover "]
+    assert cmds.complete("stream ATT", "ATT") == ["ATTITUDE "]
+    assert cmds.complete("wind set 3 90 g", "g") == ["gust "]
+    cmds.st.vparams.update({"CMAC_NU": 0.05, "CMAC_ADAPT": 0.0})
+    assert cmds.complete("param set CMAC_N", "CMAC_N") == ["CMAC_NU "]
+    (tmp_path / "flight.tlog").write_bytes(b"")
+    assert cmds.complete(f"plot {tmp_path}/fl", f"{tmp_path}/fl") == [f"{tmp_path}/flight.tlog "]
+    assert cmds.complete("nonsense ", "") == []
+
+
+def test_commands_split_on_semicolons_outside_quotes() -> None:
+    assert split_commands("arm; takeoff 1;; wait 'a;b'") == ["arm", " takeoff 1", " wait 'a;b'"]
+
+
+def test_a_wait_counts_wall_time_while_the_vehicle_is_silent(cmds: Commands) -> None:
+    import time
+
+    t0 = time.monotonic()
+    assert cmds.execute("wait 1.5") == OK
+    assert 1.4 < time.monotonic() - t0 < 3.0
+    assert cmds.execute("wait until hover timeout 1") == 1
+    assert "timed out after 1 s waiting for hover (state is unknown, vehicle link down)" in cmds.said[-1]  # type: ignore[attr-defined]
+    assert math.isnan(cmds.st.vtime)
