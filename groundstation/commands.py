@@ -246,7 +246,7 @@ class Commands:
         if ls is None or not b.alive:
             return "bench silent"
         tgt = "as fast as it goes" if ls.speed_target == 0 else f"target {ls.speed_target:g}x"
-        return f"speed {ls.speed:.1f}x ({tgt}); {self.st.env.label or 'calm'}"
+        return f"speed {self.st.sim_speed() or ls.speed:.1f}x ({tgt}); {self.st.env.label or 'calm'}"
 
     def c_arm(self, a: list[str]) -> str:
         self._argc(a, 0)
@@ -568,9 +568,8 @@ class Commands:
         err = f"err {math.sqrt(sum(x * x for x in e)) * 100:.1f} cm" if e is not None and armed else "err -"
         q = st.recent_link_quality()
         link = f"link {q * 100:.0f}%" if q is not None else "link -"
-        b = st.bench
-        ls = b.last.get("QS_LOCKSTEP_STATUS") if b is not None and b.alive else None
-        sim = f"sim {ls.speed:.1f}x" if ls is not None else "sim -"
+        speed = st.sim_speed()
+        sim = f"sim {speed:.1f}x" if speed is not None else "sim -"
         return f"{v.state} {'ARMED' if armed else 'SAFE'} | {err} | {link} | {sim}"
 
     def c_watch(self, a: list[str]) -> str:
@@ -670,10 +669,10 @@ class Commands:
             raise UsageError("expected 'settle S'")
         if len(a[0]) > 24 or not a[0].isprintable():
             raise UsageError("NAME: one word of at most 24 characters")
-        if self.st.log is None:
-            raise CommandError("no log is being written: `log start FILE` first (a phase is a mark in it)")
-        self.st.mark(record.phase_mark(a[0], settle))
         t = f" at t {self.st.vtime:.1f} s" if not math.isnan(self.st.vtime) else ""
+        if self.st.log is None:  # a script run without a log still runs
+            return f"phase {a[0]}{t} (not logging: the phase is not recorded)"
+        self.st.mark(record.phase_mark(a[0], settle))
         return f"phase {a[0]}{t}"
 
     # ---- scripts
@@ -750,8 +749,7 @@ class Commands:
             s = last.get("SYS_STATUS")
             return None if s is None else s.voltage_battery / 1000
         if var == "speed":
-            ls = st.bench.last.get("QS_LOCKSTEP_STATUS") if st.bench is not None else None
-            return None if ls is None else float(ls.speed)
+            return st.sim_speed()
         raise UsageError(f"no variable {var}")
 
     # ---- the shell itself

@@ -65,6 +65,7 @@ class Link:
         self.clock: Callable[[], float] = lambda: math.nan
         self.idle: Callable[[], None] = lambda: None  # while this link waits: read the other links
         self.heard_clock = math.nan
+        self.heard_vtime = math.nan  # the target's time at its last HEARTBEAT
         self._chunks: dict[int, str] = {}
         self._ping_at = -math.inf
         self._ping_vtime = math.nan
@@ -92,6 +93,7 @@ class Link:
         if t == "HEARTBEAT" and src == self.target:
             self.heard_at = time.monotonic()
             self.heard_clock = self.clock()
+            self.heard_vtime = self.vtime
         if src == self.target and (tb := getattr(m, "time_boot_ms", None)) is not None:
             self.vtime = tb / 1000.0
         if t != "HEARTBEAT" or src == self.target:

@@ -47,6 +47,7 @@ class Station:
         self._said = {"vehicle": 0, "sim": 0}
         self._quality_at = 0.0
         self.sim_time = math.nan  # the sim's clock, from the bench's QS_LOCKSTEP_STATUS
+        self._sim_clock: collections.deque[tuple[float, float]] = collections.deque(maxlen=64)
         self.env = record.Environment()  # the sim's environment, from the bench's answers
         self._quality: collections.deque[tuple[int, int]] = collections.deque(maxlen=11)  # 10 s window
         self._draining = False
@@ -111,6 +112,7 @@ class Station:
             self.env.acked(m)
         elif t == "QS_LOCKSTEP_STATUS":
             self.sim_time = m.time_usec / 1e6
+            self._sim_clock.append((time.monotonic(), self.sim_time))
 
     def _sent(self, m: Any) -> None:
         if self.log is not None:
@@ -156,7 +158,7 @@ class Station:
                     state = f": {link.state}" if name == "vehicle" else ""
                     self.say(f"{name} link {back}{state}")
                 else:
-                    self._lost_at[name] = (link.vtime, link.heard_at or now)
+                    self._lost_at[name] = (link.heard_vtime, link.heard_at or now)
                     self.say(f"{name} link lost: no HEARTBEAT for {link.lost_after_s:g} s; "
                              f"{'listening' if link.url.startswith('udpin') else 'retrying'}")
         self.flush_texts()
@@ -211,6 +213,18 @@ class Station:
         if p is None or s is None:
             return None
         return p.x - s.x, p.y - s.y, p.z - s.z
+
+    def sim_speed(self) -> float | None:
+        """Sim seconds per wall second over the last second or so, from the bench's clock (the sim's
+        own figure is a whole wall second old)."""
+        if self.bench is None or not self.bench.alive or len(self._sim_clock) < 2:
+            return None
+        now = time.monotonic()
+        recent = [(w, t) for w, t in self._sim_clock if now - w < 2.0]
+        if len(recent) < 2 or recent[-1][0] - recent[0][0] < 0.2 or recent[-1][1] < recent[0][1]:
+            ls = self.bench.last.get("QS_LOCKSTEP_STATUS")
+            return None if ls is None else float(ls.speed)
+        return (recent[-1][1] - recent[0][1]) / (recent[-1][0] - recent[0][0])
 
     def recent_link_quality(self) -> float | None:
         """The same over the last ten seconds."""
