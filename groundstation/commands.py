@@ -185,8 +185,11 @@ class Commands:
             raise CommandError(f"{word}" + (f": {texts}" if texts else ""))
         return f"{what}: {word}" + (f" ({texts})" if texts else "")
 
-    def _vcmd(self, what: str, cmd: int, *p: float) -> str:
-        return self._reply(what, self.st.vehicle.command(cmd, *p), self.st.vehicle)
+    def _vcmd(self, what: str, cmd: int, *p: float, new_state: bool = False) -> str:
+        text = self._reply(what, self.st.vehicle.command(cmd, *p), self.st.vehicle)
+        if new_state:  # the next HEARTBEAT (at most a second away) tells the new state to the status line
+            self.st.vehicle.pump(1.2, "HEARTBEAT")
+        return text
 
     def _bcmd(self, what: str, cmd: int, *p: float) -> str:
         b = self._bench()
@@ -250,22 +253,24 @@ class Commands:
 
     def c_arm(self, a: list[str]) -> str:
         self._argc(a, 0)
-        return self._vcmd("arm", ml.MAV_CMD_COMPONENT_ARM_DISARM, 1)
+        return self._vcmd("arm", ml.MAV_CMD_COMPONENT_ARM_DISARM, 1, new_state=True)
 
     def c_disarm(self, a: list[str]) -> str:
         self._argc(a, 0, 1)
         if a and a[0] != "force":
             raise UsageError(f"the only option is 'force', got '{a[0]}'")
-        return self._vcmd("disarm", ml.MAV_CMD_COMPONENT_ARM_DISARM, 0, 21196.0 if a else 0.0)
+        return self._vcmd("disarm", ml.MAV_CMD_COMPONENT_ARM_DISARM, 0, 21196.0 if a else 0.0,
+                          new_state=True)
 
     def c_takeoff(self, a: list[str]) -> str:
         self._argc(a, 1)
         alt = _num(a[0], "ALT")
-        return self._vcmd(f"takeoff to {alt:g} m", ml.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, 0, 0, 0, alt)
+        return self._vcmd(f"takeoff to {alt:g} m", ml.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, 0, 0, 0, alt,
+                          new_state=True)
 
     def c_land(self, a: list[str]) -> str:
         self._argc(a, 0)
-        return self._vcmd("land", ml.MAV_CMD_NAV_LAND)
+        return self._vcmd("land", ml.MAV_CMD_NAV_LAND, new_state=True)
 
     def c_hold(self, a: list[str]) -> str:
         self._argc(a, 0)

@@ -63,7 +63,9 @@ def test_unstable_run_ends_cleanly(tmp_path: Path) -> None:
         (["run", "--D1", "nan"], "must be finite"),
         (["run", "--dt", "0.003", "--duration", "1"], "whole number of physics steps"),
         (["reproduce", "--jobs", "0"], "at least 1"),
-        (["fly"], "invalid choice"),
+        (["hover"], "invalid choice"),
+        (["fly"], "required: script"),
+        (["fly", "no/such/script.gcs"], "cannot read the script no/such/script.gcs"),
     ],
 )
 def test_bad_options_get_a_clear_error(args: list[str], needle: str, tmp_path: Path) -> None:
