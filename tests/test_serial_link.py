@@ -52,3 +52,59 @@ def test_the_vehicle_link_works_over_a_serial_device(tmp_path: Path) -> None:
     finally:
         os.close(master)
         os.close(slave)
+
+
+def test_the_ground_station_flies_over_a_serial_device(tmp_path: Path) -> None:
+    """quadsitl-gcs on a serial device: the firmware's UDP link is bridged to a pseudo-terminal, whose
+    device the ground station opens as it would a USB radio."""
+    import socket
+    import subprocess
+    import sys
+    import threading
+
+    from procs import ROOT
+
+    master, slave = os.openpty()
+    tty.setraw(master)
+    tty.setraw(slave)
+    device = os.ttyname(slave)
+    hport, vport = free_udp_port(), free_udp_port()
+    sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    sock.bind(("127.0.0.1", vport))
+    sock.settimeout(0.1)
+    stop = threading.Event()
+    peer: list[tuple[str, int]] = []
+
+    def bridge() -> None:
+        while not stop.is_set():
+            try:
+                data, addr = sock.recvfrom(65536)
+                peer[:] = [addr]
+                os.write(master, data)
+            except (TimeoutError, BlockingIOError):
+                pass
+            r, _, _ = select.select([master], [], [], 0)
+            if r and peer:
+                sock.sendto(os.read(master, 4096), peer[0])
+
+    t = threading.Thread(target=bridge, daemon=True)
+    t.start()
+    try:
+        with running(tmp_path) as procs:
+            start(procs, tmp_path, "sim", "sim.process", "--harness-port", str(hport), "--bench", "none",
+                  "--speed", "2")
+            start(procs, tmp_path, "fw", "firmware_model.process", "--sim-port", str(hport), "--link",
+                  f"udpout:127.0.0.1:{vport}", "--radio", "ideal", "--eeprom", str(tmp_path / "ee.bin"))
+            res = subprocess.run([sys.executable, "-m", "groundstation.shell", "--vehicle", device, "--baud",
+                                  "57600", "--bench", "none", "--cmd",
+                                  "wait until disarmed timeout 30; arm; status; disarm"],
+                                 cwd=ROOT, capture_output=True, text=True, timeout=90)
+            assert res.returncode == 0, res.stdout + res.stderr
+            assert "arm: ACCEPTED" in res.stdout and "vehicle  armed" in res.stdout
+            assert "disarm: ACCEPTED" in res.stdout
+    finally:
+        stop.set()
+        t.join(timeout=5)
+        sock.close()
+        os.close(master)
+        os.close(slave)
