@@ -16,13 +16,13 @@ import json
 import statistics
 import sys
 import tempfile
-import time
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "tests"))
 
 from gcs import Gcs  # noqa: E402
+from groundstation.link import Link  # noqa: E402
 from mavdialect import mavlink as ml  # noqa: E402
 from procs import free_udp_port, running, start  # noqa: E402
 
@@ -44,10 +44,9 @@ def _flight(tmp: Path, speed: float, duration: float, commands: int) -> dict[str
             lat = []
             for _ in range(commands):
                 for on in (1, 0):
-                    t0 = time.perf_counter()
-                    res, _ = gcs.command(ml.MAV_CMD_COMPONENT_ARM_DISARM, on)
-                    if res == ml.MAV_RESULT_ACCEPTED:
-                        lat.append(time.perf_counter() - t0)
+                    r = Link.command(gcs, ml.MAV_CMD_COMPONENT_ARM_DISARM, on, retries=0)
+                    if r.ok and r.latency_s is not None:
+                        lat.append(r.latency_s)
             gcs.command(ml.MAV_CMD_COMPONENT_ARM_DISARM, 1)
             gcs.command(ml.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, 0, 0, 0, 1.0)
             bench.ping()

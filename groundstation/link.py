@@ -32,6 +32,7 @@ class Reply:
     command: int
     result: int | None
     texts: list[str] = field(default_factory=list)
+    latency_s: float | None = None  # first send to COMMAND_ACK, wall clock
 
     @property
     def ok(self) -> bool:
@@ -145,17 +146,19 @@ class Link:
         """COMMAND_LONG, resent (confirmation counting up) until its COMMAND_ACK or the last retry."""
         p = [float(v) for v in params] + [0.0] * (7 - len(params))
         n0 = len(self.texts)
+        t0 = time.monotonic()
         for attempt in range(retries + 1):
             self.c.mav.command_long_send(self.target[0], self.target[1], cmd, attempt, *p)
             end = time.monotonic() + timeout / (retries + 1)
             while time.monotonic() < end:
                 m = self.pump(end - time.monotonic(), "COMMAND_ACK")
                 if m is not None and m.command == cmd:
+                    latency = time.monotonic() - t0
                     if m.result != ml.MAV_RESULT_ACCEPTED:
                         self.pump(0.3, "STATUSTEXT")  # a refusal's reason follows its ACK
                     else:  # what the vehicle says as it does it comes in its next control tick
                         self.pump(0.05)
-                    return Reply(cmd, m.result, self.texts[n0:])
+                    return Reply(cmd, m.result, self.texts[n0:], latency)
         return Reply(cmd, None, self.texts[n0:])
 
     def params(self, timeout: float = 20.0) -> dict[str, float]:
