@@ -9,21 +9,26 @@ down: `goto 0 0 -1` is 1 m above the takeoff point), angles typed by a person ar
 from __future__ import annotations
 
 import fnmatch
+import logging
 import math
 import operator
+import re
 import shlex
+import threading
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, TypeVar
 
 from groundstation import record
 from groundstation.link import RESULT_NAMES, STATE_NAMES, Link, Reply
 from groundstation.station import Station
 from mavdialect import mavlink as ml
 
+log = logging.getLogger("quadsitl-gcs")
 OK, FAILED, USAGE = 0, 1, 2
+T = TypeVar("T")
 CUSTOM_MODE = float(ml.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED)
 HOVER = 4.0
 POS_ONLY, POS_YAW, VEL_ONLY = 0x0DF8, 0x09F8, 0x0DC7  # SET_POSITION_TARGET_LOCAL_NED type masks
@@ -33,6 +38,7 @@ WAIT_VARS = ("t", "alt", "n", "e", "d", "err", "wmax", "link", "battery", "speed
 OPS: dict[str, Callable[[float, float], bool]] = {"<": operator.lt, "<=": operator.le, ">": operator.gt,
                                                   ">=": operator.ge, "==": operator.eq, "!=": operator.ne}
 DEFAULT_WAIT_TIMEOUT = 60.0
+PHASE_NAME = re.compile(r"[A-Za-z0-9_+.\-]{1,24}")  # one ASCII word: it is a mark in the log
 
 
 class UsageError(Exception):
@@ -75,7 +81,8 @@ COMMANDS = (
     Command("stream", "stream MSG RATE", "the rate of a telemetry message in Hz (0 stops it)", STREAMABLE),
     Command("link", "link", "radio, MAVLink sequence and lockstep statistics"),
     Command("watch", "watch [SECONDS]", "a live table of the key telemetry (Ctrl-C stops it)"),
-    Command("log", "log start FILE | stop", "record a tlog (MAVProxy's format); stop also writes FILE.csv",
+    Command("log", "log start FILE | stop",
+            "record a tlog (MAVProxy's format) to a new FILE; stop also writes its CSV (the name with .csv)",
             ("start", "stop")),
     Command("plot", "plot LOG [--out PNG]", "draw a tlog: position error, max |w| and |p|, PWM, link; "
                                            "wind periods shaded"),
@@ -87,7 +94,8 @@ COMMANDS = (
             + f" (default timeout {DEFAULT_WAIT_TIMEOUT:g} s)", ("until",)),
     Command("speed", "speed X", "the sim's target speed: 1 real time, N times faster, 0 as fast as it goes"),
     Command("help", "help [COMMAND]", "the commands, or one command's usage"),
-    Command("quit", "quit", "leave the ground station (the vehicle flies on)"),
+    Command("quit", "quit", "leave the ground station (the vehicle flies on; in `quadsitl up` the sim and "
+                            "firmware stop too)"),
 )
 BY_NAME = {c.name: c for c in COMMANDS}
 ALIASES = {"exit": "quit", "?": "help"}
@@ -100,6 +108,8 @@ def _num(s: str, what: str) -> float:
         raise UsageError(f"{what} must be a number, got '{s}'") from None
     if not math.isfinite(v):
         raise UsageError(f"{what} must be a finite number, got '{s}'")
+    if abs(v) > 1e9:  # beyond any setting of this vehicle, and near float32's limits
+        raise UsageError(f"{what} {s} is out of range")
     return v
 
 
@@ -118,7 +128,7 @@ class Commands:
         self.say = say
         self.tty = tty
         self.quit = False
-        self.script_dir = Path.cwd()  # relative paths in a script are relative to the working directory
+        self.log_locked = False  # quadsitl fly: the run's own log, which a script may not stop
 
     # ---- entry
     def execute(self, line: str) -> int:
@@ -157,6 +167,10 @@ class Commands:
             return FAILED
         except KeyboardInterrupt:
             self.say(f"{name}: interrupted")
+            return FAILED
+        except Exception as e:  # a fault of ours must not end the shell (and the flight with it)
+            log.exception("command %r", line)
+            self.say(f"{name}: failed inside the ground station: {type(e).__name__}: {e}")
             return FAILED
         if text:
             self.say(text)
@@ -236,7 +250,7 @@ class Commands:
     def _link_line(self) -> str:
         st = self.st
         q = st.link_quality()
-        qs = f"{q * 100:.1f}% of packets ({st.seq_lost} lost)" if q is not None else "no packets yet"
+        qs = f"{q * 100:.1f}% of packets ({st.loss.lost} lost)" if q is not None else "no packets yet"
         r = st.vehicle.last.get("RADIO_STATUS")
         rs = f", rssi {r.rssi}/{r.remrssi}" if r is not None else ""
         return qs + rs
@@ -488,10 +502,7 @@ class Commands:
         return f"{name} = {v:g}" + (f" ({said})" if said else "")
 
     def _load_params(self, path: Path) -> str:
-        try:
-            lines = path.read_text().splitlines()
-        except OSError as e:
-            raise CommandError(f"cannot read {path}: {e.strerror}") from None
+        lines = _read_text(path).splitlines()
         todo: list[tuple[str, float]] = []
         for k, raw in enumerate(lines, 1):
             line = raw.split("#", 1)[0].strip()
@@ -523,12 +534,12 @@ class Commands:
     def c_stream(self, a: list[str]) -> str:
         self._argc(a, 2)
         name = a[0].upper()
-        mid = getattr(ml, f"MAVLINK_MSG_ID_{name}", None) if not name.isdigit() else int(name)
+        mid = int(name) if name.isascii() and name.isdigit() else getattr(ml, f"MAVLINK_MSG_ID_{name}", None)
         if mid is None:
             raise UsageError(f"no message {a[0]} (streamed: {', '.join(STREAMABLE)})")
         hz = _num(a[1], "RATE")
-        if hz < 0:
-            raise UsageError("RATE is in Hz, 0 or more")
+        if hz != 0 and not 1 / 60 <= hz <= 500:  # the vehicle's intervals: 2 ms to 60 s
+            raise UsageError("RATE is 0 (off) or 0.0167 to 500 Hz")
         interval = -1.0 if hz == 0 else 1e6 / hz
         what = f"stream {name} {'off' if hz == 0 else f'at {hz:g} Hz'}"
         return self._vcmd(what, ml.MAV_CMD_SET_MESSAGE_INTERVAL, float(mid), interval)
@@ -539,8 +550,8 @@ class Commands:
         st, v = self.st, self.st.vehicle
         hb_age = f"{time.monotonic() - v.heard_at:.1f} s ago" if v.heard_at is not None else "never"
         lines = [f"vehicle  {v.url}: {'up' if v.alive else 'DOWN'}, last HEARTBEAT {hb_age}; "
-                 f"{st.seq_received} packets, {st.seq_lost} lost by sequence"
-                 f" ({100 * st.seq_lost / max(1, st.seq_lost + st.seq_received):.2f}%), "
+                 f"{st.loss.received} packets, {st.loss.lost} lost by sequence"
+                 f" ({100 * st.loss.lost / max(1, st.loss.lost + st.loss.received):.2f}%), "
                  f"{v.c.mav.total_receive_errors} bad frames"]
         r = v.last.get("RADIO_STATUS")
         if r is not None:
@@ -583,21 +594,18 @@ class Commands:
         head = (f"{'t s':>7} {'state':<8} {'N':>7} {'E':>7} {'D':>7} {'err cm':>6} {'roll':>6} {'pitch':>6} "
                 f"{'max|w| Z0 r p y':>23} {'PWM us':>19} {'link':>5}")
         self.say(head)
-        end = time.monotonic() + seconds
+        start = time.monotonic()
+        end = start + seconds
+        rows = 0
         try:
             while time.monotonic() < end:
                 self.st.pump(min(0.5 if self.tty else 1.0, max(0.0, end - time.monotonic())))
                 row = self._watch_row()
-                if self.tty:
-                    self.say("\x1b[1A\x1b[2K" + row if getattr(self, "_watched", False) else row)
-                    self._watched = True
-                else:
-                    self.say(row)
+                self.say("\x1b[1A\x1b[2K" + row if self.tty and rows else row)  # a terminal: one live row
+                rows += 1
         except KeyboardInterrupt:
             pass
-        finally:
-            self._watched = False
-        return ""
+        return f"watched {time.monotonic() - start:.0f} s"
 
     def _watch_row(self) -> str:
         st, last = self.st, self.st.vehicle.last
@@ -621,24 +629,26 @@ class Commands:
         if not a:
             raise UsageError("start FILE or stop")
         sub = a[0].lower()
+        if self.log_locked and sub in ("start", "stop"):
+            raise CommandError("this run keeps its own log (quadsitl fly): phases mark it")
         if sub == "start":
             self._argc(a[1:], 1)
+            path = Path(a[1])
+            if path.exists():
+                raise CommandError(f"{path} exists: logs are not overwritten, give another name")
             try:
-                self.st.start_log(Path(a[1]))
+                self.st.start_log(path)
             except RuntimeError as e:
                 raise CommandError(str(e)) from None
             except OSError as e:
-                raise CommandError(f"cannot write {a[1]}: {e.strerror}") from None
-            return f"logging to {a[1]}"
+                raise CommandError(f"cannot write {path}: {e.strerror}") from None
+            return f"logging to {path}"
         if sub == "stop":
             self._argc(a[1:], 0)
-            path = self.st.stop_log()
-            if path is None:
+            done = self.st.stop_log()
+            if done is None:
                 raise CommandError("no log is being written")
-            rec = record.load(path)
-            csv = path.with_suffix(".csv")
-            rec.write_csv(csv)
-            return f"log stopped: {path} ({len(rec.pos)} position samples), CSV {csv}"
+            return self._export(done)
         raise UsageError(f"unknown log command '{a[0]}'")
 
     def c_plot(self, a: list[str]) -> str:
@@ -648,16 +658,45 @@ class Commands:
         if self.st.log is not None and self.st.log.path.resolve() == log.resolve():
             raise CommandError(f"{log} is still being written: `log stop` first")
         out = Path(a[2]) if len(a) == 3 else log.with_suffix(".png")
+        if out.suffix.lower() != ".png":
+            raise UsageError(f"the plot is a PNG: --out {out} should end in .png")
         from groundstation.plot import plot
 
-        try:
-            rec = record.load(log)
-        except OSError as e:
-            raise CommandError(f"cannot read {log}: {e.strerror}") from None
+        rec = self._background(lambda: record.load(log), f"cannot read {log}")
         if not len(rec.pos):
             raise CommandError(f"{log} has no position telemetry to plot")
-        plot(rec, out, title=str(log))
+        self._background(lambda: plot(rec, out, title=str(log)), f"cannot write {out}")
         return f"plot: {out}"
+
+    def _export(self, path: Path) -> str:
+        """The CSV beside a finished tlog (its name with .csv)."""
+        csv = path.with_suffix(".csv") if path.suffix != ".csv" else path.with_name(path.name + ".csv")
+        rec = self._background(lambda: record.load(path), f"cannot read {path}")
+        self._background(lambda: rec.write_csv(csv), f"the log {path} is kept, but its CSV cannot be "
+                                                     f"written to {csv}")
+        return f"log stopped: {path} ({len(rec.pos)} position samples), CSV {csv}"
+
+    def _background(self, work: Callable[[], T], failure: str) -> T:
+        """Slow work (reading a long log, drawing) in a thread while this one keeps both links read and
+        the heartbeat going: the vehicle's GCS failsafe must not see a silent ground station."""
+        box: list[Any] = []
+
+        def run() -> None:
+            try:
+                box.append((True, work()))
+            except Exception as e:  # handed back to the command's thread
+                box.append((False, e))
+
+        t = threading.Thread(target=run, daemon=True)
+        t.start()
+        while t.is_alive():
+            self.st.pump(0.05)
+        ok, value = box[0]
+        if not ok:
+            e = value
+            why = e.strerror if isinstance(e, OSError) and e.strerror else f"{type(e).__name__}: {e}"
+            raise CommandError(f"{failure}: {why}")
+        return value  # type: ignore[no-any-return]
 
     def c_phase(self, a: list[str]) -> str:
         self._argc(a, 1, 3)
@@ -672,8 +711,10 @@ class Commands:
             settle = _num(a[2], "settle S")
         elif len(a) == 2:
             raise UsageError("expected 'settle S'")
-        if len(a[0]) > 24 or not a[0].isprintable():
-            raise UsageError("NAME: one word of at most 24 characters")
+        if not PHASE_NAME.fullmatch(a[0]) or a[0] == "end":
+            raise UsageError(f"NAME is one word of at most 24 letters, digits and _+-., got '{a[0]}'")
+        if settle < 0:
+            raise UsageError("settle S must be at least 0")
         t = f" at t {self.st.vtime:.1f} s" if not math.isnan(self.st.vtime) else ""
         if self.st.log is None:  # a script run without a log still runs
             return f"phase {a[0]}{t} (not logging: the phase is not recorded)"
@@ -690,16 +731,18 @@ class Commands:
             if s < 0:
                 raise UsageError("SECONDS must be at least 0")
             self.st.wait(s)
-            return ""
+            return f"waited {s:g} s" + ("" if math.isnan(self.st.vtime) else f" (t {self.st.vtime:.1f} s)")
         cond = a[1:]
         timeout = DEFAULT_WAIT_TIMEOUT
         if len(cond) >= 2 and cond[-2].lower() == "timeout":
             timeout = _num(cond[-1], "timeout")
             cond = cond[:-2]
         test, what = self._condition(cond)
+        t0 = self.st.vtime
         if not self.st.wait(timeout, until=test):
             raise CommandError(f"timed out after {timeout:g} s waiting for {what} ({self._now(cond)})")
-        return ""
+        took = f" after {self.st.vtime - t0:.1f} s" if self.st.vtime >= t0 else ""
+        return f"{what}{took}"
 
     def _condition(self, c: list[str]) -> tuple[Callable[[], bool], str]:
         v = self.st.vehicle
@@ -775,7 +818,7 @@ class Commands:
     def c_quit(self, a: list[str]) -> str:
         self._argc(a, 0)
         self.quit = True
-        return ""
+        return "leaving the ground station"
 
     # ---- completion
     def complete(self, line: str, text: str) -> list[str]:
@@ -839,3 +882,12 @@ def split_commands(line: str) -> list[str]:
         cur += ch
     out.append(cur)
     return [s for s in out if s.strip()]
+
+
+def _read_text(path: Path) -> str:
+    try:
+        return path.read_text()
+    except UnicodeDecodeError:
+        raise CommandError(f"{path} is not a text file") from None
+    except OSError as e:
+        raise CommandError(f"cannot read {path}: {e.strerror}") from None

@@ -9,7 +9,9 @@ Nothing here prints: the shell decides what to say.
 
 from __future__ import annotations
 
+import errno
 import math
+import socket
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -53,6 +55,8 @@ class Link:
     def __init__(self, url: str, target: tuple[int, int], lost_after_s: float = 3.0, **kw: Any) -> None:
         use()
         self.url = url
+        if url.startswith("udpin:"):
+            _refuse_a_shared_port(url)
         self.c = mavutil.mavlink_connection(url, source_system=GCS_SYSID, source_component=GCS_COMPID, **kw)
         self.target = target
         self.lost_after_s = lost_after_s
@@ -133,8 +137,9 @@ class Link:
     def ping_if_due(self) -> None:
         """A GCS HEARTBEAT once a second (udpin peers learn of us by it), of wall time or of the target's
         time if that runs faster: the vehicle's GCS failsafe counts its own (sim) seconds."""
-        v = self.vtime
-        if time.monotonic() - self._ping_at >= 1.0 or not v - 1.0 < self._ping_vtime <= v:
+        v, last = self.vtime, self._ping_vtime
+        v_due = not math.isnan(v) and (math.isnan(last) or not v - 1.0 < last <= v)  # (a reboot: v < last)
+        if v_due or time.monotonic() - self._ping_at >= 1.0:
             self.ping()
 
     def ping(self) -> None:
@@ -154,8 +159,10 @@ class Link:
                 m = self.pump(end - time.monotonic(), "COMMAND_ACK")
                 if m is not None and m.command == cmd:
                     latency = time.monotonic() - t0
-                    if m.result != ml.MAV_RESULT_ACCEPTED:
-                        self.pump(0.3, "STATUSTEXT")  # a refusal's reason follows its ACK
+                    if m.result != ml.MAV_RESULT_ACCEPTED:  # a refusal's reason follows its ACK, whole
+                        n_ack, until = len(self.texts), time.monotonic() + 0.3
+                        while (len(self.texts) == n_ack or self._chunks) and time.monotonic() < until:
+                            self.pump(until - time.monotonic(), "STATUSTEXT")
                     else:  # what the vehicle says as it does it comes in its next control tick
                         self.pump(0.05)
                     return Reply(cmd, m.result, self.texts[n0:], latency)
@@ -200,3 +207,21 @@ class Link:
                 self.pump(0.02)  # the vehicle says why before its PARAM_VALUE: this is what follows
                 return float(m.param_value), self.texts[n0:]
         return None, self.texts[n0:]
+
+
+def _refuse_a_shared_port(url: str) -> None:
+    """mavutil binds udpin ports with SO_REUSEADDR, so a second ground station on the same port would bind
+    too and silently take the datagrams from the first: refuse it instead."""
+    host, _, port = url[len("udpin:"):].rpartition(":")
+    probe = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    try:
+        probe.bind((host or "0.0.0.0", int(port)))
+    except OSError as e:
+        if e.errno == errno.EADDRINUSE:
+            raise OSError(e.errno, f"{url}: the port is in use (another ground station listens there)") \
+                from None
+        raise
+    except ValueError:
+        raise ValueError(f"{url}: not a udpin:HOST:PORT connection string") from None
+    finally:
+        probe.close()

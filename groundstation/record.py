@@ -4,7 +4,8 @@ the per-phase summary that `quadsitl fly` prints.
 Time is the vehicle's (time_boot_ms, sim time), not the wall clock of the log's stamps: a flight at
 `--speed 0` and one at real time then read the same. Position error is position minus the setpoint the
 vehicle reports holding (POSITION_TARGET_LOCAL_NED), given in the paper's axes: X0 north, Y0 west, Z0 up
-(the RMS does not care about the sign). Packets lost are gaps in the vehicle's MAVLink sequence numbers.
+(the RMS does not care about the sign). Packets lost are gaps in the vehicle's MAVLink sequence numbers
+(`seq.LossCounter`: long outages counted on the vehicle's clock).
 """
 
 from __future__ import annotations
@@ -18,6 +19,7 @@ from typing import Any
 import numpy as np
 
 from groundstation import tlog
+from groundstation.seq import LossCounter
 from mavdialect import mavlink as ml
 
 VEHICLE, BENCH, GCS = (1, 1), (1, 25), (tlog.GCS_SYSID, tlog.GCS_COMPID)
@@ -219,7 +221,7 @@ def load(path: Path) -> FlightRecord:
     bench_values: dict[str, float] = {}
     t = math.nan  # the vehicle's clock, s
     offset, last_raw = 0.0, -math.inf
-    last_seq: int | None = None
+    counter = LossCounter()
     target: tuple[float, float, float] | None = None
     for _, m in tlog.read(path):
         src = (m.get_srcSystem(), m.get_srcComponent())
@@ -232,10 +234,7 @@ def load(path: Path) -> FlightRecord:
                     offset += last_raw
                 last_raw = raw
                 t = raw + offset
-            seq = m.get_seq()
-            lost = 0 if last_seq is None else (seq - last_seq - 1) % 256
-            last_seq = seq
-            packets.append((t, lost))
+            packets.append((t, counter.feed(m.get_seq(), None if tb is None else t)))
             if typ == "LOCAL_POSITION_NED":
                 pos.append((t, m.x, m.y, m.z, m.vx, m.vy, m.vz))
                 if target is None:
@@ -294,8 +293,11 @@ def _phases(marks: list[tuple[float, str]], t_end: float) -> list[Phase]:
     for t, text in marks:
         w = text.split()
         if w and w[0] == "phase" and len(w) >= 2:
-            settle = float(w[3]) if len(w) >= 4 and w[2] == "settle" else 0.0
-            starts.append((t, w[1], settle))
+            try:  # a mark someone else wrote may not parse: the phase then has no settling time
+                settle = float(w[3]) if len(w) == 4 and w[2] == "settle" else 0.0
+            except ValueError:
+                settle = 0.0
+            starts.append((t, w[1], settle if math.isfinite(settle) and settle >= 0 else 0.0))
         elif w and w[0] == "end":  # `phase end`: no phase from here
             starts.append((t, "", 0.0))
     out = []

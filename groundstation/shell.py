@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import argparse
 import os
+import shlex
 import signal
 import sys
 import threading
@@ -103,7 +104,14 @@ def run_lines(cmds: Commands, lines: Iterable[tuple[str, str]]) -> int:
 
 
 def script_lines(path: Path) -> list[tuple[str, str]]:
-    return [(f"{path}:{k}", line) for k, line in enumerate(path.read_text().splitlines(), 1)]
+    """(where, line) for each line of a script; ValueError if it cannot be read as text."""
+    try:
+        text = path.read_text()
+    except UnicodeDecodeError:
+        raise ValueError(f"{path} is not a text file") from None
+    except OSError as e:
+        raise ValueError(f"cannot read {path}: {e.strerror}") from None
+    return [(f"{path}:{k}", line) for k, line in enumerate(text.splitlines(), 1)]
 
 
 class Shell:
@@ -160,6 +168,21 @@ class Shell:
         except (ImportError, OSError):
             pass
 
+    def _one(self) -> int:
+        """Prompt (the status line), read a line, run it."""
+        with self.cmds.st.lock:
+            status = self.cmds.status_line()
+        self.printer.prompt = f"{status} > "
+        self.printer.prompting = True
+        try:
+            line = input(self.printer.prompt)
+        except EOFError:
+            self.printer.prompting = False
+            self.printer("")
+            raise
+        self.printer.prompting = False
+        return self.cmds.execute(line)
+
     def loop(self, banner: str = "") -> int:
         self._setup_readline()
         if banner:
@@ -168,20 +191,16 @@ class Shell:
         code = OK
         try:
             while not self.cmds.quit and not self.stop.is_set():
-                self.printer.prompt = f"{self.cmds.status_line()} > "
-                self.printer.prompting = True
                 try:
-                    line = input(self.printer.prompt)
-                except KeyboardInterrupt:
-                    self.printer.prompting = False
-                    self.printer("")
-                    continue
+                    code = self._one()
                 except EOFError:
+                    break
+                except KeyboardInterrupt:  # at the prompt, or between a command and the next prompt
                     self.printer.prompting = False
                     self.printer("")
-                    break
-                self.printer.prompting = False
-                code = self.cmds.execute(line)
+                except Exception as e:  # nothing of ours may end the shell while the aircraft flies
+                    self.printer.prompting = False
+                    self.printer(f"error: {type(e).__name__}: {e}")
         finally:
             self.stop.set()
             self._reader.join(timeout=2.0)
@@ -209,8 +228,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         return FAILED
     cmds = Commands(st, printer, tty=printer.tty)
     try:
-        if a.log is not None:
-            st.start_log(a.log)
+        if a.log is not None and cmds.execute(f"log start {shlex.quote(str(a.log))}") != OK:
+            return FAILED
         if interactive:
             banner = (f"quadsitl-gcs: vehicle {st.vehicle.url}, sim bench "
                       f"{st.bench.url if st.bench else 'none'}. `help` lists the commands; Tab completes.")
@@ -218,8 +237,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         if a.script is not None:
             try:
                 lines = script_lines(a.script)
-            except OSError as e:
-                print(f"quadsitl-gcs: cannot read {a.script}: {e.strerror}", file=sys.stderr)
+            except ValueError as e:
+                print(f"quadsitl-gcs: {e}", file=sys.stderr)
                 return USAGE
         else:
             lines = [("cmd", part) for part in split_commands(a.cmd)]

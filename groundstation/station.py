@@ -20,6 +20,7 @@ from typing import Any
 
 from groundstation import record, tlog
 from groundstation.link import Link
+from groundstation.seq import LossCounter
 
 VEHICLE_TARGET, BENCH_TARGET = (1, 1), (1, 25)
 Say = Callable[[str], None]
@@ -39,9 +40,7 @@ class Station:
         self.vparams: dict[str, float] = {}  # PARAM_VALUEs seen, vehicle and sim
         self.sparams: dict[str, float] = {}
         self.vtime = math.nan  # the vehicle's clock (time_boot_ms), s
-        self.seq_lost = 0  # gaps in the vehicle's MAVLink sequence
-        self.seq_received = 0
-        self._last_seq: int | None = None
+        self.loss = LossCounter()  # the vehicle's packets, from its MAVLink sequence numbers
         self._was_alive = {"vehicle": False, "sim": False}
         self._lost_at: dict[str, tuple[float, float]] = {}  # vehicle time and wall time last heard
         self._said = {"vehicle": 0, "sim": 0}
@@ -91,14 +90,10 @@ class Station:
         if m.get_type() == "HEARTBEAT" and self.bench is not None:
             self._drain(self.bench)  # the sim's clock now, against which the vehicle's silence counts
             self.vehicle.heard_clock = self.sim_time
-        seq = m.get_seq()
-        if self._last_seq is not None:
-            self.seq_lost += (seq - self._last_seq - 1) % 256
-        self._last_seq = seq
-        self.seq_received += 1
         tb = getattr(m, "time_boot_ms", None)
         if tb is not None:
             self.vtime = tb / 1000.0
+        self.loss.feed(m.get_seq(), None if tb is None else tb / 1000.0)
         if m.get_type() == "PARAM_VALUE":
             self.vparams[_name(m.param_id)] = float(m.param_value)
 
@@ -142,7 +137,7 @@ class Station:
         now = time.monotonic()
         if now - self._quality_at >= 1.0:
             self._quality_at = now
-            self._quality.append((self.seq_received, self.seq_lost))
+            self._quality.append((self.loss.received, self.loss.lost))
         for name, link in self.links():
             alive = link.alive
             if alive != self._was_alive[name]:
@@ -220,7 +215,7 @@ class Station:
         if self.bench is None or not self.bench.alive or len(self._sim_clock) < 2:
             return None
         now = time.monotonic()
-        recent = [(w, t) for w, t in self._sim_clock if now - w < 2.0]
+        recent = [(w, t) for w, t in list(self._sim_clock) if now - w < 2.0]  # (a copy: the reader appends)
         if len(recent) < 2 or recent[-1][0] - recent[0][0] < 0.2 or recent[-1][1] < recent[0][1]:
             ls = self.bench.last.get("QS_LOCKSTEP_STATUS")
             return None if ls is None else float(ls.speed)
@@ -230,13 +225,13 @@ class Station:
         """The same over the last ten seconds."""
         if len(self._quality) < 2:
             return self.link_quality()
-        (r0, l0), (r1, l1) = self._quality[0], (self.seq_received, self.seq_lost)
+        (r0, l0), (r1, l1) = self._quality[0], (self.loss.received, self.loss.lost)
         return (r1 - r0) / (r1 - r0 + l1 - l0) if r1 - r0 + l1 - l0 else None
 
     def link_quality(self) -> float | None:
         """Share of the vehicle's packets received, from the MAVLink sequence numbers."""
-        total = self.seq_received + self.seq_lost
-        return self.seq_received / total if total else None
+        total = self.loss.received + self.loss.lost
+        return self.loss.received / total if total else None
 
 
 class _WaitClock:
@@ -247,15 +242,20 @@ class _WaitClock:
         self.total = 0.0
         self.v0 = st.vtime
         self.w0 = time.monotonic()
+        self.walled = 0.0  # wall time counted since the vehicle's clock last moved
 
     def elapsed(self) -> float:
         v, w = self.st.vtime, time.monotonic()
         if not math.isnan(v) and not math.isnan(self.v0) and v > self.v0:
-            self.total += v - self.v0
-            self.v0, self.w0 = v, w
+            # the vehicle's clock moved on: what it moved, less the silence already counted in wall time
+            self.total += max(0.0, v - self.v0 - self.walled)
+            self.v0, self.w0, self.walled = v, w, 0.0
         elif w - self.w0 >= 1.0:  # silent for a wall second (or rebooted, or no clock yet)
             self.total += w - self.w0
-            self.v0, self.w0 = v, w
+            self.walled += w - self.w0
+            self.w0 = w
+            if math.isnan(self.v0) or (not math.isnan(v) and v < self.v0):  # no clock yet, or a reboot's
+                self.v0, self.walled = v, 0.0
         return self.total
 
 

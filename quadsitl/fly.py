@@ -63,11 +63,12 @@ def main(a: argparse.Namespace) -> int:
     exit_on_sigterm()
     st = Station(f"udpin:127.0.0.1:{v}", f"udpout:127.0.0.1:{b}", say)
     tlog = out / f"{stem}.tlog"
-    st.start_log(tlog)
-    procs = Processes(commands(a, h, v, b), out)
-    print(f"quadsitl fly {a.script}: sim and firmware on 127.0.0.1 (logs {out}/sim.log, fw.log); "
-          f"flight log {tlog}", flush=True)
+    procs: Processes | None = None
     try:
+        st.start_log(tlog)  # this run's own directory: an earlier fly's log is replaced
+        procs = Processes(commands(a, h, v, b), out)
+        print(f"quadsitl fly {a.script}: sim and firmware on 127.0.0.1 (logs {out}/sim.log, fw.log); "
+              f"flight log {tlog}", flush=True)
         if not wait_for_vehicle(st, a.connect_timeout):
             dead = procs.dead()
             why = f"quadsitl-{dead[0]} exited with code {dead[1]}" if dead else "no HEARTBEAT"
@@ -75,10 +76,13 @@ def main(a: argparse.Namespace) -> int:
                   flush=True)
             code = FAILED
         else:
-            code = run_lines(Commands(st, say), lines)
+            cmds = Commands(st, say)
+            cmds.log_locked = True
+            code = run_lines(cmds, lines)
     finally:
         st.close()
-        procs.stop()
+        if procs is not None:
+            procs.stop()
     rec = record.load(tlog)
     rec.write_csv(tlog.with_suffix(".csv"))
     rows = rec.summary()

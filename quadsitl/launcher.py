@@ -173,7 +173,12 @@ def _with_shell(a: argparse.Namespace, procs: Processes, vport: int, bport: int)
     print(f"quadsitl up: sim and firmware logs in {procs.logs['sim']} and {procs.logs['fw']}", flush=True)
     printer = Printer(tty=sys.stdin.isatty() and sys.stdout.isatty())
     exit_on_sigterm()
-    st = Station(f"udpin:127.0.0.1:{vport}", f"udpout:127.0.0.1:{bport}", printer)
+    try:
+        st = Station(f"udpin:127.0.0.1:{vport}", f"udpout:127.0.0.1:{bport}", printer)
+    except (OSError, ValueError) as e:
+        print(f"quadsitl up: cannot open the ground station's links: {e}; stopping", flush=True)
+        procs.stop()
+        return 1
     shell = Shell(Commands(st, printer, tty=printer.tty), printer)
     died: list[tuple[str, int]] = []
 

@@ -141,7 +141,7 @@ BAD = [
     ("param set CMAC_NU abc", "VALUE must be a number, got 'abc'"),
     ("param get A_NAME_FAR_TOO_LONG", "is not a parameter name"),
     ("stream FOO 1", "no message FOO"),
-    ("stream ATTITUDE -1", "RATE is in Hz, 0 or more"),
+    ("stream ATTITUDE -1", "RATE is 0 (off) or 0.0167 to 500 Hz"),
     ("log", "start FILE or stop"),
     ("plot", "a LOG, and optionally --out PNG"),
     ("phase a b", "expected 'settle S'"),
@@ -155,6 +155,12 @@ BAD = [
     ("help nothing", "no command 'nothing'"),
     ("speed fast", "X must be a number"),
     ("status 'unclosed", "No closing quotation"),
+    ("goto 1e39 0 -1", "X 1e39 is out of range"),
+    ("stream \u00b2 1", "no message \u00b2"),
+    ("stream ATTITUDE 1e-9", "RATE is 0 (off) or 0.0167 to 500 Hz"),
+    ("phase 'a settle x'", "NAME is one word"),
+    ("phase calm settle -2", "settle S must be at least 0"),
+    ("plot f.tlog --out f.jpg", "the plot is a PNG"),
 ]
 
 
@@ -213,3 +219,104 @@ def test_a_wait_counts_wall_time_while_the_vehicle_is_silent(cmds: Commands) -> 
     assert cmds.execute("wait until hover timeout 1") == 1
     assert "timed out after 1 s waiting for hover (state is unknown, vehicle link down)" in cmds.said[-1]  # type: ignore[attr-defined]
     assert math.isnan(cmds.st.vtime)
+
+
+def test_files_that_cannot_be_read_or_written_fail_in_words(cmds: Commands, tmp_path: Path) -> None:
+    said: list[str] = cmds.said  # type: ignore[attr-defined]
+    binary = tmp_path / "junk.param"
+    binary.write_bytes(bytes(range(256)))
+    assert cmds.execute(f"param load {binary}") == 1 and "is not a text file" in said[-1]
+    assert cmds.execute(f"plot {tmp_path}") == 1 and "cannot read" in said[-1]  # a directory
+    assert cmds.execute(f"plot {binary}") == 1 and "no position telemetry" in said[-1]  # not a tlog
+    log = tmp_path / "f.tlog"
+    _flight(log)
+    (tmp_path / "taken.png").mkdir()
+    assert cmds.execute(f"plot {log} --out {tmp_path}/taken.png") == 1 and "cannot write" in said[-1]
+    assert cmds.execute(f"log start {log}") == 1 and "exists: logs are not overwritten" in said[-1]
+    assert log.stat().st_size > 1000  # the earlier flight is still there
+    fresh = tmp_path / "g.tlog"
+    (tmp_path / "g.csv").mkdir()  # where the CSV would go
+    assert cmds.execute(f"log start {fresh}") == 0
+    assert cmds.execute("log stop") == 1 and f"the log {fresh} is kept" in said[-1]
+    assert fresh.exists()
+    assert cmds.execute(f"log start {tmp_path}/h.csv") == 0 and cmds.execute("log stop") == 0
+    assert not (tmp_path / "h.csv").read_bytes().startswith(b"t_s")  # the log, not replaced by its CSV
+    assert (tmp_path / "h.csv.csv").read_text().startswith("t_s")
+
+
+def test_a_fault_inside_a_command_is_reported_and_the_shell_goes_on(cmds: Commands,
+                                                                   monkeypatch: pytest.MonkeyPatch) -> None:
+    def broken(a: list[str]) -> str:
+        raise RuntimeError("a bug")
+
+    monkeypatch.setattr(cmds, "c_status", broken)
+    assert cmds.execute("status") == 1
+    assert cmds.said[-1] == "status: failed inside the ground station: RuntimeError: a bug"  # type: ignore[attr-defined]
+    assert cmds.execute("help arm") == 0
+
+
+def test_a_second_ground_station_on_the_same_port_is_refused(cmds: Commands) -> None:
+    with pytest.raises(OSError, match="the port is in use"):
+        Station(cmds.st.vehicle.url, None, print)
+
+
+def test_losses_longer_than_the_sequence_counts_on_the_vehicles_clock() -> None:
+    from groundstation.seq import LossCounter
+
+    c = LossCounter()
+    seq, t = 0, 0.0
+    for lost_run in (0, 3, 600, 1000, 40):  # 50 packets a second, every fifth timed; then a gap
+        seq += lost_run
+        t += lost_run * 0.02
+        for k in range(500):
+            c.feed(seq % 256, t if k % 5 == 0 else None)
+            seq += 1
+            t += 0.02
+    assert c.lost == 3 + 600 + 1000 + 40 and c.received == 2500
+
+
+def test_a_wait_does_not_count_an_outage_twice(cmds: Commands, monkeypatch: pytest.MonkeyPatch) -> None:
+    from groundstation import station
+
+    wall = [100.0]
+    monkeypatch.setattr(station.time, "monotonic", lambda: wall[0])
+    st = cmds.st
+    st.vtime = 10.0
+    clock = station._WaitClock(st)
+    for _ in range(24):  # 12 s of silence, counted in wall time
+        wall[0] += 0.5
+        clock.elapsed()
+    assert clock.elapsed() == pytest.approx(12.0)
+    wall[0] += 0.5
+    st.vtime = 22.5  # back: the vehicle's clock moved 12.5 s across the outage
+    assert clock.elapsed() == pytest.approx(12.5)
+    wall[0] += 1.0
+    st.vtime = 23.5
+    assert clock.elapsed() == pytest.approx(13.5)
+
+
+def test_heartbeats_go_once_a_second_before_the_vehicle_has_a_clock() -> None:
+    import socket
+    import time
+
+    port = free_udp_port()
+    rx = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    rx.bind(("127.0.0.1", port))
+    rx.settimeout(0.05)
+    from groundstation.link import Link
+
+    link = Link(f"udpout:127.0.0.1:{port}", (1, 25))
+    try:
+        end = time.monotonic() + 2.5
+        while time.monotonic() < end:
+            link.pump(0.05)
+        mav, beats = ml.MAVLink(None), 0
+        try:
+            while True:
+                beats += sum(m.get_type() == "HEARTBEAT" for m in mav.parse_buffer(rx.recv(4096)) or [])
+        except TimeoutError:
+            pass
+        assert 2 <= beats <= 4
+    finally:
+        link.close()
+        rx.close()

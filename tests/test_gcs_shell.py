@@ -83,7 +83,7 @@ def test_refused_commands_are_reported_with_the_vehicles_reason(gcs: Commands) -
     assert "no parameter NOT_A_PARAM" in _fails(gcs, "param get NOT_A_PARAM")
     assert "wind: DENIED: disturbance D1 50 outside -20..20" in _fails(gcs, "wind paper 50 0.5 6")
     assert "payload: DENIED: payload 5 outside 0..2" in _fails(gcs, "payload 5")
-    assert "DENIED" in _fails(gcs, "stream ATTITUDE 1000000")  # 1 us: beyond what the vehicle streams
+    assert "DENIED: message interval: message 24 is not streamed" in _fails(gcs, "stream GPS_RAW_INT 1")
     assert "not recorded" in _run(gcs, "phase x")  # no log: said, not failed
 
 
