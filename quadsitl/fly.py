@@ -48,10 +48,7 @@ def main(a: argparse.Namespace) -> int:
     from groundstation.shell import Printer, exit_on_sigterm, run_lines, script_lines, wait_for_vehicle
     from groundstation.station import Station
 
-    try:
-        lines = script_lines(a.script)
-    except OSError as e:
-        raise ValueError(f"cannot read the script {a.script}: {e.strerror}") from None
+    lines = script_lines(a.script)  # ValueError, said by the CLI, if it cannot be read
     out: Path = a.out
     out.mkdir(parents=True, exist_ok=True)
     stem = a.script.stem

@@ -65,7 +65,7 @@ def test_unstable_run_ends_cleanly(tmp_path: Path) -> None:
         (["reproduce", "--jobs", "0"], "at least 1"),
         (["hover"], "invalid choice"),
         (["fly"], "required: script"),
-        (["fly", "no/such/script.gcs"], "cannot read the script no/such/script.gcs"),
+        (["fly", "no/such/script.gcs"], "cannot read no/such/script.gcs: No such file"),
     ],
 )
 def test_bad_options_get_a_clear_error(args: list[str], needle: str, tmp_path: Path) -> None:
