@@ -5,7 +5,6 @@ another taking over. The tests share one vehicle and run in order; each leaves i
 
 from __future__ import annotations
 
-import shutil
 import signal
 import subprocess
 import sys
@@ -117,11 +116,11 @@ def test_a_scripted_flight_in_wind_ends_landed_with_its_log_and_plot(gcs: Comman
     assert "SIM_WIND_SPD     2" in out and "adapt: e-modification nu 0.5: ACCEPTED" in out
     assert "lockstep" in out and "rssi" in out and "max|w|" in out
     assert gcs.st.vehicle.state == "disarmed"
-    # the tlog is MAVProxy's format: pymavlink's mavlogdump.py reads it
-    dump = shutil.which("mavlogdump.py")
-    assert dump is not None
-    res = subprocess.run([sys.executable, dump, "--types", "LOCAL_POSITION_NED,COMMAND_LONG,HEARTBEAT",
-                          str(log)], capture_output=True, text=True, timeout=120)
+    # the tlog is MAVProxy's format: pymavlink's mavlogdump.py reads it (run as its module, so that no
+    # PATH is needed)
+    res = subprocess.run([sys.executable, "-m", "pymavlink.tools.mavlogdump", "--types",
+                          "LOCAL_POSITION_NED,COMMAND_LONG,HEARTBEAT", str(log)],
+                         capture_output=True, text=True, timeout=120)
     assert res.returncode == 0, res.stderr
     assert res.stdout.count("LOCAL_POSITION_NED") > 100 and "COMMAND_LONG" in res.stdout
     rec = record.load(log)
