@@ -634,6 +634,8 @@ class Commands:
         if sub == "start":
             self._argc(a[1:], 1)
             path = Path(a[1])
+            if not path.name:
+                raise CommandError(f"{a[1]} is not a file name")
             if path.exists():
                 raise CommandError(f"{path} exists: logs are not overwritten, give another name")
             try:
@@ -655,6 +657,8 @@ class Commands:
         if not a or len(a) not in (1, 3) or (len(a) == 3 and a[1] != "--out"):
             raise UsageError("a LOG, and optionally --out PNG")
         log = Path(a[0])
+        if not log.is_file():
+            raise CommandError(f"{log} is not a file" if log.exists() else f"no file {log}")
         if self.st.log is not None and self.st.log.path.resolve() == log.resolve():
             raise CommandError(f"{log} is still being written: `log stop` first")
         out = Path(a[2]) if len(a) == 3 else log.with_suffix(".png")

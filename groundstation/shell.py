@@ -14,6 +14,7 @@ come. Ctrl-C stops a running command (`wait`, `watch`); Ctrl-D or `quit` leaves;
 from __future__ import annotations
 
 import argparse
+import logging
 import os
 import shlex
 import signal
@@ -68,6 +69,8 @@ def build_parser() -> argparse.ArgumentParser:
     ap.add_argument("--cmd", default=None, help="commands separated by ';': run them and exit")
     ap.add_argument("--script", type=Path, default=None, help="a file of commands, one a line: run it, exit")
     ap.add_argument("--log", type=Path, default=None, metavar="TLOG", help="log the session from the start")
+    ap.add_argument("--fault-log", type=Path, default=None, metavar="FILE",
+                    help="where the ground station's own faults go, with tracebacks (default: nowhere)")
     ap.add_argument("--connect-timeout", type=float, default=30.0,
                     help="--cmd/--script: wait this long (s) for the vehicle before the first command")
     return ap
@@ -208,6 +211,22 @@ class Shell:
         return code
 
 
+def log_faults_to(path: Path | None) -> None:
+    """The ground station's own faults (a command that failed inside) with their tracebacks: to a file
+    when there is one (`quadsitl up`, `quadsitl fly`), otherwise nowhere; the terminal gets one line."""
+    logger = logging.getLogger("quadsitl-gcs")
+    logger.propagate = False
+    for h in list(logger.handlers):
+        logger.removeHandler(h)
+    if path is None:
+        logger.addHandler(logging.NullHandler())
+        return
+    path.parent.mkdir(parents=True, exist_ok=True)
+    h = logging.FileHandler(path)
+    h.setFormatter(logging.Formatter("%(asctime)s %(name)s %(levelname)s %(message)s"))
+    logger.addHandler(h)
+
+
 def exit_on_sigterm() -> None:
     """SIGTERM leaves like `quit`: the finally blocks close the log and stop what was started."""
     def on_term(signum: int, _frame: FrameType | None) -> None:
@@ -221,6 +240,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     interactive = a.cmd is None and a.script is None
     printer = Printer(tty=interactive and sys.stdin.isatty() and sys.stdout.isatty())
     exit_on_sigterm()
+    log_faults_to(a.fault_log)
     try:
         st = station_from(a, printer)
     except (OSError, ValueError) as e:

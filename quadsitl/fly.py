@@ -45,7 +45,14 @@ def main(a: argparse.Namespace) -> int:
     from groundstation import record
     from groundstation.commands import FAILED, Commands
     from groundstation.plot import plot
-    from groundstation.shell import Printer, exit_on_sigterm, run_lines, script_lines, wait_for_vehicle
+    from groundstation.shell import (
+        Printer,
+        exit_on_sigterm,
+        log_faults_to,
+        run_lines,
+        script_lines,
+        wait_for_vehicle,
+    )
     from groundstation.station import Station
 
     lines = script_lines(a.script)  # ValueError, said by the CLI, if it cannot be read
@@ -58,14 +65,15 @@ def main(a: argparse.Namespace) -> int:
     h, v, b = _free_ports(3)
     say = Printer(tty=False)
     exit_on_sigterm()
+    log_faults_to(out / "gcs.log")
     st = Station(f"udpin:127.0.0.1:{v}", f"udpout:127.0.0.1:{b}", say)
     tlog = out / f"{stem}.tlog"
     procs: Processes | None = None
     try:
         st.start_log(tlog)  # this run's own directory: an earlier fly's log is replaced
         procs = Processes(commands(a, h, v, b), out)
-        print(f"quadsitl fly {a.script}: sim and firmware on 127.0.0.1 (logs {out}/sim.log, fw.log); "
-              f"flight log {tlog}", flush=True)
+        print(f"quadsitl fly {a.script}: sim and firmware on 127.0.0.1 (logs in {out}/: sim.log, fw.log, "
+              f"gcs.log); flight log {tlog}", flush=True)
         if not wait_for_vehicle(st, a.connect_timeout):
             dead = procs.dead()
             why = f"quadsitl-{dead[0]} exited with code {dead[1]}" if dead else "no HEARTBEAT"

@@ -167,12 +167,14 @@ def _headless(procs: Processes) -> int:
 
 def _with_shell(a: argparse.Namespace, procs: Processes, vport: int, bport: int) -> int:
     from groundstation.commands import Commands
-    from groundstation.shell import Printer, Shell, exit_on_sigterm
+    from groundstation.shell import Printer, Shell, exit_on_sigterm, log_faults_to
     from groundstation.station import Station
 
-    print(f"quadsitl up: sim and firmware logs in {procs.logs['sim']} and {procs.logs['fw']}", flush=True)
+    print(f"quadsitl up: sim, firmware and ground-station logs in {a.logs}/ (sim.log, fw.log, gcs.log)",
+          flush=True)
     printer = Printer(tty=sys.stdin.isatty() and sys.stdout.isatty())
     exit_on_sigterm()
+    log_faults_to(a.logs / "gcs.log")
     try:
         st = Station(f"udpin:127.0.0.1:{vport}", f"udpout:127.0.0.1:{bport}", printer)
     except (OSError, ValueError) as e:
