@@ -657,13 +657,13 @@ class Commands:
         if not a or len(a) not in (1, 3) or (len(a) == 3 and a[1] != "--out"):
             raise UsageError("a LOG, and optionally --out PNG")
         log = Path(a[0])
+        if len(a) == 3 and Path(a[2]).suffix.lower() != ".png":
+            raise UsageError(f"the plot is a PNG: --out {a[2]} should end in .png")
         if not log.is_file():
             raise CommandError(f"{log} is not a file" if log.exists() else f"no file {log}")
         if self.st.log is not None and self.st.log.path.resolve() == log.resolve():
             raise CommandError(f"{log} is still being written: `log stop` first")
         out = Path(a[2]) if len(a) == 3 else log.with_suffix(".png")
-        if out.suffix.lower() != ".png":
-            raise UsageError(f"the plot is a PNG: --out {out} should end in .png")
         from groundstation.plot import plot
 
         rec = self._background(lambda: record.load(log), f"cannot read {log}")

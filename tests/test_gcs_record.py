@@ -226,7 +226,9 @@ def test_files_that_cannot_be_read_or_written_fail_in_words(cmds: Commands, tmp_
     binary = tmp_path / "junk.param"
     binary.write_bytes(bytes(range(256)))
     assert cmds.execute(f"param load {binary}") == 1 and "is not a text file" in said[-1]
-    assert cmds.execute(f"plot {tmp_path}") == 1 and "cannot read" in said[-1]  # a directory
+    assert cmds.execute(f"plot {tmp_path}") == 1 and "is not a file" in said[-1]  # a directory
+    assert cmds.execute(f"plot {tmp_path}/none.tlog") == 1 and "no file" in said[-1]
+    assert cmds.execute("log start /") == 1 and "is not a file name" in said[-1]
     assert cmds.execute(f"plot {binary}") == 1 and "no position telemetry" in said[-1]  # not a tlog
     log = tmp_path / "f.tlog"
     _flight(log)
