@@ -29,6 +29,7 @@ from groundstation.commands import FAILED, OK, USAGE, Commands, split_commands
 from groundstation.station import Station
 from harness.options import BENCH_PORT, VEHICLE_PORT, instance, port
 
+FIRST_PROMPT_WAIT_S = 5.0  # for the vehicle, before the first prompt (Ctrl-C skips it)
 HISTORY = Path(os.environ.get("QUADSITL_GCS_HISTORY", "~/.quadsitl_gcs_history")).expanduser()
 
 
@@ -192,6 +193,12 @@ class Shell:
             self.printer(banner)
         self._reader.start()
         code = OK
+        try:
+            end = time.monotonic() + FIRST_PROMPT_WAIT_S  # a first prompt that shows the vehicle
+            while not self.cmds.st.vehicle.alive and time.monotonic() < end:
+                time.sleep(0.05)
+        except KeyboardInterrupt:
+            pass
         try:
             while not self.cmds.quit and not self.stop.is_set():
                 try:
