@@ -322,3 +322,13 @@ def test_heartbeats_go_once_a_second_before_the_vehicle_has_a_clock() -> None:
     finally:
         link.close()
         rx.close()
+
+
+def test_the_readme_lists_every_command_as_help_does() -> None:
+    from groundstation.commands import COMMANDS
+    from procs import ROOT
+
+    readme = (ROOT / "README.md").read_text()
+    for c in COMMANDS:
+        usage, text = c.usage.replace("|", "\\|"), c.help.replace("|", "\\|")
+        assert f"| `{usage}` | {text} |" in readme, c.name
