@@ -25,6 +25,12 @@ from mavdialect import use
 GCS_SYSID, GCS_COMPID = 255, 190  # MAV_COMP_ID_MISSIONPLANNER, as design.md fixes
 RESULT_NAMES = {v: e.name.replace("MAV_RESULT_", "") for v, e in ml.enums["MAV_RESULT"].items()}
 STATE_NAMES = ("boot", "disarmed", "armed", "takeoff", "hover", "land")
+VEHICLE, BENCH = (1, 1), (1, 25)  # the vehicle and the sim's bench (design.md)
+
+
+def param_name(pid: Any) -> str:
+    """A PARAM_VALUE's name, whether pymavlink gave it as str or bytes, without its NUL padding."""
+    return (pid if isinstance(pid, str) else pid.decode(errors="replace")).rstrip("\0")
 
 
 @dataclass

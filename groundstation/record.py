@@ -19,11 +19,11 @@ from typing import Any
 import numpy as np
 
 from groundstation import tlog
+from groundstation.link import BENCH, GCS_COMPID, GCS_SYSID, STATE_NAMES, VEHICLE, param_name
 from groundstation.seq import LossCounter
 from mavdialect import mavlink as ml
 
-VEHICLE, BENCH, GCS = (1, 1), (1, 25), (tlog.GCS_SYSID, tlog.GCS_COMPID)
-STATE_NAMES = ("boot", "disarmed", "armed", "takeoff", "hover", "land")
+GCS = (GCS_SYSID, GCS_COMPID)
 CHANNELS = ("Z0", "roll", "pitch", "yaw")
 
 
@@ -201,9 +201,6 @@ def _wind_label(speed: float, direction: float, gust: float, turb: float) -> str
     return f"wind {speed:g} m/s from {direction:g} deg{extra}"
 
 
-def _name(pid: Any) -> str:
-    return (pid if isinstance(pid, str) else pid.decode(errors="replace")).rstrip("\0")
-
 
 def load(path: Path) -> FlightRecord:
     """Read a tlog into a FlightRecord."""
@@ -249,7 +246,7 @@ def load(path: Path) -> FlightRecord:
                 cmac.append((t, *m.w_max, *m.p_max, m.law, m.learning))
             elif typ == "SERVO_OUTPUT_RAW":
                 servo.append((t, m.servo1_raw, m.servo2_raw, m.servo3_raw, m.servo4_raw))
-            elif typ == "PARAM_VALUE" and _name(m.param_id) == "CMAC_NU":
+            elif typ == "PARAM_VALUE" and param_name(m.param_id) == "CMAC_NU":
                 nu.append((0.0 if math.isnan(t) else t, f"{m.param_value:.4g}"))
             elif typ == "HEARTBEAT":
                 name = STATE_NAMES[m.custom_mode] if m.custom_mode < len(STATE_NAMES) else str(m.custom_mode)
@@ -263,7 +260,7 @@ def load(path: Path) -> FlightRecord:
         elif src == BENCH and typ == "COMMAND_ACK":
             env.acked(m)
         elif src == BENCH and typ == "PARAM_VALUE":
-            env.param(_name(m.param_id), float(m.param_value), bench_values)
+            env.param(param_name(m.param_id), float(m.param_value), bench_values)
         elif src == GCS and typ == "STATUSTEXT" and m.text.startswith(tlog.MARK_PREFIX):
             marks.append((None if math.isnan(t) else t, m.text[len(tlog.MARK_PREFIX):]))
         if env.label != before:

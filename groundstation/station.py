@@ -19,10 +19,9 @@ from pathlib import Path
 from typing import Any
 
 from groundstation import record, tlog
-from groundstation.link import Link
+from groundstation.link import BENCH, VEHICLE, Link, param_name
 from groundstation.seq import LossCounter
 
-VEHICLE_TARGET, BENCH_TARGET = (1, 1), (1, 25)
 Say = Callable[[str], None]
 
 
@@ -33,13 +32,12 @@ class Station:
         kw: dict[str, Any] = {}
         if not vehicle_url.startswith(("udp", "tcp")):  # a serial device: reopen it if it goes away
             kw = {"baud": baud, "autoreconnect": True}
-        self.vehicle = Link(vehicle_url, VEHICLE_TARGET, lost_after_s, **kw)
-        self.bench = Link(bench_url, BENCH_TARGET, lost_after_s) if bench_url else None
+        self.vehicle = Link(vehicle_url, VEHICLE, lost_after_s, **kw)
+        self.bench = Link(bench_url, BENCH, lost_after_s) if bench_url else None
         self.lock = threading.RLock()
         self.log: tlog.TlogWriter | None = None
         self.vparams: dict[str, float] = {}  # PARAM_VALUEs seen, vehicle and sim
         self.sparams: dict[str, float] = {}
-        self.vtime = math.nan  # the vehicle's clock (time_boot_ms), s
         self.loss = LossCounter()  # the vehicle's packets, from its MAVLink sequence numbers
         self._was_alive = {"vehicle": False, "sim": False}
         self._lost_at: dict[str, tuple[float, float]] = {}  # vehicle time and wall time last heard
@@ -59,6 +57,11 @@ class Station:
         if self.bench is not None:
             self.bench.on_message = self._from_bench
             self.bench.c.mav.set_send_callback(self._sent)
+
+    @property
+    def vtime(self) -> float:
+        """The vehicle's clock (time_boot_ms of its latest message), s; NaN before the first."""
+        return self.vehicle.vtime
 
     def links(self) -> list[tuple[str, Link]]:
         out = [("vehicle", self.vehicle)]
@@ -85,24 +88,22 @@ class Station:
     def _from_vehicle(self, m: Any) -> None:
         if self.log is not None:
             self.log.message(m)
-        if (m.get_srcSystem(), m.get_srcComponent()) != VEHICLE_TARGET:
+        if (m.get_srcSystem(), m.get_srcComponent()) != VEHICLE:
             return
         if m.get_type() == "HEARTBEAT" and self.bench is not None:
             self._drain(self.bench)  # the sim's clock now, against which the vehicle's silence counts
             self.vehicle.heard_clock = self.sim_time
         tb = getattr(m, "time_boot_ms", None)
-        if tb is not None:
-            self.vtime = tb / 1000.0
         self.loss.feed(m.get_seq(), None if tb is None else tb / 1000.0)
         if m.get_type() == "PARAM_VALUE":
-            self.vparams[_name(m.param_id)] = float(m.param_value)
+            self.vparams[param_name(m.param_id)] = float(m.param_value)
 
     def _from_bench(self, m: Any) -> None:
         if self.log is not None:
             self.log.message(m)
         t = m.get_type()
         if t == "PARAM_VALUE":
-            self.env.param(_name(m.param_id), float(m.param_value), self.sparams)
+            self.env.param(param_name(m.param_id), float(m.param_value), self.sparams)
         elif t == "COMMAND_ACK":
             self.env.acked(m)
         elif t == "QS_LOCKSTEP_STATUS":
@@ -112,7 +113,7 @@ class Station:
     def _sent(self, m: Any) -> None:
         if self.log is not None:
             self.log.message(m)
-        if m.get_type() == "COMMAND_LONG" and (m.target_system, m.target_component) == BENCH_TARGET:
+        if m.get_type() == "COMMAND_LONG" and (m.target_system, m.target_component) == BENCH:
             self.env.sent(m)
 
     def pump(self, timeout: float = 0.0) -> None:
@@ -257,7 +258,3 @@ class _WaitClock:
             if math.isnan(self.v0) or (not math.isnan(v) and v < self.v0):  # no clock yet, or a reboot's
                 self.v0, self.walled = v, 0.0
         return self.total
-
-
-def _name(pid: Any) -> str:
-    return (pid if isinstance(pid, str) else pid.decode(errors="replace")).rstrip("\0")

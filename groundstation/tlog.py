@@ -16,10 +16,10 @@ from collections.abc import Iterator
 from pathlib import Path
 from typing import IO, Any
 
+from groundstation.link import GCS_COMPID, GCS_SYSID
 from mavdialect import mavlink as ml
 
 _STAMP = struct.Struct(">Q")
-GCS_SYSID, GCS_COMPID = 255, 190
 MARK_PREFIX = "gcs: "  # the ground station's own marks in the log
 
 

@@ -283,17 +283,17 @@ def test_a_wait_does_not_count_an_outage_twice(cmds: Commands, monkeypatch: pyte
     wall = [100.0]
     monkeypatch.setattr(station.time, "monotonic", lambda: wall[0])
     st = cmds.st
-    st.vtime = 10.0
+    st.vehicle.vtime = 10.0
     clock = station._WaitClock(st)
     for _ in range(24):  # 12 s of silence, counted in wall time
         wall[0] += 0.5
         clock.elapsed()
     assert clock.elapsed() == pytest.approx(12.0)
     wall[0] += 0.5
-    st.vtime = 22.5  # back: the vehicle's clock moved 12.5 s across the outage
+    st.vehicle.vtime = 22.5  # back: the vehicle's clock moved 12.5 s across the outage
     assert clock.elapsed() == pytest.approx(12.5)
     wall[0] += 1.0
-    st.vtime = 23.5
+    st.vehicle.vtime = 23.5
     assert clock.elapsed() == pytest.approx(13.5)
 
 
