@@ -154,6 +154,8 @@ class ParamStore:
         self.base = base
         self.slots = (length - HEADER_SIZE) // SLOT_SIZE
         self.corrupt_records = 0
+        self.corrupt_names: list[str] = []  # each bad record: its name as far as it reads, and its slot
+        self.reformatted = b""  # the image found, when it held no parameter store and was reformatted
         self._index: dict[str, int] = {}
         self._values: dict[str, float] = {}
         self._corrupt: set[int] = set()
@@ -164,6 +166,7 @@ class ParamStore:
             if not reformat:
                 raise ValueError(f"the EEPROM at 0x{base:X} holds no version-{VERSION} parameter store "
                                  f"(header {head.hex()}); pass reformat=True to erase it")
+            self.reformatted = eeprom.read(base, length)
             eeprom.write(base + HEADER_SIZE, bytes([ERASED]) * (self.slots * SLOT_SIZE))
             eeprom.write(base, self._header())
         self._scan()
@@ -185,6 +188,8 @@ class ParamStore:
             if parsed is None or parsed[0] in self._index:
                 self.corrupt_records += 1
                 self._corrupt.add(slot)
+                name = raw[:NAME_LEN].split(b"\0", 1)[0].decode("ascii", "replace")
+                self.corrupt_names.append(f"{name if name.isprintable() else '?'} (slot {slot})")
                 continue
             self._index[parsed[0]] = slot
             self._values[parsed[0]] = parsed[1]

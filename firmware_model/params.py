@@ -7,6 +7,7 @@ autopilots mark some parameters "reboot required". ArduPilot's names are used wh
 
 from __future__ import annotations
 
+import logging
 import math
 from dataclasses import dataclass, replace
 from pathlib import Path
@@ -35,8 +36,8 @@ TABLE: tuple[Param, ...] = (
           "update law: 0 alternate weights (27)-(28), 1 e-mod (21) (QS_ADAPT_LAW)"),
     Param("CMAC_NU", 0.05, 0, 1000, False, True, "e-modification gain nu"),
     Param("CMAC_LEARN", 1, 0, 1, True, True, "1: the weights learn; 0: frozen"),
-    Param("OUT_K1", 0.1, 0, 2, False, False, "outer loop position gain (5)-(6), rad/m"),
-    Param("OUT_K2", 0.14, 0, 2, False, False, "outer loop velocity gain, rad/(m/s)"),
+    Param("OUT_K1", 0.1, 0.01, 2, False, False, "outer loop position gain (5)-(6), rad/m"),
+    Param("OUT_K2", 0.14, 0.01, 2, False, False, "outer loop velocity gain, rad/(m/s)"),
     Param("TKOFF_SPD", 0.5, 0.05, 2, False, True, "takeoff climb rate of the setpoint, m/s"),
     Param("LAND_SPEED", 0.3, 0.05, 1.5, False, True, "landing descent rate of the setpoint, m/s"),
     Param("FENCE_ALT_MAX", 10, 0.5, 100, False, True, "highest takeoff or setpoint altitude, m"),
@@ -51,8 +52,16 @@ TABLE: tuple[Param, ...] = (
 )
 BY_NAME = {p.name: p for p in TABLE}
 KEY_LEN = 32
-KEY_BASE = EEPROM_SIZE - 64  # the last 64 bytes: the signing key record; the parameters before it
+KEY_BASE = EEPROM_SIZE - 64  # the last 64 bytes: the signing key record
+TS_BASE = KEY_BASE - 64  # before it, the signing timestamp's ring: 8 records of 6 bytes and a CRC
+TS_SLOTS, TS_SLOT = 8, 8
 assert all(len(p.name) <= 16 for p in TABLE)
+log = logging.getLogger(__name__)
+
+
+def _ts_valid(raw: bytes) -> bool:
+    """A timestamp record: written (not erased) and its CRC holds."""
+    return raw != bytes([0xFF]) * TS_SLOT and crc16_ccitt_false(raw[:6]) == int.from_bytes(raw[6:], "big")
 
 
 class ParamError(ValueError):
@@ -64,16 +73,46 @@ class Params:
 
     def __init__(self, eeprom_path: Path | None, overrides: dict[str, float] | None = None) -> None:
         self.eeprom = Eeprom(eeprom_path)
+        self.problems: list[str] = []  # what the EEPROM held that could not be used: logged, said at boot
         try:
-            self.store = ParamStore(self.eeprom, 0, KEY_BASE)
-        except ValueError:  # an image that is not ours: start afresh rather than refuse to fly
-            self.store = ParamStore(self.eeprom, 0, KEY_BASE, reformat=True)
-        self.values = {p.name: float(p.default) for p in TABLE}
+            self.store = ParamStore(self.eeprom, 0, TS_BASE)
+        except ValueError:  # an image that is not ours: start afresh rather than refuse to fly, keep a copy
+            self.store = ParamStore(self.eeprom, 0, TS_BASE, reformat=True)
+            kept = ""
+            if eeprom_path is not None:
+                bad = Path(f"{eeprom_path}.bad")
+                bad.write_bytes(self.store.reformatted)
+                kept = f"; what it held is kept in {bad}"
+            self._problem(f"EEPROM held no parameter store: reformatted, each parameter at its default{kept}")
+        self.values = self.defaults()
+        for rec in self.store.corrupt_names:
+            self._problem(f"EEPROM parameter record {rec} fails its check: its default is used")
         for name, v in self.store.items():
-            if name in BY_NAME and self._valid(BY_NAME[name], v) is None:
+            if name not in BY_NAME:
+                continue
+            why = self._valid(BY_NAME[name], v)
+            if why is None:
                 self.values[name] = v
+            else:
+                self._problem(f"EEPROM: {why}: the default {BY_NAME[name].default:g} is used")
+        if self.key_state() == "corrupt":
+            self._problem("EEPROM signing key record fails its check: signing stays required, no key "
+                          "verifies; set a key with --signing-passphrase or over a trusted link")
         for name, v in (overrides or {}).items():  # command-line values win for this run, not stored
             self.values[name] = self.check(name, v)
+
+    def _problem(self, text: str) -> None:
+        log.warning("%s", text)
+        self.problems.append(text)
+
+    @staticmethod
+    def defaults() -> dict[str, float]:
+        return {p.name: float(p.default) for p in TABLE}
+
+    def use_defaults(self) -> None:
+        """Every parameter at its default for this boot (the EEPROM keeps what it holds)."""
+        self.values = self.defaults()
+        self._problem("booted on the default parameters")
 
     @staticmethod
     def _valid(p: Param, v: float) -> str | None:
@@ -105,12 +144,38 @@ class Params:
         return stored
 
     # ---- the MAVLink 2 signing key, in its own EEPROM record (32 bytes and a CRC)
-    def signing_key(self) -> bytes | None:
+    def key_state(self) -> str:
+        """"off" (never set, or set to zeros), "key", or "corrupt" (the record fails its CRC)."""
         raw = self.eeprom.read(KEY_BASE, KEY_LEN + 2)
+        if raw == bytes([0xFF]) * len(raw):
+            return "off"
         key, crc = raw[:KEY_LEN], int.from_bytes(raw[KEY_LEN:], "big")
-        if crc != crc16_ccitt_false(key) or key == bytes(KEY_LEN):
-            return None
-        return key
+        if crc != crc16_ccitt_false(key):
+            return "corrupt"
+        return "off" if key == bytes(KEY_LEN) else "key"
+
+    def signing_key(self) -> bytes | None:
+        """The key, when the record holds a valid one (see key_state for why not)."""
+        return self.eeprom.read(KEY_BASE, KEY_LEN) if self.key_state() == "key" else None
+
+    def signing_floor(self) -> int:
+        """The newest signing timestamp the vehicle may have accepted before it restarted (0: none)."""
+        best = 0
+        for k in range(TS_SLOTS):
+            raw = self.eeprom.read(TS_BASE + k * TS_SLOT, TS_SLOT)
+            if _ts_valid(raw):
+                best = max(best, int.from_bytes(raw[:6], "big"))
+        return best
+
+    def store_signing_floor(self, ts: int) -> None:
+        """Persist a timestamp no accepted one exceeds, in the ring's oldest record (wear spread over 8)."""
+        olds = []
+        for k in range(TS_SLOTS):
+            raw = self.eeprom.read(TS_BASE + k * TS_SLOT, TS_SLOT)
+            olds.append(int.from_bytes(raw[:6], "big") if _ts_valid(raw) else -1)
+        k = olds.index(min(olds))
+        body = (ts & (1 << 48) - 1).to_bytes(6, "big")
+        self.eeprom.write(TS_BASE + k * TS_SLOT, body + crc16_ccitt_false(body).to_bytes(2, "big"))
 
     def set_signing_key(self, key: bytes | None) -> None:
         """Store the key (None or all zeros: signing off)."""

@@ -34,6 +34,7 @@ from harness.frames import ActuatorFrame, SensorFrame
 from harness.options import (
     HARNESS_PORT,
     VEHICLE_PORT,
+    bind_towards,
     fraction,
     instance,
     nonneg,
@@ -44,6 +45,7 @@ from harness.options import (
 )
 from harness.udp import UdpFirmwareEnd
 from mavdialect import mavlink, use
+from mavdialect.receiver import DatagramFilter
 from mavdialect.wire import ADAPT_CODES, VEHICLE
 
 log = logging.getLogger("quadsitl-fw")
@@ -71,6 +73,9 @@ def build_parser() -> argparse.ArgumentParser:
     ap.add_argument("--signing-passphrase", default=None,
                     help="MAVLink 2 signing with key sha256(passphrase), as MAVProxy's `signing setup`; "
                          "stored in the EEPROM")
+    ap.add_argument("--signing-setup", choices=("auto", "allow", "refuse"), default="auto",
+                    help="whether an unsigned SETUP_SIGNING may set the key: auto allows it only on a serial "
+                         "cable (a serial --link with --radio ideal), never over the radio or UDP")
     ap.add_argument("--eeprom", type=Path, default=None,
                     help="EEPROM image file (default eeprom.bin, eeprom-N.bin for instance N)")
     ap.add_argument("--preset", choices=sorted(PRESETS), default=DEFAULT_PRESET)
@@ -85,6 +90,16 @@ def build_parser() -> argparse.ArgumentParser:
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--log-level", default="INFO", choices=("DEBUG", "INFO", "WARNING", "ERROR"))
     return ap
+
+
+UDP_URLS = ("udp:", "udpin:", "udpout:", "udpbcast:")
+
+
+def signing_setup_allowed(choice: str, url: str, radio: str) -> bool:
+    """Whether an unsigned SETUP_SIGNING may set the key on this link: `allow`, or `auto` on a serial cable
+    (a device path with the radio model off); never over the radio, UDP or TCP unless allowed."""
+    cable = not url.startswith((*UDP_URLS, "tcp:", "tcpin:")) and url != "none" and radio == "ideal"
+    return choice == "allow" or (choice == "auto" and cable)
 
 
 def _overrides(a: argparse.Namespace) -> dict[str, float]:
@@ -107,10 +122,14 @@ class FirmwareHost:
     on sim time, as the firmware's main loop would."""
 
     def __init__(self, params: Params, base: FirmwareConfig, send: Callable[[bytes], None] | None,
-                 radio: RadioParams | None = None) -> None:
+                 radio: RadioParams | None = None, datagrams: bool = True,
+                 setup_signing: bool = False) -> None:
         self.params = params
         self.base = base
         self.gcs_send = send
+        # a UDP link: each datagram on its own, only its whole frames go on (junk never enters the stream)
+        self.ingress = DatagramFilter() if datagrams else None
+        self.setup_signing = setup_signing
         self.boots = 0
         self.rx: list[bytes] = []
         # with the radio: telemetry through the SCI's TX ring into the AC4490 and over the air
@@ -140,10 +159,12 @@ class FirmwareHost:
         self.fw.law.set_learning(self.params.values["CMAC_LEARN"] == 1.0)
         self.boots += 1
         if self.send is not None:
-            self.link = VehicleLink(self.fw, self.params, self.send)
+            self.link = VehicleLink(self.fw, self.params, self.send, setup_signing=self.setup_signing)
             self.link.tx_dropped = lambda: self.sci.messages_dropped
             if self.boots > 1:
                 self.link.statustext(mavlink.MAV_SEVERITY_WARNING, f"rebooted: {why}")
+            for text in self.params.problems:
+                self.link.statustext(mavlink.MAV_SEVERITY_ERROR, text)
         self.fw.on_tick = self._on_tick
 
     def _sci_send(self, msg: bytes) -> None:
@@ -151,6 +172,10 @@ class FirmwareHost:
 
     def gcs_in(self, data: bytes) -> None:
         """Bytes from the GCS: over the air with the radio, else straight into the SCI's receive buffer."""
+        if self.ingress is not None:
+            data = self.ingress.frames(data)
+            if not data:
+                return
         if self.radio is not None:
             self.radio.from_gcs(data, self.t_us / 1e6)
         else:
@@ -172,7 +197,12 @@ class FirmwareHost:
 
     def reboot(self, why: str) -> None:
         log.warning("%s: rebooting the firmware", why)
-        self._start(why)
+        try:
+            self._start(why)
+        except Exception as e:  # a configuration it cannot boot with: the build's defaults, said so
+            log.exception("the firmware cannot boot with its parameters")
+            self.params.use_defaults()
+            self._start(f"{why}; its parameters failed ({type(e).__name__}: {e}): booted on the defaults")
 
     def _on_tick(self, t_us: int) -> None:
         if self.link is None:
@@ -197,7 +227,13 @@ class FirmwareHost:
             log.exception("firmware fault at %d us", frame.time_us)
             self.reboot(f"fault ({type(e).__name__}: {e})")
             self.t_us = frame.time_us
-            ans = self.fw.on_frame(frame)
+            try:
+                ans = self.fw.on_frame(frame)
+            except Exception as e2:  # it faults the fresh firmware too: the pins as a reset leaves them
+                log.error("the frame at %d us faults the rebooted firmware as well (%s: %s): answered with "
+                          "the outputs off", frame.time_us, type(e2).__name__, e2)
+                self.reboot(f"fault ({type(e2).__name__})")
+                ans = ActuatorFrame(frame.seq, frame.time_us, (0,) * 4, (0,) * 4, (1.0,) * 4, frame.time_us)
         self.pump()
         return ans
 
@@ -215,21 +251,25 @@ def main(argv: Sequence[str] | None = None) -> int:
         params.set_signing_key(hashlib.sha256(a.signing_passphrase.encode()).digest())
     url = a.link or f"udpout:127.0.0.1:{port(VEHICLE_PORT, a.instance)}"
     conn = None
+    datagrams = url.startswith(UDP_URLS)
     if url != "none":
         try:
             conn = mavutil.mavlink_connection(url, baud=a.baud, source_system=VEHICLE.sysid,
                                               source_component=VEHICLE.compid,
                                               input=not url.startswith("udpout:"))
+            if url.startswith("udpout:"):  # bound to the interface of its peer, not to every interface
+                bind_towards(conn.port, conn.destination_addr[0])
         except Exception as e:  # a bad connection string or device: say so, do not fly blind
             log.error("vehicle link %s: %s", url, e)
             return 2
+    setup = signing_setup_allowed(a.signing_setup, url, a.radio)
     base = FirmwareConfig(controller=preset(a.preset), arith=a.arith, estimator=EstimatorParams(),
                           autostart=a.autostart)
     try:
         radio = None if a.radio == "ideal" else RadioParams(loss=a.radio_loss, ber=a.radio_ber,
                                                                retries=a.radio_retries, range_m=a.radio_range,
                                                                seed=a.seed + 404)
-        host = FirmwareHost(params, base, conn.write if conn is not None else None, radio)
+        host = FirmwareHost(params, base, conn.write if conn is not None else None, radio, datagrams, setup)
     except ValueError as e:
         log.error("%s", e)
         return 2
@@ -237,7 +277,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     end = UdpFirmwareEnd(host.on_frame, "127.0.0.1", sport, loss=a.harness_loss, seed=a.seed + 202)
     end.on_restart = host.reboot
     stopping = stop_on_signals()
-    print(f"quadsitl-fw: lockstep client of udp 127.0.0.1:{sport}; vehicle link {url} "
+    me = end.sock.getsockname()
+    print(f"quadsitl-fw: lockstep client of udp 127.0.0.1:{sport} from {me[0]}:{me[1]}; vehicle link {url} "
           f"({'AC4490 radio model' if host.radio else 'no radio model'}); EEPROM {eeprom}", flush=True)
     fds: list[Any] = [end.sock] + ([conn.fd] if conn is not None and conn.fd is not None else [])
     while not stopping.is_set():

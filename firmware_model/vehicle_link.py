@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import logging
 import math
+import secrets
 import time
 from collections.abc import Callable
 from typing import Any
@@ -22,6 +23,7 @@ from firmware_model.params import TABLE, ParamError, Params
 from harness.frames import AN_ACCEL, AN_GYRO, AN_TEMP
 from mavdialect import mavlink as ml
 from mavdialect import ned
+from mavdialect.receiver import VerifyingMAVLink
 from mavdialect.wire import (
     ADAPT_CODES,
     ADAPT_NAMES,
@@ -53,6 +55,7 @@ STREAMS: dict[int, tuple[int, ...]] = {
     ml.MAV_DATA_STREAM_EXTRA2: (ml.MAVLINK_MSG_ID_QS_CMAC_STATUS,),
 }
 STREAMS[ml.MAV_DATA_STREAM_ALL] = tuple(m for g in STREAMS.values() for m in g)
+SIGNING_RESERVE = 100_000  # 1 s of signing timestamp (10 us units): how far the persisted bound leads
 PARAMS_PER_TICK = 5  # PARAM_VALUE messages per 20 ms tick while a list is streamed: 250/s
 CAPABILITIES = (ml.MAV_PROTOCOL_CAPABILITY_MAVLINK2 | ml.MAV_PROTOCOL_CAPABILITY_PARAM_FLOAT
                 | ml.MAV_PROTOCOL_CAPABILITY_SET_POSITION_TARGET_LOCAL_NED
@@ -63,13 +66,18 @@ class VehicleLink:
     """One GCS link of the firmware. `tick(t_us)` after every control tick; `receive(bytes)` as they come."""
 
     def __init__(self, fw: Firmware, params: Params, send: Callable[[bytes], None],
-                 apply_live: Callable[[str, float], None] | None = None) -> None:
+                 apply_live: Callable[[str, float], None] | None = None, setup_signing: bool = False) -> None:
         self.fw = fw
         self.params = params
         self.sysid = int(params.values["SYSID_THISMAV"])
         self.mav = ml.MAVLink(SendTo(send), srcSystem=self.sysid, srcComponent=VEHICLE.compid)
-        self.rx = ml.MAVLink(None)
+        self.rx = VerifyingMAVLink(None)
         self.rx.robust_parsing = True
+        # the newest timestamp accepted before this boot: nothing at or below it is accepted again
+        self._reserved = self.rx.floor = params.signing_floor()
+        self.rx.on_accept = self._accepted
+        self.setup_signing = setup_signing  # SETUP_SIGNING unsigned: only where the operator allows it
+        self.key_corrupt = False
         self.apply_live = apply_live or self._apply_live
         self.interval_us = {m: round(1e6 / hz) for m, hz in TELEMETRY_HZ.items()}
         self.next_us = dict.fromkeys(TELEMETRY_HZ, 0)
@@ -87,6 +95,9 @@ class VehicleLink:
         self._refused_said = 0
         self._refused_said_s = -1  # the second of sim time in which the refusals were last said
         self.set_key(params.signing_key())
+        if params.key_state() == "corrupt":  # fail closed: signing stays required and no key verifies
+            self.key_corrupt = True
+            self.set_key(secrets.token_bytes(32))
 
     def _apply_live(self, name: str, v: float) -> None:
         """A parameter that acts at once: into the running firmware."""
@@ -110,7 +121,7 @@ class VehicleLink:
             m.signing.sign_outgoing = key is not None
         # the spec's timestamp: 10 us units since 2015-01-01, from the host's clock (it must only increase,
         # across restarts too; MAVLink counts on it, not on sim time)
-        now = int((time.time() - 1420070400) * 1e5)
+        now = max(int((time.time() - 1420070400) * 1e5), self.rx.floor + 1)  # the spec: max(clock, stored)
         self.mav.signing.timestamp = max(self.mav.signing.timestamp, now)
         # incoming: a stream the link has not seen may be at most a minute old (pymavlink's rule, against
         # replays, measured from this clock)
@@ -118,6 +129,13 @@ class VehicleLink:
         # unsigned, still accepted: heartbeats and the local radio's RADIO_STATUS, as ArduPilot does
         self.rx.signing.allow_unsigned_callback = lambda mav, msgid: msgid in (
             ml.MAVLINK_MSG_ID_HEARTBEAT, ml.MAVLINK_MSG_ID_RADIO_STATUS)
+
+    def _accepted(self, ts: int) -> None:
+        """A verified frame's timestamp: the EEPROM keeps a bound above every one accepted, a second ahead
+        (so it is written about once a second of timestamps, not once a message)."""
+        if ts > self._reserved:
+            self._reserved = ts + SIGNING_RESERVE
+            self.params.store_signing_floor(self._reserved)
 
     # ---- out
     def _send(self, msg: Any) -> None:
@@ -280,11 +298,18 @@ class VehicleLink:
                 self.interval_us[mid] = round(1e6 / m.req_message_rate) if on else 0
 
     def _setup_signing(self, m: Any) -> None:
-        """A new key: taken when signing is off, or when the message itself was signed with the current
-        key (the parser has already refused it otherwise). All zeros turn signing off."""
+        """A new key: taken when the message was signed with the current key (the key's holder changes
+        it), or, unsigned, only on a link the operator trusts (`setup_signing`: a cable, or the
+        command line's say-so); over the radio an unsigned SETUP_SIGNING is refused. All zeros turn
+        signing off."""
+        if not m.get_signed() and not self.setup_signing:
+            self.statustext(ml.MAV_SEVERITY_WARNING, "SETUP_SIGNING refused: not on a trusted link "
+                                                     "(quadsitl-fw --signing-setup allow)")
+            return
         key = bytes(m.secret_key)
         off = key == bytes(len(key))
         self.params.set_signing_key(None if off else key)
+        self.key_corrupt = False
         self.set_key(None if off else key)
         self.statustext(ml.MAV_SEVERITY_NOTICE, "signing off" if off else "signing on: unsigned commands "
                                                                           "are refused")
@@ -444,7 +469,8 @@ class VehicleLink:
             ans = Answer(Result.DENIED, f"setpoint refused: frame {m.coordinate_frame}, use LOCAL_NED "
                                         f"({ml.MAV_FRAME_LOCAL_NED})")
         elif not mask & POS_IGNORED:
-            heading = None if mask & YAW_IGNORED else ned.yaw_from_ned(m.yaw)
+            heading = None if mask & YAW_IGNORED else \
+                ned.yaw_from_ned(m.yaw) if math.isfinite(m.yaw) else m.yaw  # not finite: goto refuses it
             x, y, z = ned.from_ned(m.x, m.y, m.z)
             ans = fl.goto(x, y, z, heading)
         elif not mask & VEL_IGNORED:

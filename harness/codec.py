@@ -12,6 +12,7 @@ owns their wire layout, including the fix's conversion to NED: nothing outside i
 
 from __future__ import annotations
 
+import math
 import struct
 from typing import Any, NamedTuple
 
@@ -40,24 +41,27 @@ def _fields(msg: Any) -> dict[str, slice]:
 _S = _fields(SENSORS)
 _S_TIME, _S_SEQ, _S_FIX_SEQ = _S["time_usec"].start, _S["seq"].start, _S["fix_seq"].start
 _S_VOLTS, _S_FIX_POS = _S["volts"], _S["fix_pos"]
-_S_FIX_YAW, _S_BOOT = _S["fix_yaw"].start, _S["sim_boot"].start
+_S_FIX_YAW, _S_BOOT, _S_NONCE = _S["fix_yaw"].start, _S["sim_boot"].start, _S["nonce"].start
 _A = _fields(ACTUATORS)
 _A_TIME, _A_APPLY, _A_HOLD, _A_SEQ = (_A[n].start for n in ("time_usec", "apply_usec", "hold_usec", "seq"))
-_A_CLOCK, _A_DUTY, _A_PERIOD, _A_BOOT = _A["clock_hz"], _A["duty"], _A["period"], _A["fw_boot"].start
+_A_CLOCK, _A_DUTY, _A_PERIOD = _A["clock_hz"], _A["duty"], _A["period"]
+_A_BOOT, _A_NONCE = _A["fw_boot"].start, _A["nonce"].start
 
 
 class SensorMessage(NamedTuple):
-    """A QS_HARNESS_SENSORS as received: the frame, and the run number of the sim that sent it."""
+    """A QS_HARNESS_SENSORS as received: the frame, the run number and the run's nonce."""
 
     frame: SensorFrame
     sim_boot: int
+    nonce: int
 
 
 class ActuatorMessage(NamedTuple):
-    """A QS_HARNESS_ACTUATORS as received: the answer, and the boot number of the firmware that sent it."""
+    """A QS_HARNESS_ACTUATORS as received: the answer, the firmware's boot number, the nonce it echoes."""
 
     frame: ActuatorFrame
     fw_boot: int
+    nonce: int
 
 
 class Framer:
@@ -79,16 +83,17 @@ class Framer:
         crc.accumulate(bytes([extra]))
         return b"\xfd" + body + struct.pack("<H", crc.crc)
 
-    def sensors(self, f: SensorFrame, sim_boot: int) -> bytes:
+    def sensors(self, f: SensorFrame, sim_boot: int, nonce: int) -> bytes:
         """The frame on the wire; the fix goes as NED (yaw 0 before the first fix)."""
         n, e, d = ned.to_ned(f.fix[0], f.fix[1], f.fix[2])
         yaw = ned.yaw_to_ned(f.fix[3]) if f.fix_seq else 0.0
-        payload = SENSORS.unpacker.pack(f.time_us, f.seq, f.fix_seq, *f.volts, n, e, d, yaw, sim_boot)
+        payload = SENSORS.unpacker.pack(f.time_us, f.seq, f.fix_seq, *f.volts, n, e, d, yaw, sim_boot, nonce)
         return self.frame(SENSORS.id, payload)
 
-    def actuators(self, a: ActuatorFrame, fw_boot: int) -> bytes:
+    def actuators(self, a: ActuatorFrame, fw_boot: int, nonce: int) -> bytes:
         return self.frame(ACTUATORS.id, ACTUATORS.unpacker.pack(a.time_us, a.apply_us, a.hold_us, a.seq,
-                                                                *a.clock_hz, *a.duty, *a.period, fw_boot))
+                                                                *a.clock_hz, *a.duty, *a.period, fw_boot,
+                                                                nonce))
 
 
 def parse(data: bytes) -> SensorMessage | ActuatorMessage | None:
@@ -116,11 +121,13 @@ def parse(data: bytes) -> SensorMessage | ActuatorMessage | None:
     f = unpacker.unpack(payload)
     if msgid == SENSORS.id:
         x, y, z = ned.from_ned(*f[_S_FIX_POS])
+        yaw = f[_S_FIX_YAW]
+        yaw = ned.yaw_from_ned(yaw) if math.isfinite(yaw) else yaw  # not finite: the frame check refuses it
         return SensorMessage(SensorFrame(int(f[_S_SEQ]), int(f[_S_TIME]), f[_S_VOLTS], int(f[_S_FIX_SEQ]),
-                                         (x, y, z, ned.yaw_from_ned(f[_S_FIX_YAW]))), int(f[_S_BOOT]))
+                                         (x, y, z, yaw)), int(f[_S_BOOT]), int(f[_S_NONCE]))
     d, p, c = f[_A_DUTY], f[_A_PERIOD], f[_A_CLOCK]
     answer = ActuatorFrame(int(f[_A_SEQ]), int(f[_A_TIME]), (int(d[0]), int(d[1]), int(d[2]), int(d[3])),
                            (int(p[0]), int(p[1]), int(p[2]), int(p[3])),
                            (float(c[0]), float(c[1]), float(c[2]), float(c[3])), int(f[_A_APPLY]),
                            int(f[_A_HOLD]))
-    return ActuatorMessage(answer, int(f[_A_BOOT]))
+    return ActuatorMessage(answer, int(f[_A_BOOT]), int(f[_A_NONCE]))

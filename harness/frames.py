@@ -8,6 +8,7 @@ Named tuples, immutable and cheap: 200 of each cross per simulated second.
 
 from __future__ import annotations
 
+import math
 from typing import NamedTuple
 
 # the flight computer's wiring (the paper's Appendix A): what each ATD input carries, index = channel
@@ -46,3 +47,51 @@ class ActuatorFrame(NamedTuple):
         out = [d / c * 1e6 if p > 0 and c > 0 else 0.0
                for d, p, c in zip(self.duty, self.period, self.clock_hz, strict=True)]
         return out[0], out[1], out[2], out[3]
+
+
+# ---- what a frame can carry: the bounds of the hardware on each side (a frame outside them is refused)
+FIX_RANGE_M = 200.0  # the position-fix system's coverage per axis; the sim loses the aircraft at 100 m
+MAX_TICK_US = 40_000  # the longest control tick the firmware runs (a 25 Hz inner loop): hold_us's reach
+# what the ESCs take on their pins: a frame of 0.5 to 50 ms (2 kHz to 20 Hz), a pulse no longer than it
+PWM_FRAME_US = (500.0, 50_000.0)
+
+
+def sensor_fault(f: SensorFrame) -> str | None:
+    """Why a sensor frame cannot be a sampling instant of the sim, else None. The volts need no check:
+    the ATD clips what lies outside its references, as the chip does."""
+    if len(f.volts) != ATD_CHANNELS:
+        return f"{len(f.volts)} voltages, not {ATD_CHANNELS}"
+    if f.time_us < 0:
+        return f"time {f.time_us} us"
+    x, y, z, yaw = f.fix
+    if not all(math.isfinite(v) for v in f.fix):
+        return "a position fix that is not finite"
+    if max(abs(x), abs(y), abs(z)) > FIX_RANGE_M:
+        return f"a position fix outside the +-{FIX_RANGE_M:g} m the fix system covers"
+    if abs(yaw) > math.pi + 1e-6:
+        return f"a fix yaw of {yaw:g} rad, outside +-pi"
+    return None
+
+
+def actuator_fault(a: ActuatorFrame, time_us: int) -> str | None:
+    """Why an answer to the frame of `time_us` cannot be the PWM's outputs, else None."""
+    if a.time_us != time_us:
+        return f"time {a.time_us} us for the frame of {time_us} us"
+    if a.apply_us > time_us + MAX_TICK_US:  # earlier is fine: the outputs of a past tick, still on the pins
+        return f"outputs applied from {a.apply_us} us, more than a tick after {time_us} us"
+    if a.hold_us > time_us + MAX_TICK_US:
+        return f"outputs held to {a.hold_us} us, more than a tick past {time_us} us"
+    lo, hi = PWM_FRAME_US
+    for k in range(4):
+        d, p, c = a.duty[k], a.period[k], a.clock_hz[k]
+        if not 0 <= d <= 0xFFFF or not 0 <= p <= 0xFFFF:
+            return f"output {k + 1}: duty {d} or period {p} outside the 16-bit PWM registers"
+        if p == 0:
+            continue  # no pulses: the output is off
+        if not (math.isfinite(c) and c > 0):
+            return f"output {k + 1}: a PWM clock of {c} Hz"
+        if not lo <= p / c * 1e6 <= hi:
+            return f"output {k + 1}: a PWM frame of {p / c * 1e6:.6g} us, outside {lo:g} .. {hi:g} us"
+        if d > p:
+            return f"output {k + 1}: duty {d} longer than its period {p}"
+    return None

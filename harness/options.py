@@ -9,12 +9,13 @@ import argparse
 import logging
 import math
 import signal
+import socket
 import sys
 import threading
 
 HARNESS_PORT = 9002  # sim's lockstep server
 VEHICLE_PORT = 14550  # the GCS listens; the firmware sends there
-BENCH_PORT = 14560  # the sim's bench endpoint
+BENCH_PORT = 14555  # the sim's bench endpoint: 5 off the vehicle port, so no two instances collide
 INSTANCE_STRIDE = 10
 
 
@@ -22,6 +23,18 @@ def port(base: int, instance: int) -> int:
     if not (0 <= instance <= 100):
         raise ValueError(f"instance must be 0..100, got {instance}")
     return base + INSTANCE_STRIDE * instance
+
+
+def bind_towards(sock: socket.socket, host: str) -> None:
+    """Bind an unbound UDP socket to the local address that reaches `host` (loopback for 127.0.0.1), so
+    that it cannot be reached on any other interface."""
+    probe = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    try:
+        probe.connect((socket.gethostbyname(host), 9))  # no datagram is sent: this only picks the route
+        local = probe.getsockname()[0]
+    finally:
+        probe.close()
+    sock.bind((local, 0))
 
 
 def finite(text: str) -> float:

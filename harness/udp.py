@@ -14,7 +14,15 @@ crosses in NED. What the protocol guarantees, on a lossy, duplicating, reorderin
   the firmware end takes frames strictly in order (one after a gap waits for the missing one's resend)
   and answers repeats from a cache of its last answers; the sim resends everything unanswered, in order.
 - The firmware says hello (a HEARTBEAT) until frames come, so a sim started later, or restarted, learns
-  where it is; a firmware restarted on a new port is found by its next datagram.
+  where it is.
+
+Only the peer is heard (docs/processes.md, "Who may speak"). The firmware's socket is connected to the sim's
+address, so the kernel hands it nothing from anyone else. The sim draws a random `nonce` per run and
+sends it in every frame; it takes the first firmware whose answer echoes it as its peer and, from then on,
+hears nobody else: another sender's datagrams are counted (`foreign`) and dropped, never acted on. Only
+when its firmware has been silent for `rebind_s` does a new firmware's hello move the stream (a firmware
+restarted on a new port). Every frame is range-checked as the hardware bounds it (harness.frames); one
+that fails is counted (`refused`), logged once per cause, and dropped.
 
 `loss` drops that fraction of each end's outgoing datagrams (seeded), to test all of the above.
 """
@@ -23,6 +31,7 @@ from __future__ import annotations
 
 import logging
 import random
+import secrets
 import select
 import socket
 import time
@@ -32,9 +41,10 @@ from typing import Any
 
 from harness.codec import ActuatorMessage, Framer, SensorMessage
 from harness.codec import parse as codec_parse
-from harness.frames import ActuatorFrame, SensorFrame
+from harness.frames import ActuatorFrame, SensorFrame, actuator_fault, sensor_fault
 from harness.options import HARNESS_PORT
 from mavdialect import mavlink
+from mavdialect.receiver import parse_datagram
 from mavdialect.wire import SIM, VEHICLE
 
 log = logging.getLogger(__name__)
@@ -52,11 +62,13 @@ class LinkStats:
     bad: int = 0  # datagrams that were not a frame of ours
     waits: int = 0  # times the sim said it was waiting for the firmware
     restarts: int = 0  # firmware end: sim restarts seen
+    foreign: int = 0  # datagrams from a sender that is not the peer, or without this run's nonce
+    refused: int = 0  # frames outside what the hardware can send (harness.frames): dropped
 
     def as_dict(self) -> dict[str, int]:
         return {"frames": self.frames, "resent": self.resent, "duplicates": self.duplicates,
                 "stale": self.stale, "dropped": self.dropped, "bad": self.bad, "waits": self.waits,
-                "restarts": self.restarts}
+                "restarts": self.restarts, "foreign": self.foreign, "refused": self.refused}
 
 
 class _Endpoint:
@@ -70,21 +82,35 @@ class _Endpoint:
         self.loss = loss
         self._rng = random.Random(seed)
         self.stats = LinkStats()
+        self._said: set[str] = set()  # the causes of refusal already logged
 
-    def _send(self, msg: mavlink.MAVLink_message | bytes, addr: tuple[str, int]) -> None:
+    def _refuse(self, why: str, addr: tuple[str, int] | None) -> None:
+        """A frame that fails its check: counted, logged once per cause, dropped."""
+        self.stats.refused += 1
+        cause = why.split(" ", 2)[:2]
+        key = " ".join(cause)
+        if key not in self._said:
+            self._said.add(key)
+            log.warning("refused a harness frame from %s: %s (counted in 'refused'; said once)", addr, why)
+
+    def _send(self, msg: mavlink.MAVLink_message | bytes, addr: tuple[str, int] | None) -> None:
         buf = msg if isinstance(msg, bytes) else msg.pack(self.mav)
         if self.loss and self._rng.random() < self.loss:
             self.stats.dropped += 1
             return
         try:
-            self.sock.sendto(buf, addr)
+            if addr is None:
+                self.sock.send(buf)  # a connected socket
+            else:
+                self.sock.sendto(buf, addr)
         except OSError as e:  # e.g. the peer's port closed (ICMP unreachable on some systems)
             log.debug("send to %s failed: %s", addr, e)
 
     def _recv(self, timeout: float) -> tuple[Any, tuple[str, int] | None]:
         """One datagram within `timeout` seconds, decoded: a harness message (SensorMessage,
         ActuatorMessage) by the fast codec, anything else as a pymavlink message; (None, None) on
-        timeout."""
+        timeout. Each datagram is parsed on its own: it holds whole frames, and nothing of one carries
+        into the next."""
         try:
             data, addr = self.sock.recvfrom(2048)  # often already there: no select needed
         except BlockingIOError:
@@ -100,10 +126,7 @@ class _Endpoint:
         fast = codec_parse(data)
         if fast is not None:
             return fast, addr
-        try:
-            msgs = self.mav.parse_buffer(data)
-        except mavlink.MAVError:
-            msgs = None
+        msgs = parse_datagram(self.mav, data)
         if not msgs:
             self.stats.bad += 1
             return None, addr
@@ -113,12 +136,16 @@ class _Endpoint:
         self.sock.close()
 
 
+def _nonce() -> int:
+    return secrets.randbits(32) or 1  # 0 is what a peer without the field sends
+
+
 class UdpSimEnd(_Endpoint):
     """The sim's end: a `Transport` for `Lockstep`, bound to host:port."""
 
     def __init__(self, host: str = "127.0.0.1", port: int = HARNESS_PORT, timeout_s: float = 0.005,
                  loss: float = 0.0, seed: int = 1, sim_boot: int | None = None,
-                 say_every_s: float = 5.0) -> None:
+                 say_every_s: float = 5.0, rebind_s: float = 2.0) -> None:
         sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         sock.bind((host, port))
         sock.setblocking(False)
@@ -126,24 +153,29 @@ class UdpSimEnd(_Endpoint):
         self.address = sock.getsockname()
         self.timeout_s = timeout_s
         self.say_every_s = say_every_s
-        self.fw_addr: tuple[str, int] | None = None
+        self.rebind_s = rebind_s
+        self.fw_addr: tuple[str, int] | None = None  # the peer: the firmware that answered with the nonce
+        self._to: tuple[str, int] | None = None  # where frames go: the peer, or a firmware that said hello
+        self._heard = -1e9  # when the peer last answered (wall clock)
+        self._wait_start = -1e9  # when the sim began to wait for the answers outstanding
         self.sim_boot = (sim_boot if sim_boot is not None else int(time.time() * 1000)) & 0xFFFF
+        self.nonce = _nonce()
         self.fw_boot: int | None = None
         self.connected = False
         self.stop: Callable[[], bool] = lambda: False  # the sim's shutdown flag: stop waiting when true
         self.on_fw_reboot: Callable[[int], None] = lambda boot: None
-        self._outstanding: dict[int, bytes] = {}  # frames sent and not yet answered, in seq order
+        self._outstanding: dict[int, tuple[int, bytes]] = {}  # seq: (time, datagram), sent, unanswered
         self._unsent: set[int] = set()  # of those, the ones held until the firmware was found
 
     def _encode(self, frame: SensorFrame) -> bytes:
-        return self.framer.sensors(frame, self.sim_boot)
+        return self.framer.sensors(frame, self.sim_boot, self.nonce)
 
     def post(self, frame: SensorFrame) -> None:
         """Send a frame whose answer the sim does not wait for (lookahead); a later exchange collects it."""
         buf = self._encode(frame)
-        self._outstanding[frame.seq] = buf
-        if self.fw_addr is not None:
-            self._send(buf, self.fw_addr)
+        self._outstanding[frame.seq] = (frame.time_us, buf)
+        if self._to is not None:
+            self._send(buf, self._to)
         else:
             self._unsent.add(frame.seq)
 
@@ -161,38 +193,63 @@ class UdpSimEnd(_Endpoint):
         self.post(frame)
         return self._wait(frame.seq, frame.time_us)
 
+    def _hello(self, m: Any, addr: tuple[str, int]) -> bool:
+        """A firmware's hello from a new address: frames go there if the sim has no peer, or its peer has
+        been silent for rebind_s (a firmware restarted on a new port). True if they now do."""
+        if isinstance(m, SensorMessage | ActuatorMessage) or m.get_type() != "HEARTBEAT" or \
+                (m.get_srcSystem(), m.get_srcComponent()) != VEHICLE:
+            return False
+        if self.fw_addr is not None and time.monotonic() - max(self._heard, self._wait_start) < self.rebind_s:
+            return False  # the peer answers, or the sim has not waited long for it: nobody takes the stream
+        if addr != self._to:
+            log.info("a firmware says hello from %s:%d", addr[0], addr[1])
+            self._to = addr
+        return True
+
     def _wait(self, want: int, t_us: int = 0) -> ActuatorFrame | None:
         out = self._outstanding
-        last_say = time.monotonic()
+        last_say = self._wait_start = time.monotonic()
         got: ActuatorFrame | None = None
         while not self.stop():
-            deadline = time.monotonic() + (self.timeout_s if self.fw_addr is not None else 0.2)
+            deadline = time.monotonic() + (self.timeout_s if self._to is not None else 0.2)
             while out:
                 left = deadline - time.monotonic()
                 if left <= 0:
                     break
                 m, addr = self._recv(left)
-                if m is None:
+                if m is None or addr is None:
                     continue
-                answer = isinstance(m, ActuatorMessage)
-                if addr is not None and addr != self.fw_addr:
-                    fw_hello = not answer and not isinstance(m, SensorMessage) and \
-                        m.get_type() == "HEARTBEAT" and (m.get_srcSystem(), m.get_srcComponent()) == VEHICLE
-                    if not (fw_hello or answer):
-                        self.stats.bad += 1  # not the firmware: a stray sender does not take the frames
-                        continue
-                    log.info("firmware at %s:%d", addr[0], addr[1])
-                    self.fw_addr = addr
-                    if fw_hello:
+                if addr != self.fw_addr:
+                    if addr == self._to and isinstance(m, ActuatorMessage) and m.nonce == self.nonce:
+                        pass  # the firmware that said hello answers: it becomes the peer below
+                    elif self._hello(m, addr):
                         break  # send the outstanding frames there now
+                    else:
+                        self.stats.foreign += 1  # not the firmware: a stray sender does not take the stream
+                        continue
                 if not isinstance(m, ActuatorMessage):
                     continue
-                fw_boot, seq = m.fw_boot, m.frame.seq
+                if m.nonce != self.nonce:
+                    self.stats.foreign += 1  # an answer to another run's frames
+                    continue
+                seq = m.frame.seq
+                sent = out.get(seq)
+                if sent is not None:
+                    why = actuator_fault(m.frame, sent[0])
+                    if why:
+                        self._refuse(why, addr)
+                        continue
+                if addr != self.fw_addr:
+                    log.info("firmware at %s:%d", addr[0], addr[1])
+                    self.fw_addr = addr
+                self._to = addr
+                self._heard = time.monotonic()
+                fw_boot = m.fw_boot
                 if self.fw_boot is not None and fw_boot != self.fw_boot:
                     log.warning("the firmware rebooted (boot %d -> %d)", self.fw_boot, fw_boot)
                     self.on_fw_reboot(fw_boot)
                 self.fw_boot = fw_boot
-                if seq in out:
+                if sent is not None:
                     del out[seq]
                     self._unsent.discard(seq)
                     self.stats.frames += 1
@@ -205,13 +262,13 @@ class UdpSimEnd(_Endpoint):
                     self.stats.stale += 1  # from a frame numbering we no longer run
             if not out:
                 return got
-            if self.fw_addr is not None:  # go back N: everything unanswered, in order
-                for seq, buf in out.items():
+            if self._to is not None:  # go back N: everything unanswered, in order
+                for seq, (_, buf) in out.items():
                     if seq in self._unsent:
                         self._unsent.discard(seq)
                     else:
                         self.stats.resent += 1
-                    self._send(buf, self.fw_addr)
+                    self._send(buf, self._to)
             now = time.monotonic()
             if now - last_say >= self.say_every_s:
                 self.connected = False
@@ -223,16 +280,18 @@ class UdpSimEnd(_Endpoint):
 
 
 class UdpFirmwareEnd(_Endpoint):
-    """The firmware's end: receives frames from the sim at host:port and answers them with `on_frame`."""
+    """The firmware's end: receives frames from the sim at host:port and answers them with `on_frame`.
+
+    Its socket is connected to the sim's address: nothing from any other sender reaches it."""
 
     def __init__(self, on_frame: Callable[[SensorFrame], ActuatorFrame], host: str = "127.0.0.1",
                  port: int = HARNESS_PORT, loss: float = 0.0, seed: int = 2,
                  hello_every_s: float = 0.5) -> None:
         sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-        sock.bind(("127.0.0.1" if host in ("127.0.0.1", "localhost") else "0.0.0.0", 0))
+        sock.connect((socket.gethostbyname(host), port))  # binds to the interface that reaches the sim
         sock.setblocking(False)
         super().__init__(sock, VEHICLE.sysid, VEHICLE.compid, loss, seed)
-        self.sim_addr = (host, port)
+        self.sim_addr = sock.getpeername()
         self.on_frame = on_frame
         self.on_restart: Callable[[str], None] = lambda why: None
         self.fw_boot = 0
@@ -240,6 +299,7 @@ class UdpFirmwareEnd(_Endpoint):
         self._last_hello = -1e9
         self._last_rx = -1e9
         self._sim_boot: int | None = None
+        self._nonce: int | None = None
         self._last_seq = 0
         self._last_time = -1
         self._answer: bytes | None = None
@@ -249,7 +309,7 @@ class UdpFirmwareEnd(_Endpoint):
     def hello(self) -> None:
         hb = mavlink.MAVLink_heartbeat_message(mavlink.MAV_TYPE_QUADROTOR, mavlink.MAV_AUTOPILOT_GENERIC,
                                                0, 0, mavlink.MAV_STATE_BOOT, 3)
-        self._send(hb, self.sim_addr)
+        self._send(hb, None)
         self._last_hello = time.monotonic()
 
     def poll(self, timeout: float) -> bool:
@@ -257,14 +317,21 @@ class UdpFirmwareEnd(_Endpoint):
         now = time.monotonic()
         if now - self._last_rx > self.hello_every_s and now - self._last_hello > self.hello_every_s:
             self.hello()
-        m, _ = self._recv(timeout)
+        m, addr = self._recv(timeout)
         if not isinstance(m, SensorMessage):
             return False
+        if addr != self.sim_addr:  # the kernel filters a connected socket; this says so in the code too
+            self.stats.foreign += 1
+            return False
+        frame, sim_boot, nonce = m.frame, m.sim_boot, m.nonce
+        why = sensor_fault(frame)
+        if why:
+            self._refuse(why, addr)
+            return False
         self._last_rx = time.monotonic()
-        frame, sim_boot = m.frame, m.sim_boot
         t, seq = frame.time_us, frame.seq
         restarted = ""
-        if self._sim_boot is not None and sim_boot != self._sim_boot:
+        if self._nonce is not None and (sim_boot, nonce) != (self._sim_boot, self._nonce):
             restarted = f"the sim restarted (run {self._sim_boot} -> {sim_boot})"
         elif t < self._last_time and seq > self._last_seq:  # a new frame, earlier: not a resend
             restarted = f"sim time went backwards ({self._last_time} -> {t} us)"
@@ -275,28 +342,28 @@ class UdpFirmwareEnd(_Endpoint):
             self._answers.clear()
             self._latest = None
             self.on_restart(restarted)
-        self._sim_boot = sim_boot
+        self._sim_boot, self._nonce = sim_boot, nonce
         if seq <= self._last_seq:
             cached = self._answers.get(seq)
             if cached is not None:
                 self.stats.duplicates += 1
-                self._send(cached, self.sim_addr)  # a resend: the same answer, the firmware not run twice
+                self._send(cached, None)  # a resend: the same answer, the firmware not run twice
             elif self._latest is not None:
                 # older than anything this end has run (it started after the sim did): the sim still
                 # waits for it, so it gets the outputs as they are, without running the firmware
                 self.stats.stale += 1
-                self._send(self.framer.actuators(self._latest._replace(seq=seq, time_us=t), self.fw_boot),
-                           self.sim_addr)
+                self._send(self.framer.actuators(self._latest._replace(seq=seq, time_us=t), self.fw_boot,
+                                                 nonce), None)
             return False
         if seq != self._last_seq + 1 and self._last_seq:
             self.stats.stale += 1  # a frame before it was lost: it comes again, then this one
             return False
         ans = self.on_frame(frame)
         self._latest = ans
-        self._answer = self.framer.actuators(ans, self.fw_boot)
+        self._answer = self.framer.actuators(ans, self.fw_boot, nonce)
         self._answers[seq] = self._answer
         self._answers.pop(seq - ANSWER_CACHE, None)
         self._last_seq, self._last_time = seq, t
         self.stats.frames += 1
-        self._send(self._answer, self.sim_addr)
+        self._send(self._answer, None)
         return True

@@ -6628,22 +6628,22 @@ class MAVLink_qs_harness_sensors_message(MAVLink_message):
 
     id = MAVLINK_MSG_ID_QS_HARNESS_SENSORS
     msgname = "QS_HARNESS_SENSORS"
-    fieldnames = ["time_usec", "seq", "fix_seq", "volts", "fix_pos", "fix_yaw", "sim_boot"]
-    ordered_fieldnames = ["time_usec", "seq", "fix_seq", "volts", "fix_pos", "fix_yaw", "sim_boot"]
-    fieldtypes = ["uint64_t", "uint32_t", "uint32_t", "float", "float", "float", "uint16_t"]
+    fieldnames = ["time_usec", "seq", "fix_seq", "volts", "fix_pos", "fix_yaw", "sim_boot", "nonce"]
+    ordered_fieldnames = ["time_usec", "seq", "fix_seq", "volts", "fix_pos", "fix_yaw", "sim_boot", "nonce"]
+    fieldtypes = ["uint64_t", "uint32_t", "uint32_t", "float", "float", "float", "uint16_t", "uint32_t"]
     fielddisplays_by_name: Dict[str, str] = {}
     fieldenums_by_name: Dict[str, str] = {}
     fieldunits_by_name: Dict[str, str] = {"time_usec": "us", "volts": "V", "fix_pos": "m", "fix_yaw": "rad"}
-    native_format = bytearray(b"<QIIfffH")
-    orders = [0, 1, 2, 3, 4, 5, 6]
-    lengths = [1, 1, 1, 16, 3, 1, 1]
-    array_lengths = [0, 0, 0, 16, 3, 0, 0]
+    native_format = bytearray(b"<QIIfffHI")
+    orders = [0, 1, 2, 3, 4, 5, 6, 7]
+    lengths = [1, 1, 1, 16, 3, 1, 1, 1]
+    array_lengths = [0, 0, 0, 16, 3, 0, 0, 0]
     crc_extra = 199
-    unpacker = struct.Struct("<QII16f3ffH")
+    unpacker = struct.Struct("<QII16f3ffHI")
     instance_field = None
     instance_offset = -1
 
-    def __init__(self, time_usec: int, seq: int, fix_seq: int, volts: Sequence[float], fix_pos: Sequence[float], fix_yaw: float, sim_boot: int):
+    def __init__(self, time_usec: int, seq: int, fix_seq: int, volts: Sequence[float], fix_pos: Sequence[float], fix_yaw: float, sim_boot: int, nonce: int = 0):
         MAVLink_message.__init__(self, MAVLink_qs_harness_sensors_message.id, MAVLink_qs_harness_sensors_message.msgname)
         self._fieldnames = MAVLink_qs_harness_sensors_message.fieldnames
         self._instance_field = MAVLink_qs_harness_sensors_message.instance_field
@@ -6655,9 +6655,10 @@ class MAVLink_qs_harness_sensors_message(MAVLink_message):
         self.fix_pos = fix_pos
         self.fix_yaw = fix_yaw
         self.sim_boot = sim_boot
+        self.nonce = nonce
 
     def pack(self, mav: "MAVLink", force_mavlink1: bool = False) -> bytes:
-        return self._pack(mav, self.crc_extra, self.unpacker.pack(self.time_usec, self.seq, self.fix_seq, self.volts[0], self.volts[1], self.volts[2], self.volts[3], self.volts[4], self.volts[5], self.volts[6], self.volts[7], self.volts[8], self.volts[9], self.volts[10], self.volts[11], self.volts[12], self.volts[13], self.volts[14], self.volts[15], self.fix_pos[0], self.fix_pos[1], self.fix_pos[2], self.fix_yaw, self.sim_boot), force_mavlink1=force_mavlink1)
+        return self._pack(mav, self.crc_extra, self.unpacker.pack(self.time_usec, self.seq, self.fix_seq, self.volts[0], self.volts[1], self.volts[2], self.volts[3], self.volts[4], self.volts[5], self.volts[6], self.volts[7], self.volts[8], self.volts[9], self.volts[10], self.volts[11], self.volts[12], self.volts[13], self.volts[14], self.volts[15], self.fix_pos[0], self.fix_pos[1], self.fix_pos[2], self.fix_yaw, self.sim_boot, self.nonce), force_mavlink1=force_mavlink1)
 
 
 # Define name on the class for backwards compatibility (it is now msgname).
@@ -6673,22 +6674,22 @@ class MAVLink_qs_harness_actuators_message(MAVLink_message):
 
     id = MAVLINK_MSG_ID_QS_HARNESS_ACTUATORS
     msgname = "QS_HARNESS_ACTUATORS"
-    fieldnames = ["time_usec", "apply_usec", "hold_usec", "seq", "clock_hz", "duty", "period", "fw_boot"]
-    ordered_fieldnames = ["time_usec", "apply_usec", "hold_usec", "seq", "clock_hz", "duty", "period", "fw_boot"]
-    fieldtypes = ["uint64_t", "uint64_t", "uint64_t", "uint32_t", "float", "uint16_t", "uint16_t", "uint16_t"]
+    fieldnames = ["time_usec", "apply_usec", "hold_usec", "seq", "clock_hz", "duty", "period", "fw_boot", "nonce"]
+    ordered_fieldnames = ["time_usec", "apply_usec", "hold_usec", "seq", "clock_hz", "duty", "period", "fw_boot", "nonce"]
+    fieldtypes = ["uint64_t", "uint64_t", "uint64_t", "uint32_t", "float", "uint16_t", "uint16_t", "uint16_t", "uint32_t"]
     fielddisplays_by_name: Dict[str, str] = {}
     fieldenums_by_name: Dict[str, str] = {}
     fieldunits_by_name: Dict[str, str] = {"time_usec": "us", "apply_usec": "us", "hold_usec": "us", "clock_hz": "Hz"}
-    native_format = bytearray(b"<QQQIfHHH")
-    orders = [0, 1, 2, 3, 4, 5, 6, 7]
-    lengths = [1, 1, 1, 1, 4, 4, 4, 1]
-    array_lengths = [0, 0, 0, 0, 4, 4, 4, 0]
+    native_format = bytearray(b"<QQQIfHHHI")
+    orders = [0, 1, 2, 3, 4, 5, 6, 7, 8]
+    lengths = [1, 1, 1, 1, 4, 4, 4, 1, 1]
+    array_lengths = [0, 0, 0, 0, 4, 4, 4, 0, 0]
     crc_extra = 199
-    unpacker = struct.Struct("<QQQI4f4H4HH")
+    unpacker = struct.Struct("<QQQI4f4H4HHI")
     instance_field = None
     instance_offset = -1
 
-    def __init__(self, time_usec: int, apply_usec: int, hold_usec: int, seq: int, clock_hz: Sequence[float], duty: Sequence[int], period: Sequence[int], fw_boot: int):
+    def __init__(self, time_usec: int, apply_usec: int, hold_usec: int, seq: int, clock_hz: Sequence[float], duty: Sequence[int], period: Sequence[int], fw_boot: int, nonce: int = 0):
         MAVLink_message.__init__(self, MAVLink_qs_harness_actuators_message.id, MAVLink_qs_harness_actuators_message.msgname)
         self._fieldnames = MAVLink_qs_harness_actuators_message.fieldnames
         self._instance_field = MAVLink_qs_harness_actuators_message.instance_field
@@ -6701,9 +6702,10 @@ class MAVLink_qs_harness_actuators_message(MAVLink_message):
         self.duty = duty
         self.period = period
         self.fw_boot = fw_boot
+        self.nonce = nonce
 
     def pack(self, mav: "MAVLink", force_mavlink1: bool = False) -> bytes:
-        return self._pack(mav, self.crc_extra, self.unpacker.pack(self.time_usec, self.apply_usec, self.hold_usec, self.seq, self.clock_hz[0], self.clock_hz[1], self.clock_hz[2], self.clock_hz[3], self.duty[0], self.duty[1], self.duty[2], self.duty[3], self.period[0], self.period[1], self.period[2], self.period[3], self.fw_boot), force_mavlink1=force_mavlink1)
+        return self._pack(mav, self.crc_extra, self.unpacker.pack(self.time_usec, self.apply_usec, self.hold_usec, self.seq, self.clock_hz[0], self.clock_hz[1], self.clock_hz[2], self.clock_hz[3], self.duty[0], self.duty[1], self.duty[2], self.duty[3], self.period[0], self.period[1], self.period[2], self.period[3], self.fw_boot, self.nonce), force_mavlink1=force_mavlink1)
 
 
 # Define name on the class for backwards compatibility (it is now msgname).
@@ -17532,7 +17534,7 @@ class MAVLink(object):
         m._header = MAVLink_header(msgId, incompat_flags, compat_flags, mlen, seq, srcSystem, srcComponent)
         return m
 
-    def qs_harness_sensors_encode(self, time_usec: int, seq: int, fix_seq: int, volts: Sequence[float], fix_pos: Sequence[float], fix_yaw: float, sim_boot: int) -> MAVLink_qs_harness_sensors_message:
+    def qs_harness_sensors_encode(self, time_usec: int, seq: int, fix_seq: int, volts: Sequence[float], fix_pos: Sequence[float], fix_yaw: float, sim_boot: int, nonce: int = 0) -> MAVLink_qs_harness_sensors_message:
         """
         Lockstep, sim to firmware: one ATD sampling instant. The firmware
         answers with QS_HARNESS_ACTUATORS carrying the same seq.
@@ -17544,11 +17546,12 @@ class MAVLink(object):
         fix_pos                   : Position fix, local NED. [m] (type:float)
         fix_yaw                   : Yaw of the fix, NED (clockwise from north). [rad] (type:float)
         sim_boot                  : Sim run number: changes when the sim restarts. (type:uint16_t)
+        nonce                     : A random number drawn by the sim for this run: the firmware's answers echo it, and the sim takes no answer without it. (type:uint32_t)
 
         """
-        return MAVLink_qs_harness_sensors_message(time_usec, seq, fix_seq, volts, fix_pos, fix_yaw, sim_boot)
+        return MAVLink_qs_harness_sensors_message(time_usec, seq, fix_seq, volts, fix_pos, fix_yaw, sim_boot, nonce)
 
-    def qs_harness_sensors_send(self, time_usec: int, seq: int, fix_seq: int, volts: Sequence[float], fix_pos: Sequence[float], fix_yaw: float, sim_boot: int, force_mavlink1: bool = False) -> None:
+    def qs_harness_sensors_send(self, time_usec: int, seq: int, fix_seq: int, volts: Sequence[float], fix_pos: Sequence[float], fix_yaw: float, sim_boot: int, nonce: int = 0, force_mavlink1: bool = False) -> None:
         """
         Lockstep, sim to firmware: one ATD sampling instant. The firmware
         answers with QS_HARNESS_ACTUATORS carrying the same seq.
@@ -17560,11 +17563,12 @@ class MAVLink(object):
         fix_pos                   : Position fix, local NED. [m] (type:float)
         fix_yaw                   : Yaw of the fix, NED (clockwise from north). [rad] (type:float)
         sim_boot                  : Sim run number: changes when the sim restarts. (type:uint16_t)
+        nonce                     : A random number drawn by the sim for this run: the firmware's answers echo it, and the sim takes no answer without it. (type:uint32_t)
 
         """
-        self.send(self.qs_harness_sensors_encode(time_usec, seq, fix_seq, volts, fix_pos, fix_yaw, sim_boot), force_mavlink1=force_mavlink1)
+        self.send(self.qs_harness_sensors_encode(time_usec, seq, fix_seq, volts, fix_pos, fix_yaw, sim_boot, nonce), force_mavlink1=force_mavlink1)
 
-    def qs_harness_actuators_encode(self, time_usec: int, apply_usec: int, hold_usec: int, seq: int, clock_hz: Sequence[float], duty: Sequence[int], period: Sequence[int], fw_boot: int) -> MAVLink_qs_harness_actuators_message:
+    def qs_harness_actuators_encode(self, time_usec: int, apply_usec: int, hold_usec: int, seq: int, clock_hz: Sequence[float], duty: Sequence[int], period: Sequence[int], fw_boot: int, nonce: int = 0) -> MAVLink_qs_harness_actuators_message:
         """
         Lockstep, firmware to sim: the four 16-bit PWM outputs as the pins
         show them, and from when.
@@ -17577,11 +17581,12 @@ class MAVLink(object):
         duty                      : High time of each output, PWM clock counts. (type:uint16_t)
         period                    : Frame of each output, PWM clock counts (0: no pulses). (type:uint16_t)
         fw_boot                   : Firmware boot number: changes when the firmware reboots. (type:uint16_t)
+        nonce                     : The nonce of the sensor frame answered. (type:uint32_t)
 
         """
-        return MAVLink_qs_harness_actuators_message(time_usec, apply_usec, hold_usec, seq, clock_hz, duty, period, fw_boot)
+        return MAVLink_qs_harness_actuators_message(time_usec, apply_usec, hold_usec, seq, clock_hz, duty, period, fw_boot, nonce)
 
-    def qs_harness_actuators_send(self, time_usec: int, apply_usec: int, hold_usec: int, seq: int, clock_hz: Sequence[float], duty: Sequence[int], period: Sequence[int], fw_boot: int, force_mavlink1: bool = False) -> None:
+    def qs_harness_actuators_send(self, time_usec: int, apply_usec: int, hold_usec: int, seq: int, clock_hz: Sequence[float], duty: Sequence[int], period: Sequence[int], fw_boot: int, nonce: int = 0, force_mavlink1: bool = False) -> None:
         """
         Lockstep, firmware to sim: the four 16-bit PWM outputs as the pins
         show them, and from when.
@@ -17594,9 +17599,10 @@ class MAVLink(object):
         duty                      : High time of each output, PWM clock counts. (type:uint16_t)
         period                    : Frame of each output, PWM clock counts (0: no pulses). (type:uint16_t)
         fw_boot                   : Firmware boot number: changes when the firmware reboots. (type:uint16_t)
+        nonce                     : The nonce of the sensor frame answered. (type:uint32_t)
 
         """
-        self.send(self.qs_harness_actuators_encode(time_usec, apply_usec, hold_usec, seq, clock_hz, duty, period, fw_boot), force_mavlink1=force_mavlink1)
+        self.send(self.qs_harness_actuators_encode(time_usec, apply_usec, hold_usec, seq, clock_hz, duty, period, fw_boot, nonce), force_mavlink1=force_mavlink1)
 
     def qs_cmac_status_encode(self, time_boot_ms: int, w_norm: Sequence[float], p_norm: Sequence[float], tau_norm: Sequence[float], w_max: Sequence[float], cells: Sequence[int], law: int, learning: int, p_max: Sequence[float] = (0, 0, 0, 0)) -> MAVLink_qs_cmac_status_message:
         """

@@ -103,6 +103,8 @@
       <field type="float[3]" name="fix_pos" units="m">Position fix, local NED.</field>
       <field type="float" name="fix_yaw" units="rad">Yaw of the fix, NED (clockwise from north).</field>
       <field type="uint16_t" name="sim_boot">Sim run number: changes when the sim restarts.</field>
+      <extensions/>
+      <field type="uint32_t" name="nonce">A random number drawn by the sim for this run: the firmware's answers echo it, and the sim takes no answer without it.</field>
     </message>
     <message id="61001" name="QS_HARNESS_ACTUATORS">
       <description>Lockstep, firmware to sim: the four 16-bit PWM outputs as the pins show them, and from when.</description>
@@ -114,6 +116,8 @@
       <field type="uint16_t[4]" name="duty">High time of each output, PWM clock counts.</field>
       <field type="uint16_t[4]" name="period">Frame of each output, PWM clock counts (0: no pulses).</field>
       <field type="uint16_t" name="fw_boot">Firmware boot number: changes when the firmware reboots.</field>
+      <extensions/>
+      <field type="uint32_t" name="nonce">The nonce of the sensor frame answered.</field>
     </message>
     <message id="61002" name="QS_CMAC_STATUS">
       <description>The adaptive fuzzy controller's state, per channel Z0, roll, pitch, yaw.</description>

@@ -1,4 +1,4 @@
-"""The sim's bench endpoint (MAVLink 2, udpin:127.0.0.1:14560): the environment, set while flying.
+"""The sim's bench endpoint (MAVLink 2, udpin:127.0.0.1:14555): the environment, set while flying.
 
 The wind is not an aircraft command: it reaches the sim on this link and never through the firmware or
 the radio. It takes the dialect's commands (the paper's disturbance, a physical wind, the
@@ -12,11 +12,13 @@ vehicle is silent. Bytes in, bytes out: the process owns the socket.
 from __future__ import annotations
 
 import math
+from collections import deque
 from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
 from mavdialect import mavlink as ml
+from mavdialect.receiver import parse_datagram
 from mavdialect.wire import SIM, Result, SendTo, param_name
 from sim.disturbance import Disturbance
 from sim.vehicle import Vehicle
@@ -29,6 +31,17 @@ class SimParam:
     lo: float
     hi: float
     doc: str
+    integer: bool = False  # whole numbers only (a switch)
+    least: float = 0.0  # the smallest value above zero that it takes (0: any)
+
+    def fault(self, v: float) -> str | None:
+        """Why v cannot be this parameter's value, else None."""
+        why = _range(self.name, v, self.lo, self.hi)
+        if why is None and self.integer and v != round(v):
+            why = f"{self.name} takes whole numbers, got {v:g}"
+        if why is None and 0 < v < self.least:
+            why = f"{self.name} {v:g}: 0, or {self.least:g} .. {self.hi:g}"
+        return why
 
 
 PARAMS = (
@@ -38,14 +51,15 @@ PARAMS = (
     SimParam("SIM_WIND_TC", *LIMITS["tc"], "time constant of wind changes, s"),
     SimParam("SIM_WIND_GUST", *LIMITS["gust"], "sinusoidal gust amplitude, m/s (project name)"),
     SimParam("SIM_WIND_GUSTHZ", *LIMITS["gust_hz"], "sinusoidal gust frequency, Hz (project name)"),
-    SimParam("SIM_DIST_ENABLE", 0, 1, "the paper's disturbance d_i = D1 + D2 sin(w t): 0 off, 1 on"),
+    SimParam("SIM_DIST_ENABLE", 0, 1, "the paper's disturbance d_i = D1 + D2 sin(w t): 0 off, 1 on", True),
     SimParam("SIM_DIST_D1", -20, 20, "its constant part"),
     SimParam("SIM_DIST_D2", -20, 20, "its sinusoid's amplitude"),
     SimParam("SIM_DIST_W", 0, 200, "its angular frequency, rad/s"),
     SimParam("SIM_PAYLOAD", 0, 2, "payload carried, kg"),
-    SimParam("SIM_SPEED", 0, 1000, "target speed: 0 as fast as possible, 1 real time"),
+    SimParam("SIM_SPEED", 0, 1000, "target speed: 0 as fast as possible, 1 real time", least=0.01),
 )
 BY_NAME = {p.name: p for p in PARAMS}
+PERIODS_KEPT = 1000
 _WIND_FIELDS = {"SIM_WIND_SPD": "speed", "SIM_WIND_DIR": "direction", "SIM_WIND_TURB": "turb",
                 "SIM_WIND_TC": "tc", "SIM_WIND_GUST": "gust", "SIM_WIND_GUSTHZ": "gust_hz"}
 
@@ -70,7 +84,8 @@ class Bench:
         self.status = status or (lambda: {})
         self._next_hb = -1.0
         self._status_t = -1.0
-        self.periods: list[tuple[float, str]] = []  # (sim time, what changed): for logs and plots
+        # (sim time, what changed): for logs and plots; the latest PERIODS_KEPT (a soak sets thousands)
+        self.periods: deque[tuple[float, str]] = deque(maxlen=PERIODS_KEPT)
         self.now = 0.0
 
     @property
@@ -100,11 +115,7 @@ class Bench:
 
     # ---- in
     def receive(self, data: bytes) -> None:
-        try:
-            msgs = self.rx.parse_buffer(data) or []
-        except ml.MAVError:
-            msgs = []
-        for m in msgs:
+        for m in parse_datagram(self.rx, data):  # a datagram on its own: junk never swallows the next
             t = m.get_type()
             if t in ("COMMAND_LONG", "COMMAND_INT") and m.target_system in (0, SIM.sysid) \
                     and m.target_component in (0, SIM.compid):
@@ -137,7 +148,7 @@ class Bench:
         if p is None:
             self._text(ml.MAV_SEVERITY_WARNING, f"no sim parameter {name}")
             return
-        why = _range(name, v, p.lo, p.hi)
+        why = p.fault(v)
         if why is None:
             new = dict(self.values)
             new[name] = v

@@ -3,7 +3,9 @@
 It serves the harness on 127.0.0.1:9002 (+10 per instance), waits for the firmware, and flies: one frame
 per 5 ms of sim time, paced to `--speed` (0: as fast as the lockstep goes, 1: real time, N: N times).
 It says what it listens on, reports the achieved speed every few seconds, and stops cleanly on SIGINT or
-SIGTERM, or after `--duration` seconds of flight; `--summary FILE` then writes the flight's figures.
+SIGTERM, or after `--duration` seconds of flight; `--summary FILE` then writes the flight's figures and
+`--trace FILE` has the 50 Hz state trace, written as it flies (the process keeps only the summary's RMS
+window in memory, so a day-long run does not grow).
 """
 
 from __future__ import annotations
@@ -14,8 +16,10 @@ import logging
 import math
 import sys
 import time
+from collections import deque
 from collections.abc import Sequence
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 from pymavlink import mavutil
@@ -36,7 +40,7 @@ from harness.options import (
 from harness.udp import UdpSimEnd
 from mavdialect import use
 from mavdialect.wire import SIM
-from sim.bench import Bench
+from sim.bench import BY_NAME, Bench
 from sim.disturbance import Disturbance
 from sim.plant import TRACE_STATE, TRACE_STATE_NAMES, lost
 from sim.runner import SimRunner
@@ -45,6 +49,24 @@ from sim.wind import DRAG_N_PER_MPS2, Wind
 
 log = logging.getLogger("quadsitl-sim")
 use()  # mavutil on the project's dialect
+
+
+BENCH_FORGET_S = 10.0
+
+
+def bench_link(url: str) -> Any:
+    """The bench's connection. On udpin, a client not heard from for BENCH_FORGET_S is forgotten (the last
+    one stays): thousands of senders once heard must not cost every bench message a send each."""
+    return mavutil.mavlink_connection(url, source_system=SIM.sysid, source_component=SIM.compid,
+                                      udp_timeout=BENCH_FORGET_S)
+
+
+def _speed(text: str) -> float:
+    v = nonneg(text)
+    why = BY_NAME["SIM_SPEED"].fault(v)
+    if why:
+        raise argparse.ArgumentTypeError(why)
+    return v
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -56,7 +78,8 @@ def build_parser() -> argparse.ArgumentParser:
     ap.add_argument("--bench", default=None, metavar="URL",
                     help=f"bench link, a mavutil connection string (default "
                          f"udpin:127.0.0.1:{BENCH_PORT}); 'none'")
-    ap.add_argument("--speed", type=nonneg, default=0.0, help="0: as fast as possible, 1: real time, N")
+    ap.add_argument("--speed", type=_speed, default=0.0,
+                    help="0: as fast as possible, 1: real time, N (0.01 .. 1000)")
     ap.add_argument("--duration", type=nonneg, default=0.0, help="seconds of flight, then stop (0: run on)")
     ap.add_argument("--start", choices=("ground", "air"), default="ground",
                     help="on the ground at the origin (take off by command), or the paper's start in the air")
@@ -76,6 +99,8 @@ def build_parser() -> argparse.ArgumentParser:
     ap.add_argument("--harness-timeout-ms", type=positive, default=5.0, help="resend a frame after this")
     ap.add_argument("--harness-loss", type=fraction, default=0.0, help="drop this fraction of frames sent")
     ap.add_argument("--summary", type=Path, default=None, metavar="FILE", help="write the figures at exit")
+    ap.add_argument("--trace", type=Path, default=None, metavar="FILE",
+                    help="the 50 Hz state trace as CSV (t and the plant's state), written as it flies")
     ap.add_argument("--window", type=positive, default=30.0, help="RMS window of the summary, s")
     ap.add_argument("--log-level", default="INFO", choices=("DEBUG", "INFO", "WARNING", "ERROR"))
     return ap
@@ -132,7 +157,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     bconn = None
     if burl != "none":
         try:
-            bconn = mavutil.mavlink_connection(burl, source_system=SIM.sysid, source_component=SIM.compid)
+            bconn = bench_link(burl)
         except Exception as e:  # the port taken, a bad string: say so and stop before flying
             log.error("bench link %s: %s", burl, e)
             end.close()
@@ -146,7 +171,16 @@ def main(argv: Sequence[str] | None = None) -> int:
     bench = Bench(vehicle, Wind(a.seed + 303, a.drag), bconn.write if bconn is not None else (lambda b: None),
                   a.speed, status)
     per_trace = 4  # 50 Hz rows: t and the plant's TRACE_STATE
-    rows: list[tuple[float, ...]] = []
+    window: deque[tuple[float, ...]] = deque(maxlen=round(a.window * 50) + 1)  # the summary's RMS window
+    trace_file = None
+    if a.trace is not None:
+        try:
+            trace_file = a.trace.open("w")
+        except OSError as e:
+            log.error("trace file %s: %s", a.trace, e)
+            end.close()
+            return 2
+        trace_file.write(",".join(("t", *TRACE_STATE_NAMES)) + "\n")
     last_say = time.monotonic()
     t_start = time.monotonic()
     wait_s = 0.0
@@ -179,7 +213,10 @@ def main(argv: Sequence[str] | None = None) -> int:
             log.error(why_lost)
             break
         if (runner.k - 1 - runner.boot_frames) % per_trace == 0:
-            rows.append((runner.t, *(s[i] for i in TRACE_STATE)))
+            row = (runner.t, *(float(s[i]) for i in TRACE_STATE))
+            window.append(row)
+            if trace_file is not None:
+                trace_file.write(",".join(map(repr, row)) + "\n")  # repr: every bit of the double
         pacer.pace(runner.time_us / 1e6)
         now = time.monotonic()
         if now - last_say >= 5.0:
@@ -192,11 +229,13 @@ def main(argv: Sequence[str] | None = None) -> int:
     if not stopping.is_set():
         runner.lock.flush()
     wall = time.monotonic() - pacer.wall0
+    if trace_file is not None:
+        trace_file.close()
     end.close()
     if bconn is not None:
         bconn.close()
     if a.summary is not None:
-        tr = np.array(rows) if rows else np.zeros((0, 1 + len(TRACE_STATE)))
+        tr = np.array(window) if window else np.zeros((0, 1 + len(TRACE_STATE)))
         win = tr[tr[:, 0] >= tr[-1, 0] - a.window] if len(tr) else tr
         summary = {
             "sim_s": runner.t, "wall_s": wall, "wait_s": wait_s,
@@ -205,7 +244,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             "environment": [list(p) for p in bench.periods],
             "rms_m": {ax: float(np.sqrt(np.mean(win[:, i + 1] ** 2))) if len(win) else None
                       for i, ax in enumerate("xyz")},
-            "trace_columns": ["t", *TRACE_STATE_NAMES], "trace": tr.tolist(),
+            "trace_file": str(a.trace) if a.trace is not None else None,
         }
         a.summary.write_text(json.dumps(summary))
     log.info("stopped at t %.2f s after %.1f s of wall time", runner.t, wall)

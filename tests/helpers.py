@@ -15,6 +15,8 @@ from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from autopilot.params import preset
 from firmware_model.firmware import Firmware, FirmwareConfig
 from firmware_model.params import Params
@@ -31,6 +33,11 @@ def free_udp_port() -> int:
     with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
         s.bind(("127.0.0.1", 0))
         return int(s.getsockname()[1])
+
+
+def read_trace(path: Path) -> np.ndarray:
+    """A trace CSV that `quadsitl-sim --trace` wrote (repr floats: every bit of each double)."""
+    return np.loadtxt(path, delimiter=",", skiprows=1, ndmin=2)
 
 
 class Proc:
@@ -192,9 +199,10 @@ def ack_results(msgs: list[Any]) -> list[int]:
     return [m.result for m in msgs if m.get_type() == "COMMAND_ACK"]
 
 
-def vehicle_link(eeprom: Path | None = None) -> tuple[VehicleLink, list[bytes]]:
+def vehicle_link(eeprom: Path | None = None, setup_signing: bool = True) -> tuple[VehicleLink, list[bytes]]:
     """The firmware's vehicle link in process (the flight state machine, not autostart), and the list its
-    bytes go to; parameters in an EEPROM image file, or in memory."""
+    bytes go to; parameters in an EEPROM image file, or in memory. `setup_signing`: the link is trusted
+    with an unsigned SETUP_SIGNING (a cable)."""
     out: list[bytes] = []
     fw = Firmware(FirmwareConfig(controller=preset("mcu"), autostart=False))
-    return VehicleLink(fw, Params(eeprom), out.append), out
+    return VehicleLink(fw, Params(eeprom), out.append, setup_signing=setup_signing), out

@@ -178,3 +178,62 @@ def test_any_set_of_parameters_round_trips_exactly(params: dict[str, float]) -> 
     copy = Eeprom(None)
     copy.write(0, ee.image)
     assert dict(ParamStore(copy).items()) == params
+
+
+def test_what_the_eeprom_held_that_cannot_be_used_is_said_by_name_never_silently(
+        tmp_path: Path, caplog: pytest.LogCaptureFixture) -> None:
+    from firmware_model.params import Params
+
+    path = tmp_path / "ee.bin"
+    p = Params(path)
+    p.set("FENCE_RADIUS", 15.0)
+    image = bytearray(path.read_bytes())
+    slot = p.store.items().index(("FENCE_RADIUS", 15.0))
+    image[8 + 24 * slot + 17] ^= 0x01  # a bit of its value
+    path.write_bytes(bytes(image))
+    with caplog.at_level("WARNING"):
+        again = Params(path)
+    assert again.values["FENCE_RADIUS"] == 20.0  # the default, and said so by name
+    assert any("FENCE_RADIUS" in t and "default" in t for t in again.problems)
+    assert "FENCE_RADIUS" in caplog.text
+    # zeros (or random bytes): reformatted, loudly, and what was there kept aside
+    for junk in (bytes(4096), bytes(range(256)) * 16):
+        path.write_bytes(junk)
+        fresh = Params(path)
+        assert any("reformatted" in t for t in fresh.problems)
+        assert Path(f"{path}.bad").read_bytes()[:64] == junk[:64]
+
+
+def test_a_stored_value_the_firmware_cannot_run_with_is_refused_and_ignored(tmp_path: Path) -> None:
+    from firmware_model.params import ParamError, Params
+
+    p = Params(tmp_path / "ee.bin")
+    with pytest.raises(ParamError, match=r"0.01 .. 2"):
+        p.set("OUT_K1", 0.0)  # inside the old 0..2, and the firmware crashed on it at the next boot
+    p.store.set("OUT_K1", 0.0)  # as an older firmware might have stored it
+    again = Params(tmp_path / "ee.bin")
+    assert again.values["OUT_K1"] == 0.1 and any("OUT_K1" in t for t in again.problems)
+
+
+def test_every_parameter_at_either_end_of_its_range_boots_and_flies() -> None:
+    """A parameter's accepted range is one the firmware runs with: each end of each, booted and ticked."""
+    from dataclasses import replace
+
+    from autopilot.params import preset
+    from firmware_model.estimator import EstimatorParams
+    from firmware_model.firmware import Firmware, FirmwareConfig
+    from firmware_model.params import TABLE, Params
+    from harness.frames import SensorFrame
+
+    base = FirmwareConfig(controller=preset("mcu"), autostart=True)
+    volts = tuple([2.5] * 6 + [2.5, 2.5, 3.5, 3.7] + [0.0] * 6)
+    for spec in TABLE:
+        for v in (spec.lo, spec.hi):
+            p = Params(None)
+            p.set(spec.name, v)
+            cfg = replace(base, controller=p.controller(base.controller),
+                          estimator=replace(p.estimator(EstimatorParams()), calib_s=0.1), flight=p.flight())
+            fw = Firmware(cfg)
+            for k in range(60):
+                fw.on_frame(SensorFrame(k + 1, k * 5000, volts, 1, (0.0, 0.0, 0.0, 0.0)))
+            assert fw.calibrated, (spec.name, v)

@@ -133,9 +133,9 @@ def test_duplicates_and_restarts_are_detected() -> None:
         # a resent frame (the sim's answer lost): answered from the cache, the firmware not run again
         assert sim.exchange(_frame(5, 20000)) is not None
         assert runs == [1, 2, 3, 4, 5] and fw.stats.duplicates == 1
-        # the sim restarts: a new run number, time from 0
-        sim2 = UdpSimEnd(port=0, sim_boot=2)
-        fw.sim_addr = sim2.address
+        # the sim restarts on its port: a new run number and nonce, time from 0
+        sim.close()
+        sim2 = UdpSimEnd(port=sim.address[1], sim_boot=2)
         lock2 = Lockstep(sim2)
         ans = lock2.step(0, tuple([2.5] * 16), 0, (0.0, 0.0, 0.0, 0.0))
         assert ans is not None and restarts and "restarted" in restarts[0] and fw.fw_boot == 1
@@ -165,20 +165,21 @@ def test_the_fast_codec_is_pymavlink_s_wire_format() -> None:
     f = Framer(*SIM)
     volts = tuple(0.25 * i for i in range(16))
     sent = SensorFrame(42, 123456789, volts, 7, (1.0, 2.0, 0.5, -0.25))  # paper frame: Y0 west, Z0 up
-    buf = f.sensors(sent, 3)
+    buf = f.sensors(sent, 3, 77)
     rx = ml.MAVLink(None)
     m = rx.parse_buffer(buf)[0]
     assert m.get_type() == "QS_HARNESS_SENSORS" and m.seq == 42 and list(m.volts) == list(volts)
     assert list(m.fix_pos) == [1.0, -2.0, -0.5] and m.fix_yaw == 0.25 and m.sim_boot == 3  # NED on the wire
     assert (m.get_srcSystem(), m.get_srcComponent()) == SIM
-    assert parse(buf) == SensorMessage(sent, 3)
+    assert m.nonce == 77
+    assert parse(buf) == SensorMessage(sent, 3, 77)
     tx = ml.MAVLink(None, srcSystem=VEHICLE.sysid, srcComponent=VEHICLE.compid)
     ref = ml.MAVLink_qs_harness_actuators_message(10, 2500, 20000, 42, [5e6] * 4, [7500, 0, 0, 0],
                                                   [0] * 4, 0).pack(tx)
     ans = ActuatorFrame(42, 10, (7500, 0, 0, 0), (0,) * 4, (5e6,) * 4, 2500, 20000)
-    mine = Framer(*VEHICLE).actuators(ans, 0)
+    mine = Framer(*VEHICLE).actuators(ans, 0, 0)
     assert mine == bytes(ref)  # the same bytes, trailing-zero truncation included
-    assert parse(mine) == ActuatorMessage(ans, 0)
+    assert parse(mine) == ActuatorMessage(ans, 0, 0)
     bad = bytearray(mine)
     bad[12] ^= 1
     assert parse(bytes(bad)) is None  # CRC
@@ -198,8 +199,8 @@ def test_a_firmware_end_that_starts_mid_run_answers_the_frames_before_its_first(
     fw = UdpFirmwareEnd(on_frame, port=sim.address[1])
     with _serving(fw, sim):
         fw.hello()
-        sim.fw_addr = fw.sock.getsockname()
-        sim._outstanding[101] = sim._encode(_frame(101, 500000))  # posted, its datagram lost
+        sim.fw_addr = sim._to = fw.sock.getsockname()
+        sim._outstanding[101] = (500000, sim._encode(_frame(101, 500000)))  # posted, its datagram lost
         sim.post(_frame(102, 505000))
         ans = sim.exchange(_frame(103, 510000))
         assert ans is not None and ans.seq == 103 and not sim._outstanding

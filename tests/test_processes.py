@@ -10,7 +10,7 @@ import numpy as np
 
 from quadsitl.config import RunConfig
 from quadsitl.fw_engine import fly
-from tests.helpers import free_udp_port, running, start
+from tests.helpers import free_udp_port, read_trace, running, start
 
 DURATION = 10.0
 FW = ("--autostart", "--link", "none")  # the paper's run: flying from the end of the calibration
@@ -28,7 +28,8 @@ def _fly_processes(tmp: Path, *extra_sim: str, fw_extra: tuple[str, ...] = ()) -
     out = tmp / "summary.json"
     with running(tmp) as procs:
         sim = start(procs, tmp, "sim", "sim.process", "--harness-port", str(hport), "--duration",
-                    str(DURATION), "--sensors", "ideal", "--wind", "paper", "--summary", str(out), *SIM,
+                    str(DURATION), "--sensors", "ideal", "--wind", "paper", "--summary", str(out),
+                    "--trace", str(tmp / "trace.csv"), *SIM,
                     *extra_sim)
         assert sim.wait_for("harness on udp", 30), sim.text()
         start(procs, tmp, "fw", "firmware_model.process", "--sim-port", str(hport), "--fix-latency-ms", "0",
@@ -40,7 +41,7 @@ def _fly_processes(tmp: Path, *extra_sim: str, fw_extra: tuple[str, ...] = ()) -
 
 def test_the_processes_fly_the_in_process_flight_exactly(tmp_path: Path) -> None:
     s = _fly_processes(tmp_path)
-    tr = np.array(s["trace"])
+    tr = read_trace(tmp_path / "trace.csv")
     ref = _in_process()
     assert tr.shape == ref.shape
     assert np.array_equal(tr, ref)  # bit for bit: the same code on both sides of the UDP harness
@@ -49,7 +50,7 @@ def test_the_processes_fly_the_in_process_flight_exactly(tmp_path: Path) -> None
 
 def test_five_percent_harness_loss_leaves_the_flight_unchanged(tmp_path: Path) -> None:
     s = _fly_processes(tmp_path, "--harness-loss", "0.05", fw_extra=("--harness-loss", "0.05"))
-    assert np.array_equal(np.array(s["trace"]), _in_process())
+    assert np.array_equal(read_trace(tmp_path / "trace.csv"), _in_process())
     st = s["lockstep"]
     assert st["resent"] > 0.05 * st["frames"] and st["dropped"] > 0  # type: ignore[index,operator]
 

@@ -1,0 +1,176 @@
+"""The lockstep harness against a hostile sender on the same machine: raw sockets that forge
+frames, spoof the firmware's hello and answer in its place. Real processes on 127.0.0.1: each attack runs
+through a whole hover, which must stay within 10 cm, with both processes alive and the firmware never
+rebooted."""
+
+from __future__ import annotations
+
+import json
+import re
+import socket
+import threading
+import time
+from collections.abc import Callable
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from harness.codec import Framer, SensorMessage, parse
+from harness.frames import ActuatorFrame, SensorFrame
+from mavdialect import mavlink as ml
+from mavdialect.wire import SIM, VEHICLE
+from tests.helpers import Proc, free_udp_port, read_trace, running, start
+
+VOLTS = tuple([2.5] * 16)
+Addr = tuple[str, int]
+Attack = Callable[[socket.socket, Addr, Addr, threading.Event], None]
+
+
+def _forged_sensors(s: socket.socket, sim: Addr, fw: Addr, stop: threading.Event) -> None:
+    """Frames of "another run" with a fix of 3e38 m, to the firmware's harness socket."""
+    f = Framer(*SIM)
+    k = 0
+    while not stop.is_set():
+        k += 1
+        s.sendto(f.sensors(SensorFrame(k, 5000 * k, VOLTS, k, (3e38, 3e38, 3e38, 0.0)), 4242, 99), fw)
+        time.sleep(0.002)
+
+
+def _other_sim_boot(s: socket.socket, sim: Addr, fw: Addr, stop: threading.Event) -> None:
+    """A plausible frame with a new run number: before, one such datagram rebooted the firmware in flight."""
+    f = Framer(*SIM)
+    k = 0
+    while not stop.is_set():
+        k += 1
+        s.sendto(f.sensors(SensorFrame(k, 5000 * k, VOLTS, 1, (0.0, 0.0, 0.0, 0.0)), k & 0xFFFF, k), fw)
+        time.sleep(0.002)
+
+
+def _hijack(answer: Callable[[SensorFrame], ActuatorFrame]) -> Attack:
+    """Say hello as the firmware (HEARTBEAT from 1:1) to the sim's port, and answer whatever frames come,
+    echoing their nonce; also answer blind, for the frame numbers the flight is likely at."""
+
+    def attack(s: socket.socket, sim: Addr, fw: Addr, stop: threading.Event) -> None:
+        mav = ml.MAVLink(None, srcSystem=VEHICLE.sysid, srcComponent=VEHICLE.compid)
+        hb = ml.MAVLink_heartbeat_message(ml.MAV_TYPE_QUADROTOR, ml.MAV_AUTOPILOT_GENERIC, 0, 0,
+                                          ml.MAV_STATE_BOOT, 3).pack(mav)
+        f = Framer(*VEHICLE)
+        s.settimeout(0.002)
+        k = 0
+        while not stop.is_set():
+            k += 1
+            s.sendto(hb, sim)
+            for seq in range(k * 8, k * 8 + 8):  # blind: the sim's frame numbers, guessed
+                s.sendto(f.actuators(answer(SensorFrame(seq, seq * 5000, VOLTS, 0, (0.0,) * 4)), 0, 0), sim)
+            try:
+                data, _ = s.recvfrom(2048)
+            except OSError:
+                continue
+            m = parse(data)
+            if isinstance(m, SensorMessage):  # the sim talked to us: answer as the firmware would not
+                s.sendto(f.actuators(answer(m.frame), 0, m.nonce), sim)
+
+    return attack
+
+
+def _zero_throttle(fr: SensorFrame) -> ActuatorFrame:
+    return ActuatorFrame(fr.seq, fr.time_us, (5000,) * 4, (12500,) * 4, (5e6,) * 4, fr.time_us, fr.time_us)
+
+
+def _run_ahead(fr: SensorFrame) -> ActuatorFrame:
+    return _zero_throttle(fr)._replace(hold_us=2 ** 64 - 1)
+
+
+def _fly_away(fr: SensorFrame) -> ActuatorFrame:
+    return ActuatorFrame(fr.seq, fr.time_us, (65535,) * 4, (1,) * 4, (1e-45,) * 4, fr.time_us, fr.time_us)
+
+
+ATTACKS: dict[str, Attack] = {
+    "forged-sensors-3e38-fix": _forged_sensors,
+    "forged-sensors-other-sim-boot": _other_sim_boot,
+    "spoofed-hello-zero-throttle": _hijack(_zero_throttle),
+    "spoofed-hello-hold-forever": _hijack(_run_ahead),
+    "spoofed-hello-tiny-clock-full-duty": _hijack(_fly_away),
+}
+
+
+def _hover(tmp: Path, procs: dict[str, Proc], attack: Attack | None) -> tuple[dict[str, object], np.ndarray]:
+    hport = free_udp_port()
+    out, trace = tmp / "summary.json", tmp / "trace.csv"
+    sim = start(procs, tmp, "sim", "sim.process", "--harness-port", str(hport), "--duration", "5",
+                "--start", "air", "--sensors", "ideal", "--bench", "none", "--speed", "2",
+                "--summary", str(out), "--trace", str(trace))
+    assert sim.wait_for("harness on udp", 60), sim.text()
+    fw = start(procs, tmp, "fw", "firmware_model.process", "--sim-port", str(hport), "--autostart",
+               "--link", "none", "--eeprom", str(tmp / "ee.bin"))
+    assert fw.wait_for("lockstep client of", 60), fw.text()
+    me = re.search(r"from 127\.0\.0\.1:(\d+)", fw.text())
+    assert me, fw.text()
+    fw_addr, sim_addr = ("127.0.0.1", int(me.group(1))), ("127.0.0.1", hport)
+    assert sim.wait_for("firmware at", 60), sim.text()  # the firmware has the stream: now the attacker
+    stop = threading.Event()
+    s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    s.bind(("127.0.0.1", 0))
+    th = threading.Thread(target=attack, args=(s, sim_addr, fw_addr, stop), daemon=True) if attack else None
+    if th is not None:
+        th.start()
+    try:
+        assert sim.wait(120) == 0, sim.text()
+    finally:
+        stop.set()
+        if th is not None:
+            th.join(5)
+        s.close()
+    assert fw.p.poll() is None, fw.text()  # still serving
+    assert "rebooting" not in fw.text() and "Traceback" not in fw.text(), fw.text()
+    summary: dict[str, object] = json.loads(out.read_text())
+    return summary, read_trace(trace)
+
+
+@pytest.fixture(scope="module")
+def unattacked(tmp_path_factory: pytest.TempPathFactory) -> np.ndarray:
+    """The same hover with nobody attacking: what every attacked one must fly, bit for bit."""
+    tmp = tmp_path_factory.mktemp("unattacked")
+    with running(tmp) as procs:
+        summary, tr = _hover(tmp, procs, None)
+    assert summary["lost"] == "" and summary["lockstep"]["foreign"] == 0  # type: ignore[index]
+    return tr
+
+
+@pytest.mark.parametrize("name", list(ATTACKS))
+def test_a_hostile_sender_cannot_touch_the_lockstep(name: str, tmp_path: Path, procs: dict[str, Proc],
+                                                    unattacked: np.ndarray) -> None:
+    summary, tr = _hover(tmp_path, procs, ATTACKS[name])
+    assert summary["lost"] == "" and summary["fw_boot"] == 0, summary  # never rebooted
+    # the attack changed nothing: the flight is the unattacked one, bit for bit (so within 10 cm of it)
+    assert tr.shape == unattacked.shape and np.array_equal(tr, unattacked)
+    st = summary["lockstep"]
+    assert isinstance(st, dict) and st["frames"] == round(7.0 * 200)
+    if name.startswith("spoofed"):
+        assert st["foreign"] > 0, st  # heard, counted, never acted on
+
+
+def test_answers_outside_the_pwm_s_bounds_are_refused_in_the_sim_s_end() -> None:
+    """Unit level, no processes: the bounds the sim applies to an answer (harness.frames)."""
+    from harness.frames import actuator_fault
+
+    fr = SensorFrame(7, 100_000, VOLTS, 0, (0.0,) * 4)
+    good = ActuatorFrame(7, 100_000, (5000,) * 4, (12500,) * 4, (5e6,) * 4, 101_000, 120_000)
+    assert actuator_fault(good, fr.time_us) is None
+    assert "held" in (actuator_fault(_run_ahead(fr), fr.time_us) or "")
+    assert "frame" in (actuator_fault(_fly_away(fr), fr.time_us) or "")
+    assert "longer than its period" in (actuator_fault(good._replace(duty=(13000,) * 4), fr.time_us) or "")
+    assert actuator_fault(good._replace(clock_hz=(float("nan"),) * 4), fr.time_us)
+    assert actuator_fault(good._replace(time_us=5), fr.time_us)
+
+
+def test_sensor_frames_outside_what_the_sim_sends_are_refused() -> None:
+    from harness.frames import sensor_fault
+
+    ok = SensorFrame(1, 0, VOLTS, 1, (1.0, -2.0, 0.5, 3.0))
+    assert sensor_fault(ok) is None
+    assert sensor_fault(ok._replace(volts=(float("nan"),) * 16)) is None  # the ATD clips it, as the chip does
+    for fix in ((3e38, 0.0, 0.0, 0.0), (float("inf"), 0.0, 0.0, 0.0), (0.0, 0.0, float("nan"), 0.0),
+                (0.0, 0.0, 0.0, 7.0)):
+        assert sensor_fault(ok._replace(fix=fix)), fix
