@@ -79,8 +79,8 @@ class Controller:
     # ---- frames
     def _flying_frame(self, m: Measurement) -> tuple[float, float, float, float, float, float, float]:
         ox, oy, oz, opsi = self.origin
-        if self.mode == Mode.ORIENT:
-            return m.x, m.y, m.z, m.vx, m.vy, m.vz, m.psi
+        if self.mode == Mode.ORIENT:  # world x, y (unused: no outer loop) and yaw; height from the origin
+            return m.x, m.y, m.z - oz, m.vx, m.vy, m.vz, m.psi
         c, s = math.cos(opsi), math.sin(opsi)
         dx, dy = m.x - ox, m.y - oy
         return (
@@ -92,6 +92,9 @@ class Controller:
     def set_law(self, adapt: str, nu: float) -> None:
         """Switch the update law in flight; the weights stay."""
         self.p = self.p.with_(adapt=adapt, nu=nu)
+
+    def frame_origin(self) -> tuple[float, float, float, float]:
+        return self.origin
 
     def set_learning(self, on: bool) -> None:
         self.learning_on = on

@@ -16,6 +16,7 @@ public names the port imports, so that the two cannot drift apart:
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, fields
 from enum import StrEnum
 from typing import Protocol, TypeVar
@@ -94,6 +95,17 @@ def orient_tolerances(p: ControllerParams) -> tuple[float, float]:
 def orient_done(yaw_err: float, yaw_rate: float, tol_angle: float, tol_rate: float) -> bool:
     """The end of ORIENT, in floats or in an implementation's integers (same comparisons)."""
     return abs(yaw_err) < tol_angle and abs(yaw_rate) < tol_rate
+
+
+def to_flying_frame(origin: tuple[float, float, float, float], x: float, y: float,
+                    z: float) -> tuple[float, float, float]:
+    """A point of the measurement's frame in the flying frame of `origin` (x, y rotated by its psi)."""
+    ox, oy, oz, opsi = origin
+    if origin == (0.0, 0.0, 0.0, 0.0):
+        return x, y, z  # the frame at boot: the same numbers, bit for bit
+    c, s = math.cos(opsi), math.sin(opsi)
+    dx, dy = x - ox, y - oy
+    return c * dx + s * dy, -s * dx + c * dy, z - oz
 
 
 def enters_flying_frame(old: Mode, new: Mode) -> bool:
@@ -187,6 +199,10 @@ class ControlLaw(Protocol[MeasT, OutT]):
         """Switch mode; leaving ORIENT with a measurement enters the flying frame there."""
 
     def status(self) -> CmacStatus: ...
+
+    def frame_origin(self) -> tuple[float, float, float, float]:
+        """The flying frame's origin x, y, z (m) and psi (rad), in the measurement's frame: HOVER holds
+        position relative to it, and the yaw psi; height is relative to its z in every mode."""
 
     def trace_into(self, row: np.ndarray) -> None:
         """The CONTROLLER_COLUMNS of this period, as floats, into row."""

@@ -590,6 +590,11 @@ class FxController:
         self.K[K_ADAPT] = K[K_ADAPT]
         self.K[K_AN:K_AN + 8] = K[K_AN:K_AN + 8]
 
+    def frame_origin(self) -> tuple[float, float, float, float]:
+        g = float(1 << G_FRAC)
+        o = self.origin
+        return float(o[0]) / g, float(o[1]) / g, float(o[2]) / g, float(o[3]) / g
+
     def set_mode(self, mode: str, m: FxMeasurement | None = None) -> None:
         """As autopilot.Controller.set_mode: leaving ORIENT re-zeroes position and yaw at `m`."""
         new = check_mode(mode)

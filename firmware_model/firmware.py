@@ -21,7 +21,7 @@ from typing import Any
 import numpy as np
 
 from autopilot import Mode, Setpoint
-from autopilot.law import ControlLaw, check_mode
+from autopilot.law import ControlLaw, check_mode, to_flying_frame
 from autopilot.params import ControllerParams
 from firmware_model.atd import Atd
 from firmware_model.control_task import check_arith, control_task
@@ -34,6 +34,7 @@ from firmware_model.pwm import EscDriver, Pwm
 from firmware_model.resources import ram_budget
 from firmware_model.timer import Pit
 from harness.frames import AN_ACCEL, AN_BATTERY, AN_GYRO, AN_TEMP, AN_WIRED, ActuatorFrame, SensorFrame
+from mavdialect.ned import wrap_pi
 from mavdialect.wire import FlightState
 
 TASKS = ("atd", "estimator", "outer+inner", "inner", "mixer")
@@ -241,8 +242,7 @@ class Firmware:
             return
         law = self.law
         if not cfg.autostart:
-            sp = law.setpoint
-            sp.x, sp.y, sp.z, sp.heading = fl.sp
+            self._flight_setpoint(fl)
         outer_due = law.tick % cfg.controller.outer_ratio == 0
         u = self.task.step(m, self.wr_q6)
         c2 = int(self.ctr[0])
@@ -252,6 +252,26 @@ class Firmware:
         kmv_q6 = min(max(kmv_q6, 1), 0xFFFF)
         self.wr_q6 = self.task.mix(u, kmv_q6, span, lo, self.duty)
         self._write_duties(t, c_start, c2)
+
+    def _flight_setpoint(self, fl: Flight) -> None:
+        """The flight state machine's setpoint (estimator frame) into the controller's flying frame. A new
+        heading is the paper's ORIENT: yaw to it with roll and pitch level and the height held, then
+        HOVER in the frame re-zeroed there, which holds that yaw."""
+        law = self.law
+        sp = law.setpoint
+        if fl.turn is not None:
+            psi = self.est.state_float()["psi"]
+            sp.heading = psi + wrap_pi(fl.turn - psi)  # the short way round
+            fl.turn, fl.turning = None, True
+            law.set_mode(Mode.ORIENT)
+        elif fl.turning and law.mode != Mode.ORIENT:
+            fl.turned(law.frame_origin()[3])
+        sp.x, sp.y, sp.z = to_flying_frame(law.frame_origin(), fl.sp[0], fl.sp[1], fl.sp[2])
+
+    def held_heading(self) -> float:
+        """The yaw the controller holds (estimator frame): its flying frame's, or ORIENT's target."""
+        law = self.law
+        return law.setpoint.heading if law.mode == Mode.ORIENT else law.frame_origin()[3]
 
     def _write_duties(self, t: int, c_start: int, c_mix: int) -> None:
         """The mixer's last step: the duty registers, then when they reach the pins."""

@@ -13,6 +13,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+from mavdialect import ned
 from mavdialect.wire import FlightState, Result
 
 
@@ -54,6 +55,8 @@ class Flight:
         self._still = 0.0
         self.gcs_silent_s: float | None = None  # since the ground station's last HEARTBEAT (None: never)
         self.returning = False  # the GCS failsafe is flying home
+        self.turn: float | None = None  # a heading asked for: the firmware turns to it (ORIENT), holds it
+        self.turning = False
         self.events: list[str] = []  # STATUSTEXT for the vehicle link to send
 
     # ---- what the firmware asks
@@ -208,9 +211,18 @@ class Flight:
         self.returning = False
         self.vel = None
         self.sp[0], self.sp[1], self.sp[2] = x, y, z
-        if heading is not None:
-            self.sp[3] = heading
-        return Answer(Result.ACCEPTED, "position setpoint")
+        if heading is None:
+            return Answer(Result.ACCEPTED, "position setpoint")
+        self.sp[3] = heading
+        self.turn = heading
+        deg = math.degrees(ned.yaw_to_ned(heading))
+        self._say(f"turning to yaw {deg:.0f} deg")
+        return Answer(Result.ACCEPTED, f"position setpoint; turning to yaw {deg:.0f} deg")
+
+    def turned(self, psi: float) -> None:
+        """The turn is over (the controller left ORIENT): it holds this heading now."""
+        self.turning = False
+        self._say(f"turned: holding yaw {math.degrees(ned.yaw_to_ned(psi)):.0f} deg")
 
     def velocity(self, vx: float, vy: float, vz: float) -> Answer:
         if not all(math.isfinite(v) for v in (vx, vy, vz)):

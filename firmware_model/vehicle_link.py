@@ -228,7 +228,7 @@ class VehicleLink:
             mask = MASK_POSITION_VELOCITY if vel is not None else MASK_POSITION  # + velocity while one moves
             return ml.MAVLink_position_target_local_ned_message(
                 t_ms, ml.MAV_FRAME_LOCAL_NED, mask & ~YAW_IGNORED, n, e, d, vn, ve, vd, 0, 0, 0,
-                ned.wrap_pi(ned.yaw_to_ned(sp[3])), 0)
+                ned.yaw_to_ned(self.fw.held_heading()), 0)  # the yaw held: what the aircraft does
         raise KeyError(mid)
 
     def _cmac(self, t_ms: int) -> Any:

@@ -15,13 +15,15 @@ from firmware_model.firmware import FirmwareConfig
 from firmware_model.params import Params
 from firmware_model.process import FirmwareHost
 from firmware_model.radio import RadioParams
-from harness import SensorFrame
+from harness import InMemoryTransport, Lockstep, SensorFrame
 from harness.options import BENCH_PORT, HARNESS_PORT, VEHICLE_PORT, bind_towards, port
 from harness.udp import UdpFirmwareEnd
 from mavdialect import mavlink as ml
-from mavdialect.wire import SIM, VEHICLE
+from mavdialect import ned
+from mavdialect.wire import SIM, VEHICLE, FlightState
 from sim.bench import Bench
 from sim.process import bench_link
+from sim.runner import SimRunner
 from sim.scenario import Scenario
 from sim.wind import Wind
 from tests.helpers import ROOT, command, decode, encoder, free_udp_port, vehicle_link
@@ -144,3 +146,40 @@ def test_the_bench_forgets_senders_it_no_longer_hears() -> None:
         for s in senders:
             s.close()
         conn.close()
+
+
+def test_goto_with_a_yaw_turns_the_aircraft_and_says_so() -> None:
+    """A position with a yaw: the paper's ORIENT turns the aircraft (roll and pitch level, height held),
+    then it hovers in the frame re-zeroed there, at that yaw, and flies to the position; what the vehicle
+    reports (POSITION_TARGET_LOCAL_NED's yaw, STATUSTEXT) is what it does."""
+    out: list[bytes] = []
+    host = FirmwareHost(Params(None), FirmwareConfig(controller=preset("mcu"), autostart=False), out.append,
+                        None)
+    scen = Scenario(sensors="real", seed=3, start="ground")
+    vehicle = scen.build()
+    runner = SimRunner(vehicle, Lockstep(InMemoryTransport(host)), scen.hold_s)
+    g = encoder()
+    yaw = math.radians(45)
+    script = {
+        3.0: command(ml.MAV_CMD_COMPONENT_ARM_DISARM, 1, mav=g),
+        3.5: command(ml.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, 0, 0, 0, 1.0, mav=g),
+        9.0: bytes(ml.MAVLink_set_position_target_local_ned_message(
+            0, *VEHICLE, ml.MAV_FRAME_LOCAL_NED, 0x09F8, 0.5, 0.5, -1.0, 0, 0, 0, 0, 0, 0, yaw, 0).pack(g)),
+    }
+    targets = []
+    for k in range(round(25.0 * 1e6 / runner.frame_us)):
+        t = k * runner.frame_us / 1e6
+        for when, data in script.items():
+            if abs(t - when) < 1e-9:
+                host.gcs_in(data)
+        assert runner.step() is not None
+        if k % 200 == 0:
+            targets += [m for m in decode(out) if m.get_type() in ("POSITION_TARGET_LOCAL_NED", "STATUSTEXT")]
+    texts = [m.text for m in targets if m.get_type() == "STATUSTEXT"]
+    assert "turning to yaw 45 deg" in texts and any(t.startswith("turned: holding yaw 4") for t in texts)
+    s = vehicle.state
+    assert abs(ned.yaw_to_ned(s[8]) - yaw) < math.radians(3)  # it turned
+    n, e, d = ned.to_ned(s[0], s[1], s[2])
+    assert math.dist((n, e, d), (0.5, 0.5, -1.0)) < 0.10  # and flew to the position
+    held = [m.yaw for m in targets if m.get_type() == "POSITION_TARGET_LOCAL_NED"][-1]
+    assert abs(held - yaw) < math.radians(3) and host.fw.flight.state == FlightState.HOVER
