@@ -38,6 +38,7 @@ from autopilot.law import (
     fill_signals,
     orient_done,
     orient_tolerances,
+    wrap_angle,
     zero_position,
 )
 from autopilot.outer_loop import AttitudeRef, outer_loop
@@ -86,7 +87,7 @@ class Controller:
         return (
             c * dx + s * dy, -s * dx + c * dy, m.z - oz,
             c * m.vx + s * m.vy, -s * m.vx + c * m.vy, m.vz,
-            m.psi - opsi,
+            wrap_angle(m.psi - opsi),
         )
 
     def set_law(self, adapt: str, nu: float) -> None:
@@ -110,7 +111,8 @@ class Controller:
     # ---- one inner-loop period
     def step(self, m: Measurement) -> list[float]:
         prm = self.p
-        if self.mode == Mode.ORIENT and orient_done(m.psi - self.setpoint.heading, m.dpsi, *self._orient_tol):
+        if self.mode == Mode.ORIENT and orient_done(wrap_angle(m.psi - self.setpoint.heading), m.dpsi,
+                                                    *self._orient_tol):
             self.set_mode(Mode.HOVER, m)
         x, y, zz, vx, vy, vz, psi = self._flying_frame(m)
         sp = self.setpoint
@@ -126,7 +128,7 @@ class Controller:
         ref = self.ref.at(self._ref_age) if prm.ref_hold == "extrapolate" else self.ref
         self.ref_now = ref
         if self.mode == Mode.ORIENT:
-            e4 = max(-prm.orient_yaw_step, min(prm.orient_yaw_step, m.psi - sp.heading))
+            e4 = max(-prm.orient_yaw_step, min(prm.orient_yaw_step, wrap_angle(m.psi - sp.heading)))
         else:
             e4 = psi
         lam = prm.lam

@@ -97,6 +97,17 @@ def orient_done(yaw_err: float, yaw_rate: float, tol_angle: float, tol_rate: flo
     return abs(yaw_err) < tol_angle and abs(yaw_rate) < tol_rate
 
 
+def wrap_angle(a: float) -> float:
+    """A yaw error into (-pi, pi], unchanged (bit for bit) if it is there already: the estimators' yaw is
+    wrapped, so an error across +-pi is the short way round, never a full turn (the port's gwrap)."""
+    if -math.pi < a <= math.pi:
+        return a
+    a = math.fmod(a + math.pi, 2.0 * math.pi)
+    if a <= 0.0:
+        a += 2.0 * math.pi
+    return a - math.pi
+
+
 def to_flying_frame(origin: tuple[float, float, float, float], x: float, y: float,
                     z: float) -> tuple[float, float, float]:
     """A point of the measurement's frame in the flying frame of `origin` (x, y rotated by its psi)."""

@@ -78,7 +78,7 @@ from firmware_model.fixedpoint import (
     sat32,
     shift_round,
 )
-from firmware_model.fxmath import G_FRAC, G_ONE, const, gasin, gcos, gdiv, gmul, gsin, gsqrt, scale
+from firmware_model.fxmath import G_FRAC, G_ONE, const, gasin, gcos, gdiv, gmul, gsin, gsqrt, gwrap, scale
 
 # ---- the Q formats (fractional bits) of every signal
 F_POS, F_VEL, F_ANG, F_RATE = 16, 12, 13, 12  # estimator outputs: Q15.16 (32 bit), Q3.12, Q2.13, Q3.12
@@ -256,11 +256,11 @@ def _inner(
     e3 = sat32((th - ref[3]) << (F_Z - G_FRAC), ctr)
     z[2] = add32(scale(e3, K[K_LAM + 2], K[K_LAM + 6], ctr), (dth - ref[4]) << (F_Z - G_FRAC), ctr)
     if orient:
-        e4g = psi - sp[3]
+        e4g = gwrap(psi - sp[3])
         lim = sp[4]
         e4g = lim if e4g > lim else (-lim if e4g < -lim else e4g)
     else:
-        e4g = psi
+        e4g = gwrap(psi)
     e4 = sat32(e4g << (F_Z - G_FRAC), ctr)
     z[3] = add32(scale(e4, K[K_LAM + 3], K[K_LAM + 7], ctr), dps << (F_Z - G_FRAC), ctr)
     charge(ctr, OP_SHIFT, 16)
@@ -611,7 +611,7 @@ class FxController:
         ctr = self.ctr
         m = meas.state
         if self.mode == Mode.ORIENT:
-            yaw_err = (int(m[M_PSI]) << 3) - _g(self.setpoint.heading)
+            yaw_err = gwrap((int(m[M_PSI]) << 3) - _g(self.setpoint.heading))
             charge(ctr, OP_BRANCH, 4)
             if orient_done(yaw_err, int(m[M_DPSI]), self._tol, self._tol_rate):
                 self.set_mode(Mode.HOVER, meas)

@@ -31,7 +31,7 @@ from numba import njit
 
 from firmware_model.controller_fx import MEAS_FRAC
 from firmware_model.fixedpoint import OP_ADD, OP_LOAD, add32, charge, div32, shift_round
-from firmware_model.fxmath import G_FRAC, G_ONE, const, gasin, gcos, gdiv, gmul, gsin, gsqrt, scale
+from firmware_model.fxmath import G_FRAC, G_ONE, const, gasin, gcos, gdiv, gmul, gsin, gsqrt, gwrap, scale
 
 GRAVITY = 9.81
 HIST = 16  # ticks of position history for the latency compensation (0.32 s at 50 Hz)
@@ -89,16 +89,6 @@ def _tilt(fx: int, fy: int, fz: int, ctr: np.ndarray) -> tuple[int, int]:
 
 
 @njit(cache=True)
-def _wrap(a: int) -> int:
-    two_pi = 411775  # 2 pi in G
-    while a > two_pi // 2:
-        a -= two_pi
-    while a < -two_pi // 2:
-        a += two_pi
-    return a
-
-
-@njit(cache=True)
 def _update(
     st: np.ndarray, E: np.ndarray, gyro4: np.ndarray, temp4: np.ndarray, acc4: np.ndarray,
     fix: np.ndarray, new_fix: bool, out: np.ndarray, ctr: np.ndarray,
@@ -141,7 +131,7 @@ def _update(
         th = add32(th, scale(add32(th_a << FINE, -th, ctr), E[E_KATT], E[E_KATT + 1], ctr), ctr)
     st[S_PHI], st[S_THETA] = ph, th
     phi, theta = shift_round(ph, FINE, ctr), shift_round(th, FINE, ctr)
-    st[S_PSI] = _wrap(add32(st[S_PSI], gmul(rates[2], dt, ctr), ctr))
+    st[S_PSI] = gwrap(add32(st[S_PSI], gmul(rates[2], dt, ctr), ctr))
     # world acceleration: R f - g e3, R = Rz(psi) Ry(-theta) Rx(-phi)
     cph, sph = gcos(phi, ctr), gsin(phi, ctr)
     cth, sth = gcos(theta, ctr), gsin(theta, ctr)
@@ -177,8 +167,8 @@ def _update(
             st[S_BETA + ax] = add32(st[S_BETA + ax], -scale(r, E[E_KBETA], E[E_KBETA + 1] - FINE, ctr), ctr)
             for k in range(HIST):
                 st[base + k] = add32(st[base + k], dp, ctr)
-        dpsi = _wrap(add32(fix[3], -st[S_PSI], ctr))
-        st[S_PSI] = _wrap(add32(st[S_PSI], scale(dpsi, E[E_KYAW], E[E_KYAW + 1], ctr), ctr))
+        dpsi = gwrap(add32(fix[3], -st[S_PSI], ctr))
+        st[S_PSI] = gwrap(add32(st[S_PSI], scale(dpsi, E[E_KYAW], E[E_KYAW + 1], ctr), ctr))
         st[S_FIXOK] = 1
     st[S_HEAD] = (st[S_HEAD] + 1) % HIST
     charge(ctr, OP_LOAD, 12)
@@ -227,6 +217,8 @@ class Estimator:
         self.st = np.zeros(N_STATE, dtype=np.int64)
         self.out = np.zeros(12, dtype=np.int64)
         self._cal: list[np.ndarray] = []
+        self._acc_cal: tuple[np.ndarray, int] = (np.zeros(3, dtype=np.int64), 1)
+        self._acc_rest4: np.ndarray | None = None
         self.calibrated = False
         self.vbatt_q10 = 0
 
@@ -247,6 +239,7 @@ class Estimator:
             self.st[S_T0 + i] = div32(int(tot[3 + i]) << 8, n, ctr)
         acc = [scale(add32(div32(int(tot[6 + i]) << 8, n, ctr), -(2048 << 8), ctr), int(self.E[E_KA]),
                      int(self.E[E_KA + 1]) + 8 - G_FRAC, ctr) for i in range(3)]
+        self._acc_cal = (tot[6:9].copy(), n)  # the accelerometers at rest: `acc_rest4` if they fail
         ph, th = _tilt(acc[0], acc[1], acc[2], ctr)
         self.st[S_PHI], self.st[S_THETA] = ph << FINE, th << FINE
         if fix is not None:
@@ -260,6 +253,18 @@ class Estimator:
                new_fix: bool) -> np.ndarray:
         _update(self.st, self.E, gyro4, temp4, acc4, fix, new_fix, self.out, self.ctr)
         return self.out
+
+    def gyro_null4(self) -> np.ndarray:
+        """The gyros' four-sample sums at zero rate (the boot calibration's): a failed gyro is read as it."""
+        return np.array([int(self.st[S_BIAS + i]) >> 8 for i in range(3)], dtype=np.int64)
+
+    def acc_rest4(self) -> np.ndarray:
+        """The accelerometers' four-sample sums at rest (the boot calibration's mean): failed ones are read
+        as it, level. Worked out (and charged) when first asked for, as the chip would."""
+        if self._acc_rest4 is None:
+            tot, n = self._acc_cal
+            self._acc_rest4 = np.array([div32(int(tot[i]), n, self.ctr) for i in range(3)], dtype=np.int64)
+        return self._acc_rest4
 
     def battery(self, batt4: int) -> int:
         """Battery volts in Q5.10 from a four-sample sum of AN9."""

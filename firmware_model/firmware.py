@@ -26,6 +26,7 @@ from autopilot.params import ControllerParams
 from firmware_model.atd import Atd
 from firmware_model.control_task import check_arith, control_task
 from firmware_model.estimator import Estimator, EstimatorParams
+from firmware_model.failsafe import AXES, FailsafeParams, Monitor
 from firmware_model.fixedpoint import N_COUNTERS, OPS
 from firmware_model.flight import Flight, FlightParams
 from firmware_model.fxmath import const, scale
@@ -64,6 +65,7 @@ class FirmwareConfig:
     autostart: bool = True  # the paper's runs: fly from the end of the boot calibration; False: the
     # flight state machine (disarmed on the ground until armed and told to take off)
     flight: FlightParams = field(default_factory=FlightParams)
+    failsafe: FailsafeParams = field(default_factory=FailsafeParams)  # the monitor (not with autostart)
 
     def __post_init__(self) -> None:
         check_arith(self.arith)
@@ -143,6 +145,10 @@ class Firmware:
         self.booted_us: int | None = None
         self.calibrated = False
         self.flight = Flight(1.0 / cp.f_inner, cfg.flight, autostart=cfg.autostart)
+        # the sensor and battery monitor runs with the flight state machine (the paper's runs have none)
+        self.monitor = None if cfg.autostart else Monitor(cfg.failsafe, 1.0 / cp.f_inner)
+        if self.monitor is not None:
+            self.flight.faults = self.monitor.faults
         self.on_tick: Callable[[int], None] | None = None  # after every 50 Hz tick: the vehicle link
         self.now_us = -1
         self._acc_py = [0] * ATD_SEQUENCE  # AN0..AN9 sums of the tick's samples
@@ -220,6 +226,8 @@ class Firmware:
             self.flight.booted(e["x"], e["y"], e["z"], e["psi"])
         c0 = int(self.ctr[0])
         vq10 = self.est.battery(batt4)
+        if self.monitor is not None:
+            gyro4, acc4 = self._watch(gyro4, acc4, vq10)
         m = self.est.update(gyro4, temp4, acc4, self.fix_g, self._new_fix)
         self._new_fix = False
         self.meas[:] = m
@@ -253,15 +261,35 @@ class Firmware:
         self.wr_q6 = self.task.mix(u, kmv_q6, span, lo, self.duty)
         self._write_duties(t, c_start, c2)
 
+    def _watch(self, gyro4: np.ndarray, acc4: np.ndarray, vq10: int) -> tuple[np.ndarray, np.ndarray]:
+        """The monitor's tick: new faults to the flight state machine, and a failed part read as at rest
+        (a gyro at its null: no rate; the accelerometers at their boot reading: level), so that neither a
+        stuck nor a railed output drives the estimator."""
+        mon, fl = self.monitor, self.flight
+        assert mon is not None
+        new, cleared = mon.check(gyro4, acc4, self._new_fix, vq10 / 1024.0, fl.armed)
+        for k in new:
+            fl.failsafe(k, mon.faults[k])
+        if "fix" in cleared:
+            fl.fix_back()
+        if not mon.gyros_ok:
+            gyro4 = gyro4.copy()
+            null = self.est.gyro_null4()
+            for i, ax in enumerate(AXES):
+                if f"gyro {ax}" in mon.faults:
+                    gyro4[i] = null[i]
+        if not mon.accels_ok:
+            acc4 = self.est.acc_rest4().copy()
+        return gyro4, acc4
+
     def _flight_setpoint(self, fl: Flight) -> None:
         """The flight state machine's setpoint (estimator frame) into the controller's flying frame. A new
         heading is the paper's ORIENT: yaw to it with roll and pitch level and the height held, then
         HOVER in the frame re-zeroed there, which holds that yaw."""
         law = self.law
         sp = law.setpoint
-        if fl.turn is not None:
-            psi = self.est.state_float()["psi"]
-            sp.heading = psi + wrap_pi(fl.turn - psi)  # the short way round
+        if fl.turn is not None:  # the controller's yaw errors wrap: it turns the short way round
+            sp.heading = wrap_pi(fl.turn)
             fl.turn, fl.turning = None, True
             law.set_mode(Mode.ORIENT)
         elif fl.turning and law.mode != Mode.ORIENT:

@@ -30,6 +30,11 @@ class FlightParams:
     gcs_failsafe: bool = False  # GCS silent for gcs_timeout_s while hovering: fly home and hold there
     gcs_timeout_s: float = 5.0
     return_mps: float = 0.5  # the failsafe's speed home
+    # what a failsafe does (firmware_model.failsafe detects): 0 only says so, 1 acts
+    imu_act: int = 1  # FS_IMU_ACT: a failed gyro or accelerometer lands (disarms on the ground)
+    fix_act: int = 1  # FS_FIX_ACT: a lost fix holds on the estimator for fix_hold_s, then lands
+    fix_hold_s: float = 5.0  # FS_FIX_HOLD
+    batt_act: int = 1  # BATT_FS_LOW_ACT: a low battery lands (disarms on the ground)
 
 
 @dataclass
@@ -51,6 +56,7 @@ class Flight:
         self.sp = [0.0, 0.0, 0.0, 0.0]  # x, y, z, heading: what the controller holds now
         self.target_z = 0.0
         self.vel: tuple[float, float, float] | None = None  # a velocity setpoint moves sp at this rate
+        self.goal: tuple[float, float, float] | None = None  # a position: sp moves to it at WPNAV_SPEED
         self.home = (0.0, 0.0)
         self._still = 0.0
         self.gcs_silent_s: float | None = None  # since the ground station's last HEARTBEAT (None: never)
@@ -58,6 +64,9 @@ class Flight:
         self.turn: float | None = None  # a heading asked for: the firmware turns to it (ORIENT), holds it
         self.turning = False
         self.events: list[str] = []  # STATUSTEXT for the vehicle link to send
+        self.alerts: list[str] = []  # the same, critical: failsafes
+        self.faults: dict[str, str] = {}  # the monitor's faults now (firmware_model.failsafe): arming waits
+        self.fix_hold: float | None = None  # seconds left holding without a fix before landing
 
     # ---- what the firmware asks
     @property
@@ -102,6 +111,7 @@ class Flight:
                 and self.gcs_silent_s - self.dt <= self.p.gcs_timeout_s):
             far = math.hypot(self.sp[0] - self.home[0], self.sp[1] - self.home[1])
             self.vel = None
+            self.goal = None
             self.returning = far > 0.0
             self._say(f"GCS lost for {self.p.gcs_timeout_s:g} s: "
                       + (f"returning home ({far:.1f} m)" if far > 0.0 else "holding at home"))
@@ -118,9 +128,68 @@ class Flight:
             self.sp[0] += dx / d * step
             self.sp[1] += dy / d * step
 
+    def goal_velocity(self) -> tuple[float, float, float] | None:
+        """How the setpoint moves towards a goto's position now (None: it does not: none, or a turn first)."""
+        if self.goal is None or self.turning or self.turn is not None:
+            return None
+        d = [g - s for g, s in zip(self.goal, self.sp[:3], strict=True)]
+        n = math.sqrt(d[0] * d[0] + d[1] * d[1] + d[2] * d[2])
+        if n == 0.0:
+            return None
+        k = self.p.max_speed_mps / n
+        return d[0] * k, d[1] * k, d[2] * k
+
+    def _goal_step(self) -> None:
+        """The setpoint towards the position asked for, in a straight line at WPNAV_SPEED: the paper's
+        controller, designed for hover, is never handed a step of metres (with the disturbance one such
+        step rolled it past 1.2 rad)."""
+        assert self.goal is not None
+        d = [g - s for g, s in zip(self.goal, self.sp[:3], strict=True)]
+        n = math.sqrt(d[0] * d[0] + d[1] * d[1] + d[2] * d[2])
+        step = self.p.max_speed_mps * self.dt
+        if n <= step:
+            self.sp[0], self.sp[1], self.sp[2] = self.goal
+            self.goal = None
+        else:
+            for i in range(3):
+                self.sp[i] += d[i] / n * step
+
+    # ---- failsafes
+    def failsafe(self, kind: str, text: str) -> None:
+        """A fault the monitor found: said, and acted on per FS_IMU_ACT, FS_FIX_ACT or BATT_FS_LOW_ACT."""
+        self.alerts.append(text)
+        act = self.p.fix_act if kind == "fix" else self.p.batt_act if kind == "battery" else self.p.imu_act
+        if not act:
+            return
+        if self.state == FlightState.ARMED:  # on the ground, rotors idling: stop them
+            self.state = FlightState.DISARMED
+            self.alerts.append("failsafe: disarmed")
+        elif self.state in (FlightState.TAKEOFF, FlightState.HOVER):
+            if kind == "fix":  # hold where it is (a takeoff stops climbing there), then land
+                if self.state == FlightState.TAKEOFF:
+                    self.state = FlightState.HOVER
+                    self.target_z = self.sp[2]
+                self.vel, self.goal, self.returning = None, None, False
+                self.fix_hold = self.p.fix_hold_s
+                self.alerts.append(f"failsafe: holding on the estimator, landing in {self.p.fix_hold_s:g} s")
+            else:
+                self.land()
+                self.alerts.append("failsafe: landing")
+
+    def fix_back(self) -> None:
+        if self.fix_hold is not None:
+            self.fix_hold = None
+            self.alerts.append("position fix back: holding")
+
     def tick(self, x: float, y: float, z: float, vz: float) -> None:
         """One control period: move the setpoint, detect the end of takeoff and the touchdown."""
         self._failsafe()
+        if self.fix_hold is not None and self.state == FlightState.HOVER:
+            self.fix_hold -= self.dt
+            if self.fix_hold <= 0.0:
+                self.fix_hold = None
+                self.land()
+                self.alerts.append("failsafe: no position fix: landing")
         if self.state == FlightState.HOVER and self.returning:
             self._return_step()
         elif self.state == FlightState.TAKEOFF:
@@ -128,6 +197,9 @@ class Flight:
             if self.sp[2] >= self.target_z:
                 self.state = FlightState.HOVER
                 self._say(f"takeoff complete: holding {self.target_z:.2f} m")
+        elif self.state == FlightState.HOVER and self.goal is not None:
+            if not (self.turning or self.turn is not None):  # ORIENT has no lateral control: wait for it
+                self._goal_step()
         elif self.state == FlightState.HOVER and self.vel is not None:
             vx, vy, vz_sp = self.vel
             nx, ny = self.sp[0] + vx * self.dt, self.sp[1] + vy * self.dt
@@ -154,6 +226,8 @@ class Flight:
                 return Answer(Result.TEMPORARILY_REJECTED, "arm refused: calibrating the gyros, keep still")
             if self.armed:
                 return Answer(Result.ACCEPTED, "already armed")
+            if self.faults:
+                return Answer(Result.DENIED, "arm refused: " + "; ".join(self.faults.values()))
             self.state = FlightState.ARMED
             self._say("armed")
             return Answer(Result.ACCEPTED, "armed")
@@ -164,6 +238,7 @@ class Flight:
             return Answer(Result.DENIED, f"disarm refused: in flight ({self.name}); land first, or force")
         self.state = FlightState.DISARMED
         self.vel = None
+        self.goal = None
         self._say("disarmed" + (" (forced in flight)" if in_flight else ""))
         return Answer(Result.ACCEPTED, "disarmed")
 
@@ -188,7 +263,9 @@ class Flight:
         if self.state in (FlightState.TAKEOFF, FlightState.HOVER):
             self.state = FlightState.LAND
             self.vel = None
+            self.goal = None
             self.returning = False
+            self.fix_hold = None
             self._still = 0.0
             self._say("landing")
             return Answer(Result.ACCEPTED, "landing")
@@ -202,6 +279,8 @@ class Flight:
             return Answer(Result.DENIED, "setpoint refused: not a finite number")
         if self.state != FlightState.HOVER:
             return Answer(Result.DENIED, f"setpoint refused: not hovering ({self.name})")
+        if "fix" in self.faults:
+            return Answer(Result.DENIED, "setpoint refused: the position fix is lost")
         if not (0.0 < z <= self.p.max_alt_m):
             return Answer(Result.DENIED, f"setpoint refused: altitude {z:.2f} m is outside "
                                   f"(0, {self.p.max_alt_m:g}] m")
@@ -210,7 +289,7 @@ class Flight:
                                   "takeoff point")
         self.returning = False
         self.vel = None
-        self.sp[0], self.sp[1], self.sp[2] = x, y, z
+        self.goal = (x, y, z)
         if heading is None:
             return Answer(Result.ACCEPTED, "position setpoint")
         self.sp[3] = heading
@@ -229,9 +308,12 @@ class Flight:
             return Answer(Result.DENIED, "velocity refused: not a finite number")
         if self.state != FlightState.HOVER:
             return Answer(Result.DENIED, f"velocity refused: not hovering ({self.name})")
+        if "fix" in self.faults:
+            return Answer(Result.DENIED, "velocity refused: the position fix is lost")
         if math.sqrt(vx * vx + vy * vy + vz * vz) > self.p.max_speed_mps:
             return Answer(Result.DENIED, f"velocity refused: faster than {self.p.max_speed_mps:g} m/s")
         self.returning = False
+        self.goal = None
         self.vel = None if vx == vy == vz == 0.0 else (vx, vy, vz)
         return Answer(Result.ACCEPTED, "velocity setpoint")
 
@@ -241,5 +323,6 @@ class Flight:
             return Answer(Result.DENIED, f"hold refused: not hovering ({self.name})")
         self.returning = False
         self.vel = None
+        self.goal = None
         self.sp[0], self.sp[1], self.sp[2] = x, y, max(0.1, z)
         return Answer(Result.ACCEPTED, "holding")

@@ -39,6 +39,20 @@ HALF_PI_G = round(math.pi / 2 * G_ONE)
 _SIN_IDX = round(TABLE_N / (math.pi / 2) * (1 << 16))
 
 
+TWO_PI_G = 411775  # 2 pi in G
+
+
+@njit(cache=True)
+def gwrap(a: int) -> int:
+    """An angle in G into (-pi, pi]: the estimator's yaw, and every yaw error of the controller (the rule
+    of autopilot.law.wrap_angle)."""
+    while a > TWO_PI_G // 2:
+        a -= TWO_PI_G
+    while a < -TWO_PI_G // 2:
+        a += TWO_PI_G
+    return a
+
+
 def const(x: float) -> tuple[int, int]:
     """A non-negative constant as (mantissa in [16384, 32767], exponent): x = mantissa * 2^-exponent.
 

@@ -15,6 +15,7 @@ from pathlib import Path
 from autopilot.params import ControllerParams
 from firmware_model.eeprom import EEPROM_SIZE, Eeprom, EepromFullError, ParamStore, crc16_ccitt_false
 from firmware_model.estimator import EstimatorParams
+from firmware_model.failsafe import FailsafeParams
 from firmware_model.flight import FlightParams
 from mavdialect.wire import ADAPT_CODES, ADAPT_NAMES, VEHICLE
 
@@ -45,6 +46,17 @@ TABLE: tuple[Param, ...] = (
     Param("WPNAV_SPEED", 2, 0.1, 5, False, True, "fastest velocity setpoint, m/s"),
     Param("FS_GCS_ENABLE", 0, 0, 1, True, True, "GCS failsafe: 1 flies home and holds there"),
     Param("FS_GCS_TIMEOUT", 5, 1, 120, False, True, "GCS failsafe: seconds without a GCS HEARTBEAT"),
+    Param("FS_IMU_ACT", 1, 0, 1, True, True,
+          "a failed gyro or accelerometer: 0 say so, 1 land (disarm on the ground)"),
+    Param("FS_GYR_STUCK", 0.25, 0, 10, False, False,
+          "s a gyro's code may stay unchanged, rotors turning, before it counts as stuck (0: never)"),
+    Param("FS_ACC_STUCK", 5.0, 0, 60, False, False, "the same for an accelerometer, s"),
+    Param("FS_FIX_TIMEOUT", 0.5, 0.1, 5, False, False, "s without a new position fix: lost"),
+    Param("FS_FIX_ACT", 1, 0, 1, True, True, "the fix lost: 0 say so, 1 hold on the estimator, then land"),
+    Param("FS_FIX_HOLD", 5, 0, 60, False, True, "s to hold on the estimator before landing without a fix"),
+    Param("BATT_LOW_VOLT", 10.5, 0, 12.6, False, False, "battery failsafe: bus volts below this ..."),
+    Param("BATT_LOW_TIMER", 5, 0.1, 60, False, False, "... for this many s"),
+    Param("BATT_FS_LOW_ACT", 1, 0, 1, True, True, "battery low: 0 say so, 1 land (disarm on the ground)"),
     Param("EST_TAU_TILT", 1.0, 0.1, 20, False, False, "fix-aided roll/pitch correction time constant, s"),
     Param("EST_FIX_HZ", 1.0, 0.2, 3, False, False, "position filter pole, Hz"),
     Param("EST_FIX_LAT", 0.02, 0, 0.3, False, False, "age of the position fix the estimator allows for, s"),
@@ -203,4 +215,12 @@ class Params:
         return FlightParams(climb_mps=v["TKOFF_SPD"], descend_mps=v["LAND_SPEED"],
                             max_alt_m=v["FENCE_ALT_MAX"], max_dist_m=v["FENCE_RADIUS"],
                             max_speed_mps=v["WPNAV_SPEED"], gcs_failsafe=v["FS_GCS_ENABLE"] == 1.0,
-                            gcs_timeout_s=v["FS_GCS_TIMEOUT"])
+                            gcs_timeout_s=v["FS_GCS_TIMEOUT"], imu_act=int(v["FS_IMU_ACT"]),
+                            fix_act=int(v["FS_FIX_ACT"]), fix_hold_s=v["FS_FIX_HOLD"],
+                            batt_act=int(v["BATT_FS_LOW_ACT"]))
+
+    def failsafe(self) -> FailsafeParams:
+        v = self.values
+        return FailsafeParams(gyro_stuck_s=v["FS_GYR_STUCK"], accel_stuck_s=v["FS_ACC_STUCK"],
+                              fix_timeout_s=v["FS_FIX_TIMEOUT"],
+                              batt_low_v=v["BATT_LOW_VOLT"], batt_low_s=v["BATT_LOW_TIMER"])

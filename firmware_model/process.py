@@ -14,6 +14,7 @@ import hashlib
 import logging
 import math
 import select
+import socket
 import sys
 from collections.abc import Callable, Sequence
 from dataclasses import replace
@@ -35,6 +36,7 @@ from harness.options import (
     HARNESS_PORT,
     VEHICLE_PORT,
     bind_towards,
+    exclusive,
     fraction,
     instance,
     nonneg,
@@ -73,9 +75,9 @@ def build_parser() -> argparse.ArgumentParser:
     ap.add_argument("--signing-passphrase", default=None,
                     help="MAVLink 2 signing with key sha256(passphrase), as MAVProxy's `signing setup`; "
                          "stored in the EEPROM")
-    ap.add_argument("--signing-setup", choices=("auto", "allow", "refuse"), default="auto",
-                    help="whether an unsigned SETUP_SIGNING may set the key: auto allows it only on a serial "
-                         "cable (a serial --link with --radio ideal), never over the radio or UDP")
+    ap.add_argument("--signing-setup", choices=("refuse", "allow"), default="refuse",
+                    help="allow: this link is trusted (a cable on the bench), an unsigned SETUP_SIGNING may "
+                         "set the key; refuse (default): only one signed with the current key may")
     ap.add_argument("--eeprom", type=Path, default=None,
                     help="EEPROM image file (default eeprom.bin, eeprom-N.bin for instance N)")
     ap.add_argument("--preset", choices=sorted(PRESETS), default=DEFAULT_PRESET)
@@ -90,16 +92,6 @@ def build_parser() -> argparse.ArgumentParser:
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--log-level", default="INFO", choices=("DEBUG", "INFO", "WARNING", "ERROR"))
     return ap
-
-
-UDP_URLS = ("udp:", "udpin:", "udpout:", "udpbcast:")
-
-
-def signing_setup_allowed(choice: str, url: str, radio: str) -> bool:
-    """Whether an unsigned SETUP_SIGNING may set the key on this link: `allow`, or `auto` on a serial cable
-    (a device path with the radio model off); never over the radio, UDP or TCP unless allowed."""
-    cable = not url.startswith((*UDP_URLS, "tcp:", "tcpin:")) and url != "none" and radio == "ideal"
-    return choice == "allow" or (choice == "auto" and cable)
 
 
 def _overrides(a: argparse.Namespace) -> dict[str, float]:
@@ -145,7 +137,7 @@ class FirmwareHost:
     def _config(self) -> FirmwareConfig:
         p = self.params
         return replace(self.base, controller=p.controller(self.base.controller),
-                       estimator=p.estimator(self.base.estimator), flight=p.flight())
+                       estimator=p.estimator(self.base.estimator), flight=p.flight(), failsafe=p.failsafe())
 
     def _start(self, why: str) -> None:
         if self.boots == 0:
@@ -161,6 +153,9 @@ class FirmwareHost:
         if self.send is not None:
             self.link = VehicleLink(self.fw, self.params, self.send, setup_signing=self.setup_signing)
             self.link.tx_dropped = lambda: self.sci.messages_dropped
+            ingress = self.ingress
+            if ingress is not None:
+                self.link.rx_dropped = lambda: ingress.dropped
             if self.boots > 1:
                 self.link.statustext(mavlink.MAV_SEVERITY_WARNING, f"rebooted: {why}")
             for text in self.params.problems:
@@ -251,18 +246,23 @@ def main(argv: Sequence[str] | None = None) -> int:
         params.set_signing_key(hashlib.sha256(a.signing_passphrase.encode()).digest())
     url = a.link or f"udpout:127.0.0.1:{port(VEHICLE_PORT, a.instance)}"
     conn = None
-    datagrams = url.startswith(UDP_URLS)
     if url != "none":
         try:
             conn = mavutil.mavlink_connection(url, baud=a.baud, source_system=VEHICLE.sysid,
                                               source_component=VEHICLE.compid,
                                               input=not url.startswith("udpout:"))
-            if url.startswith("udpout:"):  # bound to the interface of its peer, not to every interface
-                bind_towards(conn.port, conn.destination_addr[0])
+            if isinstance(conn, mavutil.mavudp) and not conn.udp_server:
+                # bound to the interface of its peer and connected to it: no other sender is heard
+                host, dport = conn.destination_addr
+                bind_towards(conn.port, host)
+                conn.port.connect((socket.gethostbyname(host), dport))
+            elif isinstance(conn, mavutil.mavudp):
+                exclusive(conn.port)
         except Exception as e:  # a bad connection string or device: say so, do not fly blind
             log.error("vehicle link %s: %s", url, e)
             return 2
-    setup = signing_setup_allowed(a.signing_setup, url, a.radio)
+    setup = a.signing_setup == "allow"  # the operator's word: no kind of link is trusted by default
+    datagrams = isinstance(conn, mavutil.mavudp | mavutil.mavmcast)  # each datagram on its own
     base = FirmwareConfig(controller=preset(a.preset), arith=a.arith, estimator=EstimatorParams(),
                           autostart=a.autostart)
     try:

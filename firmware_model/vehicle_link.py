@@ -57,6 +57,9 @@ STREAMS: dict[int, tuple[int, ...]] = {
 STREAMS[ml.MAV_DATA_STREAM_ALL] = tuple(m for g in STREAMS.values() for m in g)
 SIGNING_RESERVE = 100_000  # 1 s of signing timestamp (10 us units): how far the persisted bound leads
 PARAMS_PER_TICK = 5  # PARAM_VALUE messages per 20 ms tick while a list is streamed: 250/s
+# the monitor's faults (firmware_model.failsafe), by name, and the SYS_STATUS sensor each one is
+FAULT_BITS = {"gyro": ml.MAV_SYS_STATUS_SENSOR_3D_GYRO, "accelerometer": ml.MAV_SYS_STATUS_SENSOR_3D_ACCEL,
+              "fix": ml.MAV_SYS_STATUS_SENSOR_VISION_POSITION, "battery": ml.MAV_SYS_STATUS_SENSOR_BATTERY}
 CAPABILITIES = (ml.MAV_PROTOCOL_CAPABILITY_MAVLINK2 | ml.MAV_PROTOCOL_CAPABILITY_PARAM_FLOAT
                 | ml.MAV_PROTOCOL_CAPABILITY_SET_POSITION_TARGET_LOCAL_NED
                 | ml.MAV_PROTOCOL_CAPABILITY_COMMAND_INT)
@@ -83,6 +86,7 @@ class VehicleLink:
         self.next_us = dict.fromkeys(TELEMETRY_HZ, 0)
         self._param_queue: list[int] = []
         self._events_sent = 0
+        self._alerts_sent = 0
         self.now_us = 0
         self.rx_messages = 0
         self.rx_errors = 0  # bytes that did not make a valid frame (bad CRC, garbage)
@@ -91,6 +95,7 @@ class VehicleLink:
         self._status_seq = 0
         self._unsupported_said: set[int] = set()
         self.tx_dropped: Callable[[], int] = lambda: 0  # the host's SCI: messages dropped at its TX ring
+        self.rx_dropped: Callable[[], int] = lambda: 0  # the host's datagram filter: datagrams not whole
         self.refused_unsigned = 0  # messages refused for a missing or wrong signature (signing on)
         self._refused_said = 0
         self._refused_said_s = -1  # the second of sim time in which the refusals were last said
@@ -127,8 +132,12 @@ class VehicleLink:
         # replays, measured from this clock)
         self.rx.signing.timestamp = max(self.rx.signing.timestamp, now)
         # unsigned, still accepted: heartbeats and the local radio's RADIO_STATUS, as ArduPilot does
-        self.rx.signing.allow_unsigned_callback = lambda mav, msgid: msgid in (
-            ml.MAVLINK_MSG_ID_HEARTBEAT, ml.MAVLINK_MSG_ID_RADIO_STATUS)
+        # on a trusted link (setup_signing), SETUP_SIGNING too: a key record that failed closed is mended
+        # there, as the operator can with --signing-passphrase
+        unsigned = {ml.MAVLINK_MSG_ID_HEARTBEAT, ml.MAVLINK_MSG_ID_RADIO_STATUS}
+        if self.setup_signing:
+            unsigned.add(ml.MAVLINK_MSG_ID_SETUP_SIGNING)
+        self.rx.signing.allow_unsigned_callback = lambda mav, msgid: msgid in unsigned
 
     def _accepted(self, ts: int) -> None:
         """A verified frame's timestamp: the EEPROM keeps a bound above every one accepted, a second ahead
@@ -158,12 +167,16 @@ class VehicleLink:
             if t_us // 1_000_000 != self._refused_said_s:
                 self._refused_said_s = t_us // 1_000_000
                 self.statustext(ml.MAV_SEVERITY_WARNING,
-                                f"signing: refused {self.refused_unsigned} unsigned/badly signed")
+                                f"signing: refused {self.refused_unsigned} unsigned/badly signed/replayed")
                 self._refused_said = self.refused_unsigned
         ev = self.fw.flight.events
         while self._events_sent < len(ev):
             self.statustext(ml.MAV_SEVERITY_INFO, ev[self._events_sent])
             self._events_sent += 1
+        al = self.fw.flight.alerts
+        while self._alerts_sent < len(al):
+            self.statustext(ml.MAV_SEVERITY_CRITICAL, al[self._alerts_sent])
+            self._alerts_sent += 1
         for mid, iv in self.interval_us.items():
             if iv > 0 and t_us >= self.next_us[mid]:
                 self._send(self._message(mid))
@@ -194,12 +207,17 @@ class VehicleLink:
         if mid == ml.MAVLINK_MSG_ID_SYS_STATUS:
             load = fw.cpu_load()[1]
             sensors = (ml.MAV_SYS_STATUS_SENSOR_3D_GYRO | ml.MAV_SYS_STATUS_SENSOR_3D_ACCEL
-                       | ml.MAV_SYS_STATUS_SENSOR_VISION_POSITION)
+                       | ml.MAV_SYS_STATUS_SENSOR_VISION_POSITION | ml.MAV_SYS_STATUS_SENSOR_BATTERY)
+            healthy = sensors if fw.calibrated else 0
+            for key, bit in FAULT_BITS.items():  # the monitor's faults clear the sensor's health bit
+                if fw.monitor is not None and any(k.startswith(key) for k in fw.monitor.faults):
+                    healthy &= ~bit
             # errors_comm: frames that failed their CRC here; errors_count1: telemetry dropped at the full SCI
             # ring; errors_count2: messages refused for their signature
             return ml.MAVLink_sys_status_message(
-                sensors, sensors, sensors if fw.calibrated else 0, min(1000, round(load * 1000)),
-                round(fw.est.vbatt_q10 * 1000 / 1024), -1, -1, 0, self.rx_errors & 0xFFFF,
+                sensors, sensors, healthy, min(1000, round(load * 1000)),
+                round(fw.est.vbatt_q10 * 1000 / 1024), -1, -1, 0,
+                (self.rx_errors + self.rx_dropped()) & 0xFFFF,
                 self.tx_dropped() & 0xFFFF, self.refused_unsigned & 0xFFFF, 0, 0)
         m = self._meas()
         if mid == ml.MAVLINK_MSG_ID_ATTITUDE:
@@ -221,9 +239,12 @@ class VehicleLink:
         if mid == ml.MAVLINK_MSG_ID_QS_CMAC_STATUS:
             return self._cmac(t_ms)
         if mid == ml.MAVLINK_MSG_ID_POSITION_TARGET_LOCAL_NED:
-            sp = self.fw.flight.sp
-            n, e, d = ned.to_ned(sp[0], sp[1], sp[2])
-            vel = self.fw.flight.vel
+            # the position flown to (the destination of a goto, as ArduPilot reports it), and the velocity
+            # the setpoint moves at (a velocity setpoint's, or a goto's WPNAV_SPEED)
+            fl = self.fw.flight
+            pos = fl.goal if fl.goal is not None else fl.sp
+            n, e, d = ned.to_ned(pos[0], pos[1], pos[2])
+            vel = fl.vel if fl.vel is not None else fl.goal_velocity()
             vn, ve, vd = ned.to_ned(*vel) if vel is not None else (0.0, 0.0, 0.0)
             mask = MASK_POSITION_VELOCITY if vel is not None else MASK_POSITION  # + velocity while one moves
             return ml.MAVLink_position_target_local_ned_message(
@@ -469,8 +490,7 @@ class VehicleLink:
             ans = Answer(Result.DENIED, f"setpoint refused: frame {m.coordinate_frame}, use LOCAL_NED "
                                         f"({ml.MAV_FRAME_LOCAL_NED})")
         elif not mask & POS_IGNORED:
-            heading = None if mask & YAW_IGNORED else \
-                ned.yaw_from_ned(m.yaw) if math.isfinite(m.yaw) else m.yaw  # not finite: goto refuses it
+            heading = None if mask & YAW_IGNORED else ned.yaw_from_ned(m.yaw)  # NaN if not finite: refused
             x, y, z = ned.from_ned(m.x, m.y, m.z)
             ans = fl.goto(x, y, z, heading)
         elif not mask & VEL_IGNORED:

@@ -19,6 +19,7 @@ from typing import Any
 
 from pymavlink import mavutil
 
+from harness.options import exclusive
 from mavdialect import mavlink as ml
 from mavdialect import use
 from mavdialect.wire import GCS, Peer, result_name, state_label
@@ -55,6 +56,8 @@ class Link:
         if url.startswith("udpin:"):
             _refuse_a_shared_port(url)
         self.c = mavutil.mavlink_connection(url, source_system=GCS.sysid, source_component=GCS.compid, **kw)
+        if url.startswith("udpin:"):
+            exclusive(self.c.port)  # no other process may bind it and take the vehicle's replies
         self.target = target
         self.lost_after_s = lost_after_s
         self.last: dict[str, Any] = {}

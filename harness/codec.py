@@ -12,7 +12,6 @@ owns their wire layout, including the fix's conversion to NED: nothing outside i
 
 from __future__ import annotations
 
-import math
 import struct
 from typing import Any, NamedTuple
 
@@ -121,10 +120,9 @@ def parse(data: bytes) -> SensorMessage | ActuatorMessage | None:
     f = unpacker.unpack(payload)
     if msgid == SENSORS.id:
         x, y, z = ned.from_ned(*f[_S_FIX_POS])
-        yaw = f[_S_FIX_YAW]
-        yaw = ned.yaw_from_ned(yaw) if math.isfinite(yaw) else yaw  # not finite: the frame check refuses it
         return SensorMessage(SensorFrame(int(f[_S_SEQ]), int(f[_S_TIME]), f[_S_VOLTS], int(f[_S_FIX_SEQ]),
-                                         (x, y, z, yaw)), int(f[_S_BOOT]), int(f[_S_NONCE]))
+                                         (x, y, z, ned.yaw_from_ned(f[_S_FIX_YAW]))), int(f[_S_BOOT]),
+                             int(f[_S_NONCE]))
     d, p, c = f[_A_DUTY], f[_A_PERIOD], f[_A_CLOCK]
     answer = ActuatorFrame(int(f[_A_SEQ]), int(f[_A_TIME]), (int(d[0]), int(d[1]), int(d[2]), int(d[3])),
                            (int(p[0]), int(p[1]), int(p[2]), int(p[3])),

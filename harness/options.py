@@ -37,6 +37,12 @@ def bind_towards(sock: socket.socket, host: str) -> None:
     sock.bind((local, 0))
 
 
+def exclusive(sock: socket.socket) -> None:
+    """Clear SO_REUSEADDR on a bound UDP server socket (mavutil's udpin sets it): with it, another local
+    process could bind the same port and be handed its datagrams."""
+    sock.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 0)
+
+
 def finite(text: str) -> float:
     try:
         v = float(text)

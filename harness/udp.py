@@ -31,6 +31,7 @@ from __future__ import annotations
 
 import logging
 import random
+import re
 import secrets
 import select
 import socket
@@ -87,8 +88,7 @@ class _Endpoint:
     def _refuse(self, why: str, addr: tuple[str, int] | None) -> None:
         """A frame that fails its check: counted, logged once per cause, dropped."""
         self.stats.refused += 1
-        cause = why.split(" ", 2)[:2]
-        key = " ".join(cause)
+        key = re.sub(r"-?\d[\d.e+-]*", "N", why)  # the cause: the text without its numbers
         if key not in self._said:
             self._said.add(key)
             log.warning("refused a harness frame from %s: %s (counted in 'refused'; said once)", addr, why)

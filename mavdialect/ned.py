@@ -45,9 +45,12 @@ def yaw_from_ned(yaw: float) -> float:
 
 
 def wrap_pi(a: float) -> float:
-    """a in (-pi, pi]; unchanged (bit for bit) if it is there already."""
+    """a in (-pi, pi]; unchanged (bit for bit) if it is there already; NaN for a non-finite angle (no
+    heading is infinite: the caller refuses it as it refuses any NaN)."""
     if -math.pi < a <= math.pi:
         return a
+    if not math.isfinite(a):
+        return math.nan
     a = math.fmod(a + math.pi, 2.0 * math.pi)
     if a <= 0.0:
         a += 2.0 * math.pi

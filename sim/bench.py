@@ -57,6 +57,13 @@ PARAMS = (
     SimParam("SIM_DIST_W", 0, 200, "its angular frequency, rad/s"),
     SimParam("SIM_PAYLOAD", 0, 2, "payload carried, kg"),
     SimParam("SIM_SPEED", 0, 1000, "target speed: 0 as fast as possible, 1 real time", least=0.01),
+    # failures, named as ArduPilot's SITL names them where it has them
+    SimParam("SIM_GYR_FAIL", 0, 2, "gyro failure: 0 none, 1 stuck at its reading, 2 railed at 5 V", True),
+    SimParam("SIM_GYR_FAIL_MSK", 1, 7, "which gyros SIM_GYR_FAIL fails: 1 roll, 2 pitch, 4 yaw", True),
+    SimParam("SIM_ACC_FAIL", 0, 2, "accelerometer failure (all three axes): 0 none, 1 stuck, 2 railed",
+             True),
+    SimParam("SIM_GPS_DISABLE", 0, 1, "1: the position fix stops (the last one stays)", True),
+    SimParam("SIM_BATT_SOC", 0, 1, "the pack's state of charge, set now (a drained pack)"),
 )
 BY_NAME = {p.name: p for p in PARAMS}
 PERIODS_KEPT = 1000
@@ -80,6 +87,8 @@ class Bench:
             "SIM_WIND_GUST": 0.0, "SIM_WIND_GUSTHZ": 0.0,
             "SIM_DIST_ENABLE": 1.0 if d.kind == "paper" else 0.0, "SIM_DIST_D1": d.D1, "SIM_DIST_D2": d.D2,
             "SIM_DIST_W": d.omega, "SIM_PAYLOAD": 0.0, "SIM_SPEED": speed,
+            "SIM_GYR_FAIL": 0.0, "SIM_GYR_FAIL_MSK": 1.0, "SIM_ACC_FAIL": 0.0, "SIM_GPS_DISABLE": 0.0,
+            "SIM_BATT_SOC": vehicle.soc,
         }
         self.status = status or (lambda: {})
         self._next_hb = -1.0
@@ -152,12 +161,12 @@ class Bench:
         if why is None:
             new = dict(self.values)
             new[name] = v
-            why = self._apply(new, f"{name} {v:g}")
+            why = self._apply(new, f"{name} {v:g}", {name})
         if why:
             self._text(ml.MAV_SEVERITY_WARNING, why)
         self._send(self._param_value(PARAMS.index(p)))
 
-    def _apply(self, new: dict[str, float], what: str) -> str | None:
+    def _apply(self, new: dict[str, float], what: str, named: set[str] | None = None) -> str | None:
         """Make the environment what `new` says; None, or why not."""
         ws = WindSetting(**{f: new[n] for n, f in _WIND_FIELDS.items()})
         why = ws.check()
@@ -171,6 +180,16 @@ class Bench:
             return str(e)
         self.wind.set(ws)
         self.vehicle.set_disturbance(dist)
+        v = self.vehicle
+        old = self.values
+        if (new["SIM_GYR_FAIL"], new["SIM_GYR_FAIL_MSK"]) != (old["SIM_GYR_FAIL"], old["SIM_GYR_FAIL_MSK"]):
+            v.fail_gyros(int(new["SIM_GYR_FAIL"]), int(new["SIM_GYR_FAIL_MSK"]))
+        if new["SIM_ACC_FAIL"] != old["SIM_ACC_FAIL"]:
+            v.fail_accels(int(new["SIM_ACC_FAIL"]))
+        if new["SIM_GPS_DISABLE"] != old["SIM_GPS_DISABLE"]:
+            v.enable_fix(new["SIM_GPS_DISABLE"] == 0.0)
+        if "SIM_BATT_SOC" in (named or ()):  # a setting of the pack, now: even to the value set before
+            v.set_soc(new["SIM_BATT_SOC"])
         self.values = new
         self.periods.append((self.now, what))
         return None

@@ -28,6 +28,7 @@ from harness.lockstep import Lockstep
 from harness.options import (
     BENCH_PORT,
     HARNESS_PORT,
+    exclusive,
     finite,
     fraction,
     instance,
@@ -57,8 +58,11 @@ BENCH_FORGET_S = 10.0
 def bench_link(url: str) -> Any:
     """The bench's connection. On udpin, a client not heard from for BENCH_FORGET_S is forgotten (the last
     one stays): thousands of senders once heard must not cost every bench message a send each."""
-    return mavutil.mavlink_connection(url, source_system=SIM.sysid, source_component=SIM.compid,
+    conn = mavutil.mavlink_connection(url, source_system=SIM.sysid, source_component=SIM.compid,
                                       udp_timeout=BENCH_FORGET_S)
+    if url.startswith("udpin:"):
+        exclusive(conn.port)  # no other process may bind the bench's port and take what it is sent
+    return conn
 
 
 def _speed(text: str) -> float:

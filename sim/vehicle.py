@@ -114,6 +114,15 @@ def _run_packed(work: np.ndarray, prm: np.ndarray, dist: np.ndarray, cst: np.nda
          cst[_NMC + 1 + nt:_NMC + 1 + 2 * nt], k0, n, dt)
 
 
+FAIL_NONE, FAIL_STUCK, FAIL_RAILED = 0, 1, 2  # what a failed analog sensor's output does
+RAIL_V = 5.0  # the sensors' supply, the ATD's VRH: a railed output reads full scale
+
+
+def _check_failure(mode: int) -> None:
+    if mode not in (FAIL_NONE, FAIL_STUCK, FAIL_RAILED):
+        raise ValueError(f"sensor failure is 0 none, 1 stuck, 2 railed; got {mode}")
+
+
 def _finite_floats(values: Sequence[float], n: int, what: str) -> list[float]:
     try:
         out = [float(v) for v in values]
@@ -200,6 +209,12 @@ class Vehicle:
         self._adc_k: int | None = None  # step of the previous ATD sample
         self._held_h: float | None = None  # its frame length if it was a held sample
         self._t_held = 0.0  # time spent held still, s (the sensors' clock ran on)
+        # failures the bench injects (SIM_GYR_FAIL, SIM_ACC_FAIL, SIM_GPS_DISABLE): none by default
+        self._gyro_fail: tuple[int, int] = (FAIL_NONE, 0)  # mode, mask of the failed gyros (1 roll, 2, 4)
+        self._accel_fail = FAIL_NONE
+        self._stuck: dict[int, float] = {}  # ATD channel: the voltage it is stuck at
+        self._fix_on = True
+        self._fix_frozen: Fix | None = None
         self._integrate(0)
         self._events()
 
@@ -272,7 +287,50 @@ class Vehicle:
         fx, fy, fz = specific_force(ax, ay, az, x[PHI], x[THETA], x[PSI], self._g)
         self.accel.sample_into(out, AN_ACCEL, h, fx, fy, fz)
         out[AN_BATTERY] = self._bat.item(_VOLT) * self._divider_ratio
+        if self._gyro_fail[0] or self._accel_fail:
+            self._failed_outputs(out)
         return out.copy()
+
+    def _failed_outputs(self, out: list[float]) -> None:
+        mode, mask = self._gyro_fail
+        chans = [(AN_GYRO + i, mode) for i in range(3) if mask >> i & 1]
+        chans += [(AN_ACCEL + i, self._accel_fail) for i in range(3)]
+        for ch, m in chans:
+            if m == FAIL_RAILED:
+                out[ch] = RAIL_V
+            elif m == FAIL_STUCK:
+                out[ch] = self._stuck.setdefault(ch, out[ch])  # the reading when it failed, from then on
+
+    # ------------------------------------------------------------------------------ failures
+    def fail_gyros(self, mode: int, mask: int) -> None:
+        """The gyros in `mask` (1 roll, 2 pitch, 4 yaw) stuck at their reading (FAIL_STUCK) or railed at the
+        supply (FAIL_RAILED) from the next sample; FAIL_NONE mends them."""
+        _check_failure(mode)
+        if not 0 <= mask <= 7:
+            raise ValueError(f"gyro mask is 1 roll, 2 pitch, 4 yaw (0..7), got {mask}")
+        self._gyro_fail = (mode, mask)
+        for i in range(3):
+            self._stuck.pop(AN_GYRO + i, None)
+
+    def fail_accels(self, mode: int) -> None:
+        """All three accelerometer outputs stuck or railed (one part: the ADXL's three axes fail together)."""
+        _check_failure(mode)
+        self._accel_fail = mode
+        for i in range(3):
+            self._stuck.pop(AN_ACCEL + i, None)
+
+    def enable_fix(self, on: bool) -> None:
+        """The position fix system on or off (off: no new fix reaches the firmware; the last one stays)."""
+        if not on and self._fix_on:
+            self._fix_frozen = self.fix.latest(self._k)
+        self._fix_on = on
+
+    def set_soc(self, soc: float) -> None:
+        """The pack's state of charge, now (a drained pack, or a fresh one); its voltage follows."""
+        if not (math.isfinite(soc) and 0.0 <= soc <= 1.0):
+            raise ValueError(f"state of charge must be 0 .. 1, got {soc}")
+        self._bat[_SOC] = soc
+        self._integrate(0)
 
     # ------------------------------------------------------------------------------ the environment
     def set_disturbance(self, d: Disturbance) -> None:
@@ -296,7 +354,8 @@ class Vehicle:
 
     def position_fix(self) -> Fix | None:
         """The newest position fix available now (after its latency), None before the first arrives."""
-        return self.fix.latest(self._k)
+        latest = self.fix.latest(self._k)  # the fix system runs on while off: its noise stays the same
+        return latest if self._fix_on else self._fix_frozen
 
     # ------------------------------------------------------------------------------------- read-outs
     @property

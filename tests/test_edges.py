@@ -7,6 +7,7 @@ import socket
 import subprocess
 import sys
 import time
+from pathlib import Path
 
 import pytest
 
@@ -15,18 +16,16 @@ from firmware_model.firmware import FirmwareConfig
 from firmware_model.params import Params
 from firmware_model.process import FirmwareHost
 from firmware_model.radio import RadioParams
-from harness import InMemoryTransport, Lockstep, SensorFrame
+from harness import SensorFrame
 from harness.options import BENCH_PORT, HARNESS_PORT, VEHICLE_PORT, bind_towards, port
 from harness.udp import UdpFirmwareEnd
 from mavdialect import mavlink as ml
-from mavdialect import ned
 from mavdialect.wire import SIM, VEHICLE, FlightState
 from sim.bench import Bench
-from sim.process import bench_link
-from sim.runner import SimRunner
+from sim.process import BENCH_FORGET_S, bench_link
 from sim.scenario import Scenario
 from sim.wind import Wind
-from tests.helpers import ROOT, command, decode, encoder, free_udp_port, vehicle_link
+from tests.helpers import ROOT, Gcs, Proc, command, decode, encoder, free_udp_port, start, vehicle_link
 
 VOLTS = tuple([2.5] * 6 + [2.5, 2.5, 3.5, 3.7] + [0.0] * 6)
 
@@ -126,7 +125,8 @@ def test_our_client_sockets_bind_to_the_interface_of_their_peer() -> None:
 def test_the_bench_forgets_senders_it_no_longer_hears() -> None:
     bport = free_udp_port()
     conn = bench_link(f"udpin:127.0.0.1:{bport}")
-    conn.timeout = 0.3  # BENCH_FORGET_S, shortened for the test
+    assert conn.timeout == BENCH_FORGET_S
+    conn.timeout = 0.3  # shortened for the test
     senders = [socket.socket(socket.AF_INET, socket.SOCK_DGRAM) for _ in range(30)]
     hb = bytes(ml.MAVLink_heartbeat_message(ml.MAV_TYPE_GCS, 0, 0, 0, 0, 3).pack(encoder()))
     try:
@@ -148,38 +148,31 @@ def test_the_bench_forgets_senders_it_no_longer_hears() -> None:
         conn.close()
 
 
-def test_goto_with_a_yaw_turns_the_aircraft_and_says_so() -> None:
-    """A position with a yaw: the paper's ORIENT turns the aircraft (roll and pitch level, height held),
-    then it hovers in the frame re-zeroed there, at that yaw, and flies to the position; what the vehicle
-    reports (POSITION_TARGET_LOCAL_NED's yaw, STATUSTEXT) is what it does."""
-    out: list[bytes] = []
-    host = FirmwareHost(Params(None), FirmwareConfig(controller=preset("mcu"), autostart=False), out.append,
-                        None)
-    scen = Scenario(sensors="real", seed=3, start="ground")
-    vehicle = scen.build()
-    runner = SimRunner(vehicle, Lockstep(InMemoryTransport(host)), scen.hold_s)
-    g = encoder()
-    yaw = math.radians(45)
-    script = {
-        3.0: command(ml.MAV_CMD_COMPONENT_ARM_DISARM, 1, mav=g),
-        3.5: command(ml.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, 0, 0, 0, 1.0, mav=g),
-        9.0: bytes(ml.MAVLink_set_position_target_local_ned_message(
-            0, *VEHICLE, ml.MAV_FRAME_LOCAL_NED, 0x09F8, 0.5, 0.5, -1.0, 0, 0, 0, 0, 0, 0, yaw, 0).pack(g)),
-    }
-    targets = []
-    for k in range(round(25.0 * 1e6 / runner.frame_us)):
-        t = k * runner.frame_us / 1e6
-        for when, data in script.items():
-            if abs(t - when) < 1e-9:
-                host.gcs_in(data)
-        assert runner.step() is not None
-        if k % 200 == 0:
-            targets += [m for m in decode(out) if m.get_type() in ("POSITION_TARGET_LOCAL_NED", "STATUSTEXT")]
-    texts = [m.text for m in targets if m.get_type() == "STATUSTEXT"]
-    assert "turning to yaw 45 deg" in texts and any(t.startswith("turned: holding yaw 4") for t in texts)
-    s = vehicle.state
-    assert abs(ned.yaw_to_ned(s[8]) - yaw) < math.radians(3)  # it turned
-    n, e, d = ned.to_ned(s[0], s[1], s[2])
-    assert math.dist((n, e, d), (0.5, 0.5, -1.0)) < 0.10  # and flew to the position
-    held = [m.yaw for m in targets if m.get_type() == "POSITION_TARGET_LOCAL_NED"][-1]
-    assert abs(held - yaw) < math.radians(3) and host.fw.flight.state == FlightState.HOVER
+def test_no_other_local_socket_can_fly_the_aircraft_or_take_its_ports(tmp_path: Path,
+                                                                     procs: dict[str, Proc]) -> None:
+    """The vehicle's socket is connected to its GCS: an ARM from a third socket reaches nothing; and the
+    ports our ends listen on cannot be bound a second time (mavutil sets SO_REUSEADDR; we clear it)."""
+    hport, vport, bport = free_udp_port(), free_udp_port(), free_udp_port()
+    with Gcs(f"udpin:127.0.0.1:{vport}") as gcs:
+        start(procs, tmp_path, "sim", "sim.process", "--harness-port", str(hport), "--bench",
+              f"udpin:127.0.0.1:{bport}", "--speed", "4")
+        start(procs, tmp_path, "fw", "firmware_model.process", "--sim-port", str(hport), "--link",
+              f"udpout:127.0.0.1:{vport}", "--eeprom", str(tmp_path / "ee.bin"), "--radio", "ideal")
+        assert gcs.wait_state(FlightState.DISARMED, 90)
+        vehicle = next(iter(gcs.c.clients))
+        intruder = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        intruder.bind(("127.0.0.1", 0))
+        intruder.settimeout(0.5)
+        for _ in range(20):
+            intruder.sendto(command(ml.MAV_CMD_COMPONENT_ARM_DISARM, 1), vehicle)
+        with pytest.raises(OSError):
+            intruder.recvfrom(2048)  # no answer: nothing reached the vehicle
+        assert gcs.wait_state(FlightState.DISARMED, 10)  # and it is still disarmed
+        for p in (vport, bport):  # the GCS's port and the bench's: not to be shared
+            thief = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+            thief.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+            with pytest.raises(OSError):
+                thief.bind(("127.0.0.1", p))
+            thief.close()
+        intruder.close()
+        assert gcs.command(ml.MAV_CMD_COMPONENT_ARM_DISARM, 1)[0] == ml.MAV_RESULT_ACCEPTED  # its GCS can

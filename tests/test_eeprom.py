@@ -233,7 +233,9 @@ def test_every_parameter_at_either_end_of_its_range_boots_and_flies() -> None:
             p.set(spec.name, v)
             cfg = replace(base, controller=p.controller(base.controller),
                           estimator=replace(p.estimator(EstimatorParams()), calib_s=0.1), flight=p.flight())
-            fw = Firmware(cfg)
-            for k in range(60):
-                fw.on_frame(SensorFrame(k + 1, k * 5000, volts, 1, (0.0, 0.0, 0.0, 0.0)))
-            assert fw.calibrated, (spec.name, v)
+            # flying (the paper's start: the controller runs), and on the ground with the monitor running
+            for c in (cfg, replace(cfg, autostart=False, failsafe=p.failsafe())):
+                fw = Firmware(c)
+                for k in range(60):
+                    fw.on_frame(SensorFrame(k + 1, k * 5000, volts, 1, (0.0, 0.0, 0.0, 0.0)))
+                assert fw.calibrated, (spec.name, v)

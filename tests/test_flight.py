@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import pytest
 
@@ -39,7 +41,18 @@ def test_refusals_say_why() -> None:
     assert f.goto(float("nan"), 0.0, 1.0, None).result == Result.DENIED
     assert f.goto(0.0, 0.0, 50.0, None).result == Result.DENIED
     assert f.goto(100.0, 0.0, 1.0, None).result == Result.DENIED
-    assert f.goto(1.0, -0.5, 1.5, 0.3).result == Result.ACCEPTED and f.sp == [1.0, -0.5, 1.5, 0.3]
+    start = f.sp[:3]
+    assert f.goto(1.0, -0.5, 1.5, 0.3).result == Result.ACCEPTED and f.goal == (1.0, -0.5, 1.5)
+    assert f.sp[3] == 0.3 and f.turn == 0.3  # the heading asked for: the firmware turns to it
+    f.tick(*start, 0.0)
+    assert f.sp[:3] == start  # the setpoint waits for the turn (ORIENT has no lateral control)
+    f.turn = None  # the firmware started the turn ...
+    f.turned(0.3)  # ... and it is over
+    f.tick(*start, 0.0)  # the setpoint moves at WPNAV_SPEED (2 m/s), a step of 4 cm a tick, not at once
+    assert math.dist(f.sp[:3], start) == pytest.approx(2.0 * 0.02)
+    for _ in range(100):
+        f.tick(*start, 0.0)
+    assert f.sp == [1.0, -0.5, 1.5, 0.3] and f.goal is None
     assert f.velocity(5.0, 0.0, 0.0).result == Result.DENIED
     assert f.velocity(0.5, 0.0, 0.0).result == Result.ACCEPTED
     f.tick(1.0, -0.5, 1.5, 0.0)

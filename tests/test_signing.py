@@ -7,7 +7,7 @@ import hashlib
 import time
 from pathlib import Path
 
-from firmware_model.process import signing_setup_allowed
+from firmware_model.process import build_parser
 from mavdialect import mavlink as ml
 from mavdialect.wire import VEHICLE, FlightState, Peer
 from tests.helpers import Gcs, Proc, command, decode, encoder, free_udp_port, start, vehicle_link
@@ -34,7 +34,7 @@ def test_setup_signing_turns_it_on_and_unsigned_commands_are_refused(tmp_path: P
     link.tick(1_020_000)
     msgs = decode(out, KEY)
     assert not [m for m in msgs if m.get_type() == "COMMAND_ACK"]
-    assert any("refused 2 unsigned/badly signed" in m.text for m in msgs
+    assert any("refused 2 unsigned/badly signed/replayed" in m.text for m in msgs
                if m.get_type() == "STATUSTEXT")
     link.receive(_arm(encoder(key=KEY)))  # signed with the key: taken (refused only for the boot calibration)
     acks = [m for m in decode(out, KEY) if m.get_type() == "COMMAND_ACK"]
@@ -69,7 +69,7 @@ def test_a_passphrase_signs_the_process_link(tmp_path: Path, procs: dict[str, Pr
 
 
 def test_an_old_signed_message_is_refused_as_a_replay(tmp_path: Path) -> None:
-    link, _ = vehicle_link(tmp_path / "ee.bin")
+    link, _ = vehicle_link(tmp_path / "ee.bin", setup_signing=False)  # the radio (a cable takes it unsigned)
     link.set_key(KEY)
     old = encoder(key=KEY)
     old.signing.timestamp = int((time.time() - 30 * 86400 - 1420070400) * 1e5)  # signed a month ago
@@ -117,13 +117,9 @@ def test_an_unsigned_setup_signing_is_refused_unless_the_link_is_trusted(tmp_pat
     assert not link.signing and link.params.key_state() == "off"
     assert any("SETUP_SIGNING refused" in m.text for m in decode(out) if m.get_type() == "STATUSTEXT")
     assert not vehicle_link(tmp_path / "ee.bin")[0].signing  # nothing was stored
-    # which links are trusted: a cable by default, anything by the operator's say-so, never the radio
-    assert signing_setup_allowed("auto", "/dev/ttyUSB0", "ideal")
-    assert not signing_setup_allowed("auto", "/dev/ttyUSB0", "ac4490")
-    assert not signing_setup_allowed("auto", "udpout:127.0.0.1:14550", "ideal")
-    assert not signing_setup_allowed("auto", "tcp:127.0.0.1:5760", "ideal")
-    assert signing_setup_allowed("allow", "udpout:127.0.0.1:14550", "ac4490")
-    assert not signing_setup_allowed("refuse", "/dev/ttyUSB0", "ideal")
+    # no kind of link is trusted unless the operator says so on the command line
+    assert build_parser().parse_args([]).signing_setup == "refuse"
+    assert build_parser().parse_args(["--signing-setup", "allow"]).signing_setup == "allow"
 
 
 def test_a_flipped_byte_in_the_key_record_fails_closed(tmp_path: Path) -> None:
@@ -141,3 +137,9 @@ def test_a_flipped_byte_in_the_key_record_fails_closed(tmp_path: Path) -> None:
     assert link2.refused_unsigned == 2
     assert not [m for m in decode(out) if m.get_type() == "COMMAND_ACK"]
     assert any("signing key record" in p for p in link2.params.problems)
+    # mended only where the operator trusts the link (a cable), by an unsigned SETUP_SIGNING
+    radio, _ = vehicle_link(tmp_path / "ee.bin", setup_signing=False)
+    radio.receive(ml.MAVLink_setup_signing_message(*VEHICLE, KEY, 0).pack(encoder()))
+    assert radio.params.key_state() == "corrupt"
+    link2.receive(ml.MAVLink_setup_signing_message(*VEHICLE, KEY, 0).pack(encoder()))
+    assert link2.params.key_state() == "key" and link2.params.signing_key() == KEY

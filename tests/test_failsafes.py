@@ -1,0 +1,104 @@
+"""Sensor and battery failsafes, end to end over the three processes: the bench fails a part of the sim in a
+hover at 1 m, the firmware finds it from what its chip sees (ATD codes, the fix's age, the bus voltage),
+says so (STATUSTEXT, SYS_STATUS's health bits) and acts per its FS_* and BATT_* parameters."""
+
+from __future__ import annotations
+
+import math
+import time
+from pathlib import Path
+from typing import Any
+
+import pytest
+
+from mavdialect import mavlink as ml
+from mavdialect.wire import SIM, FlightState
+from tests.helpers import Gcs, Proc, free_udp_port, start
+
+
+def _hover(tmp: Path, procs: dict[str, Proc], gcs: Gcs, bench: Gcs, ports: tuple[int, int, int],
+           wind: str = "paper") -> None:
+    hport, vport, bport = ports
+    start(procs, tmp, "sim", "sim.process", "--harness-port", str(hport), "--bench",
+          f"udpin:127.0.0.1:{bport}", "--speed", "4", "--wind", wind, "--seed", "3")
+    start(procs, tmp, "fw", "firmware_model.process", "--sim-port", str(hport), "--link",
+          f"udpout:127.0.0.1:{vport}", "--eeprom", str(tmp / "ee.bin"), "--radio", "ideal")
+    assert gcs.wait_state(FlightState.DISARMED, 90), procs["fw"].text()
+    assert gcs.command(ml.MAV_CMD_COMPONENT_ARM_DISARM, 1)[0] == ml.MAV_RESULT_ACCEPTED
+    assert gcs.command(ml.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, 0, 0, 0, 1.0)[0] == ml.MAV_RESULT_ACCEPTED
+    assert gcs.wait_state(FlightState.HOVER, 60)
+    bench.ping()
+
+
+def _fail(bench: Gcs, name: str, value: float) -> None:
+    bench.c.mav.param_set_send(*SIM, name.encode(), value, ml.MAV_PARAM_TYPE_REAL32)
+    m = bench.recv("PARAM_VALUE", 10)
+    assert m is not None and m.param_id == name and abs(m.param_value - value) < 1e-6  # float32
+
+
+def _until(gcs: Gcs, state: FlightState, timeout: float) -> tuple[bool, list[str], list[Any]]:
+    """Read until the vehicle is in `state`: whether it got there, the critical texts, the SYS_STATUS seen."""
+    texts: list[str] = []
+    status: list[Any] = []
+    end = time.monotonic() + timeout
+    while time.monotonic() < end:
+        m = gcs.recv(None, 1.0)
+        gcs.ping_if_due()
+        if m is None:
+            continue
+        if m.get_type() == "STATUSTEXT" and m.severity <= ml.MAV_SEVERITY_CRITICAL:
+            texts.append(m.text)
+        elif m.get_type() == "SYS_STATUS":
+            status.append(m)
+        elif m.get_type() == "HEARTBEAT" and m.get_srcComponent() == 1 and m.custom_mode == state:
+            return True, texts, status
+    return False, texts, status
+
+
+CASES = {
+    # bench parameter, value, what the vehicle says first, the SYS_STATUS sensor it marks unhealthy
+    "fix-lost": ("SIM_GPS_DISABLE", 1, "position fix lost", ml.MAV_SYS_STATUS_SENSOR_VISION_POSITION),
+    "battery-low": ("SIM_BATT_SOC", 0.03, "battery low", ml.MAV_SYS_STATUS_SENSOR_BATTERY),
+}
+
+
+@pytest.mark.parametrize("case", list(CASES))
+def test_a_failure_in_hover_ends_in_a_controlled_landing(case: str, tmp_path: Path,
+                                                        procs: dict[str, Proc]) -> None:
+    name, value, said, bit = CASES[case]
+    hport, vport, bport = free_udp_port(), free_udp_port(), free_udp_port()
+    with Gcs(f"udpin:127.0.0.1:{vport}") as gcs, Gcs(f"udpout:127.0.0.1:{bport}", target=SIM) as bench:
+        _hover(tmp_path, procs, gcs, bench, (hport, vport, bport))
+        _fail(bench, name, value)
+        landed, texts, status = _until(gcs, FlightState.DISARMED, 60)
+        assert landed, texts  # down, and disarmed by the touchdown
+        assert texts and texts[0].startswith(said) and any(t.startswith("failsafe:") for t in texts), texts
+        if case == "fix-lost":
+            assert texts[1] == "failsafe: holding on the estimator, landing in 5 s", texts
+            assert "failsafe: no position fix: landing" in texts
+        assert any(not s.onboard_control_sensors_health & bit for s in status)  # unhealthy, and said so
+        assert all(s.onboard_control_sensors_present & bit for s in status)
+        # on the ground now: no arming until the fault is gone
+        r, why = gcs.command(ml.MAV_CMD_COMPONENT_ARM_DISARM, 1)
+        assert r == ml.MAV_RESULT_DENIED and any(said in t for t in why), why
+        pos = gcs.recv("LOCAL_POSITION_NED", 10)
+        assert pos is not None and math.hypot(pos.x, pos.y) < 5.0  # it came down near where it hovered
+    assert procs["sim"].p.poll() is None and "lost" not in procs["sim"].text()
+
+
+@pytest.mark.parametrize(("name", "value", "wind", "said"), [
+    ("SIM_GYR_FAIL", 2, "paper", "gyro roll railed (ATD code 1023)"),
+    ("SIM_GYR_FAIL", 1, "paper", "gyro roll stuck at code"),
+    ("SIM_ACC_FAIL", 1, "none", "accelerometer"),
+])
+def test_a_failed_imu_part_is_found_said_and_the_landing_begins(
+        name: str, value: float, wind: str, said: str, tmp_path: Path, procs: dict[str, Proc]) -> None:
+    """Found from the ATD codes, said, and the landing begun; that landing is not yet survivable (see
+    docs/processes.md, "Failsafes": the roll gyro is the only roll-rate sensor, and stuck accelerometers
+    are found only after 5 s, by which time the estimator has taken their readings)."""
+    hport, vport, bport = free_udp_port(), free_udp_port(), free_udp_port()
+    with Gcs(f"udpin:127.0.0.1:{vport}") as gcs, Gcs(f"udpout:127.0.0.1:{bport}", target=SIM) as bench:
+        _hover(tmp_path, procs, gcs, bench, (hport, vport, bport), wind)
+        _fail(bench, name, value)
+        _, texts, _ = _until(gcs, FlightState.LAND, 30)
+        assert texts and texts[0].startswith(said) and texts[1] == "failsafe: landing", texts
