@@ -73,7 +73,7 @@ def main() -> None:
         tmp = Path(d)
         gcs = Gcs(f"udpin:127.0.0.1:{vport}")
         bench = Gcs(f"udpout:127.0.0.1:{bport}", target=SIM)
-        sim = start(procs, tmp, "sim", "sim.process", "--harness-port", str(hport), "--bench",
+        simp = start(procs, tmp, "sim", "sim.process", "--harness-port", str(hport), "--bench",
                     f"udpin:127.0.0.1:{bport}", "--speed", "0", "--wind", "paper", "--seed", str(a.seed),
                     "--summary", str(tmp / "summary.json"), "--trace", str(tmp / "trace.csv"))
         fw = start(procs, tmp, "fw", "firmware_model.process", "--sim-port", str(hport), "--link",
@@ -99,12 +99,12 @@ def main() -> None:
                     sent += 1
                     next_cmd = t + rng.uniform(2.0, 8.0)
                 if t >= todo[0]:
-                    marks.append((t, time.monotonic(), _rss_kb(sim.p.pid), _rss_kb(fw.p.pid)))
+                    marks.append((t, time.monotonic(), _rss_kb(simp.p.pid), _rss_kb(fw.p.pid)))
                     _, _, rs, rf = marks[-1]
                     print(f"t {t:7.1f} s: sim {rs / 1024:7.1f} MB, fw {rf / 1024:7.1f} MB", flush=True)
                     todo.pop(0)
-                if sim.p.poll() is not None or fw.p.poll() is not None:
-                    raise SystemExit(f"a process ended:\n{sim.text()[-2000:]}\n{fw.text()[-2000:]}")
+                if simp.p.poll() is not None or fw.p.poll() is not None:
+                    raise SystemExit(f"a process ended:\n{simp.text()[-2000:]}\n{fw.text()[-2000:]}")
         finally:
             gcs.close()
             bench.close()
