@@ -72,6 +72,7 @@ class Link:
         self.idle: Callable[[], None] = lambda: None  # while this link waits: read the other links
         self.heard_clock = math.nan
         self.heard_vtime = math.nan  # the target's time at its last HEARTBEAT
+        self.outages: list[tuple[float, float]] = []  # (from, to) on its clock: gaps of lost_after_s or more
         self._chunks: dict[int, str] = {}
         self._ping_at = -math.inf
         self._ping_vtime = math.nan
@@ -101,7 +102,10 @@ class Link:
             self.heard_clock = self.clock()
             self.heard_vtime = self.vtime
         if src == self.target and (tb := getattr(m, "time_boot_ms", None)) is not None:
-            self.vtime = tb / 1000.0
+            v = tb / 1000.0
+            if v - self.vtime >= self.lost_after_s:  # silent that long on its own clock: an outage, even if
+                self.outages.append((self.vtime, v))  # a reader who fell behind read it all in one go
+            self.vtime = v
         if t != "HEARTBEAT" or src == self.target:
             self.last[t] = m
         if t == "STATUSTEXT":

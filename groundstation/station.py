@@ -142,11 +142,18 @@ class Station:
             self._quality.append((self.loss.received, self.loss.lost))
         for name, link in self.links():
             alive = link.alive
+            if alive and self._was_alive[name]:  # an outage this reader only saw afterwards (it was behind)
+                for v0, v1 in link.outages:
+                    self.say(f"{name} link lost: no HEARTBEAT for {link.lost_after_s:g} s; "
+                             f"{'listening' if link.url.startswith('udpin') else 'retrying'}")
+                    self.say(f"{name} link back after {v1 - v0:.1f} s: {link.state}")
+                link.outages.clear()
             if alive != self._was_alive[name]:
                 self._was_alive[name] = alive
                 if alive:
                     link.c.mav.param_request_list_send(*link.target)  # names for completion, the sim's wind
                     gone = self._lost_at.pop(name, None)
+                    link.outages.clear()  # this one is said here
                     if gone is None:
                         back = "connected"
                     else:  # the outage in the vehicle's seconds where it has a clock

@@ -347,3 +347,24 @@ def test_what_the_vehicle_says_is_said_once_with_the_reply_or_after_it(cmds: Com
     assert cmds.said[n:] == ["vehicle: takeoff complete: holding 1.00 m"]  # type: ignore[attr-defined]
     cmds.st.flush_texts()
     assert len(cmds.said) == n + 1  # type: ignore[attr-defined]
+
+
+def test_an_outage_read_late_is_still_said(tmp_path: Path) -> None:
+    """A ground station that fell behind reads an outage and what came after it in one go: the link was
+    never seen lost at a check, yet the vehicle's own clock jumped by more than lost_after_s. It is said,
+    lost then back, with the outage's length on the vehicle's clock."""
+    said: list[str] = []
+    st = Station(f"udpin:127.0.0.1:{free_udp_port()}", None, said.append)
+    v = st.vehicle
+    try:
+        g = encoder(VEHICLE)
+        hb = ml.MAVLink_heartbeat_message(ml.MAV_TYPE_QUADROTOR, ml.MAV_AUTOPILOT_GENERIC, 0, 4, 4, 3)
+        for t_ms in (1000, 1100, 9100, 9200):  # 8 s of the vehicle's time with nothing from it
+            for m in (hb, ml.MAVLink_attitude_message(t_ms, 0, 0, 0, 0, 0, 0)):
+                v._note(ml.MAVLink(None).parse_buffer(m.pack(g))[0])
+            st._housekeeping()
+        assert v.outages == []
+        assert said[-2:] == ["vehicle link lost: no HEARTBEAT for 3 s; listening",
+                             "vehicle link back after 8.0 s: hover"], said
+    finally:
+        st.close()
