@@ -7,6 +7,8 @@ from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
 
+import pytest
+
 from mavdialect import mavlink as ml
 from mavdialect.wire import RADIO, FlightState
 from tests.helpers import Gcs, Proc, free_udp_port, running, start
@@ -69,3 +71,40 @@ def test_commands_get_through_a_lossy_radio_and_the_loss_shows(tmp_path: Path) -
             rs = gcs.recv("RADIO_STATUS", 10)
         assert rs is not None and rs.get_srcSystem() == RADIO.sysid
         assert rs.fixed > 0 and rs.rssi < 200  # retried packets, and the signal shows the loss
+
+
+def test_a_fault_inside_the_fault_handling_does_not_end_the_process(monkeypatch: pytest.MonkeyPatch) -> None:
+    """The watchdog reboots a faulting firmware and runs the frame again; if the fresh firmware faults on
+    it too, the frame is answered with the outputs off (as a reset leaves the pins), and the host serves
+    on. A boot that fails on the stored parameters boots on the defaults, and says so."""
+    from autopilot.params import preset
+    from firmware_model.firmware import Firmware, FirmwareConfig
+    from firmware_model.params import Params
+    from firmware_model.process import FirmwareHost
+    from harness import SensorFrame
+
+    out: list[bytes] = []
+    host = FirmwareHost(Params(None), FirmwareConfig(controller=preset("mcu"), autostart=False), out.append)
+    frame = SensorFrame(1, 0, tuple([2.5] * 16), 1, (0.0, 0.0, 0.0, 0.0))
+
+    def poison(self: Firmware, f: SensorFrame) -> None:
+        raise OverflowError("cannot convert float infinity to integer")
+
+    monkeypatch.setattr(Firmware, "on_frame", poison)
+    ans = host.on_frame(frame)  # two faults in a row: no exception escapes
+    assert ans.seq == 1 and ans.period == (0, 0, 0, 0) and host.boots == 3
+    monkeypatch.undo()
+    assert host.on_frame(frame._replace(seq=2, time_us=5000)).seq == 2  # and it serves on
+
+    calls = {"n": 0}
+    real = Params.controller
+
+    def fails_once(self: Params, base: object) -> object:
+        calls["n"] += 1
+        if calls["n"] == 1:
+            raise ValueError("K1 must be a positive finite number, got 0.0")
+        return real(self, base)  # type: ignore[arg-type]
+
+    monkeypatch.setattr(Params, "controller", fails_once)
+    host.reboot("a test")
+    assert host.params.problems[-1] == "booted on the default parameters"
