@@ -13,7 +13,7 @@ import numpy as np
 
 from firmware_model.params import TABLE
 from mavdialect import mavlink as ml
-from mavdialect.wire import SIM, VEHICLE, FlightState
+from mavdialect.wire import SIM, TELEMETRY_HZ, VEHICLE, FlightState
 from quadsitl.config import RunConfig
 from quadsitl.fw_engine import run_firmware
 from tests.helpers import Gcs, free_udp_port, running, start
@@ -43,11 +43,14 @@ def test_a_gcs_flies_the_paper_scenario_through_the_processes(tmp_path: Path) ->
         assert bench.wait_heartbeat(10) is not None
         res, _ = bench.command(ml.MAV_CMD_QS_SIM_DISTURBANCE, 1, 1.0, 0.5, 2 * np.pi)
         assert res == ml.MAV_RESULT_ACCEPTED
-        t_on = gcs.recv("LOCAL_POSITION_NED").time_boot_ms / 1000
+        # when it began, on the sim's clock (the vehicle's too): the first status after the ACK is at most
+        # 1 s later; the vehicle's buffered telemetry may be seconds older than that
+        t_on = bench.recv("QS_LOCKSTEP_STATUS").time_usec / 1e6
         raw = gcs.recv("RAW_IMU")
         servo = gcs.recv("SERVO_OUTPUT_RAW")
         pos = gcs.wait_time(t_on + 120.0, timeout=300)
         assert pos and pos[-1].time_boot_ms / 1000 >= t_on + 120.0
+        texts, outages = list(gcs.texts), list(gcs.outages)
         assert gcs.command(ml.MAV_CMD_NAV_LAND)[0] == ml.MAV_RESULT_ACCEPTED
         assert gcs.wait_state(FlightState.DISARMED, 120)
     # the raw telemetry is what the hardware has: 10-bit counts and pulse widths
@@ -55,12 +58,15 @@ def test_a_gcs_flies_the_paper_scenario_through_the_processes(tmp_path: Path) ->
         assert 0 <= v <= 1023
     for v in (servo.servo1_raw, servo.servo2_raw, servo.servo3_raw, servo.servo4_raw):
         assert 1000 <= v <= 2000
-    # the last 30 s of the 120 s in the disturbance, against the in-process engine's last 30 s
+    # the last 30 s of the 120 s in the disturbance, against the in-process engine's last 30 s: on the
+    # vehicle's clock, and read whole (a reader that fell behind and lost telemetry measures nothing)
     p = np.array([(m.time_boot_ms / 1000, m.x, m.y, m.z) for m in pos])
-    w = p[p[:, 0] >= p[-1, 0] - 30.0]
+    w = p[(p[:, 0] >= t_on + 90.0) & (p[:, 0] <= t_on + 120.0)]
+    rate = TELEMETRY_HZ[ml.MAVLINK_MSG_ID_LOCAL_POSITION_NED]
+    assert len(w) >= 0.9 * 30.0 * rate and np.diff(w[:, 0]).max() < 1.0, (len(w), outages, texts)
     rms = {"x": np.sqrt(np.mean(w[:, 1] ** 2)), "y": np.sqrt(np.mean(w[:, 2] ** 2)),
            "z": np.sqrt(np.mean((w[:, 3] + 1.0) ** 2))}
     ref = run_firmware(RunConfig(engine="firmware", sensors="real", wind="paper", duration=120.0))[0]["rms_m"]
     print(f"hover RMS through the processes {rms}, in process {ref}")
     for ax in "xyz":
-        assert abs(rms[ax] - ref[ax]) <= 0.01, (ax, rms, ref)
+        assert abs(rms[ax] - ref[ax]) <= 0.01, (ax, rms, ref, texts)
