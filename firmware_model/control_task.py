@@ -41,14 +41,15 @@ def mix_fixed(u: np.ndarray, kmv_q6: int, span: int, lo: int, duty: np.ndarray, 
     return int(-w[0] + w[1] - w[2] + w[3])
 
 
-def mix_float(u: list[float], kmv: float, span: int, lo: int) -> tuple[list[int], float]:
-    """The float reference's mixer: the same steps in double precision, the duty rounded to a count."""
+def mix_float(u: list[float], kmv: float, span: int, lo: int) -> tuple[list[int], float, list[float]]:
+    """The float reference's mixer: the same steps in double precision, the duty rounded to a count; the
+    duties, W_r and the rotor speeds."""
     u1, u2, u3, u4 = u
     w2 = [0.25 * u1 - 0.5 * u3 + 0.25 * u4, 0.25 * u1 - 0.5 * u2 - 0.25 * u4,
           0.25 * u1 + 0.5 * u3 + 0.25 * u4, 0.25 * u1 + 0.5 * u2 - 0.25 * u4]
     w = [math.sqrt(max(v, 0.0)) for v in w2]
     duty = [lo + min(span, max(0, math.floor(span * wi / kmv + 0.5))) for wi in w]
-    return duty, -w[0] + w[1] - w[2] + w[3]
+    return duty, -w[0] + w[1] - w[2] + w[3], w
 
 
 ARITHS = ("fixed", "float")  # the two builds: the integer port, the float reference
@@ -73,6 +74,10 @@ class ControlTask(Protocol):
     def mix(self, u: Any, kmv_q6: int, span: int, lo: int, duty: np.ndarray) -> int:
         """The duties for u into `duty`; W_r of the new rotor speeds, Q9.6."""
 
+    @property
+    def w_q6(self) -> np.ndarray:
+        """The rotor speeds the last `mix` asked for, Q9.6 (rad/s)."""
+
 
 class FixedPointTask:
     """The integer port, every operation charged to the CPU's counters."""
@@ -94,13 +99,15 @@ class FloatTask:
 
     def __init__(self, cp: ControllerParams, mode: Mode, sp: Setpoint) -> None:
         self.law = Controller(cp, mode, sp)
+        self.w_q6 = np.zeros(4, dtype=np.int64)
 
     def step(self, m: np.ndarray, wr_q6: int) -> list[float]:
         return self.law.step(Measurement.from_vec(measurement_floats(m), wr_q6 / (1 << F_WR)))
 
     def mix(self, u: list[float], kmv_q6: int, span: int, lo: int, duty: np.ndarray) -> int:
-        d, wr = mix_float(u, kmv_q6 / 64.0, span, lo)
+        d, wr, w = mix_float(u, kmv_q6 / 64.0, span, lo)
         duty[:] = d
+        self.w_q6[:] = [min(round(v * 64), 0xFFFF) for v in w]
         return round(wr * (1 << F_WR))
 
 

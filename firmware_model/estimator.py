@@ -13,6 +13,13 @@
   calibration missed (`tau_gbias_s`): a Mahony-style PI correction with the fix as the reference, as
   ArduPilot's DCM corrects its drift with GPS velocity. Without a fix it falls back to the accelerometers.
 - Yaw: the yaw-rate gyro integrated, pulled gently to the position fix's yaw when it has one.
+- A failed gyro (the monitor, `firmware_model.failsafe`, says which) is not read: its rate comes from the
+  airframe model, the angular acceleration the rotor speeds the mixer commanded give (the paper's (44)-(46)
+  with Table 1's figures), plus a disturbance state, corrected by the fix. Roll and pitch see the fix
+  through the position: the heading-frame acceleration is g times the tilt, so position, velocity, tilt,
+  rate and disturbance are a chain of integrators observed from the position (five poles at `model_w`).
+  Yaw sees the fix's yaw directly (three poles at `model_w_yaw`). Failed accelerometers are replaced by the
+  thrust the rotor speeds give, along body z (in flight the only force they would read).
 - Position and velocity: a third-order complementary filter per axis (triple pole at `fix_hz`): the world
   acceleration from the accelerometers rotated by the attitude estimate, minus g and an acceleration bias
   that the fix residual integrates; the fix is compared with the estimate of `fix_latency_s` ago.
@@ -25,12 +32,13 @@ from __future__ import annotations
 
 import math
 from dataclasses import asdict, dataclass
+from typing import Any
 
 import numpy as np
 from numba import njit
 
 from firmware_model.controller_fx import MEAS_FRAC
-from firmware_model.fixedpoint import OP_ADD, OP_LOAD, add32, charge, div32, shift_round
+from firmware_model.fixedpoint import OP_ADD, OP_LOAD, OP_SHIFT, add32, charge, div32, emul, shift_round
 from firmware_model.fxmath import G_FRAC, G_ONE, const, gasin, gcos, gdiv, gmul, gsin, gsqrt, gwrap, scale
 
 GRAVITY = 9.81
@@ -55,15 +63,35 @@ class EstimatorParams:
     fix_latency_s: float = 0.02  # age of a position fix when it arrives
     calib_s: float = 2.0  # boot calibration time, aircraft held still
     accel_bias_tau_s: float = 5.0  # in flight: time constant of the x and y zero-g offset learning
+    # the airframe model that stands in for a failed gyro or accelerometer: the nominal figures the
+    # firmware is built with (the paper's Table 1), and the poles of its fix-aided observers
+    thrust_factor: float = 3.13e-5  # b, N s^2
+    drag_factor: float = 7.5e-7  # d, N m s^2
+    arm_m: float = 0.232  # L, m
+    inertia: tuple[float, float, float] = (6.228e-3, 6.225e-3, 1.121e-2)  # Jx, Jy, Jz, kg m^2
+    mass_kg: float = 0.52
+    model_w: float = 8.0  # rad/s: the roll and pitch observer's quintuple pole
+    model_w_yaw: float = 8.0  # rad/s: the yaw observer's triple pole
 
-    def to_dict(self) -> dict[str, float]:
+    def __post_init__(self) -> None:
+        for name in ("thrust_factor", "drag_factor", "arm_m", "mass_kg", "model_w", "model_w_yaw"):
+            v = getattr(self, name)
+            if not (v > 0 and math.isfinite(v)):
+                raise ValueError(f"estimator {name} must be positive, got {v}")
+        if len(self.inertia) != 3 or not all(j > 0 and math.isfinite(j) for j in self.inertia):
+            raise ValueError(f"estimator inertia must be three positive moments, got {self.inertia}")
+
+    def to_dict(self) -> dict[str, Any]:
         return asdict(self)
 
 
 # ---- the constants vector
 (E_KG, E_KT, E_KA, E_KB, E_KATT, E_KYAW, E_KX, E_KV, E_DT, E_GRAV, E_LAT, E_HALF_DT2, E_KOFF, E_KBETA,
  E_KTILT, E_KGB, E_KDT) = (0, 2, 4, 6, 8, 10, 12, 14, 16, 17, 18, 19, 20, 22, 24, 26, 28)
-N_ECONSTS = 30
+E_KM = 30  # the airframe model: roll, pitch, yaw angular acceleration and thrust acceleration per W^2
+E_ML = E_KM + 8  # the roll and pitch observer's five gains, the last three over g
+E_MY = E_ML + 10  # the yaw observer's three gains
+N_ECONSTS = E_MY + 6
 # ---- the state vector (G unless noted). The slow states are in the fine format Q7.24 (G << FINE): their
 # increments per tick (a tilt correction of 5e-6 rad, a gyro null step of 1e-6 rad/s) are below one LSB of G
 FINE = 8
@@ -73,7 +101,18 @@ S_AOFF = S_HIST + 3 * HIST  # the x and y accelerometers' zero-g offsets learnt 
 S_BETA = S_AOFF + 2  # the position filter's world acceleration bias, x y z (fine, m/s^2)
 S_FIXOK = S_BETA + 3  # 1 once a position fix has arrived
 S_GB = S_FIXOK + 1  # roll and pitch gyro null corrections learnt in flight (fine, rad/s)
-N_STATE = S_GB + 2
+# the airframe model's observers, run only while a gyro has failed: position and velocity (x, y), the
+# rates and disturbances (roll, pitch, yaw; rad/s and rad/s^2), the position history, and 1 once started
+S_MP = S_GB + 2
+S_MV = S_MP + 2
+S_MR = S_MV + 2
+S_MD = S_MR + 3
+S_MH = S_MD + 3
+S_MON = S_MH + 2 * HIST
+N_STATE = S_MON + 1
+# which parts have failed: the bits of the `failed` argument
+FAILED_GYRO = (1, 2, 4)  # roll, pitch, yaw
+FAILED_ACCEL = 8
 
 
 @njit(cache=True)
@@ -89,11 +128,99 @@ def _tilt(fx: int, fy: int, fz: int, ctr: np.ndarray) -> tuple[int, int]:
 
 
 @njit(cache=True)
+def _squares(wq6: np.ndarray, ctr: np.ndarray) -> np.ndarray:
+    """The rotor speeds squared, W^2 in Q.8 from W in Q9.6."""
+    sq = np.zeros(4, dtype=np.int64)
+    for i in range(4):
+        sq[i] = shift_round(emul(wq6[i], wq6[i], ctr), 4, ctr)
+    return sq
+
+
+@njit(cache=True)
+def _model(st: np.ndarray, E: np.ndarray, failed: int, sq: np.ndarray, rates: np.ndarray, fix: np.ndarray,
+           new_fix: bool, ctr: np.ndarray) -> None:
+    """One tick of the airframe model's observers, for the failed gyros: their rates into `rates`, their
+    angles (roll and pitch in the fine format, yaw in G) into the state, corrected by a new fix."""
+    dt = E[E_DT]
+    # the angular accelerations the commanded rotor speeds give: (44)-(46)
+    u = (add32(sq[3], -sq[1], ctr), add32(sq[2], -sq[0], ctr),
+         add32(add32(sq[0], -sq[1], ctr), add32(sq[2], -sq[3], ctr), ctr))
+    acc = np.zeros(3, dtype=np.int64)
+    for i in range(3):
+        if failed & FAILED_GYRO[i]:
+            acc[i] = scale(u[i], E[E_KM + 2 * i], E[E_KM + 2 * i + 1] + 8 - G_FRAC, ctr)
+    if st[S_MON] == 0:  # started: from the position filter, the rates of the gyros that still work, no
+        # disturbance (what the controller commands then is no measure of it: a railed gyro's first
+        # samples, before the monitor saw a whole tick of them, have just driven it)
+        for ax in range(2):
+            st[S_MP + ax], st[S_MV + ax] = st[S_X + ax], st[S_VX + ax]
+            for k in range(HIST):
+                st[S_MH + ax * HIST + k] = st[S_X + ax]
+        for i in range(3):
+            st[S_MR + i] = 0 if failed & FAILED_GYRO[i] else rates[i]
+            st[S_MD + i] = 0
+        st[S_MON] = 1
+    # position and velocity (x, y): the heading-frame acceleration g (-theta, phi), turned by the yaw
+    ph, th = shift_round(st[S_PHI], FINE, ctr), shift_round(st[S_THETA], FINE, ctr)
+    cps, sps = gcos(st[S_PSI], ctr), gsin(st[S_PSI], ctr)
+    ahx, ahy = -gmul(E[E_GRAV], th, ctr), gmul(E[E_GRAV], ph, ctr)
+    aw = (add32(gmul(cps, ahx, ctr), -gmul(sps, ahy, ctr), ctr),
+          add32(gmul(sps, ahx, ctr), gmul(cps, ahy, ctr), ctr))
+    for ax in range(2):
+        p, v = S_MP + ax, S_MV + ax
+        st[p] = add32(add32(st[p], gmul(st[v], dt, ctr), ctr), gmul(aw[ax], E[E_HALF_DT2], ctr), ctr)
+        st[v] = add32(st[v], gmul(aw[ax], dt, ctr), ctr)
+        st[S_MH + ax * HIST + st[S_HEAD]] = st[p]
+    # the failed axes: that acceleration plus the disturbance
+    for i in range(3):
+        if failed & FAILED_GYRO[i]:
+            a = add32(acc[i], st[S_MD + i], ctr)
+            w = st[S_MR + i]
+            half = gmul(a, E[E_HALF_DT2], ctr)
+            if i < 2:
+                inc = add32(scale(w, E[E_KDT], E[E_KDT + 1] - FINE, ctr), half << FINE, ctr)
+                charge(ctr, OP_SHIFT, FINE)
+                st[S_PHI + i] = add32(st[S_PHI + i], inc, ctr)
+            else:
+                st[S_PSI] = gwrap(add32(st[S_PSI], add32(gmul(w, dt, ctr), half, ctr), ctr))
+            st[S_MR + i] = add32(w, gmul(a, dt, ctr), ctr)
+    if new_fix:
+        if failed & (FAILED_GYRO[0] | FAILED_GYRO[1]):
+            r = np.zeros(2, dtype=np.int64)
+            for ax in range(2):
+                base = S_MH + ax * HIST
+                r[ax] = add32(fix[ax], -st[base + (st[S_HEAD] - E[E_LAT]) % HIST], ctr)
+                dp = scale(r[ax], E[E_ML], E[E_ML + 1], ctr)
+                st[S_MP + ax] = add32(st[S_MP + ax], dp, ctr)
+                st[S_MV + ax] = add32(st[S_MV + ax], scale(r[ax], E[E_ML + 2], E[E_ML + 3], ctr), ctr)
+                for k in range(HIST):
+                    st[base + k] = add32(st[base + k], dp, ctr)
+            # in the heading frame the y residual is roll's, the x residual minus pitch's
+            rh = (add32(gmul(cps, r[0], ctr), gmul(sps, r[1], ctr), ctr),
+                  add32(gmul(cps, r[1], ctr), -gmul(sps, r[0], ctr), ctr))
+            for i in range(2):
+                if failed & FAILED_GYRO[i]:
+                    ra = rh[1] if i == 0 else -rh[0]
+                    st[S_PHI + i] = add32(st[S_PHI + i], scale(ra, E[E_ML + 4], E[E_ML + 5] - FINE, ctr), ctr)
+                    st[S_MR + i] = add32(st[S_MR + i], scale(ra, E[E_ML + 6], E[E_ML + 7], ctr), ctr)
+                    st[S_MD + i] = add32(st[S_MD + i], scale(ra, E[E_ML + 8], E[E_ML + 9], ctr), ctr)
+        if failed & FAILED_GYRO[2]:
+            e = gwrap(add32(fix[3], -st[S_PSI], ctr))
+            st[S_PSI] = gwrap(add32(st[S_PSI], scale(e, E[E_MY], E[E_MY + 1], ctr), ctr))
+            st[S_MR + 2] = add32(st[S_MR + 2], scale(e, E[E_MY + 2], E[E_MY + 3], ctr), ctr)
+            st[S_MD + 2] = add32(st[S_MD + 2], scale(e, E[E_MY + 4], E[E_MY + 5], ctr), ctr)
+    for i in range(3):
+        if failed & FAILED_GYRO[i]:
+            rates[i] = st[S_MR + i]
+
+
+@njit(cache=True)
 def _update(
     st: np.ndarray, E: np.ndarray, gyro4: np.ndarray, temp4: np.ndarray, acc4: np.ndarray,
-    fix: np.ndarray, new_fix: bool, out: np.ndarray, ctr: np.ndarray,
+    fix: np.ndarray, new_fix: bool, failed: int, wq6: np.ndarray, out: np.ndarray, ctr: np.ndarray,
 ) -> None:
-    """One tick: sums of four ATD codes in, the measurement (controller formats) out."""
+    """One tick: sums of four ATD codes in, the measurement (controller formats) out. `failed` has the
+    FAILED_* bits of the parts not to read; `wq6` the rotor speeds the mixer last commanded (Q9.6)."""
     rates = np.zeros(3, dtype=np.int64)
     for i in range(3):
         dtq8 = add32(temp4[i] << 8, -st[S_T0 + i], ctr)
@@ -102,17 +229,28 @@ def _update(
     rates[0] = add32(rates[0], -shift_round(st[S_GB], FINE, ctr), ctr)
     rates[1] = add32(rates[1], -shift_round(st[S_GB + 1], FINE, ctr), ctr)
     f = np.zeros(3, dtype=np.int64)
-    for i in range(3):
-        f[i] = scale(add32(acc4[i] << 8, -(2048 << 8), ctr), E[E_KA], E[E_KA + 1] + 8 - G_FRAC, ctr)
-    # in flight the airframe's only force is thrust along body z: the x and y channels read their offsets
-    for i in range(2):
-        o = S_AOFF + i
-        st[o] = add32(st[o], scale(add32(f[i] << FINE, -st[o], ctr), E[E_KOFF], E[E_KOFF + 1], ctr), ctr)
-        f[i] = add32(f[i], -shift_round(st[o], FINE, ctr), ctr)
+    sq = _squares(wq6, ctr) if failed else np.zeros(4, dtype=np.int64)
+    if failed & FAILED_ACCEL:  # the thrust the rotor speeds give, along body z
+        f[2] = scale(add32(add32(sq[0], sq[1], ctr), add32(sq[2], sq[3], ctr), ctr), E[E_KM + 6],
+                     E[E_KM + 7] + 8 - G_FRAC, ctr)
+    else:
+        for i in range(3):
+            f[i] = scale(add32(acc4[i] << 8, -(2048 << 8), ctr), E[E_KA], E[E_KA + 1] + 8 - G_FRAC, ctr)
+        # in flight the airframe's only force is thrust along body z: the x and y channels read their offsets
+        for i in range(2):
+            o = S_AOFF + i
+            st[o] = add32(st[o], scale(add32(f[i] << FINE, -st[o], ctr), E[E_KOFF], E[E_KOFF + 1], ctr), ctr)
+            f[i] = add32(f[i], -shift_round(st[o], FINE, ctr), ctr)
+    if failed & (FAILED_GYRO[0] | FAILED_GYRO[1] | FAILED_GYRO[2]):
+        _model(st, E, failed, sq, rates, fix, new_fix, ctr)
     dt = E[E_DT]
-    # attitude: integrate the gyros (into the fine format), then correct roll and pitch
-    ph = add32(st[S_PHI], scale(rates[0], E[E_KDT], E[E_KDT + 1] - FINE, ctr), ctr)
-    th = add32(st[S_THETA], scale(rates[1], E[E_KDT], E[E_KDT + 1] - FINE, ctr), ctr)
+    # attitude: integrate the gyros (into the fine format), then correct roll and pitch (a failed gyro's
+    # axis the model has moved and corrected)
+    ph, th = st[S_PHI], st[S_THETA]
+    if not failed & FAILED_GYRO[0]:
+        ph = add32(ph, scale(rates[0], E[E_KDT], E[E_KDT + 1] - FINE, ctr), ctr)
+    if not failed & FAILED_GYRO[1]:
+        th = add32(th, scale(rates[1], E[E_KDT], E[E_KDT + 1] - FINE, ctr), ctr)
     if st[S_FIXOK]:
         # fix-aided: the position filter's acceleration bias is the tilt error seen from the fix. World
         # (a_x, a_y) = g Rz(psi) (-theta, phi), so in the heading frame b = Rz(-psi) beta gives
@@ -120,18 +258,21 @@ def _update(
         cps, sps = gcos(st[S_PSI], ctr), gsin(st[S_PSI], ctr)
         bx = add32(gmul(cps, st[S_BETA], ctr), gmul(sps, st[S_BETA + 1], ctr), ctr)
         by = add32(gmul(cps, st[S_BETA + 1], ctr), -gmul(sps, st[S_BETA], ctr), ctr)
-        ph = add32(ph, -scale(by, E[E_KTILT], E[E_KTILT + 1], ctr), ctr)
-        th = add32(th, scale(bx, E[E_KTILT], E[E_KTILT + 1], ctr), ctr)
-        # the integral: an error that persists is a gyro null the boot calibration missed
-        st[S_GB] = add32(st[S_GB], scale(by, E[E_KGB], E[E_KGB + 1], ctr), ctr)
-        st[S_GB + 1] = add32(st[S_GB + 1], -scale(bx, E[E_KGB], E[E_KGB + 1], ctr), ctr)
+        # each with its integral: an error that persists is a gyro null the boot calibration missed
+        if not failed & FAILED_GYRO[0]:
+            ph = add32(ph, -scale(by, E[E_KTILT], E[E_KTILT + 1], ctr), ctr)
+            st[S_GB] = add32(st[S_GB], scale(by, E[E_KGB], E[E_KGB + 1], ctr), ctr)
+        if not failed & FAILED_GYRO[1]:
+            th = add32(th, scale(bx, E[E_KTILT], E[E_KTILT + 1], ctr), ctr)
+            st[S_GB + 1] = add32(st[S_GB + 1], -scale(bx, E[E_KGB], E[E_KGB + 1], ctr), ctr)
     else:  # no fix yet: the accelerometers' tilt, right while the aircraft is not accelerating
         ph_a, th_a = _tilt(f[0], f[1], f[2], ctr)
         ph = add32(ph, scale(add32(ph_a << FINE, -ph, ctr), E[E_KATT], E[E_KATT + 1], ctr), ctr)
         th = add32(th, scale(add32(th_a << FINE, -th, ctr), E[E_KATT], E[E_KATT + 1], ctr), ctr)
     st[S_PHI], st[S_THETA] = ph, th
     phi, theta = shift_round(ph, FINE, ctr), shift_round(th, FINE, ctr)
-    st[S_PSI] = gwrap(add32(st[S_PSI], gmul(rates[2], dt, ctr), ctr))
+    if not failed & FAILED_GYRO[2]:
+        st[S_PSI] = gwrap(add32(st[S_PSI], gmul(rates[2], dt, ctr), ctr))
     # world acceleration: R f - g e3, R = Rz(psi) Ry(-theta) Rx(-phi)
     cph, sph = gcos(phi, ctr), gsin(phi, ctr)
     cth, sth = gcos(theta, ctr), gsin(theta, ctr)
@@ -167,8 +308,9 @@ def _update(
             st[S_BETA + ax] = add32(st[S_BETA + ax], -scale(r, E[E_KBETA], E[E_KBETA + 1] - FINE, ctr), ctr)
             for k in range(HIST):
                 st[base + k] = add32(st[base + k], dp, ctr)
-        dpsi = gwrap(add32(fix[3], -st[S_PSI], ctr))
-        st[S_PSI] = gwrap(add32(st[S_PSI], scale(dpsi, E[E_KYAW], E[E_KYAW + 1], ctr), ctr))
+        if not failed & FAILED_GYRO[2]:
+            dpsi = gwrap(add32(fix[3], -st[S_PSI], ctr))
+            st[S_PSI] = gwrap(add32(st[S_PSI], scale(dpsi, E[E_KYAW], E[E_KYAW + 1], ctr), ctr))
         st[S_FIXOK] = 1
     st[S_HEAD] = (st[S_HEAD] + 1) % HIST
     charge(ctr, OP_LOAD, 12)
@@ -205,6 +347,17 @@ class Estimator:
         E[E_KTILT], E[E_KTILT + 1] = const(dt / (params.tau_tilt_s * GRAVITY))
         E[E_KGB], E[E_KGB + 1] = const(dt / (params.tau_gbias_s ** 2 * GRAVITY))
         E[E_KDT], E[E_KDT + 1] = const(dt)
+        jx, jy, jz = params.inertia
+        b, arm = params.thrust_factor, params.arm_m
+        for i, k in enumerate((arm * b / jx, arm * b / jy, params.drag_factor / jz, b / params.mass_kg)):
+            E[E_KM + 2 * i], E[E_KM + 2 * i + 1] = const(k)  # (44)-(46) and (37): per W^2
+        w = params.model_w  # (s + w)^5 on position, velocity, tilt, rate, disturbance
+        gains = (5 * w, 10 * w ** 2, 10 * w ** 3 / GRAVITY, 5 * w ** 4 / GRAVITY, w ** 5 / GRAVITY)
+        for i, k in enumerate(gains):
+            E[E_ML + 2 * i], E[E_ML + 2 * i + 1] = const(k * dt)
+        w = params.model_w_yaw  # (s + w)^3 on yaw, its rate, its disturbance
+        for i, k in enumerate((3 * w, 3 * w ** 2, w ** 3)):
+            E[E_MY + 2 * i], E[E_MY + 2 * i + 1] = const(k * dt)
         g = 1 << G_FRAC
         E[E_DT] = round(dt * g)
         E[E_GRAV] = round(GRAVITY * g)
@@ -217,8 +370,7 @@ class Estimator:
         self.st = np.zeros(N_STATE, dtype=np.int64)
         self.out = np.zeros(12, dtype=np.int64)
         self._cal: list[np.ndarray] = []
-        self._acc_cal: tuple[np.ndarray, int] = (np.zeros(3, dtype=np.int64), 1)
-        self._acc_rest4: np.ndarray | None = None
+        self._no_rotors = np.zeros(4, dtype=np.int64)
         self.calibrated = False
         self.vbatt_q10 = 0
 
@@ -239,7 +391,6 @@ class Estimator:
             self.st[S_T0 + i] = div32(int(tot[3 + i]) << 8, n, ctr)
         acc = [scale(add32(div32(int(tot[6 + i]) << 8, n, ctr), -(2048 << 8), ctr), int(self.E[E_KA]),
                      int(self.E[E_KA + 1]) + 8 - G_FRAC, ctr) for i in range(3)]
-        self._acc_cal = (tot[6:9].copy(), n)  # the accelerometers at rest: `acc_rest4` if they fail
         ph, th = _tilt(acc[0], acc[1], acc[2], ctr)
         self.st[S_PHI], self.st[S_THETA] = ph << FINE, th << FINE
         if fix is not None:
@@ -250,21 +401,21 @@ class Estimator:
         self._cal = []
 
     def update(self, gyro4: np.ndarray, temp4: np.ndarray, acc4: np.ndarray, fix: np.ndarray,
-               new_fix: bool) -> np.ndarray:
-        _update(self.st, self.E, gyro4, temp4, acc4, fix, new_fix, self.out, self.ctr)
+               new_fix: bool, failed: int = 0, wq6: np.ndarray | None = None) -> np.ndarray:
+        """One tick. `failed`: the FAILED_* bits of the parts the monitor has found failed, which are not
+        read (the airframe model, driven by `wq6`, the rotor speeds commanded last tick, stands in)."""
+        if not 0 <= failed <= FAILED_ACCEL | 7:
+            raise ValueError(f"failed parts are bits 1 2 4 (gyros) and 8 (accelerometers), got {failed}")
+        w = self._no_rotors if wq6 is None else wq6
+        _update(self.st, self.E, gyro4, temp4, acc4, fix, new_fix, failed, w, self.out, self.ctr)
         return self.out
 
-    def gyro_null4(self) -> np.ndarray:
-        """The gyros' four-sample sums at zero rate (the boot calibration's): a failed gyro is read as it."""
-        return np.array([int(self.st[S_BIAS + i]) >> 8 for i in range(3)], dtype=np.int64)
-
-    def acc_rest4(self) -> np.ndarray:
-        """The accelerometers' four-sample sums at rest (the boot calibration's mean): failed ones are read
-        as it, level. Worked out (and charged) when first asked for, as the chip would."""
-        if self._acc_rest4 is None:
-            tot, n = self._acc_cal
-            self._acc_rest4 = np.array([div32(int(tot[i]), n, self.ctr) for i in range(3)], dtype=np.int64)
-        return self._acc_rest4
+    def thrust_code(self, wq6: np.ndarray) -> float:
+        """The z accelerometer's ATD code that the thrust of these rotor speeds (Q9.6) gives, by the
+        airframe model and the part's nominal scale (the monitor's plausibility check)."""
+        p = self.p
+        f = p.thrust_factor / p.mass_kg * float(np.sum((wq6 / 64.0) ** 2))
+        return (0.5 + f / GRAVITY * p.accel_v_per_g / p.adc_vref) * 1024
 
     def battery(self, batt4: int) -> int:
         """Battery volts in Q5.10 from a four-sample sum of AN9."""

@@ -12,12 +12,17 @@ From the ATD's codes, the position fix's age and the bus voltage, nothing else (
   disturbance, two seeds): a gyro's sum never stayed for more than 0.08 s, an accelerometer's for up to
   1.1 s (their noise is below one LSB), hence 0.25 s and 5 s. (The sim's `--sensors ideal` has no noise: a
   still aircraft's codes may not move at all; set both to 0 there.)
+  An accelerometer is also stuck when its code has not moved while the thrust the rotors were commanded
+  moved its expected code by more than ACC_MOVE_CODES (the z axis: in flight the only force it reads is
+  thrust): the airframe model tells a still sensor from a dead one within a fraction of a second in
+  gusts, where the 5 s rule alone comes too late (a stuck z accelerometer loses the height loop in ~1 s).
 - **fix lost**: no new position fix for FS_FIX_TIMEOUT seconds.
 - **battery low**: the bus below BATT_LOW_VOLT for BATT_LOW_TIMER seconds (ArduPilot's names).
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -25,6 +30,12 @@ import numpy as np
 from firmware_model.atd import FULL_SCALE
 
 RAIL_CODES = 2  # within this many codes of either end of the ATD: at a rail
+# the z accelerometer's expected code, smoothed over ACC_MODEL_TAU_S (the commanded thrust chatters more
+# than the airframe's), moved this far since the code last changed: a live part would have read it.
+# Measured in hover with the sim's real sensors (56 s, calm and in the paper's disturbance, two seeds):
+# the span in healthy flight is at most 3.4 codes; a stuck part is found 0.1-0.22 s after it sticks
+ACC_MOVE_CODES = 6.0  # about 2.9 m/s^2
+ACC_MODEL_TAU_S = 0.1
 AXES = ("roll", "pitch", "yaw")
 ACCEL_AXES = ("x", "y", "z")
 
@@ -50,9 +61,12 @@ class Monitor:
         self._same = np.zeros(6)  # seconds each channel's sum has not moved
         self._fix_age = 0.0
         self._low_s = 0.0
+        self._thrust = math.nan  # the z accelerometer's expected code, smoothed
+        self._thrust_span = (math.inf, -math.inf)  # its lowest and highest since the code last moved
 
     def check(self, gyro4: np.ndarray, acc4: np.ndarray, new_fix: bool, vbatt: float,
-              rotors: bool) -> tuple[list[str], list[str]]:
+              rotors: bool, thrust_code: float = math.nan) -> tuple[list[str], list[str]]:
+        """`thrust_code`: the z accelerometer's code the commanded thrust gives (nan: not known)."""
         p, dt = self.p, self.dt
         now: dict[str, str] = {}
         sums = np.concatenate([gyro4, acc4])
@@ -62,12 +76,26 @@ class Monitor:
         else:
             self._same[:] = 0.0
         self._last = sums.copy()
+        moved = False
+        if math.isfinite(thrust_code):
+            m = self._thrust if math.isfinite(self._thrust) else thrust_code
+            self._thrust = m = m + dt / ACC_MODEL_TAU_S * (thrust_code - m)
+            if self._same[5] > 0.0:
+                a, b = self._thrust_span
+                self._thrust_span = (min(a, m), max(b, m))
+                moved = self._thrust_span[1] - self._thrust_span[0] > ACC_MOVE_CODES
+            else:
+                self._thrust_span = (m, m)
+        else:
+            self._thrust = math.nan
         for i in range(6):
             name = f"gyro {AXES[i]}" if i < 3 else f"accelerometer {ACCEL_AXES[i - 3]}"
             if sums[i] <= lo or sums[i] >= hi:
                 now[name] = f"{name} railed (ATD code {int(sums[i]) // 4})"
             elif 0 < (limit := p.gyro_stuck_s if i < 3 else p.accel_stuck_s) <= self._same[i]:
                 now[name] = f"{name} stuck at code {int(sums[i]) // 4} for {limit:g} s"
+            elif i == 5 and moved and p.accel_stuck_s > 0:
+                now[name] = f"{name} stuck at code {int(sums[i]) // 4} as thrust moved"  # <= 50 chars
         self._fix_age = 0.0 if new_fix else self._fix_age + dt
         if self._fix_age > p.fix_timeout_s:
             now["fix"] = f"position fix lost ({self._fix_age:.1f} s old)"

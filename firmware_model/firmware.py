@@ -25,7 +25,7 @@ from autopilot.law import ControlLaw, check_mode, to_flying_frame
 from autopilot.params import ControllerParams
 from firmware_model.atd import Atd
 from firmware_model.control_task import check_arith, control_task
-from firmware_model.estimator import Estimator, EstimatorParams
+from firmware_model.estimator import FAILED_ACCEL, FAILED_GYRO, Estimator, EstimatorParams
 from firmware_model.failsafe import AXES, FailsafeParams, Monitor
 from firmware_model.fixedpoint import N_COUNTERS, OPS
 from firmware_model.flight import Flight, FlightParams
@@ -162,6 +162,7 @@ class Firmware:
         self.fix_g = np.zeros(4, dtype=np.int64)
         self.duty = np.zeros(4, dtype=np.int64)
         self.wr_q6 = 0
+        self.w_cmd = np.zeros(4, dtype=np.int64)  # the rotor speeds commanded (Q9.6): the airframe model's
         self.apply_us = 0
         self.meas = np.zeros(12, dtype=np.int64)
         self._km = const(cfg.km)
@@ -226,9 +227,8 @@ class Firmware:
             self.flight.booted(e["x"], e["y"], e["z"], e["psi"])
         c0 = int(self.ctr[0])
         vq10 = self.est.battery(batt4)
-        if self.monitor is not None:
-            gyro4, acc4 = self._watch(gyro4, acc4, vq10)
-        m = self.est.update(gyro4, temp4, acc4, self.fix_g, self._new_fix)
+        failed = self._watch(gyro4, acc4, vq10) if self.monitor is not None else 0
+        m = self.est.update(gyro4, temp4, acc4, self.fix_g, self._new_fix, failed, self.w_cmd)
         self._new_fix = False
         self.meas[:] = m
         c1 = int(self.ctr[0])
@@ -246,6 +246,7 @@ class Firmware:
             idle = round(fl.p.idle_throttle * span) if fl.state == FlightState.ARMED else 0
             self.duty[:] = lo + idle
             self.wr_q6 = 0
+            self.w_cmd[:] = 0
             self._write_duties(t, c_start, int(self.ctr[0]))
             return
         law = self.law
@@ -259,28 +260,24 @@ class Firmware:
         kmv_q6 = scale(vq10, self._km[0], self._km[1] + 10 - 6, self.ctr)
         kmv_q6 = min(max(kmv_q6, 1), 0xFFFF)
         self.wr_q6 = self.task.mix(u, kmv_q6, span, lo, self.duty)
+        np.minimum(self.task.w_q6, kmv_q6, out=self.w_cmd)  # as the duty has them: at most full throttle
         self._write_duties(t, c_start, c2)
 
-    def _watch(self, gyro4: np.ndarray, acc4: np.ndarray, vq10: int) -> tuple[np.ndarray, np.ndarray]:
-        """The monitor's tick: new faults to the flight state machine, and a failed part read as at rest
-        (a gyro at its null: no rate; the accelerometers at their boot reading: level), so that neither a
-        stuck nor a railed output drives the estimator."""
+    def _watch(self, gyro4: np.ndarray, acc4: np.ndarray, vq10: int) -> int:
+        """The monitor's tick: new faults to the flight state machine; the failed parts as the estimator's
+        FAILED_* bits. It does not read them: a stuck or railed output never drives it (the airframe model
+        stands in)."""
         mon, fl = self.monitor, self.flight
         assert mon is not None
-        new, cleared = mon.check(gyro4, acc4, self._new_fix, vq10 / 1024.0, fl.armed)
+        # the thrust model holds in the air, not against the ground (takeoff and touchdown)
+        thrust = self.est.thrust_code(self.w_cmd) if fl.state == FlightState.HOVER else math.nan
+        new, cleared = mon.check(gyro4, acc4, self._new_fix, vq10 / 1024.0, fl.armed, thrust)
         for k in new:
             fl.failsafe(k, mon.faults[k])
         if "fix" in cleared:
             fl.fix_back()
-        if not mon.gyros_ok:
-            gyro4 = gyro4.copy()
-            null = self.est.gyro_null4()
-            for i, ax in enumerate(AXES):
-                if f"gyro {ax}" in mon.faults:
-                    gyro4[i] = null[i]
-        if not mon.accels_ok:
-            acc4 = self.est.acc_rest4().copy()
-        return gyro4, acc4
+        failed = sum(bit for bit, ax in zip(FAILED_GYRO, AXES, strict=True) if f"gyro {ax}" in mon.faults)
+        return failed | (0 if mon.accels_ok else FAILED_ACCEL)
 
     def _flight_setpoint(self, fl: Flight) -> None:
         """The flight state machine's setpoint (estimator frame) into the controller's flying frame. A new

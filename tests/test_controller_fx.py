@@ -45,7 +45,7 @@ def _fly_both(adapt: str, seconds: float) -> dict[str, np.ndarray]:
         wq = quantise_wr(w_r)
         u = fl.step(Measurement.from_vec([q[i] / 2.0 ** FRAC[i] for i in range(12)], wq / 64.0))
         ufx = fx.step(FxMeasurement(q, wq))
-        duty_fl, _ = mix_float(list(u), kmv_q6 / 64.0, SPAN, LO)
+        duty_fl, _, _ = mix_float(list(u), kmv_q6 / 64.0, SPAN, LO)
         mix_fixed(ufx, kmv_q6, SPAN, LO, duty_fx, w_fx, fx.ctr)
         d_duty[k] = duty_fx - np.array(duty_fl)
         plant.command_u(np.array(u))  # the float reference flies; both see its measurements

@@ -20,7 +20,8 @@ def _hover(tmp: Path, procs: dict[str, Proc], gcs: Gcs, bench: Gcs, ports: tuple
            wind: str = "paper") -> None:
     hport, vport, bport = ports
     start(procs, tmp, "sim", "sim.process", "--harness-port", str(hport), "--bench",
-          f"udpin:127.0.0.1:{bport}", "--speed", "4", "--wind", wind, "--seed", "3")
+          f"udpin:127.0.0.1:{bport}", "--speed", "4", "--wind", wind, "--seed", "3", "--trace",
+          str(tmp / "trace.csv"))
     start(procs, tmp, "fw", "firmware_model.process", "--sim-port", str(hport), "--link",
           f"udpout:127.0.0.1:{vport}", "--eeprom", str(tmp / "ee.bin"), "--radio", "ideal")
     assert gcs.wait_state(FlightState.DISARMED, 90), procs["fw"].text()
@@ -55,27 +56,36 @@ def _until(gcs: Gcs, state: FlightState, timeout: float) -> tuple[bool, list[str
     return False, texts, status
 
 
+GYRO, ACCEL = ml.MAV_SYS_STATUS_SENSOR_3D_GYRO, ml.MAV_SYS_STATUS_SENSOR_3D_ACCEL
 CASES = {
-    # bench parameter, value, what the vehicle says first, the SYS_STATUS sensor it marks unhealthy
-    "fix-lost": ("SIM_GPS_DISABLE", 1, "position fix lost", ml.MAV_SYS_STATUS_SENSOR_VISION_POSITION),
-    "battery-low": ("SIM_BATT_SOC", 0.03, "battery low", ml.MAV_SYS_STATUS_SENSOR_BATTERY),
+    # the bench parameters set, what the vehicle says first, the SYS_STATUS sensor it marks unhealthy
+    "fix-lost": ({"SIM_GPS_DISABLE": 1}, "position fix lost", ml.MAV_SYS_STATUS_SENSOR_VISION_POSITION),
+    "battery-low": ({"SIM_BATT_SOC": 0.03}, "battery low", ml.MAV_SYS_STATUS_SENSOR_BATTERY),
+    "gyro-stuck": ({"SIM_GYR_FAIL": 1}, "gyro roll stuck at code", GYRO),
+    "gyro-railed": ({"SIM_GYR_FAIL": 2}, "gyro roll railed (ATD code 1023)", GYRO),
+    "gyros-all-stuck": ({"SIM_GYR_FAIL_MSK": 7, "SIM_GYR_FAIL": 1}, "gyro", GYRO),
+    "accel-stuck": ({"SIM_ACC_FAIL": 1}, "accelerometer z stuck", ACCEL),
+    "accel-railed": ({"SIM_ACC_FAIL": 2}, "accelerometer", ACCEL),
 }
 
 
 @pytest.mark.parametrize("case", list(CASES))
 def test_a_failure_in_hover_ends_in_a_controlled_landing(case: str, tmp_path: Path,
                                                         procs: dict[str, Proc]) -> None:
-    name, value, said, bit = CASES[case]
+    fail, said, bit = CASES[case]
     hport, vport, bport = free_udp_port(), free_udp_port(), free_udp_port()
     with Gcs(f"udpin:127.0.0.1:{vport}") as gcs, Gcs(f"udpout:127.0.0.1:{bport}", target=SIM) as bench:
         _hover(tmp_path, procs, gcs, bench, (hport, vport, bport))
-        _fail(bench, name, value)
+        for name, value in fail.items():
+            _fail(bench, name, value)
         landed, texts, status = _until(gcs, FlightState.DISARMED, 60)
         assert landed, texts  # down, and disarmed by the touchdown
         assert texts and texts[0].startswith(said) and any(t.startswith("failsafe:") for t in texts), texts
         if case == "fix-lost":
             assert texts[1] == "failsafe: holding on the estimator, landing in 5 s", texts
             assert "failsafe: no position fix: landing" in texts
+        else:
+            assert texts[1] == "failsafe: landing", texts
         assert any(not s.onboard_control_sensors_health & bit for s in status)  # unhealthy, and said so
         assert all(s.onboard_control_sensors_present & bit for s in status)
         # on the ground now: no arming until the fault is gone
@@ -84,21 +94,3 @@ def test_a_failure_in_hover_ends_in_a_controlled_landing(case: str, tmp_path: Pa
         pos = gcs.recv("LOCAL_POSITION_NED", 10)
         assert pos is not None and math.hypot(pos.x, pos.y) < 5.0  # it came down near where it hovered
     assert procs["sim"].p.poll() is None and "lost" not in procs["sim"].text()
-
-
-@pytest.mark.parametrize(("name", "value", "wind", "said"), [
-    ("SIM_GYR_FAIL", 2, "paper", "gyro roll railed (ATD code 1023)"),
-    ("SIM_GYR_FAIL", 1, "paper", "gyro roll stuck at code"),
-    ("SIM_ACC_FAIL", 1, "none", "accelerometer"),
-])
-def test_a_failed_imu_part_is_found_said_and_the_landing_begins(
-        name: str, value: float, wind: str, said: str, tmp_path: Path, procs: dict[str, Proc]) -> None:
-    """Found from the ATD codes, said, and the landing begun; that landing is not yet survivable (see
-    docs/processes.md, "Failsafes": the roll gyro is the only roll-rate sensor, and stuck accelerometers
-    are found only after 5 s, by which time the estimator has taken their readings)."""
-    hport, vport, bport = free_udp_port(), free_udp_port(), free_udp_port()
-    with Gcs(f"udpin:127.0.0.1:{vport}") as gcs, Gcs(f"udpout:127.0.0.1:{bport}", target=SIM) as bench:
-        _hover(tmp_path, procs, gcs, bench, (hport, vport, bport), wind)
-        _fail(bench, name, value)
-        _, texts, _ = _until(gcs, FlightState.LAND, 30)
-        assert texts and texts[0].startswith(said) and texts[1] == "failsafe: landing", texts
