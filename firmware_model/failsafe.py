@@ -110,9 +110,5 @@ class Monitor:
         return new, cleared
 
     @property
-    def gyros_ok(self) -> bool:
-        return not any(k.startswith("gyro") for k in self.faults)
-
-    @property
     def accels_ok(self) -> bool:
         return not any(k.startswith("accelerometer") for k in self.faults)

@@ -162,7 +162,7 @@ class Firmware:
         self.fix_g = np.zeros(4, dtype=np.int64)
         self.duty = np.zeros(4, dtype=np.int64)
         self.wr_q6 = 0
-        self.w_cmd = np.zeros(4, dtype=np.int64)  # the rotor speeds commanded (Q9.6): the airframe model's
+        self.w_cmd = np.zeros(4, dtype=np.int64)  # rotor speeds commanded (Q9.6): the airframe model's input
         self.apply_us = 0
         self.meas = np.zeros(12, dtype=np.int64)
         self._km = const(cfg.km)
