@@ -36,7 +36,11 @@ _KM, _A, _C1, _C2, _WMAX, _ETA, _IAV, _RTOT, _CAP, _CELLS, _GROUND = range(11)
 _SOC, _VOLT, _AMP, _CHARGE = range(4)
 # the vehicle's one work array (fewer arguments = cheaper calls into the kernel, ~0.15 us each):
 # plant state, rotor speeds, W^2, plant derivative, battery state, throttles
-_WX, _WW, _WW2, _WXD, _WBAT, _WTHR, _WEND = 0, 12, 16, 20, 32, 36, 40
+_WX, _WW, _WW2, _WXD, _WBAT, _WTHR, _WLEG, _WEND = 0, 12, 16, 20, 32, 36, 40, 41
+# a touchdown stops the airframe within one physics step, but the legs and frame spread the stop over tens
+# of milliseconds, and the accelerometers feel it so: the upward velocity change not yet felt decays
+# with this time constant, its rate added to what they read (it does not act on the dynamics)
+LEG_TAU_S = 0.05
 _NMC = 11  # the constants array: motor/battery constants and the ground flag, table length, SoC, OCV
 
 
@@ -53,11 +57,12 @@ def _on_ground(x: np.ndarray) -> None:
 @njit(cache=True)
 def _run(
     x: np.ndarray, w: np.ndarray, w2: np.ndarray, xdot: np.ndarray, bat: np.ndarray, thr: np.ndarray,
-    prm: np.ndarray, dist: np.ndarray, mc: np.ndarray, soc_tab: np.ndarray, ocv_tab: np.ndarray,
-    k0: int, n: int, dt: float,
+    leg: np.ndarray, prm: np.ndarray, dist: np.ndarray, mc: np.ndarray, soc_tab: np.ndarray,
+    ocv_tab: np.ndarray, k0: int, n: int, dt: float,
 ) -> None:
-    """n physics steps from step k0, in place: plant state x, rotor speeds w, battery bat; on return w2 holds
-    W^2 now and xdot the plant derivative now (what the accelerometers need). n = 0 only refreshes these."""
+    """n physics steps from step k0, in place: plant state x, rotor speeds w, battery bat, the touchdown's
+    velocity change not yet felt leg[0]; on return w2 holds W^2 now and xdot the acceleration the
+    accelerometers feel now (the plant derivative, and the touchdown). n = 0 only refreshes these."""
     km, a, c1, c2, wmax = mc[_KM], mc[_A], mc[_C1], mc[_C2], mc[_WMAX]
     eta, iav, rtot, cap, cells = mc[_ETA], mc[_IAV], mc[_RTOT], mc[_CAP], mc[_CELLS]
     ground = mc[_GROUND] > 0.5
@@ -80,9 +85,13 @@ def _run(
         for m in range(12):
             tmp[m] = x[m] + dt * k3[m]
         k4 = state_derivative(tmp, t + dt, w2, prm, dist)
+        airborne = x[Z] > 0.0
         for m in range(12):
             x[m] += h6 * (k1[m] + 2.0 * k2[m] + 2.0 * k3[m] + k4[m])
+        leg[0] -= leg[0] * dt / LEG_TAU_S
         if ground and x[Z] <= 0.0:
+            if airborne and x[VZ] < 0.0:
+                leg[0] -= x[VZ]
             _on_ground(x)
         q += cur * dt
         soc = min(1.0, max(0.0, soc - cur * dt / cap))
@@ -101,6 +110,7 @@ def _run(
             d[m] = 0.0
     for m in range(12):
         xdot[m] = d[m]
+    xdot[VZ] += leg[0] / LEG_TAU_S
     bat[_SOC], bat[_VOLT], bat[_AMP], bat[_CHARGE] = soc, v, cur, q
 
 
@@ -110,7 +120,7 @@ def _run_packed(work: np.ndarray, prm: np.ndarray, dist: np.ndarray, cst: np.nda
     """`_run` on the vehicle's packed work and constants arrays (views, no copies)."""
     nt = int(cst[_NMC])
     _run(work[_WX:_WW], work[_WW:_WW2], work[_WW2:_WXD], work[_WXD:_WBAT], work[_WBAT:_WTHR],
-         work[_WTHR:_WEND], prm, dist, cst[:_NMC], cst[_NMC + 1:_NMC + 1 + nt],
+         work[_WTHR:_WLEG], work[_WLEG:_WEND], prm, dist, cst[:_NMC], cst[_NMC + 1:_NMC + 1 + nt],
          cst[_NMC + 1 + nt:_NMC + 1 + 2 * nt], k0, n, dt)
 
 
@@ -197,7 +207,7 @@ class Vehicle:
         self._w2 = self.plant.w2 = self._work[_WW2:_WXD]
         self._xdot = self._work[_WXD:_WBAT]
         self._bat = self._work[_WBAT:_WTHR]
-        self._thr = self._work[_WTHR:_WEND]
+        self._thr = self._work[_WTHR:_WLEG]
         self._pulses = (self.esc.pulse_min_us,) * 4
         self._k = 0
         self._pending: list[tuple[int, tuple[float, float, float, float], list[float]]] = []
@@ -412,7 +422,8 @@ class Vehicle:
         return self.plant.mass
 
     def derivative(self) -> np.ndarray:
-        """The plant's state derivative now (motors' W^2 now), a copy."""
+        """The plant's state derivative now (motors' W^2 now), with a touchdown's stop in the vertical
+        acceleration as the accelerometers feel it (LEG_TAU_S); a copy."""
         return self._xdot.copy()
 
     def specific_force(self) -> tuple[float, float, float]:

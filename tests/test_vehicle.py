@@ -24,6 +24,7 @@ from sim import (
     current_draw,
     ocv_per_cell,
 )
+from sim.vehicle import LEG_TAU_S
 
 P = QuadParams()
 WH = P.hover_speed
@@ -342,3 +343,25 @@ def test_ground_holds_the_aircraft_until_thrust_lifts_it_and_takes_it_back() -> 
     w.set_pulses([esc.pulse_min_us] * 4, 0.0)
     w.advance(1.0)
     assert w.state[2] < -1.0
+
+
+def test_the_accelerometers_feel_the_touchdown_as_the_stop_it_is() -> None:
+    """The ground stops the airframe within a physics step; the legs spread that stop over LEG_TAU_S, and
+    the accelerometers read it so: the vertical acceleration they feel integrates to the speed it hit at."""
+    esc = EscParams()
+    v = Vehicle(sensors=IDEAL, ground=True, battery=STIFF)
+    v.set_pulses([esc.pulse_for_speed(1.05 * WH, v.battery_voltage)] * 4, 0.0)
+    v.advance(2.0)
+    v.set_pulses([esc.pulse_min_us] * 4, v.t)  # cut: it falls
+    felt, vz_hit, landed_at = 0.0, 0.0, None
+    while v.t < 5.0:
+        vz = v.state[5]
+        v.advance(v.t + v.dt)
+        if landed_at is None and v.state[2] == 0.0:
+            landed_at, vz_hit = v.t, vz
+        if landed_at is not None:
+            felt += v.derivative()[5] * v.dt
+    assert landed_at is not None and vz_hit < -1.0
+    assert felt == pytest.approx(-vz_hit, rel=0.02)  # all of the stop, felt
+    assert v.t - landed_at > 20 * LEG_TAU_S and abs(v.derivative()[5]) < 1e-6  # and then at rest: 1 g
+    assert v.adc_voltages()[8] == pytest.approx(3.5, abs=1e-6)
