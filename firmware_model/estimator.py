@@ -11,7 +11,9 @@
   acceleration-bias state is, in the heading frame, g times the tilt error. Roll and pitch integrate the
   gyros and are corrected by it (`tau_tilt_s`) with an integral that learns the gyro nulls the boot
   calibration missed (`tau_gbias_s`): a Mahony-style PI correction with the fix as the reference, as
-  ArduPilot's DCM corrects its drift with GPS velocity. Without a fix it falls back to the accelerometers.
+  ArduPilot's DCM corrects its drift with GPS velocity. Before the first fix it takes the
+  accelerometers' tilt; after a fix is lost, the gyros alone, and the position filter dead reckons on
+  its averaged bias.
 - Yaw: the yaw-rate gyro integrated, pulled gently to the position fix's yaw when it has one.
 - A failed gyro (the monitor, `firmware_model.failsafe`, says which) is not read: its rate comes from the
   airframe model, the angular acceleration the rotor speeds the mixer commanded give (the paper's (44)-(46)
@@ -63,6 +65,7 @@ class EstimatorParams:
     fix_latency_s: float = 0.02  # age of a position fix when it arrives
     calib_s: float = 2.0  # boot calibration time, aircraft held still
     accel_bias_tau_s: float = 5.0  # in flight: time constant of the x and y zero-g offset learning
+    bias_avg_s: float = 2.0  # the acceleration bias's average, dead reckoned on without a fix
     # the airframe model that stands in for a failed gyro or accelerometer: the nominal figures the
     # firmware is built with (the paper's Table 1), and the poles of its fix-aided observers
     thrust_factor: float = 3.13e-5  # b, N s^2
@@ -74,7 +77,8 @@ class EstimatorParams:
     model_w_yaw: float = 8.0  # rad/s: the yaw observer's triple pole
 
     def __post_init__(self) -> None:
-        for name in ("thrust_factor", "drag_factor", "arm_m", "mass_kg", "model_w", "model_w_yaw"):
+        for name in ("thrust_factor", "drag_factor", "arm_m", "mass_kg", "model_w", "model_w_yaw",
+                     "bias_avg_s"):
             v = getattr(self, name)
             if not (v > 0 and math.isfinite(v)):
                 raise ValueError(f"estimator {name} must be positive, got {v}")
@@ -91,7 +95,9 @@ class EstimatorParams:
 E_KM = 30  # the airframe model: roll, pitch, yaw angular acceleration and thrust acceleration per W^2
 E_ML = E_KM + 8  # the roll and pitch observer's five gains, the last three over g
 E_MY = E_ML + 10  # the yaw observer's three gains
-N_ECONSTS = E_MY + 6
+E_KBAVG = E_MY + 6  # the acceleration bias's average, per fix
+E_NSETTLE = E_KBAVG + 2  # fixes the position filter takes to settle: the average follows its bias after
+N_ECONSTS = E_NSETTLE + 1
 # ---- the state vector (G unless noted). The slow states are in the fine format Q7.24 (G << FINE): their
 # increments per tick (a tilt correction of 5e-6 rad, a gyro null step of 1e-6 rad/s) are below one LSB of G
 FINE = 8
@@ -99,7 +105,7 @@ S_PHI, S_THETA, S_PSI, S_X, S_Y, S_Z, S_VX, S_VY, S_VZ = range(9)  # roll and pi
 S_BIAS, S_T0, S_HEAD, S_HIST = 9, 12, 15, 16  # gyro nulls and temperatures at calibration: Q.8 counts
 S_AOFF = S_HIST + 3 * HIST  # the x and y accelerometers' zero-g offsets learnt in flight (fine, m/s^2)
 S_BETA = S_AOFF + 2  # the position filter's world acceleration bias, x y z (fine, m/s^2)
-S_FIXOK = S_BETA + 3  # 1 once a position fix has arrived
+S_FIXOK = S_BETA + 3  # the position fixes taken, counted up to E_NSETTLE (0: none yet)
 S_GB = S_FIXOK + 1  # roll and pitch gyro null corrections learnt in flight (fine, rad/s)
 # the airframe model's observers, run only while a gyro has failed: position and velocity (x, y), the
 # rates and disturbances (roll, pitch, yaw; rad/s and rad/s^2), the position history, and 1 once started
@@ -109,10 +115,16 @@ S_MR = S_MV + 2
 S_MD = S_MR + 3
 S_MH = S_MD + 3
 S_MON = S_MH + 2 * HIST
-N_STATE = S_MON + 1
+# the position filter's acceleration bias averaged over `bias_avg_s` (fine, m/s^2): without a fix it stands
+# in for the bias, whose last value carries the fix's noise (1 sigma 0.007 m/s^2, 0.7 m in 12 s). It starts
+# from the boot calibration's (z: the accelerometers' 1 g at rest) and follows the bias once the filter
+# has settled, so a fix lost right after takeoff dead reckons on a bias that is not the filter's transient
+S_BAVG = S_MON + 1
+N_STATE = S_BAVG + 3
 # which parts have failed: the bits of the `failed` argument
 FAILED_GYRO = (1, 2, 4)  # roll, pitch, yaw
 FAILED_ACCEL = 8
+FAILED_FIX = 16  # the position fix is lost: what the filter last learnt from it is no new evidence
 
 
 @njit(cache=True)
@@ -229,7 +241,7 @@ def _update(
     rates[0] = add32(rates[0], -shift_round(st[S_GB], FINE, ctr), ctr)
     rates[1] = add32(rates[1], -shift_round(st[S_GB + 1], FINE, ctr), ctr)
     f = np.zeros(3, dtype=np.int64)
-    sq = _squares(wq6, ctr) if failed else np.zeros(4, dtype=np.int64)
+    sq = _squares(wq6, ctr) if failed & (FAILED_ACCEL | 7) else np.zeros(4, dtype=np.int64)
     if failed & FAILED_ACCEL:  # the thrust the rotor speeds give, along body z
         f[2] = scale(add32(add32(sq[0], sq[1], ctr), add32(sq[2], sq[3], ctr), ctr), E[E_KM + 6],
                      E[E_KM + 7] + 8 - G_FRAC, ctr)
@@ -251,7 +263,7 @@ def _update(
         ph = add32(ph, scale(rates[0], E[E_KDT], E[E_KDT + 1] - FINE, ctr), ctr)
     if not failed & FAILED_GYRO[1]:
         th = add32(th, scale(rates[1], E[E_KDT], E[E_KDT + 1] - FINE, ctr), ctr)
-    if st[S_FIXOK]:
+    if st[S_FIXOK] and not failed & FAILED_FIX:
         # fix-aided: the position filter's acceleration bias is the tilt error seen from the fix. World
         # (a_x, a_y) = g Rz(psi) (-theta, phi), so in the heading frame b = Rz(-psi) beta gives
         # the errors d_phi = b_y / g, d_theta = -b_x / g.
@@ -265,7 +277,8 @@ def _update(
         if not failed & FAILED_GYRO[1]:
             th = add32(th, scale(bx, E[E_KTILT], E[E_KTILT + 1], ctr), ctr)
             st[S_GB + 1] = add32(st[S_GB + 1], -scale(bx, E[E_KGB], E[E_KGB + 1], ctr), ctr)
-    else:  # no fix yet: the accelerometers' tilt, right while the aircraft is not accelerating
+    elif not st[S_FIXOK]:  # no fix yet: the accelerometers' tilt, right while not accelerating
+        # (a fix lost since: the tilt on the gyros alone; a correction frozen would keep turning it)
         ph_a, th_a = _tilt(f[0], f[1], f[2], ctr)
         ph = add32(ph, scale(add32(ph_a << FINE, -ph, ctr), E[E_KATT], E[E_KATT + 1], ctr), ctr)
         th = add32(th, scale(add32(th_a << FINE, -th, ctr), E[E_KATT], E[E_KATT + 1], ctr), ctr)
@@ -289,9 +302,10 @@ def _update(
     acc[1] = add32(gmul(sps, x2, ctr), gmul(cps, y1, ctr), ctr)
     acc[2] = add32(z2, -E[E_GRAV], ctr)
     # position: predict, keep history, correct with the (delayed) fix
+    bias = S_BAVG if failed & FAILED_FIX else S_BETA
     for ax in range(3):
         p, v = S_X + ax, S_VX + ax
-        a = add32(acc[ax], -shift_round(st[S_BETA + ax], FINE, ctr), ctr)
+        a = add32(acc[ax], -shift_round(st[bias + ax], FINE, ctr), ctr)
         st[p] = add32(add32(st[p], gmul(st[v], dt, ctr), ctr), gmul(a, E[E_HALF_DT2], ctr), ctr)
         st[v] = add32(st[v], gmul(a, dt, ctr), ctr)
         st[S_HIST + ax * HIST + st[S_HEAD]] = st[p]
@@ -306,12 +320,16 @@ def _update(
             st[p] = add32(st[p], dp, ctr)
             st[v] = add32(st[v], scale(r, E[E_KV], E[E_KV + 1], ctr), ctr)
             st[S_BETA + ax] = add32(st[S_BETA + ax], -scale(r, E[E_KBETA], E[E_KBETA + 1] - FINE, ctr), ctr)
+            if st[S_FIXOK] >= E[E_NSETTLE]:
+                db = add32(st[S_BETA + ax], -st[S_BAVG + ax], ctr)
+                st[S_BAVG + ax] = add32(st[S_BAVG + ax], scale(db, E[E_KBAVG], E[E_KBAVG + 1], ctr), ctr)
             for k in range(HIST):
                 st[base + k] = add32(st[base + k], dp, ctr)
         if not failed & FAILED_GYRO[2]:
             dpsi = gwrap(add32(fix[3], -st[S_PSI], ctr))
             st[S_PSI] = gwrap(add32(st[S_PSI], scale(dpsi, E[E_KYAW], E[E_KYAW + 1], ctr), ctr))
-        st[S_FIXOK] = 1
+        if st[S_FIXOK] < E[E_NSETTLE]:
+            st[S_FIXOK] = add32(st[S_FIXOK], 1, ctr)
     st[S_HEAD] = (st[S_HEAD] + 1) % HIST
     charge(ctr, OP_LOAD, 12)
     # outputs in the controller's formats, in autopilot.law.MEASURED's order
@@ -340,6 +358,8 @@ class Estimator:
         E[E_KATT], E[E_KATT + 1] = const(dt / params.tau_att_s)
         E[E_KYAW], E[E_KYAW + 1] = const(params.yaw_gain)
         E[E_KOFF], E[E_KOFF + 1] = const(dt / params.accel_bias_tau_s)
+        E[E_KBAVG], E[E_KBAVG + 1] = const(dt / params.bias_avg_s)  # the fix comes every tick (50 Hz)
+        E[E_NSETTLE] = round(2.0 / params.fix_hz * f_tick)  # its triple pole settles in about 1.1 / fix_hz
         w = 2 * math.pi * params.fix_hz
         E[E_KX], E[E_KX + 1] = const(3 * w * dt)  # (s + w)^3: position, velocity, acceleration bias
         E[E_KV], E[E_KV + 1] = const(3 * w * w * dt)
@@ -393,6 +413,9 @@ class Estimator:
                      int(self.E[E_KA + 1]) + 8 - G_FRAC, ctr) for i in range(3)]
         ph, th = _tilt(acc[0], acc[1], acc[2], ctr)
         self.st[S_PHI], self.st[S_THETA] = ph << FINE, th << FINE
+        sq = add32(add32(gmul(acc[0], acc[0], ctr), gmul(acc[1], acc[1], ctr), ctr),
+                   gmul(acc[2], acc[2], ctr), ctr)
+        self.st[S_BAVG + 2] = add32(gsqrt(sq, ctr), -int(self.E[E_GRAV]), ctr) << FINE  # |f| - g at rest
         if fix is not None:
             self.st[S_X], self.st[S_Y], self.st[S_Z], self.st[S_PSI] = fix
             for ax in range(3):
@@ -404,8 +427,9 @@ class Estimator:
                new_fix: bool, failed: int = 0, wq6: np.ndarray | None = None) -> np.ndarray:
         """One tick. `failed`: the FAILED_* bits of the parts the monitor has found failed, which are not
         read (the airframe model, driven by `wq6`, the rotor speeds commanded last tick, stands in)."""
-        if not 0 <= failed <= FAILED_ACCEL | 7:
-            raise ValueError(f"failed parts are bits 1 2 4 (gyros) and 8 (accelerometers), got {failed}")
+        if not 0 <= failed <= FAILED_FIX | FAILED_ACCEL | 7:
+            raise ValueError("failed parts are bits 1 2 4 (gyros), 8 (accelerometers) and 16 (the fix), "
+                             f"got {failed}")
         w = self._no_rotors if wq6 is None else wq6
         _update(self.st, self.E, gyro4, temp4, acc4, fix, new_fix, failed, w, self.out, self.ctr)
         return self.out
@@ -416,6 +440,12 @@ class Estimator:
         p = self.p
         f = p.thrust_factor / p.mass_kg * float(np.sum((wq6 / 64.0) ** 2))
         return (0.5 + f / GRAVITY * p.accel_v_per_g / p.adc_vref) * 1024
+
+    def excess_accel(self, acc_z4: int, wq6: np.ndarray) -> float:
+        """What the z accelerometer (a four-sample sum) reads beyond the thrust of these rotor speeds, m/s^2:
+        in flight minus the external vertical force per mass, on the ground the ground's reaction."""
+        p = self.p
+        return (acc_z4 / 4 - self.thrust_code(wq6)) / 1024 * p.adc_vref / p.accel_v_per_g * GRAVITY
 
     def battery(self, batt4: int) -> int:
         """Battery volts in Q5.10 from a four-sample sum of AN9."""

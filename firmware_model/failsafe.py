@@ -12,10 +12,12 @@ From the ATD's codes, the position fix's age and the bus voltage, nothing else (
   disturbance, two seeds): a gyro's sum never stayed for more than 0.08 s, an accelerometer's for up to
   1.1 s (their noise is below one LSB), hence 0.25 s and 5 s. (The sim's `--sensors ideal` has no noise: a
   still aircraft's codes may not move at all; set both to 0 there.)
-  An accelerometer is also stuck when its code has not moved while the thrust the rotors were commanded
-  moved its expected code by more than ACC_MOVE_CODES (the z axis: in flight the only force it reads is
-  thrust): the airframe model tells a still sensor from a dead one within a fraction of a second in
-  gusts, where the 5 s rule alone comes too late (a stuck z accelerometer loses the height loop in ~1 s).
+  An accelerometer is also stuck when, with a fix, its code has not moved for ACC_STILL_S while the
+  thrust the rotors were commanded moved its expected code by more than ACC_MOVE_CODES (the z axis):
+  the airframe model tells a still sensor from a dead one within a fraction of a second in gusts, where
+  the 5 s rule alone comes too late (a stuck z accelerometer loses the height loop in ~1 s). Without a
+  fix the rule waits: the controller then holds exactly what the accelerometer reads, so a live part's
+  code stays while the thrust works against the buffeting.
 - **fix lost**: no new position fix for FS_FIX_TIMEOUT seconds.
 - **battery low**: the bus below BATT_LOW_VOLT for BATT_LOW_TIMER seconds (ArduPilot's names).
 """
@@ -32,10 +34,15 @@ from firmware_model.atd import FULL_SCALE
 RAIL_CODES = 2  # within this many codes of either end of the ATD: at a rail
 # the z accelerometer's expected code, smoothed over ACC_MODEL_TAU_S (the commanded thrust chatters more
 # than the airframe's), moved this far since the code last changed: a live part would have read it.
-# Measured in hover with the sim's real sensors (56 s, calm and in the paper's disturbance, two seeds):
-# the span in healthy flight is at most 3.4 codes; a stuck part is found 0.1-0.22 s after it sticks
-ACC_MOVE_CODES = 6.0  # about 2.9 m/s^2
+ACC_MOVE_CODES = 6.0  # about 0.29 m/s^2
 ACC_MODEL_TAU_S = 0.1
+# ... with the code still for at least this long: a live part's code stays put while thrust moves when the
+# controller cancels an external force (the paper's buffeting on Z0 is one: the accelerometer reads the
+# thrust minus it). Measured in hover with the sim's real sensors (six seeds, calm and in the paper's
+# disturbance, 24 s with a fix and 12 s without): spans over 6 codes come with the code still for at
+# most 0.14 s, and still for 0.16 s or more the span is at most 4.7 codes. A stuck part is found
+# 0.19-0.27 s after it sticks (six seeds, three instants each)
+ACC_STILL_S = 0.2
 AXES = ("roll", "pitch", "yaw")
 ACCEL_AXES = ("x", "y", "z")
 
@@ -76,14 +83,16 @@ class Monitor:
         else:
             self._same[:] = 0.0
         self._last = sums.copy()
+        self._fix_age = 0.0 if new_fix else self._fix_age + dt
         moved = False
-        if math.isfinite(thrust_code):
+        if math.isfinite(thrust_code) and self._fix_age <= p.fix_timeout_s:
             m = self._thrust if math.isfinite(self._thrust) else thrust_code
             self._thrust = m = m + dt / ACC_MODEL_TAU_S * (thrust_code - m)
             if self._same[5] > 0.0:
                 a, b = self._thrust_span
                 self._thrust_span = (min(a, m), max(b, m))
-                moved = self._thrust_span[1] - self._thrust_span[0] > ACC_MOVE_CODES
+                moved = (self._thrust_span[1] - self._thrust_span[0] > ACC_MOVE_CODES
+                         and self._same[5] >= ACC_STILL_S - 1e-9)
             else:
                 self._thrust_span = (m, m)
         else:
@@ -96,7 +105,6 @@ class Monitor:
                 now[name] = f"{name} stuck at code {int(sums[i]) // 4} for {limit:g} s"
             elif i == 5 and moved and p.accel_stuck_s > 0:
                 now[name] = f"{name} stuck at code {int(sums[i]) // 4} as thrust moved"  # <= 50 chars
-        self._fix_age = 0.0 if new_fix else self._fix_age + dt
         if self._fix_age > p.fix_timeout_s:
             now["fix"] = f"position fix lost ({self._fix_age:.1f} s old)"
         self._low_s = self._low_s + dt if vbatt < p.batt_low_v else 0.0

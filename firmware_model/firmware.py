@@ -25,7 +25,7 @@ from autopilot.law import ControlLaw, check_mode, to_flying_frame
 from autopilot.params import ControllerParams
 from firmware_model.atd import Atd
 from firmware_model.control_task import check_arith, control_task
-from firmware_model.estimator import FAILED_ACCEL, FAILED_GYRO, Estimator, EstimatorParams
+from firmware_model.estimator import FAILED_ACCEL, FAILED_FIX, FAILED_GYRO, Estimator, EstimatorParams
 from firmware_model.failsafe import AXES, FailsafeParams, Monitor
 from firmware_model.fixedpoint import N_COUNTERS, OPS
 from firmware_model.flight import Flight, FlightParams
@@ -240,7 +240,9 @@ class Firmware:
         fl = self.flight
         if not cfg.autostart:
             e = self.est.state_float()
-            fl.tick(e["x"], e["y"], e["z"], e["vz"])
+            read = fl.armed and not failed & FAILED_ACCEL
+            fl.tick(e["x"], e["y"], e["z"], e["vz"],
+                    self.est.excess_accel(int(acc4[2]), self.w_cmd) if read else math.nan)
         if not fl.controller_on:
             # on the ground: the controller does not run (nor learn); the ESCs get zero or idle throttle
             idle = round(fl.p.idle_throttle * span) if fl.state == FlightState.ARMED else 0
@@ -277,7 +279,7 @@ class Firmware:
         if "fix" in cleared:
             fl.fix_back()
         failed = sum(bit for bit, ax in zip(FAILED_GYRO, AXES, strict=True) if f"gyro {ax}" in mon.faults)
-        return failed | (0 if mon.accels_ok else FAILED_ACCEL)
+        return failed | (0 if mon.accels_ok else FAILED_ACCEL) | (FAILED_FIX if "fix" in mon.faults else 0)
 
     def _flight_setpoint(self, fl: Flight) -> None:
         """The flight state machine's setpoint (estimator frame) into the controller's flying frame. A new

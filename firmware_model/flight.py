@@ -26,6 +26,11 @@ class FlightParams:
     max_speed_mps: float = 2.0  # velocity setpoints
     touchdown_alt_m: float = 0.05  # land: below this estimate, still for touchdown_s, is landed
     touchdown_s: float = 1.0
+    # land without a position fix: the height estimate (accelerometers alone) drifts, so the setpoint
+    # leads the estimate down by at most land_lead_m, and ground contact lands it: the z accelerometer
+    # reading contact_mps2 more than the commanded thrust gives (the ground's reaction), for touchdown_s
+    land_lead_m: float = 0.5
+    contact_mps2: float = 3.0
     idle_throttle: float = 0.05  # armed on the ground: the rotors turn slowly
     gcs_failsafe: bool = False  # GCS silent for gcs_timeout_s while hovering: fly home and hold there
     gcs_timeout_s: float = 5.0
@@ -181,8 +186,9 @@ class Flight:
             self.fix_hold = None
             self.alerts.append("position fix back: holding")
 
-    def tick(self, x: float, y: float, z: float, vz: float) -> None:
-        """One control period: move the setpoint, detect the end of takeoff and the touchdown."""
+    def tick(self, x: float, y: float, z: float, vz: float, excess: float = math.nan) -> None:
+        """One control period: move the setpoint, detect the end of takeoff and the touchdown. `excess`:
+        what the z accelerometer reads beyond the commanded thrust, m/s^2 (nan: not known)."""
         self._failsafe()
         if self.fix_hold is not None and self.state == FlightState.HOVER:
             self.fix_hold -= self.dt
@@ -210,8 +216,10 @@ class Flight:
                 self.sp[0], self.sp[1] = nx, ny
                 self.sp[2] = min(self.p.max_alt_m, max(0.1, self.sp[2] + vz_sp * self.dt))
         elif self.state == FlightState.LAND:
-            self.sp[2] = max(-0.5, self.sp[2] - self.p.descend_mps * self.dt)
-            if z < self.p.touchdown_alt_m and abs(vz) < 0.1:
+            blind = "fix" in self.faults and math.isfinite(excess)  # no height: ground contact lands it
+            floor = z - self.p.land_lead_m if blind else -0.5
+            self.sp[2] = max(floor, self.sp[2] - self.p.descend_mps * self.dt)
+            if excess > self.p.contact_mps2 if blind else z < self.p.touchdown_alt_m and abs(vz) < 0.1:
                 self._still += self.dt
             else:
                 self._still = 0.0

@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 from firmware_model.estimator import EstimatorParams
-from firmware_model.failsafe import ACC_MOVE_CODES, FailsafeParams, Monitor
+from firmware_model.failsafe import ACC_MOVE_CODES, ACC_STILL_S, FailsafeParams, Monitor
 from firmware_model.firmware import Firmware
 from harness import InMemoryTransport, Lockstep
 from mavdialect.wire import FlightState
@@ -112,3 +112,17 @@ def test_the_monitor_finds_an_accelerometer_that_stays_while_the_thrust_moves() 
             break
     assert ACC_MOVE_CODES / 0.5 <= k < 50, k
     assert "as thrust moved" in mon.faults["accelerometer z"]
+    # a live part whose code stays put for 0.14 s at a time while the thrust swings 20 codes at 1 Hz (the
+    # controller cancelling the paper's buffeting, which the accelerometer reads too) is not stuck
+    swing = [712.0 + 10.0 * math.sin(2 * math.pi * k * dt) for k in range(500)]
+    mon = Monitor(FailsafeParams(), dt)
+    for k, tc in enumerate(swing):
+        a = acc4 + np.array([k % 2, k % 2, (k // 7) % 2])
+        assert mon.check(gyro4 + k % 2, a, True, 12.0, True, tc)[0] == [], k
+    # a dead one is: found once it has been still ACC_STILL_S, however fast the thrust moved before
+    fast = [712.0 + 4.0 * k for k in range(100)]
+    mon = Monitor(FailsafeParams(), dt)
+    for k, tc in enumerate(fast):
+        if mon.check(gyro4 + k % 2, acc4, True, 12.0, True, tc)[0]:
+            break
+    assert k * dt == pytest.approx(ACC_STILL_S), k

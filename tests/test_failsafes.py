@@ -9,11 +9,12 @@ import time
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import pytest
 
 from mavdialect import mavlink as ml
 from mavdialect.wire import SIM, FlightState
-from tests.helpers import Gcs, Proc, free_udp_port, start
+from tests.helpers import Gcs, Proc, free_udp_port, read_trace, start
 
 
 def _hover(tmp: Path, procs: dict[str, Proc], gcs: Gcs, bench: Gcs, ports: tuple[int, int, int],
@@ -91,6 +92,16 @@ def test_a_failure_in_hover_ends_in_a_controlled_landing(case: str, tmp_path: Pa
         # on the ground now: no arming until the fault is gone
         r, why = gcs.command(ml.MAV_CMD_COMPONENT_ARM_DISARM, 1)
         assert r == ml.MAV_RESULT_DENIED and any(said in t for t in why), why
-        pos = gcs.recv("LOCAL_POSITION_NED", 10)
-        assert pos is not None and math.hypot(pos.x, pos.y) < 5.0  # it came down near where it hovered
     assert procs["sim"].p.poll() is None and "lost" not in procs["sim"].text()
+    # what the aircraft did, from the sim's trace (t x y z phi theta psi, paper frame): one touchdown, soft,
+    # near where it hovered, and on the ground from then on (the disarm came down there, not in the air)
+    procs["sim"].stop()
+    tr = read_trace(tmp_path / "trace.csv")
+    up = int(np.flatnonzero(tr[:, 3] > 0.5)[-1])  # the last row of the hover at 1 m
+    down = up + int(np.argmax(tr[up:, 3] == 0.0))
+    assert tr[down, 3] == 0.0 and np.all(tr[down:, 3] < 0.01), case  # stayed down
+    k = up + int(np.flatnonzero(tr[up:down, 3] > 0.005)[-1])  # the last row coming down
+    vz_hit = (tr[k, 3] - tr[k - 1, 3]) / (tr[k, 0] - tr[k - 1, 0])
+    assert -0.6 < vz_hit < 0.0, (case, vz_hit)
+    assert math.hypot(tr[down, 1], tr[down, 2]) < 5.0, case
+    assert np.abs(tr[up:, 4:6]).max() < 0.2, case  # upright all the way down
