@@ -143,3 +143,51 @@ def test_the_gcs_failsafe_flies_home_and_holds_when_the_gcs_goes_silent() -> Non
         for _ in range(1000):
             h.tick(2.0, 0.0, 1.0, 0.0)
         assert not h.returning and h.sp[0] == 2.0
+
+
+def _in_hover(**kw: object) -> Flight:
+    f = Flight(0.02, FlightParams(**kw))  # type: ignore[arg-type]
+    f.booted(0.0, 0.0, 0.0, 0.0)
+    assert f.arm(True).result == Result.ACCEPTED
+    assert f.takeoff(1.0, 0.0).result == Result.ACCEPTED
+    for _ in range(200):
+        f.tick(0.0, 0.0, f.sp[2], 0.0)
+    assert f.state == FlightState.HOVER
+    return f
+
+
+def test_each_failsafe_acts_as_its_parameter_says() -> None:
+    """FS_IMU_ACT, FS_FIX_ACT, BATT_FS_LOW_ACT: 1 acts (disarm on the ground, land or hold-then-land in
+    flight), 0 only says so; a fix that comes back ends the hold."""
+    g = Flight(0.02)  # armed on the ground, rotors idling: a fault stops them
+    g.booted(0.0, 0.0, 0.0, 0.0)
+    g.arm(True)
+    g.failsafe("gyro roll", "gyro roll stuck at code 410 for 0.25 s")
+    assert g.state == FlightState.DISARMED and g.alerts[-1] == "failsafe: disarmed"
+    for kind in ("gyro roll", "battery"):
+        f = _in_hover()
+        f.failsafe(kind, "what the monitor said")
+        assert f.state == FlightState.LAND and f.alerts == ["what the monitor said", "failsafe: landing"]
+    f = _in_hover()
+    f.failsafe("fix", "position fix lost (0.5 s old)")
+    assert f.state == FlightState.HOVER and f.fix_hold == f.p.fix_hold_s
+    for _ in range(100):
+        f.tick(0.0, 0.0, f.sp[2], 0.0)
+    f.fix_back()  # 2 s into the 5 s hold
+    assert f.alerts[-1] == "position fix back: holding" and f.fix_hold is None
+    for _ in range(400):
+        f.tick(0.0, 0.0, f.sp[2], 0.0)
+    assert f.state == FlightState.HOVER
+    f.failsafe("fix", "position fix lost (0.5 s old)")  # gone again, and for good: the hold, then land
+    n = 0
+    while f.state == FlightState.HOVER:
+        f.tick(0.0, 0.0, f.sp[2], 0.0)
+        n += 1
+    assert f.state == FlightState.LAND and abs(n - f.p.fix_hold_s / 0.02) <= 1  # within a tick
+    assert f.alerts[-1] == "failsafe: no position fix: landing"
+    for kind, off in (("gyro pitch", {"imu_act": 0}), ("fix", {"fix_act": 0}), ("battery", {"batt_act": 0})):
+        f = _in_hover(**off)
+        f.failsafe(kind, "said")
+        for _ in range(500):
+            f.tick(0.0, 0.0, f.sp[2], 0.0)
+        assert f.state == FlightState.HOVER and f.alerts == ["said"], kind

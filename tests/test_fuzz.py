@@ -18,13 +18,17 @@ import time
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from harness.codec import Framer
 from harness.frames import ActuatorFrame, SensorFrame
 from mavdialect import mavlink as ml
+from mavdialect import ned
 from mavdialect.wire import GCS, SIM, VEHICLE, FlightState
-from tests.helpers import Gcs, Proc, free_udp_port, start
+from tests.helpers import Gcs, Proc, free_udp_port, read_trace, start
 
 FUZZ_S = 12.0  # wall seconds of fuzzing
+SETTLE_S = 10.0  # sim seconds of hover before the fuzz
 BAD = (math.nan, math.inf, -math.inf, 1e30, -1e30, 3.4e38)
 
 
@@ -110,7 +114,8 @@ def test_fuzzing_every_socket_changes_nothing(tmp_path: Path, procs: dict[str, P
     rng = random.Random(20261215)
     hport, vport, bport = free_udp_port(), free_udp_port(), free_udp_port()
     sim = start(procs, tmp_path, "sim", "sim.process", "--harness-port", str(hport), "--bench",
-                f"udpin:127.0.0.1:{bport}", "--speed", "4", "--sensors", "real")
+                f"udpin:127.0.0.1:{bport}", "--speed", "4", "--sensors", "real", "--trace",
+                str(tmp_path / "trace.csv"))
     with Gcs(f"udpin:127.0.0.1:{vport}") as gcs, Gcs(f"udpout:127.0.0.1:{bport}", target=SIM) as bench:
         fw = start(procs, tmp_path, "fw", "firmware_model.process", "--sim-port", str(hport), "--link",
                    f"udpout:127.0.0.1:{vport}", "--eeprom", str(tmp_path / "ee.bin"))
@@ -121,6 +126,8 @@ def test_fuzzing_every_socket_changes_nothing(tmp_path: Path, procs: dict[str, P
         params, sim_params = gcs.params(), (bench.ping(), bench.params())[1]
         target = gcs.recv("POSITION_TARGET_LOCAL_NED", 10)
         assert params and sim_params and target is not None
+        # the hover settles first (the CMAC learns the weight after the takeoff: 12 cm low, then less)
+        t_fuzz = gcs.wait_time(target.time_boot_ms / 1000 + SETTLE_S)[-1].time_boot_ms / 1000
         me = re.search(r"from 127\.0\.0\.1:(\d+)", fw.text())
         assert me, fw.text()
         vehicle_addr = next(iter(gcs.c.clients))  # the firmware's vehicle-link socket, as the GCS hears it
@@ -164,8 +171,17 @@ def test_fuzzing_every_socket_changes_nothing(tmp_path: Path, procs: dict[str, P
         # a frame of random bytes with a valid CRC can be a well-formed REQUEST_DATA_STREAM that stops a
         # stream (what it asks is legitimate): the setpoint and position are asked for, one message each
         after = _requested(gcs, ml.MAVLINK_MSG_ID_POSITION_TARGET_LOCAL_NED)
-        assert (after.x, after.y, after.z) == (target.x, target.y, target.z)
+        assert (after.x, after.y, after.z, after.yaw) == (target.x, target.y, target.z, target.yaw)
         assert gcs.wait_state(FlightState.HOVER, 10)
         pos = _requested(gcs, ml.MAVLINK_MSG_ID_LOCAL_POSITION_NED)
         assert pos is not None and math.dist((pos.x, pos.y, pos.z), (target.x, target.y, target.z)) < 0.10
     assert "Traceback" not in sim.text() + fw.text()
+    # what the aircraft did (the sim's trace, t x y z ..., paper frame; a ground start: its clock is the
+    # vehicle's): from the fuzz's start to the end, within 10 cm of the setpoint
+    sim.stop()
+    tr = read_trace(tmp_path / "trace.csv")
+    held = tr[tr[:, 0] >= t_fuzz]
+    sp = ned.from_ned(target.x, target.y, target.z)
+    assert len(held) > 50 * FUZZ_S, len(held)
+    err = np.sqrt(((held[:, 1:4] - np.array(sp)) ** 2).sum(axis=1))
+    assert err.max() < 0.10, (err.max(), held[np.argmax(err)])

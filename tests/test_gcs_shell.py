@@ -5,6 +5,7 @@ another taking over. The tests share one vehicle and run in order; each leaves i
 
 from __future__ import annotations
 
+import re
 import signal
 import subprocess
 import sys
@@ -113,6 +114,8 @@ def test_a_scripted_flight_in_wind_ends_landed_with_its_log_and_plot(gcs: Comman
                "stream ATTITUDE 5", "link", "status", "watch 0.5", "phase end", "wind off", "land",
                "wait until disarmed timeout 60", "log stop", f"plot {log}")
     assert "takeoff complete" in out and "landed: disarmed" in out
+    turned = re.search(r"turned: holding yaw (-?\d+) deg", out)  # the goto's yaw, flown (ORIENT's tolerance)
+    assert "turning to yaw 90 deg" in out and turned and abs(int(turned.group(1)) - 90) <= 3, out
     assert "SIM_WIND_SPD     2" in out and "adapt: e-modification nu 0.5: ACCEPTED" in out
     assert "lockstep" in out and "rssi" in out and "max|w|" in out
     assert gcs.st.vehicle.state == "disarmed"

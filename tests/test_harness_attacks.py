@@ -1,7 +1,7 @@
 """The lockstep harness against a hostile sender on the same machine: raw sockets that forge
-frames, spoof the firmware's hello and answer in its place. Real processes on 127.0.0.1: each attack runs
-through a whole hover, which must stay within 10 cm, with both processes alive and the firmware never
-rebooted."""
+frames, spoof the firmware's hello and answer in its place. Real processes on 127.0.0.1: each attack is
+thrown at a hover (the paper's start, from ATTACK_S, when it holds within 10 cm of the origin), which must
+fly bit for bit as the unattacked one, with both processes alive and the firmware never rebooted."""
 
 from __future__ import annotations
 
@@ -23,6 +23,8 @@ from mavdialect.wire import SIM, VEHICLE
 from tests.helpers import Proc, free_udp_port, read_trace, running, start
 
 VOLTS = tuple([2.5] * 16)
+FLIGHT_S, SPEED = 16.0, 4.0  # a 16 s hover in the air (the paper's start), at 4x
+ATTACK_S = 9.0  # the attackers begin at about this sim time, once the hover holds within 10 cm
 Addr = tuple[str, int]
 Attack = Callable[[socket.socket, Addr, Addr, threading.Event], None]
 
@@ -98,8 +100,8 @@ ATTACKS: dict[str, Attack] = {
 def _hover(tmp: Path, procs: dict[str, Proc], attack: Attack | None) -> tuple[dict[str, object], np.ndarray]:
     hport = free_udp_port()
     out, trace = tmp / "summary.json", tmp / "trace.csv"
-    sim = start(procs, tmp, "sim", "sim.process", "--harness-port", str(hport), "--duration", "5",
-                "--start", "air", "--sensors", "ideal", "--bench", "none", "--speed", "2",
+    sim = start(procs, tmp, "sim", "sim.process", "--harness-port", str(hport), "--duration", str(FLIGHT_S),
+                "--start", "air", "--sensors", "ideal", "--bench", "none", "--speed", str(SPEED),
                 "--summary", str(out), "--trace", str(trace))
     assert sim.wait_for("harness on udp", 60), sim.text()
     fw = start(procs, tmp, "fw", "firmware_model.process", "--sim-port", str(hport), "--autostart",
@@ -108,7 +110,8 @@ def _hover(tmp: Path, procs: dict[str, Proc], attack: Attack | None) -> tuple[di
     me = re.search(r"from 127\.0\.0\.1:(\d+)", fw.text())
     assert me, fw.text()
     fw_addr, sim_addr = ("127.0.0.1", int(me.group(1))), ("127.0.0.1", hport)
-    assert sim.wait_for("firmware at", 60), sim.text()  # the firmware has the stream: now the attacker
+    assert sim.wait_for("firmware at", 60), sim.text()  # the firmware has the stream
+    time.sleep(ATTACK_S / SPEED)  # the hover settles (the paper's start sags while the CMAC learns): attack
     stop = threading.Event()
     s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     s.bind(("127.0.0.1", 0))
@@ -135,6 +138,9 @@ def unattacked(tmp_path_factory: pytest.TempPathFactory) -> np.ndarray:
     with running(tmp) as procs:
         summary, tr = _hover(tmp, procs, None)
     assert summary["lost"] == "" and summary["lockstep"]["foreign"] == 0  # type: ignore[index]
+    # t x y z (paper frame): from when the attacks begin, within 10 cm of the origin it holds
+    held = tr[tr[:, 0] >= ATTACK_S]
+    assert np.sqrt((held[:, 1:4] ** 2).sum(axis=1)).max() < 0.10, np.abs(held[:, 1:4]).max(axis=0)
     return tr
 
 
@@ -143,10 +149,11 @@ def test_a_hostile_sender_cannot_touch_the_lockstep(name: str, tmp_path: Path, p
                                                     unattacked: np.ndarray) -> None:
     summary, tr = _hover(tmp_path, procs, ATTACKS[name])
     assert summary["lost"] == "" and summary["fw_boot"] == 0, summary  # never rebooted
-    # the attack changed nothing: the flight is the unattacked one, bit for bit (so within 10 cm of it)
+    # the attack changed nothing: the flight is the unattacked one, bit for bit (so as it, within 10 cm of
+    # the origin from when the attack begins)
     assert tr.shape == unattacked.shape and np.array_equal(tr, unattacked)
     st = summary["lockstep"]
-    assert isinstance(st, dict) and st["frames"] == round(7.0 * 200)
+    assert isinstance(st, dict) and st["frames"] == round((FLIGHT_S + 2.0) * 200)  # with the 2 s boot
     if name.startswith("spoofed"):
         assert st["foreign"] > 0, st  # heard, counted, never acted on
 

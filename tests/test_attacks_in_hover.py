@@ -1,0 +1,130 @@
+"""The vehicle- and bench-link attacks of the hostile test, thrown at a hover over the three processes (the
+radio model on, the link signed, the paper's disturbance): each is refused with its reason, nothing the
+vehicle holds changes, and the sim's trace shows the aircraft within 10 cm of its setpoint throughout.
+(The harness attacks are in test_harness_attacks.py, flown bit-identical to a hover nobody attacks.)"""
+
+from __future__ import annotations
+
+import hashlib
+import math
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from mavdialect import mavlink as ml
+from mavdialect.wire import SIM, VEHICLE, FlightState, Peer
+from tests.helpers import Gcs, Proc, encoder, free_udp_port, read_trace, start
+
+KEY = hashlib.sha256(b"quadsitl").digest()
+SETTLE_S = 40.0  # the CMAC learns the disturbance first: the hover is held within 3 cm from then on
+
+
+def _texts_and_acks(gcs: Gcs, seconds: float) -> tuple[list[str], list[tuple[int, int]], list[Any]]:
+    """What the vehicle said and acknowledged in the next `seconds` (wall), and its setpoint ACKs."""
+    texts: list[str] = []
+    acks: list[tuple[int, int]] = []
+    sp: list[Any] = []
+    end = time.monotonic() + seconds
+    while time.monotonic() < end:
+        m = gcs.recv(None, 0.5)
+        gcs.ping_if_due()
+        if m is None:
+            continue
+        if m.get_type() == "STATUSTEXT":
+            texts.append(m.text)
+        elif m.get_type() == "COMMAND_ACK":
+            acks.append((m.command, m.result))
+        elif m.get_type() == "QS_SETPOINT_ACK":
+            sp.append(m)
+    return texts, acks, sp
+
+
+def _param(link: Gcs, name: str, timeout: float = 15.0) -> float:
+    """The value that stands (a refused PARAM_SET is answered with it too: those on the way are passed)."""
+    link.c.mav.param_request_read_send(*link.target, name.encode(), -1)
+    end = time.monotonic() + timeout
+    while time.monotonic() < end:
+        m = link.recv("PARAM_VALUE", end - time.monotonic())
+        if m is not None and m.param_id == name:
+            return float(m.param_value)
+    raise AssertionError(f"no PARAM_VALUE {name}")
+
+
+def test_the_link_attacks_thrown_at_a_hover_change_nothing(tmp_path: Path, procs: dict[str, Proc]) -> None:
+    hport, vport, bport = free_udp_port(), free_udp_port(), free_udp_port()
+    with Gcs(f"udpin:127.0.0.1:{vport}") as gcs, Gcs(f"udpout:127.0.0.1:{bport}", target=SIM) as bench:
+        start(procs, tmp_path, "sim", "sim.process", "--harness-port", str(hport), "--bench",
+              f"udpin:127.0.0.1:{bport}", "--speed", "8", "--wind", "paper", "--seed", "3", "--trace",
+              str(tmp_path / "trace.csv"))
+        start(procs, tmp_path, "fw", "firmware_model.process", "--sim-port", str(hport), "--link",
+              f"udpout:127.0.0.1:{vport}", "--eeprom", str(tmp_path / "ee.bin"), "--signing-passphrase",
+              "quadsitl")
+        gcs.c.setup_signing(KEY, sign_outgoing=True)
+        assert gcs.wait_state(FlightState.DISARMED, 90), procs["fw"].text()
+        assert gcs.command(ml.MAV_CMD_COMPONENT_ARM_DISARM, 1)[0] == ml.MAV_RESULT_ACCEPTED
+        assert gcs.command(ml.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, 0, 0, 0, 1.0)[0] == ml.MAV_RESULT_ACCEPTED
+        assert gcs.wait_state(FlightState.HOVER, 60)
+        bench.ping()
+        seen = gcs.wait_time(SETTLE_S)
+        assert seen and seen[-1].time_boot_ms >= SETTLE_S * 1000
+        k1, fence = _param(gcs, "OUT_K1"), _param(gcs, "FENCE_RADIUS")
+        speed, dist = _param(bench, "SIM_SPEED"), _param(bench, "SIM_DIST_ENABLE")
+
+        # signing: a forced disarm with the GCS's own link id, a garbage signature and a timestamp of
+        # 2^48-2 (it used to lock the GCS out); a signed frame replayed; an unsigned SETUP_SIGNING with
+        # another key, over the radio, from another system id (with signing off it is refused by its
+        # own rule: test_signing.py)
+        forged = bytearray(ml.MAVLink_command_long_message(
+            *VEHICLE, ml.MAV_CMD_COMPONENT_ARM_DISARM, 0, 0, 21196, 0, 0, 0, 0, 0).pack(encoder(key=KEY)))
+        forged[-12:-6] = ((1 << 48) - 2).to_bytes(6, "little")
+        forged[-6:] = b"\x00" * 6
+        gcs.c.write(bytes(forged))
+        signed = ml.MAVLink_command_long_message(*VEHICLE, ml.MAV_CMD_REQUEST_MESSAGE, 0,
+                                                 ml.MAVLINK_MSG_ID_AUTOPILOT_VERSION, 0, 0, 0, 0, 0, 0)
+        captured = bytes(signed.pack(gcs.c.mav))
+        gcs.c.write(captured)
+        gcs.c.write(captured)  # the replay
+        gcs.c.write(bytes(ml.MAVLink_setup_signing_message(*VEHICLE, b"\x55" * 32, 0)
+                          .pack(encoder(peer=Peer(42, 190)))))
+        # the edges: junk alone in a datagram, then five signed commands; a setpoint with an infinite yaw;
+        # a gain the firmware cannot run with; bench parameters the sim cannot run with
+        gcs.c.write(b"\xfd\xff")
+        for _ in range(5):
+            gcs.c.mav.command_long_send(*VEHICLE, ml.MAV_CMD_REQUEST_MESSAGE, 0,
+                                        ml.MAVLINK_MSG_ID_AUTOPILOT_VERSION, 0, 0, 0, 0, 0, 0)
+        gcs.c.mav.set_position_target_local_ned_send(0, *VEHICLE, ml.MAV_FRAME_LOCAL_NED, 0x09F8, 0.0, 0.0,
+                                                      -1.0, 0, 0, 0, 0, 0, 0, math.inf, 0)
+        gcs.c.mav.param_set_send(*VEHICLE, b"OUT_K1", 0.0, ml.MAV_PARAM_TYPE_REAL32)
+        for name, value in (("SIM_DIST_ENABLE", 0.5), ("SIM_SPEED", 1.4e-45)):
+            bench.c.mav.param_set_send(*SIM, name.encode(), value, ml.MAV_PARAM_TYPE_REAL32)
+        bench.c.write(b"\xfd\xff")
+        texts, acks, sp = _texts_and_acks(gcs, 6.0)
+
+        # one answer for the captured frame (the replay none), five for the five after the junk, none for
+        # the forged disarm: it is still hovering
+        version_acks = [a for a in acks if a == (ml.MAV_CMD_REQUEST_MESSAGE, ml.MAV_RESULT_ACCEPTED)]
+        assert len(version_acks) == 6, (acks, texts)
+        assert not any(c == ml.MAV_CMD_COMPONENT_ARM_DISARM for c, _ in acks), acks
+        said = [int(t.split()[2]) for t in texts if t.startswith("signing: refused ")]
+        assert said and max(said) == 3, texts  # the forged disarm, the replay, the SETUP_SIGNING
+        assert [m.result for m in sp] == [ml.MAV_RESULT_DENIED], sp
+        assert any("not a finite number" in t for t in texts), texts
+        assert any(t.startswith("param set refused") and "OUT_K1" in t and ".." in t for t in texts), texts
+        # the setpoint, the gains, the fence, the bench: as they were
+        assert _param(gcs, "OUT_K1") == k1 and _param(gcs, "FENCE_RADIUS") == fence
+        assert _param(bench, "SIM_SPEED") == speed and _param(bench, "SIM_DIST_ENABLE") == dist == 1.0
+        assert gcs.command(ml.MAV_CMD_REQUEST_MESSAGE, ml.MAVLINK_MSG_ID_AUTOPILOT_VERSION)[0] == \
+            ml.MAV_RESULT_ACCEPTED  # the GCS's own signed commands still count
+        t_end = gcs.wait_time(SETTLE_S + 20.0)[-1].time_boot_ms / 1000
+        hb = gcs.recv("HEARTBEAT", 10)
+        assert hb is not None and hb.custom_mode == FlightState.HOVER
+    for name in ("sim", "fw"):
+        assert procs[name].p.poll() is None and "Traceback" not in procs[name].text(), name
+    procs["sim"].stop()
+    tr = read_trace(tmp_path / "trace.csv")
+    win = tr[(tr[:, 0] >= SETTLE_S) & (tr[:, 0] <= t_end)]
+    assert len(win) > 40 * (t_end - SETTLE_S), len(win)  # 50 Hz rows over the whole window
+    err = np.sqrt(win[:, 1] ** 2 + win[:, 2] ** 2 + (win[:, 3] - 1.0) ** 2)
+    assert err.max() < 0.10, (err.max(), win[np.argmax(err)])
