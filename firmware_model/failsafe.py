@@ -95,8 +95,9 @@ class Monitor:
                          and self._same[5] >= ACC_STILL_S - 1e-9)
             else:
                 self._thrust_span = (m, m)
-        else:
+        else:  # not known, or no fix: the next span starts afresh (a fix back mid-hold is no old span's)
             self._thrust = math.nan
+            self._thrust_span = (math.inf, -math.inf)
         for i in range(6):
             name = f"gyro {AXES[i]}" if i < 3 else f"accelerometer {ACCEL_AXES[i - 3]}"
             if sums[i] <= lo or sums[i] >= hi:

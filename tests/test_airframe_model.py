@@ -117,7 +117,7 @@ def test_the_monitor_finds_an_accelerometer_that_stays_while_the_thrust_moves() 
     swing = [712.0 + 10.0 * math.sin(2 * math.pi * k * dt) for k in range(500)]
     mon = Monitor(FailsafeParams(), dt)
     for k, tc in enumerate(swing):
-        a = acc4 + np.array([k % 2, k % 2, (k // 7) % 2])
+        a = acc4 + np.array([k % 2, k % 2, (k // 8) % 2])  # eight equal sums: still for 0.14 s
         assert mon.check(gyro4 + k % 2, a, True, 12.0, True, tc)[0] == [], k
     # a dead one is: found once it has been still ACC_STILL_S, however fast the thrust moved before
     fast = [712.0 + 4.0 * k for k in range(100)]
@@ -126,3 +126,14 @@ def test_the_monitor_finds_an_accelerometer_that_stays_while_the_thrust_moves() 
         if mon.check(gyro4 + k % 2, acc4, True, 12.0, True, tc)[0]:
             break
     assert k * dt == pytest.approx(ACC_STILL_S), k
+    # nor while the fix is lost (the controller then holds what the accelerometer reads), nor when it
+    # comes back mid-hold with the code still: the span starts afresh with the fix
+    mon = Monitor(FailsafeParams(), dt)
+    for k in range(600):
+        fix = not 100 <= k < 400
+        tc = 712.0 if k < 130 else 722.0  # the hold without the fix settles 10 codes higher
+        a = acc4 + np.array([k % 2, k % 2, 0 if k >= 385 else k % 2])  # z still from 0.3 s before it
+        new, _ = mon.check(gyro4 + k % 2, a, fix, 12.0, True, tc)
+        assert not any(n.startswith("accelerometer") for n in new), (k, new)
+        if k >= 420:
+            break

@@ -8,6 +8,7 @@ from __future__ import annotations
 import hashlib
 import math
 import time
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -21,13 +22,17 @@ KEY = hashlib.sha256(b"quadsitl").digest()
 SETTLE_S = 40.0  # the CMAC learns the disturbance first: the hover is held within 3 cm from then on
 
 
-def _texts_and_acks(gcs: Gcs, seconds: float) -> tuple[list[str], list[tuple[int, int]], list[Any]]:
-    """What the vehicle said and acknowledged in the next `seconds` (wall), and its setpoint ACKs."""
+def _texts_and_acks(gcs: Gcs, done: Callable[[list[str], list[tuple[int, int]], list[Any]], bool],
+                    timeout: float = 60.0) -> tuple[list[str], list[tuple[int, int]], list[Any]]:
+    """What the vehicle says and acknowledges, and its setpoint ACKs, until `done` holds, and 2 s (wall)
+    more: an answer that should not come would come by then."""
     texts: list[str] = []
     acks: list[tuple[int, int]] = []
     sp: list[Any] = []
-    end = time.monotonic() + seconds
+    end = time.monotonic() + timeout
     while time.monotonic() < end:
+        if done(texts, acks, sp):
+            end = min(end, time.monotonic() + 2.0)
         m = gcs.recv(None, 0.5)
         gcs.ping_if_due()
         if m is None:
@@ -100,7 +105,11 @@ def test_the_link_attacks_thrown_at_a_hover_change_nothing(tmp_path: Path, procs
         for name, value in (("SIM_DIST_ENABLE", 0.5), ("SIM_SPEED", 1.4e-45)):
             bench.c.mav.param_set_send(*SIM, name.encode(), value, ml.MAV_PARAM_TYPE_REAL32)
         bench.c.write(b"\xfd\xff")
-        texts, acks, sp = _texts_and_acks(gcs, 6.0)
+        def answered(texts: list[str], acks: list[tuple[int, int]], sp: list[Any]) -> bool:
+            return (len(acks) >= 6 and bool(sp) and any("OUT_K1" in t for t in texts)
+                    and any(t.startswith("signing: refused 3") for t in texts))
+
+        texts, acks, sp = _texts_and_acks(gcs, answered)
 
         # one answer for the captured frame (the replay none), five for the five after the junk, none for
         # the forged disarm: it is still hovering
@@ -117,7 +126,9 @@ def test_the_link_attacks_thrown_at_a_hover_change_nothing(tmp_path: Path, procs
         assert _param(bench, "SIM_SPEED") == speed and _param(bench, "SIM_DIST_ENABLE") == dist == 1.0
         assert gcs.command(ml.MAV_CMD_REQUEST_MESSAGE, ml.MAVLINK_MSG_ID_AUTOPILOT_VERSION)[0] == \
             ml.MAV_RESULT_ACCEPTED  # the GCS's own signed commands still count
-        t_end = gcs.wait_time(SETTLE_S + 20.0)[-1].time_boot_ms / 1000
+        seen = gcs.wait_time(SETTLE_S + 20.0)
+        assert seen and seen[-1].time_boot_ms >= (SETTLE_S + 20.0) * 1000
+        t_end = seen[-1].time_boot_ms / 1000
         hb = gcs.recv("HEARTBEAT", 10)
         assert hb is not None and hb.custom_mode == FlightState.HOVER
     for name in ("sim", "fw"):

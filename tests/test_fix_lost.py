@@ -89,15 +89,19 @@ def test_blind_the_landing_leads_the_estimate_and_ground_contact_lands_it() -> N
         f.tick(0.0, 0.0, 0.4, -0.2, f.p.contact_mps2 + 0.1)
         n += 1
     assert f.state == FlightState.DISARMED and n == round(f.p.touchdown_s / 0.02)
-    # with the fix, the estimate lands it, as before; and an accelerometer not read (nan) is not contact
-    g = Flight(0.02)
-    g.booted(0.0, 0.0, 0.0, 0.0)
-    g.arm(True)
-    g.takeoff(1.0, 0.0)
-    g.state = FlightState.HOVER
-    g.land()
-    for _ in range(49):
+    # with the fix, the estimate lands it, as before; and so it does without the fix when the
+    # accelerometers are not read (nan: failed too), nothing better being left
+    for faults in ({}, {"fix": "position fix lost (0.6 s old)"}):
+        g = Flight(0.02)
+        g.booted(0.0, 0.0, 0.0, 0.0)
+        g.arm(True)
+        g.takeoff(1.0, 0.0)
+        g.state = FlightState.HOVER
+        g.faults.update(faults)
+        g.land()
+        for _ in range(49):
+            g.tick(0.0, 0.0, 0.0, 0.0, math.nan)
+            assert g.sp[2] >= -0.5  # the floor of the landing with a height estimate
+        assert g.state == FlightState.LAND
         g.tick(0.0, 0.0, 0.0, 0.0, math.nan)
-    assert g.state == FlightState.LAND
-    g.tick(0.0, 0.0, 0.0, 0.0, math.nan)
-    assert g.state == FlightState.DISARMED
+        assert g.state == FlightState.DISARMED, faults

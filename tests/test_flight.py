@@ -159,11 +159,12 @@ def _in_hover(**kw: object) -> Flight:
 def test_each_failsafe_acts_as_its_parameter_says() -> None:
     """FS_IMU_ACT, FS_FIX_ACT, BATT_FS_LOW_ACT: 1 acts (disarm on the ground, land or hold-then-land in
     flight), 0 only says so; a fix that comes back ends the hold."""
-    g = Flight(0.02)  # armed on the ground, rotors idling: a fault stops them
-    g.booted(0.0, 0.0, 0.0, 0.0)
-    g.arm(True)
-    g.failsafe("gyro roll", "gyro roll stuck at code 410 for 0.25 s")
-    assert g.state == FlightState.DISARMED and g.alerts[-1] == "failsafe: disarmed"
+    for kind in ("gyro roll", "fix", "battery"):  # armed on the ground, rotors idling: a fault stops them
+        g = Flight(0.02)
+        g.booted(0.0, 0.0, 0.0, 0.0)
+        g.arm(True)
+        g.failsafe(kind, "what the monitor said")
+        assert g.state == FlightState.DISARMED and g.alerts[-1] == "failsafe: disarmed", kind
     for kind in ("gyro roll", "battery"):
         f = _in_hover()
         f.failsafe(kind, "what the monitor said")

@@ -23,8 +23,9 @@ from mavdialect.wire import SIM, VEHICLE
 from tests.helpers import Proc, free_udp_port, read_trace, running, start
 
 VOLTS = tuple([2.5] * 16)
-FLIGHT_S, SPEED = 16.0, 4.0  # a 16 s hover in the air (the paper's start), at 4x
-ATTACK_S = 9.0  # the attackers begin at about this sim time, once the hover holds within 10 cm
+FLIGHT_S, SPEED, BOOT_S = 16.0, 4.0, 2.0  # a 16 s hover in the air (the paper's start) at 4x, after the
+# sim's 2 s boot hold (the trace's clock starts at the release)
+ATTACK_S = 9.0  # the attackers begin at this trace time or later, once the hover holds within 10 cm
 Addr = tuple[str, int]
 Attack = Callable[[socket.socket, Addr, Addr, threading.Event], None]
 
@@ -111,7 +112,8 @@ def _hover(tmp: Path, procs: dict[str, Proc], attack: Attack | None) -> tuple[di
     assert me, fw.text()
     fw_addr, sim_addr = ("127.0.0.1", int(me.group(1))), ("127.0.0.1", hport)
     assert sim.wait_for("firmware at", 60), sim.text()  # the firmware has the stream
-    time.sleep(ATTACK_S / SPEED)  # the hover settles (the paper's start sags while the CMAC learns): attack
+    time.sleep((BOOT_S + ATTACK_S) / SPEED)  # the hover settles (the paper's start sags while the CMAC
+    # learns); a loaded machine only makes the sim slower than the pace, so the attack later
     stop = threading.Event()
     s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     s.bind(("127.0.0.1", 0))
@@ -153,7 +155,7 @@ def test_a_hostile_sender_cannot_touch_the_lockstep(name: str, tmp_path: Path, p
     # the origin from when the attack begins)
     assert tr.shape == unattacked.shape and np.array_equal(tr, unattacked)
     st = summary["lockstep"]
-    assert isinstance(st, dict) and st["frames"] == round((FLIGHT_S + 2.0) * 200)  # with the 2 s boot
+    assert isinstance(st, dict) and st["frames"] == round((FLIGHT_S + BOOT_S) * 200)
     if name.startswith("spoofed"):
         assert st["foreign"] > 0, st  # heard, counted, never acted on
 
