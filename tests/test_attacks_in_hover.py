@@ -8,7 +8,6 @@ from __future__ import annotations
 import hashlib
 import math
 import time
-from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -20,30 +19,36 @@ from tests.helpers import Gcs, Proc, encoder, free_udp_port, read_trace, start
 
 KEY = hashlib.sha256(b"quadsitl").digest()
 SETTLE_S = 40.0  # the CMAC learns the disturbance first: the hover is held within 3 cm from then on
+# a command that changes nothing (ATTITUDE at its default rate, as it streams), answered by its ACK
+PAUSE_S = 1.5  # wall seconds of reading after each attack (12 s of sim at 8x)
+SAME_RATE = (ml.MAV_CMD_SET_MESSAGE_INTERVAL, 0, ml.MAVLINK_MSG_ID_ATTITUDE, 0, 0, 0, 0, 0, 0)
 
 
-def _texts_and_acks(gcs: Gcs, done: Callable[[list[str], list[tuple[int, int]], list[Any]], bool],
-                    timeout: float = 60.0) -> tuple[list[str], list[tuple[int, int]], list[Any]]:
-    """What the vehicle says and acknowledges, and its setpoint ACKs, until `done` holds, and 2 s (wall)
-    more: an answer that should not come would come by then."""
-    texts: list[str] = []
-    acks: list[tuple[int, int]] = []
-    sp: list[Any] = []
-    end = time.monotonic() + timeout
-    while time.monotonic() < end:
-        if done(texts, acks, sp):
-            end = min(end, time.monotonic() + 2.0)
-        m = gcs.recv(None, 0.5)
-        gcs.ping_if_due()
-        if m is None:
-            continue
-        if m.get_type() == "STATUSTEXT":
-            texts.append(m.text)
-        elif m.get_type() == "COMMAND_ACK":
-            acks.append((m.command, m.result))
-        elif m.get_type() == "QS_SETPOINT_ACK":
-            sp.append(m)
-    return texts, acks, sp
+class Heard:
+    """What the vehicle says and acknowledges, and its setpoint ACKs, read between the attacks: each is
+    sent after the answers to the one before have come. (The answers to a burst of them all at once,
+    with the telemetry, overfill the SCI's 512-byte transmit ring, and what the ring drops is the
+    radio's loss, not a refusal's.)"""
+
+    def __init__(self, gcs: Gcs) -> None:
+        self.gcs = gcs
+        self.texts: list[str] = []
+        self.acks: list[tuple[int, int]] = []
+        self.sp: list[Any] = []
+
+    def read(self, seconds: float) -> None:
+        end = time.monotonic() + seconds
+        while time.monotonic() < end:
+            m = self.gcs.recv(None, 0.2)
+            self.gcs.ping_if_due()
+            if m is None:
+                continue
+            if m.get_type() == "STATUSTEXT":
+                self.texts.append(m.text)
+            elif m.get_type() == "COMMAND_ACK":
+                self.acks.append((m.command, m.result))
+            elif m.get_type() == "QS_SETPOINT_ACK":
+                self.sp.append(m)
 
 
 def _param(link: Gcs, name: str, timeout: float = 15.0) -> float:
@@ -85,36 +90,39 @@ def test_the_link_attacks_thrown_at_a_hover_change_nothing(tmp_path: Path, procs
             *VEHICLE, ml.MAV_CMD_COMPONENT_ARM_DISARM, 0, 0, 21196, 0, 0, 0, 0, 0).pack(encoder(key=KEY)))
         forged[-12:-6] = ((1 << 48) - 2).to_bytes(6, "little")
         forged[-6:] = b"\x00" * 6
+        heard = Heard(gcs)
         gcs.c.write(bytes(forged))
-        signed = ml.MAVLink_command_long_message(*VEHICLE, ml.MAV_CMD_REQUEST_MESSAGE, 0,
-                                                 ml.MAVLINK_MSG_ID_AUTOPILOT_VERSION, 0, 0, 0, 0, 0, 0)
+        heard.read(PAUSE_S)
+        signed = ml.MAVLink_command_long_message(*VEHICLE, *SAME_RATE)
         captured = bytes(signed.pack(gcs.c.mav))
         gcs.c.write(captured)
+        heard.read(PAUSE_S)
         gcs.c.write(captured)  # the replay
+        heard.read(PAUSE_S)
         gcs.c.write(bytes(ml.MAVLink_setup_signing_message(*VEHICLE, b"\x55" * 32, 0)
                           .pack(encoder(peer=Peer(42, 190)))))
+        heard.read(PAUSE_S)
         # the edges: junk alone in a datagram, then five signed commands; a setpoint with an infinite yaw;
         # a gain the firmware cannot run with; bench parameters the sim cannot run with
         gcs.c.write(b"\xfd\xff")
         for _ in range(5):
-            gcs.c.mav.command_long_send(*VEHICLE, ml.MAV_CMD_REQUEST_MESSAGE, 0,
-                                        ml.MAVLINK_MSG_ID_AUTOPILOT_VERSION, 0, 0, 0, 0, 0, 0)
+            gcs.c.mav.command_long_send(*VEHICLE, *SAME_RATE)
+            heard.read(PAUSE_S / 3)
         gcs.c.mav.set_position_target_local_ned_send(0, *VEHICLE, ml.MAV_FRAME_LOCAL_NED, 0x09F8, 0.0, 0.0,
                                                       -1.0, 0, 0, 0, 0, 0, 0, math.inf, 0)
+        heard.read(PAUSE_S)
         gcs.c.mav.param_set_send(*VEHICLE, b"OUT_K1", 0.0, ml.MAV_PARAM_TYPE_REAL32)
+        heard.read(PAUSE_S)
         for name, value in (("SIM_DIST_ENABLE", 0.5), ("SIM_SPEED", 1.4e-45)):
             bench.c.mav.param_set_send(*SIM, name.encode(), value, ml.MAV_PARAM_TYPE_REAL32)
         bench.c.write(b"\xfd\xff")
-        def answered(texts: list[str], acks: list[tuple[int, int]], sp: list[Any]) -> bool:
-            return (len(acks) >= 6 and bool(sp) and any("OUT_K1" in t for t in texts)
-                    and any(t.startswith("signing: refused 3") for t in texts))
-
-        texts, acks, sp = _texts_and_acks(gcs, answered)
+        heard.read(2 * PAUSE_S)
+        texts, acks, sp = heard.texts, heard.acks, heard.sp
 
         # one answer for the captured frame (the replay none), five for the five after the junk, none for
         # the forged disarm: it is still hovering
-        version_acks = [a for a in acks if a == (ml.MAV_CMD_REQUEST_MESSAGE, ml.MAV_RESULT_ACCEPTED)]
-        assert len(version_acks) == 6, (acks, texts)
+        rate_acks = [a for a in acks if a == (ml.MAV_CMD_SET_MESSAGE_INTERVAL, ml.MAV_RESULT_ACCEPTED)]
+        assert len(rate_acks) == 6, (acks, texts)
         assert not any(c == ml.MAV_CMD_COMPONENT_ARM_DISARM for c, _ in acks), acks
         said = [int(t.split()[2]) for t in texts if t.startswith("signing: refused ")]
         assert said and max(said) == 3, texts  # the forged disarm, the replay, the SETUP_SIGNING
@@ -124,8 +132,8 @@ def test_the_link_attacks_thrown_at_a_hover_change_nothing(tmp_path: Path, procs
         # the setpoint, the gains, the fence, the bench: as they were
         assert _param(gcs, "OUT_K1") == k1 and _param(gcs, "FENCE_RADIUS") == fence
         assert _param(bench, "SIM_SPEED") == speed and _param(bench, "SIM_DIST_ENABLE") == dist == 1.0
-        assert gcs.command(ml.MAV_CMD_REQUEST_MESSAGE, ml.MAVLINK_MSG_ID_AUTOPILOT_VERSION)[0] == \
-            ml.MAV_RESULT_ACCEPTED  # the GCS's own signed commands still count
+        assert gcs.command(*SAME_RATE[:1], *SAME_RATE[2:])[0] == ml.MAV_RESULT_ACCEPTED  # the GCS's own
+        # signed commands still count
         seen = gcs.wait_time(SETTLE_S + 20.0)
         assert seen and seen[-1].time_boot_ms >= (SETTLE_S + 20.0) * 1000
         t_end = seen[-1].time_boot_ms / 1000
