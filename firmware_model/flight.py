@@ -219,7 +219,8 @@ class Flight:
             blind = "fix" in self.faults and math.isfinite(excess)  # no height: ground contact lands it
             floor = z - self.p.land_lead_m if blind else -0.5
             self.sp[2] = max(floor, self.sp[2] - self.p.descend_mps * self.dt)
-            if excess > self.p.contact_mps2 if blind else z < self.p.touchdown_alt_m and abs(vz) < 0.1:
+            down = (excess > self.p.contact_mps2) if blind else (z < self.p.touchdown_alt_m and abs(vz) < 0.1)
+            if down:
                 self._still += self.dt
             else:
                 self._still = 0.0
