@@ -129,7 +129,7 @@ def _overhead_s() -> float:
     return (wrapped - bare) / n
 
 
-class Flight_:
+class BudgetFlight:
     """One flight, built before it is timed (the host's boot warms its kernels up on frames of its own)."""
 
     def __init__(self, a: argparse.Namespace) -> None:
@@ -218,9 +218,9 @@ def main() -> None:
     ap.add_argument("--arith", choices=("fixed", "float"), default="fixed")
     ap.add_argument("--sensors", choices=("ideal", "real"), default="real")
     a = ap.parse_args()
-    Flight_(argparse.Namespace(**{**vars(a), "duration": 1.0})).fly()  # every kernel loaded
-    plain_s, exchanges = Flight_(a).fly()
-    timed = Flight_(a)
+    BudgetFlight(argparse.Namespace(**{**vars(a), "duration": 1.0})).fly()  # every kernel loaded
+    plain_s, exchanges = BudgetFlight(a).fly()
+    timed = BudgetFlight(a)
     frames = timed.frames
     timers = Timers()
     originals = [(cls, meth, getattr(cls, meth)) for _, cls, meth in STAGES]

@@ -240,7 +240,7 @@ class Firmware:
         fl = self.flight
         if not cfg.autostart:
             e = self.est.state_float()
-            read = fl.armed and not failed & FAILED_ACCEL
+            read = fl.state == FlightState.LAND and not failed & FAILED_ACCEL  # only a landing asks
             fl.tick(e["x"], e["y"], e["z"], e["vz"],
                     self.est.excess_accel(int(acc4[2]), self.w_cmd) if read else math.nan)
         if not fl.controller_on:

@@ -1,6 +1,7 @@
 """What the tests share: the project's processes on 127.0.0.1 (bounded in time, always cleaned up), free
 ports, and MAVLink peers, over a real link (`Gcs`) or as the encoders and decoders of an end that a test
-drives in process (`encoder`, `decode`, `command`, `vehicle_link`)."""
+drives in process (`encoder`, `decode`, `command`, `vehicle_link`), and an in-process flight that the
+firmware's flight state machine flies (`state_machine_flight`)."""
 
 from __future__ import annotations
 
@@ -12,6 +13,7 @@ import sys
 import time
 from collections.abc import Iterator
 from contextlib import contextmanager
+from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
@@ -22,8 +24,13 @@ from firmware_model.firmware import Firmware, FirmwareConfig
 from firmware_model.params import Params
 from firmware_model.vehicle_link import VehicleLink
 from groundstation.link import Link
+from harness import InMemoryTransport, Lockstep
 from mavdialect import mavlink as ml
 from mavdialect.wire import GCS, VEHICLE, FlightState, Peer
+from quadsitl.config import RunConfig
+from quadsitl.fw_engine import firmware_config, scenario
+from sim.runner import FRAME_US, SimRunner
+from sim.vehicle import Vehicle
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -206,3 +213,14 @@ def vehicle_link(eeprom: Path | None = None, setup_signing: bool = True) -> tupl
     out: list[bytes] = []
     fw = Firmware(FirmwareConfig(controller=preset("mcu"), autostart=False))
     return VehicleLink(fw, Params(eeprom), out.append, setup_signing=setup_signing), out
+
+
+# ---- an in-process flight
+def state_machine_flight(cfg: RunConfig, start: str = "air") -> tuple[Firmware, Vehicle, SimRunner, int]:
+    """The firmware of `cfg` without autostart (its flight state machine flies: arm, take off, land), the
+    sim's vehicle at `start`, their lockstep in memory, and the frames `cfg.duration` takes."""
+    scen = replace(scenario(cfg), start=start)
+    fw = Firmware(replace(firmware_config(cfg, scen.sensor_params()), autostart=False))
+    vehicle = scen.build()
+    runner = SimRunner(vehicle, Lockstep(InMemoryTransport(fw)), scen.hold_s, FRAME_US)
+    return fw, vehicle, runner, runner.boot_frames + round(cfg.duration * 1e6 / FRAME_US)

@@ -13,13 +13,11 @@ import pytest
 from firmware_model.estimator import EstimatorParams
 from firmware_model.failsafe import ACC_MOVE_CODES, ACC_STILL_S, FailsafeParams, Monitor
 from firmware_model.firmware import Firmware
-from harness import InMemoryTransport, Lockstep
 from mavdialect.wire import FlightState
 from quadsitl.config import RunConfig
-from quadsitl.fw_engine import firmware_config, scenario
 from sim.params import QuadParams
-from sim.runner import FRAME_US, SimRunner
 from sim.vehicle import FAIL_RAILED, FAIL_STUCK
+from tests.helpers import state_machine_flight
 
 
 def _fly_and_fail(mask: int, wind: str, t_fail: float = 12.0, act: int = 1, after_s: float = 12.0,
@@ -27,15 +25,11 @@ def _fly_and_fail(mask: int, wind: str, t_fail: float = 12.0, act: int = 1, afte
     """Take off to 1 m, hover, stick the gyros in `mask` at t_fail; fly on for after_s (or to the
     touchdown). Returns the firmware and the largest drift from where it was (m) and tilt (rad)."""
     cfg = RunConfig(engine="firmware", sensors="real", wind=wind, duration=t_fail + after_s, seed=3)
-    scen = scenario(cfg)
-    fc = replace(firmware_config(cfg, scen.sensor_params()), autostart=False)
-    fw = Firmware(fc)
+    fw, veh, runner, frames = state_machine_flight(cfg)
     fw.flight.p = replace(fw.flight.p, imu_act=act)
-    veh = scen.build()
-    runner = SimRunner(veh, Lockstep(InMemoryTransport(fw)), cfg.boot_s, FRAME_US)
     fl, drift, tilt = fw.flight, 0.0, 0.0
     x0: np.ndarray | None = None  # where it was when the gyros stuck
-    for _ in range(runner.boot_frames + round(cfg.duration * 1e6 / FRAME_US)):
+    for _ in range(frames):
         runner.step()
         s = veh.state
         if fl.state == FlightState.DISARMED and x0 is None:

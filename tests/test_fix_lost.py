@@ -6,32 +6,25 @@ estimate, ends it."""
 from __future__ import annotations
 
 import math
-from dataclasses import replace
 
 import numpy as np
 import pytest
 
-from firmware_model.firmware import Firmware
 from firmware_model.flight import Flight
-from harness import InMemoryTransport, Lockstep
 from mavdialect.wire import FlightState
 from quadsitl.config import RunConfig
-from quadsitl.fw_engine import firmware_config, scenario
-from sim.runner import FRAME_US, SimRunner
+from tests.helpers import state_machine_flight
 
 
 def _lose_the_fix(seed: int, t_fail: float = 12.0) -> dict[str, float]:
     """Take off to 1 m in the paper's disturbance, lose the fix at t_fail, fly to the disarm."""
     cfg = RunConfig(engine="firmware", sensors="real", wind="paper", duration=t_fail + 30.0, seed=seed)
-    scen = replace(scenario(cfg), start="ground")
-    fw = Firmware(replace(firmware_config(cfg, scen.sensor_params()), autostart=False))
-    veh = scen.build()
-    runner = SimRunner(veh, Lockstep(InMemoryTransport(fw)), scen.hold_s, FRAME_US)
+    fw, veh, runner, frames = state_machine_flight(cfg, start="ground")
     fl = fw.flight
     x0: np.ndarray | None = None
     out = {"drift": 0.0, "z_max": 0.0, "vz_hit": math.nan, "t_down": math.nan, "t_disarm": math.nan}
     prev_vz = math.nan
-    for _ in range(runner.boot_frames + round(cfg.duration * 1e6 / FRAME_US)):
+    for _ in range(frames):
         runner.step()
         s = veh.state
         if fl.state == FlightState.DISARMED and x0 is None:
