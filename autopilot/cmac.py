@@ -140,10 +140,24 @@ class Cmac:
         self.tags = np.zeros(table_size, dtype=np.uint64)
         self.shared = np.zeros(table_size, dtype=np.uint8)
         self.alloc = np.zeros(table_size, dtype=np.int64)
-        self.n_alloc = 0
+        self._n = np.zeros(1, dtype=np.int64)  # slots allocated (an array: a bank shares it, see `share`)
         self.slots = np.zeros(layers, dtype=np.int64)
         self.gam = np.zeros(layers)
         self._q = np.zeros(n)
+
+    def share(self, w: np.ndarray, p: np.ndarray, tags: np.ndarray, shared: np.ndarray, alloc: np.ndarray,
+              n: np.ndarray) -> None:
+        """Keep the tables in the given arrays (rows of a `CmacBank`'s, the allocation count a one-element
+        view): the bank's compiled step and this object then read and write the same weights."""
+        self.w, self.p, self.tags, self.shared, self.alloc, self._n = w, p, tags, shared, alloc, n
+
+    @property
+    def n_alloc(self) -> int:
+        return int(self._n[0])
+
+    @n_alloc.setter
+    def n_alloc(self, n: int) -> None:
+        self._n[0] = n
 
     @property
     def cells_used(self) -> int:

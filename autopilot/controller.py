@@ -18,7 +18,7 @@ import math
 
 import numpy as np
 
-from autopilot.cmac import Cmac
+from autopilot.cmac_bank import F_LEARN, CmacBank, constants
 from autopilot.law import (
     N_SIGNALS,
     TR_C,
@@ -43,7 +43,6 @@ from autopilot.law import (
 )
 from autopilot.outer_loop import AttitudeRef, outer_loop
 from autopilot.params import ControllerParams
-from autopilot.update_laws import alt_step, emod_step
 
 
 class Controller:
@@ -53,15 +52,8 @@ class Controller:
         self.mode = check_mode(mode)
         self.p = params
         self.dt = 1.0 / params.f_inner
-        self.cmacs = [
-            Cmac(
-                tuple(params.cell_widths[n] for n in names),
-                params.layers,
-                params.hash_size,
-                params.displacement,
-            )
-            for names in params.inputs
-        ]
+        self.bank = CmacBank(params, channel_inputs(params))
+        self.cmacs = self.bank.cmacs
         self.setpoint = setpoint or Setpoint()
         self.learning_on = True
         self.tick = 0
@@ -75,7 +67,10 @@ class Controller:
         self.ref_now = AttitudeRef()
         self._orient_tol = orient_tolerances(params)
         self._sig = np.zeros(N_SIGNALS)  # the CMAC signal vector
-        self._inputs = [np.array(ix, dtype=np.int64) for ix in channel_inputs(params)]
+        self._zv, self._cv, self._tauv, self._uv = (np.zeros(4) for _ in range(4))
+        self._wmax, self._pmax = np.zeros(4), np.zeros(4)
+        self._consts, self._flags = constants(params)
+        self._consts_of = params  # the parameters `_consts` were made from
 
     # ---- frames
     def _flying_frame(self, m: Measurement) -> tuple[float, float, float, float, float, float, float]:
@@ -141,49 +136,27 @@ class Controller:
         sig = self._sig
         fill_signals(sig, m.phi, m.theta, m.dphi, m.dtheta, m.dpsi, z[0], z[1], z[2], z[3], m.w_r, ref.phi,
                      ref.theta)
-        acts = []
-        c = [0.0] * 4
-        tau = [0.0] * 4
-        for i, cm in enumerate(self.cmacs):
-            slots, gam = cm.activate(sig[self._inputs[i]])
-            acts.append((slots, gam))
-            c[i] = cm.output(slots, gam)
-            if prm.adapt == "alt":
-                tau[i] = c[i] - cm.alt_output(slots, gam)
-        u = [-(c[i] + prm.k[i] * z[i]) / prm.b_hat[i] for i in range(4)]
-        if prm.u1_max > 0.0:
-            u[0] = min(u[0], prm.u1_max)
-        if self.learning_on:
-            self._learn(acts, z, tau)
-        self.z, self.c, self.tau, self.u = z, c, tau, u
+        if self._consts_of is not prm:  # a new law (set_law) or parameters: the kernel's constants follow
+            self._consts, self._flags = constants(prm)
+            self._consts_of = prm
+        self._flags[F_LEARN] = self.learning_on
+        zv = self._zv
+        zv[:] = z
+        self.bank.step(sig, zv, self._consts, self._flags, self._cv, self._tauv, self._uv)
+        u = self._uv.tolist()
+        self.z, self.c, self.tau, self.u = z, self._cv.tolist(), self._tauv.tolist(), u
         self.tick += 1
         self._ref_age += self.dt
         return u
 
-    def _learn(self, acts: list[tuple[np.ndarray, np.ndarray]], z: list[float], tau: list[float]) -> None:
-        prm = self.p
-        dt = self.dt
-        if prm.adapt == "emod":
-            zn = math.sqrt(sum(v * v for v in z))
-            for i, cm in enumerate(self.cmacs):
-                slots, gam = acts[i]
-                emod_step(cm, slots, gam, z[i], zn, prm.beta[i], prm.nu, dt, prm.scope)
-            return
-        tn = math.sqrt(sum(v * v for v in tau))
-        for i, cm in enumerate(self.cmacs):
-            slots, gam = acts[i]
-            big = (abs(tau[i]) if prm.tau_norm == "channel" else tn) > prm.delta
-            alt_step(
-                cm, slots, gam, z[i], tau[i], big, prm.beta[i], prm.alpha, prm.zeta1, prm.zeta2,
-                prm.kappa, prm.eta, prm.rho, dt, prm.scope, prm.pbar,
-            )
-
     # ---- reporting
     def max_abs_w(self) -> list[float]:
-        return [cm.max_abs_w() for cm in self.cmacs]
+        self.bank.max_abs(self._wmax, self._pmax)
+        return self._wmax.tolist()
 
     def max_abs_p(self) -> list[float]:
-        return [cm.max_abs_p() for cm in self.cmacs]
+        self.bank.max_abs(self._wmax, self._pmax)
+        return self._pmax.tolist()
 
     def cells(self) -> list[dict[str, int]]:
         return [
@@ -201,6 +174,5 @@ class Controller:
         row[TR_PHI_D], row[TR_THETA_D] = r.phi, r.theta
         row[TR_U:TR_U + 4] = self.u
         row[TR_Z:TR_Z + 4] = self.z
-        row[TR_WMAX:TR_WMAX + 4] = self.max_abs_w()
-        row[TR_PMAX:TR_PMAX + 4] = self.max_abs_p()
+        self.bank.max_abs(row[TR_WMAX:TR_WMAX + 4], row[TR_PMAX:TR_PMAX + 4])
         row[TR_C:TR_C + 4] = self.c

@@ -75,8 +75,8 @@ class Measurement:
     @staticmethod
     def from_vec(v: list[float] | tuple[float, ...], w_r: float = 0.0) -> Measurement:
         """From a vector in MEASURED order (the plant's state and the estimator's output are)."""
-        x, y, z, vx, vy, vz, ph, th, ps, p, q, r = (float(a) for a in v[:12])
-        return Measurement(x, y, z, vx, vy, vz, ph, th, ps, p, q, r, w_r)
+        a = [float(e) for e in v[:12]]
+        return Measurement(a[0], a[1], a[2], a[3], a[4], a[5], a[6], a[7], a[8], a[9], a[10], a[11], w_r)
 
 
 # the measurement as a vector (an estimator's output, a plant's state): its order, and where each sits

@@ -17,7 +17,6 @@ from autopilot import Controller, Measurement, Mode, Setpoint, preset
 from autopilot.params import DEFAULT_PRESET
 from quadsitl.config import CONTROLLER, TRACE_COLUMNS, RunConfig, check, state_into, summarise
 from sim import Disturbance, Payload, Plant
-from sim.mixer import rotor_rate_sum
 from sim.plant import THETA, lost
 
 
@@ -68,13 +67,12 @@ def run_ideal(cfg: RunConfig) -> tuple[dict[str, Any], np.ndarray]:
         if lost(s):
             unstable, t_unstable = True, t
             break
-        meas = Measurement.from_vec(s.tolist(), w_r)
-        u = ctrl.step(meas)
-        if not all(math.isfinite(v) for v in u):
+        u = ctrl.step(Measurement.from_vec(s.tolist(), w_r))
+        if not (math.isfinite(u[0]) and math.isfinite(u[1]) and math.isfinite(u[2])
+                and math.isfinite(u[3])):
             unstable, t_unstable = True, t
             break
-        plant.command_u(np.array(u))
-        w_r = rotor_rate_sum(plant.w2)
+        w_r = plant.command_u(u)
         if k % every == 0:
             row = trace[rows]
             state_into(row, t, s)

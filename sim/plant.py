@@ -13,7 +13,7 @@ import numpy as np
 from numba import njit
 
 from sim.disturbance import AIR, D_D1, D_D2, D_DRAG, D_GAIN, D_OMEGA, Disturbance, Payload
-from sim.mixer import rotor_speeds_sq
+from sim.mixer import mix_into, rotor_speeds_sq
 from sim.params import P_B, P_D, P_G, P_JR, P_JX, P_JY, P_JZ, P_L, P_M, QuadParams
 
 # state layout
@@ -40,6 +40,15 @@ def lost(s: np.ndarray) -> bool:
 @njit(cache=True)
 def state_derivative(s: np.ndarray, t: float, w2: np.ndarray, prm: np.ndarray,
                      dist: np.ndarray) -> np.ndarray:
+    out = np.empty(12)
+    derivative_into(s, t, w2, prm, dist, out)
+    return out
+
+
+@njit(cache=True)
+def derivative_into(s: np.ndarray, t: float, w2: np.ndarray, prm: np.ndarray, dist: np.ndarray,
+                    out: np.ndarray) -> None:
+    """The state derivative into `out` (the integrators' hot path: no array made per call)."""
     b, d, jx, jy, jz, jr = prm[P_B], prm[P_D], prm[P_JX], prm[P_JY], prm[P_JZ], prm[P_JR]
     m, arm, g = prm[P_M], prm[P_L], prm[P_G]
     u1 = w2[0] + w2[1] + w2[2] + w2[3]
@@ -54,7 +63,6 @@ def state_derivative(s: np.ndarray, t: float, w2: np.ndarray, prm: np.ndarray,
     ax_b = -np.sin(th) * np.cos(ph) * f  # (35)
     ay_b = np.sin(ph) * f  # (36)
     cps, sps = np.cos(ps), np.sin(ps)
-    out = np.empty(12)
     out[X] = s[VX]
     out[Y] = s[VY]
     out[Z] = s[VZ]
@@ -74,7 +82,6 @@ def state_derivative(s: np.ndarray, t: float, w2: np.ndarray, prm: np.ndarray,
     out[P] = (jy - jz) / jx * q * r - jr / jx * q * wr + arm * b / jx * u2 - dist[D_GAIN + 1] * dd  # (44)
     out[Q] = (jz - jx) / jy * p * r + jr / jy * p * wr + arm * b / jy * u3 - dist[D_GAIN + 2] * dd  # (45)
     out[R] = (jx - jy) / jz * p * q + d / jz * u4 - dist[D_GAIN + 3] * dd  # (46)
-    return out
 
 
 @njit(cache=True)
@@ -83,13 +90,22 @@ def rk4_steps(
 ) -> np.ndarray:
     """n RK4 steps of dt from (s, t) with W^2 held: the zero-order hold of one control period."""
     x = s.copy()
+    k1, k2, k3, k4, tmp = np.empty(12), np.empty(12), np.empty(12), np.empty(12), np.empty(12)
+    h2, h6 = 0.5 * dt, dt / 6.0
     for i in range(n):
         ti = t + i * dt
-        k1 = state_derivative(x, ti, w2, prm, dist)
-        k2 = state_derivative(x + 0.5 * dt * k1, ti + 0.5 * dt, w2, prm, dist)
-        k3 = state_derivative(x + 0.5 * dt * k2, ti + 0.5 * dt, w2, prm, dist)
-        k4 = state_derivative(x + dt * k3, ti + dt, w2, prm, dist)
-        x = x + dt / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+        derivative_into(x, ti, w2, prm, dist, k1)
+        for m in range(12):
+            tmp[m] = x[m] + h2 * k1[m]
+        derivative_into(tmp, ti + h2, w2, prm, dist, k2)
+        for m in range(12):
+            tmp[m] = x[m] + h2 * k2[m]
+        derivative_into(tmp, ti + h2, w2, prm, dist, k3)
+        for m in range(12):
+            tmp[m] = x[m] + dt * k3[m]
+        derivative_into(tmp, ti + dt, w2, prm, dist, k4)
+        for m in range(12):
+            x[m] += h6 * (k1[m] + 2.0 * k2[m] + 2.0 * k3[m] + k4[m])
     return x
 
 
@@ -121,7 +137,7 @@ class Plant:
     def mass(self) -> float:
         return float(self.prm[P_M])
 
-    def rotor_speeds_sq(self, u: np.ndarray) -> np.ndarray:
+    def rotor_speeds_sq(self, u: np.ndarray | list[float]) -> np.ndarray:
         """The mixer inverse (42) with this airframe's clip."""
         return rotor_speeds_sq(float(u[0]), float(u[1]), float(u[2]), float(u[3]), self.params.w_max)
 
@@ -130,8 +146,10 @@ class Plant:
         self.prm[P_M] = self.params.m + self.payload.mass_kg
         self.payload_applied = True
 
-    def command_u(self, u: np.ndarray) -> None:
-        self.w2 = self.rotor_speeds_sq(u)
+    def command_u(self, u: np.ndarray | list[float]) -> float:
+        """Hold W^2 for the controls u (the mixer and its clip); returns W_r of (3) for them."""
+        self.w2 = np.empty(4)
+        return float(mix_into(float(u[0]), float(u[1]), float(u[2]), float(u[3]), self.params.w_max, self.w2))
 
     def command_w2(self, w2: np.ndarray) -> None:
         self.w2 = np.asarray(w2, dtype=np.float64).copy()

@@ -27,7 +27,7 @@ from sim.battery import BatteryParams, bus_point, ocv_from_tables
 from sim.disturbance import AIR, D_DRAG, Disturbance, Payload
 from sim.esc import EscParams, lag_coeffs, lag_step, w_steady
 from sim.params import P_D, P_M, QuadParams
-from sim.plant import PHI, PSI, THETA, VX, VY, VZ, P, Plant, Q, R, X, Y, Z, state_derivative
+from sim.plant import PHI, PSI, THETA, VX, VY, VZ, P, Plant, Q, R, X, Y, Z, derivative_into, state_derivative
 from sim.sensors import N_ADC, Accel, Fix, Gyro, PositionFix, SensorParams, specific_force
 
 # layout of the packed motor/battery constants handed to the kernel
@@ -70,21 +70,22 @@ def _run(
     soc, v, cur, q = bat[_SOC], bat[_VOLT], bat[_AMP], bat[_CHARGE]
     wn = np.empty(4)
     tmp = np.empty(12)
+    k1, k2, k3, k4 = np.empty(12), np.empty(12), np.empty(12), np.empty(12)
     h2, h6 = 0.5 * dt, dt / 6.0
     for i in range(n):
         t = (k0 + i) * dt
         for j in range(4):
             wn[j], w2[j] = lag_step(w[j], w_steady(thr[j], v, km, wmax), a, c1, c2)
-        k1 = state_derivative(x, t, w2, prm, dist)
+        derivative_into(x, t, w2, prm, dist, k1)
         for m in range(12):
             tmp[m] = x[m] + h2 * k1[m]
-        k2 = state_derivative(tmp, t + h2, w2, prm, dist)
+        derivative_into(tmp, t + h2, w2, prm, dist, k2)
         for m in range(12):
             tmp[m] = x[m] + h2 * k2[m]
-        k3 = state_derivative(tmp, t + h2, w2, prm, dist)
+        derivative_into(tmp, t + h2, w2, prm, dist, k3)
         for m in range(12):
             tmp[m] = x[m] + dt * k3[m]
-        k4 = state_derivative(tmp, t + dt, w2, prm, dist)
+        derivative_into(tmp, t + dt, w2, prm, dist, k4)
         airborne = x[Z] > 0.0
         for m in range(12):
             x[m] += h6 * (k1[m] + 2.0 * k2[m] + 2.0 * k3[m] + k4[m])
