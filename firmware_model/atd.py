@@ -12,6 +12,9 @@ import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 
+import numpy as np
+from numba import njit
+
 from harness.frames import AN_NAMES, AN_WIRED, ATD_CHANNELS
 
 CHANNELS = ATD_CHANNELS
@@ -29,7 +32,7 @@ class Atd:
 
     vrl: float = 0.0
     vrh: float = 5.0
-    results: list[int] = field(default_factory=lambda: [0] * CHANNELS)
+    results: np.ndarray = field(default_factory=lambda: np.zeros(CHANNELS, dtype=np.int64))
     clipped: int = 0  # conversions whose input lay outside [VRL, VRH]
 
     def __post_init__(self) -> None:
@@ -46,28 +49,48 @@ class Atd:
         v = min(max(volts, self.vrl), self.vrh)
         return min(FULL_SCALE, math.floor(STEPS * (v - self.vrl) / (self.vrh - self.vrl) + 0.5))
 
-    def convert(self, volts: Sequence[float], length: int = CHANNELS) -> list[int]:
+    def convert(self, volts: Sequence[float] | np.ndarray, length: int = CHANNELS,
+                sums: np.ndarray | None = None) -> np.ndarray:
         """A conversion sequence of `length` channels from AN0 into the result registers (ATDCTL3's
-        sequence length; the transfer function of `code`, inlined: this runs at 200 Hz per channel)."""
+        sequence length), each by the transfer function of `code`; with `sums`, each result is also added
+        to it (the sequence-complete ISR's accumulation). Compiled: this runs at 200 Hz per channel."""
         if len(volts) != CHANNELS:
             raise ValueError(f"the ATD samples {CHANNELS} channels, got {len(volts)} voltages")
         if not (1 <= length <= CHANNELS):
             raise ValueError(f"a conversion sequence is 1 to {CHANNELS} channels long, got {length}")
-        lo, hi = self.vrl, self.vrh
-        k = STEPS / (hi - lo)
-        out = self.results
-        for i in range(length):
-            v = volts[i]
-            if lo <= v <= hi:
-                c = int(k * (v - lo) + 0.5)
-                out[i] = c if c < FULL_SCALE else FULL_SCALE
-            else:
-                out[i] = self.code(v)
-        return out
+        v = np.asarray(volts, dtype=np.float64)
+        self.clipped += _sequence(v, length, self.vrl, self.vrh, self.results,
+                                  _NO_SUMS if sums is None else sums)
+        return self.results
 
     def read(self, name: str) -> int:
-        return self.results[CHANNEL_MAP[name]]
+        return int(self.results[CHANNEL_MAP[name]])
 
     @property
     def lsb_volts(self) -> float:
         return (self.vrh - self.vrl) / STEPS
+
+
+_NO_SUMS = np.zeros(0, dtype=np.int64)
+
+
+@njit(cache=True)
+def _sequence(volts: np.ndarray, length: int, lo: float, hi: float, results: np.ndarray,
+              sums: np.ndarray) -> int:
+    """`Atd.convert`'s conversions (`Atd.code` for each input); returns how many were clipped."""
+    k = STEPS / (hi - lo)
+    clipped = 0
+    add = sums.shape[0] > 0
+    for i in range(length):
+        v = volts[i]
+        if lo <= v <= hi:
+            c = int(k * (v - lo) + 0.5)
+            if c > FULL_SCALE:
+                c = FULL_SCALE
+        else:  # outside the rails, or not finite (a broken wire reads VRL): clipped, and counted
+            clipped += 1
+            c = FULL_SCALE if v > hi and math.isfinite(v) else 0
+        results[i] = c
+        if add:
+            sums[i] += c
+    return clipped

@@ -151,7 +151,7 @@ class Firmware:
             self.flight.faults = self.monitor.faults
         self.on_tick: Callable[[int], None] | None = None  # after every 50 Hz tick: the vehicle link
         self.now_us = -1
-        self._acc_py = [0] * ATD_SEQUENCE  # AN0..AN9 sums of the tick's samples
+        self._acc = np.zeros(ATD_SEQUENCE, dtype=np.int64)  # AN0..AN9 sums of the tick's samples
         self.n_acc = 0
         # what the answer frames carry: the PWM outputs as they will be on the pins from apply_us
         self._pins: tuple[int, int, int, int] = (0, 0, 0, 0)
@@ -175,8 +175,7 @@ class Firmware:
         if self.booted_us is None:
             self._boot(t)
         self.now_us = t
-        codes = self.atd.convert(frame.volts, ATD_SEQUENCE)
-        self._acc_py = [a + c for a, c in zip(self._acc_py, codes, strict=False)]
+        self.atd.convert(frame.volts, ATD_SEQUENCE, self._acc)  # into the result registers and the sums
         # the ATD sequence-complete ISR: ten result loads, adds with carry, stores
         self.ctr[0] += ATD_ISR_CYCLES
         self.n_acc += 1
@@ -192,7 +191,7 @@ class Firmware:
                 if self.on_tick is not None:
                     self.on_tick(t)
             else:  # the tick at boot has one sample: discard it, so every sum has four
-                self._acc_py = [0] * ATD_SEQUENCE
+                self._acc[:] = 0
                 self.n_acc = 0
         # nothing writes the PWM registers before the next tick: the sim need not wait for frames before it
         return ActuatorFrame(frame.seq, t, self._pins, self._period, self._clock, self.apply_us,
@@ -210,10 +209,10 @@ class Firmware:
     def _tick(self, t: int) -> None:
         c_start = int(self.ctr[0])
         self.stats.add("atd", ATD_ISR_CYCLES)  # the same fixed cost every sample: booked once per tick
-        a = np.array(self._acc_py, dtype=np.int64)
+        a = self._acc.copy()
         gyro4, temp4, acc4 = a[AN_GYRO:AN_GYRO + 3], a[AN_TEMP:AN_TEMP + 3], a[AN_ACCEL:AN_ACCEL + 3]
         batt4 = int(a[AN_BATTERY])
-        self._acc_py = [0] * ATD_SEQUENCE
+        self._acc[:] = 0
         self.n_acc = 0
         assert self.booted_us is not None
         if not self.calibrated:
@@ -302,9 +301,8 @@ class Firmware:
 
     def _write_duties(self, t: int, c_start: int, c_mix: int) -> None:
         """The mixer's last step: the duty registers, then when they reach the pins."""
-        d = [int(v) for v in self.duty]
-        for k in range(4):
-            self.pwm.write_reg(_DTY[k], d[k], t)
+        d = self.duty.tolist()
+        self.pwm.write_words("DTY", d, t)  # PWMDTY01, 23, 45, 67
         self._pins = (d[0], d[1], d[2], d[3])  # what read_reg returns: the buffer, on the pins next period
         c3 = int(self.ctr[0])
         self.stats.add("mixer", c3 - c_mix)

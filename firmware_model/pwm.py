@@ -28,6 +28,7 @@ bits are ignored. Wait and freeze modes (PSWAI, PFRZ) are stored but have no eff
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import NamedTuple
 
@@ -234,7 +235,28 @@ class Pwm:
                 else:
                     self._held[o] = 0
             return
-        per = kind == "PWMPER"
+        self._write_bytes(kind == "PWMPER", chans, parts, cyc)
+
+    def write_words(self, kind: str, values: Sequence[int], t_us: int) -> None:
+        """Word writes to PWM{kind}01, 23, 45 and 67 at one instant, in that order (kind "PER" or "DTY"):
+        what four `write_reg` calls give, the time and the access checked once (the mixer's four duty
+        stores of every tick)."""
+        if kind not in ("PER", "DTY") or len(values) != PAIRS:
+            raise ValueError(f"write_words takes PER or DTY and {PAIRS} values, got {kind!r}, {values!r}")
+        for v in values:
+            if isinstance(v, bool) or not isinstance(v, int) or not 0 <= v <= 0xFFFF:
+                _check_byte(f"PWM{kind}", v, 16)  # raises with the message
+        if t_us < self.now_us:
+            raise ValueError(f"firmware time went backwards ({t_us} us < {self.now_us} us)")
+        self.now_us = t_us
+        cyc = t_us * self.bus_hz // 1_000_000
+        per = kind == "PER"
+        for k in range(PAIRS):
+            v = values[k]
+            self._write_bytes(per, (2 * k, 2 * k + 1), (v >> 8, v & 0xFF), cyc)
+
+    def _write_bytes(self, per: bool, chans: tuple[int, ...], parts: tuple[int, ...], cyc: int) -> None:
+        """PER or DTY bytes into their channels' buffers (latched at once on a disabled output)."""
         buf, lat = (self._per_buf, self._per_lat) if per else (self._dty_buf, self._dty_lat)
         settled = -1
         for ch, byte in zip(chans, parts, strict=True):

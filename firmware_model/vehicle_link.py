@@ -229,7 +229,7 @@ class VehicleLink:
             vn, ve, vd = ned.to_ned(m[M_VX], m[M_VY], m[M_VZ])
             return ml.MAVLink_local_position_ned_message(t_ms, n, e, d, vn, ve, vd)
         if mid == ml.MAVLINK_MSG_ID_RAW_IMU:
-            c = fw.atd.results  # raw 10-bit codes: accelerometers, gyros, the gyros' temperatures as "mag"
+            c = fw.atd.results.tolist()  # raw 10-bit codes: accelerometers, gyros, their temperatures: "mag"
             acc, gyr, tmp = c[AN_ACCEL:AN_ACCEL + 3], c[AN_GYRO:AN_GYRO + 3], c[AN_TEMP:AN_TEMP + 3]
             return ml.MAVLink_raw_imu_message(self.now_us, *acc, *gyr, *tmp, 0, 0)
         if mid == ml.MAVLINK_MSG_ID_SERVO_OUTPUT_RAW:

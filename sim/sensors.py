@@ -7,9 +7,12 @@
 - `DividerParams`: the battery divider into AN9.
 - `PositionFix`: a vision / motion-capture fix of X0, Y0, Z0 and yaw at a rate, with noise and latency.
 
-Why scalar `math` and block noise: the lockstep harness samples these 200 times per simulated second and
-the firmware engine must run far faster than real time, so a sample must cost microseconds; numpy calls on
-3-element arrays cost more than the arithmetic. Noise is drawn 4096 normals at a time and consumed in order.
+Why compiled kernels and block noise: the lockstep harness samples these 200 times per simulated second
+and the firmware engine must run far faster than real time, so a sample must cost a microsecond or two.
+Each part keeps its filter and noise state in small arrays that one compiled call (`imu_sample`, or a
+part's own `_gyro_sample` / `_accel_sample`) updates; what changes rarely (a new step length's filter
+constants, the warm-up's exponential) is computed in Python, once. Noise is drawn 4096 normals at a time
+and consumed in order.
 
 Noise convention (both analog parts): white noise of density n is added to each sample with
 sigma = n * sqrt(1 / (2 dt)), dt the time since the previous sample, i.e. the density integrated up to the
@@ -33,8 +36,9 @@ from dataclasses import asdict, dataclass, field
 from typing import Literal
 
 import numpy as np
+from numba import njit
 
-from harness.frames import AN_NAMES
+from harness.frames import AN_ACCEL, AN_GYRO, AN_NAMES, AN_TEMP
 
 SeedLike = int | np.random.SeedSequence
 
@@ -52,6 +56,7 @@ def wrap_pi(a: float) -> float:
     return w - math.pi
 
 
+@njit(cache=True)
 def specific_force(
     ax: float, ay: float, az: float, phi: float, theta: float, psi: float, g: float
 ) -> tuple[float, float, float]:
@@ -70,72 +75,79 @@ def specific_force(
 
 
 class NormalStream:
-    """Standard normals drawn in blocks from a seeded Generator and handed out one at a time."""
+    """Standard normals drawn in blocks from a seeded Generator and handed out one at a time, in order.
+    The block is `buf` and the next one's index `pos[0]`, so a compiled sample path takes them in place
+    (after `ready`)."""
 
-    __slots__ = ("_block", "_buf", "_i", "_rng")
+    __slots__ = ("_block", "_rng", "buf", "pos")
 
     def __init__(self, seed: SeedLike, block: int = 4096) -> None:
         self._rng = np.random.default_rng(seed)
         self._block = block
-        self._buf: list[float] = []
-        self._i = 0
+        self.buf = np.zeros(0)
+        self.pos = np.zeros(1, dtype=np.int64)
 
     def __call__(self) -> float:
-        i = self._i
-        if i >= len(self._buf):
-            self._buf = self._rng.standard_normal(self._block).tolist()
+        i = int(self.pos[0])
+        if i >= len(self.buf):
+            self.buf = self._rng.standard_normal(self._block)
             i = 0
-        self._i = i + 1
-        return self._buf[i]
+        self.pos[0] = i + 1
+        return float(self.buf[i])
+
+    def ready(self, n: int) -> None:
+        """At least n normals in `buf` from `pos` (the rest of the block, then a new one)."""
+        i = int(self.pos[0])
+        if i + n > len(self.buf):
+            self.buf = np.concatenate((self.buf[i:], self._rng.standard_normal(self._block)))
+            self.pos[0] = 0
 
     def three(self) -> tuple[float, float, float]:
-        i = self._i
-        if i + 3 > len(self._buf):
-            self._buf = self._buf[i:] + self._rng.standard_normal(self._block).tolist()
-            i = 0
-        self._i = i + 3
-        b = self._buf
-        return b[i], b[i + 1], b[i + 2]
+        self.ready(3)
+        i = int(self.pos[0])
+        self.pos[0] = i + 3
+        b = self.buf
+        return float(b[i]), float(b[i + 1]), float(b[i + 2])
 
 
-class _Lowpass3:
-    """First-order low-pass for three channels, exact for an input linear between samples.
-
-    With a = exp(-h/tau): y1 = a y0 + c1 u1 + c0 u0, c1 = 1 - (1 - a) tau/h, c0 = (1 - a) tau/h - a.
-    The first sample starts the filter settled at its input."""
-
-    __slots__ = ("_a", "_c0", "_c1", "_h", "_primed", "_tau", "u", "y")
-
-    def __init__(self, bandwidth_hz: float) -> None:
-        self._tau = 1.0 / (2.0 * math.pi * bandwidth_hz)
-        self._h = -1.0
-        self._a = self._c0 = self._c1 = 0.0
-        self._primed = False
-        self.y = (0.0, 0.0, 0.0)
-        self.u = (0.0, 0.0, 0.0)
-
-    def set_step(self, h: float) -> None:
-        if h != self._h:
-            r = h / self._tau
-            a = math.exp(-r)
-            k = -math.expm1(-r) / r
-            self._h, self._a, self._c1, self._c0 = h, a, 1.0 - k, k - a
-
-    def step3(self, u0: float, u1: float, u2: float) -> tuple[float, float, float]:
-        if self._primed:
-            a, c1, c0 = self._a, self._c1, self._c0
-            y, u = self.y, self.u
-            self.y = (a * y[0] + c1 * u0 + c0 * u[0], a * y[1] + c1 * u1 + c0 * u[1],
-                      a * y[2] + c1 * u2 + c0 * u[2])
-        else:
-            self.y = (u0, u1, u2)
-            self._primed = True
-        self.u = (u0, u1, u2)
-        return self.y
+# a part's sample state, one float array: its bandwidth filter (y1 = a y0 + c1 u1 + c0 u0, exact for an
+# input linear between samples; the first sample starts it settled at its input), the step its constants
+# are for, and the noise sigma for that step
+ST_A, ST_C1, ST_C0, ST_PRIMED, ST_Y, ST_U, ST_H, ST_SIGMA = 0, 1, 2, 3, 4, 7, 10, 11
+N_ST = 12
 
 
+def _new_state() -> np.ndarray:
+    st = np.zeros(N_ST)
+    st[ST_H] = -1.0
+    return st
+
+
+def _set_step(st: np.ndarray, h: float, tau: float) -> None:
+    """The filter's constants for a step h: a = exp(-h/tau), c1 = 1 - (1 - a) tau/h, c0 = (1 - a) tau/h
+    - a."""
+    r = h / tau
+    a = math.exp(-r)
+    k = -math.expm1(-r) / r
+    st[ST_H], st[ST_A], st[ST_C1], st[ST_C0] = h, a, 1.0 - k, k - a
+
+
+@njit(cache=True)
+def _lowpass3(st: np.ndarray, u0: float, u1: float, u2: float) -> None:
+    """One step of the three channels' filter, the outputs into st[ST_Y:ST_Y + 3]."""
+    if st[ST_PRIMED] != 0.0:
+        a, c1, c0 = st[ST_A], st[ST_C1], st[ST_C0]
+        st[ST_Y] = a * st[ST_Y] + c1 * u0 + c0 * st[ST_U]
+        st[ST_Y + 1] = a * st[ST_Y + 1] + c1 * u1 + c0 * st[ST_U + 1]
+        st[ST_Y + 2] = a * st[ST_Y + 2] + c1 * u2 + c0 * st[ST_U + 2]
+    else:
+        st[ST_Y], st[ST_Y + 1], st[ST_Y + 2] = u0, u1, u2
+        st[ST_PRIMED] = 1.0
+    st[ST_U], st[ST_U + 1], st[ST_U + 2] = u0, u1, u2
+
+
+@njit(cache=True)
 def _clip(v: float, lo: float, hi: float) -> float:
-    # (builtin min/max cost ~0.3 us each in the sample paths: compare inline)
     return hi if v > hi else lo if v < lo else v
 
 
@@ -208,12 +220,13 @@ class Gyro:
             b = np.random.default_rng(s_bias).normal(0.0, p.bias_sigma_dps, 3)
             self.bias0_dps = (float(b[0]), float(b[1]), float(b[2]))
         self._noise = NormalStream(s_noise)
-        self._lp = _Lowpass3(p.bandwidth_hz)
         self._lim = p.range_dps * p.overrange
-        # the transfer-function constants, unpacked once per sample (attribute look-ups are the cost here)
-        self._tf = (p.sens_v_per_dps, p.null_v, self._lim, p.swing_lo_v, p.swing_hi_v)
-        self._h = -1.0
-        self._sigma_v = 0.0
+        self._tau = 1.0 / (2.0 * math.pi * p.bandwidth_hz)
+        self.st = _new_state()
+        # the transfer function's constants, as the compiled sample reads them
+        self.cst = np.array([p.sens_v_per_dps, p.null_v, self._lim, p.swing_lo_v, p.swing_hi_v,
+                             *self.bias0_dps, p.tempco_dps_per_k, p.temp_ref_c, p.temp_v_at_ref,
+                             p.temp_v_per_k])
 
     def temperature_c(self, t: float) -> float:
         """T(t) = T_amb + dT_selfheat (1 - exp(-t / tau)); ambient throughout in ideal mode."""
@@ -241,31 +254,28 @@ class Gyro:
         b = self.bias0_dps
         return (b[0] + dt, b[1] + dt, b[2] + dt)
 
+    def prepare(self, dt: float) -> None:
+        """The Python half of a sample dt after the last: the filter's constants and the noise sigma for a
+        new step length, and three normals ready."""
+        if self.ideal:
+            return
+        st = self.st
+        if dt != st[ST_H]:
+            _set_step(st, dt, self._tau)
+            st[ST_SIGMA] = self.params.sens_v_per_dps * self.params.noise_dps_rthz * math.sqrt(0.5 / dt)
+        self._noise.ready(3)
+
     def sample_into(
         self, out: list[float], i0: int, t: float, dt: float, p: float, q: float, r: float, i_temp: int = -1
     ) -> None:
         """One sample of the three rate outputs into out[i0:i0+3], and of the three temperature outputs
         into out[i_temp:i_temp+3] if i_temp >= 0 (all parts on one board: one temperature); dt is the
         time since the last sample."""
-        k, null, lim, lo, hi = self._tf
-        temp = self.temperature_c(t)
-        if i_temp >= 0:
-            out[i_temp] = out[i_temp + 1] = out[i_temp + 2] = self._temp_volts(temp)
-        if self.ideal:
-            for j, w in enumerate((p, q, r)):
-                out[i0 + j] = _clip(null + k * _clip(w * DEG, -lim, lim), lo, hi)
-            return
-        if dt != self._h:
-            self._h = dt
-            self._lp.set_step(dt)
-            self._sigma_v = k * self.params.noise_dps_rthz * math.sqrt(0.5 / dt)
-        b0, b1, b2 = self._bias_at(temp)
-        y = self._lp.step3(_clip(p * DEG + b0, -lim, lim), _clip(q * DEG + b1, -lim, lim),
-                           _clip(r * DEG + b2, -lim, lim))
-        nz, sig = self._noise.three(), self._sigma_v
-        for j in range(3):
-            v = null + k * y[j] + sig * nz[j]
-            out[i0 + j] = hi if v > hi else lo if v < lo else v
+        self.prepare(dt)
+        a = np.array(out, dtype=np.float64)
+        _gyro_sample(a, i0, i_temp, self.st, self.cst, self._noise.buf, self._noise.pos,
+                     self.temperature_c(t), p, q, r, self.ideal)
+        out[:] = a.tolist()
 
     def sample(self, t: float, dt: float, rates_rad_s: Sequence[float]) -> list[float]:
         """Convenience form of `sample_into`: the three rate voltages."""
@@ -326,38 +336,98 @@ class Accel:
             o = np.random.default_rng(s_off).normal(0.0, p.offset_sigma_mg * 1e-3, 3)
             self.offsets_g = (float(o[0]), float(o[1]), float(o[2]))
         self._noise = NormalStream(s_noise)
-        self._lp = _Lowpass3(p.bandwidth_hz)
         self._lim = p.range_g * p.overrange
         self._inv_g = 1.0 / p.g_ms2
-        self._tf = (p.zero_g_v, p.sens_v_per_g, self._lim, self._inv_g, p.swing_margin_v,
-                    p.supply_v - p.swing_margin_v)
-        self._h = -1.0
-        self._sigma_g = 0.0
+        self._tau = 1.0 / (2.0 * math.pi * p.bandwidth_hz)
+        self.st = _new_state()
+        self.cst = np.array([p.zero_g_v, p.sens_v_per_g, self._lim, self._inv_g, p.swing_margin_v,
+                             p.supply_v - p.swing_margin_v, *self.offsets_g])
+
+    def prepare(self, dt: float) -> None:
+        """The Python half of a sample: as `Gyro.prepare`."""
+        if self.ideal:
+            return
+        st = self.st
+        if dt != st[ST_H]:
+            _set_step(st, dt, self._tau)
+            st[ST_SIGMA] = self.params.noise_ug_rthz * 1e-6 * math.sqrt(0.5 / dt)
+        self._noise.ready(3)
 
     def sample_into(self, out: list[float], i0: int, dt: float, fx: float, fy: float, fz: float) -> None:
         """One sample of the three outputs into out[i0:i0+3]; dt is the time since the last sample."""
-        zero, s, lim, ig, lo, hi = self._tf
-        if self.ideal:
-            for j, f in enumerate((fx, fy, fz)):
-                out[i0 + j] = _clip(zero + s * _clip(f * ig, -lim, lim), lo, hi)
-            return
-        if dt != self._h:
-            self._h = dt
-            self._lp.set_step(dt)
-            self._sigma_g = self.params.noise_ug_rthz * 1e-6 * math.sqrt(0.5 / dt)
-        o = self.offsets_g
-        y = self._lp.step3(_clip(fx * ig + o[0], -lim, lim), _clip(fy * ig + o[1], -lim, lim),
-                           _clip(fz * ig + o[2], -lim, lim))
-        nz, sig = self._noise.three(), self._sigma_g
-        for j in range(3):
-            v = zero + s * (y[j] + sig * nz[j])
-            out[i0 + j] = hi if v > hi else lo if v < lo else v
+        self.prepare(dt)
+        a = np.array(out, dtype=np.float64)
+        _accel_sample(a, i0, self.st, self.cst, self._noise.buf, self._noise.pos, fx, fy, fz, self.ideal)
+        out[:] = a.tolist()
 
     def sample(self, dt: float, f_body: Sequence[float]) -> list[float]:
         """Convenience form of `sample_into`: the three output voltages."""
         out = [0.0, 0.0, 0.0]
         self.sample_into(out, 0, dt, f_body[0], f_body[1], f_body[2])
         return out
+
+
+# the gyros' constants in `Gyro.cst`, the accelerometers' in `Accel.cst`
+G_K, G_NULL, G_LIM, G_LO, G_HI, G_B0, G_TEMPCO, G_TREF, G_TV_REF, G_TV_K = 0, 1, 2, 3, 4, 5, 8, 9, 10, 11
+A_ZERO, A_S, A_LIM, A_IG, A_LO, A_HI, A_O0 = 0, 1, 2, 3, 4, 5, 6
+
+
+@njit(cache=True)
+def _gyro_sample(out: np.ndarray, i0: int, i_temp: int, st: np.ndarray, c: np.ndarray, buf: np.ndarray,
+                 pos: np.ndarray, temp: float, p: float, q: float, r: float, ideal: bool) -> None:
+    """v = clip(null + sens LP(clip(rate + bias(T), +-lim)) + sigma n, swing); the temperature outputs."""
+    k, null, lim, lo, hi = c[G_K], c[G_NULL], c[G_LIM], c[G_LO], c[G_HI]
+    if i_temp >= 0:
+        tv = c[G_TV_REF] + c[G_TV_K] * (temp - c[G_TREF])
+        out[i_temp] = out[i_temp + 1] = out[i_temp + 2] = tv
+    if ideal:
+        out[i0] = _clip(null + k * _clip(p * DEG, -lim, lim), lo, hi)
+        out[i0 + 1] = _clip(null + k * _clip(q * DEG, -lim, lim), lo, hi)
+        out[i0 + 2] = _clip(null + k * _clip(r * DEG, -lim, lim), lo, hi)
+        return
+    dt = c[G_TEMPCO] * (temp - c[G_TREF])
+    _lowpass3(st, _clip(p * DEG + (c[G_B0] + dt), -lim, lim), _clip(q * DEG + (c[G_B0 + 1] + dt), -lim, lim),
+              _clip(r * DEG + (c[G_B0 + 2] + dt), -lim, lim))
+    i = pos[0]
+    pos[0] = i + 3
+    sig = st[ST_SIGMA]
+    for j in range(3):
+        out[i0 + j] = _clip(null + k * st[ST_Y + j] + sig * buf[i + j], lo, hi)
+
+
+@njit(cache=True)
+def _accel_sample(out: np.ndarray, i0: int, st: np.ndarray, c: np.ndarray, buf: np.ndarray, pos: np.ndarray,
+                  fx: float, fy: float, fz: float, ideal: bool) -> None:
+    """v = clip(Vs/2 + S (LP(clip(f/g + offset, +-lim)) + sigma n), margin .. Vs - margin)."""
+    zero, s, lim, ig, lo, hi = c[A_ZERO], c[A_S], c[A_LIM], c[A_IG], c[A_LO], c[A_HI]
+    if ideal:
+        out[i0] = _clip(zero + s * _clip(fx * ig, -lim, lim), lo, hi)
+        out[i0 + 1] = _clip(zero + s * _clip(fy * ig, -lim, lim), lo, hi)
+        out[i0 + 2] = _clip(zero + s * _clip(fz * ig, -lim, lim), lo, hi)
+        return
+    _lowpass3(st, _clip(fx * ig + c[A_O0], -lim, lim), _clip(fy * ig + c[A_O0 + 1], -lim, lim),
+              _clip(fz * ig + c[A_O0 + 2], -lim, lim))
+    i = pos[0]
+    pos[0] = i + 3
+    sig = st[ST_SIGMA]
+    for j in range(3):
+        out[i0 + j] = _clip(zero + s * (st[ST_Y + j] + sig * buf[i + j]), lo, hi)
+
+
+@njit(cache=True)
+def imu_sample(out: np.ndarray, g_st: np.ndarray, g_cst: np.ndarray, g_buf: np.ndarray, g_pos: np.ndarray,
+               a_st: np.ndarray, a_cst: np.ndarray, a_buf: np.ndarray, a_pos: np.ndarray, ideal: bool,
+               temp: float, x: np.ndarray, xdot: np.ndarray, held: bool, g: float) -> None:
+    """The board's analog sensors at one sampling instant into the ATD inputs `out`: the gyros (AN0-AN2)
+    and their temperatures (AN3-AN5) on the body rates, the accelerometers (AN6-AN8) on the specific force
+    of the plant state x and its derivative xdot (held: at rest, zero rates, gravity alone)."""
+    if held:
+        p = q = r = ax = ay = az = 0.0
+    else:
+        p, q, r, ax, ay, az = x[9], x[10], x[11], xdot[3], xdot[4], xdot[5]
+    _gyro_sample(out, AN_GYRO, AN_TEMP, g_st, g_cst, g_buf, g_pos, temp, p, q, r, ideal)
+    fx, fy, fz = specific_force(ax, ay, az, x[6], x[7], x[8], g)
+    _accel_sample(out, AN_ACCEL, a_st, a_cst, a_buf, a_pos, fx, fy, fz, ideal)
 
 
 # ------------------------------------------------------------------------------------ battery divider

@@ -22,13 +22,13 @@ from collections.abc import Sequence
 import numpy as np
 from numba import njit
 
-from harness.frames import AN_ACCEL, AN_BATTERY, AN_GYRO, AN_TEMP
+from harness.frames import AN_ACCEL, AN_BATTERY, AN_GYRO
 from sim.battery import BatteryParams, bus_point, ocv_from_tables
 from sim.disturbance import AIR, D_DRAG, Disturbance, Payload
 from sim.esc import EscParams, lag_coeffs, lag_step, w_steady
 from sim.params import P_D, P_M, QuadParams
 from sim.plant import PHI, PSI, THETA, VX, VY, VZ, P, Plant, Q, R, X, Y, Z, derivative_into, state_derivative
-from sim.sensors import N_ADC, Accel, Fix, Gyro, PositionFix, SensorParams, specific_force
+from sim.sensors import N_ADC, Accel, Fix, Gyro, PositionFix, SensorParams, imu_sample, specific_force
 
 # layout of the packed motor/battery constants handed to the kernel
 _KM, _A, _C1, _C2, _WMAX, _ETA, _IAV, _RTOT, _CAP, _CELLS, _GROUND = range(11)
@@ -216,7 +216,7 @@ class Vehicle:
         self._k_payload: int | None = max(0, round(pl.t_s / dt)) if pl.mass_kg != 0.0 else None
         self._prm, self._dist = self.plant.prm, self.plant.dist  # a payload changes prm in place
         self._next_event = 0
-        self._adc = [0.0] * N_ADC
+        self._adc = np.zeros(N_ADC)
         self._adc_k: int | None = None  # step of the previous ATD sample
         self._held_h: float | None = None  # its frame length if it was a held sample
         self._t_held = 0.0  # time spent held still, s (the sensors' clock ran on)
@@ -269,15 +269,14 @@ class Vehicle:
         k = self._k
         if k == self._adc_k:
             if self._held_h is None:
-                return self._adc.copy()
+                return self._adc.tolist()
             h = self._held_h  # the first sample after a hold: one more frame of the same length
         elif self._adc_k is None:
             h = self.sensor_params.first_sample_dt_s
         else:
             h = (k - self._adc_k) * self.dt
         self._adc_k, self._held_h = k, None
-        x, a = self._x.tolist(), self._xdot.tolist()
-        return self._sample(h, x[P], x[Q], x[R], a[VX], a[VY], a[VZ], x)
+        return self._sample(h, False)
 
     def held_adc_voltages(self, h: float) -> list[float]:
         """A sampling instant h seconds after the previous one while the aircraft is held still (on the
@@ -288,19 +287,22 @@ class Vehicle:
             raise ValueError(f"the time since the previous sample must be positive, got {h} s")
         self._t_held += h
         self._adc_k, self._held_h = self._k, h
-        return self._sample(h, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, self._x.tolist())
+        return self._sample(h, True)
 
-    def _sample(self, h: float, p: float, q: float, r: float, ax: float, ay: float, az: float,
-                x: list[float]) -> list[float]:
+    def _sample(self, h: float, held: bool) -> list[float]:
         out = self._adc
         t_on = self._k * self.dt + self._t_held  # the sensors' power-on clock
-        self.gyro.sample_into(out, AN_GYRO, t_on, h, p, q, r, AN_TEMP)
-        fx, fy, fz = specific_force(ax, ay, az, x[PHI], x[THETA], x[PSI], self._g)
-        self.accel.sample_into(out, AN_ACCEL, h, fx, fy, fz)
-        out[AN_BATTERY] = self._bat.item(_VOLT) * self._divider_ratio
+        g, a = self.gyro, self.accel
+        g.prepare(h)
+        a.prepare(h)
+        imu_sample(out, g.st, g.cst, g._noise.buf, g._noise.pos, a.st, a.cst, a._noise.buf, a._noise.pos,
+                   g.ideal, g.temperature_c(t_on), self._x, self._xdot, held, self._g)
+        out[AN_BATTERY] = self._bat[_VOLT] * self._divider_ratio
+        volts = out.tolist()
         if self._gyro_fail[0] or self._accel_fail:
-            self._failed_outputs(out)
-        return out.copy()
+            self._failed_outputs(volts)
+            out[:] = volts
+        return volts
 
     def _failed_outputs(self, out: list[float]) -> None:
         mode, mask = self._gyro_fail
