@@ -151,6 +151,7 @@ class Firmware:
             self.flight.faults = self.monitor.faults
         self.on_tick: Callable[[int], None] | None = None  # after every 50 Hz tick: the vehicle link
         self.now_us = -1
+        self._next_tick_us = 0  # the PIT's next time-out (us): before it, a frame only samples
         self._acc = np.zeros(ATD_SEQUENCE, dtype=np.int64)  # AN0..AN9 sums of the tick's samples
         self.n_acc = 0
         # what the answer frames carry: the PWM outputs as they will be on the pins from apply_us
@@ -185,17 +186,19 @@ class Firmware:
             g = 1 << 16
             self.fix_g[:] = [round(frame.fix[0] * g), round(frame.fix[1] * g), round(frame.fix[2] * g),
                              round(frame.fix[3] * g)]
-        if self.pit.expired(t):
-            if self.n_acc == self.cfg.samples_per_tick:
-                self._tick(t)
-                if self.on_tick is not None:
-                    self.on_tick(t)
-            else:  # the tick at boot has one sample: discard it, so every sum has four
-                self._acc[:] = 0
-                self.n_acc = 0
+        if t >= self._next_tick_us:  # the PIT's next time-out has come (it interrupts no sooner)
+            if self.pit.expired(t):
+                if self.n_acc == self.cfg.samples_per_tick:
+                    self._tick(t)
+                    if self.on_tick is not None:
+                        self.on_tick(t)
+                else:  # the tick at boot has one sample: discard it, so every sum has four
+                    self._acc[:] = 0
+                    self.n_acc = 0
+            self._next_tick_us = self.pit.next_timeout_us(t)
         # nothing writes the PWM registers before the next tick: the sim need not wait for frames before it
         return ActuatorFrame(frame.seq, t, self._pins, self._period, self._clock, self.apply_us,
-                             self.pit.next_timeout_us(t))
+                             self._next_tick_us)
 
     def _boot(self, t: int) -> None:
         self.booted_us = t

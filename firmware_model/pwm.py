@@ -174,19 +174,24 @@ class Pwm:
     def _view(self, o: int, cyc: int) -> tuple[int, int, int, bool]:
         """(start cycle, PER, DTY, buffer latched on the way) of the period of enabled output o running at
         cycle cyc; pure, so queries about the future change nothing."""
-        b, div, k = self._geom(o)
+        b, div, k = self._geo[o]
         origin = self._origin[o]
+        two = len(b) == 2
         lat_p, lat_d = self._per_lat, self._dty_lat
-        if len(b) == 2:
+        if two:
             per, dty = lat_p[b[0]] << 8 | lat_p[b[1]], lat_d[b[0]] << 8 | lat_d[b[1]]
         else:
             per, dty = lat_p[b[0]], lat_d[b[0]]
-        p = max(1, per * k) * div
+        p = (per * k or 1) * div
         latched = self._pending[o] and cyc >= origin + p
         if latched:
             origin += p
-            per, dty = self._value(self._per_buf, o), self._value(self._dty_buf, o)
-            p = max(1, per * k) * div
+            buf_p, buf_d = self._per_buf, self._dty_buf
+            if two:
+                per, dty = buf_p[b[0]] << 8 | buf_p[b[1]], buf_d[b[0]] << 8 | buf_d[b[1]]
+            else:
+                per, dty = buf_p[b[0]], buf_d[b[0]]
+            p = (per * k or 1) * div
         origin += (cyc - origin) // p * p
         return origin, per, dty, latched
 

@@ -76,51 +76,48 @@ def specific_force(
 
 class NormalStream:
     """Standard normals drawn in blocks from a seeded Generator and handed out one at a time, in order.
-    The block is `buf` and the next one's index `pos[0]`, so a compiled sample path takes them in place
-    (after `ready`)."""
+    A compiled sample path reads them from `buf` at the index `take` gives."""
 
-    __slots__ = ("_block", "_rng", "buf", "pos")
+    __slots__ = ("_block", "_i", "_rng", "buf")
 
     def __init__(self, seed: SeedLike, block: int = 4096) -> None:
         self._rng = np.random.default_rng(seed)
         self._block = block
         self.buf = np.zeros(0)
-        self.pos = np.zeros(1, dtype=np.int64)
+        self._i = 0
+
+    def take(self, n: int) -> int:
+        """Where in `buf` the next n normals are (the rest of the block, then a new one, when it runs out)."""
+        i = self._i
+        if i + n > self.buf.shape[0]:
+            self.buf = np.concatenate((self.buf[i:], self._rng.standard_normal(self._block)))
+            i = 0
+        self._i = i + n
+        return i
 
     def __call__(self) -> float:
-        i = int(self.pos[0])
-        if i >= len(self.buf):
+        i = self._i
+        if i >= self.buf.shape[0]:
             self.buf = self._rng.standard_normal(self._block)
             i = 0
-        self.pos[0] = i + 1
+        self._i = i + 1
         return float(self.buf[i])
 
-    def ready(self, n: int) -> None:
-        """At least n normals in `buf` from `pos` (the rest of the block, then a new one)."""
-        i = int(self.pos[0])
-        if i + n > len(self.buf):
-            self.buf = np.concatenate((self.buf[i:], self._rng.standard_normal(self._block)))
-            self.pos[0] = 0
-
     def three(self) -> tuple[float, float, float]:
-        self.ready(3)
-        i = int(self.pos[0])
-        self.pos[0] = i + 3
+        i = self.take(3)
         b = self.buf
         return float(b[i]), float(b[i + 1]), float(b[i + 2])
 
 
 # a part's sample state, one float array: its bandwidth filter (y1 = a y0 + c1 u1 + c0 u0, exact for an
-# input linear between samples; the first sample starts it settled at its input), the step its constants
-# are for, and the noise sigma for that step
-ST_A, ST_C1, ST_C0, ST_PRIMED, ST_Y, ST_U, ST_H, ST_SIGMA = 0, 1, 2, 3, 4, 7, 10, 11
-N_ST = 12
+# input linear between samples; the first sample starts it settled at its input) and the noise sigma for
+# the present step
+ST_A, ST_C1, ST_C0, ST_PRIMED, ST_Y, ST_U, ST_SIGMA = 0, 1, 2, 3, 4, 7, 10
+N_ST = 11
 
 
 def _new_state() -> np.ndarray:
-    st = np.zeros(N_ST)
-    st[ST_H] = -1.0
-    return st
+    return np.zeros(N_ST)
 
 
 def _set_step(st: np.ndarray, h: float, tau: float) -> None:
@@ -129,7 +126,7 @@ def _set_step(st: np.ndarray, h: float, tau: float) -> None:
     r = h / tau
     a = math.exp(-r)
     k = -math.expm1(-r) / r
-    st[ST_H], st[ST_A], st[ST_C1], st[ST_C0] = h, a, 1.0 - k, k - a
+    st[ST_A], st[ST_C1], st[ST_C0] = a, 1.0 - k, k - a
 
 
 @njit(cache=True)
@@ -219,7 +216,8 @@ class Gyro:
         else:
             b = np.random.default_rng(s_bias).normal(0.0, p.bias_sigma_dps, 3)
             self.bias0_dps = (float(b[0]), float(b[1]), float(b[2]))
-        self._noise = NormalStream(s_noise)
+        self.noise = NormalStream(s_noise)
+        self._h = -1.0  # the step the filter's constants are for
         self._lim = p.range_dps * p.overrange
         self._tau = 1.0 / (2.0 * math.pi * p.bandwidth_hz)
         self.st = _new_state()
@@ -254,16 +252,16 @@ class Gyro:
         b = self.bias0_dps
         return (b[0] + dt, b[1] + dt, b[2] + dt)
 
-    def prepare(self, dt: float) -> None:
+    def prepare(self, dt: float) -> int:
         """The Python half of a sample dt after the last: the filter's constants and the noise sigma for a
-        new step length, and three normals ready."""
+        new step length; where the sample's three normals are in `noise.buf`."""
         if self.ideal:
-            return
-        st = self.st
-        if dt != st[ST_H]:
-            _set_step(st, dt, self._tau)
-            st[ST_SIGMA] = self.params.sens_v_per_dps * self.params.noise_dps_rthz * math.sqrt(0.5 / dt)
-        self._noise.ready(3)
+            return 0
+        if dt != self._h:
+            self._h = dt
+            _set_step(self.st, dt, self._tau)
+            self.st[ST_SIGMA] = self.params.sens_v_per_dps * self.params.noise_dps_rthz * math.sqrt(0.5 / dt)
+        return self.noise.take(3)
 
     def sample_into(
         self, out: list[float], i0: int, t: float, dt: float, p: float, q: float, r: float, i_temp: int = -1
@@ -271,10 +269,10 @@ class Gyro:
         """One sample of the three rate outputs into out[i0:i0+3], and of the three temperature outputs
         into out[i_temp:i_temp+3] if i_temp >= 0 (all parts on one board: one temperature); dt is the
         time since the last sample."""
-        self.prepare(dt)
+        i = self.prepare(dt)
         a = np.array(out, dtype=np.float64)
-        _gyro_sample(a, i0, i_temp, self.st, self.cst, self._noise.buf, self._noise.pos,
-                     self.temperature_c(t), p, q, r, self.ideal)
+        _gyro_sample(a, i0, i_temp, self.st, self.cst, self.noise.buf, i, self.temperature_c(t), p, q, r,
+                     self.ideal)
         out[:] = a.tolist()
 
     def sample(self, t: float, dt: float, rates_rad_s: Sequence[float]) -> list[float]:
@@ -335,7 +333,8 @@ class Accel:
         else:
             o = np.random.default_rng(s_off).normal(0.0, p.offset_sigma_mg * 1e-3, 3)
             self.offsets_g = (float(o[0]), float(o[1]), float(o[2]))
-        self._noise = NormalStream(s_noise)
+        self.noise = NormalStream(s_noise)
+        self._h = -1.0
         self._lim = p.range_g * p.overrange
         self._inv_g = 1.0 / p.g_ms2
         self._tau = 1.0 / (2.0 * math.pi * p.bandwidth_hz)
@@ -343,21 +342,21 @@ class Accel:
         self.cst = np.array([p.zero_g_v, p.sens_v_per_g, self._lim, self._inv_g, p.swing_margin_v,
                              p.supply_v - p.swing_margin_v, *self.offsets_g])
 
-    def prepare(self, dt: float) -> None:
+    def prepare(self, dt: float) -> int:
         """The Python half of a sample: as `Gyro.prepare`."""
         if self.ideal:
-            return
-        st = self.st
-        if dt != st[ST_H]:
-            _set_step(st, dt, self._tau)
-            st[ST_SIGMA] = self.params.noise_ug_rthz * 1e-6 * math.sqrt(0.5 / dt)
-        self._noise.ready(3)
+            return 0
+        if dt != self._h:
+            self._h = dt
+            _set_step(self.st, dt, self._tau)
+            self.st[ST_SIGMA] = self.params.noise_ug_rthz * 1e-6 * math.sqrt(0.5 / dt)
+        return self.noise.take(3)
 
     def sample_into(self, out: list[float], i0: int, dt: float, fx: float, fy: float, fz: float) -> None:
         """One sample of the three outputs into out[i0:i0+3]; dt is the time since the last sample."""
-        self.prepare(dt)
+        i = self.prepare(dt)
         a = np.array(out, dtype=np.float64)
-        _accel_sample(a, i0, self.st, self.cst, self._noise.buf, self._noise.pos, fx, fy, fz, self.ideal)
+        _accel_sample(a, i0, self.st, self.cst, self.noise.buf, i, fx, fy, fz, self.ideal)
         out[:] = a.tolist()
 
     def sample(self, dt: float, f_body: Sequence[float]) -> list[float]:
@@ -374,7 +373,7 @@ A_ZERO, A_S, A_LIM, A_IG, A_LO, A_HI, A_O0 = 0, 1, 2, 3, 4, 5, 6
 
 @njit(cache=True)
 def _gyro_sample(out: np.ndarray, i0: int, i_temp: int, st: np.ndarray, c: np.ndarray, buf: np.ndarray,
-                 pos: np.ndarray, temp: float, p: float, q: float, r: float, ideal: bool) -> None:
+                 i: int, temp: float, p: float, q: float, r: float, ideal: bool) -> None:
     """v = clip(null + sens LP(clip(rate + bias(T), +-lim)) + sigma n, swing); the temperature outputs."""
     k, null, lim, lo, hi = c[G_K], c[G_NULL], c[G_LIM], c[G_LO], c[G_HI]
     if i_temp >= 0:
@@ -388,15 +387,13 @@ def _gyro_sample(out: np.ndarray, i0: int, i_temp: int, st: np.ndarray, c: np.nd
     dt = c[G_TEMPCO] * (temp - c[G_TREF])
     _lowpass3(st, _clip(p * DEG + (c[G_B0] + dt), -lim, lim), _clip(q * DEG + (c[G_B0 + 1] + dt), -lim, lim),
               _clip(r * DEG + (c[G_B0 + 2] + dt), -lim, lim))
-    i = pos[0]
-    pos[0] = i + 3
     sig = st[ST_SIGMA]
     for j in range(3):
         out[i0 + j] = _clip(null + k * st[ST_Y + j] + sig * buf[i + j], lo, hi)
 
 
 @njit(cache=True)
-def _accel_sample(out: np.ndarray, i0: int, st: np.ndarray, c: np.ndarray, buf: np.ndarray, pos: np.ndarray,
+def _accel_sample(out: np.ndarray, i0: int, st: np.ndarray, c: np.ndarray, buf: np.ndarray, i: int,
                   fx: float, fy: float, fz: float, ideal: bool) -> None:
     """v = clip(Vs/2 + S (LP(clip(f/g + offset, +-lim)) + sigma n), margin .. Vs - margin)."""
     zero, s, lim, ig, lo, hi = c[A_ZERO], c[A_S], c[A_LIM], c[A_IG], c[A_LO], c[A_HI]
@@ -407,16 +404,14 @@ def _accel_sample(out: np.ndarray, i0: int, st: np.ndarray, c: np.ndarray, buf: 
         return
     _lowpass3(st, _clip(fx * ig + c[A_O0], -lim, lim), _clip(fy * ig + c[A_O0 + 1], -lim, lim),
               _clip(fz * ig + c[A_O0 + 2], -lim, lim))
-    i = pos[0]
-    pos[0] = i + 3
     sig = st[ST_SIGMA]
     for j in range(3):
         out[i0 + j] = _clip(zero + s * (st[ST_Y + j] + sig * buf[i + j]), lo, hi)
 
 
 @njit(cache=True)
-def imu_sample(out: np.ndarray, g_st: np.ndarray, g_cst: np.ndarray, g_buf: np.ndarray, g_pos: np.ndarray,
-               a_st: np.ndarray, a_cst: np.ndarray, a_buf: np.ndarray, a_pos: np.ndarray, ideal: bool,
+def imu_sample(out: np.ndarray, g_st: np.ndarray, g_cst: np.ndarray, g_buf: np.ndarray, g_i: int,
+               a_st: np.ndarray, a_cst: np.ndarray, a_buf: np.ndarray, a_i: int, ideal: bool,
                temp: float, x: np.ndarray, xdot: np.ndarray, held: bool, g: float) -> None:
     """The board's analog sensors at one sampling instant into the ATD inputs `out`: the gyros (AN0-AN2)
     and their temperatures (AN3-AN5) on the body rates, the accelerometers (AN6-AN8) on the specific force
@@ -425,9 +420,9 @@ def imu_sample(out: np.ndarray, g_st: np.ndarray, g_cst: np.ndarray, g_buf: np.n
         p = q = r = ax = ay = az = 0.0
     else:
         p, q, r, ax, ay, az = x[9], x[10], x[11], xdot[3], xdot[4], xdot[5]
-    _gyro_sample(out, AN_GYRO, AN_TEMP, g_st, g_cst, g_buf, g_pos, temp, p, q, r, ideal)
+    _gyro_sample(out, AN_GYRO, AN_TEMP, g_st, g_cst, g_buf, g_i, temp, p, q, r, ideal)
     fx, fy, fz = specific_force(ax, ay, az, x[6], x[7], x[8], g)
-    _accel_sample(out, AN_ACCEL, a_st, a_cst, a_buf, a_pos, fx, fy, fz, ideal)
+    _accel_sample(out, AN_ACCEL, a_st, a_cst, a_buf, a_i, fx, fy, fz, ideal)
 
 
 # ------------------------------------------------------------------------------------ battery divider

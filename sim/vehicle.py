@@ -293,12 +293,12 @@ class Vehicle:
         out = self._adc
         t_on = self._k * self.dt + self._t_held  # the sensors' power-on clock
         g, a = self.gyro, self.accel
-        g.prepare(h)
-        a.prepare(h)
-        imu_sample(out, g.st, g.cst, g._noise.buf, g._noise.pos, a.st, a.cst, a._noise.buf, a._noise.pos,
-                   g.ideal, g.temperature_c(t_on), self._x, self._xdot, held, self._g)
-        out[AN_BATTERY] = self._bat[_VOLT] * self._divider_ratio
+        gi, ai = g.prepare(h), a.prepare(h)
+        imu_sample(out, g.st, g.cst, g.noise.buf, gi, a.st, a.cst, a.noise.buf, ai, g.ideal,
+                   g.temperature_c(t_on), self._x, self._xdot, held, self._g)
         volts = out.tolist()
+        volts[AN_BATTERY] = self._bat.item(_VOLT) * self._divider_ratio
+        out[AN_BATTERY] = volts[AN_BATTERY]
         if self._gyro_fail[0] or self._accel_fail:
             self._failed_outputs(volts)
             out[:] = volts
