@@ -3,10 +3,14 @@
     python benchmarks/bench_processes.py [--duration S] [--realtime S] [--commands N]
 
 1. `--speed 0`: a 120 s flight (arm, take off to 1 m, hover in the paper disturbance) as fast as the
-   lockstep goes, with a pymavlink GCS reading all telemetry: the real-time factor (bar: 20x).
-2. `--speed 1`: sim time against wall time over 60 s (bar: within 2%).
-3. At `--speed 1`, the GCS's command-to-ACK latency through the default radio (wall clock): N arm/disarm
-   commands, median and worst.
+   lockstep goes, with a pymavlink GCS reading all telemetry: the real-time factor (bar: 100x), through the
+   AC4490 model and again with `--radio ideal` (bar: 120x).
+2. The floor of that path (`bench_floor.py`): the same harness exchanges between two bare processes,
+   sockets and codec only, and the three processes' ratio to it.
+3. `--speed 1`: sim time against wall time over 60 s (bar: within 2%).
+4. At `--speed 1`, the GCS's command-to-ACK latency through the default radio (wall clock): N arm/disarm
+   commands, median and worst. It is the radio's physics, not a CPU figure: it must not drop as the
+   emulation gets faster.
 """
 
 from __future__ import annotations
@@ -24,12 +28,13 @@ sys.path.insert(0, str(ROOT))
 from groundstation.link import Link  # noqa: E402
 from mavdialect import mavlink as ml  # noqa: E402
 from mavdialect.wire import SIM, FlightState  # noqa: E402
+from benchmarks.bench_floor import floor_s  # noqa: E402
 from tests.helpers import Gcs, free_udp_port, running, start  # noqa: E402
 
 
-def _flight(tmp: Path, speed: float, duration: float, commands: int) -> dict[str, float]:
+def _flight(tmp: Path, speed: float, duration: float, commands: int, radio: str = "ac4490") -> dict[str, float]:
     hport, vport, bport = free_udp_port(), free_udp_port(), free_udp_port()
-    out = tmp / f"summary-{speed:g}.json"
+    out = tmp / f"summary-{speed:g}-{radio}.json"
     with running(tmp) as procs:
         gcs = Gcs(f"udpin:127.0.0.1:{vport}")
         bench = Gcs(f"udpout:127.0.0.1:{bport}", target=SIM)
@@ -38,7 +43,8 @@ def _flight(tmp: Path, speed: float, duration: float, commands: int) -> dict[str
                   f"udpin:127.0.0.1:{bport}", "--speed", str(speed), "--duration", str(duration),
                   "--summary", str(out))
             start(procs, tmp, "fw", "firmware_model.process", "--sim-port", str(hport), "--link",
-                  f"udpout:127.0.0.1:{vport}", "--eeprom", str(tmp / f"ee-{speed:g}.bin"))
+                  f"udpout:127.0.0.1:{vport}", "--eeprom", str(tmp / f"ee-{speed:g}-{radio}.bin"), "--radio",
+                  radio)
             assert gcs.wait_heartbeat(60) is not None
             assert gcs.wait_state(FlightState.DISARMED, 60)
             lat = []
@@ -73,8 +79,16 @@ def main() -> None:
     a = ap.parse_args()
     with tempfile.TemporaryDirectory() as tmp:
         fast = _flight(Path(tmp), 0.0, a.duration, 2)
-        print(f"--speed 0: {fast['sim_s']:.0f} s of flight in {fast['wall_s']:.1f} s: {fast['rtf']:.1f}x "
-              f"real time (bar 20x); the GCS read {fast['messages']} messages")
+        print(f"--speed 0, AC4490 model: {fast['sim_s']:.0f} s of flight in {fast['wall_s']:.1f} s: "
+              f"{fast['rtf']:.1f}x real time (bar 100x); the GCS read {fast['messages']} messages")
+        ideal = _flight(Path(tmp), 0.0, a.duration, 2, "ideal")
+        print(f"--speed 0, --radio ideal: {ideal['sim_s']:.0f} s of flight in {ideal['wall_s']:.1f} s: "
+              f"{ideal['rtf']:.1f}x real time (bar 120x); the GCS read {ideal['messages']} messages")
+        wall, n = floor_s(a.duration)
+        floor = a.duration / wall
+        print(f"the floor (bench_floor.py: the same {n} harness frames between two bare processes): "
+              f"{floor:.0f}x real time; the three processes run at {fast['rtf'] / floor:.2f} of it "
+              f"({ideal['rtf'] / floor:.2f} with the ideal radio)")
         rt = _flight(Path(tmp), 1.0, a.realtime, a.commands)
         err = 100.0 * (rt["rtf"] - 1.0)
         print(f"--speed 1: {rt['sim_s']:.1f} s of sim time in {rt['wall_s']:.2f} s of wall time: "
