@@ -25,10 +25,10 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
+from benchmarks.bench_floor import floor_s  # noqa: E402
 from groundstation.link import Link  # noqa: E402
 from mavdialect import mavlink as ml  # noqa: E402
 from mavdialect.wire import SIM, FlightState  # noqa: E402
-from benchmarks.bench_floor import floor_s  # noqa: E402
 from tests.helpers import Gcs, free_udp_port, running, start  # noqa: E402
 
 
