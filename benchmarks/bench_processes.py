@@ -32,7 +32,8 @@ from mavdialect.wire import SIM, FlightState  # noqa: E402
 from tests.helpers import Gcs, free_udp_port, running, start  # noqa: E402
 
 
-def _flight(tmp: Path, speed: float, duration: float, commands: int, radio: str = "ac4490") -> dict[str, float]:
+def _flight(tmp: Path, speed: float, duration: float, commands: int,
+            radio: str = "ac4490") -> dict[str, float]:
     hport, vport, bport = free_udp_port(), free_udp_port(), free_udp_port()
     out = tmp / f"summary-{speed:g}-{radio}.json"
     with running(tmp) as procs:
