@@ -23,6 +23,7 @@ from firmware_model.params import TABLE, ParamError, Params
 from harness.frames import AN_ACCEL, AN_GYRO, AN_TEMP
 from mavdialect import mavlink as ml
 from mavdialect import ned
+from mavdialect.framing import send_fields
 from mavdialect.receiver import VerifyingMAVLink
 from mavdialect.wire import (
     ADAPT_CODES,
@@ -84,6 +85,7 @@ class VehicleLink:
         self.apply_live = apply_live or self._apply_live
         self.interval_us = {m: round(1e6 / hz) for m, hz in TELEMETRY_HZ.items()}
         self.next_us = dict.fromkeys(TELEMETRY_HZ, 0)
+        self._due_us = 0  # the earliest of next_us: before it, a tick sends no telemetry
         self._param_queue: list[int] = []
         self._events_sent = 0
         self._alerts_sent = 0
@@ -151,6 +153,11 @@ class VehicleLink:
         self.mav.send(msg)
         self.tx_messages += 1
 
+    def _send_fields(self, cls: type[ml.MAVLink_message], *args: Any) -> None:
+        """`_send(cls(*args))`, without the message object where the link is unsigned (telemetry)."""
+        send_fields(self.mav, cls, *args)
+        self.tx_messages += 1
+
     def statustext(self, severity: int, text: str) -> None:
         """STATUSTEXT, in 50-byte chunks with an id when longer (MAVLink 2's extension)."""
         data = text.encode("ascii", "replace")
@@ -177,11 +184,18 @@ class VehicleLink:
         while self._alerts_sent < len(al):
             self.statustext(ml.MAV_SEVERITY_CRITICAL, al[self._alerts_sent])
             self._alerts_sent += 1
-        for mid, iv in self.interval_us.items():
-            if iv > 0 and t_us >= self.next_us[mid]:
-                self._send(self._message(mid))
-                nxt = self.next_us[mid] + iv
-                self.next_us[mid] = nxt if nxt > t_us else t_us + iv
+        if t_us >= self._due_us:
+            nxt_due = t_us + 1_000_000_000
+            for mid, iv in self.interval_us.items():
+                nxt = self.next_us[mid]
+                if iv > 0 and t_us >= nxt:
+                    cls, args = self._fields(mid)
+                    self._send_fields(cls, *args)
+                    nxt += iv
+                    nxt = self.next_us[mid] = nxt if nxt > t_us else t_us + iv
+                if iv > 0 and nxt < nxt_due:
+                    nxt_due = nxt
+            self._due_us = nxt_due
         for _ in range(min(PARAMS_PER_TICK, len(self._param_queue))):
             self._send(self._param_value(self._param_queue.pop(0)))
 
@@ -190,20 +204,29 @@ class VehicleLink:
         return measurement_floats(self.fw.meas)
 
     def heartbeat(self) -> Any:
+        cls, args = self._heartbeat_fields()
+        return cls(*args)
+
+    def _heartbeat_fields(self) -> tuple[type[ml.MAVLink_message], tuple[Any, ...]]:
         fl = self.fw.flight
         base = ml.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED | ml.MAV_MODE_FLAG_GUIDED_ENABLED
         if fl.armed:
             base |= ml.MAV_MODE_FLAG_SAFETY_ARMED
         status = (ml.MAV_STATE_BOOT if fl.state == FlightState.BOOT else ml.MAV_STATE_ACTIVE if fl.armed
                   else ml.MAV_STATE_STANDBY)
-        return ml.MAVLink_heartbeat_message(ml.MAV_TYPE_QUADROTOR, ml.MAV_AUTOPILOT_GENERIC, base, fl.state,
-                                            status, 3)
+        return ml.MAVLink_heartbeat_message, (ml.MAV_TYPE_QUADROTOR, ml.MAV_AUTOPILOT_GENERIC, base,
+                                              fl.state, status, 3)
 
     def _message(self, mid: int) -> Any:
+        cls, args = self._fields(mid)
+        return cls(*args)
+
+    def _fields(self, mid: int) -> tuple[type[ml.MAVLink_message], tuple[Any, ...]]:
+        """The telemetry message `mid` now: its class and constructor arguments."""
         fw = self.fw
         t_ms = (self.now_us // 1000) & 0xFFFFFFFF
         if mid == ml.MAVLINK_MSG_ID_HEARTBEAT:
-            return self.heartbeat()
+            return self._heartbeat_fields()
         if mid == ml.MAVLINK_MSG_ID_SYS_STATUS:
             load = fw.cpu_load()[1]
             sensors = (ml.MAV_SYS_STATUS_SENSOR_3D_GYRO | ml.MAV_SYS_STATUS_SENSOR_3D_ACCEL
@@ -214,30 +237,21 @@ class VehicleLink:
                     healthy &= ~bit
             # errors_comm: frames that failed their CRC here; errors_count1: telemetry dropped at the full SCI
             # ring; errors_count2: messages refused for their signature
-            return ml.MAVLink_sys_status_message(
+            return ml.MAVLink_sys_status_message, (
                 sensors, sensors, healthy, min(1000, round(load * 1000)),
                 round(fw.est.vbatt_q10 * 1000 / 1024), -1, -1, 0,
                 (self.rx_errors + self.rx_dropped()) & 0xFFFF,
                 self.tx_dropped() & 0xFFFF, self.refused_unsigned & 0xFFFF, 0, 0)
-        m = self._meas()
-        if mid == ml.MAVLINK_MSG_ID_ATTITUDE:
-            r, p, y = ned.attitude_to_ned(m[M_PHI], m[M_THETA], m[M_PSI])
-            pr, qr, rr = ned.attitude_to_ned(m[M_DPHI], m[M_DTHETA], m[M_DPSI])
-            return ml.MAVLink_attitude_message(t_ms, r, p, ned.wrap_pi(y), pr, qr, rr)
-        if mid == ml.MAVLINK_MSG_ID_LOCAL_POSITION_NED:
-            n, e, d = ned.to_ned(m[M_X], m[M_Y], m[M_Z])
-            vn, ve, vd = ned.to_ned(m[M_VX], m[M_VY], m[M_VZ])
-            return ml.MAVLink_local_position_ned_message(t_ms, n, e, d, vn, ve, vd)
         if mid == ml.MAVLINK_MSG_ID_RAW_IMU:
             c = fw.atd.results.tolist()  # raw 10-bit codes: accelerometers, gyros, their temperatures: "mag"
-            acc, gyr, tmp = c[AN_ACCEL:AN_ACCEL + 3], c[AN_GYRO:AN_GYRO + 3], c[AN_TEMP:AN_TEMP + 3]
-            return ml.MAVLink_raw_imu_message(self.now_us, *acc, *gyr, *tmp, 0, 0)
+            return ml.MAVLink_raw_imu_message, (self.now_us, *c[AN_ACCEL:AN_ACCEL + 3],
+                                                *c[AN_GYRO:AN_GYRO + 3], *c[AN_TEMP:AN_TEMP + 3], 0, 0)
         if mid == ml.MAVLINK_MSG_ID_SERVO_OUTPUT_RAW:
             cfg = fw.esc.config
-            us = [round(d * 1e6 / cfg.clock_hz) if cfg else 0 for d in fw.duty]
-            return ml.MAVLink_servo_output_raw_message(self.now_us & 0xFFFFFFFF, 0, *us, 0, 0, 0, 0)
+            us = [round(d * 1e6 / cfg.clock_hz) if cfg else 0 for d in fw.duty.tolist()]
+            return ml.MAVLink_servo_output_raw_message, (self.now_us & 0xFFFFFFFF, 0, *us, 0, 0, 0, 0)
         if mid == ml.MAVLINK_MSG_ID_QS_CMAC_STATUS:
-            return self._cmac(t_ms)
+            return self._cmac_fields(t_ms)
         if mid == ml.MAVLINK_MSG_ID_POSITION_TARGET_LOCAL_NED:
             # the position flown to (the destination of a goto, as ArduPilot reports it), and the velocity
             # the setpoint moves at (a velocity setpoint's, or a goto's WPNAV_SPEED)
@@ -247,17 +261,24 @@ class VehicleLink:
             vel = fl.vel if fl.vel is not None else fl.goal_velocity()
             vn, ve, vd = ned.to_ned(*vel) if vel is not None else (0.0, 0.0, 0.0)
             mask = MASK_POSITION_VELOCITY if vel is not None else MASK_POSITION  # + velocity while one moves
-            return ml.MAVLink_position_target_local_ned_message(
+            return ml.MAVLink_position_target_local_ned_message, (
                 t_ms, ml.MAV_FRAME_LOCAL_NED, mask & ~YAW_IGNORED, n, e, d, vn, ve, vd, 0, 0, 0,
                 ned.yaw_to_ned(self.fw.held_heading()), 0)  # the yaw held: what the aircraft does
+        m = self._meas()
+        if mid == ml.MAVLINK_MSG_ID_ATTITUDE:
+            r, p, y = ned.attitude_to_ned(m[M_PHI], m[M_THETA], m[M_PSI])
+            pr, qr, rr = ned.attitude_to_ned(m[M_DPHI], m[M_DTHETA], m[M_DPSI])
+            return ml.MAVLink_attitude_message, (t_ms, r, p, ned.wrap_pi(y), pr, qr, rr)
+        if mid == ml.MAVLINK_MSG_ID_LOCAL_POSITION_NED:
+            n, e, d = ned.to_ned(m[M_X], m[M_Y], m[M_Z])
+            vn, ve, vd = ned.to_ned(m[M_VX], m[M_VY], m[M_VZ])
+            return ml.MAVLink_local_position_ned_message, (t_ms, n, e, d, vn, ve, vd)
         raise KeyError(mid)
 
-    def _cmac(self, t_ms: int) -> Any:
+    def _cmac_fields(self, t_ms: int) -> tuple[type[ml.MAVLink_message], tuple[Any, ...]]:
         s = self.fw.law.status()
-        return ml.MAVLink_qs_cmac_status_message(
-            t_ms, s.w_norm, s.p_norm, s.tau_norm, s.w_max, s.cells,
-            ADAPT_CODES[s.adapt], 1 if s.learning else 0,
-            s.p_max)
+        return ml.MAVLink_qs_cmac_status_message, (t_ms, s.w_norm, s.p_norm, s.tau_norm, s.w_max, s.cells,
+                                                   ADAPT_CODES[s.adapt], 1 if s.learning else 0, s.p_max)
 
     def home_position(self) -> Any:
         """The takeoff point, local NED (no GPS: latitude, longitude and altitude are 0)."""
@@ -317,6 +338,7 @@ class VehicleLink:
             on = m.start_stop and m.req_message_rate > 0
             for mid in STREAMS.get(m.req_stream_id, ()):
                 self.interval_us[mid] = round(1e6 / m.req_message_rate) if on else 0
+            self._due_us = 0  # the streams' next times are looked at again
 
     def _setup_signing(self, m: Any) -> None:
         """A new key: taken when the message was signed with the current key (the key's holder changes
@@ -430,6 +452,7 @@ class VehicleLink:
         else:
             return Answer(Result.DENIED, f"message interval {interval:g} us: -1, 0 or 2000 .. 6e7 us")
         self.next_us[k] = self.now_us
+        self._due_us = 0
         return Answer(Result.ACCEPTED, "")
 
     def _request_message(self, mid: float) -> Answer:

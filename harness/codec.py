@@ -1,10 +1,9 @@
-"""MAVLink 2 framing of the two harness messages, done directly: 400 to 4000 of each cross per second.
+"""The two harness messages on the wire, encoded and parsed directly: 400 to 4000 of each cross per second.
 
 pymavlink's generic path costs ~35 us a message (objects, per-field checks); this is the same bytes in a
-few us. The wire format is MAVLink 2's: header 0xFD, payload length, flags, sequence, system, component,
-24-bit message id, the payload with trailing zeros truncated, CRC-16/MCRF4XX over all of it after the
-magic plus the message's crc_extra. Layouts and crc_extras come from the generated dialect, so they
-cannot drift from quadsitl.xml; tests check both directions against pymavlink.
+few us. The framing is `mavdialect.framing`'s (MAVLink 2, unsigned); the parse checks the same header,
+length and CRC. Layouts and crc_extras come from the generated dialect, so they cannot drift from
+quadsitl.xml; tests check both directions against pymavlink.
 
 The codec speaks the harness's frame types (`SensorFrame`, `ActuatorFrame`, in the paper's frame) and
 owns their wire layout, including the fix's conversion to NED: nothing outside it indexes a wire tuple.
@@ -12,16 +11,14 @@ owns their wire layout, including the fix's conversion to NED: nothing outside i
 
 from __future__ import annotations
 
-import struct
 from typing import Any, NamedTuple
 
 from pymavlink.generator.mavcrc import x25crc
 
 from harness.frames import ActuatorFrame, SensorFrame
+from mavdialect import framing, ned
 from mavdialect import mavlink as ml
-from mavdialect import ned
 
-_HDR = struct.Struct("<BBBBBBBHB")  # magic, len, incompat, compat, seq, sysid, compid, msgid lo16, hi8
 SENSORS = ml.MAVLink_qs_harness_sensors_message
 ACTUATORS = ml.MAVLink_qs_harness_actuators_message
 _LAYOUT = {SENSORS.id: (SENSORS.unpacker, SENSORS.crc_extra), ACTUATORS.id: (ACTUATORS.unpacker,
@@ -71,16 +68,9 @@ class Framer:
         self.seq = 0
 
     def frame(self, msgid: int, payload: bytes) -> bytes:
-        extra = _LAYOUT[msgid][1]
-        n = len(payload)
-        while n > 1 and payload[n - 1] == 0:  # MAVLink 2 drops the trailing zeros (one byte stays)
-            n -= 1
-        body = _HDR.pack(0xFD, n, 0, 0, self.seq, self.sysid, self.compid, msgid & 0xFFFF, msgid >> 16)[1:] \
-            + payload[:n]
+        buf = framing.frame(msgid, _LAYOUT[msgid][1], payload, self.seq, self.sysid, self.compid)
         self.seq = (self.seq + 1) & 0xFF
-        crc = x25crc(body)
-        crc.accumulate(bytes([extra]))
-        return b"\xfd" + body + struct.pack("<H", crc.crc)
+        return buf
 
     def sensors(self, f: SensorFrame, sim_boot: int, nonce: int) -> bytes:
         """The frame on the wire; the fix goes as NED (yaw 0 before the first fix)."""
