@@ -36,6 +36,9 @@ import random
 from collections import deque
 from dataclasses import asdict, dataclass
 
+import numpy as np
+from numba import njit
+
 from mavdialect import mavlink as ml
 from mavdialect.wire import RADIO
 
@@ -157,6 +160,8 @@ class Ac4490:
         self.loss = self.p.loss  # per attempt, at the present distance
         self.gcs_dropped = 0  # GCS writes that found the ground radio's buffer full
         self.distance_m = 0.0
+        self._cuts = np.zeros(64, dtype=np.int64)  # `_line_in`'s packet closes: byte index, time
+        self._cut_at = np.zeros(64)
 
     def set_distance(self, d: float) -> None:
         """The aircraft's distance from the ground radio now."""
@@ -166,18 +171,25 @@ class Ac4490:
     # ---- serial in
     def _serial_in(self, side: _Side, data: bytes, t_last: float) -> None:
         """Bytes that came over the serial line, the last at t_last, back to back before it. A packet
-        closes when it is full or when the interface timeout passes without a byte."""
-        bt, to, pm = self.p.byte_s, self.p.interface_timeout_s, self.p.packet_max
+        closes when it is full or when the interface timeout passes without a byte (`_line_in` times the
+        bytes and finds where packets close, compiled: telemetry crosses here byte by byte)."""
         n = len(data)
-        for i, b in enumerate(data):
-            t = max(t_last - (n - 1 - i) * bt, side.line_free + bt)
-            side.line_free = t
-            if side.cur and t - side.cur_last > to:
-                side.close(side.cur_last + to)
-            side.cur.append(b)
-            side.cur_last = t
-            if len(side.cur) == pm:
-                side.close(t)
+        if n == 0:
+            return
+        p = self.p
+        if n // p.packet_max + 2 > len(self._cuts):  # room for every close these bytes can make
+            self._cuts = np.zeros(n // p.packet_max + 2, dtype=np.int64)
+            self._cut_at = np.zeros(n // p.packet_max + 2)
+        cut, at, state = _line_in(n, p.byte_s, p.interface_timeout_s, p.packet_max, t_last, side.line_free,
+                                  len(side.cur), side.cur_last, self._cuts, self._cut_at)
+        i = 0
+        for k in range(cut):  # the packets that closed: the bytes before each cut complete the open one
+            j = int(self._cuts[k])
+            side.cur += data[i:j]
+            side.close(float(self._cut_at[k]))
+            i = j
+        side.cur += data[i:]
+        side.line_free, side.cur_last = float(at), float(state)
         side.queued += n
         side.high_water = max(side.high_water, side.queued)
 
@@ -290,3 +302,34 @@ class Ac4490:
                 "up_high_water": self.up.high_water, "down_sent": self.down.sent, "down_lost": self.down.lost,
                 "down_fixed": self.down.fixed, "down_high_water": self.down.high_water,
                 "bit_errors": self.bit_errors, "air_busy_s": self.air_busy_s, "gcs_dropped": self.gcs_dropped}
+
+
+@njit(cache=True)
+def _line_in(n: int, bt: float, timeout: float, pm: int, t_last: float, line_free: float, cur_len: int,
+             cur_last: float, cuts: np.ndarray, cut_at: np.ndarray) -> tuple[int, float, float]:
+    """n bytes over a serial line, the last at t_last, each a byte time bt after the previous one at the
+    earliest: byte i arrives at max(t_last - (n - 1 - i) bt, the line free + bt). The open packet (cur_len
+    bytes, its last at cur_last) closes before a byte that comes more than `timeout` after it (at its
+    last byte + timeout), and as its pm-th byte arrives (then). Returns (closes, the line free, the last
+    byte's time); close k is before byte cuts[k] at cut_at[k]. The bytes come back to back, so only the
+    first can find the packet timed out: there are at most n // pm + 1 closes."""
+    m = 0
+    for i in range(n):
+        t = t_last - (n - 1 - i) * bt
+        lf = line_free + bt
+        if lf > t:
+            t = lf
+        line_free = t
+        if cur_len and t - cur_last > timeout:
+            cuts[m] = i
+            cut_at[m] = cur_last + timeout
+            m += 1
+            cur_len = 0
+        cur_len += 1
+        cur_last = t
+        if cur_len == pm:
+            cuts[m] = i + 1
+            cut_at[m] = t
+            m += 1
+            cur_len = 0
+    return m, line_free, cur_last

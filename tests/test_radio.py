@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from typing import Any
+
 import pytest
 
 from firmware_model.radio import Ac4490, RadioParams
@@ -185,3 +187,37 @@ def test_out_of_range_the_link_fades_and_comes_back() -> None:
     assert held and set(held) <= set(missing) and radio.up.high_water <= 256 + len(frames[0])
     status = [m for m in ml.MAVLink(None).parse_buffer(bytes(got)) or [] if m.get_type() == "RADIO_STATUS"]
     assert min(m.rssi for m in status) == 0 and status[-1].rssi == 200
+
+
+def _serial_in_per_byte(side: Any, data: bytes, t_last: float, p: RadioParams) -> None:
+    """The serial line's rule byte by byte in Python (how the model was written before it was compiled)."""
+    bt, to, pm = p.byte_s, p.interface_timeout_s, p.packet_max
+    n = len(data)
+    for i, b in enumerate(data):
+        t = max(t_last - (n - 1 - i) * bt, side.line_free + bt)
+        side.line_free = t
+        if side.cur and t - side.cur_last > to:
+            side.close(side.cur_last + to)
+        side.cur.append(b)
+        side.cur_last = t
+        if len(side.cur) == pm:
+            side.close(t)
+    side.queued += n
+
+
+def test_the_compiled_serial_line_forms_the_packets_the_per_byte_rule_forms() -> None:
+    import random
+
+    rng = random.Random(5)
+    p = RadioParams(packet_max=17)
+    fast, slow = Ac4490(p), Ac4490(p)
+    t = 0.0
+    for _ in range(400):
+        data = bytes(rng.randrange(256) for _ in range(rng.choice((1, 5, 16, 17, 18, 40, 120, 300))))
+        t += rng.choice((0.0, 0.5 * BT, 3 * BT, 0.0015, 0.0021, 0.01))
+        fast.from_vehicle(data, t)
+        _serial_in_per_byte(slow.up, data, t, p)
+        a, b = fast.up, slow.up
+        assert (list(a.packets), bytes(a.cur), a.cur_last, a.line_free, a.queued) == \
+            (list(b.packets), bytes(b.cur), b.cur_last, b.line_free, b.queued)
+    assert len(fast.up.packets) > 100
