@@ -167,6 +167,9 @@ class Firmware:
         self.apply_us = 0
         self.meas = np.zeros(12, dtype=np.int64)
         self._km = const(cfg.km)
+        self._outer_ratio = cp.outer_ratio
+        self._counts_of: object = False  # the ESC configuration `_counts` were worked out for
+        self._counts = (0, 0)
 
     # ---- the lockstep
     def on_frame(self, frame: SensorFrame) -> ActuatorFrame:
@@ -236,9 +239,7 @@ class Firmware:
         c1 = int(self.ctr[0])
         self.stats.add("estimator", c1 - c0)
         cfg = self.cfg
-        clock = self.esc.config.clock_hz if self.esc.config else 1.0
-        lo = round(cfg.pulse_min_us * clock / 1e6)
-        span = round((cfg.pulse_max_us - cfg.pulse_min_us) * clock / 1e6)
+        lo, span = self._pulse_counts()
         fl = self.flight
         if not cfg.autostart:
             e = self.est.state_float()
@@ -256,7 +257,7 @@ class Firmware:
         law = self.law
         if not cfg.autostart:
             self._flight_setpoint(fl)
-        outer_due = law.tick % cfg.controller.outer_ratio == 0
+        outer_due = law.tick % self._outer_ratio == 0
         u = self.task.step(m, self.wr_q6)
         c2 = int(self.ctr[0])
         # a tick that runs the outer loop runs the inner loop after it: booked together as "outer+inner"
@@ -266,6 +267,17 @@ class Firmware:
         self.wr_q6 = self.task.mix(u, kmv_q6, span, lo, self.duty)
         np.minimum(self.task.w_q6, kmv_q6, out=self.w_cmd)  # as the duty has them: at most full throttle
         self._write_duties(t, c_start, c2)
+
+    def _pulse_counts(self) -> tuple[int, int]:
+        """The shortest pulse and the span to the longest, in counts of the PWM clock the ESC runs on."""
+        cfg = self.esc.config
+        if cfg is not self._counts_of:  # configured at boot: worked out once
+            clock = cfg.clock_hz if cfg else 1.0
+            c = self.cfg
+            self._counts = (round(c.pulse_min_us * clock / 1e6),
+                            round((c.pulse_max_us - c.pulse_min_us) * clock / 1e6))
+            self._counts_of = cfg
+        return self._counts
 
     def _watch(self, gyro4: np.ndarray, acc4: np.ndarray, vq10: int) -> int:
         """The monitor's tick: new faults to the flight state machine; the failed parts as the estimator's

@@ -14,9 +14,12 @@ round trip, with the same flight as waiting on each.
 from __future__ import annotations
 
 import struct
+from collections.abc import Sequence
 from typing import Protocol
 
 from harness.frames import ActuatorFrame, SensorFrame
+
+_F32 = struct.Struct("<20f")  # the sixteen volts and the fix, as the wire's float32
 
 
 class FirmwareEnd(Protocol):
@@ -71,14 +74,14 @@ class Lockstep:
         self.unanswered = 0
         self.mismatched = 0
 
-    def _frame(self, time_us: int, volts: tuple[float, ...], fix_seq: int,
+    def _frame(self, time_us: int, volts: Sequence[float], fix_seq: int,
                fix: tuple[float, float, float, float]) -> SensorFrame:
         self.seq += 1
         # float32, as the wire carries them: an in-memory run and a UDP run see the same numbers
-        f = struct.unpack("<20f", struct.pack("<20f", *volts, *fix))
-        return SensorFrame(self.seq, time_us, f[:16], fix_seq, (f[16], f[17], f[18], f[19]))
+        f = _F32.unpack(_F32.pack(*volts, *fix))
+        return SensorFrame(self.seq, time_us, f[:16], fix_seq, f[16:])
 
-    def post(self, time_us: int, volts: tuple[float, ...], fix_seq: int,
+    def post(self, time_us: int, volts: Sequence[float], fix_seq: int,
              fix: tuple[float, float, float, float]) -> None:
         """Send one sampling instant that cannot change the outputs (before the last answer's hold_us)."""
         self.transport.post(self._frame(time_us, volts, fix_seq, fix))
@@ -88,7 +91,7 @@ class Lockstep:
         """The end of a run: wait for the answers to the frames posted last."""
         return self.transport.flush()
 
-    def step(self, time_us: int, volts: tuple[float, ...], fix_seq: int,
+    def step(self, time_us: int, volts: Sequence[float], fix_seq: int,
              fix: tuple[float, float, float, float]) -> ActuatorFrame | None:
         """Send one sampling instant; the firmware's answer, or None if it gave none that fits."""
         frame = self._frame(time_us, volts, fix_seq, fix)

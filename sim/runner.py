@@ -17,6 +17,7 @@ from harness.lockstep import Lockstep
 from sim.vehicle import Vehicle
 
 FRAME_US = 5000
+_NO_FIX = (0.0, 0.0, 0.0, 0.0)
 
 
 class SimRunner:
@@ -56,8 +57,8 @@ class SimRunner:
         else:
             volts = v.held_adc_voltages(self.frame_us / 1e6)
         fix = v.position_fix()
-        args = (t_us, tuple(volts), 0, (0.0, 0.0, 0.0, 0.0)) if fix is None else \
-            (t_us, tuple(volts), fix.seq, (fix.x, fix.y, fix.z, fix.yaw))
+        args = (t_us, volts, 0, _NO_FIX) if fix is None else \
+            (t_us, volts, fix.seq, (fix.x, fix.y, fix.z, fix.yaw))
         last = self.last
         if last is not None and t_us < last.hold_us:  # this frame cannot change the outputs
             self.lock.post(*args)
