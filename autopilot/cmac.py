@@ -49,7 +49,7 @@ def hash_mix(h: np.uint64, c: np.int64, i: int) -> np.uint64:
 
 
 @njit(cache=True)
-def _activate(
+def activate_cells(
     q: np.ndarray, inv_w: np.ndarray, offsets: np.ndarray, tags: np.ndarray, shared: np.ndarray,
     alloc: np.ndarray, n_alloc: int, slots: np.ndarray, gam: np.ndarray,
 ) -> int:
@@ -93,7 +93,7 @@ def _activate(
 
 
 @njit(cache=True)
-def _dot(v: np.ndarray, slots: np.ndarray, gam: np.ndarray) -> float:
+def weighted_sum(v: np.ndarray, slots: np.ndarray, gam: np.ndarray) -> float:
     acc = 0.0
     for j in range(slots.shape[0]):
         acc += gam[j] * v[slots[j]]
@@ -101,7 +101,7 @@ def _dot(v: np.ndarray, slots: np.ndarray, gam: np.ndarray) -> float:
 
 
 @njit(cache=True)
-def _max_abs(v: np.ndarray, alloc: np.ndarray, n_alloc: int) -> float:
+def max_abs_allocated(v: np.ndarray, alloc: np.ndarray, n_alloc: int) -> float:
     m = 0.0
     for k in range(n_alloc):
         a = abs(v[alloc[k]])
@@ -175,17 +175,17 @@ class Cmac:
     def activate(self, q: list[float] | tuple[float, ...] | np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Slots of the m activated cells and their normalised basis Gamma_j (views, reused per call)."""
         self._q[:] = q
-        self.n_alloc = _activate(
+        self.n_alloc = activate_cells(
             self._q, self.inv_w, self.offsets, self.tags, self.shared, self.alloc, self.n_alloc,
             self.slots, self.gam,
         )
         return self.slots, self.gam
 
     def output(self, slots: np.ndarray, gam: np.ndarray) -> float:
-        return float(_dot(self.w, slots, gam))
+        return float(weighted_sum(self.w, slots, gam))
 
     def alt_output(self, slots: np.ndarray, gam: np.ndarray) -> float:
-        return float(_dot(self.p, slots, gam))
+        return float(weighted_sum(self.p, slots, gam))
 
     def __call__(self, q: list[float] | tuple[float, ...] | np.ndarray) -> float:
         return self.output(*self.activate(q))
@@ -194,7 +194,7 @@ class Cmac:
         return float(self.p[self.allocated].mean()) if self.n_alloc else 0.0
 
     def max_abs_w(self) -> float:
-        return float(_max_abs(self.w, self.alloc, self.n_alloc))
+        return float(max_abs_allocated(self.w, self.alloc, self.n_alloc))
 
     def max_abs_p(self) -> float:
-        return float(_max_abs(self.p, self.alloc, self.n_alloc))
+        return float(max_abs_allocated(self.p, self.alloc, self.n_alloc))

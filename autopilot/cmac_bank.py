@@ -4,9 +4,10 @@ four in one compiled call.
 A tick of (20) asks each channel's CMAC for its activation, its output c = Gamma w, the alternate
 output Gamma p, then the update law. Made per channel from Python that is some thirty calls a tick, and
 the calls, not the arithmetic, were most of the ideal engine's time (docs/performance.md). `bank_step`
-runs the same kernels (`cmac._activate`, `cmac._dot`, `update_laws._alt` / `_emod`) in the same order on
-the rows of the bank's tables, so every number is the one the per-channel path gives. The `Cmac` objects
-stay the readable surface: each keeps its tables in its row of the bank's (`Cmac.share`).
+runs the same kernels (`cmac.activate_cells`, `cmac.weighted_sum`, `update_laws.alt_update` /
+`emod_update`) in the same order on the rows of the bank's tables, so every number is the one the
+per-channel path gives. The `Cmac` objects stay the readable surface: each keeps its tables in its row of
+the bank's (`Cmac.share`).
 """
 
 from __future__ import annotations
@@ -16,9 +17,9 @@ import math
 import numpy as np
 from numba import njit
 
-from autopilot.cmac import Cmac, _activate, _dot, _max_abs
+from autopilot.cmac import Cmac, activate_cells, max_abs_allocated, weighted_sum
 from autopilot.params import ControllerParams
-from autopilot.update_laws import _alt, _emod
+from autopilot.update_laws import alt_update, emod_update
 
 # the law's constants, as `bank_step` reads them from one float vector (`constants`)
 C_K, C_BHAT, C_BETA = 0, 4, 8  # per channel: k_i, b^_i, beta_i
@@ -101,10 +102,10 @@ def bank_step(
         m = n_in[i]
         for j in range(m):
             q[i, j] = sig[idx[i, j]]
-        n_alloc[i] = _activate(q[i, :m], inv_w[i, :m], offsets[i, :, :m], tags[i], shared[i], alloc[i],
+        n_alloc[i] = activate_cells(q[i, :m], inv_w[i, :m], offsets[i, :, :m], tags[i], shared[i], alloc[i],
                                n_alloc[i], slots[i], gam[i])
-        c[i] = _dot(w[i], slots[i], gam[i])
-        tau[i] = c[i] - _dot(p[i], slots[i], gam[i]) if alt else 0.0
+        c[i] = weighted_sum(w[i], slots[i], gam[i])
+        tau[i] = c[i] - weighted_sum(p[i], slots[i], gam[i]) if alt else 0.0
     for i in range(n):
         u[i] = -(c[i] + k[C_K + i] * z[i]) / k[C_BHAT + i]
     if k[C_U1MAX] > 0.0 and k[C_U1MAX] < u[0]:
@@ -119,7 +120,7 @@ def bank_step(
             acc += z[i] * z[i]
         zn = math.sqrt(acc)
         for i in range(n):
-            _emod(w[i], slots[i], gam[i], z[i], zn, k[C_BETA + i], k[C_NU], dt, scope_all, alloc[i],
+            emod_update(w[i], slots[i], gam[i], z[i], zn, k[C_BETA + i], k[C_NU], dt, scope_all, alloc[i],
                   n_alloc[i])
         return
     acc = 0.0
@@ -128,7 +129,7 @@ def bank_step(
     tn = math.sqrt(acc)
     for i in range(n):
         big = (tn if flags[F_TAU_VECTOR] == 1 else abs(tau[i])) > k[C_DELTA]
-        _alt(w[i], p[i], slots[i], gam[i], z[i], tau[i], big, k[C_BETA + i], k[C_ALPHA], k[C_ZETA1],
+        alt_update(w[i], p[i], slots[i], gam[i], z[i], tau[i], big, k[C_BETA + i], k[C_ALPHA], k[C_ZETA1],
              k[C_ZETA2], k[C_KAPPA], k[C_ETA], k[C_RHO], dt, scope_all, flags[F_PBAR_ACTIVE] == 1, alloc[i],
              n_alloc[i])
 
@@ -137,5 +138,5 @@ def bank_step(
 def bank_max_abs(w: np.ndarray, p: np.ndarray, alloc: np.ndarray, n_alloc: np.ndarray, w_out: np.ndarray,
                  p_out: np.ndarray) -> None:
     for i in range(w.shape[0]):
-        w_out[i] = _max_abs(w[i], alloc[i], n_alloc[i])
-        p_out[i] = _max_abs(p[i], alloc[i], n_alloc[i])
+        w_out[i] = max_abs_allocated(w[i], alloc[i], n_alloc[i])
+        p_out[i] = max_abs_allocated(p[i], alloc[i], n_alloc[i])

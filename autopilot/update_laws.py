@@ -27,7 +27,7 @@ def first_use(slots: np.ndarray, j: int) -> bool:
 
 
 @njit(cache=True)
-def _emod(
+def emod_update(
     w: np.ndarray, slots: np.ndarray, gam: np.ndarray, z: float, z_norm: float, beta: float, nu: float,
     dt: float, scope_all: bool, alloc: np.ndarray, n_alloc: int,
 ) -> None:
@@ -53,11 +53,11 @@ def emod_step(
     dt: float, scope: str = "active",
 ) -> None:
     """Eq. (21): w' = beta (Gamma^T z - nu ||z|| w)."""
-    _emod(cm.w, slots, gam, z, z_norm, beta, nu, dt, scope == "all", cm.alloc, cm.n_alloc)
+    emod_update(cm.w, slots, gam, z, z_norm, beta, nu, dt, scope == "all", cm.alloc, cm.n_alloc)
 
 
 @njit(cache=True)
-def _alt(
+def alt_update(
     w: np.ndarray, p: np.ndarray, slots: np.ndarray, gam: np.ndarray, z: float, tau: float,
     learning: bool, beta: float, alpha: float, zeta1: float, zeta2: float, kappa: float, eta: float,
     rho: float, dt: float, scope_all: bool, pbar_active: bool, alloc: np.ndarray, n_alloc: int,
@@ -117,7 +117,7 @@ def alt_step(
     w' = beta (Gamma^T z - alpha Gamma^T tau + zeta1 (p - w)) (learning),
     else beta (Gamma^T z + zeta2 (p - w)).
     """
-    _alt(
+    alt_update(
         cm.w, cm.p, slots, gam, z, tau, learning, beta, alpha, zeta1, zeta2, kappa, eta, rho, dt,
         scope == "all", pbar_mode == "active", cm.alloc, cm.n_alloc,
     )

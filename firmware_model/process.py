@@ -160,7 +160,8 @@ class FirmwareHost:
                 self.link.statustext(mavlink.MAV_SEVERITY_WARNING, f"rebooted: {why}")
             for text in self.params.problems:
                 self.link.statustext(mavlink.MAV_SEVERITY_ERROR, text)
-        self.fw.on_tick = self._on_tick
+        self.fw.on_tick = self._tick_later
+        self._tick_us: int | None = None  # a tick whose link work `after_answer` has still to do
 
     def _sci_send(self, msg: bytes) -> None:
         self.sci.send(msg, self.t_us)  # dropped whole (and counted) if the ring is full
@@ -215,6 +216,29 @@ class FirmwareHost:
         self.link.tick(t_us)
 
     def on_frame(self, frame: SensorFrame) -> ActuatorFrame:
+        """A frame, then what the firmware does around its tick (`after_answer`)."""
+        ans = self.answer(frame)
+        self.after_answer()
+        return ans
+
+    def _tick_later(self, t_us: int) -> None:
+        self._tick_us = t_us
+
+    def after_answer(self) -> None:
+        """The last frame's vehicle link tick (commands in, telemetry out) and the SCI and radio: after its
+        answer has gone, before the next frame, so the sim need not wait for them. A fault in them reboots
+        the firmware as one in the frame does."""
+        t, self._tick_us = self._tick_us, None
+        try:
+            if t is not None:
+                self._on_tick(t)
+            self.pump()
+        except Exception as e:
+            log.exception("vehicle link fault at %d us", self.t_us)
+            self.reboot(f"fault ({type(e).__name__}: {e})")
+
+    def answer(self, frame: SensorFrame) -> ActuatorFrame:
+        """The firmware's answer to a frame; its tick's link work waits for `after_answer`."""
         self.t_us = max(self.t_us, frame.time_us)
         try:
             ans = self.fw.on_frame(frame)
@@ -229,7 +253,6 @@ class FirmwareHost:
                           "the outputs off", frame.time_us, type(e2).__name__, e2)
                 self.reboot(f"fault ({type(e2).__name__})")
                 ans = ActuatorFrame(frame.seq, frame.time_us, (0,) * 4, (0,) * 4, (1.0,) * 4, frame.time_us)
-        self.pump()
         return ans
 
 
@@ -274,8 +297,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         log.error("%s", e)
         return 2
     sport = a.sim_port if a.sim_port is not None else port(HARNESS_PORT, a.instance)
-    end = UdpFirmwareEnd(host.on_frame, "127.0.0.1", sport, loss=a.harness_loss, seed=a.seed + 202)
+    end = UdpFirmwareEnd(host.answer, "127.0.0.1", sport, loss=a.harness_loss, seed=a.seed + 202)
     end.on_restart = host.reboot
+    end.after_answer = host.after_answer
     stopping = stop_on_signals()
     me = end.sock.getsockname()
     print(f"quadsitl-fw: lockstep client of udp 127.0.0.1:{sport} from {me[0]}:{me[1]}; vehicle link {url} "

@@ -294,6 +294,9 @@ class UdpFirmwareEnd(_Endpoint):
         self.sim_addr = sock.getpeername()
         self.on_frame = on_frame
         self.on_restart: Callable[[str], None] = lambda why: None
+        # after an answer is sent: the work that can wait until then (the firmware's vehicle link, its
+        # radio), off the path the sim waits on
+        self.after_answer: Callable[[], None] = lambda: None
         self.fw_boot = 0
         self.hello_every_s = hello_every_s
         self._last_hello = -1e9
@@ -366,4 +369,5 @@ class UdpFirmwareEnd(_Endpoint):
         self._last_seq, self._last_time = seq, t
         self.stats.frames += 1
         self._send(self._answer, None)
+        self.after_answer()
         return True

@@ -93,6 +93,7 @@ class Bench:
         self.status = status or (lambda: {})
         self._next_hb = -1.0
         self._status_t = -1.0
+        self._air: tuple[object, object] = (None, None)  # the air velocity and drag last set on the vehicle
         # (sim time, what changed): for logs and plots; the latest PERIODS_KEPT (a soak sets thousands)
         self.periods: deque[tuple[float, str]] = deque(maxlen=PERIODS_KEPT)
         self.now = 0.0
@@ -112,7 +113,10 @@ class Bench:
         """Every frame: the wind's velocity into the plant; once a wall second, the status. `flight_t`
         (time since the release) stamps the environment changes, as the trace is stamped."""
         self.now = t if flight_t is None else flight_t
-        self.vehicle.set_air(self.wind.velocity(t), self.wind.drag)
+        v, drag = self.wind.velocity(t), self.wind.drag
+        if v is not self._air[0] or drag is not self._air[1]:  # still air stays set: the same objects
+            self.vehicle.set_air(v, drag)
+            self._air = (v, drag)
         if wall >= self._next_hb or not t - 1.0 < self._status_t <= t:  # 1 Hz of wall or of sim time
             self._next_hb, self._status_t = wall + 1.0, t
             self._send(ml.MAVLink_heartbeat_message(ml.MAV_TYPE_GENERIC, ml.MAV_AUTOPILOT_INVALID, 0, 0,

@@ -14,6 +14,7 @@ import argparse
 import json
 import logging
 import math
+import select
 import sys
 import time
 from collections import deque
@@ -193,8 +194,8 @@ def main(argv: Sequence[str] | None = None) -> int:
           f"{'as fast as possible' if a.speed == 0 else f'{a.speed:g}x'}", flush=True)
     while not stopping.is_set():
         try:
-            if bconn is not None:
-                data = bconn.recv()
+            if bconn is not None and (bconn.fd is None or select.select([bconn.fd], [], [], 0.0)[0]):
+                data = bconn.recv()  # (asked only when something has come: a recv that finds none costs more)
                 if data:
                     bench.receive(bytes(data) if not isinstance(data, str) else data.encode("latin-1"))
             bench.tick(runner.time_us / 1e6, time.monotonic(), max(0.0, runner.time_us / 1e6 - scen.hold_s))

@@ -58,6 +58,8 @@ class Wind:
         self._turb = np.zeros(3)
         self._rng = np.random.default_rng(seed)
         self._t = 0.0
+        self._calm: WindSetting | None = None  # the setting whose still air `_calm_v` is
+        self._calm_v = (0.0, 0.0, 0.0)
 
     def set(self, s: WindSetting) -> None:
         why = s.check()
@@ -66,6 +68,20 @@ class Wind:
         self.setting = s
 
     def velocity(self, t: float) -> tuple[float, float, float]:
+        s = self.setting
+        if s is self._calm:  # still air, settled: the same velocity, the same object (`Bench.tick`)
+            self._t = t
+            return self._calm_v
+        before = self._mean.tobytes()
+        v = self._step(t)
+        # calm and settled: no wind, no turbulence, the mean at zero and left there by this step (at zero
+        # it stays, bit for bit, whatever the step length), so every later step gives this velocity
+        settled = s.speed == 0.0 and s.turb == 0.0 and not self._mean.any() and not self._turb.any() \
+            and self._mean.tobytes() == before
+        self._calm, self._calm_v = (s, v) if settled else (None, v)
+        return v
+
+    def _step(self, t: float) -> tuple[float, float, float]:
         s = self.setting
         h = max(0.0, t - self._t)
         self._t = t

@@ -10,15 +10,15 @@ import pytest
 from firmware_model.vehicle_link import VehicleLink
 from mavdialect import mavlink as ml
 from mavdialect.framing import send_fields
-from mavdialect.wire import TELEMETRY_HZ, SendTo
+from mavdialect.wire import TELEMETRY_HZ, VEHICLE, SendTo
 from tests.helpers import decode, vehicle_link
 
 
 def _both(cls: type[ml.MAVLink_message], args: tuple[Any, ...], seq: int) -> tuple[bytes, bytes]:
     direct: list[bytes] = []
     pym: list[bytes] = []
-    a = ml.MAVLink(SendTo(direct.append), srcSystem=7, srcComponent=1)
-    b = ml.MAVLink(SendTo(pym.append), srcSystem=7, srcComponent=1)
+    a = ml.MAVLink(SendTo(direct.append), srcSystem=VEHICLE.sysid, srcComponent=VEHICLE.compid)
+    b = ml.MAVLink(SendTo(pym.append), srcSystem=VEHICLE.sysid, srcComponent=VEHICLE.compid)
     a.seq = b.seq = seq
     send_fields(a, cls, *args)
     b.send(cls(*args))

@@ -1,0 +1,75 @@
+"""Before and after in one run: the engines' speed at a git revision against this tree, interleaved.
+
+    python benchmarks/bench_compare.py REV [--rounds N] [--duration S]
+
+REV is checked out into a temporary git worktree. Each round runs, for both trees in turn and each in a
+fresh process, the issue's flights: the ideal engine (`--preset mcu --adapt alt --wind paper`) and the
+firmware engine (`--engine firmware --arith fixed --sensors real`), three times each, keeping the best.
+Interleaving the trees round by round puts both through the same machine states (a shared machine's
+speed wanders by 2x within minutes), so their ratio is the figure to read, not either speed alone.
+Prints per flight each tree's best and median real-time factor and the ratio of this tree to REV.
+"""
+
+from __future__ import annotations
+
+import argparse
+import statistics
+import subprocess
+import sys
+import tempfile
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+
+_FLY = r"""
+import sys
+sys.path.insert(0, sys.argv[1])  # that tree's packages, not an installed copy
+from quadsitl.config import RunConfig
+from quadsitl.engine import run
+eng = sys.argv[2]
+kw = {"engine": "firmware", "arith": "fixed", "sensors": "real"} if eng == "firmware" else {}
+cfg = RunConfig(preset="mcu", overrides={"adapt": "alt"}, wind="paper", duration=float(sys.argv[3]), **kw)
+run(cfg)  # the kernels loaded
+print(max(run(cfg)[0]["rtf"] for _ in range(3)))
+"""
+
+FLIGHTS = ("ideal", "firmware")
+
+
+def _rtf(tree: Path, engine: str, duration: float) -> float:
+    p = subprocess.run([sys.executable, "-c", _FLY, str(tree), engine, str(duration)], capture_output=True,
+                       text=True, timeout=1800)
+    if p.returncode != 0:
+        raise RuntimeError(f"{tree}: {p.stderr.strip().splitlines()[-1] if p.stderr else p.returncode}")
+    return float(p.stdout.strip().splitlines()[-1])
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("rev", help="the revision to compare with (a commit, a tag, HEAD~3)")
+    ap.add_argument("--rounds", type=int, default=4)
+    ap.add_argument("--duration", type=float, default=30.0, help="seconds of flight per run")
+    a = ap.parse_args()
+    with tempfile.TemporaryDirectory() as tmp:
+        old = Path(tmp) / "rev"
+        subprocess.run(["git", "-C", str(ROOT), "worktree", "add", "--detach", str(old), a.rev], check=True,
+                       capture_output=True)
+        try:
+            got: dict[tuple[str, str], list[float]] = {}
+            for _ in range(a.rounds):
+                for flight in FLIGHTS:
+                    for name, tree in (("rev", old), ("this", ROOT)):
+                        got.setdefault((flight, name), []).append(_rtf(tree, flight, a.duration))
+        finally:
+            subprocess.run(["git", "-C", str(ROOT), "worktree", "remove", "--force", str(old)],
+                           capture_output=True)
+    print(f"{a.rounds} rounds, {a.duration:g} s flights, best of 3 a run; {a.rev} against this tree")
+    for flight in FLIGHTS:
+        r, t = got[(flight, "rev")], got[(flight, "this")]
+        print(f"{flight:9s} {a.rev}: best {max(r):6.1f}x median {statistics.median(r):6.1f}x   "
+              f"this tree: best {max(t):6.1f}x median {statistics.median(t):6.1f}x   "
+              f"ratio: best {max(t) / max(r):.2f}, median {statistics.median(t) / statistics.median(r):.2f}")
+
+
+if __name__ == "__main__":
+    main()
