@@ -438,7 +438,11 @@ class Estimator:
         """The z accelerometer's ATD code that the thrust of these rotor speeds (Q9.6) gives, by the
         airframe model and the part's nominal scale (the monitor's plausibility check)."""
         p = self.p
-        f = p.thrust_factor / p.mass_kg * float(np.sum((wq6 / 64.0) ** 2))
+        w2 = 0.0
+        for w in wq6.tolist():  # (four numbers: plain floats, the sum in order as numpy's of four)
+            x = w / 64.0
+            w2 += x * x
+        f = p.thrust_factor / p.mass_kg * w2
         return (0.5 + f / GRAVITY * p.accel_v_per_g / p.adc_vref) * 1024
 
     def excess_accel(self, acc_z4: int, wq6: np.ndarray) -> float:
@@ -454,6 +458,7 @@ class Estimator:
 
     def state_float(self) -> dict[str, float]:
         g, fine = float(G_ONE), float(G_ONE << FINE)
-        return {"phi": self.st[S_PHI] / fine, "theta": self.st[S_THETA] / fine, "psi": self.st[S_PSI] / g,
-                "x": self.st[S_X] / g, "y": self.st[S_Y] / g, "z": self.st[S_Z] / g,
-                "vx": self.st[S_VX] / g, "vy": self.st[S_VY] / g, "vz": self.st[S_VZ] / g}
+        st = self.st.tolist()
+        return {"phi": st[S_PHI] / fine, "theta": st[S_THETA] / fine, "psi": st[S_PSI] / g,
+                "x": st[S_X] / g, "y": st[S_Y] / g, "z": st[S_Z] / g,
+                "vx": st[S_VX] / g, "vy": st[S_VY] / g, "vz": st[S_VZ] / g}

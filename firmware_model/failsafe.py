@@ -45,6 +45,7 @@ ACC_MODEL_TAU_S = 0.1
 ACC_STILL_S = 0.2
 AXES = ("roll", "pitch", "yaw")
 ACCEL_AXES = ("x", "y", "z")
+_CHANNEL_NAMES = tuple(f"gyro {a}" for a in AXES) + tuple(f"accelerometer {a}" for a in ACCEL_AXES)
 
 
 @dataclass(frozen=True)
@@ -64,8 +65,8 @@ class Monitor:
         self.p = p
         self.dt = dt
         self.faults: dict[str, str] = {}
-        self._last: np.ndarray | None = None  # the previous tick's gyro and accelerometer sums
-        self._same = np.zeros(6)  # seconds each channel's sum has not moved
+        self._last: list[int] | None = None  # the previous tick's gyro and accelerometer sums
+        self._same = [0.0] * 6  # seconds each channel's sum has not moved
         self._fix_age = 0.0
         self._low_s = 0.0
         self._thrust = math.nan  # the z accelerometer's expected code, smoothed
@@ -76,33 +77,33 @@ class Monitor:
         """`thrust_code`: the z accelerometer's code the commanded thrust gives (nan: not known)."""
         p, dt = self.p, self.dt
         now: dict[str, str] = {}
-        sums = np.concatenate([gyro4, acc4])
+        sums = gyro4.tolist() + acc4.tolist()  # (plain numbers: six channels a tick, numpy costs more)
         lo, hi = 4 * RAIL_CODES, 4 * (FULL_SCALE - RAIL_CODES)
-        if self._last is not None and rotors:
-            self._same = np.where(sums == self._last, self._same + dt, 0.0)
+        last, same = self._last, self._same
+        if last is not None and rotors:
+            self._same = same = [s + dt if v == w else 0.0 for v, w, s in zip(sums, last, same, strict=True)]
         else:
-            self._same[:] = 0.0
-        self._last = sums.copy()
+            self._same = same = [0.0] * 6
+        self._last = sums
         self._fix_age = 0.0 if new_fix else self._fix_age + dt
         moved = False
         if math.isfinite(thrust_code) and self._fix_age <= p.fix_timeout_s:
             m = self._thrust if math.isfinite(self._thrust) else thrust_code
             self._thrust = m = m + dt / ACC_MODEL_TAU_S * (thrust_code - m)
-            if self._same[5] > 0.0:
+            if same[5] > 0.0:
                 a, b = self._thrust_span
                 self._thrust_span = (min(a, m), max(b, m))
                 moved = (self._thrust_span[1] - self._thrust_span[0] > ACC_MOVE_CODES
-                         and self._same[5] >= ACC_STILL_S - 1e-9)
+                         and same[5] >= ACC_STILL_S - 1e-9)
             else:
                 self._thrust_span = (m, m)
         else:  # not known, or no fix: the next span starts afresh (a fix back mid-hold is no old span's)
             self._thrust = math.nan
             self._thrust_span = (math.inf, -math.inf)
-        for i in range(6):
-            name = f"gyro {AXES[i]}" if i < 3 else f"accelerometer {ACCEL_AXES[i - 3]}"
+        for i, name in enumerate(_CHANNEL_NAMES):
             if sums[i] <= lo or sums[i] >= hi:
                 now[name] = f"{name} railed (ATD code {int(sums[i]) // 4})"
-            elif 0 < (limit := p.gyro_stuck_s if i < 3 else p.accel_stuck_s) <= self._same[i]:
+            elif 0 < (limit := p.gyro_stuck_s if i < 3 else p.accel_stuck_s) <= same[i]:
                 now[name] = f"{name} stuck at code {int(sums[i]) // 4} for {limit:g} s"
             elif i == 5 and moved and p.accel_stuck_s > 0:
                 now[name] = f"{name} stuck at code {int(sums[i]) // 4} as thrust moved"  # <= 50 chars

@@ -42,6 +42,7 @@ from harness.options import (
     nonneg,
     port,
     positive,
+    settle_heap,
     setup_logging,
     stop_on_signals,
 )
@@ -304,6 +305,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     me = end.sock.getsockname()
     print(f"quadsitl-fw: lockstep client of udp 127.0.0.1:{sport} from {me[0]}:{me[1]}; vehicle link {url} "
           f"({'AC4490 radio model' if host.radio else 'no radio model'}); EEPROM {eeprom}", flush=True)
+    settle_heap()
     fds: list[Any] = [end.sock] + ([conn.fd] if conn is not None and conn.fd is not None else [])
     while not stopping.is_set():
         r, _, _ = select.select(fds, [], [], 0.2)

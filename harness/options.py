@@ -1,4 +1,5 @@
-"""What every process shares: the instance's ports, the number checks, the stop signals and the log format.
+"""What every process shares: the instance's ports, the number checks, the stop signals, the heap settled
+before the loop and the log format.
 
 Instance N shifts every port by 10 N, as ArduPilot SITL does (docs/architecture.md).
 """
@@ -6,6 +7,7 @@ Instance N shifts every port by 10 N, as ArduPilot SITL does (docs/architecture.
 from __future__ import annotations
 
 import argparse
+import gc
 import logging
 import math
 import signal
@@ -94,6 +96,14 @@ def stop_on_signals() -> threading.Event:
     signal.signal(signal.SIGINT, on_signal)
     signal.signal(signal.SIGTERM, on_signal)
     return stop
+
+
+def settle_heap() -> None:
+    """After start-up, before the loop: collect once and move what lives on out of the collector's sight
+    (`gc.freeze`), so a full collection in flight scans only what the flight makes. Its pauses were tens
+    of milliseconds, long enough for the lockstep to resend frames."""
+    gc.collect()
+    gc.freeze()
 
 
 def setup_logging(prog: str, level: str) -> None:

@@ -36,6 +36,7 @@ from harness.options import (
     nonneg,
     port,
     positive,
+    settle_heap,
     setup_logging,
     stop_on_signals,
 )
@@ -186,6 +187,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             end.close()
             return 2
         trace_file.write(",".join(("t", *TRACE_STATE_NAMES)) + "\n")
+    settle_heap()
     last_say = time.monotonic()
     t_start = time.monotonic()
     wait_s = 0.0
