@@ -1,10 +1,12 @@
-"""Before and after in one run: the engines' speed at a git revision against this tree, interleaved.
+"""Before and after in one run: the speed at a git revision against this tree, interleaved.
 
-    python benchmarks/bench_compare.py REV [--rounds N] [--duration S]
+    python benchmarks/bench_compare.py REV [--rounds N] [--duration S] [--processes]
 
 REV is checked out into a temporary git worktree. Each round runs, for both trees in turn and each in a
-fresh process, the issue's flights: the ideal engine (`--preset mcu --adapt alt --wind paper`) and the
-firmware engine (`--engine firmware --arith fixed --sensors real`), three times each, keeping the best.
+fresh process, the issue's flights: the ideal engine (`--preset mcu --adapt alt --wind paper`, 120 s) and
+the firmware engine (`--engine firmware --arith fixed --sensors real`), three times each, keeping the
+best; with `--processes`, also that tree's own `bench_processes.py` at `--speed 0` (its first figure: the
+three processes through the AC4490 model with a GCS reading all telemetry).
 Interleaving the trees round by round puts both through the same machine states (a shared machine's
 speed wanders by 2x within minutes), so their ratio is the figure to read, not either speed alone.
 Prints per flight each tree's best and median real-time factor and the ratio of this tree to REV.
@@ -13,6 +15,7 @@ Prints per flight each tree's best and median real-time factor and the ratio of 
 from __future__ import annotations
 
 import argparse
+import re
 import statistics
 import subprocess
 import sys
@@ -34,13 +37,23 @@ print(max(run(cfg)[0]["rtf"] for _ in range(3)))
 """
 
 FLIGHTS = ("ideal", "firmware")
+_RTF = re.compile(r"([0-9.]+)x real time")
 
 
 def _rtf(tree: Path, engine: str, duration: float) -> float:
-    p = subprocess.run([sys.executable, "-c", _FLY, str(tree), engine, str(duration)], capture_output=True,
-                       text=True, timeout=1800)
+    if engine == "processes":  # that tree's own benchmark: its first real-time factor is the --speed 0 one
+        cmd = [sys.executable, str(tree / "benchmarks" / "bench_processes.py"), "--duration", str(duration),
+               "--realtime", "5", "--commands", "1"]
+    else:
+        cmd = [sys.executable, "-c", _FLY, str(tree), engine, str(duration)]
+    p = subprocess.run(cmd, capture_output=True, text=True, timeout=1800, cwd=tree)
     if p.returncode != 0:
         raise RuntimeError(f"{tree}: {p.stderr.strip().splitlines()[-1] if p.stderr else p.returncode}")
+    if engine == "processes":
+        m = _RTF.search(p.stdout)
+        if m is None:
+            raise RuntimeError(f"{tree}: bench_processes printed no real-time factor: {p.stdout!r}")
+        return float(m.group(1))
     return float(p.stdout.strip().splitlines()[-1])
 
 
@@ -48,7 +61,8 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("rev", help="the revision to compare with (a commit, a tag, HEAD~3)")
     ap.add_argument("--rounds", type=int, default=4)
-    ap.add_argument("--duration", type=float, default=30.0, help="seconds of flight per run")
+    ap.add_argument("--duration", type=float, default=120.0, help="seconds of flight per run")
+    ap.add_argument("--processes", action="store_true", help="the three processes too (a minute a round)")
     a = ap.parse_args()
     with tempfile.TemporaryDirectory() as tmp:
         old = Path(tmp) / "rev"
@@ -56,15 +70,16 @@ def main() -> None:
                        capture_output=True)
         try:
             got: dict[tuple[str, str], list[float]] = {}
+            flights = FLIGHTS + (("processes",) if a.processes else ())
             for _ in range(a.rounds):
-                for flight in FLIGHTS:
+                for flight in flights:
                     for name, tree in (("rev", old), ("this", ROOT)):
                         got.setdefault((flight, name), []).append(_rtf(tree, flight, a.duration))
         finally:
             subprocess.run(["git", "-C", str(ROOT), "worktree", "remove", "--force", str(old)],
                            capture_output=True)
     print(f"{a.rounds} rounds, {a.duration:g} s flights, best of 3 a run; {a.rev} against this tree")
-    for flight in FLIGHTS:
+    for flight in flights:
         r, t = got[(flight, "rev")], got[(flight, "this")]
         print(f"{flight:9s} {a.rev}: best {max(r):6.1f}x median {statistics.median(r):6.1f}x   "
               f"this tree: best {max(t):6.1f}x median {statistics.median(t):6.1f}x   "
