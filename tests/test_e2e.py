@@ -68,5 +68,6 @@ def test_a_gcs_flies_the_paper_scenario_through_the_processes(tmp_path: Path) ->
            "z": np.sqrt(np.mean((w[:, 3] + 1.0) ** 2))}
     ref = run_firmware(RunConfig(engine="firmware", sensors="real", wind="paper", duration=120.0))[0]["rms_m"]
     print(f"hover RMS through the processes {rms}, in process {ref}")
+    print("the vehicle said:", texts)  # whole, in the captured output (an assertion's text is truncated)
     for ax in "xyz":
         assert abs(rms[ax] - ref[ax]) <= 0.01, (ax, rms, ref, texts)
