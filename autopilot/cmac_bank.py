@@ -7,7 +7,9 @@ the calls, not the arithmetic, were most of the ideal engine's time (docs/perfor
 runs the same kernels (`cmac.activate_cells`, `cmac.weighted_sum`, `update_laws.alt_update` /
 `emod_update`) in the same order on the rows of the bank's tables, so every number is the one the
 per-channel path gives. The `Cmac` objects stay the readable surface: each keeps its tables in its row of
-the bank's (`Cmac.share`).
+the bank's (`Cmac.share`). Numba's cache keys on this file only: after editing cmac.py or update_laws.py,
+tests/test_cmac_bank.py catches a stale `bank_step` (remove autopilot/__pycache__/cmac_bank.*.nb* to
+rebuild).
 """
 
 from __future__ import annotations

@@ -133,6 +133,7 @@ class FirmwareHost:
         self.send = self._sci_send if self.radio_params is not None else send
         self.fw: Firmware
         self.link: VehicleLink | None = None
+        self._frame: SensorFrame | None = None  # the frame `answer` ran last
         self._start("boot")
 
     def _config(self) -> FirmwareConfig:
@@ -219,16 +220,27 @@ class FirmwareHost:
     def on_frame(self, frame: SensorFrame) -> ActuatorFrame:
         """A frame, then what the firmware does around its tick (`after_answer`)."""
         ans = self.answer(frame)
-        self.after_answer()
-        return ans
+        again = self.after_answer()
+        return ans if again is None else again
 
     def _tick_later(self, t_us: int) -> None:
         self._tick_us = t_us
 
-    def after_answer(self) -> None:
+    def after_answer(self) -> ActuatorFrame | None:
         """The last frame's vehicle link tick (commands in, telemetry out) and the SCI and radio: after its
         answer has gone, before the next frame, so the sim need not wait for them. A fault in them reboots
-        the firmware as one in the frame does."""
+        the firmware and runs the frame again on it, as a fault in the frame does, so it boots at that
+        frame's time. Returns that firmware's answer (None without a fault): over UDP the sim already has
+        the faulted firmware's, so it is not sent; in one process `on_frame` answers with it."""
+        frame = self._frame
+        if self._link_work() or frame is None:
+            return None
+        ans = self.answer(frame)
+        self._link_work()  # a second fault reboots again, and the next frame runs on that firmware
+        return ans
+
+    def _link_work(self) -> bool:
+        """The deferred work; False if it faulted (the firmware is then rebooted)."""
         t, self._tick_us = self._tick_us, None
         try:
             if t is not None:
@@ -237,9 +249,12 @@ class FirmwareHost:
         except Exception as e:
             log.exception("vehicle link fault at %d us", self.t_us)
             self.reboot(f"fault ({type(e).__name__}: {e})")
+            return False
+        return True
 
     def answer(self, frame: SensorFrame) -> ActuatorFrame:
         """The firmware's answer to a frame; its tick's link work waits for `after_answer`."""
+        self._frame = frame
         self.t_us = max(self.t_us, frame.time_us)
         try:
             ans = self.fw.on_frame(frame)

@@ -248,16 +248,15 @@ class Pwm:
         stores of every tick)."""
         if kind not in ("PER", "DTY") or len(values) != PAIRS:
             raise ValueError(f"write_words takes PER or DTY and {PAIRS} values, got {kind!r}, {values!r}")
-        for v in values:
-            if isinstance(v, bool) or not isinstance(v, int) or not 0 <= v <= 0xFFFF:
-                _check_byte(f"PWM{kind}", v, 16)  # raises with the message
         if t_us < self.now_us:
             raise ValueError(f"firmware time went backwards ({t_us} us < {self.now_us} us)")
         self.now_us = t_us
         cyc = t_us * self.bus_hz // 1_000_000
         per = kind == "PER"
-        for k in range(PAIRS):
+        for k in range(PAIRS):  # each checked as it is written: a bad one leaves the ones before it written
             v = values[k]
+            if isinstance(v, bool) or not isinstance(v, int) or not 0 <= v <= 0xFFFF:
+                _check_byte(f"PWM{kind}{_PAIR_NAMES[k]}", v, 16)  # raises with write_reg's message
             self._write_bytes(per, (2 * k, 2 * k + 1), (v >> 8, v & 0xFF), cyc)
 
     def _write_bytes(self, per: bool, chans: tuple[int, ...], parts: tuple[int, ...], cyc: int) -> None:

@@ -177,9 +177,9 @@ class Ac4490:
         if n == 0:
             return
         p = self.p
-        if n // p.packet_max + 2 > len(self._cuts):  # room for every close these bytes can make
-            self._cuts = np.zeros(n // p.packet_max + 2, dtype=np.int64)
-            self._cut_at = np.zeros(n // p.packet_max + 2)
+        if 2 * n > len(self._cuts):  # room for every close these bytes can make (two a byte at most)
+            self._cuts = np.zeros(2 * n, dtype=np.int64)
+            self._cut_at = np.zeros(2 * n)
         cut, at, state = _line_in(n, p.byte_s, p.interface_timeout_s, p.packet_max, t_last, side.line_free,
                                   len(side.cur), side.cur_last, self._cuts, self._cut_at)
         i = 0
@@ -311,8 +311,8 @@ def _line_in(n: int, bt: float, timeout: float, pm: int, t_last: float, line_fre
     earliest: byte i arrives at max(t_last - (n - 1 - i) bt, the line free + bt). The open packet (cur_len
     bytes, its last at cur_last) closes before a byte that comes more than `timeout` after it (at its
     last byte + timeout), and as its pm-th byte arrives (then). Returns (closes, the line free, the last
-    byte's time); close k is before byte cuts[k] at cut_at[k]. The bytes come back to back, so only the
-    first can find the packet timed out: there are at most n // pm + 1 closes."""
+    byte's time); close k is before byte cuts[k] at cut_at[k]. A byte closes at most two packets (the
+    timed-out one before it, the full one it ends), so cuts holds 2 n."""
     m = 0
     for i in range(n):
         t = t_last - (n - 1 - i) * bt

@@ -41,7 +41,6 @@ class Pit:
         self.enabled = False
         self._start = 0  # bus cycle of the (virtual) load; timeout i at _start + (i + 1) * period
         self._last = 0  # bus cycle up to which timeouts were reported
-        self._next = (-1, 0)  # (timeouts counted, the next one's time in us): next_timeout_us's last answer
 
     @property
     def period_cycles(self) -> int:
@@ -62,7 +61,6 @@ class Pit:
             if isinstance(v, bool) or not isinstance(v, int) or not 0 <= v <= top:
                 raise ValueError(f"{name} holds 0..{top}, got {v!r}")
         self.PITMTLD0, self.PITLD0 = PITMTLD0, PITLD0
-        self._next = (-1, 0)
 
     def configure(self, period_us: int) -> tuple[int, int]:
         """Load the registers for exactly period_us and return (PITMTLD0, PITLD0).
@@ -93,7 +91,6 @@ class Pit:
         if -phase_us > self.period_us:
             raise ValueError(f"phase {phase_us} us would put the first timeout before the enable time")
         self.enabled = True
-        self._next = (-1, 0)
         self._start = self._cycle(t_us) + phase_us * self.bus_hz // 1_000_000
         self._last = self._cycle(t_us) - 1
 
@@ -111,10 +108,7 @@ class Pit:
 
     def next_timeout_us(self, t_us: int) -> int:
         """The first timeout after t_us (the next tick), in whole microseconds."""
-        n = self._count_by(self._cycle(t_us))
-        if n != self._next[0]:  # asked every frame, and it changes once a tick
-            self._next = (n, self.timeout_us(n))
-        return self._next[1]
+        return self.timeout_us(self._count_by(self._cycle(t_us)))
 
     def expired(self, t_us: int) -> list[int]:
         """Indices of the timeouts in (previous call, t_us], in order; empty while disabled."""

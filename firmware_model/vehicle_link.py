@@ -203,10 +203,6 @@ class VehicleLink:
     def _meas(self) -> list[float]:
         return measurement_floats(self.fw.meas)
 
-    def heartbeat(self) -> Any:
-        cls, args = self._heartbeat_fields()
-        return cls(*args)
-
     def _heartbeat_fields(self) -> tuple[type[ml.MAVLink_message], tuple[Any, ...]]:
         fl = self.fw.flight
         base = ml.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED | ml.MAV_MODE_FLAG_GUIDED_ENABLED

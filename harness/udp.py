@@ -296,7 +296,7 @@ class UdpFirmwareEnd(_Endpoint):
         self.on_restart: Callable[[str], None] = lambda why: None
         # after an answer is sent: the work that can wait until then (the firmware's vehicle link, its
         # radio), off the path the sim waits on
-        self.after_answer: Callable[[], None] = lambda: None
+        self.after_answer: Callable[[], object] = lambda: None
         self.fw_boot = 0
         self.hello_every_s = hello_every_s
         self._last_hello = -1e9

@@ -66,9 +66,10 @@ _PLANS: dict[type[ml.MAVLink_message], _Plan] = {}
 
 
 def send_fields(mav: ml.MAVLink, cls: type[ml.MAVLink_message], *args: Any) -> int:
-    """What `mav.send(cls(*args))` writes and counts, framed here when the link is unsigned (a signed one
-    goes through pymavlink); returns the bytes sent."""
-    if mav.signing.sign_outgoing:
+    """What `mav.send(cls(*args))` writes and counts, framed here when the link is unsigned and nothing
+    listens for the message object (a signed link, or one with a send callback, goes through pymavlink);
+    returns the bytes sent."""
+    if mav.signing.sign_outgoing or mav.send_callback is not None:
         msg = cls(*args)
         mav.send(msg)
         return len(msg.get_msgbuf())

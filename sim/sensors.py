@@ -81,6 +81,8 @@ class NormalStream:
     __slots__ = ("_block", "_i", "_rng", "buf")
 
     def __init__(self, seed: SeedLike, block: int = 4096) -> None:
+        if block < 1:
+            raise ValueError(f"a noise block holds at least one normal, got {block}")
         self._rng = np.random.default_rng(seed)
         self._block = block
         self.buf = np.zeros(0)
@@ -89,7 +91,7 @@ class NormalStream:
     def take(self, n: int) -> int:
         """Where in `buf` the next n normals are (the rest of the block, then a new one, when it runs out)."""
         i = self._i
-        if i + n > self.buf.shape[0]:
+        while i + n > self.buf.shape[0]:
             self.buf = np.concatenate((self.buf[i:], self._rng.standard_normal(self._block)))
             i = 0
         self._i = i + n

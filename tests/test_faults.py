@@ -108,3 +108,35 @@ def test_a_fault_inside_the_fault_handling_does_not_end_the_process(monkeypatch:
     monkeypatch.setattr(Params, "controller", fails_once)
     host.reboot("a test")
     assert host.params.problems[-1] == "booted on the default parameters"
+
+
+def test_a_vehicle_link_fault_after_the_answer_reboots_at_that_frame() -> None:
+    """The link's tick runs after the frame's answer has gone; a fault in it reboots the firmware and runs
+    the frame again on the fresh one, which so boots at that frame's time, as a fault inside the frame
+    would have it, and says why."""
+    from autopilot.params import preset
+    from firmware_model.firmware import FirmwareConfig
+    from firmware_model.params import Params
+    from firmware_model.process import FirmwareHost
+    from harness import SensorFrame
+    from tests.helpers import decode
+
+    out: list[bytes] = []
+    host = FirmwareHost(Params(None), FirmwareConfig(controller=preset("mcu"), autostart=True), out.append)
+    volts = tuple([2.5] * 6 + [2.5, 2.5, 3.5, 3.7] + [0.0] * 6)
+    link = host.link
+    assert link is not None
+    real = link.tick
+
+    def fault(t_us: int) -> None:
+        link.tick = real  # type: ignore[method-assign]
+        raise RuntimeError("a link fault")
+
+    for k in range(400):
+        if k == 200:  # one fault, in the link's tick of the frame at 1 s
+            link.tick = fault  # type: ignore[method-assign]
+        ans = host.on_frame(SensorFrame(k + 1, k * 5000, volts, 1, (0.0, 0.0, 0.0, 0.0)))
+        assert ans.seq == k + 1
+    assert host.boots == 2 and host.fw.booted_us == 200 * 5000
+    texts = [m.text for m in decode(out) if m.get_type() == "STATUSTEXT"]
+    assert any(t.startswith("rebooted: fault (RuntimeError: a link fault)") for t in texts), texts

@@ -221,3 +221,6 @@ def test_the_compiled_serial_line_forms_the_packets_the_per_byte_rule_forms() ->
         assert (list(a.packets), bytes(a.cur), a.cur_last, a.line_free, a.queued) == \
             (list(b.packets), bytes(b.cur), b.cur_last, b.line_free, b.queued)
     assert len(fast.up.packets) > 100
+    tiny = Ac4490(RadioParams(interface_timeout_s=1e-5))  # shorter than a byte: a packet per byte
+    tiny.from_vehicle(bytes(1024), 1.0)
+    assert len(tiny.up.packets) == 1023 and len(tiny.up.cur) == 1

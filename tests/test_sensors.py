@@ -262,6 +262,8 @@ def test_normal_stream_is_seeded_and_block_independent() -> None:
     xb = [b() for _ in range(33)]
     assert xa[:7] == pytest.approx(np.random.default_rng(1).standard_normal(7).tolist())
     assert len(set(xa)) == 33 and len(set(xb)) == 33
+    c = NormalStream(1, block=2)  # a block shorter than a sample's three: drawn until there are enough
+    assert [*c.three(), *c.three()] == np.random.default_rng(1).standard_normal(6).tolist()
 
 
 def test_wrap_pi() -> None:
