@@ -78,7 +78,8 @@ def main() -> None:
         finally:
             subprocess.run(["git", "-C", str(ROOT), "worktree", "remove", "--force", str(old)],
                            capture_output=True)
-    print(f"{a.rounds} rounds, {a.duration:g} s flights, best of 3 a run; {a.rev} against this tree")
+    print(f"{a.rounds} rounds, {a.duration:g} s flights (the engines: best of 3 a run; the processes: one "
+          f"flight a run); {a.rev} against this tree")
     for flight in flights:
         r, t = got[(flight, "rev")], got[(flight, "this")]
         print(f"{flight:9s} {a.rev}: best {max(r):6.1f}x median {statistics.median(r):6.1f}x   "
