@@ -38,6 +38,7 @@ def test_a_gcs_flies_the_paper_scenario_through_the_processes(tmp_path: Path) ->
         assert gcs.command(ml.MAV_CMD_COMPONENT_ARM_DISARM, 1)[0] == ml.MAV_RESULT_ACCEPTED
         assert gcs.command(ml.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, 0, 0, 0, 1.0)[0] == ml.MAV_RESULT_ACCEPTED
         assert gcs.wait_state(FlightState.HOVER, 60)
+        t_hover = gcs.recv("LOCAL_POSITION_NED").time_boot_ms / 1000  # the vehicle's clock, soon after
         gcs.goto_ned(0.0, 0.0, -1.0)
         bench.ping()
         assert bench.wait_heartbeat(10) is not None
@@ -50,6 +51,7 @@ def test_a_gcs_flies_the_paper_scenario_through_the_processes(tmp_path: Path) ->
         servo = gcs.recv("SERVO_OUTPUT_RAW")
         pos = gcs.wait_time(t_on + 120.0, timeout=300)
         assert pos and pos[-1].time_boot_ms / 1000 >= t_on + 120.0
+        target = gcs.recv("POSITION_TARGET_LOCAL_NED")  # the setpoint the vehicle holds
         texts, outages = list(gcs.texts), list(gcs.outages)
         assert gcs.command(ml.MAV_CMD_NAV_LAND)[0] == ml.MAV_RESULT_ACCEPTED
         assert gcs.wait_state(FlightState.DISARMED, 120)
@@ -69,5 +71,7 @@ def test_a_gcs_flies_the_paper_scenario_through_the_processes(tmp_path: Path) ->
     ref = run_firmware(RunConfig(engine="firmware", sensors="real", wind="paper", duration=120.0))[0]["rms_m"]
     print(f"hover RMS through the processes {rms}, in process {ref}")
     print("the vehicle said:", texts)  # whole, in the captured output (an assertion's text is truncated)
+    print(f"hovering by {t_hover:.2f} s, the disturbance on by {t_on:.2f} s (sim time); holding "
+          f"{(target.x, target.y, target.z)}; mean error {np.round(w[:, 1:].mean(axis=0) + (0, 0, 1), 4)}")
     for ax in "xyz":
         assert abs(rms[ax] - ref[ax]) <= 0.01, (ax, rms, ref, texts)
