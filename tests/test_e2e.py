@@ -71,7 +71,8 @@ def test_a_gcs_flies_the_paper_scenario_through_the_processes(tmp_path: Path) ->
     ref = run_firmware(RunConfig(engine="firmware", sensors="real", wind="paper", duration=120.0))[0]["rms_m"]
     print(f"hover RMS through the processes {rms}, in process {ref}")
     print("the vehicle said:", texts)  # whole, in the captured output (an assertion's text is truncated)
+    mean = np.round(w[:, 1:].mean(axis=0) + np.array([0.0, 0.0, 1.0]), 4)
     print(f"hovering by {t_hover:.2f} s, the disturbance on by {t_on:.2f} s (sim time); holding "
-          f"{(target.x, target.y, target.z)}; mean error {np.round(w[:, 1:].mean(axis=0) + np.array([0.0, 0.0, 1.0]), 4)}")
+          f"{(target.x, target.y, target.z)}; mean error {mean}")
     for ax in "xyz":
         assert abs(rms[ax] - ref[ax]) <= 0.01, (ax, rms, ref, texts)
