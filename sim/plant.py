@@ -84,6 +84,26 @@ def derivative_into(s: np.ndarray, t: float, w2: np.ndarray, prm: np.ndarray, di
     out[R] = (jx - jy) / jz * p * q + d / jz * u4 - dist[D_GAIN + 3] * dd  # (46)
 
 
+@njit(cache=True, inline="always")  # inlined where it is called: a call per step costs ~10%
+def rk4_step(x: np.ndarray, t: float, w2: np.ndarray, prm: np.ndarray, dist: np.ndarray, dt: float,
+             k1: np.ndarray, k2: np.ndarray, k3: np.ndarray, k4: np.ndarray, tmp: np.ndarray) -> None:
+    """One RK4 step of dt from (x, t) with W^2 held, in place; the stages k1..k4 and the trial state tmp
+    are the caller's scratch, so no array is made per step."""
+    h2, h6 = 0.5 * dt, dt / 6.0
+    derivative_into(x, t, w2, prm, dist, k1)
+    for m in range(12):
+        tmp[m] = x[m] + h2 * k1[m]
+    derivative_into(tmp, t + h2, w2, prm, dist, k2)
+    for m in range(12):
+        tmp[m] = x[m] + h2 * k2[m]
+    derivative_into(tmp, t + h2, w2, prm, dist, k3)
+    for m in range(12):
+        tmp[m] = x[m] + dt * k3[m]
+    derivative_into(tmp, t + dt, w2, prm, dist, k4)
+    for m in range(12):
+        x[m] += h6 * (k1[m] + 2.0 * k2[m] + 2.0 * k3[m] + k4[m])
+
+
 @njit(cache=True)
 def rk4_steps(
     s: np.ndarray, t: float, w2: np.ndarray, prm: np.ndarray, dist: np.ndarray, dt: float, n: int
@@ -91,21 +111,8 @@ def rk4_steps(
     """n RK4 steps of dt from (s, t) with W^2 held: the zero-order hold of one control period."""
     x = s.copy()
     k1, k2, k3, k4, tmp = np.empty(12), np.empty(12), np.empty(12), np.empty(12), np.empty(12)
-    h2, h6 = 0.5 * dt, dt / 6.0
     for i in range(n):
-        ti = t + i * dt
-        derivative_into(x, ti, w2, prm, dist, k1)
-        for m in range(12):
-            tmp[m] = x[m] + h2 * k1[m]
-        derivative_into(tmp, ti + h2, w2, prm, dist, k2)
-        for m in range(12):
-            tmp[m] = x[m] + h2 * k2[m]
-        derivative_into(tmp, ti + h2, w2, prm, dist, k3)
-        for m in range(12):
-            tmp[m] = x[m] + dt * k3[m]
-        derivative_into(tmp, ti + dt, w2, prm, dist, k4)
-        for m in range(12):
-            x[m] += h6 * (k1[m] + 2.0 * k2[m] + 2.0 * k3[m] + k4[m])
+        rk4_step(x, t + i * dt, w2, prm, dist, dt, k1, k2, k3, k4, tmp)
     return x
 
 

@@ -5,7 +5,7 @@ given time), integrates (`advance`), then samples the ATD voltages (`adc_voltage
 (`position_fix`). All events (new pulses, the payload change, the fix sampling instants) fall on the
 physics-step grid t = k dt, so a run is the same whatever the harness's frame length.
 
-Speed: one compiled kernel (`_run`) does n RK4 steps of the plant's `sim.plant.state_derivative` with the
+Speed: one compiled kernel (`_run`) does n RK4 steps (the plant's `sim.plant.rk4_step`) with the
 motor lag and the battery updated per step; Python is entered only at events and frames. Motor lag: exact
 first-order update of W per step with W_ss held, the plant sees the step mean of W^2 (see sim/esc.py).
 Battery: the bus voltage and current solved from the rotor speeds at each step start, the SoC integrated by
@@ -27,7 +27,7 @@ from sim.battery import BatteryParams, bus_point, ocv_from_tables
 from sim.disturbance import AIR, D_DRAG, Disturbance, Payload
 from sim.esc import EscParams, lag_coeffs, lag_step, w_steady
 from sim.params import P_D, P_M, QuadParams
-from sim.plant import PHI, PSI, THETA, VX, VY, VZ, P, Plant, Q, R, X, Y, Z, derivative_into, state_derivative
+from sim.plant import PHI, PSI, THETA, VX, VY, VZ, P, Plant, Q, R, X, Y, Z, rk4_step, state_derivative
 from sim.sensors import N_ADC, Accel, Fix, Gyro, PositionFix, SensorParams, imu_sample, specific_force
 
 # layout of the packed motor/battery constants handed to the kernel
@@ -69,26 +69,13 @@ def _run(
     drag = prm[P_D]
     soc, v, cur, q = bat[_SOC], bat[_VOLT], bat[_AMP], bat[_CHARGE]
     wn = np.empty(4)
-    tmp = np.empty(12)
-    k1, k2, k3, k4 = np.empty(12), np.empty(12), np.empty(12), np.empty(12)
-    h2, h6 = 0.5 * dt, dt / 6.0
+    k1, k2, k3, k4, tmp = np.empty(12), np.empty(12), np.empty(12), np.empty(12), np.empty(12)
     for i in range(n):
         t = (k0 + i) * dt
         for j in range(4):
             wn[j], w2[j] = lag_step(w[j], w_steady(thr[j], v, km, wmax), a, c1, c2)
-        derivative_into(x, t, w2, prm, dist, k1)
-        for m in range(12):
-            tmp[m] = x[m] + h2 * k1[m]
-        derivative_into(tmp, t + h2, w2, prm, dist, k2)
-        for m in range(12):
-            tmp[m] = x[m] + h2 * k2[m]
-        derivative_into(tmp, t + h2, w2, prm, dist, k3)
-        for m in range(12):
-            tmp[m] = x[m] + dt * k3[m]
-        derivative_into(tmp, t + dt, w2, prm, dist, k4)
         airborne = x[Z] > 0.0
-        for m in range(12):
-            x[m] += h6 * (k1[m] + 2.0 * k2[m] + 2.0 * k3[m] + k4[m])
+        rk4_step(x, t, w2, prm, dist, dt, k1, k2, k3, k4, tmp)
         leg[0] -= leg[0] * dt / LEG_TAU_S
         if ground and x[Z] <= 0.0:
             if airborne and x[VZ] < 0.0:
