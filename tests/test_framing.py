@@ -64,3 +64,20 @@ def test_a_signed_link_signs_its_telemetry() -> None:
     signed = decode(list(out), key)
     assert len(signed) >= 8 and all(m.get_signed() for m in signed)
     assert not decode(out, bytes(32))  # another key verifies none of them
+
+
+def test_pymavlink_runs_the_compiled_crc_and_it_is_the_pure_python_one() -> None:
+    """`fastcrc` is a dependency because every frame's CRC goes through pymavlink's `x25crc`, which takes it
+    when installed (its pure-Python loop is ~25x slower, 4 CRCs a harness frame). Both give the same CRC
+    of every length a MAVLink 2 frame can have, from any start (a CRC is accumulated in parts)."""
+    from pymavlink.generator import mavcrc
+
+    assert mavcrc.x25crc is mavcrc.x25crc_fast
+    rng = np.random.default_rng(5)
+    for n in range(0, 281):
+        data = rng.integers(0, 256, n, dtype=np.uint8).tobytes()
+        cut = int(rng.integers(0, n + 1))
+        fast, slow = mavcrc.x25crc_fast(data[:cut]), mavcrc.x25crc_slow(data[:cut])
+        fast.accumulate(data[cut:])
+        slow.accumulate(data[cut:])
+        assert fast.crc == slow.crc, n
