@@ -1,6 +1,6 @@
 """The vehicle- and bench-link attacks of the hostile test, thrown at a hover over the three processes (the
 radio model on, the link signed, the paper's disturbance): each is refused with its reason, nothing the
-vehicle holds changes, and the sim's trace shows the aircraft within 10 cm of its setpoint throughout.
+vehicle holds changes, and the sim's trace shows the aircraft holding its setpoint throughout (HOLD_M).
 (The harness attacks are in test_harness_attacks.py, flown bit-identical to a hover nobody attacks.)"""
 
 from __future__ import annotations
@@ -18,7 +18,14 @@ from mavdialect.wire import SIM, VEHICLE, FlightState, Peer
 from tests.helpers import Gcs, Proc, encoder, free_udp_port, read_trace, start
 
 KEY = hashlib.sha256(b"quadsitl").digest()
-SETTLE_S = 40.0  # the CMAC learns the disturbance first: the hover is held within 3 cm from then on
+SETTLE_S = 40.0  # the CMAC learns the disturbance first: by then the hover is within 7 cm and closing
+# How far this hover strays with nobody attacking, flown in process with the arm time varied (30 times,
+# 2.6 to 8 s, as a slow or fast machine delays the GCS's arm): from SETTLE_S to 160 s, 27 stay within
+# 7.5 cm; 3 drift, from about 80 s, to a standing 7 cm in X0 and Y0 and 10 cm low in Z0, 14.9 cm at
+# 128.5 s, then come back (the alternate weights' slow drift: docs/reproduction.md). Each attack's refusal
+# is asserted on its own (answers, state, parameters); the trace is the backstop for what those cannot
+# see, such as a forced disarm, which drops the aircraft by a metre.
+HOLD_M = 0.20
 # a command that changes nothing (ATTITUDE at its default rate, as it streams), answered by its ACK
 PAUSE_S = 1.5  # wall seconds of reading after each attack (12 s of sim at 8x)
 SAME_RATE = (ml.MAV_CMD_SET_MESSAGE_INTERVAL, 0, ml.MAVLINK_MSG_ID_ATTITUDE, 0, 0, 0, 0, 0, 0)
@@ -146,4 +153,4 @@ def test_the_link_attacks_thrown_at_a_hover_change_nothing(tmp_path: Path, procs
     win = tr[(tr[:, 0] >= SETTLE_S) & (tr[:, 0] <= t_end)]
     assert len(win) > 40 * (t_end - SETTLE_S), len(win)  # 50 Hz rows over the whole window
     err = np.sqrt(win[:, 1] ** 2 + win[:, 2] ** 2 + (win[:, 3] - 1.0) ** 2)
-    assert err.max() < 0.10, (err.max(), win[np.argmax(err)])
+    assert err.max() < HOLD_M, (err.max(), win[np.argmax(err)])
