@@ -5,8 +5,9 @@
 The same exchanges a flight of S seconds makes (200 frames a second; per 20 ms tick three frames posted
 within the hold window and one waited for), with the harness codec and loopback UDP and nothing else: no
 plant, no sensors, no firmware. The "sim" here encodes each sensor frame and sends it; a child process,
-the "firmware", parses it, answers it with an actuator frame (encoded) and sends that back; the sim parses
-every answer and, at the tick frame, waits until all its frames are answered. Prints the real-time factor
+the "firmware", parses it and, for the tick frame, answers with an actuator frame (encoded), which
+acknowledges the frames before it as well (harness.udp's answers are cumulative); the sim waits for that
+answer and parses it. Prints the real-time factor
 that traffic alone allows. `bench_processes.py` prints the three processes' ratio to it.
 """
 
@@ -43,6 +44,8 @@ while True:
     if not isinstance(m, SensorMessage):
         break
     f = m.frame
+    if f.seq % int(sys.argv[2]):
+        continue  # posted within the hold: the tick frame's answer acknowledges it
     a = ActuatorFrame(f.seq, f.time_us, (3000, 3000, 3000, 3000), (20000,) * 4, (5e6,) * 4, f.time_us + 900,
                       f.time_us + 20000)
     s.sendto(out.actuators(a, 1, m.nonce), addr)
@@ -51,7 +54,8 @@ while True:
 
 def floor_s(duration_s: float) -> tuple[float, int]:
     """(wall seconds, frames) for the harness traffic of duration_s seconds of flight."""
-    fw = subprocess.Popen([sys.executable, "-c", _FIRMWARE, str(ROOT)], stdout=subprocess.PIPE, text=True)
+    fw = subprocess.Popen([sys.executable, "-c", _FIRMWARE, str(ROOT), str(PER_TICK)], stdout=subprocess.PIPE,
+                          text=True)
     try:
         assert fw.stdout is not None
         port = int(fw.stdout.readline())
@@ -66,11 +70,11 @@ def floor_s(duration_s: float) -> tuple[float, int]:
         for k in range(n):
             f = SensorFrame(k + 1, k * FRAME_US, volts, k // 4, (0.1, -0.2, 1.0, 0.05))
             s.sendto(framer.sensors(f, 1, 7), peer)
-            if k % PER_TICK == PER_TICK - 1:  # the tick frame: every answer outstanding, then on
+            if k % PER_TICK == PER_TICK - 1:  # the tick frame: its answer, for it and the three before
                 while answered < k + 1:
                     m = parse(s.recv(2048))
                     if isinstance(m, ActuatorMessage) and isinstance(m.frame, ActuatorFrame):
-                        answered += 1
+                        answered = m.frame.seq
         wall = time.perf_counter() - t0
         s.sendto(b"stop", peer)
         s.close()

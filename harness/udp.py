@@ -13,6 +13,10 @@ crosses in NED. What the protocol guarantees, on a lossy, duplicating, reorderin
 - Lookahead (harness.lockstep): frames before the last answer's `hold_us` are sent without waiting;
   the firmware end takes frames strictly in order (one after a gap waits for the missing one's resend)
   and answers repeats from a cache of its last answers; the sim resends everything unanswered, in order.
+- Answers are cumulative: the firmware runs frames strictly in order, so its answer to a frame says that
+  every earlier one ran too. It sends no datagram for a frame the sim does not wait on (before the hold
+  it last promised, the outputs as promised); the sim takes the next answer as the answer to all of them.
+  A resent frame is answered from the cache, as before.
 - The firmware says hello (a HEARTBEAT) until frames come, so a sim started later, or restarted, learns
   where it is.
 
@@ -65,11 +69,13 @@ class LinkStats:
     restarts: int = 0  # firmware end: sim restarts seen
     foreign: int = 0  # datagrams from a sender that is not the peer, or without this run's nonce
     refused: int = 0  # frames outside what the hardware can send (harness.frames): dropped
+    sent: int = 0  # datagrams this end sent (with those its loss injection dropped)
 
     def as_dict(self) -> dict[str, int]:
         return {"frames": self.frames, "resent": self.resent, "duplicates": self.duplicates,
                 "stale": self.stale, "dropped": self.dropped, "bad": self.bad, "waits": self.waits,
-                "restarts": self.restarts, "foreign": self.foreign, "refused": self.refused}
+                "restarts": self.restarts, "foreign": self.foreign, "refused": self.refused,
+                "sent": self.sent}
 
 
 class _Endpoint:
@@ -95,6 +101,7 @@ class _Endpoint:
 
     def _send(self, msg: mavlink.MAVLink_message | bytes, addr: tuple[str, int] | None) -> None:
         buf = msg if isinstance(msg, bytes) else msg.pack(self.mav)
+        self.stats.sent += 1
         if self.loss and self._rng.random() < self.loss:
             self.stats.dropped += 1
             return
@@ -250,9 +257,10 @@ class UdpSimEnd(_Endpoint):
                     self.on_fw_reboot(fw_boot)
                 self.fw_boot = fw_boot
                 if sent is not None:
-                    del out[seq]
-                    self._unsent.discard(seq)
-                    self.stats.frames += 1
+                    for done in [k for k in out if k <= seq]:  # cumulative: every frame up to it ran
+                        del out[done]
+                        self._unsent.discard(done)
+                        self.stats.frames += 1
                     self.connected = True
                     if seq == want:
                         got = m.frame
@@ -308,6 +316,7 @@ class UdpFirmwareEnd(_Endpoint):
         self._answer: bytes | None = None
         self._answers: dict[int, bytes] = {}  # the last ANSWER_CACHE answers, for resent frames
         self._latest: ActuatorFrame | None = None
+        self._promised: ActuatorFrame | None = None  # the last answer sent: its outputs hold to its hold_us
 
     def hello(self) -> None:
         hb = mavlink.MAVLink_heartbeat_message(mavlink.MAV_TYPE_QUADROTOR, mavlink.MAV_AUTOPILOT_GENERIC,
@@ -343,7 +352,7 @@ class UdpFirmwareEnd(_Endpoint):
             self.fw_boot = (self.fw_boot + 1) & 0xFFFF
             self._last_seq, self._last_time, self._answer = 0, -1, None
             self._answers.clear()
-            self._latest = None
+            self._latest = self._promised = None
             self.on_restart(restarted)
         self._sim_boot, self._nonce = sim_boot, nonce
         if seq <= self._last_seq:
@@ -362,12 +371,18 @@ class UdpFirmwareEnd(_Endpoint):
             self.stats.stale += 1  # a frame before it was lost: it comes again, then this one
             return False
         ans = self.on_frame(frame)
+        promised = self._promised
         self._latest = ans
         self._answer = self.framer.actuators(ans, self.fw_boot, nonce)
         self._answers[seq] = self._answer
         self._answers.pop(seq - ANSWER_CACHE, None)
         self._last_seq, self._last_time = seq, t
         self.stats.frames += 1
-        self._send(self._answer, None)
+        # a frame before the promised hold, with the promised outputs: the sim does not wait for it, and
+        # the next answer it waits for acknowledges it (cumulative)
+        if promised is None or t >= promised.hold_us or (ans.duty, ans.apply_us) != (promised.duty,
+                                                                                   promised.apply_us):
+            self._promised = ans
+            self._send(self._answer, None)
         self.after_answer()
         return True

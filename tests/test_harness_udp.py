@@ -9,6 +9,7 @@ from __future__ import annotations
 import threading
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
+from typing import Any
 
 import numpy as np
 import pytest
@@ -24,17 +25,17 @@ CFG = RunConfig(engine="firmware", duration=8.0, boot_s=0.5, window_s=5.0)
 
 
 @contextmanager
-def _udp(loss: float = 0.0) -> Iterator[tuple[Callable[[Firmware], Transport], dict[str, UdpSimEnd]]]:
+def _udp(loss: float = 0.0) -> Iterator[tuple[Callable[[Firmware], Transport], dict[str, Any]]]:
     """A transport factory for `fly`: sim end here, firmware end served by a thread."""
     stop = threading.Event()
-    ends: dict[str, UdpSimEnd] = {}
+    ends: dict[str, Any] = {}
     threads: list[threading.Thread] = []
     fw_ends: list[UdpFirmwareEnd] = []
 
     def factory(fw: Firmware) -> Transport:
         sim = UdpSimEnd(port=0, loss=loss, seed=11)
         fw_end = UdpFirmwareEnd(fw.on_frame, port=sim.address[1], loss=loss, seed=12)
-        ends["sim"] = sim
+        ends["sim"], ends["fw"] = sim, fw_end
         fw_ends.append(fw_end)
 
         def serve() -> None:
@@ -72,10 +73,15 @@ def in_memory() -> np.ndarray:
 def test_udp_flight_is_the_in_memory_flight(in_memory: np.ndarray) -> None:
     with _udp() as (factory, ends):
         tr = _trace_of(factory)
-        st = ends["sim"].stats
+        st, fw = ends["sim"].stats, ends["fw"].stats
     assert np.array_equal(tr, in_memory)
     # every frame answered once; a resend (a 5 ms timeout on a busy machine) may happen and changes nothing
-    assert st.frames == round((CFG.boot_s + CFG.duration) * 200)
+    n = round((CFG.boot_s + CFG.duration) * 200)
+    assert st.frames == fw.frames == n
+    # cumulative answers: one datagram for the frame of each control tick the sim waits on (the boot's
+    # calibration frames, waited on one by one, and the odd resend's answer from the cache on top)
+    ticks = round(CFG.duration * 50)
+    assert ticks <= fw.sent - fw.duplicates < ticks + round(CFG.boot_s * 200) + 10, (fw.sent, ticks)
 
 
 def test_five_percent_loss_each_way_changes_nothing(in_memory: np.ndarray) -> None:
@@ -186,8 +192,9 @@ def test_the_fast_codec_is_pymavlink_s_wire_format() -> None:
 
 
 def test_a_firmware_end_that_starts_mid_run_answers_the_frames_before_its_first() -> None:
-    """Frames 101-103 in flight, 101 lost: the fresh end runs 102 first; 101's resend must still get an
-    answer (the outputs as they are), or the sim would wait for it forever."""
+    """Frames 101-103 in flight, 101 lost: the fresh end runs 102 first, and the sim must not wait for 101
+    forever. The answer to 103 acknowledges every frame before it (cumulative), 101 too, which this end
+    never runs (it started after it); a resend of 101 that comes anyway gets the outputs as they are."""
     runs: list[int] = []
 
     def on_frame(f: SensorFrame) -> ActuatorFrame:
@@ -204,4 +211,7 @@ def test_a_firmware_end_that_starts_mid_run_answers_the_frames_before_its_first(
         sim.post(_frame(102, 505000))
         ans = sim.exchange(_frame(103, 510000))
         assert ans is not None and ans.seq == 103 and not sim._outstanding
-        assert runs == [102, 103] and fw.stats.stale >= 1
+        assert runs == [102, 103]
+        sim._outstanding[101] = (500000, sim._encode(_frame(101, 500000)))  # its resend, late
+        assert sim.flush() and not sim._outstanding  # answered: the outputs as they are, not run
+        assert runs == [102, 103] and fw.stats.stale == 1
