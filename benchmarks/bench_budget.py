@@ -11,8 +11,9 @@ the wrappers' own cost, measured on a no-op and taken off per call (timing still
 the stages is printed against the unwrapped tick). Printed per tick: each stage's microseconds, its share
 of the sum, and its calls. The stages the flight in one process does not have are timed on
 their own components, the same number of times the three processes would run them: the harness codec
-(encode and parse, both ways, every frame), and a bare round trip between two processes on loopback UDP
-(the floor of the three-process path: sockets only, one exchange per frame the lockstep must wait for).
+(encode and parse: every sensor frame, and one cumulative answer per frame the sim waits for), and a
+bare round trip between two processes on loopback UDP (the floor of the three-process path: sockets
+only, one exchange per frame the lockstep must wait for).
 Finally the flight again, unwrapped, for the true total.
 """
 
@@ -162,14 +163,17 @@ def _gcs_parse_s(data: bytes) -> tuple[float, int]:
     return time.perf_counter() - t0, len(msgs)
 
 
-def _codec_s(frames: int) -> float:
-    """Encode and parse a sensor frame and an actuator frame, `frames` times (what both ends do)."""
+def _codec_s(frames: int, answers: int) -> float:
+    """Encode and parse a sensor frame `frames` times and an actuator frame `answers` times (what both
+    ends do: every frame crosses, and one answer per frame the sim waits for, harness.udp's answers
+    being cumulative)."""
     fs, fa = Framer(*SIM), Framer(*VEHICLE)
     sf = SensorFrame(1, 5000, tuple([2.5] * 16), 3, (0.1, 0.2, 1.0, 0.3))
     af = ActuatorFrame(1, 5000, (7500,) * 4, (12500,) * 4, (5e6,) * 4, 5000, 20000)
     t0 = time.perf_counter()
     for k in range(frames):
         parse(fs.sensors(sf._replace(seq=k + 1), 1, 7))
+    for k in range(answers):
         parse(fa.actuators(af._replace(seq=k + 1), 1, 7))
     return time.perf_counter() - t0
 
@@ -235,7 +239,7 @@ def main() -> None:
     over = _overhead_s()
     ticks = frames / FRAMES_PER_TICK
     gcs_s, n_msgs = _gcs_parse_s(got)
-    codec_s = _codec_s(frames)
+    codec_s = _codec_s(frames, exchanges)
     rtt_s = _round_trips_s(exchanges)
     rows = [(name, (timers.own[name] - over * timers.calls[name]) / ticks, timers.calls[name] / ticks)
             for name, _, _ in STAGES if timers.calls[name]]
@@ -253,7 +257,7 @@ def main() -> None:
           f"{'':6} {'':10}  ({accounted / total_us:.2f}x the unwrapped tick: timing costs)")
     print("\nnot in the one-process flight, timed on their own, per tick:")
     print(f"{'harness codec: encode + parse, both ways':<46} {codec_s / ticks * 1e6:8.1f} "
-          f"{'':6} {FRAMES_PER_TICK:10.2f}")
+          f"{'':6} {(frames + exchanges) / ticks:10.2f}")
     print(f"{'sockets: loopback round trip to a process':<46} {rtt_s / ticks * 1e6:8.1f} "
           f"{'':6} {exchanges / ticks:10.2f}")
     floor = (codec_s + rtt_s) / ticks * 1e6
