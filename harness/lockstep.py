@@ -6,9 +6,10 @@ process, no sockets) and the UDP transport of the multi-process setup has the sa
 
 Lookahead: an answer says until when the firmware's outputs cannot change (`hold_us`, its next control
 tick). Frames before that time need no answer before the sim integrates on, so the sim `post`s them and
-waits (`step`) only at a frame that can change the outputs; the transport still delivers and answers every
-frame, in order, and the wait collects all the answers outstanding. Three frames in four cross without a
-round trip, with the same flight as waiting on each.
+waits (`step`) only at a frame that can change the outputs; the transport still delivers every frame, in
+order, to the firmware, and the wait collects the answers outstanding (over UDP one cumulative answer
+covers the frames before it: harness.udp). Three frames in four cross without a round trip, with the same
+flight as waiting on each.
 """
 
 from __future__ import annotations

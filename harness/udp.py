@@ -14,9 +14,11 @@ crosses in NED. What the protocol guarantees, on a lossy, duplicating, reorderin
   the firmware end takes frames strictly in order (one after a gap waits for the missing one's resend)
   and answers repeats from a cache of its last answers; the sim resends everything unanswered, in order.
 - Answers are cumulative: the firmware runs frames strictly in order, so its answer to a frame says that
-  every earlier one ran too. It sends no datagram for a frame the sim does not wait on (before the hold
-  it last promised, the outputs as promised); the sim takes the next answer as the answer to all of them.
-  A resent frame is answered from the cache, as before.
+  every earlier one ran too. It sends no datagram for a frame before the hold it last promised that
+  leaves the outputs as promised (a frame the sim does not wait on, while both ends agree on the hold);
+  the sim takes the next answer as the answer to all of them. A resent frame is answered from the cache,
+  as before. Should the ends disagree (a firmware restarted mid-run promises from its own boot), the
+  frame the sim waits on times out once and its resend is answered from the cache.
 - The firmware says hello (a HEARTBEAT) until frames come, so a sim started later, or restarted, learns
   where it is.
 
@@ -379,10 +381,13 @@ class UdpFirmwareEnd(_Endpoint):
         self._last_seq, self._last_time = seq, t
         self.stats.frames += 1
         # a frame before the promised hold, with the promised outputs: the sim does not wait for it, and
-        # the next answer it waits for acknowledges it (cumulative)
-        if promised is None or t >= promised.hold_us or (ans.duty, ans.apply_us) != (promised.duty,
-                                                                                   promised.apply_us):
+        # the next answer it waits for acknowledges it (cumulative). Only the answer to a frame at or past
+        # the hold is a new promise: the sim takes its hold from the answers it waits for, and an answer
+        # that breaks the promise (a reboot's outputs) is sent, but the sim does not take its hold.
+        if promised is None or t >= promised.hold_us:
             self._promised = ans
+            self._send(self._answer, None)
+        elif (ans.duty, ans.apply_us) != (promised.duty, promised.apply_us):
             self._send(self._answer, None)
         self.after_answer()
         return True

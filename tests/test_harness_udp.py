@@ -7,6 +7,7 @@ through real sockets as MAVLink 2.
 from __future__ import annotations
 
 import threading
+import time
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from typing import Any
@@ -215,3 +216,29 @@ def test_a_firmware_end_that_starts_mid_run_answers_the_frames_before_its_first(
         sim._outstanding[101] = (500000, sim._encode(_frame(101, 500000)))  # its resend, late
         assert sim.flush() and not sim._outstanding  # answered: the outputs as they are, not run
         assert runs == [102, 103] and fw.stats.stale == 1
+
+
+def test_an_answer_that_breaks_the_hold_is_sent_and_the_hold_stays_the_sims() -> None:
+    """Frame 1 waited on, its hold at 20 ms; frames 2 and 3 posted. Frame 2's outputs change (a rebooted
+    firmware's, promising its own tick at 25 ms): those answers are sent, but the sim's hold is still
+    frame 1's, so at 20 ms the sim waits on frame 5, and its answer must come at once, not after a
+    resend."""
+    def on_frame(f: SensorFrame) -> ActuatorFrame:
+        if f.seq >= 2:  # the rebooted firmware: outputs off until its first tick, at 25 ms
+            return ActuatorFrame(f.seq, f.time_us, (0,) * 4, (12500,) * 4, (5e6,) * 4, 25000, 25000)
+        return ActuatorFrame(f.seq, f.time_us, (5000,) * 4, (12500,) * 4, (5e6,) * 4, f.time_us, 20000)
+
+    sim = UdpSimEnd(port=0, sim_boot=4, timeout_s=5.0)  # a resend would show as a 5 s wait
+    fw = UdpFirmwareEnd(on_frame, port=sim.address[1])
+    with _serving(fw, sim):
+        fw.hello()
+        sim.fw_addr = sim._to = fw.sock.getsockname()
+        first = sim.exchange(_frame(1, 0))
+        assert first is not None and first.hold_us == 20000
+        for seq, t in ((2, 5000), (3, 10000), (4, 15000)):
+            sim.post(_frame(seq, t))
+        t0 = time.monotonic()
+        ans = sim.exchange(_frame(5, 20000))
+        assert ans is not None and ans.seq == 5 and time.monotonic() - t0 < 2.0
+        assert sim.stats.resent == 0 and not sim._outstanding
+        assert fw.stats.frames == 5 and fw.stats.duplicates == 0
