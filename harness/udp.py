@@ -315,10 +315,12 @@ class UdpFirmwareEnd(_Endpoint):
         self._nonce: int | None = None
         self._last_seq = 0
         self._last_time = -1
-        self._answer: bytes | None = None
-        self._answers: dict[int, bytes] = {}  # the last ANSWER_CACHE answers, for resent frames
+        # the last ANSWER_CACHE answers (with the boot number and nonce they carry), for resent frames:
+        # framed when one is resent, most are never needed
+        self._answers: dict[int, tuple[ActuatorFrame, int, int]] = {}
         self._latest: ActuatorFrame | None = None
-        self._promised: ActuatorFrame | None = None  # the last answer sent: its outputs hold to its hold_us
+        # the answer to the last frame the sim waited on: its outputs hold until its hold_us
+        self._promised: ActuatorFrame | None = None
 
     def hello(self) -> None:
         hb = mavlink.MAVLink_heartbeat_message(mavlink.MAV_TYPE_QUADROTOR, mavlink.MAV_AUTOPILOT_GENERIC,
@@ -352,7 +354,7 @@ class UdpFirmwareEnd(_Endpoint):
         if restarted:
             self.stats.restarts += 1
             self.fw_boot = (self.fw_boot + 1) & 0xFFFF
-            self._last_seq, self._last_time, self._answer = 0, -1, None
+            self._last_seq, self._last_time = 0, -1
             self._answers.clear()
             self._latest = self._promised = None
             self.on_restart(restarted)
@@ -361,7 +363,8 @@ class UdpFirmwareEnd(_Endpoint):
             cached = self._answers.get(seq)
             if cached is not None:
                 self.stats.duplicates += 1
-                self._send(cached, None)  # a resend: the same answer, the firmware not run twice
+                self._send(self.framer.actuators(*cached), None)  # a resend: the same answer, the
+                # firmware not run twice
             elif self._latest is not None:
                 # older than anything this end has run (it started after the sim did): the sim still
                 # waits for it, so it gets the outputs as they are, without running the firmware
@@ -375,8 +378,7 @@ class UdpFirmwareEnd(_Endpoint):
         ans = self.on_frame(frame)
         promised = self._promised
         self._latest = ans
-        self._answer = self.framer.actuators(ans, self.fw_boot, nonce)
-        self._answers[seq] = self._answer
+        self._answers[seq] = (ans, self.fw_boot, nonce)
         self._answers.pop(seq - ANSWER_CACHE, None)
         self._last_seq, self._last_time = seq, t
         self.stats.frames += 1
@@ -386,8 +388,8 @@ class UdpFirmwareEnd(_Endpoint):
         # that breaks the promise (a reboot's outputs) is sent, but the sim does not take its hold.
         if promised is None or t >= promised.hold_us:
             self._promised = ans
-            self._send(self._answer, None)
+            self._send(self.framer.actuators(ans, self.fw_boot, nonce), None)
         elif (ans.duty, ans.apply_us) != (promised.duty, promised.apply_us):
-            self._send(self._answer, None)
+            self._send(self.framer.actuators(ans, self.fw_boot, nonce), None)
         self.after_answer()
         return True
