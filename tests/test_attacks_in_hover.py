@@ -18,7 +18,7 @@ from mavdialect.wire import SIM, VEHICLE, FlightState, Peer
 from tests.helpers import Gcs, Proc, encoder, free_udp_port, read_trace, start
 
 KEY = hashlib.sha256(b"quadsitl").digest()
-SETTLE_S = 40.0  # the CMAC learns the disturbance first: by then the hover is within 7 cm and closing
+SETTLE_S = 40.0  # the CMAC learns the disturbance first: by then the hover is within 7.5 cm and closing
 # How far this hover strays with nobody attacking, flown in process with the arm time varied (30 times,
 # 2.6 to 8 s, as a slow or fast machine delays the GCS's arm): from SETTLE_S to 160 s, 27 stay within
 # 7.5 cm; 3 drift, from about 80 s, to a standing 7 cm in X0 and Y0 and 10 cm low in Z0, 14.9 cm at
