@@ -7,8 +7,8 @@ within the hold window and one waited for), with the harness codec and loopback 
 plant, no sensors, no firmware. The "sim" here encodes each sensor frame and sends it; a child process,
 the "firmware", parses it and, for the tick frame, answers with an actuator frame (encoded), which
 acknowledges the frames before it as well (harness.udp's answers are cumulative); the sim waits for that
-answer and parses it. Prints the real-time factor
-that traffic alone allows. `bench_processes.py` prints the three processes' ratio to it.
+answer and parses it. Prints the real-time factor that traffic alone allows. `bench_processes.py` prints
+the three processes' ratio to it.
 """
 
 from __future__ import annotations
@@ -38,13 +38,14 @@ s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
 s.bind(("127.0.0.1", 0))
 print(s.getsockname()[1], flush=True)
 out = Framer(1, 1)
+per_tick = int(sys.argv[2])
 while True:
     data, addr = s.recvfrom(2048)
     m = parse(data)
     if not isinstance(m, SensorMessage):
         break
     f = m.frame
-    if f.seq % int(sys.argv[2]):
+    if f.seq % per_tick:
         continue  # posted within the hold: the tick frame's answer acknowledges it
     a = ActuatorFrame(f.seq, f.time_us, (3000, 3000, 3000, 3000), (20000,) * 4, (5e6,) * 4, f.time_us + 900,
                       f.time_us + 20000)

@@ -68,8 +68,9 @@ def test_a_signed_link_signs_its_telemetry() -> None:
 
 def test_pymavlink_runs_the_compiled_crc_and_it_is_the_pure_python_one() -> None:
     """`fastcrc` is a dependency because every frame's CRC goes through pymavlink's `x25crc`, which takes it
-    when installed (its pure-Python loop is ~25x slower, 4 CRCs a harness frame). Both give the same CRC
-    of every length a MAVLink 2 frame can have, from any start (a CRC is accumulated in parts)."""
+    when installed (its pure-Python loop is ~25x slower; each harness frame is checked at both ends). Both
+    give the same CRC of every length a MAVLink 2 frame can have, from any start (a CRC is accumulated in
+    parts)."""
     from pymavlink.generator import mavcrc
 
     assert mavcrc.x25crc is mavcrc.x25crc_fast
