@@ -8,6 +8,13 @@ Sign: the printed (20) u = B^-1 (c - K z) makes the Lyapunov argument work
 only with c = -Gamma w, so this is u = -B^-1 (Gamma w + K z) with w' = +beta Gamma^T z (see
 docs/reproduction.md).
 
+Speed: the inner loop's arithmetic, from the measurement to u and the update law, is one compiled call
+(`_inner`, with the CMAC bank's kernel inside it), as the fixed-point port's is; the outer loop, the modes
+and the flying frame's origin stay in Python, entered every outer_ratio ticks or at a mode change. Numba's
+cache keys on this file only: after editing cmac_bank.py, law.py or the kernels they call,
+tests/test_cmac_bank.py and the golden flights catch a stale `_inner` (remove
+autopilot/__pycache__/controller.*.nb* to rebuild).
+
 Modes (Appendix B): ORIENT yaws to the heading holding roll/pitch level and the height; on arrival the
 position and yaw are re-zeroed (the flying frame) and HOVER begins; FLY is (40) at a forward speed.
 """
@@ -17,9 +24,22 @@ from __future__ import annotations
 import math
 
 import numpy as np
+from numba import njit
 
-from autopilot.cmac_bank import F_LEARN, CmacBank, constants
+from autopilot.cmac_bank import F_LEARN, CmacBank, bank_max_abs, bank_step, constants
 from autopilot.law import (
+    M_DPHI,
+    M_DPSI,
+    M_DTHETA,
+    M_PHI,
+    M_PSI,
+    M_THETA,
+    M_VX,
+    M_VY,
+    M_VZ,
+    M_X,
+    M_Y,
+    M_Z,
     N_SIGNALS,
     TR_C,
     TR_PHI_D,
@@ -44,6 +64,65 @@ from autopilot.law import (
 from autopilot.outer_loop import AttitudeRef, outer_loop
 from autopilot.params import ControllerParams
 
+# the reference in force as `_inner` reads it (phi_d, its rate and acceleration, theta_d likewise); the
+# flying frame's origin with the cosine and sine of its yaw; the setpoint's height and ORIENT's heading
+R_PHI, R_DPHI, R_DDPHI, R_THETA, R_DTHETA, R_DDTHETA = range(6)
+O_X, O_Y, O_Z, O_PSI, O_COS, O_SIN = range(6)
+
+
+@njit(cache=True)
+def _inner(m: np.ndarray, w_r: float, ref: np.ndarray, age: float, extrapolate: bool, orient: bool,
+           origin: np.ndarray, z_sp: float, heading: float, yaw_step: float, lam: np.ndarray,
+           ref_now: np.ndarray, sig: np.ndarray, idx: np.ndarray, n_in: np.ndarray, inv_w: np.ndarray,
+           offsets: np.ndarray, tags: np.ndarray, shared: np.ndarray, alloc: np.ndarray, n_alloc: np.ndarray,
+           w: np.ndarray, p: np.ndarray, slots: np.ndarray, gam: np.ndarray, q: np.ndarray, z: np.ndarray,
+           k: np.ndarray, flags: np.ndarray, c: np.ndarray, tau: np.ndarray, u: np.ndarray) -> None:
+    """One inner-loop period (20) on the measurement vector m (MEASURED order): the reference `age` s after
+    the outer loop set it (second-order Taylor, or held), the errors z = Lambda e + e', the signals, then
+    the CMACs and the update law (`bank_step`)."""
+    if extrapolate:
+        a = age
+        ref_now[R_PHI] = ref[R_PHI] + ref[R_DPHI] * a + 0.5 * ref[R_DDPHI] * a * a
+        ref_now[R_DPHI] = ref[R_DPHI] + ref[R_DDPHI] * a
+        ref_now[R_DDPHI] = ref[R_DDPHI]
+        ref_now[R_THETA] = ref[R_THETA] + ref[R_DTHETA] * a + 0.5 * ref[R_DDTHETA] * a * a
+        ref_now[R_DTHETA] = ref[R_DTHETA] + ref[R_DDTHETA] * a
+        ref_now[R_DDTHETA] = ref[R_DDTHETA]
+    else:
+        for i in range(6):
+            ref_now[i] = ref[i]
+    phi, theta, dphi, dtheta, dpsi = m[M_PHI], m[M_THETA], m[M_DPHI], m[M_DTHETA], m[M_DPSI]
+    zz = m[M_Z] - origin[O_Z]  # height in the flying frame (x, y go to the outer loop only)
+    if orient:  # the yaw error to the heading, limited per tick (Python's max(-s, min(s, e)), NaN alike)
+        e = wrap_angle(m[M_PSI] - heading)
+        e = e if e < yaw_step else yaw_step
+        e4 = e if e > -yaw_step else -yaw_step
+    else:
+        e4 = wrap_angle(m[M_PSI] - origin[O_PSI])
+    z[0] = lam[0] * (zz - z_sp) + m[M_VZ]
+    z[1] = lam[1] * (phi - ref_now[R_PHI]) + (dphi - ref_now[R_DPHI])
+    z[2] = lam[2] * (theta - ref_now[R_THETA]) + (dtheta - ref_now[R_DTHETA])
+    z[3] = lam[3] * e4 + dpsi
+    fill_signals(sig, phi, theta, dphi, dtheta, dpsi, z[0], z[1], z[2], z[3], w_r, ref_now[R_PHI],
+                 ref_now[R_THETA])
+    bank_step(sig, idx, n_in, inv_w, offsets, tags, shared, alloc, n_alloc, w, p, slots, gam, q, z, k, flags,
+              c, tau, u)
+
+
+@njit(cache=True)
+def _trace_into(row: np.ndarray, ref_now: np.ndarray, u: np.ndarray, z: np.ndarray, c: np.ndarray,
+                w: np.ndarray, p: np.ndarray, alloc: np.ndarray, n_alloc: np.ndarray, wmax: np.ndarray,
+                pmax: np.ndarray) -> None:
+    """The trace's controller columns phi_d, theta_d, u1-4, z1-4, wmax1-4, pmax1-4, c1-4."""
+    row[TR_PHI_D], row[TR_THETA_D] = ref_now[R_PHI], ref_now[R_THETA]
+    bank_max_abs(w, p, alloc, n_alloc, wmax, pmax)
+    for i in range(4):
+        row[TR_U + i] = u[i]
+        row[TR_Z + i] = z[i]
+        row[TR_WMAX + i] = wmax[i]
+        row[TR_PMAX + i] = pmax[i]
+        row[TR_C + i] = c[i]
+
 
 class Controller:
     """Inner loop (20) with four CMACs and the chosen update law, and the outer loop at f_outer."""
@@ -59,31 +138,56 @@ class Controller:
         self.tick = 0
         self.ref = AttitudeRef()
         self._ref_age = 0.0
-        self.origin = (0.0, 0.0, 0.0, 0.0)  # x, y, z, psi of the flying frame in world coordinates
-        self.z = [0.0] * 4
-        self.tau = [0.0] * 4
-        self.c = [0.0] * 4
-        self.u = [0.0] * 4
-        self.ref_now = AttitudeRef()
+        self._origin = np.array([0.0, 0.0, 0.0, 0.0, 1.0, 0.0])  # x, y, z, psi of the flying frame (world)
         self._orient_tol = orient_tolerances(params)
+        self._m = np.zeros(12)  # the measurement as `_inner` reads it
+        self._refv = np.zeros(6)  # self.ref, as `_inner` reads it
+        self._ref_now = np.zeros(6)  # the reference this tick
+        self._lam = np.array(params.lam, dtype=np.float64)
         self._sig = np.zeros(N_SIGNALS)  # the CMAC signal vector
         self._zv, self._cv, self._tauv, self._uv = (np.zeros(4) for _ in range(4))
         self._wmax, self._pmax = np.zeros(4), np.zeros(4)
         self._consts, self._flags = constants(params)
         self._consts_of = params  # the parameters `_consts` were made from
 
+    # ---- what the last tick computed (lists, in the reference's floats)
+    @property
+    def origin(self) -> tuple[float, float, float, float]:
+        """x, y, z, psi of the flying frame in world coordinates."""
+        o = self._origin
+        return o.item(O_X), o.item(O_Y), o.item(O_Z), o.item(O_PSI)
+
+    @property
+    def z(self) -> list[float]:
+        return self._zv.tolist()  # type: ignore[no-any-return]
+
+    @property
+    def c(self) -> list[float]:
+        return self._cv.tolist()  # type: ignore[no-any-return]
+
+    @property
+    def tau(self) -> list[float]:
+        return self._tauv.tolist()  # type: ignore[no-any-return]
+
+    @property
+    def u(self) -> list[float]:
+        return self._uv.tolist()  # type: ignore[no-any-return]
+
+    @property
+    def ref_now(self) -> AttitudeRef:
+        """The reference the last tick used (extrapolated from the outer loop's)."""
+        return AttitudeRef(*self._ref_now.tolist())
+
     # ---- frames
-    def _flying_frame(self, m: Measurement) -> tuple[float, float, float, float, float, float, float]:
-        ox, oy, oz, opsi = self.origin
-        if self.mode == Mode.ORIENT:  # world x, y (unused: no outer loop) and yaw; height from the origin
-            return m.x, m.y, m.z - oz, m.vx, m.vy, m.vz, m.psi
-        c, s = math.cos(opsi), math.sin(opsi)
-        dx, dy = m.x - ox, m.y - oy
-        return (
-            c * dx + s * dy, -s * dx + c * dy, m.z - oz,
-            c * m.vx + s * m.vy, -s * m.vx + c * m.vy, m.vz,
-            wrap_angle(m.psi - opsi),
-        )
+    def _frame_xy(self, v: list[float]) -> tuple[float, float, float, float]:
+        """Position and velocity in the flying frame (rotated by the origin's yaw): the outer loop's."""
+        o = self._origin
+        if self.mode == Mode.ORIENT:  # world x, y (unused: ORIENT runs no outer loop)
+            return v[M_X], v[M_Y], v[M_VX], v[M_VY]
+        c, s = o.item(O_COS), o.item(O_SIN)
+        dx, dy = v[M_X] - o.item(O_X), v[M_Y] - o.item(O_Y)
+        vx, vy = v[M_VX], v[M_VY]
+        return c * dx + s * dy, -s * dx + c * dy, c * vx + s * vy, -s * vx + c * vy
 
     def set_law(self, adapt: str, nu: float) -> None:
         """Switch the update law in flight; the weights stay."""
@@ -99,64 +203,57 @@ class Controller:
         """Switch mode; entering HOVER/FLY from ORIENT re-zeroes position and yaw at the current state."""
         new = check_mode(mode)
         if enters_flying_frame(self.mode, new) and m is not None:
-            self.origin = (m.x, m.y, m.z, m.psi)
+            self._origin[:] = (m.x, m.y, m.z, m.psi, math.cos(m.psi), math.sin(m.psi))
             zero_position(self.setpoint)
         self.mode = new
 
     # ---- one inner-loop period
     def step(self, m: Measurement) -> list[float]:
+        self._m[:] = (m.x, m.y, m.z, m.vx, m.vy, m.vz, m.phi, m.theta, m.psi, m.dphi, m.dtheta, m.dpsi)
+        return self.step_state(self._m, m.w_r)
+
+    def step_state(self, v: np.ndarray, w_r: float = 0.0) -> list[float]:
+        """`step` on a measurement vector in MEASURED order (a plant's state is one): no Measurement made."""
         prm = self.p
-        if self.mode == Mode.ORIENT and orient_done(wrap_angle(m.psi - self.setpoint.heading), m.dpsi,
-                                                    *self._orient_tol):
-            self.set_mode(Mode.HOVER, m)
-        x, y, zz, vx, vy, vz, psi = self._flying_frame(m)
         sp = self.setpoint
+        if self.mode == Mode.ORIENT and orient_done(wrap_angle(v.item(M_PSI) - sp.heading), v.item(M_DPSI),
+                                                    *self._orient_tol):
+            self.set_mode(Mode.HOVER, Measurement.from_vec(v.tolist(), w_r))
         if self.tick % prm.outer_ratio == 0:
             if self.mode == Mode.ORIENT:
                 self.ref = AttitudeRef()
             else:
+                a = v.tolist()
+                x, y, vx, vy = self._frame_xy(a)
                 self.ref = outer_loop(
-                    x, y, vx, vy, m.phi, m.theta, m.dphi, m.dtheta, sp.x, sp.y, prm.K1, prm.K2,
+                    x, y, vx, vy, a[M_PHI], a[M_THETA], a[M_DPHI], a[M_DTHETA], sp.x, sp.y, prm.K1, prm.K2,
                     prm.asin_clip, prm.g, sp.vx if self.mode == Mode.FLY else None,
                 )
+            r = self.ref
+            self._refv[:] = (r.phi, r.dphi, r.ddphi, r.theta, r.dtheta, r.ddtheta)
             self._ref_age = 0.0
-        ref = self.ref.at(self._ref_age) if prm.ref_hold == "extrapolate" else self.ref
-        self.ref_now = ref
-        if self.mode == Mode.ORIENT:
-            e4 = max(-prm.orient_yaw_step, min(prm.orient_yaw_step, wrap_angle(m.psi - sp.heading)))
-        else:
-            e4 = psi
-        lam = prm.lam
-        z = [
-            lam[0] * (zz - sp.z) + vz,
-            lam[1] * (m.phi - ref.phi) + (m.dphi - ref.dphi),
-            lam[2] * (m.theta - ref.theta) + (m.dtheta - ref.dtheta),
-            lam[3] * e4 + m.dpsi,
-        ]
-        sig = self._sig
-        fill_signals(sig, m.phi, m.theta, m.dphi, m.dtheta, m.dpsi, z[0], z[1], z[2], z[3], m.w_r, ref.phi,
-                     ref.theta)
         if self._consts_of is not prm:  # a new law (set_law) or parameters: the kernel's constants follow
             self._consts, self._flags = constants(prm)
             self._consts_of = prm
+            self._lam = np.array(prm.lam, dtype=np.float64)
         self._flags[F_LEARN] = self.learning_on
-        zv = self._zv
-        zv[:] = z
-        self.bank.step(sig, zv, self._consts, self._flags, self._cv, self._tauv, self._uv)
-        u = self._uv.tolist()
-        self.z, self.c, self.tau, self.u = z, self._cv.tolist(), self._tauv.tolist(), u
+        b = self.bank
+        _inner(v, w_r, self._refv, self._ref_age, prm.ref_hold == "extrapolate", self.mode == Mode.ORIENT,
+               self._origin, sp.z, sp.heading, prm.orient_yaw_step, self._lam, self._ref_now, self._sig,
+               b.idx, b.n_in, b.inv_w, b.offsets, b.tags, b.shared, b.alloc, b.n_alloc, b.w, b.p, b.slots,
+               b.gam, b.q, self._zv, self._consts, self._flags, self._cv, self._tauv, self._uv)
         self.tick += 1
         self._ref_age += self.dt
-        return u
+        return self._uv.tolist()  # type: ignore[no-any-return]
 
     # ---- reporting
     def max_abs_w(self) -> list[float]:
         self.bank.max_abs(self._wmax, self._pmax)
-        return self._wmax.tolist()
+        return self._wmax.tolist()  # type: ignore[no-any-return]
 
     def max_abs_p(self) -> list[float]:
         self.bank.max_abs(self._wmax, self._pmax)
-        return self._pmax.tolist()
+        return self._pmax.tolist()  # type: ignore[no-any-return]
 
     def cells(self) -> list[dict[str, int]]:
         return [
@@ -170,9 +267,6 @@ class Controller:
             self.max_abs_p(), [cm.cells_used for cm in self.cmacs], self.p.adapt, self.learning_on)
 
     def trace_into(self, row: np.ndarray) -> None:
-        r = self.ref_now
-        row[TR_PHI_D], row[TR_THETA_D] = r.phi, r.theta
-        row[TR_U:TR_U + 4] = self.u
-        row[TR_Z:TR_Z + 4] = self.z
-        self.bank.max_abs(row[TR_WMAX:TR_WMAX + 4], row[TR_PMAX:TR_PMAX + 4])
-        row[TR_C:TR_C + 4] = self.c
+        b = self.bank
+        _trace_into(row, self._ref_now, self._uv, self._zv, self._cv, b.w, b.p, b.alloc, b.n_alloc,
+                    self._wmax, self._pmax)

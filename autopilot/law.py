@@ -97,15 +97,17 @@ def orient_done(yaw_err: float, yaw_rate: float, tol_angle: float, tol_rate: flo
     return abs(yaw_err) < tol_angle and abs(yaw_rate) < tol_rate
 
 
+@njit(cache=True)
 def wrap_angle(a: float) -> float:
     """A yaw error into (-pi, pi], unchanged (bit for bit) if it is there already: the estimators' yaw is
     wrapped, so an error across +-pi is the short way round, never a full turn (the port's gwrap; the
-    wire's own, in NED, is mavdialect.ned.wrap_pi: the two layers may not import each other)."""
+    wire's own, in NED, is mavdialect.ned.wrap_pi: the two layers may not import each other). Compiled:
+    the float controller's inner loop calls it in its kernel."""
     if -math.pi < a <= math.pi:
         return a
     if not math.isfinite(a):
         return math.nan
-    a = math.fmod(a + math.pi, 2.0 * math.pi)
+    a = np.fmod(a + math.pi, 2.0 * math.pi)  # C fmod, as math.fmod: exact
     if a <= 0.0:
         a += 2.0 * math.pi
     return a - math.pi

@@ -67,7 +67,7 @@ def run_ideal(cfg: RunConfig) -> tuple[dict[str, Any], np.ndarray]:
         if lost(s):
             unstable, t_unstable = True, t
             break
-        u = ctrl.step(Measurement.from_vec(s.tolist(), w_r))
+        u = ctrl.step_state(s, w_r)
         if not (math.isfinite(u[0]) and math.isfinite(u[1]) and math.isfinite(u[2])
                 and math.isfinite(u[3])):
             unstable, t_unstable = True, t

@@ -72,3 +72,19 @@ def test_controller_is_deterministic() -> None:
     b, tb = run(RunConfig(duration=5.0))
     np.testing.assert_array_equal(ta, tb)
     assert a["max_abs_w"] == b["max_abs_w"]
+
+
+def test_a_state_vector_steps_the_controller_as_its_measurement_does() -> None:
+    """`step_state` (the ideal engine's, on the plant's array) and `step` (a Measurement) are one path: the
+    same u, errors and reference, tick by tick, through an ORIENT turn into the re-zeroed frame."""
+    rng = np.random.default_rng(7)
+    a, b = Controller(preset("mcu"), mode="orient"), Controller(preset("mcu"), mode="orient")
+    a.setpoint.heading = b.setpoint.heading = 0.3
+    for k in range(120):
+        v = rng.normal(0.0, 0.05, 12)
+        v[8] = 0.3 + (0.2 if k < 40 else 0.0)  # the yaw reaches the heading at tick 40
+        v[11] = 0.0 if k >= 40 else 0.1
+        ua = a.step_state(v, 0.01 * k)
+        ub = b.step(Measurement.from_vec(v.tolist(), 0.01 * k))
+        assert ua == ub and a.z == b.z and a.c == b.c and a.ref_now == b.ref_now
+    assert a.mode == b.mode == Mode.HOVER and a.origin == b.origin
