@@ -73,17 +73,22 @@ def fly(cfg: RunConfig, jit_s: float = 0.0, transport: Callable[[Firmware], Tran
     w_at: dict[str, list[float]] = {}
     next_w_at = 30.0
     wall0 = time.perf_counter()
-    for k in range(n_frames):
-        ans = runner.step()
+    while runner.k < n_frames:
+        if runner.k < boot_frames:  # held on the stand: nothing to record
+            if runner.run_to(boot_frames) is None:
+                raise RuntimeError("the firmware did not answer a frame")
+            continue
+        # on to the next tick's frame (where the trace and the weights are read) in one go
+        k = runner.k + (boot_frames - runner.k) % per_tick
+        ans = runner.run_to(min(k + 1, n_frames))
         if ans is None:
             raise RuntimeError("the firmware did not answer a frame")
-        if k < boot_frames:
-            continue
         t = runner.t
         s = vehicle.state
         if lost(s):
             unstable, t_unstable = True, t
             break
+        k = runner.k - 1  # the frame just made
         if (k - boot_frames) % every == 0:
             row = trace[rows]
             state_into(row, t, s)

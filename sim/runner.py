@@ -12,8 +12,13 @@ keeps its rotors turning as the paper's initial condition has them.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
+
+import numpy as np
+
 from harness.frames import ActuatorFrame
 from harness.lockstep import Lockstep
+from sim.sensors import N_ADC, Fix
 from sim.vehicle import Vehicle
 
 FRAME_US = 5000
@@ -36,6 +41,7 @@ class SimRunner:
         self.t = 0.0  # flight time (s since the release)
         self.last: ActuatorFrame | None = None
         self._applied: tuple[tuple[int, ...], int] = ((), -1)
+        self._rows = np.zeros((4, N_ADC))  # a window's ATD samples
 
     @property
     def time_us(self) -> int:
@@ -56,7 +62,54 @@ class SimRunner:
             volts = v.adc_voltages()
         else:
             volts = v.held_adc_voltages(self.frame_us / 1e6)
-        fix = v.position_fix()
+        return self._send(t_us, volts, v.position_fix())
+
+    def run_to(self, k_stop: int) -> ActuatorFrame | None:
+        """Frames until the next is frame k_stop; the last answer (None: the link stopped). In flight the
+        frames up to the next that can change the outputs are made in one compiled call
+        (`Vehicle.frames`): the frames `step` makes one at a time, with the same answers. Returns early
+        after a frame that loses the aircraft."""
+        ans = self.last
+        v = self.vehicle
+        while self.k < k_stop:
+            last = self.last
+            fixes = None
+            if last is not None and self.k >= self.boot_frames:
+                # the frames before the hold (posted), then the one at it (its answer awaited)
+                before = max(0, -(-(last.hold_us - self.k * self.frame_us) // self.frame_us))
+                n = min(k_stop - self.k, before + 1)
+                k0 = v.step_index
+                gap = self._step_of(self.k) - k0
+                even = all(self._step_of(self.k + i) == k0 + (i + 1) * gap for i in range(1, n))
+                if n > 1 and gap > 0 and even:
+                    if self._rows.shape[0] < n:
+                        self._rows = np.zeros((n, N_ADC))
+                    fixes = v.frames(gap, n, self._rows)
+            if fixes is None:
+                ans = self.step()
+                if ans is None:
+                    return None
+                if self.k > self.boot_frames and v.lost():
+                    return ans
+                continue
+            rows = self._rows[:len(fixes)].tolist()
+            for i, fix in enumerate(fixes):
+                t_us = self.k * self.frame_us
+                self.t = (t_us - self.boot_us) / 1e6
+                ans = self._send(t_us, rows[i], fix)
+                if ans is None:
+                    return None
+            if len(fixes) < n:
+                return ans
+        return ans
+
+    def _step_of(self, k: int) -> int:
+        """The physics step of frame k in flight, as `Vehicle.advance` rounds its time."""
+        return round((k * self.frame_us - self.boot_us) / 1e6 / self.vehicle.dt)
+
+    def _send(self, t_us: int, volts: Sequence[float], fix: Fix | None) -> ActuatorFrame | None:
+        """The frame through the lockstep: posted if it cannot change the outputs, else its answer awaited
+        and applied."""
         args = (t_us, volts, 0, _NO_FIX) if fix is None else \
             (t_us, volts, fix.seq, (fix.x, fix.y, fix.z, fix.yaw))
         last = self.last
@@ -69,7 +122,8 @@ class SimRunner:
             return None
         self.k += 1
         self.last = ans
-        if flying and ans.apply_us >= self.boot_us and (ans.duty, ans.apply_us) != self._applied:
-            v.set_pulses(ans.pulses_us(), max(self.t, (ans.apply_us - self.boot_us) / 1e6))
-            self._applied = (ans.duty, ans.apply_us)
+        applied = (ans.duty, ans.apply_us)
+        if self.k > self.boot_frames and ans.apply_us >= self.boot_us and applied != self._applied:
+            self.vehicle.set_pulses(ans.pulses_us(), max(self.t, (ans.apply_us - self.boot_us) / 1e6))
+            self._applied = applied
         return ans

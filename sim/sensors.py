@@ -254,16 +254,16 @@ class Gyro:
         b = self.bias0_dps
         return (b[0] + dt, b[1] + dt, b[2] + dt)
 
-    def prepare(self, dt: float) -> int:
-        """The Python half of a sample dt after the last: the filter's constants and the noise sigma for a
-        new step length; where the sample's three normals are in `noise.buf`."""
+    def prepare(self, dt: float, n: int = 1) -> int:
+        """The Python half of n samples each dt after the last: the filter's constants and the noise sigma
+        for a new step length; where the samples' normals (three each, in order) are in `noise.buf`."""
         if self.ideal:
             return 0
         if dt != self._h:
             self._h = dt
             _set_step(self.st, dt, self._tau)
             self.st[ST_SIGMA] = self.params.sens_v_per_dps * self.params.noise_dps_rthz * math.sqrt(0.5 / dt)
-        return self.noise.take(3)
+        return self.noise.take(3 * n)
 
     def sample_into(
         self, out: list[float], i0: int, t: float, dt: float, p: float, q: float, r: float, i_temp: int = -1
@@ -344,15 +344,15 @@ class Accel:
         self.cst = np.array([p.zero_g_v, p.sens_v_per_g, self._lim, self._inv_g, p.swing_margin_v,
                              p.supply_v - p.swing_margin_v, *self.offsets_g])
 
-    def prepare(self, dt: float) -> int:
-        """The Python half of a sample: as `Gyro.prepare`."""
+    def prepare(self, dt: float, n: int = 1) -> int:
+        """The Python half of n samples: as `Gyro.prepare`."""
         if self.ideal:
             return 0
         if dt != self._h:
             self._h = dt
             _set_step(self.st, dt, self._tau)
             self.st[ST_SIGMA] = self.params.noise_ug_rthz * 1e-6 * math.sqrt(0.5 / dt)
-        return self.noise.take(3)
+        return self.noise.take(3 * n)
 
     def sample_into(self, out: list[float], i0: int, dt: float, fx: float, fy: float, fz: float) -> None:
         """One sample of the three outputs into out[i0:i0+3]; dt is the time since the last sample."""
@@ -502,7 +502,21 @@ class PositionFix:
             psi += sy * n()
         self._queue.append((k + self._latency_steps, Fix(self._n + 1, k * self.dt, x, y, z, wrap_pi(psi))))
         self._n += 1
-        self.next_step = max(k + 1, round(self._n * self._steps_per_fix))
+        self.next_step = self._after(k, self._n)
+
+    def _after(self, k: int, n: int) -> int:
+        """The step of sample n + 1, sample n taken at step k."""
+        return max(k + 1, round(n * self._steps_per_fix))
+
+    def steps_until(self, k_end: int) -> list[int]:
+        """The steps of the samples still to take up to k_end, in order (where a compiled run of several
+        frames records the truth for `take`)."""
+        out, k, n = [], self.next_step, self._n
+        while k <= k_end:
+            out.append(k)
+            n += 1
+            k = self._after(k, n)
+        return out
 
     def latest(self, k: int) -> Fix | None:
         """The newest fix available at step k, or None before the first arrives."""

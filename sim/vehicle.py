@@ -27,8 +27,8 @@ from sim.battery import BatteryParams, bus_point, ocv_from_tables
 from sim.disturbance import AIR, D_DRAG, Disturbance, Payload
 from sim.esc import EscParams, lag_coeffs, lag_step, w_steady
 from sim.params import P_D, P_M, QuadParams
-from sim.plant import PHI, PSI, THETA, VX, VY, VZ, P, Plant, Q, R, X, Y, Z, rk4_step, state_derivative
-from sim.sensors import N_ADC, Accel, Fix, Gyro, PositionFix, SensorParams, imu_sample, specific_force
+from sim.plant import PHI, PSI, THETA, VX, VY, VZ, P, Plant, Q, R, X, Y, Z, lost, rk4_step, state_derivative
+from sim.sensors import N_ADC, N_ST, Accel, Fix, Gyro, PositionFix, SensorParams, imu_sample, specific_force
 
 # layout of the packed motor/battery constants handed to the kernel
 _KM, _A, _C1, _C2, _WMAX, _ETA, _IAV, _RTOT, _CAP, _CELLS, _GROUND = range(11)
@@ -55,21 +55,19 @@ def _on_ground(x: np.ndarray) -> None:
 
 
 @njit(cache=True)
-def _run(
-    x: np.ndarray, w: np.ndarray, w2: np.ndarray, xdot: np.ndarray, bat: np.ndarray, thr: np.ndarray,
-    leg: np.ndarray, prm: np.ndarray, dist: np.ndarray, mc: np.ndarray, soc_tab: np.ndarray,
-    ocv_tab: np.ndarray, k0: int, n: int, dt: float,
+def _steps(
+    x: np.ndarray, w: np.ndarray, w2: np.ndarray, bat: np.ndarray, thr: np.ndarray, leg: np.ndarray,
+    prm: np.ndarray, dist: np.ndarray, mc: np.ndarray, soc_tab: np.ndarray, ocv_tab: np.ndarray, k0: int,
+    n: int, dt: float, wn: np.ndarray, k1: np.ndarray, k2: np.ndarray, k3: np.ndarray, k4: np.ndarray,
+    tmp: np.ndarray,
 ) -> None:
     """n physics steps from step k0, in place: plant state x, rotor speeds w, battery bat, the touchdown's
-    velocity change not yet felt leg[0]; on return w2 holds W^2 now and xdot the acceleration the
-    accelerometers feel now (the plant derivative, and the touchdown). n = 0 only refreshes these."""
+    velocity change not yet felt leg[0] (wn, k1..k4, tmp: scratch)."""
     km, a, c1, c2, wmax = mc[_KM], mc[_A], mc[_C1], mc[_C2], mc[_WMAX]
     eta, iav, rtot, cap, cells = mc[_ETA], mc[_IAV], mc[_RTOT], mc[_CAP], mc[_CELLS]
     ground = mc[_GROUND] > 0.5
     drag = prm[P_D]
     soc, v, cur, q = bat[_SOC], bat[_VOLT], bat[_AMP], bat[_CHARGE]
-    wn = np.empty(4)
-    k1, k2, k3, k4, tmp = np.empty(12), np.empty(12), np.empty(12), np.empty(12), np.empty(12)
     for i in range(n):
         t = (k0 + i) * dt
         for j in range(4):
@@ -87,19 +85,40 @@ def _run(
             w[j] = wn[j]
         p_mech = drag * (w[0] ** 3 + w[1] ** 3 + w[2] ** 3 + w[3] ** 3)
         v, cur = bus_point(cells * ocv_from_tables(soc, soc_tab, ocv_tab), rtot, p_mech / eta, iav)
-    if n == 0:  # initial state or a parameter change: solve the bus for the present speeds
-        p_mech = drag * (w[0] ** 3 + w[1] ** 3 + w[2] ** 3 + w[3] ** 3)
-        v, cur = bus_point(cells * ocv_from_tables(soc, soc_tab, ocv_tab), rtot, p_mech / eta, iav)
+    bat[_SOC], bat[_VOLT], bat[_AMP], bat[_CHARGE] = soc, v, cur, q
+
+
+@njit(cache=True)
+def _felt(x: np.ndarray, w: np.ndarray, w2: np.ndarray, xdot: np.ndarray, leg: np.ndarray, prm: np.ndarray,
+          dist: np.ndarray, mc: np.ndarray, k: int, dt: float) -> None:
+    """At step k: W^2 now into w2, and into xdot the acceleration the accelerometers feel now (the plant
+    derivative, and the touchdown)."""
     for j in range(4):
         w2[j] = w[j] * w[j]
-    d = state_derivative(x, (k0 + n) * dt, w2, prm, dist)
-    if ground and x[Z] <= 0.0 and d[VZ] <= 0.0:  # resting: the ground's reaction cancels the net force
+    d = state_derivative(x, k * dt, w2, prm, dist)
+    if mc[_GROUND] > 0.5 and x[Z] <= 0.0 and d[VZ] <= 0.0:  # resting: the ground cancels the net force
         for m in range(VX, R + 1):  # every rate
             d[m] = 0.0
     for m in range(12):
         xdot[m] = d[m]
     xdot[VZ] += leg[0] / LEG_TAU_S
-    bat[_SOC], bat[_VOLT], bat[_AMP], bat[_CHARGE] = soc, v, cur, q
+
+
+@njit(cache=True)
+def _run(
+    x: np.ndarray, w: np.ndarray, w2: np.ndarray, xdot: np.ndarray, bat: np.ndarray, thr: np.ndarray,
+    leg: np.ndarray, prm: np.ndarray, dist: np.ndarray, mc: np.ndarray, soc_tab: np.ndarray,
+    ocv_tab: np.ndarray, k0: int, n: int, dt: float,
+) -> None:
+    """n physics steps from step k0 (`_steps`); on return w2 and xdot are those of now (`_felt`). n = 0
+    only refreshes these, the bus solved for the present speeds."""
+    _steps(x, w, w2, bat, thr, leg, prm, dist, mc, soc_tab, ocv_tab, k0, n, dt, np.empty(4), np.empty(12),
+           np.empty(12), np.empty(12), np.empty(12), np.empty(12))
+    if n == 0:  # initial state or a parameter change: solve the bus for the present speeds
+        p_mech = prm[P_D] * (w[0] ** 3 + w[1] ** 3 + w[2] ** 3 + w[3] ** 3)
+        bat[_VOLT], bat[_AMP] = bus_point(mc[_CELLS] * ocv_from_tables(bat[_SOC], soc_tab, ocv_tab),
+                                          mc[_RTOT], p_mech / mc[_ETA], mc[_IAV])
+    _felt(x, w, w2, xdot, leg, prm, dist, mc, k0 + n, dt)
 
 
 @njit(cache=True)
@@ -110,6 +129,56 @@ def _run_packed(work: np.ndarray, prm: np.ndarray, dist: np.ndarray, cst: np.nda
     _run(work[_WX:_WW], work[_WW:_WW2], work[_WW2:_WXD], work[_WXD:_WBAT], work[_WBAT:_WTHR],
          work[_WTHR:_WLEG], work[_WLEG:_WEND], prm, dist, cst[:_NMC], cst[_NMC + 1:_NMC + 1 + nt],
          cst[_NMC + 1 + nt:_NMC + 1 + 2 * nt], k0, n, dt)
+
+
+@njit(cache=True)
+def _frames(work: np.ndarray, prm: np.ndarray, dist: np.ndarray, cst: np.ndarray, k0: int, gap: int, n: int,
+            dt: float, ev: np.ndarray, n_pend: int, n_fix: int, fix_at: np.ndarray, imu: np.ndarray,
+            g_buf: np.ndarray, g_i: int, a_buf: np.ndarray, a_i: int, ideal: bool, temps: np.ndarray,
+            g: float, ratio: float, out: np.ndarray) -> int:
+    """n sampling instants `gap` steps apart after step k0, in one call, as `Vehicle.advance` and
+    `adc_voltages` make them one at a time: the same `_steps` between the same events, then `_felt` and
+    the sample into its row of `out`. The events: pulses (throttles ev[i, 1:5]) from step ev[i, 0] for
+    the first n_pend rows of ev, then n_fix fix samples at the steps in ev[n_pend:, 0], whose truth goes
+    to `fix_at`. imu: the gyros' and accelerometers' state and constants (`Vehicle._imu`). Stops after a
+    frame that loses the aircraft; returns the frames made."""
+    nt = int(cst[_NMC])
+    mc, soc_tab, ocv_tab = cst[:_NMC], cst[_NMC + 1:_NMC + 1 + nt], cst[_NMC + 1 + nt:_NMC + 1 + 2 * nt]
+    x, w, w2, xdot = work[_WX:_WW], work[_WW:_WW2], work[_WW2:_WXD], work[_WXD:_WBAT]
+    bat, thr, leg = work[_WBAT:_WTHR], work[_WTHR:_WLEG], work[_WLEG:_WEND]
+    g_st, g_cst, a_st, a_cst = imu[0, :N_ST], imu[1, :12], imu[2, :N_ST], imu[3, :9]
+    wn = np.empty(4)
+    k1, k2, k3, k4, tmp = np.empty(12), np.empty(12), np.empty(12), np.empty(12), np.empty(12)
+    k = k0
+    ip, jf = 0, 0
+    for i in range(n):
+        k_end = k0 + (i + 1) * gap
+        while k < k_end:
+            nxt = k_end
+            if ip < n_pend and ev[ip, 0] < nxt:
+                nxt = int(ev[ip, 0])
+            if jf < n_fix and ev[n_pend + jf, 0] < nxt:
+                nxt = int(ev[n_pend + jf, 0])
+            _steps(x, w, w2, bat, thr, leg, prm, dist, mc, soc_tab, ocv_tab, k, nxt - k, dt, wn, k1, k2, k3,
+                   k4, tmp)
+            k = nxt
+            while ip < n_pend and ev[ip, 0] <= k:
+                for j in range(4):
+                    thr[j] = ev[ip, 1 + j]
+                ip += 1
+            if jf < n_fix and ev[n_pend + jf, 0] == k:
+                fix_at[jf, 0], fix_at[jf, 1], fix_at[jf, 2], fix_at[jf, 3] = x[X], x[Y], x[Z], x[PSI]
+                jf += 1
+        _felt(x, w, w2, xdot, leg, prm, dist, mc, k, dt)
+        row = out[i]
+        if i > 0:
+            row[:] = out[i - 1]
+        imu_sample(row, g_st, g_cst, g_buf, g_i + 3 * i, a_st, a_cst, a_buf, a_i + 3 * i, ideal, temps[i], x,
+                   xdot, False, g)
+        row[AN_BATTERY] = bat[_VOLT] * ratio
+        if lost(x):
+            return i + 1
+    return n
 
 
 FAIL_NONE, FAIL_STUCK, FAIL_RAILED = 0, 1, 2  # what a failed analog sensor's output does
@@ -213,6 +282,17 @@ class Vehicle:
         self._stuck: dict[int, float] = {}  # ATD channel: the voltage it is stuck at
         self._fix_on = True
         self._fix_frozen: Fix | None = None
+        # `frames`' arrays: the gyros' and accelerometers' state and constants in one (the parts keep views
+        # of their rows), its events, the truth at its fix samples, the parts' temperatures
+        self._imu = np.zeros((4, 12))
+        for row, (part, name) in enumerate(((self.gyro, "st"), (self.gyro, "cst"), (self.accel, "st"),
+                                            (self.accel, "cst"))):
+            arr = getattr(part, name)
+            self._imu[row, :arr.shape[0]] = arr
+            setattr(part, name, self._imu[row, :arr.shape[0]])
+        self._ev = np.zeros((4, 5))
+        self._fix_at = np.zeros((8, 4))
+        self._temps = np.zeros(4)
         self._integrate(0)
         self._events()
 
@@ -264,6 +344,61 @@ class Vehicle:
             h = (k - self._adc_k) * self.dt
         self._adc_k, self._held_h = k, None
         return self._sample(h, False)
+
+    def frames(self, gap: int, n: int, out: np.ndarray) -> list[Fix | None] | None:
+        """n sampling instants `gap` physics steps apart from now, in one compiled call (`_frames`): each
+        is `advance` to its step, then `adc_voltages` into its row of `out` and `position_fix`, with the
+        same numbers. Returns the fix at each frame made, fewer than n if a frame loses the aircraft (the
+        run stops there); None, having done nothing, where the frames need the one-at-a-time path: the
+        first sample or the first after a hold, a failed sensor, a payload pick-up due."""
+        k0 = self._k
+        k_end = k0 + n * gap
+        if (self._adc_k != k0 or self._held_h is not None or self._gyro_fail[0] or self._accel_fail
+                or (self._k_payload is not None and self._k_payload <= k_end)):
+            return None
+        pend = [c for c in self._pending if c[0] <= k_end]
+        fix_k = self.fix.steps_until(k_end)
+        ev = self._ev
+        n_ev = len(pend) + len(fix_k)
+        if ev.shape[0] < n_ev:
+            ev = self._ev = np.zeros((n_ev, 5))
+        for i, c in enumerate(pend):
+            ev[i, 0] = c[0]
+            ev[i, 1:5] = c[2]
+        for i, k in enumerate(fix_k):
+            ev[len(pend) + i, 0] = k
+        if self._fix_at.shape[0] < len(fix_k):
+            self._fix_at = np.zeros((len(fix_k), 4))
+        g, a, dt = self.gyro, self.accel, self.dt
+        h = gap * dt  # as adc_voltages works it out
+        gi, ai = g.prepare(h, n), a.prepare(h, n)
+        temps = self._temps
+        if temps.shape[0] < n:
+            temps = self._temps = np.zeros(n)
+        for i in range(n):
+            temps[i] = g.temperature_c((k0 + (i + 1) * gap) * dt + self._t_held)
+        out[0] = self._adc
+        m = _frames(self._work, self._prm, self._dist, self._cst, k0, gap, n, dt, ev, len(pend), len(fix_k),
+                    self._fix_at, self._imu, g.noise.buf, gi, a.noise.buf, ai, g.ideal, temps, self._g,
+                    self._divider_ratio, out)
+        fixes: list[Fix | None] = []
+        j = 0
+        fix_at = self._fix_at
+        for i in range(m):
+            k = k0 + (i + 1) * gap
+            while self._pending and self._pending[0][0] <= k:
+                self._pulses = self._pending.pop(0)[1]  # the kernel set their throttles
+            while j < len(fix_k) and fix_k[j] <= k:
+                f = fix_at[j].tolist()
+                self.fix.take(fix_k[j], f[0], f[1], f[2], f[3])
+                j += 1
+            self._k = k
+            fixes.append(self.position_fix())
+        self._schedule()
+        self.plant.t = self._k * dt
+        self._adc_k = self._k
+        self._adc[:] = out[m - 1]
+        return fixes
 
     def held_adc_voltages(self, h: float) -> list[float]:
         """A sampling instant h seconds after the previous one while the aircraft is held still (on the
@@ -361,6 +496,10 @@ class Vehicle:
     @property
     def t(self) -> float:
         return self._k * self.dt
+
+    def lost(self) -> bool:
+        """The aircraft is lost now (`sim.plant.lost`)."""
+        return lost(self._x)
 
     @property
     def step_index(self) -> int:

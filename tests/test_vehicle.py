@@ -24,6 +24,7 @@ from sim import (
     current_draw,
     ocv_per_cell,
 )
+from sim.sensors import Fix
 from sim.vehicle import LEG_TAU_S
 
 P = QuadParams()
@@ -365,3 +366,61 @@ def test_the_accelerometers_feel_the_touchdown_as_the_stop_it_is() -> None:
     assert felt == pytest.approx(-vz_hit, rel=0.02)  # all of the stop, felt
     assert v.t - landed_at > 20 * LEG_TAU_S and abs(v.derivative()[5]) < 1e-6  # and then at rest: 1 g
     assert v.adc_voltages()[8] == pytest.approx(3.5, abs=1e-6)
+
+
+def _one_at_a_time(v: Vehicle, gap: int, n: int) -> tuple[list[list[float]], list[Fix | None]]:
+    volts: list[list[float]] = []
+    fixes: list[Fix | None] = []
+    for _ in range(n):
+        v.advance((v.step_index + gap) * v.dt)
+        volts.append(v.adc_voltages())
+        fixes.append(v.position_fix())
+    return volts, fixes
+
+
+@pytest.mark.parametrize("sensors", ["real", "ideal"])
+def test_frames_in_one_call_are_the_frames_made_one_at_a_time(sensors: str) -> None:
+    """`Vehicle.frames` (a hold window's sampling instants in one compiled call) gives the numbers of
+    `advance` + `adc_voltages` + `position_fix` per frame, bit for bit: pulses due inside a window, the fix
+    samples and their latency, the paper's disturbance, the battery; on the ground too."""
+    sp = SensorParams(mode=sensors)  # type: ignore[arg-type]
+    for ground in (False, True):
+        a, b = (Vehicle(w0=WH, sensors=sp, disturbance=Disturbance("paper"), seed=5, ground=ground)
+                for _ in range(2))
+        rows = np.zeros((4, len(ADC_CHANNELS)))
+        for v in (a, b):
+            v.advance(0.005)
+            v.adc_voltages()
+        for w in range(60):
+            pulses = [a.esc.pulse_for_speed(WH * (1.2 if ground else 1.0) + 20 * math.sin(w + j),
+                                            a.battery_voltage) for j in range(4)]
+            for v in (a, b):  # due mid-window, as the firmware's outputs are
+                v.set_pulses(pulses, v.t + 0.003 + 0.001 * (w % 7))
+            want, want_fix = _one_at_a_time(a, 5, 4)
+            got = b.frames(5, 4, rows)
+            assert got == want_fix and rows.tolist() == want
+            assert b.state.tobytes() == a.state.tobytes() and b.W.tobytes() == a.W.tobytes()
+            assert b.battery_voltage == a.battery_voltage and b.pulses == a.pulses
+        assert a.position_fix() is not None
+
+
+def test_frames_stop_at_a_lost_aircraft_and_leave_the_awkward_cases_to_the_frame_path() -> None:
+    v = Vehicle(w0=WH, sensors=IDEAL)
+    rows = np.zeros((4, len(ADC_CHANNELS)))
+    assert v.frames(5, 4, rows) is None  # no sample yet: the first needs its own step length
+    v.advance(0.005)
+    v.adc_voltages()
+    v.fail_gyros(1, 1)
+    assert v.frames(5, 4, rows) is None  # a failed sensor's output is the frame path's
+    v.fail_gyros(0, 0)
+    v.held_adc_voltages(0.005)
+    assert v.frames(5, 4, rows) is None  # the first sample after a hold: one more frame of its length
+    v.adc_voltages()
+    v.set_pulses([v.esc.pulse_min_us] * 4, v.t)  # motors off: it falls, and past 100 m it is lost
+    while True:
+        fixes = v.frames(50, 4, rows)
+        assert fixes is not None
+        if len(fixes) < 4:  # the frame that loses it is the last made
+            break
+        assert not v.lost()
+    assert v.lost() and v.state[2] < -100.0
