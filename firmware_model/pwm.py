@@ -253,11 +253,22 @@ class Pwm:
         self.now_us = t_us
         cyc = t_us * self.bus_hz // 1_000_000
         per = kind == "PER"
+        buf, own, en = self._per_buf if per else self._dty_buf, self._own, self._en
         for k in range(PAIRS):  # each checked as it is written: a bad one leaves the ones before it written
             v = values[k]
             if isinstance(v, bool) or not isinstance(v, int) or not 0 <= v <= 0xFFFF:
                 _check_byte(f"PWM{kind}{_PAIR_NAMES[k]}", v, 16)  # raises with write_reg's message
-            self._write_bytes(per, (2 * k, 2 * k + 1), (v >> 8, v & 0xFF), cyc)
+            hi, lo = 2 * k, 2 * k + 1
+            o = own[lo]
+            if own[hi] == o and en[o]:  # an enabled 16-bit output (the ESCs'): what _write_bytes does
+                origin, _, _, latched = self._view(o, cyc)
+                if latched:
+                    self._latch(o)
+                self._origin[o] = origin
+                buf[hi], buf[lo] = v >> 8, v & 0xFF
+                self._pending[o] = True
+            else:
+                self._write_bytes(per, (hi, lo), (v >> 8, v & 0xFF), cyc)
 
     def _write_bytes(self, per: bool, chans: tuple[int, ...], parts: tuple[int, ...], cyc: int) -> None:
         """PER or DTY bytes into their channels' buffers (latched at once on a disabled output)."""

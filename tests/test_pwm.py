@@ -281,3 +281,32 @@ def test_esc_driver_refuses_what_the_registers_cannot_hold() -> None:
         esc.configure_esc(frame_hz=0.0)
     with pytest.raises(ValueError, match="finite"):
         esc.set_pulse_us(0, float("nan"))
+
+
+@given(st.integers(0, 0xF0), st.integers(0, 0xFF), st.lists(st.tuples(
+    st.integers(0, 30_000), st.sampled_from(["PER", "DTY"]),
+    st.lists(st.integers(0, 0xFFFF), min_size=4, max_size=4)), min_size=1, max_size=6))
+def test_word_writes_are_four_register_writes(ctl: int, pwme: int,
+                                              writes: list[tuple[int, str, list[int]]]) -> None:
+    """`write_words` (the mixer's duty stores) leaves the chip as four `write_reg` word writes do, on any
+    concatenation and enable pattern, running or not, and its latch times with it."""
+    a, b = Pwm(), Pwm()
+    for pwm in (a, b):
+        pwm.write_reg("PWMCTL", ctl & 0xF0)
+        for i, (name, v) in enumerate((("PWMPER01", 2000), ("PWMPER23", 3000), ("PWMPER45", 2500),
+                                       ("PWMPER67", 1)), start=1):
+            pwm.write_reg(name, v * i)
+        pwm.write_reg("PWME", pwme)
+    t = 0
+    for dt, kind, vals in writes:
+        t += dt
+        a.write_words(kind, vals, t)
+        for pair, v in zip(("01", "23", "45", "67"), vals, strict=True):
+            b.write_reg(f"PWM{kind}{pair}", v, t)
+        for k in range(4):
+            assert a.next_latch_us(k, t + 7) == b.next_latch_us(k, t + 7)
+        assert a.registers(t + 9) == b.registers(t + 9)
+        assert [a.read_reg(f"PWMCNT{ch}", t + 9) for ch in range(8)] == \
+            [b.read_reg(f"PWMCNT{ch}", t + 9) for ch in range(8)]
+        assert [a.read_reg(f"PWM{r}{ch}") for r in ("PER", "DTY") for ch in range(8)] == \
+            [b.read_reg(f"PWM{r}{ch}") for r in ("PER", "DTY") for ch in range(8)]
