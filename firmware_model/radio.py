@@ -162,6 +162,7 @@ class Ac4490:
         self.distance_m = 0.0
         self._cuts = np.zeros(64, dtype=np.int64)  # `_line_in`'s packet closes: byte index, time
         self._cut_at = np.zeros(64)
+        self._due = -math.inf  # `advance` has nothing to do before this time (`_next_due`)
 
     def set_distance(self, d: float) -> None:
         """The aircraft's distance from the ground radio now."""
@@ -196,6 +197,7 @@ class Ac4490:
     def from_vehicle(self, data: bytes, t_last: float) -> None:
         """What the MCU's SCI put on the line, the last stop bit at t_last."""
         self._serial_in(self.up, data, t_last)
+        self._due = -math.inf
 
     def from_gcs(self, data: bytes, t: float) -> None:
         """What the GCS wrote to the ground radio's serial port at t: it arrives at the baud rate; a write
@@ -204,6 +206,7 @@ class Ac4490:
             self.gcs_dropped += 1
             return
         self._serial_in(self.down, data, t + len(data) * self.p.byte_s)
+        self._due = -math.inf
 
     # ---- the air
     def _ready(self, side: _Side, t: float) -> tuple[float, bytes] | None:
@@ -264,8 +267,7 @@ class Ac4490:
     def advance(self, t: float) -> tuple[bytes, bytes]:
         """Run the air to t; the bytes delivered by t: (to the GCS, to the vehicle's SCI)."""
         self.now = t
-        up, down = self.up, self.down
-        if not (up.cur or up.packets or down.cur or down.packets or self._out) and t < self._next_status:
+        if t < self._due:  # nothing can happen before then (the firmware asks every 5 ms frame)
             return b"", b""
         while True:
             a, b = self._ready(self.up, t), self._ready(self.down, t)
@@ -288,7 +290,21 @@ class Ac4490:
         if t >= self._next_status and boundary:
             self._next_status = t + 1.0
             gcs.extend(self.radio_status().pack(self.mav))
+        self._due = self._next_due()
         return bytes(gcs), bytes(veh)
+
+    def _next_due(self) -> float:
+        """The earliest time `advance` can have something to do, with no new bytes coming in: a packet
+        timing out or ready, a delivery, the status report."""
+        due = self._next_status
+        for side in (self.up, self.down):
+            if side.cur:
+                due = min(due, side.cur_last + self.p.interface_timeout_s)
+            if side.packets:
+                due = min(due, side.packets[0][0])
+        for item in self._out:
+            due = min(due, item[0])
+        return due
 
     def radio_status(self) -> ml.MAVLink_radio_status_message:
         rssi = max(0, min(254, round(200 * (1.0 - self.loss))))

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from typing import Any
 
+import numpy as np
 import pytest
 
 from firmware_model.radio import Ac4490, RadioParams
@@ -224,3 +225,27 @@ def test_the_compiled_serial_line_forms_the_packets_the_per_byte_rule_forms() ->
     tiny = Ac4490(RadioParams(interface_timeout_s=1e-5))  # shorter than a byte: a packet per byte
     tiny.from_vehicle(bytes(1024), 1.0)
     assert len(tiny.up.packets) == 1023 and len(tiny.up.cur) == 1
+
+
+def test_skipping_the_air_until_something_is_due_changes_nothing() -> None:
+    """`advance` returns at once before `_next_due`: the same deliveries, at the same times, as a radio
+    that works through every call (loss, bit errors and retries included)."""
+    rng = np.random.default_rng(3)
+    p = RadioParams(loss=0.3, ber=1e-4, seed=5)
+    a, b = Ac4490(p), Ac4490(p)
+    t = 0.0
+    skipped = 0
+    for _ in range(3000):
+        t += 0.005
+        if rng.random() < 0.3:
+            data = bytes(rng.integers(0, 256, int(rng.integers(1, 120))))
+            a.from_vehicle(data, t - 0.001)
+            b.from_vehicle(data, t - 0.001)
+        if rng.random() < 0.05:
+            data = bytes(rng.integers(0, 256, int(rng.integers(1, 60))))
+            a.from_gcs(data, t)
+            b.from_gcs(data, t)
+        skipped += t < a._due
+        b._due = -np.inf  # no skipping
+        assert a.advance(t) == b.advance(t)
+    assert a.stats() == b.stats() and skipped > 100
