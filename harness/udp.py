@@ -123,7 +123,9 @@ class _Endpoint:
         try:
             data, addr = self.sock.recvfrom(2048)  # often already there: no select needed
         except BlockingIOError:
-            r, _, _ = select.select([self.sock], [], [], max(0.0, timeout))
+            if timeout <= 0.0:  # a poll: nothing there now (a select would only ask again)
+                return None, None
+            r, _, _ = select.select([self.sock], [], [], timeout)
             if not r:
                 return None, None
             try:
