@@ -63,6 +63,16 @@ class Atd:
                                   _NO_SUMS if sums is None else sums)
         return self.results
 
+    def convert_rows(self, volts: np.ndarray, length: int, sums: np.ndarray) -> np.ndarray:
+        """Several conversion sequences in order, one a row of `volts` (n x 16), in one call: each as
+        `convert` with `sums`; the result registers hold the last."""
+        if volts.ndim != 2 or volts.shape[1] != CHANNELS:
+            raise ValueError(f"the ATD samples {CHANNELS} channels, got an array of shape {volts.shape}")
+        if not (1 <= length <= CHANNELS):
+            raise ValueError(f"a conversion sequence is 1 to {CHANNELS} channels long, got {length}")
+        self.clipped += _sequences(volts, length, self.vrl, self.vrh, self.results, sums)
+        return self.results
+
     def read(self, name: str) -> int:
         return int(self.results[CHANNEL_MAP[name]])
 
@@ -93,4 +103,14 @@ def _sequence(volts: np.ndarray, length: int, lo: float, hi: float, results: np.
         results[i] = c
         if add:
             sums[i] += c
+    return clipped
+
+
+@njit(cache=True)
+def _sequences(volts: np.ndarray, length: int, lo: float, hi: float, results: np.ndarray,
+               sums: np.ndarray) -> int:
+    """`_sequence` on each row of volts, in order."""
+    clipped = 0
+    for r in range(volts.shape[0]):
+        clipped += _sequence(volts[r], length, lo, hi, results, sums)
     return clipped

@@ -14,7 +14,7 @@ The firmware and its vehicle link reach the controller only through its `Control
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import asdict, dataclass, field, replace
 from typing import Any
 
@@ -184,11 +184,41 @@ class Firmware:
         self.ctr[0] += ATD_ISR_CYCLES
         self.n_acc += 1
         if frame.fix_seq != self.last_fix_seq:
-            self._new_fix = True
-            self.last_fix_seq = frame.fix_seq
-            g = 1 << 16
-            self.fix_g[:] = [round(frame.fix[0] * g), round(frame.fix[1] * g), round(frame.fix[2] * g),
-                             round(frame.fix[3] * g)]
+            self._take_fix(frame)
+        return self._pit(t, frame.seq)
+
+    def on_frames(self, frames: Sequence[SensorFrame]) -> ActuatorFrame:
+        """Frames in order, as `on_frame` one after another; the answer to the last. When none but the last
+        can reach the PIT's time-out (a hold window: nothing writes the PWM between ticks), their ATD
+        sequences are converted in one call and only the last frame ticks; otherwise frame by frame."""
+        n = len(frames)
+        if n < 2 or self.booted_us is None or self.now_us > frames[0].time_us \
+                or any(frames[i].time_us >= self._next_tick_us or frames[i + 1].time_us < frames[i].time_us
+                       for i in range(n - 1)):
+            for f in frames:
+                ans = self.on_frame(f)
+            return ans
+        last = frames[-1]
+        t = last.time_us
+        self.now_us = t
+        self.atd.convert_rows(np.array([f.volts for f in frames]), ATD_SEQUENCE, self._acc)
+        self.ctr[0] += n * ATD_ISR_CYCLES  # the sequence-complete ISR of each
+        self.n_acc += n
+        for f in frames:
+            if f.fix_seq != self.last_fix_seq:
+                self._take_fix(f)
+        return self._pit(t, last.seq)
+
+    def _take_fix(self, frame: SensorFrame) -> None:
+        """A new position fix into the firmware's G format."""
+        self._new_fix = True
+        self.last_fix_seq = frame.fix_seq
+        g = 1 << 16
+        self.fix_g[:] = [round(frame.fix[0] * g), round(frame.fix[1] * g), round(frame.fix[2] * g),
+                         round(frame.fix[3] * g)]
+
+    def _pit(self, t: int, seq: int) -> ActuatorFrame:
+        """The PIT at a frame's time: the control tick when its time-out has come; the frame's answer."""
         if t >= self._next_tick_us:  # the PIT's next time-out has come (it interrupts no sooner)
             if self.pit.expired(t):
                 if self.n_acc == self.cfg.samples_per_tick:
@@ -200,8 +230,7 @@ class Firmware:
                     self.n_acc = 0
             self._next_tick_us = self.pit.next_timeout_us(t)
         # nothing writes the PWM registers before the next tick: the sim need not wait for frames before it
-        return ActuatorFrame(frame.seq, t, self._pins, self._period, self._clock, self.apply_us,
-                             self._next_tick_us)
+        return ActuatorFrame(seq, t, self._pins, self._period, self._clock, self.apply_us, self._next_tick_us)
 
     def _boot(self, t: int) -> None:
         self.booted_us = t

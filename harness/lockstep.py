@@ -16,7 +16,9 @@ from __future__ import annotations
 
 import struct
 from collections.abc import Sequence
-from typing import Protocol
+from typing import Protocol, runtime_checkable
+
+import numpy as np
 
 from harness.frames import ActuatorFrame, SensorFrame
 
@@ -27,12 +29,21 @@ class FirmwareEnd(Protocol):
     def on_frame(self, frame: SensorFrame) -> ActuatorFrame: ...
 
 
+@runtime_checkable
+class BatchFirmwareEnd(FirmwareEnd, Protocol):
+    def on_frames(self, frames: Sequence[SensorFrame]) -> ActuatorFrame:
+        """Frames in order, as on_frame one after another; the answer to the last."""
+
+
 class Transport(Protocol):
     def exchange(self, frame: SensorFrame) -> ActuatorFrame | None:
         """Send the frame; its answer, once every frame posted before it is answered too."""
 
     def post(self, frame: SensorFrame) -> None:
         """Send the frame; its answer is collected by the next exchange."""
+
+    def post_many(self, frames: Sequence[SensorFrame]) -> None:
+        """`post` each, in order."""
 
     def flush(self) -> bool:
         """Collect every answer still outstanding; False if the link stopped first."""
@@ -43,11 +54,13 @@ class HoldBrokenError(RuntimeError):
 
 
 class InMemoryTransport:
-    """Frames go straight to the firmware object: lossless and immediate."""
+    """Frames go straight to the firmware object: lossless and immediate. A firmware that takes several
+    frames in one call (`BatchFirmwareEnd`) gets a hold window's posted frames so."""
 
     def __init__(self, firmware: FirmwareEnd) -> None:
         self.firmware = firmware
         self._last: ActuatorFrame | None = None
+        self._batch = firmware if isinstance(firmware, BatchFirmwareEnd) else None
 
     def exchange(self, frame: SensorFrame) -> ActuatorFrame | None:
         self._last = self.firmware.on_frame(frame)
@@ -57,7 +70,16 @@ class InMemoryTransport:
         return True
 
     def post(self, frame: SensorFrame) -> None:
-        ans = self.firmware.on_frame(frame)
+        self._held(frame, self.firmware.on_frame(frame))
+
+    def post_many(self, frames: Sequence[SensorFrame]) -> None:
+        if self._batch is None or len(frames) < 2:
+            for f in frames:
+                self.post(f)
+            return
+        self._held(frames[-1], self._batch.on_frames(frames))  # only a tick changes the outputs: the last's
+
+    def _held(self, frame: SensorFrame, ans: ActuatorFrame) -> None:
         last = self._last
         if last is not None and (ans.duty, ans.apply_us) != (last.duty, last.apply_us):
             raise HoldBrokenError(f"frame {frame.seq} at {frame.time_us} us changed the outputs before "
@@ -88,6 +110,25 @@ class Lockstep:
         self.transport.post(self._frame(time_us, volts, fix_seq, fix))
         self.frames += 1
 
+    def frames_of(self, times: Sequence[int], volts: np.ndarray,
+                  fixes: Sequence[tuple[int, tuple[float, float, float, float]]]) -> list[SensorFrame]:
+        """Several sampling instants as numbered frames (rows of volts; fix_seq and fix of each), as
+        `_frame` makes them one at a time: float32 on the wire, converted here as one array."""
+        n = len(times)
+        v = volts[:n].astype(np.float32).astype(np.float64).tolist()
+        fx = np.array([f for _, f in fixes], dtype=np.float64).astype(np.float32).astype(np.float64).tolist()
+        out = []
+        for i in range(n):
+            self.seq += 1
+            f = fx[i]
+            out.append(SensorFrame(self.seq, times[i], tuple(v[i]), fixes[i][0], (f[0], f[1], f[2], f[3])))
+        return out
+
+    def post_many(self, frames: Sequence[SensorFrame]) -> None:
+        """Send frames (from `frames_of`) that cannot change the outputs."""
+        self.transport.post_many(frames)
+        self.frames += len(frames)
+
     def flush(self) -> bool:
         """The end of a run: wait for the answers to the frames posted last."""
         return self.transport.flush()
@@ -95,7 +136,10 @@ class Lockstep:
     def step(self, time_us: int, volts: Sequence[float], fix_seq: int,
              fix: tuple[float, float, float, float]) -> ActuatorFrame | None:
         """Send one sampling instant; the firmware's answer, or None if it gave none that fits."""
-        frame = self._frame(time_us, volts, fix_seq, fix)
+        return self.exchange(self._frame(time_us, volts, fix_seq, fix))
+
+    def exchange(self, frame: SensorFrame) -> ActuatorFrame | None:
+        """Send a frame made here (`frames_of`); the firmware's answer, or None if it gave none that fits."""
         ans = self.transport.exchange(frame)
         self.frames += 1
         if ans is None:

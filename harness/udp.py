@@ -42,7 +42,7 @@ import secrets
 import select
 import socket
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -189,6 +189,10 @@ class UdpSimEnd(_Endpoint):
             self._send(buf, self._to)
         else:
             self._unsent.add(frame.seq)
+
+    def post_many(self, frames: Sequence[SensorFrame]) -> None:
+        for f in frames:
+            self.post(f)
 
     def flush(self) -> bool:
         """Collect the answers still outstanding (the end of a run); False if the link stopped first."""

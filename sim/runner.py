@@ -92,14 +92,22 @@ class SimRunner:
                 if self.k > self.boot_frames and v.lost():
                     return ans
                 continue
-            rows = self._rows[:len(fixes)].tolist()
-            for i, fix in enumerate(fixes):
-                t_us = self.k * self.frame_us
-                self.t = (t_us - self.boot_us) / 1e6
-                ans = self._send(t_us, rows[i], fix)
+            assert last is not None  # the window path runs on an answer's hold
+            m = len(fixes)
+            times = [(self.k + i) * self.frame_us for i in range(m)]
+            frames = self.lock.frames_of(times, self._rows, [
+                (0, _NO_FIX) if f is None else (f.seq, (f.x, f.y, f.z, f.yaw)) for f in fixes])
+            posts = m if times[-1] < last.hold_us else m - 1  # all but the one at the hold
+            if posts:
+                self.lock.post_many(frames[:posts])
+                self.k += posts
+                self.t = (times[posts - 1] - self.boot_us) / 1e6
+            if posts < m:
+                self.t = (times[-1] - self.boot_us) / 1e6
+                ans = self._answered(self.lock.exchange(frames[-1]))
                 if ans is None:
                     return None
-            if len(fixes) < n:
+            if m < n:
                 return ans
         return ans
 
@@ -117,7 +125,10 @@ class SimRunner:
             self.lock.post(*args)
             self.k += 1
             return last
-        ans = self.lock.step(*args)
+        return self._answered(self.lock.step(*args))
+
+    def _answered(self, ans: ActuatorFrame | None) -> ActuatorFrame | None:
+        """The answer to the frame the sim waited on: its pulses on the ESCs from when they reach the pins."""
         if ans is None:
             return None
         self.k += 1

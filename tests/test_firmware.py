@@ -93,3 +93,33 @@ def test_ticks_every_fourth_frame_and_the_outer_loop_every_tenth_tick() -> None:
     assert fw.stats.runs["outer+inner"] == 3 and fw.stats.runs["inner"] == 22  # ticks 0, 10, 20 of the flight
     with pytest.raises(ValueError, match="backwards"):
         fw.on_frame(SensorFrame(999, 0, volts, 0, (0.0, 0.0, 0.0, 0.0)))
+
+
+def test_frames_in_one_call_run_the_firmware_as_frames_one_at_a_time() -> None:
+    """`Firmware.on_frames` (a hold window's frames in one call, their ATD sequences converted at once)
+    leaves the firmware as `on_frame` on each does: the same answers to the last frame of every batch,
+    the same ticks, registers, sums, fixes and cycle counts, over batches that end on a tick, before it
+    and across it (those go frame by frame)."""
+    rng = np.random.default_rng(4)
+    cfg = FirmwareConfig(controller=preset("mcu"))
+    a, b = Firmware(cfg), Firmware(cfg)
+    batched = []
+    convert_rows = b.atd.convert_rows
+    b.atd.convert_rows = lambda v, n, s: batched.append(len(v)) or convert_rows(v, n, s)  # type: ignore[method-assign]
+    k, fix_seq = 0, 0
+    while k < 1200:
+        n = int(rng.integers(1, 7))
+        batch = []
+        for _ in range(n):
+            fix_seq += int(rng.random() < 0.3)
+            volts = tuple(float(v) for v in rng.uniform(-0.2, 5.2, 16))  # some outside the rails
+            fix = (float(rng.normal(0, 0.1)), float(rng.normal(0, 0.1)), float(rng.normal(0, 0.1)), 0.1)
+            batch.append(SensorFrame(k + 1, k * 5000, volts, fix_seq, fix))
+            k += 1
+        want = [a.on_frame(f) for f in batch][-1]
+        assert b.on_frames(batch) == want
+        assert b.atd.results.tolist() == a.atd.results.tolist() and b.atd.clipped == a.atd.clipped
+        assert b._acc.tolist() == a._acc.tolist() and b.n_acc == a.n_acc
+        assert b.ctr.tolist() == a.ctr.tolist() and b.fix_g.tolist() == a.fix_g.tolist()
+    assert a.stats.ticks == b.stats.ticks > 150 and a.law.max_abs_w() == b.law.max_abs_w()
+    assert len(batched) > 50  # the one-call path ran, as well as the frame-by-frame one

@@ -242,3 +242,38 @@ def test_an_answer_that_breaks_the_hold_is_sent_and_the_hold_stays_the_sims() ->
         assert ans is not None and ans.seq == 5 and time.monotonic() - t0 < 2.0
         assert sim.stats.resent == 0 and not sim._outstanding
         assert fw.stats.frames == 5 and fw.stats.duplicates == 0
+
+
+def test_a_window_of_frames_is_numbered_and_rounded_as_frames_one_at_a_time() -> None:
+    """`Lockstep.frames_of` (a hold window's frames, float32 as one array) gives the frames `post` makes
+    one at a time, bit for bit, numbers included."""
+
+    class Keep:
+        def __init__(self) -> None:
+            self.got: list[SensorFrame] = []
+
+        def post(self, frame: SensorFrame) -> None:
+            self.got.append(frame)
+
+        def post_many(self, frames: Any) -> None:
+            self.got.extend(frames)
+
+        def exchange(self, frame: SensorFrame) -> ActuatorFrame | None:
+            return None
+
+        def flush(self) -> bool:
+            return True
+
+    rng = np.random.default_rng(8)
+    a, b = Keep(), Keep()
+    la, lb = Lockstep(a), Lockstep(b)
+    for _ in range(50):
+        n = int(rng.integers(1, 6))
+        volts = rng.uniform(-1.0, 6.0, (n, 16)) * rng.choice([1.0, 1e-30, 1e3], (n, 16))
+        fixes = [(int(rng.integers(0, 9)), (float(rng.normal(0, 50)), float(rng.normal()), 1e-40, 3.1415926))
+                 for _ in range(n)]
+        times = [int(t) for t in rng.integers(0, 10**9, n)]
+        for i in range(n):
+            la.post(times[i], volts[i].tolist(), fixes[i][0], fixes[i][1])
+        lb.post_many(lb.frames_of(times, volts, fixes))
+    assert b.got == a.got and la.seq == lb.seq and la.frames == lb.frames
