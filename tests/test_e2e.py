@@ -3,6 +3,13 @@
 The flight: wait for the heartbeat, read every parameter, arm, take off to 1 m, hold a position, turn the
 paper's disturbance on through the bench, hover 120 s of sim time, land, disarm. Its hover error, read
 from LOCAL_POSITION_NED, must match the in-process firmware engine within 1 cm.
+
+It flies e-modification: the comparison needs a hover that does not depend on when the commands land.
+With alternate weights it does: arm at 40.0 s with the disturbance on at 47.5 s and the weights drift
+into a standing 4.7, -4.8 and -7.1 cm (RMS 4.9, 4.9, 7.3 cm over the window), in process as through
+the processes, on 9e0e2b9 as on 2b728fc (docs/reproduction.md, "A drift that comes and goes"; issue
+15's subject). With e-modification the same six timings (arm 5 to 40 s) give RMS 1.8-2.4, 2.0-2.6 and
+0.23-0.25 cm against the in-process 2.3, 2.3 and 0.24 cm.
 """
 
 from __future__ import annotations
@@ -13,7 +20,7 @@ import numpy as np
 
 from firmware_model.params import TABLE
 from mavdialect import mavlink as ml
-from mavdialect.wire import SIM, TELEMETRY_HZ, VEHICLE, FlightState
+from mavdialect.wire import ADAPT_CODES, SIM, TELEMETRY_HZ, VEHICLE, FlightState
 from quadsitl.config import RunConfig
 from quadsitl.fw_engine import run_firmware
 from tests.helpers import Gcs, free_udp_port, running, start
@@ -27,11 +34,11 @@ def test_a_gcs_flies_the_paper_scenario_through_the_processes(tmp_path: Path) ->
                     f"udpin:127.0.0.1:{bport}", "--sensors", "real", "--speed", "0")
         assert sim.wait_for("harness on udp", 30), sim.text()
         start(procs, tmp_path, "fw", "firmware_model.process", "--sim-port", str(hport), "--link",
-              f"udpout:127.0.0.1:{vport}", "--eeprom", str(tmp_path / "eeprom.bin"))
+              f"udpout:127.0.0.1:{vport}", "--eeprom", str(tmp_path / "eeprom.bin"), "--adapt", "emod")
         hb = gcs.wait_heartbeat()
         assert hb is not None and hb.type == ml.MAV_TYPE_QUADROTOR and hb.get_srcSystem() == VEHICLE.sysid
         params = gcs.params()
-        assert len(params) == len(TABLE) == 26 and params["CMAC_ADAPT"] == 0.0
+        assert len(params) == len(TABLE) == 26 and params["CMAC_ADAPT"] == ADAPT_CODES["emod"]
         assert gcs.wait_state(FlightState.DISARMED, 30)  # calibrated on the ground
         res, texts = gcs.command(ml.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, 0, 0, 0, 1.0)
         assert res == ml.MAV_RESULT_DENIED and any("disarmed" in t for t in texts)
@@ -68,7 +75,8 @@ def test_a_gcs_flies_the_paper_scenario_through_the_processes(tmp_path: Path) ->
     assert len(w) >= 0.9 * 30.0 * rate and np.diff(w[:, 0]).max() < 1.0, (len(w), outages, texts)
     rms = {"x": np.sqrt(np.mean(w[:, 1] ** 2)), "y": np.sqrt(np.mean(w[:, 2] ** 2)),
            "z": np.sqrt(np.mean((w[:, 3] + 1.0) ** 2))}
-    ref = run_firmware(RunConfig(engine="firmware", sensors="real", wind="paper", duration=120.0))[0]["rms_m"]
+    ref = run_firmware(RunConfig(engine="firmware", sensors="real", wind="paper", duration=120.0,
+                                 overrides={"adapt": "emod"}))[0]["rms_m"]
     print(f"hover RMS through the processes {rms}, in process {ref}")
     print("the vehicle said:", texts)  # whole, in the captured output (an assertion's text is truncated)
     mean = np.round(w[:, 1:].mean(axis=0) + np.array([0.0, 0.0, 1.0]), 4)
