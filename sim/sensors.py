@@ -371,6 +371,7 @@ class Accel:
 # the gyros' constants in `Gyro.cst`, the accelerometers' in `Accel.cst`
 G_K, G_NULL, G_LIM, G_LO, G_HI, G_B0, G_TEMPCO, G_TREF, G_TV_REF, G_TV_K = 0, 1, 2, 3, 4, 5, 8, 9, 10, 11
 A_ZERO, A_S, A_LIM, A_IG, A_LO, A_HI, A_O0 = 0, 1, 2, 3, 4, 5, 6
+N_GCST, N_ACST = G_TV_K + 1, A_O0 + 3  # their lengths
 
 
 @njit(cache=True)

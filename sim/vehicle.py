@@ -28,7 +28,19 @@ from sim.disturbance import AIR, D_DRAG, Disturbance, Payload
 from sim.esc import EscParams, lag_coeffs, lag_step, w_steady
 from sim.params import P_D, P_M, QuadParams
 from sim.plant import PHI, PSI, THETA, VX, VY, VZ, P, Plant, Q, R, X, Y, Z, lost, rk4_step, state_derivative
-from sim.sensors import N_ADC, N_ST, Accel, Fix, Gyro, PositionFix, SensorParams, imu_sample, specific_force
+from sim.sensors import (
+    N_ACST,
+    N_ADC,
+    N_GCST,
+    N_ST,
+    Accel,
+    Fix,
+    Gyro,
+    PositionFix,
+    SensorParams,
+    imu_sample,
+    specific_force,
+)
 
 # layout of the packed motor/battery constants handed to the kernel
 _KM, _A, _C1, _C2, _WMAX, _ETA, _IAV, _RTOT, _CAP, _CELLS, _GROUND = range(11)
@@ -146,7 +158,7 @@ def _frames(work: np.ndarray, prm: np.ndarray, dist: np.ndarray, cst: np.ndarray
     mc, soc_tab, ocv_tab = cst[:_NMC], cst[_NMC + 1:_NMC + 1 + nt], cst[_NMC + 1 + nt:_NMC + 1 + 2 * nt]
     x, w, w2, xdot = work[_WX:_WW], work[_WW:_WW2], work[_WW2:_WXD], work[_WXD:_WBAT]
     bat, thr, leg = work[_WBAT:_WTHR], work[_WTHR:_WLEG], work[_WLEG:_WEND]
-    g_st, g_cst, a_st, a_cst = imu[0, :N_ST], imu[1, :12], imu[2, :N_ST], imu[3, :9]
+    g_st, g_cst, a_st, a_cst = imu[0, :N_ST], imu[1, :N_GCST], imu[2, :N_ST], imu[3, :N_ACST]
     wn = np.empty(4)
     k1, k2, k3, k4, tmp = np.empty(12), np.empty(12), np.empty(12), np.empty(12), np.empty(12)
     k = k0
@@ -284,12 +296,13 @@ class Vehicle:
         self._fix_frozen: Fix | None = None
         # `frames`' arrays: the gyros' and accelerometers' state and constants in one (the parts keep views
         # of their rows), its events, the truth at its fix samples, the parts' temperatures
-        self._imu = np.zeros((4, 12))
-        for row, (part, name) in enumerate(((self.gyro, "st"), (self.gyro, "cst"), (self.accel, "st"),
-                                            (self.accel, "cst"))):
+        self._imu = np.zeros((4, max(N_ST, N_GCST, N_ACST)))
+        for row, (part, name, n) in enumerate(((self.gyro, "st", N_ST), (self.gyro, "cst", N_GCST),
+                                               (self.accel, "st", N_ST), (self.accel, "cst", N_ACST))):
             arr = getattr(part, name)
-            self._imu[row, :arr.shape[0]] = arr
-            setattr(part, name, self._imu[row, :arr.shape[0]])
+            assert arr.shape == (n,), (name, arr.shape)  # the kernel's slices of `_imu`
+            self._imu[row, :n] = arr
+            setattr(part, name, self._imu[row, :n])
         self._ev = np.zeros((4, 5))
         self._fix_at = np.zeros((8, 4))
         self._temps = np.zeros(4)
