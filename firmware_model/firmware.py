@@ -192,6 +192,8 @@ class Firmware:
         can reach the PIT's time-out (a hold window: nothing writes the PWM between ticks), their ATD
         sequences are converted in one call and only the last frame ticks; otherwise frame by frame."""
         n = len(frames)
+        if n == 0:
+            raise ValueError("on_frames needs at least one frame")
         if n < 2 or self.booted_us is None or self.now_us > frames[0].time_us \
                 or any(frames[i].time_us >= self._next_tick_us or frames[i + 1].time_us < frames[i].time_us
                        for i in range(n - 1)):
