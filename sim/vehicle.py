@@ -10,8 +10,12 @@ motor lag and the battery updated per step; Python is entered only at events and
 first-order update of W per step with W_ss held, the plant sees the step mean of W^2 (see sim/esc.py).
 Battery: the bus voltage and current solved from the rotor speeds at each step start, the SoC integrated by
 the left-point rule (it changes by ~1e-6 per step). Numba's cache keys on this file only: after editing
-plant.py, esc.py or battery.py, the tests comparing this kernel with `Plant` and the stand-alone models
-catch a stale cache (remove sim/__pycache__/vehicle.*.nb* to rebuild).
+plant.py, esc.py, battery.py or sensors.py, the tests comparing this kernel with `Plant`, the stand-alone
+models and the frame-at-a-time path catch a stale cache (remove sim/__pycache__/vehicle.*.nb* to
+rebuild).
+
+A hold window's frames (`frames`, the kernel `_frames`) run the same `_steps` and `_felt` as `advance`
+and `adc_voltages` do one frame at a time, so the two paths give the same numbers (tests/test_vehicle.py).
 """
 
 from __future__ import annotations
