@@ -213,7 +213,10 @@ class Controller:
         return self.step_state(self._m, m.w_r)
 
     def step_state(self, v: np.ndarray, w_r: float = 0.0) -> list[float]:
-        """`step` on a measurement vector in MEASURED order (a plant's state is one): no Measurement made."""
+        """`step` on a measurement vector in MEASURED order (a plant's state is one), without making a
+        Measurement (but at an ORIENT's end, for the new frame's origin)."""
+        if v.shape != (12,):
+            raise ValueError(f"a measurement vector has the 12 entries of MEASURED, got shape {v.shape}")
         prm = self.p
         sp = self.setpoint
         if self.mode == Mode.ORIENT and orient_done(wrap_angle(v.item(M_PSI) - sp.heading), v.item(M_DPSI),

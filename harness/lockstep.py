@@ -115,8 +115,14 @@ class Lockstep:
         """Several sampling instants as numbered frames (rows of volts; fix_seq and fix of each), as
         `_frame` makes them one at a time: float32 on the wire, converted here as one array."""
         n = len(times)
-        v = volts[:n].astype(np.float32).astype(np.float64).tolist()
-        fx = np.array([f for _, f in fixes], dtype=np.float64).astype(np.float32).astype(np.float64).tolist()
+        with np.errstate(over="ignore", invalid="ignore"):  # checked below, as the wire's struct checks
+            v32 = volts[:n].astype(np.float32)
+            f32 = np.array([f for _, f in fixes], dtype=np.float64).astype(np.float32)
+        if not (np.isfinite(v32).all() and np.isfinite(f32).all()):  # an inf, a NaN, or out of float32's
+            return [self._frame(times[i], volts[i].tolist(), fixes[i][0], fixes[i][1])  # range (the wire's
+                    for i in range(n)]  # struct refuses that, as one frame at a time does)
+        v = v32.astype(np.float64).tolist()
+        fx = f32.astype(np.float64).tolist()
         out = []
         for i in range(n):
             self.seq += 1

@@ -107,7 +107,7 @@ class SimRunner:
                 ans = self._answered(self.lock.exchange(frames[-1]))
                 if ans is None:
                     return None
-            if m < n:
+            if m < n or v.lost():  # a frame lost the aircraft (the last of the window, or one before it)
                 return ans
         return ans
 

@@ -365,9 +365,14 @@ class Vehicle:
     def frames(self, gap: int, n: int, out: np.ndarray) -> list[Fix | None] | None:
         """n sampling instants `gap` physics steps apart from now, in one compiled call (`_frames`): each
         is `advance` to its step, then `adc_voltages` into its row of `out` and `position_fix`, with the
-        same numbers. Returns the fix at each frame made, fewer than n if a frame loses the aircraft (the
-        run stops there); None, having done nothing, where the frames need the one-at-a-time path: the
-        first sample or the first after a hold, a failed sensor, a payload pick-up due."""
+        same numbers. Returns the fix at each frame made: it stops after a frame that loses the aircraft
+        (`lost()` is then true; fewer than n if that frame is not the last). None, having done nothing,
+        where the frames need the one-at-a-time path: the first sample or the first after a hold, a failed
+        sensor, a payload pick-up due."""
+        if n < 1 or gap < 1:
+            raise ValueError(f"frames takes at least one frame at least one step apart, got {n} x {gap}")
+        if out.ndim != 2 or out.shape[0] < n or out.shape[1] != N_ADC:
+            raise ValueError(f"frames needs an out array of {n} x {N_ADC} at least, got {out.shape}")
         k0 = self._k
         k_end = k0 + n * gap
         if (self._adc_k != k0 or self._held_h is not None or self._gyro_fail[0] or self._accel_fail

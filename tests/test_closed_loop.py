@@ -5,6 +5,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
+import pytest
 
 from autopilot import Controller, Measurement, Mode, preset
 from quadsitl.config import TRACE_COLUMNS, RunConfig
@@ -88,3 +89,5 @@ def test_a_state_vector_steps_the_controller_as_its_measurement_does() -> None:
         ub = b.step(Measurement.from_vec(v.tolist(), 0.01 * k))
         assert ua == ub and a.z == b.z and a.c == b.c and a.ref_now == b.ref_now
     assert a.mode == b.mode == Mode.HOVER and a.origin == b.origin
+    with pytest.raises(ValueError, match="12 entries"):
+        a.step_state(np.zeros(3))

@@ -125,19 +125,23 @@ def test_frames_in_one_call_run_the_firmware_as_frames_one_at_a_time() -> None:
     assert len(batched) > 50  # the one-call path ran, as well as the frame-by-frame one
 
 
-@pytest.mark.parametrize("boot_s", [2.0, 0.03])
-def test_the_window_path_flies_as_the_frame_path(boot_s: float, monkeypatch: pytest.MonkeyPatch) -> None:
+@pytest.mark.parametrize(("boot_s", "theta0", "duration"), [(2.0, 0.1, 8.0), (0.03, 0.1, 8.0),
+                                                         (0.03, 1.15, 1.0)])
+def test_the_window_path_flies_as_the_frame_path(boot_s: float, theta0: float, duration: float,
+                                                monkeypatch: pytest.MonkeyPatch) -> None:
     """The firmware engine through its hold windows (`SimRunner.run_to`, `Vehicle.frames`,
     `Firmware.on_frames`) flies the flight that frames made one at a time give, bit for bit: a payload
-    picked up mid-flight (a window that falls back), real sensors, and a boot that is not a whole number
-    of ticks (windows cut at the trace's frames)."""
+    picked up mid-flight (a window that falls back), real sensors, a boot that is not a whole number of
+    ticks (windows cut at the trace's frames), and an aircraft lost on a window's last frame (the run
+    stops there, not a frame later: a review found it did)."""
     from sim.vehicle import Vehicle
 
-    cfg = RunConfig(engine="firmware", sensors="real", duration=8.0, boot_s=boot_s, payload_kg=0.05,
-                    payload_t=3.0)
+    cfg = RunConfig(engine="firmware", sensors="real", duration=duration, boot_s=boot_s, payload_kg=0.05,
+                    payload_t=3.0, theta0=theta0)
     s1, t1 = run(cfg)
     monkeypatch.setattr(Vehicle, "frames", lambda *a: None)  # every frame through step()
     s2, t2 = run(cfg)
     assert t1.tobytes() == t2.tobytes()
-    for k in ("rms_m", "max_abs_m", "fw", "lockstep", "max_abs_w"):
+    for k in ("rms_m", "max_abs_m", "fw", "lockstep", "max_abs_w", "unstable", "t_unstable", "sim_s"):
         assert s1[k] == s2[k], k
+    assert s1["unstable"] == (theta0 > 1.0)

@@ -277,3 +277,11 @@ def test_a_window_of_frames_is_numbered_and_rounded_as_frames_one_at_a_time() ->
             la.post(times[i], volts[i].tolist(), fixes[i][0], fixes[i][1])
         lb.post_many(lb.frames_of(times, volts, fixes))
     assert b.got == a.got and la.seq == lb.seq and la.frames == lb.frames
+    # out of float32's range: refused as the wire's struct refuses it one frame at a time
+    big = np.full((1, 16), 1e39)
+    with pytest.raises(OverflowError):
+        la.post(0, big[0].tolist(), 0, (0.0, 0.0, 0.0, 0.0))
+    with pytest.raises(OverflowError):
+        lb.frames_of([0], big, [(0, (0.0, 0.0, 0.0, 0.0))])
+    inf = lb.frames_of([0], np.full((1, 16), np.inf), [(0, (np.nan, 0.0, 0.0, 0.0))])[0]
+    assert inf.volts == (np.inf,) * 16 and np.isnan(inf.fix[0])

@@ -420,7 +420,10 @@ def test_frames_stop_at_a_lost_aircraft_and_leave_the_awkward_cases_to_the_frame
     while True:
         fixes = v.frames(50, 4, rows)
         assert fixes is not None
-        if len(fixes) < 4:  # the frame that loses it is the last made
+        if len(fixes) < 4 or v.lost():  # the frame that loses it is the last made
             break
-        assert not v.lost()
     assert v.lost() and v.state[2] < -100.0
+    for gap, n, out in ((5, 0, rows), (0, 2, rows), (5, 3, np.zeros((1, len(ADC_CHANNELS)))),
+                        (5, 2, np.zeros((2, 3)))):
+        with pytest.raises(ValueError, match="frames"):
+            v.frames(gap, n, out)
