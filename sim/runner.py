@@ -25,6 +25,11 @@ FRAME_US = 5000
 _NO_FIX = (0.0, 0.0, 0.0, 0.0)
 
 
+def _fix_args(fix: Fix | None) -> tuple[int, tuple[float, float, float, float]]:
+    """A frame's fix_seq and fix: the newest fix, or 0 and zeros before the first."""
+    return (0, _NO_FIX) if fix is None else (fix.seq, (fix.x, fix.y, fix.z, fix.yaw))
+
+
 class SimRunner:
     """One vehicle, one lockstep; `step` runs one frame and returns the answer (None: the link stopped)."""
 
@@ -95,8 +100,7 @@ class SimRunner:
             assert last is not None  # the window path runs on an answer's hold
             m = len(fixes)
             times = [(self.k + i) * self.frame_us for i in range(m)]
-            frames = self.lock.frames_of(times, self._rows, [
-                (0, _NO_FIX) if f is None else (f.seq, (f.x, f.y, f.z, f.yaw)) for f in fixes])
+            frames = self.lock.frames_of(times, self._rows, [_fix_args(f) for f in fixes])
             posts = m if times[-1] < last.hold_us else m - 1  # all but the one at the hold
             if posts:
                 self.lock.post_many(frames[:posts])
@@ -118,14 +122,13 @@ class SimRunner:
     def _send(self, t_us: int, volts: Sequence[float], fix: Fix | None) -> ActuatorFrame | None:
         """The frame through the lockstep: posted if it cannot change the outputs, else its answer awaited
         and applied."""
-        args = (t_us, volts, 0, _NO_FIX) if fix is None else \
-            (t_us, volts, fix.seq, (fix.x, fix.y, fix.z, fix.yaw))
+        fix_seq, fix_now = _fix_args(fix)
         last = self.last
         if last is not None and t_us < last.hold_us:  # this frame cannot change the outputs
-            self.lock.post(*args)
+            self.lock.post(t_us, volts, fix_seq, fix_now)
             self.k += 1
             return last
-        return self._answered(self.lock.step(*args))
+        return self._answered(self.lock.step(t_us, volts, fix_seq, fix_now))
 
     def _answered(self, ans: ActuatorFrame | None) -> ActuatorFrame | None:
         """The answer to the frame the sim waited on: its pulses on the ESCs from when they reach the pins."""

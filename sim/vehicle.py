@@ -407,14 +407,12 @@ class Vehicle:
         j = 0
         fix_at = self._fix_at
         for i in range(m):
-            k = k0 + (i + 1) * gap
-            while self._pending and self._pending[0][0] <= k:
-                self._pulses = self._pending.pop(0)[1]  # the kernel set their throttles
+            k = self._k = k0 + (i + 1) * gap
+            self._apply_pulses()  # those due by now (the kernel set the same throttles at their steps)
             while j < len(fix_k) and fix_k[j] <= k:
                 f = fix_at[j].tolist()
                 self.fix.take(fix_k[j], f[0], f[1], f[2], f[3])
                 j += 1
-            self._k = k
             fixes.append(self.position_fix())
         self._schedule()
         self.plant.t = self._k * dt
