@@ -160,6 +160,11 @@ class Pwm:
                       2 if self._bit("PWMCAE", o) else 1) for o in range(CHANNELS)]
         self._own = [self._owner(ch) for ch in range(CHANNELS)]
         self._en = [self._enabled(o) for o in range(CHANNELS)]
+        # per pair: (high channel, output, cycles per tick, alignment factor) where it is an enabled 16-bit
+        # output (the ESCs'), the word writes' fast path; else None
+        self._word16 = [(2 * k, 2 * k + 1, self._geo[2 * k + 1][1], self._geo[2 * k + 1][2])
+                        if self._own[2 * k] == 2 * k + 1 and self._en[2 * k + 1] else None
+                        for k in range(PAIRS)]
 
     def _value(self, regs: list[int], o: int) -> int:
         b = self._geom(o)[0]
@@ -253,22 +258,29 @@ class Pwm:
         self.now_us = t_us
         cyc = t_us * self.bus_hz // 1_000_000
         per = kind == "PER"
-        buf, own, en = self._per_buf if per else self._dty_buf, self._own, self._en
+        buf = self._per_buf if per else self._dty_buf
+        bp, bd, lp, ld, org, pend = (self._per_buf, self._dty_buf, self._per_lat, self._dty_lat, self._origin,
+                                     self._pending)
         for k in range(PAIRS):  # each checked as it is written: a bad one leaves the ones before it written
             v = values[k]
             if isinstance(v, bool) or not isinstance(v, int) or not 0 <= v <= 0xFFFF:
                 _check_byte(f"PWM{kind}{_PAIR_NAMES[k]}", v, 16)  # raises with write_reg's message
-            hi, lo = 2 * k, 2 * k + 1
-            o = own[lo]
-            if own[hi] == o and en[o]:  # an enabled 16-bit output (the ESCs'): what _write_bytes does
-                origin, _, _, latched = self._view(o, cyc)
-                if latched:
-                    self._latch(o)
-                self._origin[o] = origin
-                buf[hi], buf[lo] = v >> 8, v & 0xFF
-                self._pending[o] = True
-            else:
-                self._write_bytes(per, (hi, lo), (v >> 8, v & 0xFF), cyc)
+            w = self._word16[k]
+            if w is None:
+                self._write_bytes(per, (2 * k, 2 * k + 1), (v >> 8, v & 0xFF), cyc)
+                continue
+            # an enabled 16-bit output: what _write_bytes does, with `_view` and `_latch` written out for
+            # its two bytes (the mixer's four stores a tick; tests/test_pwm.py holds it to write_reg)
+            hi, o, div, kk = w
+            origin = org[o]
+            p = ((lp[hi] << 8 | lp[o]) * kk or 1) * div
+            if pend[o] and cyc >= origin + p:  # the running period ended: the buffer latched then
+                origin += p
+                lp[hi], ld[hi], lp[o], ld[o] = bp[hi], bd[hi], bp[o], bd[o]
+                p = ((bp[hi] << 8 | bp[o]) * kk or 1) * div
+            org[o] = origin + (cyc - origin) // p * p
+            buf[hi], buf[o] = v >> 8, v & 0xFF
+            pend[o] = True
 
     def _write_bytes(self, per: bool, chans: tuple[int, ...], parts: tuple[int, ...], cyc: int) -> None:
         """PER or DTY bytes into their channels' buffers (latched at once on a disabled output)."""
@@ -418,10 +430,11 @@ class Pwm:
         o = self._pin(ch16)
         t = self.now_us if t_us is None else t_us
         cyc = self._cycle(t)
-        if not self._enabled(o):
+        if not self._en[o]:
             return t
         origin, per, _, _ = self._view(o, cyc)
-        return self._us_ceil(origin + self._ticks(o, per) * self._div(o))
+        _, div, k = self._geo[o]
+        return self._us_ceil(origin + max(1, per * k) * div)  # `_ticks`, with the alignment derived once
 
 
 # --- driver ---------------------------------------------------------------------------------------------

@@ -23,6 +23,7 @@ import numpy as np
 from harness.frames import ActuatorFrame, SensorFrame
 
 _F32 = struct.Struct("<20f")  # the sixteen volts and the fix, as the wire's float32
+_FIX32 = struct.Struct("<4f")
 
 
 class FirmwareEnd(Protocol):
@@ -96,6 +97,7 @@ class Lockstep:
         self.frames = 0
         self.unanswered = 0
         self.mismatched = 0
+        self._rows_struct: dict[int, struct.Struct] = {}  # frames_of's, by the number of frames
 
     def _frame(self, time_us: int, volts: Sequence[float], fix_seq: int,
                fix: tuple[float, float, float, float]) -> SensorFrame:
@@ -113,22 +115,21 @@ class Lockstep:
     def frames_of(self, times: Sequence[int], volts: np.ndarray,
                   fixes: Sequence[tuple[int, tuple[float, float, float, float]]]) -> list[SensorFrame]:
         """Several sampling instants as numbered frames (rows of volts; fix_seq and fix of each), as
-        `_frame` makes them one at a time: float32 on the wire, converted here as one array."""
+        `_frame` makes them one at a time: float32 on the wire, the window's volts through one struct."""
         n = len(times)
-        with np.errstate(over="ignore", invalid="ignore"):  # checked below, as the wire's struct checks
-            v32 = volts[:n].astype(np.float32)
-            f32 = np.array([f for _, f in fixes], dtype=np.float64).astype(np.float32)
-        if not (np.isfinite(v32).all() and np.isfinite(f32).all()):  # an inf, a NaN, or out of float32's
-            return [self._frame(times[i], volts[i].tolist(), fixes[i][0], fixes[i][1])  # range (the wire's
-                    for i in range(n)]  # struct refuses that, as one frame at a time does)
-        v = v32.astype(np.float64).tolist()
-        fx = f32.astype(np.float64).tolist()
-        out = []
-        for i in range(n):
-            self.seq += 1
-            f = fx[i]
-            out.append(SensorFrame(self.seq, times[i], tuple(v[i]), fixes[i][0], (f[0], f[1], f[2], f[3])))
-        return out
+        s = self._rows_struct.get(n)
+        if s is None:
+            s = self._rows_struct[n] = struct.Struct(f"<{16 * n}f")
+        try:
+            v = s.unpack(s.pack(*volts[:n].ravel().tolist()))
+            f32 = [_FIX32.unpack(_FIX32.pack(*f)) for _, f in fixes]
+        except OverflowError:  # out of float32's range: one at a time, which refuses it as the wire does
+            return [self._frame(times[i], volts[i].tolist(), fixes[i][0], fixes[i][1]) for i in range(n)]
+        seq = self.seq
+        self.seq += n
+        return [SensorFrame(seq + i + 1, times[i], v[16 * i:16 * i + 16], fixes[i][0],
+                            f32[i])  # type: ignore[arg-type]  # a struct of 4 gives 4
+                for i in range(n)]
 
     def post_many(self, frames: Sequence[SensorFrame]) -> None:
         """Send frames (from `frames_of`) that cannot change the outputs."""

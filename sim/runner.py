@@ -83,10 +83,9 @@ class SimRunner:
                 # the frames before the hold (posted), then the one at it (its answer awaited)
                 before = max(0, -(-(last.hold_us - self.k * self.frame_us) // self.frame_us))
                 n = min(k_stop - self.k, before + 1)
-                k0 = v.step_index
-                gap = self._step_of(self.k) - k0
-                even = all(self._step_of(self.k + i) == k0 + (i + 1) * gap for i in range(1, n))
-                if n > 1 and gap > 0 and even:
+                steps = [v.step_index] + [self._step_of(self.k + i) for i in range(n)]
+                gap = steps[1] - steps[0]
+                if n > 1 and gap > 0 and all(steps[i + 1] - steps[i] == gap for i in range(1, n)):
                     if self._rows.shape[0] < n:
                         self._rows = np.zeros((n, N_ADC))
                     fixes = v.frames(gap, n, self._rows)

@@ -204,6 +204,15 @@ class GyroParams:
         return asdict(self)
 
 
+@njit(cache=True)
+def part_temperature(t: float, prm: np.ndarray) -> float:
+    """A gyro's temperature t s after power-on, `Gyro.temp_prm` its figures: compiled, so that a window's
+    frames (`sim.vehicle`) and a frame at a time share the one formula."""
+    if prm[3] != 0.0:
+        return prm[0]  # type: ignore[no-any-return]
+    return prm[0] - prm[1] * math.expm1(-t / prm[2])  # type: ignore[no-any-return]
+
+
 class Gyro:
     """Three rate gyros on p, q, r (the plant's state[9:12], rad/s): volts on AN0-AN2, temperature AN3-AN5.
 
@@ -227,13 +236,12 @@ class Gyro:
         self.cst = np.array([p.sens_v_per_dps, p.null_v, self._lim, p.swing_lo_v, p.swing_hi_v,
                              *self.bias0_dps, p.tempco_dps_per_k, p.temp_ref_c, p.temp_v_at_ref,
                              p.temp_v_per_k])
+        # `part_temperature`'s figures: ambient, self-heating, its time constant, and 1 in ideal mode
+        self.temp_prm = np.array([p.ambient_c, p.self_heat_k, p.thermal_tau_s, 1.0 if ideal else 0.0])
 
     def temperature_c(self, t: float) -> float:
         """T(t) = T_amb + dT_selfheat (1 - exp(-t / tau)); ambient throughout in ideal mode."""
-        p = self.params
-        if self.ideal:
-            return p.ambient_c
-        return p.ambient_c - p.self_heat_k * math.expm1(-t / p.thermal_tau_s)
+        return float(part_temperature(t, self.temp_prm))
 
     def temperature_volts(self, t: float) -> float:
         """The part's temperature output: 2.50 V at 25 C, 8.4 mV/K."""
@@ -496,11 +504,12 @@ class PositionFix:
     def take(self, k: int, x: float, y: float, z: float, psi: float) -> None:
         """Sample the truth at step k (the vehicle calls this when k reaches next_step)."""
         if not self.ideal:
-            n, sp, sy = self._noise, self.params.pos_sigma_m, self.params.yaw_sigma_rad
-            x += sp * n()
-            y += sp * n()
-            z += sp * n()
-            psi += sy * n()
+            i, b = self._noise.take(4), self._noise.buf  # the next four normals, in order
+            sp, sy = self.params.pos_sigma_m, self.params.yaw_sigma_rad
+            x += sp * float(b[i])
+            y += sp * float(b[i + 1])
+            z += sp * float(b[i + 2])
+            psi += sy * float(b[i + 3])
         self._queue.append((k + self._latency_steps, Fix(self._n + 1, k * self.dt, x, y, z, wrap_pi(psi))))
         self._n += 1
         self.next_step = self._after(k, self._n)

@@ -43,6 +43,7 @@ from sim.sensors import (
     PositionFix,
     SensorParams,
     imu_sample,
+    part_temperature,
     specific_force,
 )
 
@@ -150,8 +151,8 @@ def _run_packed(work: np.ndarray, prm: np.ndarray, dist: np.ndarray, cst: np.nda
 @njit(cache=True)
 def _frames(work: np.ndarray, prm: np.ndarray, dist: np.ndarray, cst: np.ndarray, k0: int, gap: int, n: int,
             dt: float, ev: np.ndarray, n_pend: int, n_fix: int, fix_at: np.ndarray, imu: np.ndarray,
-            g_buf: np.ndarray, g_i: int, a_buf: np.ndarray, a_i: int, ideal: bool, temps: np.ndarray,
-            g: float, ratio: float, out: np.ndarray) -> int:
+            g_buf: np.ndarray, g_i: int, a_buf: np.ndarray, a_i: int, ideal: bool, temp_prm: np.ndarray,
+            t_held: float, g: float, ratio: float, out: np.ndarray) -> int:
     """n sampling instants `gap` steps apart after step k0, in one call, as `Vehicle.advance` and
     `adc_voltages` make them one at a time: the same `_steps` between the same events, then `_felt` and
     the sample into its row of `out`. The events: pulses (throttles ev[i, 1:5]) from step ev[i, 0] for
@@ -189,7 +190,8 @@ def _frames(work: np.ndarray, prm: np.ndarray, dist: np.ndarray, cst: np.ndarray
         row = out[i]
         if i > 0:
             row[:] = out[i - 1]
-        imu_sample(row, g_st, g_cst, g_buf, g_i + 3 * i, a_st, a_cst, a_buf, a_i + 3 * i, ideal, temps[i], x,
+        temp = part_temperature(k * dt + t_held, temp_prm)  # the sensors' power-on clock, as in `_sample`
+        imu_sample(row, g_st, g_cst, g_buf, g_i + 3 * i, a_st, a_cst, a_buf, a_i + 3 * i, ideal, temp, x,
                    xdot, False, g)
         row[AN_BATTERY] = bat[_VOLT] * ratio
         if lost(x):
@@ -299,7 +301,7 @@ class Vehicle:
         self._fix_on = True
         self._fix_frozen: Fix | None = None
         # `frames`' arrays: the gyros' and accelerometers' state and constants in one (the parts keep views
-        # of their rows), its events, the truth at its fix samples, the parts' temperatures
+        # of their rows), its events, the truth at its fix samples
         self._imu = np.zeros((4, max(N_ST, N_GCST, N_ACST)))
         for row, (part, name, n) in enumerate(((self.gyro, "st", N_ST), (self.gyro, "cst", N_GCST),
                                                (self.accel, "st", N_ST), (self.accel, "cst", N_ACST))):
@@ -309,7 +311,6 @@ class Vehicle:
             setattr(part, name, self._imu[row, :n])
         self._ev = np.zeros((4, 5))
         self._fix_at = np.zeros((8, 4))
-        self._temps = np.zeros(4)
         self._integrate(0)
         self._events()
 
@@ -394,15 +395,10 @@ class Vehicle:
         g, a, dt = self.gyro, self.accel, self.dt
         h = gap * dt  # as adc_voltages works it out
         gi, ai = g.prepare(h, n), a.prepare(h, n)
-        temps = self._temps
-        if temps.shape[0] < n:
-            temps = self._temps = np.zeros(n)
-        for i in range(n):
-            temps[i] = g.temperature_c((k0 + (i + 1) * gap) * dt + self._t_held)
         out[0] = self._adc
         m = _frames(self._work, self._prm, self._dist, self._cst, k0, gap, n, dt, ev, len(pend), len(fix_k),
-                    self._fix_at, self._imu, g.noise.buf, gi, a.noise.buf, ai, g.ideal, temps, self._g,
-                    self._divider_ratio, out)
+                    self._fix_at, self._imu, g.noise.buf, gi, a.noise.buf, ai, g.ideal, g.temp_prm,
+                    self._t_held, self._g, self._divider_ratio, out)
         fixes: list[Fix | None] = []
         j = 0
         fix_at = self._fix_at
