@@ -215,8 +215,7 @@ def _finite_floats(values: Sequence[float], n: int, what: str) -> list[float]:
         raise ValueError(f"{what} must be a sequence of {n} numbers, got {values!r}") from e
     if len(out) != n:
         raise ValueError(f"{what} needs {n} values, got {len(out)}")
-    bad = [v for v in out if not math.isfinite(v)]
-    if bad:
+    if not all(map(math.isfinite, out)):
         raise ValueError(f"{what} must be finite, got {out}")
     return out
 
