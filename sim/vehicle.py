@@ -403,12 +403,12 @@ class Vehicle:
         fix_at = self._fix_at
         for i in range(m):
             k = self._k = k0 + (i + 1) * gap
-            self._apply_pulses()  # those due by now (the kernel set the same throttles at their steps)
             while j < len(fix_k) and fix_k[j] <= k:
                 f = fix_at[j].tolist()
                 self.fix.take(fix_k[j], f[0], f[1], f[2], f[3])
                 j += 1
             fixes.append(self.position_fix())
+        self._apply_pulses()  # those due by now (the kernel set the same throttles at their steps)
         self._schedule()
         self.plant.t = self._k * dt
         self._adc_k = self._k
