@@ -98,9 +98,7 @@ def parse(data: bytes) -> SensorMessage | ActuatorMessage | None:
     if lay is None:
         return None
     unpacker, extra = lay
-    crc = x25crc(data[1:10 + n])
-    crc.accumulate(bytes([extra]))
-    if crc.crc != data[10 + n] | data[11 + n] << 8:
+    if x25crc(data[1:10 + n] + framing.BYTE[extra]).crc != data[10 + n] | data[11 + n] << 8:
         return None
     payload = data[10:10 + n]
     if n < unpacker.size:

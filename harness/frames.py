@@ -64,7 +64,7 @@ def sensor_fault(f: SensorFrame) -> str | None:
     if f.time_us < 0:
         return f"time {f.time_us} us"
     x, y, z, yaw = f.fix
-    if not all(math.isfinite(v) for v in f.fix):
+    if not all(map(math.isfinite, f.fix)):
         return "a position fix that is not finite"
     if max(abs(x), abs(y), abs(z)) > FIX_RANGE_M:
         return f"a position fix outside the +-{FIX_RANGE_M:g} m the fix system covers"

@@ -127,8 +127,7 @@ class Lockstep:
             return [self._frame(times[i], volts[i].tolist(), fixes[i][0], fixes[i][1]) for i in range(n)]
         seq = self.seq
         self.seq += n
-        return [SensorFrame(seq + i + 1, times[i], v[16 * i:16 * i + 16], fixes[i][0],
-                            f32[i])  # type: ignore[arg-type]  # a struct of 4 gives 4
+        return [SensorFrame(seq + i + 1, times[i], v[16 * i:16 * i + 16], fixes[i][0], f32[i])
                 for i in range(n)]
 
     def post_many(self, frames: Sequence[SensorFrame]) -> None:

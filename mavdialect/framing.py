@@ -21,7 +21,7 @@ from mavdialect import mavlink as ml
 
 _HDR = struct.Struct("<BBBBBBHB")  # len, incompat, compat, seq, sysid, compid, msgid lo16, hi8 (after 0xFD)
 _CRC = struct.Struct("<H")
-_BYTE = [bytes((b,)) for b in range(256)]
+BYTE = [bytes((b,)) for b in range(256)]  # a byte as bytes (a crc_extra after a frame's bytes)
 
 
 def frame(msgid: int, crc_extra: int, payload: bytes, seq: int, sysid: int, compid: int) -> bytes:
@@ -30,7 +30,7 @@ def frame(msgid: int, crc_extra: int, payload: bytes, seq: int, sysid: int, comp
     while n > 1 and payload[n - 1] == 0:  # MAVLink 2 drops the trailing zeros (one byte stays)
         n -= 1
     body = _HDR.pack(n, 0, 0, seq, sysid, compid, msgid & 0xFFFF, msgid >> 16) + payload[:n]
-    return b"\xfd" + body + _CRC.pack(x25crc(body + _BYTE[crc_extra]).crc)  # the CRC runs on into crc_extra
+    return b"\xfd" + body + _CRC.pack(x25crc(body + BYTE[crc_extra]).crc)  # the CRC runs on into crc_extra
 
 
 class _Plan:
