@@ -14,6 +14,7 @@ The firmware and its vehicle link reach the controller only through its `Control
 from __future__ import annotations
 
 import math
+import operator
 from collections.abc import Callable, Sequence
 from dataclasses import asdict, dataclass, field, replace
 from typing import Any
@@ -40,6 +41,7 @@ from mavdialect.wire import FlightState
 
 TASKS = ("atd", "estimator", "outer+inner", "inner", "mixer")
 _DTY = ("PWMDTY01", "PWMDTY23", "PWMDTY45", "PWMDTY67")
+_TIME_US, _VOLTS = operator.attrgetter("time_us"), operator.attrgetter("volts")  # of a SensorFrame
 ATD_SEQUENCE = AN_WIRED  # ATDCTL3 sequence length: AN0..AN9, the wired channels (AN10-15 are spare)
 # the sequence-complete ISR: per channel a load, an add, an add with carry and a store; entry and RTI
 ATD_ISR_CYCLES = ATD_SEQUENCE * (3 + 2 + 2 + 3) + 12
@@ -194,16 +196,16 @@ class Firmware:
         n = len(frames)
         if n == 0:
             raise ValueError("on_frames needs at least one frame")
-        if n < 2 or self.booted_us is None or self.now_us > frames[0].time_us \
-                or any(frames[i].time_us >= self._next_tick_us or frames[i + 1].time_us < frames[i].time_us
-                       for i in range(n - 1)):
+        times = list(map(_TIME_US, frames))
+        if n < 2 or self.booted_us is None or self.now_us > times[0] or times[-2] >= self._next_tick_us \
+                or times != sorted(times):
             for f in frames:
                 ans = self.on_frame(f)
             return ans
         last = frames[-1]
         t = last.time_us
         self.now_us = t
-        self.atd.convert_rows(np.array([f.volts for f in frames]), ATD_SEQUENCE, self._acc)
+        self.atd.convert_rows(np.array(list(map(_VOLTS, frames))), ATD_SEQUENCE, self._acc)
         self.ctr[0] += n * ATD_ISR_CYCLES  # the sequence-complete ISR of each
         self.n_acc += n
         for f in frames:

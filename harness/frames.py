@@ -44,9 +44,11 @@ class ActuatorFrame(NamedTuple):
 
     def pulses_us(self) -> tuple[float, float, float, float]:
         """Pulse widths in microseconds; an output without a period carries no pulse (0)."""
-        out = [d / c * 1e6 if p > 0 and c > 0 else 0.0
-               for d, p, c in zip(self.duty, self.period, self.clock_hz, strict=True)]
-        return out[0], out[1], out[2], out[3]
+        d, p, c = self.duty, self.period, self.clock_hz
+        return (d[0] / c[0] * 1e6 if p[0] > 0 and c[0] > 0 else 0.0,
+                d[1] / c[1] * 1e6 if p[1] > 0 and c[1] > 0 else 0.0,
+                d[2] / c[2] * 1e6 if p[2] > 0 and c[2] > 0 else 0.0,
+                d[3] / c[3] * 1e6 if p[3] > 0 and c[3] > 0 else 0.0)
 
 
 # ---- what a frame can carry: the bounds of the hardware on each side (a frame outside them is refused)

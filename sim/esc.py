@@ -48,8 +48,12 @@ class EscParams:
 
     def throttle(self, pulse_us: float) -> float:
         """tau = clip((pw - pw_min) / (pw_max - pw_min), 0, 1)."""
-        tau = (pulse_us - self.pulse_min_us) / (self.pulse_max_us - self.pulse_min_us)
-        return min(1.0, max(0.0, tau))
+        return self.throttles((pulse_us,))[0]
+
+    def throttles(self, pulses_us: Sequence[float]) -> list[float]:
+        """`throttle` of each pulse (the four ESCs' in one call)."""
+        lo, span = self.pulse_min_us, self.pulse_max_us - self.pulse_min_us
+        return [min(1.0, max(0.0, (p - lo) / span)) for p in pulses_us]
 
     def pulse_for_speed(self, w: float, v_batt: float) -> float:
         """The pulse width whose steady speed at v_batt is w (for trimming tests and hover starts)."""

@@ -323,7 +323,7 @@ class Vehicle:
         k = round(t_apply / self.dt)
         if k < self._k:
             raise ValueError(f"t_apply {t_apply} s is before now ({self.t} s): pulses cannot act in the past")
-        thr = [self.esc.throttle(v) for v in vals]
+        thr = self.esc.throttles(vals)
         self._pending = [c for c in self._pending if c[0] < k]
         self._pending.append((k, (vals[0], vals[1], vals[2], vals[3]), thr))
         if k == self._k:
