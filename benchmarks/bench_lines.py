@@ -1,0 +1,134 @@
+"""The Python a 20 ms tick executes: lines and calls per tick, by module and by function.
+
+    python benchmarks/bench_lines.py [--engine firmware|ideal] [--top N] [--short S] [--long S] [--kernels]
+
+Flies the issue's flight (`--engine firmware --arith fixed --sensors real`, or the ideal engine's
+`--preset mcu --adapt alt --wind paper`) twice under `sys.settrace`, for `--short` and `--long` seconds,
+and prints the difference divided by the difference in ticks: what one more tick of flight costs in
+Python, with the set-up and the boot counted out. Compiled kernels run no Python lines, so the count is
+the glue around them. Unlike a time, it does not wander with the shared machine's speed; a change to the
+glue shows in it exactly (docs/performance.md uses it to say what the speed bars need).
+
+`--kernels` adds the other half of a tick's budget: one flight of `--long` seconds untimed and one
+under cProfile, whose own times of the numba dispatchers are the compiled work a tick (their dispatch
+included), against the unprofiled tick.
+"""
+
+from __future__ import annotations
+
+import argparse
+import cProfile
+import importlib
+import pstats
+import sys
+from collections import Counter
+from pathlib import Path
+from types import FrameType
+from typing import Any
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # this tree, not an installed copy
+
+from quadsitl.config import RunConfig
+from quadsitl.engine import run
+
+ROOT = Path(__file__).resolve().parents[1]
+TICK_S = 0.02
+
+
+def _config(engine: str, duration: float) -> RunConfig:
+    if engine == "firmware":
+        return RunConfig(engine="firmware", arith="fixed", sensors="real", duration=duration)
+    return RunConfig(preset="mcu", overrides={"adapt": "alt"}, wind="paper", duration=duration)
+
+
+def _where(frame: FrameType) -> tuple[str, str]:
+    path = frame.f_code.co_filename
+    try:
+        module = str(Path(path).resolve().relative_to(ROOT))
+    except ValueError:
+        module = "(outside: " + Path(path).name + ")"
+    return module, frame.f_code.co_qualname
+
+
+def count(cfg: RunConfig) -> tuple[Counter[tuple[str, str]], Counter[tuple[str, str]]]:
+    """Lines and calls per (module, function) in one flight."""
+    lines: Counter[tuple[str, str]] = Counter()
+    calls: Counter[tuple[str, str]] = Counter()
+
+    def trace(frame: FrameType, event: str, arg: Any) -> Any:
+        if event == "call":
+            calls[_where(frame)] += 1
+            return trace
+        if event == "line":
+            lines[_where(frame)] += 1
+        return trace
+
+    sys.settrace(trace)
+    try:
+        run(cfg)
+    finally:
+        sys.settrace(None)
+    return lines, calls
+
+
+def kernels(cfg: RunConfig) -> tuple[float, list[tuple[float, str]]]:
+    """The unprofiled tick (s, best of three) and each numba kernel's own time a tick (s) under cProfile."""
+    from numba.core.registry import CPUDispatcher
+
+    ticks = round(cfg.duration / TICK_S)
+    tick_s = min(run(cfg)[0]["wall_s"] for _ in range(3)) / ticks
+    prof = cProfile.Profile()
+    prof.runcall(run, cfg)
+    out = []
+    for (path, _, name), row in pstats.Stats(prof).stats.items():  # type: ignore[attr-defined]
+        try:
+            module = str(Path(path).resolve().relative_to(ROOT).with_suffix("")).replace("/", ".")
+            obj = getattr(importlib.import_module(module), name, None)
+        except (ValueError, ImportError):
+            continue
+        if isinstance(obj, CPUDispatcher):
+            out.append((row[2] / ticks, f"{module}.{name}"))
+    return tick_s, sorted(out, reverse=True)
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--engine", choices=("firmware", "ideal"), default="firmware")
+    ap.add_argument("--short", type=float, default=10.0, help="the shorter flight, s")
+    ap.add_argument("--long", type=float, default=30.0, help="the longer flight, s")
+    ap.add_argument("--top", type=int, default=25, help="functions listed")
+    ap.add_argument("--kernels", action="store_true", help="also time the compiled kernels (cProfile)")
+    a = ap.parse_args()
+    if not 0 < a.short < a.long:
+        ap.error("need 0 < --short < --long")
+    run(_config(a.engine, 1.0))  # every kernel loaded before counting
+    l0, c0 = count(_config(a.engine, a.short))
+    l1, c1 = count(_config(a.engine, a.long))
+    ticks = round((a.long - a.short) / TICK_S)
+    lines = {k: (l1[k] - l0.get(k, 0)) / ticks for k in l1}
+    calls = {k: (c1[k] - c0.get(k, 0)) / ticks for k in c1}
+    print(f"{a.engine} engine: {sum(lines.values()):.0f} Python lines and {sum(calls.values()):.0f} calls a "
+          f"20 ms tick ({a.long:g} s less {a.short:g} s of flight, {ticks} ticks)")
+    by_module: Counter[str] = Counter()
+    for (module, _), n in lines.items():
+        by_module[module] += round(n * ticks)
+    print("\nlines a tick, by module:")
+    for module, n in by_module.most_common():
+        if n / ticks >= 0.5:
+            print(f"  {n / ticks:7.1f}  {module}")
+    print(f"\nthe {a.top} functions with the most lines a tick (lines, calls):")
+    for key in sorted(lines, key=lambda k: -lines[k])[:a.top]:
+        print(f"  {lines[key]:7.1f} {calls.get(key, 0.0):6.2f}  {key[0]}: {key[1]}")
+    if a.kernels:
+        tick_s, ks = kernels(_config(a.engine, a.long))
+        total = sum(t for t, _ in ks)
+        print(f"\na tick unprofiled: {tick_s * 1e6:.1f} us ({TICK_S / tick_s:.0f}x real time, best of "
+              f"three); its compiled kernels, cProfile's own times: {total * 1e6:.1f} us; the rest, "
+              f"{(tick_s - total) * 1e6:.1f} us, is the Python above")
+        for t, name in ks:
+            if t >= 0.05e-6:
+                print(f"  {t * 1e6:7.1f} us  {name}")
+
+
+if __name__ == "__main__":
+    main()
