@@ -46,9 +46,6 @@ class Transport(Protocol):
     def post_many(self, frames: Sequence[SensorFrame]) -> None:
         """`post` each, in order."""
 
-    def exchange_many(self, frames: Sequence[SensorFrame]) -> ActuatorFrame | None:
-        """`post` all but the last, then `exchange` the last."""
-
     def flush(self) -> bool:
         """Collect every answer still outstanding; False if the link stopped first."""
 
@@ -82,13 +79,6 @@ class InMemoryTransport:
                 self.post(f)
             return
         self._held(frames[-1], self._batch.on_frames(frames))  # only a tick changes the outputs: the last's
-
-    def exchange_many(self, frames: Sequence[SensorFrame]) -> ActuatorFrame | None:
-        if self._batch is None or len(frames) < 2:
-            self.post_many(frames[:-1])
-            return self.exchange(frames[-1])
-        self._last = self._batch.on_frames(frames)  # a hold window and the frame at its end, in one call
-        return self._last
 
     def _held(self, frame: SensorFrame, ans: ActuatorFrame) -> None:
         last = self._last
@@ -156,15 +146,8 @@ class Lockstep:
 
     def exchange(self, frame: SensorFrame) -> ActuatorFrame | None:
         """Send a frame made here (`frames_of`); the firmware's answer, or None if it gave none that fits."""
-        return self._checked(self.transport.exchange(frame), frame, 1)
-
-    def exchange_many(self, frames: Sequence[SensorFrame]) -> ActuatorFrame | None:
-        """Post all but the last of these frames (`frames_of`) and exchange the last: a hold window and the
-        frame at its end, which a transport may hand a firmware in one call."""
-        return self._checked(self.transport.exchange_many(frames), frames[-1], len(frames))
-
-    def _checked(self, ans: ActuatorFrame | None, frame: SensorFrame, sent: int) -> ActuatorFrame | None:
-        self.frames += sent
+        ans = self.transport.exchange(frame)
+        self.frames += 1
         if ans is None:
             self.unanswered += 1
             return None
