@@ -9,9 +9,9 @@ Python, with the set-up and the boot counted out. Compiled kernels run no Python
 the glue around them. Unlike a time, it does not wander with the shared machine's speed; a change to the
 glue shows in it exactly (docs/performance.md uses it to say what the speed bars need).
 
-`--kernels` adds the other half of a tick's budget: one flight of `--long` seconds untimed and one
-under cProfile, whose own times of the numba dispatchers are the compiled work a tick (their dispatch
-included), against the unprofiled tick.
+`--kernels` adds the other half of a tick's budget, over the same ticks (the long flight less the
+short): their wall time unprofiled (each flight the best of three), and the numba dispatchers' own
+times under cProfile, which are the compiled work (their dispatch included).
 """
 
 from __future__ import annotations
@@ -71,15 +71,13 @@ def count(cfg: RunConfig) -> tuple[Counter[tuple[str, str]], Counter[tuple[str, 
     return lines, calls
 
 
-def kernels(cfg: RunConfig) -> tuple[float, list[tuple[float, str]]]:
-    """The unprofiled tick (s, best of three) and each numba kernel's own time a tick (s) under cProfile."""
+def _kernel_times(cfg: RunConfig) -> dict[str, float]:
+    """Each numba kernel's own time (s) in one flight under cProfile, its dispatch included."""
     from numba.core.registry import CPUDispatcher
 
-    ticks = round(cfg.duration / TICK_S)
-    tick_s = min(run(cfg)[0]["wall_s"] for _ in range(3)) / ticks
     prof = cProfile.Profile()
     prof.runcall(run, cfg)
-    out = []
+    out: dict[str, float] = {}
     for (path, _, name), row in pstats.Stats(prof).stats.items():  # type: ignore[attr-defined]
         try:
             module = str(Path(path).resolve().relative_to(ROOT).with_suffix("")).replace("/", ".")
@@ -87,8 +85,19 @@ def kernels(cfg: RunConfig) -> tuple[float, list[tuple[float, str]]]:
         except (ValueError, ImportError):
             continue
         if isinstance(obj, CPUDispatcher):
-            out.append((row[2] / ticks, f"{module}.{name}"))
-    return tick_s, sorted(out, reverse=True)
+            out[f"{module}.{name}"] = out.get(f"{module}.{name}", 0.0) + row[2]
+    return out
+
+
+def kernels(short: RunConfig, long: RunConfig) -> tuple[float, list[tuple[float, str]]]:
+    """One more tick of flight, as the line count takes it (the long flight less the short, so set-up,
+    warm-up and boot drop out): its wall time unprofiled (s, each flight the best of three) and each
+    numba kernel's own time in it under cProfile (s)."""
+    ticks = round((long.duration - short.duration) / TICK_S)
+    walls = [min(run(c)[0]["wall_s"] for _ in range(3)) for c in (short, long)]
+    k0, k1 = _kernel_times(short), _kernel_times(long)
+    per = [((k1[name] - k0.get(name, 0.0)) / ticks, name) for name in k1]
+    return (walls[1] - walls[0]) / ticks, sorted(per, reverse=True)
 
 
 def main() -> None:
@@ -120,10 +129,10 @@ def main() -> None:
     for key in sorted(lines, key=lambda k: -lines[k])[:a.top]:
         print(f"  {lines[key]:7.1f} {calls.get(key, 0.0):6.2f}  {key[0]}: {key[1]}")
     if a.kernels:
-        tick_s, ks = kernels(_config(a.engine, a.long))
+        tick_s, ks = kernels(_config(a.engine, a.short), _config(a.engine, a.long))
         total = sum(t for t, _ in ks)
-        print(f"\na tick unprofiled: {tick_s * 1e6:.1f} us ({TICK_S / tick_s:.0f}x real time, best of "
-              f"three); its compiled kernels, cProfile's own times: {total * 1e6:.1f} us; the rest, "
+        print(f"\na tick unprofiled: {tick_s * 1e6:.1f} us ({TICK_S / tick_s:.0f}x real time); its compiled "
+              f"kernels, cProfile's own times: {total * 1e6:.1f} us; the rest, "
               f"{(tick_s - total) * 1e6:.1f} us, is the Python above")
         for t, name in ks:
             if t >= 0.05e-6:

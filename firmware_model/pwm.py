@@ -101,6 +101,7 @@ class Pwm:
         self._geo: list[tuple[tuple[int, ...], int, int]] = []
         self._own: list[int] = []
         self._en: list[bool] = []
+        self._word16: list[tuple[int, int, int, int] | None] = []
         self._derive()
 
     # --- time -------------------------------------------------------------------------------------------
@@ -160,8 +161,8 @@ class Pwm:
                       2 if self._bit("PWMCAE", o) else 1) for o in range(CHANNELS)]
         self._own = [self._owner(ch) for ch in range(CHANNELS)]
         self._en = [self._enabled(o) for o in range(CHANNELS)]
-        # per pair: (high channel, output, cycles per tick, alignment factor) where it is an enabled 16-bit
-        # output (the ESCs'), the word writes' fast path; else None
+        # per pair: (high channel, output, cycles per tick, alignment factor: 2 centre aligned) where it is
+        # an enabled 16-bit output (the ESCs'), the word writes' fast path; else None
         self._word16 = [(2 * k, 2 * k + 1, self._geo[2 * k + 1][1], self._geo[2 * k + 1][2])
                         if self._own[2 * k] == 2 * k + 1 and self._en[2 * k + 1] else None
                         for k in range(PAIRS)]
@@ -271,13 +272,13 @@ class Pwm:
                 continue
             # an enabled 16-bit output: what _write_bytes does, with `_view` and `_latch` written out for
             # its two bytes (the mixer's four stores a tick; tests/test_pwm.py holds it to write_reg)
-            hi, o, div, kk = w
+            hi, o, div, align = w
             origin = org[o]
-            p = ((lp[hi] << 8 | lp[o]) * kk or 1) * div
+            p = ((lp[hi] << 8 | lp[o]) * align or 1) * div
             if pend[o] and cyc >= origin + p:  # the running period ended: the buffer latched then
                 origin += p
                 lp[hi], ld[hi], lp[o], ld[o] = bp[hi], bd[hi], bp[o], bd[o]
-                p = ((bp[hi] << 8 | bp[o]) * kk or 1) * div
+                p = ((bp[hi] << 8 | bp[o]) * align or 1) * div
             org[o] = origin + (cyc - origin) // p * p
             buf[hi], buf[o] = v >> 8, v & 0xFF
             pend[o] = True

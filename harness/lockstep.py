@@ -117,13 +117,17 @@ class Lockstep:
         """Several sampling instants as numbered frames (rows of volts; fix_seq and fix of each), as
         `_frame` makes them one at a time: float32 on the wire, the window's volts through one struct."""
         n = len(times)
+        if len(fixes) != n or volts.shape[0] < n:
+            raise ValueError(f"frames_of needs a fix and a row of volts for each of {n} times, got "
+                             f"{len(fixes)} and {volts.shape[0]}")
         s = self._rows_struct.get(n)
         if s is None:
             s = self._rows_struct[n] = struct.Struct(f"<{16 * n}f")
         try:
             v = s.unpack(s.pack(*volts[:n].ravel().tolist()))
             f32 = [_FIX32.unpack(_FIX32.pack(*f)) for _, f in fixes]
-        except OverflowError:  # out of float32's range: one at a time, which refuses it as the wire does
+        except (OverflowError, struct.error):  # out of float32's range, not a number: one at a time,
+            # which refuses it as the wire does
             return [self._frame(times[i], volts[i].tolist(), fixes[i][0], fixes[i][1]) for i in range(n)]
         seq = self.seq
         self.seq += n

@@ -208,7 +208,7 @@ class GyroParams:
 def part_temperature(t: float, prm: np.ndarray) -> float:
     """A gyro's temperature t s after power-on, `Gyro.temp_prm` its figures: compiled, so that a window's
     frames (`sim.vehicle`) and a frame at a time share the one formula."""
-    if prm[3] != 0.0:
+    if prm[3] != 0.0:  # ideal sensors: ambient throughout
         return prm[0]  # type: ignore[no-any-return]
     return prm[0] - prm[1] * math.expm1(-t / prm[2])  # type: ignore[no-any-return]
 
@@ -240,7 +240,11 @@ class Gyro:
         self.temp_prm = np.array([p.ambient_c, p.self_heat_k, p.thermal_tau_s, 1.0 if ideal else 0.0])
 
     def temperature_c(self, t: float) -> float:
-        """T(t) = T_amb + dT_selfheat (1 - exp(-t / tau)); ambient throughout in ideal mode."""
+        """T(t) = T_amb + dT_selfheat (1 - exp(-t / tau)), t s after power-on; ambient throughout in ideal
+        mode."""
+        t = float(t)
+        if not (math.isfinite(t) and t >= 0.0):
+            raise ValueError(f"a part's temperature is for a time since power-on (s, >= 0), got {t}")
         return float(part_temperature(t, self.temp_prm))
 
     def temperature_volts(self, t: float) -> float:
@@ -504,7 +508,8 @@ class PositionFix:
     def take(self, k: int, x: float, y: float, z: float, psi: float) -> None:
         """Sample the truth at step k (the vehicle calls this when k reaches next_step)."""
         if not self.ideal:
-            i, b = self._noise.take(4), self._noise.buf  # the next four normals, in order
+            i = self._noise.take(4)  # the next four normals, in order (a new block may replace buf)
+            b = self._noise.buf
             sp, sy = self.params.pos_sigma_m, self.params.yaw_sigma_rad
             x += sp * float(b[i])
             y += sp * float(b[i + 1])

@@ -6,6 +6,7 @@ through real sockets as MAVLink 2.
 
 from __future__ import annotations
 
+import struct
 import threading
 import time
 from collections.abc import Callable, Iterator
@@ -285,3 +286,15 @@ def test_a_window_of_frames_is_numbered_and_rounded_as_frames_one_at_a_time() ->
         lb.frames_of([0], big, [(0, (0.0, 0.0, 0.0, 0.0))])
     inf = lb.frames_of([0], np.full((1, 16), np.inf), [(0, (np.nan, 0.0, 0.0, 0.0))])[0]
     assert inf.volts == (np.inf,) * 16 and np.isnan(inf.fix[0])
+    # not a number, or a fix of three: refused with the error (and the numbering) of one frame at a time
+    la.seq = lb.seq
+    for fix in ((None, 0.0, 0.0, 0.0), (0.0, 0.0, 0.0)):
+        ok = np.zeros((2, 16))
+        with pytest.raises(struct.error) as one:
+            la.post(0, ok[0].tolist(), 0, (0.0,) * 4)
+            la.post(5000, ok[1].tolist(), 1, fix)  # type: ignore[arg-type]
+        with pytest.raises(struct.error) as window:
+            lb.frames_of([0, 5000], ok, [(0, (0.0,) * 4), (1, fix)])  # type: ignore[list-item]
+        assert str(window.value) == str(one.value) and lb.seq == la.seq
+    with pytest.raises(ValueError, match="for each of 2 times"):
+        lb.frames_of([0, 5000], np.zeros((2, 16)), [(0, (0.0,) * 4)])

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from typing import Any
+
 import pytest
 from hypothesis import given
 from hypothesis import strategies as st
@@ -308,5 +310,43 @@ def test_word_writes_are_four_register_writes(ctl: int, pwme: int,
         assert a.registers(t + 9) == b.registers(t + 9)
         assert [a.read_reg(f"PWMCNT{ch}", t + 9) for ch in range(8)] == \
             [b.read_reg(f"PWMCNT{ch}", t + 9) for ch in range(8)]
+        assert [a.read_reg(f"PWM{r}{ch}") for r in ("PER", "DTY") for ch in range(8)] == \
+            [b.read_reg(f"PWM{r}{ch}") for r in ("PER", "DTY") for ch in range(8)]
+
+
+_CONTROL_WRITES = st.tuples(st.sampled_from(["PWME", "PWMPOL", "PWMCLK", "PWMPRCLK", "PWMCAE", "PWMCTL",
+                                             "PWMSCLA", "PWMSCLB"]), st.integers(0, 0xFF))
+
+
+@given(st.lists(st.tuples(st.integers(0, 20_000), st.one_of(
+    _CONTROL_WRITES, st.tuples(st.sampled_from(["PER", "DTY"]),
+                               st.lists(st.integers(0, 0xFFFF), min_size=4, max_size=4)))),
+    min_size=1, max_size=12))
+def test_word_writes_follow_the_control_registers(ops: list[tuple[int, tuple[str, Any]]]) -> None:
+    """Between word writes the control registers change (enables, clocks, alignment, concatenation): the
+    word writes' fast path, derived from them, still leaves the chip as `write_reg` does, refusals
+    included (CAE and CON may change only while disabled)."""
+    a, b = Pwm(), Pwm()
+    t = 0
+    for dt, (name, value) in ops:
+        t += dt
+        outcome = []
+        for pwm in (a, b):
+            try:
+                if name in ("PER", "DTY"):
+                    if pwm is a:
+                        pwm.write_words(name, value, t)
+                    else:
+                        for pair, v in zip(("01", "23", "45", "67"), value, strict=True):
+                            pwm.write_reg(f"PWM{name}{pair}", v, t)
+                else:
+                    pwm.write_reg(name, value, t)
+                outcome.append("")
+            except ValueError as e:
+                outcome.append(str(e))
+        assert outcome[0] == outcome[1]
+        for k in range(4):
+            assert a.next_latch_us(k, t + 3) == b.next_latch_us(k, t + 3)
+        assert a.registers(t + 5) == b.registers(t + 5)
         assert [a.read_reg(f"PWM{r}{ch}") for r in ("PER", "DTY") for ch in range(8)] == \
             [b.read_reg(f"PWM{r}{ch}") for r in ("PER", "DTY") for ch in range(8)]

@@ -67,6 +67,20 @@ def test_gyro_temperature_output_and_warm_up() -> None:
     assert ideal.temperature_c(0.0) == ideal.temperature_c(1e4) == p.ambient_c
 
 
+def test_the_compiled_temperature_is_the_formula_bit_for_bit() -> None:
+    """`part_temperature` (compiled, in the window kernel too) gives what the formula gives in Python, bit
+    for bit: a numba build with vector maths or fast-math would change the flights; and a time before
+    power-on is refused."""
+    g = Gyro(seed=3)
+    p = g.params
+    ts = np.concatenate([np.random.default_rng(7).uniform(0.0, 2000.0, 20000), [0.0, 1e-9, 5e-3, 1e6]])
+    for t in ts.tolist():
+        assert g.temperature_c(t) == p.ambient_c - p.self_heat_k * math.expm1(-t / p.thermal_tau_s)
+    for bad in (-1.0, math.nan, math.inf):
+        with pytest.raises(ValueError, match="since power-on"):
+            g.temperature_c(bad)
+
+
 def test_gyro_bias_drifts_with_temperature_by_tempco() -> None:
     g = Gyro(QUIET, seed=7)
     t1, t2 = 10.0, 900.0
