@@ -78,13 +78,14 @@ def _kernel_times(cfg: RunConfig) -> dict[str, float]:
     prof = cProfile.Profile()
     prof.runcall(run, cfg)
     out: dict[str, float] = {}
-    for (path, _, name), row in pstats.Stats(prof).stats.items():  # type: ignore[attr-defined]
+    for (path, line, name), row in pstats.Stats(prof).stats.items():  # type: ignore[attr-defined]
         try:
             module = str(Path(path).resolve().relative_to(ROOT).with_suffix("")).replace("/", ".")
             obj = getattr(importlib.import_module(module), name, None)
         except (ValueError, ImportError):
             continue
-        if isinstance(obj, CPUDispatcher):
+        # the kernel defined there (not a method of the same name, nor a kernel imported from elsewhere)
+        if isinstance(obj, CPUDispatcher) and obj.py_func.__code__.co_firstlineno == line:
             out[f"{module}.{name}"] = out.get(f"{module}.{name}", 0.0) + row[2]
     return out
 
