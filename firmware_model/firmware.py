@@ -349,8 +349,8 @@ class Firmware:
 
     def _write_duties(self, t: int, c_start: int, c_mix: int) -> None:
         """The mixer's last step: the duty registers, then when they reach the pins."""
+        self.pwm.write_words("DTY", self.duty, t)  # PWMDTY01, 23, 45, 67
         d = self.duty.tolist()
-        self.pwm.write_words("DTY", d, t)  # PWMDTY01, 23, 45, 67
         self._pins = (d[0], d[1], d[2], d[3])  # what read_reg returns: the buffer, on the pins next period
         c3 = int(self.ctr[0])
         self.stats.add("mixer", c3 - c_mix)

@@ -32,6 +32,9 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import NamedTuple
 
+import numpy as np
+from numba import njit
+
 from firmware_model.mcu import BUS_HZ
 
 CHANNELS = 8
@@ -71,6 +74,54 @@ def _register_table() -> dict[str, tuple[str, tuple[int, ...], int]]:
 _REGISTERS = _register_table()
 
 
+@njit(cache=True)
+def _period(hi: int, o: int, div: int, align: int, cyc: int, per_buf: np.ndarray, dty_buf: np.ndarray,
+            per_lat: np.ndarray, dty_lat: np.ndarray, origin: np.ndarray, pending: np.ndarray,
+            ) -> tuple[int, int, int, bool]:
+    """(start cycle, PER, DTY, buffer latched on the way) of the period of enabled output o (its high byte
+    in channel hi, -1 for an 8-bit output) running at cycle cyc: the double buffering's one rule. Pure, so
+    queries about the future change nothing."""
+    if hi >= 0:
+        per, dty = per_lat[hi] << 8 | per_lat[o], dty_lat[hi] << 8 | dty_lat[o]
+    else:
+        per, dty = per_lat[o], dty_lat[o]
+    p = max(per * align, 1) * div  # a PER of 0 restarts on every tick
+    start = origin[o]
+    latched = pending[o] and cyc >= start + p
+    if latched:
+        start += p
+        if hi >= 0:
+            per, dty = per_buf[hi] << 8 | per_buf[o], dty_buf[hi] << 8 | dty_buf[o]
+        else:
+            per, dty = per_buf[o], dty_buf[o]
+        p = max(per * align, 1) * div
+    start += (cyc - start) // p * p
+    return start, per, dty, latched
+
+
+@njit(cache=True)
+def _word_writes(vals: np.ndarray, cyc: int, word16: np.ndarray, buf: np.ndarray, per_buf: np.ndarray,
+                 dty_buf: np.ndarray, per_lat: np.ndarray, dty_lat: np.ndarray, origin: np.ndarray,
+                 pending: np.ndarray) -> int:
+    """The word writes of `Pwm.write_words` into `buf` (per_buf or dty_buf) while each goes to an enabled
+    16-bit output with a 16-bit value: what `_write_bytes` does for its two bytes. Returns how many pairs
+    it wrote; the caller writes the rest (or refuses the value) the general way."""
+    for k in range(vals.shape[0]):
+        v = vals[k]
+        hi, o = word16[k, 0], word16[k, 1]
+        if hi < 0 or v < 0 or v > 0xFFFF:
+            return k
+        start, _, _, latched = _period(hi, o, word16[k, 2], word16[k, 3], cyc, per_buf, dty_buf, per_lat,
+                                       dty_lat, origin, pending)
+        if latched:  # the running period ended: the buffer latched then
+            per_lat[hi], dty_lat[hi] = per_buf[hi], dty_buf[hi]
+            per_lat[o], dty_lat[o] = per_buf[o], dty_buf[o]
+        origin[o] = start
+        buf[hi], buf[o] = v >> 8, v & 0xFF
+        pending[o] = True
+    return len(vals)
+
+
 def _check_byte(name: str, value: int, bits: int = 8) -> int:
     if isinstance(value, bool) or not isinstance(value, int) or not 0 <= value < (1 << bits):
         raise ValueError(f"{name} is a {bits}-bit register, got {value!r}")
@@ -86,22 +137,23 @@ class Pwm:
         self.bus_hz = bus_hz
         self.now_us = 0
         self._ctl = dict.fromkeys(_CONTROL, 0)
-        self._per_buf = [0xFF] * CHANNELS  # reset value of PWMPERx and PWMDTYx is 0xFF
-        self._dty_buf = [0xFF] * CHANNELS
-        self._per_lat = [0xFF] * CHANNELS
-        self._dty_lat = [0xFF] * CHANNELS
+        # the registers' buffers and latches as arrays, which the compiled word writes take as they are
+        self._per_buf = np.full(CHANNELS, 0xFF, dtype=np.int64)  # reset value of PWMPERx and PWMDTYx: 0xFF
+        self._dty_buf = np.full(CHANNELS, 0xFF, dtype=np.int64)
+        self._per_lat = np.full(CHANNELS, 0xFF, dtype=np.int64)
+        self._dty_lat = np.full(CHANNELS, 0xFF, dtype=np.int64)
         # per output (indexed by the channel whose control bits rule it): start of the running period in
         # bus cycles while enabled, counter ticks into the period while disabled, a buffered write waiting
-        self._origin = [0] * CHANNELS
+        self._origin = np.zeros(CHANNELS, dtype=np.int64)
         self._held = [0] * CHANNELS
-        self._pending = [False] * CHANNELS
+        self._pending = np.zeros(CHANNELS, dtype=np.bool_)
         # derived from the control registers, recomputed when one is written: per output its register
         # bytes, bus cycles per clock tick and 2 if centre aligned else 1; per channel its owner; per
         # output whether it is enabled
         self._geo: list[tuple[tuple[int, ...], int, int]] = []
         self._own: list[int] = []
         self._en: list[bool] = []
-        self._word16: list[tuple[int, int, int, int] | None] = []
+        self._word16 = np.full((PAIRS, 4), -1, dtype=np.int64)
         self._derive()
 
     # --- time -------------------------------------------------------------------------------------------
@@ -162,14 +214,15 @@ class Pwm:
         self._own = [self._owner(ch) for ch in range(CHANNELS)]
         self._en = [self._enabled(o) for o in range(CHANNELS)]
         # per pair: (high channel, output, cycles per tick, alignment factor: 2 centre aligned) where it is
-        # an enabled 16-bit output (the ESCs'), the word writes' fast path; else None
-        self._word16 = [(2 * k, 2 * k + 1, self._geo[2 * k + 1][1], self._geo[2 * k + 1][2])
-                        if self._own[2 * k] == 2 * k + 1 and self._en[2 * k + 1] else None
-                        for k in range(PAIRS)]
+        # an enabled 16-bit output (the ESCs'), the compiled word writes' path; else -1s
+        none = (-1, -1, -1, -1)
+        self._word16 = np.array([(2 * k, 2 * k + 1, self._geo[2 * k + 1][1], self._geo[2 * k + 1][2])
+                                 if self._own[2 * k] == 2 * k + 1 and self._en[2 * k + 1] else none
+                                 for k in range(PAIRS)], dtype=np.int64)
 
-    def _value(self, regs: list[int], o: int) -> int:
+    def _value(self, regs: np.ndarray, o: int) -> int:
         b = self._geom(o)[0]
-        return regs[b[0]] << 8 | regs[b[1]] if len(b) == 2 else regs[b[0]]
+        return int(regs[b[0]] << 8 | regs[b[1]] if len(b) == 2 else regs[b[0]])
 
     def _ticks(self, o: int, per: int) -> int:
         """Counter ticks in one period (a PER of 0 restarts on every tick)."""
@@ -179,27 +232,10 @@ class Pwm:
 
     def _view(self, o: int, cyc: int) -> tuple[int, int, int, bool]:
         """(start cycle, PER, DTY, buffer latched on the way) of the period of enabled output o running at
-        cycle cyc; pure, so queries about the future change nothing."""
+        cycle cyc (`_period`); pure, so queries about the future change nothing."""
         b, div, k = self._geo[o]
-        origin = self._origin[o]
-        two = len(b) == 2
-        lat_p, lat_d = self._per_lat, self._dty_lat
-        if two:
-            per, dty = lat_p[b[0]] << 8 | lat_p[b[1]], lat_d[b[0]] << 8 | lat_d[b[1]]
-        else:
-            per, dty = lat_p[b[0]], lat_d[b[0]]
-        p = (per * k or 1) * div
-        latched = self._pending[o] and cyc >= origin + p
-        if latched:
-            origin += p
-            buf_p, buf_d = self._per_buf, self._dty_buf
-            if two:
-                per, dty = buf_p[b[0]] << 8 | buf_p[b[1]], buf_d[b[0]] << 8 | buf_d[b[1]]
-            else:
-                per, dty = buf_p[b[0]], buf_d[b[0]]
-            p = (per * k or 1) * div
-        origin += (cyc - origin) // p * p
-        return origin, per, dty, latched
+        return _period(b[0] if len(b) == 2 else -1, o, div, k, cyc, self._per_buf, self._dty_buf,
+                       self._per_lat, self._dty_lat, self._origin, self._pending)
 
     def _latch(self, o: int) -> None:
         for ch in self._bytes_of(o):
@@ -248,10 +284,11 @@ class Pwm:
             return
         self._write_bytes(kind == "PWMPER", chans, parts, cyc)
 
-    def write_words(self, kind: str, values: Sequence[int], t_us: int) -> None:
+    def write_words(self, kind: str, values: Sequence[int] | np.ndarray, t_us: int) -> None:
         """Word writes to PWM{kind}01, 23, 45 and 67 at one instant, in that order (kind "PER" or "DTY"):
         what four `write_reg` calls give, the time and the access checked once (the mixer's four duty
-        stores of every tick)."""
+        stores of every tick, from its int64 duty array). Each value is checked as it is written: a bad one
+        leaves the ones before it written."""
         if kind not in ("PER", "DTY") or len(values) != PAIRS:
             raise ValueError(f"write_words takes PER or DTY and {PAIRS} values, got {kind!r}, {values!r}")
         if t_us < self.now_us:
@@ -259,29 +296,18 @@ class Pwm:
         self.now_us = t_us
         cyc = t_us * self.bus_hz // 1_000_000
         per = kind == "PER"
-        buf = self._per_buf if per else self._dty_buf
-        bp, bd, lp, ld, org, pend = (self._per_buf, self._dty_buf, self._per_lat, self._dty_lat, self._origin,
-                                     self._pending)
-        for k in range(PAIRS):  # each checked as it is written: a bad one leaves the ones before it written
+        if isinstance(values, np.ndarray) and values.dtype == np.int64:
+            vals = values
+        else:  # not a register value (a bool, a float, out of range): -1, where the compiled writes stop
+            vals = np.array([v if type(v) is int and 0 <= v <= 0xFFFF else -1 for v in list(values)],
+                            dtype=np.int64)
+        done = _word_writes(vals, cyc, self._word16, self._per_buf if per else self._dty_buf, self._per_buf,
+                            self._dty_buf, self._per_lat, self._dty_lat, self._origin, self._pending)
+        for k in range(done, PAIRS):  # not an enabled 16-bit output, or a value refused
             v = values[k]
-            if isinstance(v, bool) or not isinstance(v, int) or not 0 <= v <= 0xFFFF:
-                _check_byte(f"PWM{kind}{_PAIR_NAMES[k]}", v, 16)  # raises with write_reg's message
-            w = self._word16[k]
-            if w is None:
-                self._write_bytes(per, (2 * k, 2 * k + 1), (v >> 8, v & 0xFF), cyc)
-                continue
-            # an enabled 16-bit output: what _write_bytes does, with `_view` and `_latch` written out for
-            # its two bytes (the mixer's four stores a tick; tests/test_pwm.py holds it to write_reg)
-            hi, o, div, align = w
-            origin = org[o]
-            p = ((lp[hi] << 8 | lp[o]) * align or 1) * div
-            if pend[o] and cyc >= origin + p:  # the running period ended: the buffer latched then
-                origin += p
-                lp[hi], ld[hi], lp[o], ld[o] = bp[hi], bd[hi], bp[o], bd[o]
-                p = ((bp[hi] << 8 | bp[o]) * align or 1) * div
-            org[o] = origin + (cyc - origin) // p * p
-            buf[hi], buf[o] = v >> 8, v & 0xFF
-            pend[o] = True
+            v = int(v) if isinstance(v, np.integer) else v
+            _check_byte(f"PWM{kind}{_PAIR_NAMES[k]}", v, 16)  # raises with write_reg's message
+            self._write_bytes(per, (2 * k, 2 * k + 1), (v >> 8, v & 0xFF), cyc)
 
     def _write_bytes(self, per: bool, chans: tuple[int, ...], parts: tuple[int, ...], cyc: int) -> None:
         """PER or DTY bytes into their channels' buffers (latched at once on a disabled output)."""
@@ -322,7 +348,7 @@ class Pwm:
             elif len(self._bytes_of(o)) == 2:
                 cnt &= 0xFF
             vals.append(cnt)
-        return vals[0] if len(vals) == 1 else vals[0] << 8 | vals[1]
+        return int(vals[0] if len(vals) == 1 else vals[0] << 8 | vals[1])
 
     def _counter(self, o: int, cyc: int) -> int:
         if self._enabled(o):
@@ -336,8 +362,8 @@ class Pwm:
         return ticks
 
     @staticmethod
-    def _join(regs: list[int], chans: tuple[int, ...]) -> int:
-        return regs[chans[0]] if len(chans) == 1 else regs[chans[0]] << 8 | regs[chans[1]]
+    def _join(regs: np.ndarray, chans: tuple[int, ...]) -> int:
+        return int(regs[chans[0]] if len(chans) == 1 else regs[chans[0]] << 8 | regs[chans[1]])
 
     @staticmethod
     def _parse(name: str) -> tuple[str, tuple[int, ...], int]:

@@ -5,7 +5,7 @@ from __future__ import annotations
 from typing import Any
 
 import pytest
-from hypothesis import given
+from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from firmware_model.mcu import BUS_HZ
@@ -211,6 +211,7 @@ def test_alignment_and_concatenation_refused_while_enabled_and_time_monotone() -
         pwm.pulse_s(0, 9)
 
 
+@settings(deadline=None)  # the first example compiles the PWM's kernels
 @given(per=st.integers(1, 0xFFFF), dty=st.integers(0, 0xFFFF), pcka=st.integers(0, 7),
        scaled=st.booleans(), scl=st.integers(0, 255), cae=st.integers(0, 1), pol=st.integers(0, 1),
        pair=st.integers(0, 3))
@@ -239,6 +240,7 @@ def test_pulse_width_is_duty_over_clock_for_any_registers(per: int, dty: int, pc
     assert regs.duty[pair] / regs.clock_hz[pair] == pytest.approx(pwm.pulse_s(pair), rel=1e-12)
 
 
+@settings(deadline=None)  # the first example compiles the PWM's kernels
 @given(st.lists(st.tuples(st.integers(0, 20_000), st.integers(0, 12_500)), max_size=30))
 def test_the_pin_shows_the_last_duty_written_before_its_period_began(writes: list[tuple[int, int]]) -> None:
     pwm = Pwm()
@@ -285,6 +287,7 @@ def test_esc_driver_refuses_what_the_registers_cannot_hold() -> None:
         esc.set_pulse_us(0, float("nan"))
 
 
+@settings(deadline=None)  # the first example compiles the PWM's kernels
 @given(st.integers(0, 0xF0), st.integers(0, 0xFF), st.lists(st.tuples(
     st.integers(0, 30_000), st.sampled_from(["PER", "DTY"]),
     st.lists(st.integers(0, 0xFFFF), min_size=4, max_size=4)), min_size=1, max_size=6))
@@ -318,6 +321,7 @@ _CONTROL_WRITES = st.tuples(st.sampled_from(["PWME", "PWMPOL", "PWMCLK", "PWMPRC
                                              "PWMSCLA", "PWMSCLB"]), st.integers(0, 0xFF))
 
 
+@settings(deadline=None)  # the first example compiles the PWM's kernels
 @given(st.lists(st.tuples(st.integers(0, 20_000), st.one_of(
     _CONTROL_WRITES, st.tuples(st.sampled_from(["PER", "DTY"]),
                                st.lists(st.integers(0, 0xFFFF), min_size=4, max_size=4)))),
@@ -350,3 +354,27 @@ def test_word_writes_follow_the_control_registers(ops: list[tuple[int, tuple[str
         assert a.registers(t + 5) == b.registers(t + 5)
         assert [a.read_reg(f"PWM{r}{ch}") for r in ("PER", "DTY") for ch in range(8)] == \
             [b.read_reg(f"PWM{r}{ch}") for r in ("PER", "DTY") for ch in range(8)]
+
+
+@pytest.mark.parametrize(("bad", "as_array"), [(True, False), (1.5, False), ("7", False), (0x10000, False),
+                                               (-1, False), (0x10000, True), (-1, True)])
+def test_a_refused_word_leaves_the_words_before_it_written(bad: Any, as_array: bool) -> None:
+    """`write_words` checks each value as it writes it, as four `write_reg` calls would: the first bad one
+    raises write_reg's message and the pairs before it are written; from the mixer's int64 array too."""
+    import numpy as np
+
+    a, b = Pwm(), Pwm()
+    for pwm in (a, b):
+        EscDriver(pwm).configure_esc(t_us=0)
+    vals: Any = [6000, 7000, bad, 8000]
+    if as_array:
+        vals = np.array(vals, dtype=np.int64)
+    with pytest.raises(ValueError, match="PWMDTY45 is a 16-bit register"):
+        a.write_words("DTY", vals, 1000)
+    b.write_reg("PWMDTY01", 6000, 1000)
+    b.write_reg("PWMDTY23", 7000, 1000)
+    assert [a.read_reg(f"PWMDTY{p}") for p in ("01", "23", "45", "67")] == \
+        [b.read_reg(f"PWMDTY{p}") for p in ("01", "23", "45", "67")] == [6000, 7000, 5000, 5000]
+    for k in range(4):
+        assert a.next_latch_us(k, 1200) == b.next_latch_us(k, 1200)
+    assert a.registers(4000) == b.registers(4000)
