@@ -17,8 +17,16 @@ from numba import njit
 
 from autopilot import Controller, ControllerParams, Measurement, Mode, Setpoint
 from autopilot.law import ControlLaw
-from firmware_model.controller_fx import F_U, F_WR, FxController, FxMeasurement, measurement_floats
+from firmware_model.controller_fx import (
+    F_U,
+    F_WR,
+    FxController,
+    FxMeasurement,
+    control_step,
+    measurement_floats,
+)
 from firmware_model.fixedpoint import OP_STORE, add32, charge, ediv, emul, isqrt32, sat
+from firmware_model.fxmath import scale
 
 
 @njit(cache=True)
@@ -39,6 +47,28 @@ def mix_fixed(u: np.ndarray, kmv_q6: int, span: int, lo: int, duty: np.ndarray, 
         duty[i] = lo + (c if c < span else span)
         charge(ctr, OP_STORE, 2)
     return int(-w[0] + w[1] - w[2] + w[3])
+
+
+@njit(cache=True)
+def full_speed_q6(vq10: int, km_m: int, km_e: int, ctr: np.ndarray) -> int:
+    """Km V, the rotor speed of full throttle at the battery's volts (Q5.10), in Q9.6 (1 to 0xFFFF): what
+    the mixer scales the duties by and the commanded speeds are clipped to. km: (mantissa, exponent)."""
+    return min(max(scale(vq10, km_m, km_e + 10 - F_WR, ctr), 1), 0xFFFF)
+
+
+@njit(cache=True)
+def _step_mix_fixed(m: np.ndarray, wr: int, k: int, orient: bool, fly: bool, sp: np.ndarray, t: int, t2h: int,
+                    state: tuple[Any, ...], u: np.ndarray, vq10: int, km_m: int, km_e: int, span: int,
+                    lo: int, duty: np.ndarray, w: np.ndarray, w_cmd: np.ndarray,
+                    ctr: np.ndarray) -> tuple[int, int]:
+    """`FixedPointTask.step_mix` in one compiled call: the law's step, the cycle count there, the mixer."""
+    control_step(m, wr, k, orient, fly, sp, t, t2h, *state, ctr)  # type: ignore[call-arg]  # (the stub)
+    c_law = ctr[0]
+    kmv = full_speed_q6(vq10, km_m, km_e, ctr)
+    wr_new = mix_fixed(u, kmv, span, lo, duty, w, ctr)
+    for i in range(4):
+        w_cmd[i] = min(w[i], kmv)  # as the duty has them: at most full throttle
+    return wr_new, c_law
 
 
 def mix_float(u: list[float], kmv: float, span: int, lo: int) -> tuple[list[int], float, list[float]]:
@@ -74,6 +104,13 @@ class ControlTask(Protocol):
     def mix(self, u: Any, kmv_q6: int, span: int, lo: int, duty: np.ndarray) -> int:
         """The duties for u into `duty`; W_r of the new rotor speeds, Q9.6."""
 
+    def step_mix(self, m: np.ndarray, wr_q6: int, vq10: int, km: tuple[int, int], span: int, lo: int,
+                 duty: np.ndarray, w_cmd: np.ndarray) -> tuple[int, int]:
+        """The tick's `step`, then `mix` at full speed Km V (`full_speed_q6`, km as (mantissa, exponent),
+        vq10 the battery in Q5.10) and the commanded speeds clipped to it into `w_cmd`: W_r of the new
+        speeds (Q9.6), and the cycle counter between the law and the mixer (the firmware books them
+        apart)."""
+
     @property
     def w_q6(self) -> np.ndarray:
         """The rotor speeds the last `mix` asked for, Q9.6 (rad/s)."""
@@ -93,12 +130,23 @@ class FixedPointTask:
     def mix(self, u: np.ndarray, kmv_q6: int, span: int, lo: int, duty: np.ndarray) -> int:
         return mix_fixed(u, kmv_q6, span, lo, duty, self.w_q6, self.ctr)
 
+    def step_mix(self, m: np.ndarray, wr_q6: int, vq10: int, km: tuple[int, int], span: int, lo: int,
+                 duty: np.ndarray, w_cmd: np.ndarray) -> tuple[int, int]:
+        law = self.law
+        meas = FxMeasurement(m, wr_q6)
+        k, orient, fly, t, t2h = law.prepare(meas)
+        out = _step_mix_fixed(m, wr_q6, k, orient, fly, law.setpoint_g, t, t2h, law.kernel_state, law.u, vq10,
+                              km[0], km[1], span, lo, duty, self.w_q6, w_cmd, self.ctr)
+        law.tick += 1
+        return out
+
 
 class FloatTask:
     """The float reference on the same estimator output, converted from its Q formats; charged nothing."""
 
-    def __init__(self, cp: ControllerParams, mode: Mode, sp: Setpoint) -> None:
+    def __init__(self, cp: ControllerParams, mode: Mode, sp: Setpoint, ctr: np.ndarray) -> None:
         self.law = Controller(cp, mode, sp)
+        self.ctr = ctr  # the firmware's own fixed-point work around the law (the motor constant's scale)
         self.w_q6 = np.zeros(4, dtype=np.int64)
 
     def step(self, m: np.ndarray, wr_q6: int) -> list[float]:
@@ -110,9 +158,18 @@ class FloatTask:
         self.w_q6[:] = [min(round(v * 64), 0xFFFF) for v in w]
         return round(wr * (1 << F_WR))
 
+    def step_mix(self, m: np.ndarray, wr_q6: int, vq10: int, km: tuple[int, int], span: int, lo: int,
+                 duty: np.ndarray, w_cmd: np.ndarray) -> tuple[int, int]:
+        u = self.step(m, wr_q6)
+        c_law = int(self.ctr[0])
+        kmv = full_speed_q6(vq10, km[0], km[1], self.ctr)
+        wr = self.mix(u, kmv, span, lo, duty)
+        np.minimum(self.w_q6, kmv, out=w_cmd)
+        return wr, c_law
+
 
 def control_task(arith: str, cp: ControllerParams, mode: Mode, sp: Setpoint, ctr: np.ndarray) -> ControlTask:
     """The task the firmware is built with: "fixed" (the port) or "float" (the reference)."""
     if check_arith(arith) == "fixed":
         return FixedPointTask(cp, mode, sp, ctr)
-    return FloatTask(cp, mode, sp)
+    return FloatTask(cp, mode, sp, ctr)

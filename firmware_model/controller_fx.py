@@ -429,6 +429,46 @@ def _extrapolate(ref: np.ndarray, t: int, t2h: int, out: np.ndarray, ctr: np.nda
 
 
 @njit(cache=True)
+def _frame_xy(m: np.ndarray, origin: np.ndarray, ctr: np.ndarray) -> tuple[int, int, int, int]:
+    """Position and velocity in the flying frame (rotated by the origin's yaw), G."""
+    dx, dy = add32(m[M_X], -origin[0], ctr), add32(m[M_Y], -origin[1], ctr)
+    vx, vy = m[M_VX] << 4, m[M_VY] << 4
+    if origin[5] == 0:
+        return dx, dy, vx, vy
+    c, s = origin[4], origin[5]
+    return (add32(gmul(c, dx, ctr), gmul(s, dy, ctr), ctr), add32(-gmul(s, dx, ctr), gmul(c, dy, ctr), ctr),
+            add32(gmul(c, vx, ctr), gmul(s, vy, ctr), ctr), add32(-gmul(s, vx, ctr), gmul(c, vy, ctr), ctr))
+
+
+@njit(cache=True)
+def control_step(
+    m: np.ndarray, wr: int, k: int, orient: bool, fly: bool, sp: np.ndarray, t: int, t2h: int,
+    origin: np.ndarray, K: np.ndarray, idx: np.ndarray, n_in: np.ndarray, invw: np.ndarray, qsh: np.ndarray,
+    offs: np.ndarray, w: np.ndarray, p: np.ndarray, tags: np.ndarray, shared: np.ndarray, n_alloc: np.ndarray,
+    slots: np.ndarray, gam: np.ndarray, graw: np.ndarray, mask: int, sig: np.ndarray, z: np.ndarray,
+    c: np.ndarray, tau: np.ndarray, u: np.ndarray, ref: np.ndarray, ref_now: np.ndarray, ctr: np.ndarray,
+) -> None:
+    """One inner-loop period of `FxController.step` after its mode check, compiled whole: on the k-th tick
+    of the outer period, k = 0 runs the outer loop first (ORIENT has none: its reference is zero); the
+    reference extrapolated to the tick (t and t^2/2 since the outer loop, G) or held; then `_inner`. The
+    arrays after `t2h` are the controller's `kernel_state`, so the firmware's control task can run this in
+    its own compiled tick. `sp`: the setpoint in G (x, y, z, heading, ORIENT's yaw step, vx)."""
+    if k == 0:
+        if orient:
+            ref[:] = 0
+        else:
+            x, y, vx, vy = _frame_xy(m, origin, ctr)
+            _outer(x, y, vx, vy, m[M_PHI] << 3, m[M_THETA] << 3, m[M_DPHI] << 4, m[M_DTHETA] << 4, sp[0],
+                   sp[1], fly, sp[5], K, ref, ctr)
+    if K[K_EXTRAP] == 1:
+        _extrapolate(ref, t, t2h, ref_now, ctr)
+    else:
+        ref_now[:] = ref
+    _inner(m, wr, ref_now, sp, orient, origin, K, idx, n_in, invw, qsh, offs, w, p, tags, shared, n_alloc,
+           slots, gam, graw, mask, sig, z, c, tau, u, ctr)
+
+
+@njit(cache=True)
 def _max_abs_used(arr: np.ndarray, tags: np.ndarray) -> np.ndarray:
     """max |weight| over the allocated slots of each channel (a debug read-out: no cycles charged)."""
     out = np.zeros(arr.shape[0], dtype=np.int64)
@@ -531,8 +571,13 @@ class FxController:
         self.tick = 0
         dt = 1.0 / params.f_inner
         self._age = [(_g(k * dt), _g(0.5 * (k * dt) ** 2)) for k in range(params.outer_ratio)]
-        self._sp_key: tuple[float, ...] = ()
-        self._spv = np.zeros(5, dtype=np.int64)
+        self._sp_key: tuple[float | None, ...] = ()
+        self.setpoint_g = np.zeros(6, dtype=np.int64)  # the setpoint in G: x, y, z, heading, ORIENT's
+        # yaw step, vx (`prepare` converts it when it changes)
+        # the arrays `control_step` works on, in its order (created here once: never rebound)
+        self.kernel_state = (self.origin, self.K, self.idx, self.n_in, self.invw, self.qsh, self.offs, self.w,
+                             self.pw, self.tags, self.shared, self.n_alloc, self.slots, self.gam, self.graw,
+                             self.mask, self.sig, self.z, self.c, self.tau, self.u, self.ref, self.ref_now)
         tol, tol_rate = orient_tolerances(params)
         self._tol = QFormat(F_ANG).from_float(tol) << 3  # in G, as the yaw error
         self._tol_rate = QFormat(F_RATE).from_float(tol_rate)
@@ -607,54 +652,31 @@ class FxController:
 
     def step(self, meas: FxMeasurement) -> np.ndarray:
         """One inner-loop period; the outer loop first on every outer_ratio-th tick."""
-        prm = self.p
-        ctr = self.ctr
-        m = meas.state
-        if self.mode == Mode.ORIENT:
-            yaw_err = gwrap((int(m[M_PSI]) << 3) - _g(self.setpoint.heading))
-            charge(ctr, OP_BRANCH, 4)
-            if orient_done(yaw_err, int(m[M_DPSI]), self._tol, self._tol_rate):
-                self.set_mode(Mode.HOVER, meas)
-        k = self.tick % prm.outer_ratio
-        sp = self.setpoint
-        if k == 0:
-            if self.mode == Mode.ORIENT:
-                self.ref[:] = 0
-            else:
-                x, y, vx, vy = self._frame_xy(m)
-                _outer(x, y, vx, vy, int(m[M_PHI]) << 3, int(m[M_THETA]) << 3, int(m[M_DPHI]) << 4,
-                       int(m[M_DTHETA]) << 4,
-                       _g(sp.x), _g(sp.y), self.mode == Mode.FLY, _g(sp.vx or 0.0), self.K, self.ref, ctr)
-        if self.K[K_EXTRAP] == 1:
-            t, t2h = self._age[k]
-            _extrapolate(self.ref, t, t2h, self.ref_now, ctr)
-        else:
-            self.ref_now[:] = self.ref
-        key = (sp.x, sp.y, sp.z, sp.heading)
-        if key != self._sp_key:  # the setpoint in G, converted when it changes
-            self._sp_key = key
-            self._spv = np.array([_g(sp.x), _g(sp.y), _g(sp.z), _g(sp.heading), _g(prm.orient_yaw_step)],
-                                 dtype=np.int64)
-        _inner(m, meas.w_r, self.ref_now, self._spv, self.mode == Mode.ORIENT, self.origin, self.K, self.idx,
-               self.n_in, self.invw, self.qsh, self.offs, self.w, self.pw, self.tags, self.shared,
-               self.n_alloc, self.slots, self.gam, self.graw, self.mask, self.sig, self.z, self.c, self.tau,
-               self.u, ctr)
+        k, orient, fly, t, t2h = self.prepare(meas)
+        control_step(meas.state, meas.w_r, k, orient, fly, self.setpoint_g, t, t2h, *self.kernel_state,
+                     self.ctr)
         self.tick += 1
         return self.u
 
-    def _frame_xy(self, m: np.ndarray) -> tuple[int, int, int, int]:
-        """Position and velocity in the flying frame (rotated by the origin's yaw), G."""
-        ctr = self.ctr
-        o = self.origin
-        dx, dy = add32(int(m[M_X]), -int(o[0]), ctr), add32(int(m[M_Y]), -int(o[1]), ctr)
-        vx, vy = int(m[M_VX]) << 4, int(m[M_VY]) << 4
-        if self.mode == Mode.ORIENT or o[5] == 0:
-            return dx, dy, vx, vy
-        c, s = int(o[4]), int(o[5])
-        return (
-            add32(gmul(c, dx, ctr), gmul(s, dy, ctr), ctr), add32(-gmul(s, dx, ctr), gmul(c, dy, ctr), ctr),
-            add32(gmul(c, vx, ctr), gmul(s, vy, ctr), ctr), add32(-gmul(s, vx, ctr), gmul(c, vy, ctr), ctr),
-        )
+    def prepare(self, meas: FxMeasurement) -> tuple[int, bool, bool, int, int]:
+        """What a step decides before `control_step`: ORIENT's end (back to HOVER, re-zeroed), the setpoint
+        in G when it has changed; returns the tick within the outer period, whether it is ORIENT or FLY, and
+        the reference's age (t and t^2/2, G)."""
+        if self.mode == Mode.ORIENT:
+            m = meas.state
+            yaw_err = gwrap((int(m[M_PSI]) << 3) - _g(self.setpoint.heading))
+            charge(self.ctr, OP_BRANCH, 4)
+            if orient_done(yaw_err, int(m[M_DPSI]), self._tol, self._tol_rate):
+                self.set_mode(Mode.HOVER, meas)
+        sp = self.setpoint
+        key = (sp.x, sp.y, sp.z, sp.heading, sp.vx)
+        if key != self._sp_key:  # the setpoint in G, converted when it changes
+            self._sp_key = key
+            self.setpoint_g[:] = (_g(sp.x), _g(sp.y), _g(sp.z), _g(sp.heading), _g(self.p.orient_yaw_step),
+                            _g(sp.vx or 0.0))
+        k = self.tick % self.p.outer_ratio
+        t, t2h = self._age[k]
+        return k, self.mode == Mode.ORIENT, self.mode == Mode.FLY, t, t2h
 
     # ---- float views, for telemetry, traces and the agreement tests
     def _max_abs(self, arr: np.ndarray) -> list[float]:

@@ -30,7 +30,7 @@ from firmware_model.estimator import FAILED_ACCEL, FAILED_FIX, FAILED_GYRO, Esti
 from firmware_model.failsafe import AXES, FailsafeParams, Monitor
 from firmware_model.fixedpoint import N_COUNTERS, OPS
 from firmware_model.flight import Flight, FlightParams
-from firmware_model.fxmath import const, scale
+from firmware_model.fxmath import const
 from firmware_model.mcu import BUS_HZ, RAM_BYTES
 from firmware_model.pwm import EscDriver, Pwm
 from firmware_model.resources import ram_budget
@@ -291,14 +291,9 @@ class Firmware:
         if not cfg.autostart:
             self._flight_setpoint(fl)
         outer_due = law.tick % self._outer_ratio == 0
-        u = self.task.step(m, self.wr_q6)
-        c2 = int(self.ctr[0])
+        self.wr_q6, c2 = self.task.step_mix(m, self.wr_q6, vq10, self._km, span, lo, self.duty, self.w_cmd)
         # a tick that runs the outer loop runs the inner loop after it: booked together as "outer+inner"
         self.stats.add("outer+inner" if outer_due else "inner", c2 - c1)
-        kmv_q6 = scale(vq10, self._km[0], self._km[1] + 10 - 6, self.ctr)
-        kmv_q6 = min(max(kmv_q6, 1), 0xFFFF)
-        self.wr_q6 = self.task.mix(u, kmv_q6, span, lo, self.duty)
-        np.minimum(self.task.w_q6, kmv_q6, out=self.w_cmd)  # as the duty has them: at most full throttle
         self._write_duties(t, c_start, c2)
 
     def _pulse_counts(self) -> tuple[int, int]:

@@ -145,3 +145,66 @@ def test_the_window_path_flies_as_the_frame_path(boot_s: float, theta0: float, d
     for k in ("rms_m", "max_abs_m", "fw", "lockstep", "max_abs_w", "unstable", "t_unstable", "sim_s"):
         assert s1[k] == s2[k], k
     assert s1["unstable"] == (theta0 > 1.0)
+
+
+@pytest.mark.parametrize("arith", ["fixed", "float"])
+def test_the_task_s_step_and_mix_in_one_call_are_its_step_then_its_mix(
+        arith: str, monkeypatch: pytest.MonkeyPatch) -> None:
+    """`step_mix` (the firmware's tick: one compiled call for the fixed port) leaves the law, the duties,
+    the commanded speeds and the cycle counters as `step`, the motor constant's scale and `mix` one after
+    another do, on the estimator outputs of a flight with real sensors: in HOVER, in FLY with a speed, and
+    in ORIENT to a new heading and back to HOVER."""
+    from autopilot import Mode, Setpoint
+    from firmware_model import control_task as ct
+    from firmware_model.fixedpoint import N_COUNTERS
+    from firmware_model.fxmath import const
+
+    seen: list[tuple[np.ndarray, int]] = []
+    cls = ct.FixedPointTask if arith == "fixed" else ct.FloatTask
+    original = cls.step_mix
+
+    def record(self: Any, m: np.ndarray, wr_q6: int, vq10: int, *rest: Any) -> tuple[int, int]:
+        seen.append((m.copy(), vq10))
+        return original(self, m, wr_q6, vq10, *rest)
+
+    monkeypatch.setattr(cls, "step_mix", record)
+    run(RunConfig(engine="firmware", arith=arith, sensors="real", duration=3.0))
+    monkeypatch.undo()
+    assert len(seen) >= 150
+    cp = RunConfig().controller_params()  # the flight's
+    tasks = [ct.control_task(arith, cp, Mode.HOVER, Setpoint(), np.zeros(N_COUNTERS, dtype=np.int64))
+             for _ in range(2)]
+    km = const(30.0)
+    duties = [np.zeros(4, dtype=np.int64) for _ in range(2)]
+    w_cmds = [np.zeros(4, dtype=np.int64) for _ in range(2)]
+    wr = [0, 0]
+    lo, span = 5000, 5000
+    in_range = 0
+    for tick, (m, vq10) in enumerate(seen[-150:]):
+        if tick == 40:
+            for t in tasks:
+                t.law.set_mode(Mode.FLY)
+                t.law.setpoint.vx = 0.3
+        elif tick == 80:
+            for t in tasks:
+                t.law.set_mode(Mode.ORIENT)
+                t.law.setpoint.heading = float(m[8]) / 2**13 + 0.01  # (M_PSI, Q2.13): a small turn
+        a, b = tasks
+        ctr = a.ctr  # type: ignore[attr-defined]
+        u = a.step(m.copy(), wr[0])
+        c_law_a = int(ctr[0])
+        kmv = ct.full_speed_q6(vq10, km[0], km[1], ctr)
+        wr[0] = a.mix(u, kmv, span, lo, duties[0])
+        np.minimum(a.w_q6, kmv, out=w_cmds[0])
+        wr[1], c_law_b = b.step_mix(m.copy(), wr[1], vq10, km, span, lo, duties[1], w_cmds[1])
+        assert (wr[0], c_law_a) == (wr[1], c_law_b), tick
+        assert duties[0].tolist() == duties[1].tolist() and w_cmds[0].tolist() == w_cmds[1].tolist(), tick
+        assert ctr.tolist() == b.ctr.tolist(), tick  # type: ignore[attr-defined]
+        rows = [np.zeros(len(FW_TRACE_COLUMNS)) for _ in range(2)]
+        a.law.trace_into(rows[0])
+        b.law.trace_into(rows[1])  # the references, u, z, the weights' and c's read-outs
+        assert rows[0].tolist() == rows[1].tolist(), tick
+        assert a.law.mode == b.law.mode and a.law.frame_origin() == b.law.frame_origin(), tick
+        in_range += lo < min(duties[0]) and max(duties[0]) < lo + span
+    assert in_range >= 90  # most ticks off the rails: u reaches the duties
+    assert tasks[0].law.mode == Mode.HOVER  # ORIENT ended (in both, on the same tick)
