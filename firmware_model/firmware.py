@@ -20,6 +20,7 @@ from dataclasses import asdict, dataclass, field, replace
 from typing import Any
 
 import numpy as np
+from numba import njit
 
 from autopilot import Mode, Setpoint
 from autopilot.law import ControlLaw, check_mode, to_flying_frame
@@ -85,26 +86,77 @@ class FirmwareConfig:
         return d
 
 
+_ROW = {task: i for i, task in enumerate(TASKS)}  # TaskStats' rows: one a task, then whole ticks
+_ROW_ATD, _ROW_ESTIMATOR, _ROW_MIXER = _ROW["atd"], _ROW["estimator"], _ROW["mixer"]
+_TICK_ROW = len(TASKS)
+_WORST, _TOTAL, _RUNS = 0, 1, 2
+
+
+@njit(cache=True)
+def _book(rows: np.ndarray, i: int, cycles: int) -> None:
+    if cycles > rows[i, _WORST]:
+        rows[i, _WORST] = cycles
+    rows[i, _TOTAL] += cycles
+    rows[i, _RUNS] += 1
+
+
+@njit(cache=True)
+def _book_tick(rows: np.ndarray, atd: int, c_start: int, c0: int, c1: int, c_law: int, law_row: int,
+               c_end: int) -> None:
+    """A tick's bookings in one call: the ATD ISR's cost, the estimator (c0 to c1), the law (c1 to c_law,
+    on its row; -1: it did not run, and the mixer starts at c1), the mixer (to c_end), the whole tick."""
+    _book(rows, _ROW_ATD, atd)
+    _book(rows, _ROW_ESTIMATOR, c1 - c0)
+    if law_row >= 0:
+        _book(rows, law_row, c_law - c1)
+    _book(rows, _ROW_MIXER, c_end - c_law)
+    _book(rows, _TICK_ROW, c_end - c_start)
+
+
 class TaskStats:
-    """Cycles per task per tick: worst case and mean."""
+    """Cycles per task per tick: worst case and mean (a row a task, then whole ticks: worst, total, runs;
+    booked by a compiled call every tick)."""
 
     def __init__(self) -> None:
-        self.worst = dict.fromkeys(TASKS, 0)
-        self.total = dict.fromkeys(TASKS, 0)
-        self.runs = dict.fromkeys(TASKS, 0)
-        self.tick_worst = 0
-        self.tick_total = 0
-        self.ticks = 0
+        self.rows = np.zeros((len(TASKS) + 1, 3), dtype=np.int64)
 
     def add(self, task: str, cycles: int) -> None:
-        self.worst[task] = max(self.worst[task], cycles)
-        self.total[task] += cycles
-        self.runs[task] += 1
+        _book(self.rows, _ROW[task], cycles)
 
     def add_tick(self, cycles: int) -> None:
-        self.tick_worst = max(self.tick_worst, cycles)
-        self.tick_total += cycles
-        self.ticks += 1
+        _book(self.rows, _TICK_ROW, cycles)
+
+    def tick(self, c_start: int, c0: int, c1: int, c_law: int, law: str | None, c_end: int) -> None:
+        """A tick from c_start to c_end: the ATD, the estimator from c0 to c1, the law's task (None: it did
+        not run) to c_law, the mixer after it."""
+        _book_tick(self.rows, ATD_ISR_CYCLES, c_start, c0, c1, c_law, -1 if law is None else _ROW[law], c_end)
+
+    def _column(self, col: int) -> dict[str, int]:
+        return {task: int(self.rows[i, col]) for i, task in enumerate(TASKS)}
+
+    @property
+    def worst(self) -> dict[str, int]:
+        return self._column(_WORST)
+
+    @property
+    def total(self) -> dict[str, int]:
+        return self._column(_TOTAL)
+
+    @property
+    def runs(self) -> dict[str, int]:
+        return self._column(_RUNS)
+
+    @property
+    def tick_worst(self) -> int:
+        return int(self.rows[_TICK_ROW, _WORST])
+
+    @property
+    def tick_total(self) -> int:
+        return int(self.rows[_TICK_ROW, _TOTAL])
+
+    @property
+    def ticks(self) -> int:
+        return int(self.rows[_TICK_ROW, _RUNS])
 
 
 def warm_up(cfg: FirmwareConfig) -> None:
@@ -247,7 +299,6 @@ class Firmware:
 
     def _tick(self, t: int) -> None:
         c_start = int(self.ctr[0])
-        self.stats.add("atd", ATD_ISR_CYCLES)  # the same fixed cost every sample: booked once per tick
         a = self._acc.copy()
         gyro4, temp4, acc4 = a[AN_GYRO:AN_GYRO + 3], a[AN_TEMP:AN_TEMP + 3], a[AN_ACCEL:AN_ACCEL + 3]
         batt4 = int(a[AN_BATTERY])
@@ -257,6 +308,7 @@ class Firmware:
         if not self.calibrated:
             if t - self.booted_us < round(self.cfg.estimator.calib_s * 1e6):
                 self.est.calibrate(gyro4, temp4, acc4)
+                self.stats.add("atd", ATD_ISR_CYCLES)  # the same fixed cost every sample: booked once a tick
                 self.stats.add("estimator", int(self.ctr[0]) - c_start)
                 return
             self.est.finish_calibration(self.fix_g.copy() if self.last_fix_seq else None)
@@ -270,7 +322,6 @@ class Firmware:
         self._new_fix = False
         self.meas[:] = m
         c1 = int(self.ctr[0])
-        self.stats.add("estimator", c1 - c0)
         cfg = self.cfg
         lo, span = self._pulse_counts()
         fl = self.flight
@@ -285,7 +336,7 @@ class Firmware:
             self.duty[:] = lo + idle
             self.wr_q6 = 0
             self.w_cmd[:] = 0
-            self._write_duties(t, c_start, int(self.ctr[0]))
+            self._write_duties(t, (c_start, c0, c1, int(self.ctr[0])), None)
             return
         law = self.law
         if not cfg.autostart:
@@ -293,8 +344,7 @@ class Firmware:
         outer_due = law.tick % self._outer_ratio == 0
         self.wr_q6, c2 = self.task.step_mix(m, self.wr_q6, vq10, self._km, span, lo, self.duty, self.w_cmd)
         # a tick that runs the outer loop runs the inner loop after it: booked together as "outer+inner"
-        self.stats.add("outer+inner" if outer_due else "inner", c2 - c1)
-        self._write_duties(t, c_start, c2)
+        self._write_duties(t, (c_start, c0, c1, c2), "outer+inner" if outer_due else "inner")
 
     def _pulse_counts(self) -> tuple[int, int]:
         """The shortest pulse and the span to the longest, in counts of the PWM clock the ESC runs on."""
@@ -342,17 +392,17 @@ class Firmware:
         law = self.law
         return law.setpoint.heading if law.mode == Mode.ORIENT else law.frame_origin()[3]
 
-    def _write_duties(self, t: int, c_start: int, c_mix: int) -> None:
-        """The mixer's last step: the duty registers, then when they reach the pins."""
-        self.pwm.write_words("DTY", self.duty, t)  # PWMDTY01, 23, 45, 67
+    def _write_duties(self, t: int, marks: tuple[int, int, int, int], law: str | None) -> None:
+        """The mixer's last step: the tick booked (`marks`: the cycle counter at the tick's start, before
+        and after the estimator, after the law; `law` its task, None if it did not run), the duty
+        registers written, and when they reach the pins: the next period start after the tick's CPU
+        time."""
+        c3 = int(self.ctr[0])
+        self.stats.tick(*marks, law, c3)
+        write_us = t + math.ceil((c3 - marks[0]) * 1e6 / BUS_HZ)
+        self.apply_us = self.pwm.write_words_latch("DTY", self.duty, t, write_us)  # PWMDTY01, 23, 45, 67
         d = self.duty.tolist()
         self._pins = (d[0], d[1], d[2], d[3])  # what read_reg returns: the buffer, on the pins next period
-        c3 = int(self.ctr[0])
-        self.stats.add("mixer", c3 - c_mix)
-        cycles = c3 - c_start
-        self.stats.add_tick(cycles)
-        write_us = t + math.ceil(cycles * 1e6 / BUS_HZ)
-        self.apply_us = self.pwm.next_latch_us(0, write_us)
 
     def _pins_from_registers(self, t: int) -> None:
         """The duty registers just written: on the pins from the next period start (double buffering)."""

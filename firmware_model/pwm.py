@@ -122,6 +122,22 @@ def _word_writes(vals: np.ndarray, cyc: int, word16: np.ndarray, buf: np.ndarray
     return len(vals)
 
 
+@njit(cache=True)
+def _word_writes_latch(vals: np.ndarray, cyc: int, at: int, word16: np.ndarray, per_buf: np.ndarray,
+                       dty_buf: np.ndarray, per_lat: np.ndarray, dty_lat: np.ndarray, origin: np.ndarray,
+                       pending: np.ndarray) -> int:
+    """The four duty words of `_word_writes` at cycle cyc, then the end of output 01's period running at
+    cycle `at`: the bus cycle from which they are on its pin (`Pwm.next_latch_us`). -1, having written
+    nothing, unless every pair is an enabled 16-bit output and every value a 16-bit word."""
+    for k in range(4):
+        if word16[k, 0] < 0 or vals[k] < 0 or vals[k] > 0xFFFF:
+            return -1
+    _word_writes(vals, cyc, word16, dty_buf, per_buf, dty_buf, per_lat, dty_lat, origin, pending)
+    start, per, _, _ = _period(word16[0, 0], word16[0, 1], word16[0, 2], word16[0, 3], at, per_buf, dty_buf,
+                               per_lat, dty_lat, origin, pending)
+    return int(start + max(1, per * word16[0, 3]) * word16[0, 2])
+
+
 def _check_byte(name: str, value: int, bits: int = 8) -> int:
     if isinstance(value, bool) or not isinstance(value, int) or not 0 <= value < (1 << bits):
         raise ValueError(f"{name} is a {bits}-bit register, got {value!r}")
@@ -308,6 +324,25 @@ class Pwm:
             v = int(v) if isinstance(v, np.integer) else v
             _check_byte(f"PWM{kind}{_PAIR_NAMES[k]}", v, 16)  # raises with write_reg's message
             self._write_bytes(per, (2 * k, 2 * k + 1), (v >> 8, v & 0xFF), cyc)
+
+    def write_words_latch(self, kind: str, values: Sequence[int] | np.ndarray, t_us: int, at_us: int) -> int:
+        """`write_words` at t_us, then `next_latch_us(0, at_us)`: when words written by at_us (the write
+        finishes after the CPU time of the tick) reach output 01's pin. One compiled call for the mixer's
+        stores when every pair is an enabled 16-bit output."""
+        if at_us < t_us:
+            raise ValueError(f"the write cannot finish ({at_us} us) before it starts ({t_us} us)")
+        if kind == "DTY" and t_us >= self.now_us and isinstance(values, np.ndarray) and \
+                values.dtype == np.int64 and len(values) == PAIRS:
+            self.now_us = t_us
+            bus = self.bus_hz
+            latch = _word_writes_latch(values, t_us * bus // 1_000_000, at_us * bus // 1_000_000,
+                                       self._word16, self._per_buf, self._dty_buf, self._per_lat,
+                                       self._dty_lat, self._origin, self._pending)
+            if latch >= 0:
+                return self._us_ceil(latch)
+            # a pair the compiled writes do not take (nothing written): the general way
+        self.write_words(kind, values, t_us)
+        return self.next_latch_us(0, at_us)
 
     def _write_bytes(self, per: bool, chans: tuple[int, ...], parts: tuple[int, ...], cyc: int) -> None:
         """PER or DTY bytes into their channels' buffers (latched at once on a disabled output)."""

@@ -5,7 +5,7 @@ from __future__ import annotations
 from typing import Any
 
 import pytest
-from hypothesis import given, settings
+from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
 from firmware_model.mcu import BUS_HZ
@@ -378,3 +378,47 @@ def test_a_refused_word_leaves_the_words_before_it_written(bad: Any, as_array: b
     for k in range(4):
         assert a.next_latch_us(k, 1200) == b.next_latch_us(k, 1200)
     assert a.registers(4000) == b.registers(4000)
+
+
+@settings(deadline=None)  # the first example compiles the PWM's kernels
+@given(st.lists(st.tuples(st.integers(0, 20_000), st.integers(0, 3_000), st.one_of(
+    _CONTROL_WRITES, st.tuples(st.just("DTY"), st.lists(st.integers(0, 0xFFFF), min_size=4, max_size=4)))),
+    min_size=1, max_size=12))
+@example([(0, 0, ("PWME", 0)), (10, 0, ("PWMCAE", 0xFF)), (10, 0, ("PWME", 0xAA)),  # centre aligned
+          (3000, 400, ("DTY", [6000, 7000, 8000, 9000])), (5000, 400, ("DTY", [6100, 7100, 8100, 9100]))])
+@example([(0, 0, ("PWMCTL", 0x70)), (1000, 300, ("DTY", [6000, 7000, 8000, 9000]))])  # refused: enabled
+@example([(0, 0, ("PWME", 0x2A)), (1000, 300, ("DTY", [6000, 7000, 8000, 9000]))])  # pair 01 disabled
+def test_the_mixer_s_stores_and_their_latch_time_in_one_call(ops: list[tuple[int, int, tuple[str, Any]]],
+                                                             ) -> None:
+    """`write_words_latch` (the firmware's duty stores, from its int64 array) leaves the chip as four
+    `write_reg` word writes do and returns `next_latch_us(0, ...)` at the write's end, on any control
+    registers (its compiled path or the general one)."""
+    import numpy as np
+
+    a, b = Pwm(), Pwm()
+    EscDriver(a).configure_esc(t_us=0)
+    EscDriver(b).configure_esc(t_us=0)
+    t = 0
+    for dt, cpu_us, (name, value) in ops:
+        t += dt
+        outcome = []
+        for pwm in (a, b):
+            try:
+                if name == "DTY":
+                    if pwm is a:
+                        got = pwm.write_words_latch("DTY", np.array(value, dtype=np.int64), t, t + cpu_us)
+                    else:
+                        for pair, v in zip(("01", "23", "45", "67"), value, strict=True):
+                            pwm.write_reg(f"PWMDTY{pair}", v, t)
+                        assert got == pwm.next_latch_us(0, t + cpu_us)
+                else:
+                    pwm.write_reg(name, value, t)
+                outcome.append("")
+            except ValueError as e:
+                outcome.append(str(e))
+        assert outcome[0] == outcome[1]
+        assert a.registers(t + 5) == b.registers(t + 5)
+        assert [a.read_reg(f"PWM{r}{ch}") for r in ("PER", "DTY") for ch in range(8)] == \
+            [b.read_reg(f"PWM{r}{ch}") for r in ("PER", "DTY") for ch in range(8)]
+        for k in range(4):
+            assert a.next_latch_us(k, t + 3) == b.next_latch_us(k, t + 3)
