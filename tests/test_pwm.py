@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from typing import Any
 
+import numpy as np
 import pytest
 from hypothesis import example, given, settings
 from hypothesis import strategies as st
@@ -332,28 +333,39 @@ def test_word_writes_follow_the_control_registers(ops: list[tuple[int, tuple[str
     included (CAE and CON may change only while disabled)."""
     a, b = Pwm(), Pwm()
     t = 0
-    for dt, (name, value) in ops:
+    for dt, op in ops:
         t += dt
-        outcome = []
-        for pwm in (a, b):
-            try:
-                if name in ("PER", "DTY"):
-                    if pwm is a:
-                        pwm.write_words(name, value, t)
-                    else:
-                        for pair, v in zip(("01", "23", "45", "67"), value, strict=True):
-                            pwm.write_reg(f"PWM{name}{pair}", v, t)
-                else:
-                    pwm.write_reg(name, value, t)
-                outcome.append("")
-            except ValueError as e:
-                outcome.append(str(e))
-        assert outcome[0] == outcome[1]
-        for k in range(4):
-            assert a.next_latch_us(k, t + 3) == b.next_latch_us(k, t + 3)
-        assert a.registers(t + 5) == b.registers(t + 5)
-        assert [a.read_reg(f"PWM{r}{ch}") for r in ("PER", "DTY") for ch in range(8)] == \
-            [b.read_reg(f"PWM{r}{ch}") for r in ("PER", "DTY") for ch in range(8)]
+        assert _apply(a, op, t, "words") == _apply(b, op, t, "reg")
+        _same_chip(a, b, t)
+
+
+def _apply(pwm: Pwm, op: tuple[str, Any], t: int, how: str, cpu_us: int = 0) -> tuple[str, int | None]:
+    """A control write, or four words at t written `how`: "reg" as four write_reg calls, "words" by
+    write_words, "latch" by write_words_latch; then (the refusal's message or "", the words' latch time
+    at t + cpu_us)."""
+    name, value = op
+    try:
+        if name not in ("PER", "DTY"):
+            pwm.write_reg(name, value, t)
+            return "", None
+        if how == "latch":
+            return "", pwm.write_words_latch(name, np.array(value, dtype=np.int64), t, t + cpu_us)
+        if how == "words":
+            pwm.write_words(name, value, t)
+        else:
+            for pair, v in zip(("01", "23", "45", "67"), value, strict=True):
+                pwm.write_reg(f"PWM{name}{pair}", v, t)
+        return "", pwm.next_latch_us(0, t + cpu_us)
+    except ValueError as e:
+        return str(e), None
+
+
+def _same_chip(a: Pwm, b: Pwm, t: int) -> None:
+    for k in range(4):
+        assert a.next_latch_us(k, t + 3) == b.next_latch_us(k, t + 3)
+    assert a.registers(t + 5) == b.registers(t + 5)
+    assert [a.read_reg(f"PWM{r}{ch}") for r in ("PER", "DTY") for ch in range(8)] == \
+        [b.read_reg(f"PWM{r}{ch}") for r in ("PER", "DTY") for ch in range(8)]
 
 
 @pytest.mark.parametrize(("bad", "as_array"), [(True, False), (1.5, False), ("7", False), (0x10000, False),
@@ -361,8 +373,6 @@ def test_word_writes_follow_the_control_registers(ops: list[tuple[int, tuple[str
 def test_a_refused_word_leaves_the_words_before_it_written(bad: Any, as_array: bool) -> None:
     """`write_words` checks each value as it writes it, as four `write_reg` calls would: the first bad one
     raises write_reg's message and the pairs before it are written; from the mixer's int64 array too."""
-    import numpy as np
-
     a, b = Pwm(), Pwm()
     for pwm in (a, b):
         EscDriver(pwm).configure_esc(t_us=0)
@@ -393,32 +403,11 @@ def test_the_mixer_s_stores_and_their_latch_time_in_one_call(ops: list[tuple[int
     """`write_words_latch` (the firmware's duty stores, from its int64 array) leaves the chip as four
     `write_reg` word writes do and returns `next_latch_us(0, ...)` at the write's end, on any control
     registers (its compiled path or the general one)."""
-    import numpy as np
-
     a, b = Pwm(), Pwm()
     EscDriver(a).configure_esc(t_us=0)
     EscDriver(b).configure_esc(t_us=0)
     t = 0
-    for dt, cpu_us, (name, value) in ops:
+    for dt, cpu_us, op in ops:
         t += dt
-        outcome = []
-        for pwm in (a, b):
-            try:
-                if name == "DTY":
-                    if pwm is a:
-                        got = pwm.write_words_latch("DTY", np.array(value, dtype=np.int64), t, t + cpu_us)
-                    else:
-                        for pair, v in zip(("01", "23", "45", "67"), value, strict=True):
-                            pwm.write_reg(f"PWMDTY{pair}", v, t)
-                        assert got == pwm.next_latch_us(0, t + cpu_us)
-                else:
-                    pwm.write_reg(name, value, t)
-                outcome.append("")
-            except ValueError as e:
-                outcome.append(str(e))
-        assert outcome[0] == outcome[1]
-        assert a.registers(t + 5) == b.registers(t + 5)
-        assert [a.read_reg(f"PWM{r}{ch}") for r in ("PER", "DTY") for ch in range(8)] == \
-            [b.read_reg(f"PWM{r}{ch}") for r in ("PER", "DTY") for ch in range(8)]
-        for k in range(4):
-            assert a.next_latch_us(k, t + 3) == b.next_latch_us(k, t + 3)
+        assert _apply(a, op, t, "latch", cpu_us) == _apply(b, op, t, "reg", cpu_us)
+        _same_chip(a, b, t)
