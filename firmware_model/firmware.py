@@ -245,15 +245,22 @@ class Firmware:
         """Frames in order, as `on_frame` one after another; the answer to the last. When none but the last
         can reach the PIT's time-out (a hold window: nothing writes the PWM between ticks), their ATD
         sequences are converted in one call and only the last frame ticks; otherwise frame by frame."""
-        n = len(frames)
-        if n == 0:
+        if not frames:
             raise ValueError("on_frames needs at least one frame")
+        return self.on_window(frames)[1] if len(frames) > 1 else self.on_frame(frames[0])
+
+    def on_window(self, frames: Sequence[SensorFrame]) -> tuple[ActuatorFrame, ActuatorFrame]:
+        """At least two frames in order, as `on_frame` one after another: the answers to the last two (the
+        lockstep checks that the one before the tick kept the outputs it promised). A hold window and the
+        frame at its end go in one call, as in `on_frames`."""
+        n = len(frames)
+        if n < 2:
+            raise ValueError("on_window needs at least two frames")
         times = list(map(_TIME_US, frames))
-        if n < 2 or self.booted_us is None or self.now_us > times[0] or times[-2] >= self._next_tick_us \
+        if self.booted_us is None or self.now_us > times[0] or times[-2] >= self._next_tick_us \
                 or times != sorted(times):
-            for f in frames:
-                ans = self.on_frame(f)
-            return ans
+            answers = [self.on_frame(f) for f in frames]
+            return answers[-2], answers[-1]
         last = frames[-1]
         t = last.time_us
         self.now_us = t
@@ -263,7 +270,9 @@ class Firmware:
         for f in frames:
             if f.fix_seq != self.last_fix_seq:
                 self._take_fix(f)
-        return self._pit(t, last.seq)
+        prev = frames[-2]  # before the PIT's time-out: its answer is the outputs as they are
+        return (ActuatorFrame(prev.seq, prev.time_us, self._pins, self._period, self._clock, self.apply_us,
+                              self._next_tick_us), self._pit(t, last.seq))
 
     def _take_fix(self, frame: SensorFrame) -> None:
         """A new position fix into the firmware's G format."""

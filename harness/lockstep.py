@@ -35,6 +35,9 @@ class BatchFirmwareEnd(FirmwareEnd, Protocol):
     def on_frames(self, frames: Sequence[SensorFrame]) -> ActuatorFrame:
         """Frames in order, as on_frame one after another; the answer to the last."""
 
+    def on_window(self, frames: Sequence[SensorFrame]) -> tuple[ActuatorFrame, ActuatorFrame]:
+        """At least two frames in order, as on_frame one after another; the answers to the last two."""
+
 
 class Transport(Protocol):
     def exchange(self, frame: SensorFrame) -> ActuatorFrame | None:
@@ -46,6 +49,9 @@ class Transport(Protocol):
     def post_many(self, frames: Sequence[SensorFrame]) -> None:
         """`post` each, in order."""
 
+    def exchange_many(self, frames: Sequence[SensorFrame]) -> ActuatorFrame | None:
+        """`post` all but the last, then `exchange` the last."""
+
     def flush(self) -> bool:
         """Collect every answer still outstanding; False if the link stopped first."""
 
@@ -56,7 +62,8 @@ class HoldBrokenError(RuntimeError):
 
 class InMemoryTransport:
     """Frames go straight to the firmware object: lossless and immediate. A firmware that takes several
-    frames in one call (`BatchFirmwareEnd`) gets a hold window's posted frames so."""
+    frames in one call (`BatchFirmwareEnd`) gets a hold window's posted frames so, and with `exchange_many`
+    the frame at the window's end too, the answer before it still checked against the hold."""
 
     def __init__(self, firmware: FirmwareEnd) -> None:
         self.firmware = firmware
@@ -79,6 +86,16 @@ class InMemoryTransport:
                 self.post(f)
             return
         self._held(frames[-1], self._batch.on_frames(frames))  # only a tick changes the outputs: the last's
+
+    def exchange_many(self, frames: Sequence[SensorFrame]) -> ActuatorFrame | None:
+        if self._batch is None or len(frames) < 2:
+            self.post_many(frames[:-1])
+            return self.exchange(frames[-1])
+        # a hold window and the frame at its end in one call: the answer before the end keeps the hold
+        before, after = self._batch.on_window(frames)
+        self._held(frames[-2], before)
+        self._last = after
+        return after
 
     def _held(self, frame: SensorFrame, ans: ActuatorFrame) -> None:
         last = self._last
@@ -150,8 +167,15 @@ class Lockstep:
 
     def exchange(self, frame: SensorFrame) -> ActuatorFrame | None:
         """Send a frame made here (`frames_of`); the firmware's answer, or None if it gave none that fits."""
-        ans = self.transport.exchange(frame)
-        self.frames += 1
+        return self._checked(self.transport.exchange(frame), frame, 1)
+
+    def exchange_many(self, frames: Sequence[SensorFrame]) -> ActuatorFrame | None:
+        """Post all but the last of these frames (`frames_of`) and exchange the last: a hold window and the
+        frame at its end, which a transport may hand a firmware in one call."""
+        return self._checked(self.transport.exchange_many(frames), frames[-1], len(frames))
+
+    def _checked(self, ans: ActuatorFrame | None, frame: SensorFrame, sent: int) -> ActuatorFrame | None:
+        self.frames += sent
         if ans is None:
             self.unanswered += 1
             return None

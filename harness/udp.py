@@ -194,6 +194,10 @@ class UdpSimEnd(_Endpoint):
         for f in frames:
             self.post(f)
 
+    def exchange_many(self, frames: Sequence[SensorFrame]) -> ActuatorFrame | None:
+        self.post_many(frames[:-1])
+        return self.exchange(frames[-1])
+
     def flush(self) -> bool:
         """Collect the answers still outstanding (the end of a run); False if the link stopped first."""
         if not self._outstanding:

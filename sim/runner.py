@@ -100,14 +100,14 @@ class SimRunner:
             m = len(fixes)
             times = [(self.k + i) * self.frame_us for i in range(m)]
             frames = self.lock.frames_of(times, self._rows, [_fix_args(f) for f in fixes])
-            posts = m if times[-1] < last.hold_us else m - 1  # all but the one at the hold
-            if posts:
-                self.lock.post_many(frames[:posts])
-                self.k += posts
-                self.t = (times[posts - 1] - self.boot_us) / 1e6
-            if posts < m:
+            if times[-1] < last.hold_us:  # the window ends before the hold: all posted
+                self.lock.post_many(frames)
+                self.k += m
                 self.t = (times[-1] - self.boot_us) / 1e6
-                ans = self._answered(self.lock.exchange(frames[-1]))
+            else:  # those before the hold posted, the one at it exchanged
+                self.k += m - 1
+                self.t = (times[-1] - self.boot_us) / 1e6
+                ans = self._answered(self.lock.exchange_many(frames))
                 if ans is None:
                     return None
             if m < n or v.lost():  # a frame lost the aircraft (the last of the window, or one before it)

@@ -96,8 +96,9 @@ def test_ticks_every_fourth_frame_and_the_outer_loop_every_tenth_tick() -> None:
 
 
 def test_frames_in_one_call_run_the_firmware_as_frames_one_at_a_time() -> None:
-    """`Firmware.on_frames` (a hold window's frames in one call, their ATD sequences converted at once)
-    leaves the firmware as `on_frame` on each does: the same answers to the last frame of every batch,
+    """`Firmware.on_frames` and `on_window` (a hold window's frames in one call, their ATD sequences
+    converted at once) leave the firmware as `on_frame` on each does: the same answers to the last frame
+    (and with `on_window` the one before it) of every batch,
     the same ticks, registers, sums, fixes and cycle counts, over batches that end on a tick, before it
     and across it (those go frame by frame)."""
     rng = np.random.default_rng(4)
@@ -116,8 +117,11 @@ def test_frames_in_one_call_run_the_firmware_as_frames_one_at_a_time() -> None:
             fix = (float(rng.normal(0, 0.1)), float(rng.normal(0, 0.1)), float(rng.normal(0, 0.1)), 0.1)
             batch.append(SensorFrame(k + 1, k * 5000, volts, fix_seq, fix))
             k += 1
-        want = [a.on_frame(f) for f in batch][-1]
-        assert b.on_frames(batch) == want
+        answers = [a.on_frame(f) for f in batch]
+        if n >= 2 and rng.random() < 0.5:  # the window and the frame at its end: the last two answers
+            assert b.on_window(batch) == (answers[-2], answers[-1])
+        else:
+            assert b.on_frames(batch) == answers[-1]
         assert b.atd.results.tolist() == a.atd.results.tolist() and b.atd.clipped == a.atd.clipped
         assert b._acc.tolist() == a._acc.tolist() and b.n_acc == a.n_acc
         assert b.ctr.tolist() == a.ctr.tolist() and b.fix_g.tolist() == a.fix_g.tolist()

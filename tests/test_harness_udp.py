@@ -18,7 +18,7 @@ import pytest
 
 from firmware_model.firmware import Firmware
 from harness import ActuatorFrame, SensorFrame
-from harness.lockstep import Lockstep, Transport
+from harness.lockstep import HoldBrokenError, InMemoryTransport, Lockstep, Transport
 from harness.udp import UdpFirmwareEnd, UdpSimEnd
 from quadsitl.config import RunConfig
 from quadsitl.fw_engine import fly
@@ -298,3 +298,36 @@ def test_a_window_of_frames_is_numbered_and_rounded_as_frames_one_at_a_time() ->
         assert str(window.value) == str(one.value) and lb.seq == la.seq
     with pytest.raises(ValueError, match="for each of 2 times"):
         lb.frames_of([0, 5000], np.zeros((2, 16)), [(0, (0.0,) * 4)])
+
+
+def test_the_in_memory_transport_refuses_a_firmware_that_breaks_its_hold() -> None:
+    """A firmware end whose outputs change before the time its last answer promised (hold_us) raises
+    HoldBrokenError, whether a window's frames are posted in one call or handed over with the frame at
+    the window's end (`exchange_many`: the answer before that frame is the one checked)."""
+
+    class Breaks:  # a batch firmware end whose duty moves on every frame
+        def __init__(self) -> None:
+            self.k = 0
+
+        def on_frame(self, f: SensorFrame) -> ActuatorFrame:
+            self.k += 1
+            return ActuatorFrame(f.seq, f.time_us, (5000 + self.k,) * 4, (12500,) * 4, (5e6,) * 4, f.time_us,
+                                 f.time_us + 20000)
+
+        def on_frames(self, frames: Any) -> ActuatorFrame:
+            return [self.on_frame(f) for f in frames][-1]
+
+        def on_window(self, frames: Any) -> tuple[ActuatorFrame, ActuatorFrame]:
+            answers = [self.on_frame(f) for f in frames]
+            return answers[-2], answers[-1]
+
+    no_fix = (0, (0.0, 0.0, 0.0, 0.0))
+    for handed in ("posted", "with the frame at the end"):
+        lock = Lockstep(InMemoryTransport(Breaks()))
+        assert lock.exchange(lock.frames_of([0], np.zeros((1, 16)), [no_fix])[0]) is not None  # its promise
+        window = lock.frames_of([5000, 10000, 15000, 20000], np.zeros((4, 16)), [no_fix] * 4)
+        with pytest.raises(HoldBrokenError, match="changed the outputs before 20000 us"):
+            if handed == "posted":
+                lock.post_many(window[:3])
+            else:
+                lock.exchange_many(window)
