@@ -42,6 +42,7 @@ from numba import njit
 from firmware_model.controller_fx import MEAS_FRAC
 from firmware_model.fixedpoint import OP_ADD, OP_LOAD, OP_SHIFT, add32, charge, div32, emul, shift_round
 from firmware_model.fxmath import G_FRAC, G_ONE, const, gasin, gcos, gdiv, gmul, gsin, gsqrt, gwrap, scale
+from harness.frames import AN_ACCEL, AN_BATTERY, AN_GYRO, AN_TEMP
 
 GRAVITY = 9.81
 HIST = 16  # ticks of position history for the latency compensation (0.32 s at 50 Hz)
@@ -224,6 +225,22 @@ def _model(st: np.ndarray, E: np.ndarray, failed: int, sq: np.ndarray, rates: np
     for i in range(3):
         if failed & FAILED_GYRO[i]:
             rates[i] = st[S_MR + i]
+
+
+@njit(cache=True)
+def _battery(batt4: int, E: np.ndarray, ctr: np.ndarray) -> int:
+    """Battery volts in Q5.10 from a four-sample sum of AN9."""
+    return scale(batt4, E[E_KB], E[E_KB + 1] - 10, ctr)
+
+
+@njit(cache=True)
+def _tick(st: np.ndarray, E: np.ndarray, sums: np.ndarray, fix: np.ndarray, new_fix: bool, wq6: np.ndarray,
+          out: np.ndarray, ctr: np.ndarray) -> int:
+    """`Estimator.battery` then `update` with no part failed, on the ATD's sums of AN0..AN9; the battery."""
+    vq10 = _battery(sums[AN_BATTERY], E, ctr)
+    _update(st, E, sums[AN_GYRO:AN_GYRO + 3], sums[AN_TEMP:AN_TEMP + 3], sums[AN_ACCEL:AN_ACCEL + 3], fix,
+            new_fix, 0, wq6, out, ctr)
+    return vq10
 
 
 @njit(cache=True)
@@ -453,7 +470,13 @@ class Estimator:
 
     def battery(self, batt4: int) -> int:
         """Battery volts in Q5.10 from a four-sample sum of AN9."""
-        self.vbatt_q10 = scale(batt4, int(self.E[E_KB]), int(self.E[E_KB + 1]) - 10, self.ctr)
+        self.vbatt_q10 = _battery(batt4, self.E, self.ctr)
+        return self.vbatt_q10
+
+    def tick(self, sums: np.ndarray, fix: np.ndarray, new_fix: bool, wq6: np.ndarray) -> int:
+        """`battery` then `update` in one compiled call, from the ATD's sums of AN0..AN9 (four samples each)
+        with no part failed (a build without the monitor reads every part); returns the battery, Q5.10."""
+        self.vbatt_q10 = _tick(self.st, self.E, sums, fix, new_fix, wq6, self.out, self.ctr)
         return self.vbatt_q10
 
     def state_float(self) -> dict[str, float]:

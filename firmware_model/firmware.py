@@ -219,7 +219,7 @@ class Firmware:
         self.wr_q6 = 0
         self.w_cmd = np.zeros(4, dtype=np.int64)  # rotor speeds commanded (Q9.6): the airframe model's input
         self.apply_us = 0
-        self.meas = np.zeros(12, dtype=np.int64)
+        self.meas = self.est.out  # the estimator's output (controller formats), as the last tick left it
         self._km = const(cfg.km)
         self._outer_ratio = cp.outer_ratio
         self._counts_of: object = False  # the ESC configuration `_counts` were worked out for
@@ -308,28 +308,23 @@ class Firmware:
 
     def _tick(self, t: int) -> None:
         c_start = int(self.ctr[0])
-        a = self._acc.copy()
-        gyro4, temp4, acc4 = a[AN_GYRO:AN_GYRO + 3], a[AN_TEMP:AN_TEMP + 3], a[AN_ACCEL:AN_ACCEL + 3]
-        batt4 = int(a[AN_BATTERY])
+        if not self.calibrated and self._calibrating(t, c_start):
+            return
+        c0 = int(self.ctr[0])
+        if self.monitor is None:  # the paper's runs: no monitor, every part read
+            vq10, failed = self.est.tick(self._acc, self.fix_g, self._new_fix, self.w_cmd), 0
+            acc_z4 = 0
+        else:
+            a = self._acc
+            gyro4, temp4, acc4 = a[AN_GYRO:AN_GYRO + 3], a[AN_TEMP:AN_TEMP + 3], a[AN_ACCEL:AN_ACCEL + 3]
+            vq10 = self.est.battery(int(a[AN_BATTERY]))
+            failed = self._watch(gyro4, acc4, vq10)
+            self.est.update(gyro4, temp4, acc4, self.fix_g, self._new_fix, failed, self.w_cmd)
+            acc_z4 = int(acc4[2])
         self._acc[:] = 0
         self.n_acc = 0
-        assert self.booted_us is not None
-        if not self.calibrated:
-            if t - self.booted_us < round(self.cfg.estimator.calib_s * 1e6):
-                self.est.calibrate(gyro4, temp4, acc4)
-                self.stats.add("atd", ATD_ISR_CYCLES)  # the same fixed cost every sample: booked once a tick
-                self.stats.add("estimator", int(self.ctr[0]) - c_start)
-                return
-            self.est.finish_calibration(self.fix_g.copy() if self.last_fix_seq else None)
-            self.calibrated = True
-            e = self.est.state_float()
-            self.flight.booted(e["x"], e["y"], e["z"], e["psi"])
-        c0 = int(self.ctr[0])
-        vq10 = self.est.battery(batt4)
-        failed = self._watch(gyro4, acc4, vq10) if self.monitor is not None else 0
-        m = self.est.update(gyro4, temp4, acc4, self.fix_g, self._new_fix, failed, self.w_cmd)
         self._new_fix = False
-        self.meas[:] = m
+        m = self.meas  # the estimator's output
         c1 = int(self.ctr[0])
         cfg = self.cfg
         lo, span = self._pulse_counts()
@@ -338,7 +333,7 @@ class Firmware:
             e = self.est.state_float()
             read = fl.state == FlightState.LAND and not failed & FAILED_ACCEL  # only a landing asks
             fl.tick(e["x"], e["y"], e["z"], e["vz"],
-                    self.est.excess_accel(int(acc4[2]), self.w_cmd) if read else math.nan)
+                    self.est.excess_accel(acc_z4, self.w_cmd) if read else math.nan)
         if not fl.controller_on:
             # on the ground: the controller does not run (nor learn); the ESCs get zero or idle throttle
             idle = round(fl.p.idle_throttle * span) if fl.state == FlightState.ARMED else 0
@@ -354,6 +349,24 @@ class Firmware:
         self.wr_q6, c2 = self.task.step_mix(m, self.wr_q6, vq10, self._km, span, lo, self.duty, self.w_cmd)
         # a tick that runs the outer loop runs the inner loop after it: booked together as "outer+inner"
         self._write_duties(t, (c_start, c0, c1, c2), "outer+inner" if outer_due else "inner")
+
+    def _calibrating(self, t: int, c_start: int) -> bool:
+        """The boot calibration's ticks: True while it lasts (the tick's sums go to it); on the tick it
+        ends, the estimator's start and the flight state machine's boot, then False."""
+        assert self.booted_us is not None
+        if t - self.booted_us < round(self.cfg.estimator.calib_s * 1e6):
+            a = self._acc.copy()
+            self._acc[:] = 0
+            self.n_acc = 0
+            self.est.calibrate(a[AN_GYRO:AN_GYRO + 3], a[AN_TEMP:AN_TEMP + 3], a[AN_ACCEL:AN_ACCEL + 3])
+            self.stats.add("atd", ATD_ISR_CYCLES)  # the same fixed cost every sample: booked once a tick
+            self.stats.add("estimator", int(self.ctr[0]) - c_start)
+            return True
+        self.est.finish_calibration(self.fix_g.copy() if self.last_fix_seq else None)
+        self.calibrated = True
+        e = self.est.state_float()
+        self.flight.booted(e["x"], e["y"], e["z"], e["psi"])
+        return False
 
     def _pulse_counts(self) -> tuple[int, int]:
         """The shortest pulse and the span to the longest, in counts of the PWM clock the ESC runs on."""

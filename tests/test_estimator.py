@@ -100,3 +100,25 @@ def test_the_position_filter_learns_a_vertical_accelerometer_bias() -> None:
     assert abs(est.state_float()["z"]) < 1e-4
     b = units * MG_PER_UNIT * 1e-3 * 9.81
     assert math.isclose(est.st[S_BETA + 2] / FINE_ONE, b, rel_tol=0.05)
+
+
+def test_a_tick_from_the_sums_is_the_battery_then_the_update() -> None:
+    """`Estimator.tick` (the build without the monitor: one compiled call on the ATD's AN0..AN9 sums)
+    leaves the estimator, its output and the cycle counters as `battery` then `update` with no part
+    failed, tick after tick, fixes new and old."""
+    rng = np.random.default_rng(11)
+    a, b = _booted(), _booted()
+    w = np.array([19000, 19100, 18900, 19050], dtype=np.int64)
+    fix = np.zeros(4, dtype=np.int64)
+    for k in range(300):
+        acc = [NULL4 + int(rng.integers(-60, 60)), NULL4, NULL4 + ONE_G4 + int(rng.integers(-80, 80))]
+        sums = np.array([NULL4 + int(rng.integers(-40, 40)) for _ in range(6)] + acc
+                        + [2900 + int(rng.integers(-20, 20))], dtype=np.int64)
+        new_fix = k % 5 == 0
+        if new_fix:
+            fix[:] = rng.integers(-3000, 3000, 4)
+        vq10 = a.battery(int(sums[9]))
+        a.update(sums[0:3].copy(), sums[3:6].copy(), sums[6:9].copy(), fix, new_fix, 0, w)
+        assert b.tick(sums, fix, new_fix, w) == vq10 == a.vbatt_q10 == b.vbatt_q10
+        assert b.out.tolist() == a.out.tolist() and b.st.tolist() == a.st.tolist(), k
+        assert b.ctr.tolist() == a.ctr.tolist(), k
