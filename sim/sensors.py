@@ -533,6 +533,25 @@ class PositionFix:
             k = self._after(k, n)
         return out
 
+    def window(self, ks: Sequence[int], sample_k: Sequence[int], truth: np.ndarray) -> list[Fix | None]:
+        """`take` and `latest` for a run of frames made in one call: at each frame step of ks (increasing)
+        the samples due by then taken (sample_k, their truth a row of x, y, z, psi each), then the newest
+        fix available."""
+        out: list[Fix | None] = []
+        q = self._queue
+        latest = self._latest
+        j, n = 0, len(sample_k)
+        for k in ks:
+            while j < n and sample_k[j] <= k:
+                x, y, z, psi = truth[j].tolist()
+                self.take(sample_k[j], x, y, z, psi)
+                j += 1
+            while q and q[0][0] <= k:
+                latest = q.popleft()[1]
+            out.append(latest)
+        self._latest = latest
+        return out
+
     def latest(self, k: int) -> Fix | None:
         """The newest fix available at step k, or None before the first arrives."""
         q = self._queue

@@ -398,16 +398,11 @@ class Vehicle:
         m = _frames(self._work, self._prm, self._dist, self._cst, k0, gap, n, dt, ev, len(pend), len(fix_k),
                     self._fix_at, self._imu, g.noise.buf, gi, a.noise.buf, ai, g.ideal, g.temp_prm,
                     self._t_held, self._g, self._divider_ratio, out)
-        fixes: list[Fix | None] = []
-        j = 0
-        fix_at = self._fix_at
-        for i in range(m):
-            k = self._k = k0 + (i + 1) * gap
-            while j < len(fix_k) and fix_k[j] <= k:
-                f = fix_at[j].tolist()
-                self.fix.take(fix_k[j], f[0], f[1], f[2], f[3])
-                j += 1
-            fixes.append(self.position_fix())
+        # the fix system runs on while off (its noise stays the same); a frame carries the frozen fix then
+        fixes = self.fix.window(range(k0 + gap, k0 + (m + 1) * gap, gap), fix_k, self._fix_at)
+        if not self._fix_on:
+            fixes = [self._fix_frozen] * m
+        self._k = k0 + m * gap
         self._apply_pulses()  # those due by now (the kernel set the same throttles at their steps)
         self._schedule()
         self.plant.t = self._k * dt
@@ -583,8 +578,7 @@ class Vehicle:
     def _apply_pulses(self) -> None:
         while self._pending and self._pending[0][0] <= self._k:
             _, self._pulses, thr = self._pending.pop(0)
-            for j in range(4):
-                self._thr[j] = thr[j]
+            self._thr[:] = thr
 
     def _events(self) -> None:
         """Whatever is due at the present step: new pulses, the payload, a fix sample."""

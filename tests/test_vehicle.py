@@ -382,7 +382,8 @@ def _one_at_a_time(v: Vehicle, gap: int, n: int) -> tuple[list[list[float]], lis
 def test_frames_in_one_call_are_the_frames_made_one_at_a_time(sensors: str) -> None:
     """`Vehicle.frames` (a hold window's sampling instants in one compiled call) gives the numbers of
     `advance` + `adc_voltages` + `position_fix` per frame, bit for bit: pulses due inside a window, the fix
-    samples and their latency, the paper's disturbance, the battery; on the ground too."""
+    samples and their latency, the fix system off and on again, the paper's disturbance, the battery; on
+    the ground too."""
     sp = SensorParams(mode=sensors)  # type: ignore[arg-type]
     for ground in (False, True):
         a, b = (Vehicle(w0=WH, sensors=sp, disturbance=Disturbance("paper"), seed=5, ground=ground)
@@ -396,6 +397,8 @@ def test_frames_in_one_call_are_the_frames_made_one_at_a_time(sensors: str) -> N
                                             a.battery_voltage) for j in range(4)]
             for v in (a, b):  # due mid-window, as the firmware's outputs are
                 v.set_pulses(pulses, v.t + 0.003 + 0.001 * (w % 7))
+                if w in (20, 40):  # the fix system off for a while: the frames carry the last fix
+                    v.enable_fix(w == 40)
             want, want_fix = _one_at_a_time(a, 5, 4)
             got = b.frames(5, 4, rows)
             assert got == want_fix and rows.tolist() == want
