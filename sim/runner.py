@@ -98,7 +98,7 @@ class SimRunner:
                 continue
             assert last is not None  # the window path runs on an answer's hold
             m = len(fixes)
-            times = [(self.k + i) * self.frame_us for i in range(m)]
+            times = range(self.k * self.frame_us, (self.k + m) * self.frame_us, self.frame_us)
             frames = self.lock.frames_of(times, self._rows, [_fix_args(f) for f in fixes])
             if times[-1] < last.hold_us:  # the window ends before the hold: all posted
                 self.lock.post_many(frames)
