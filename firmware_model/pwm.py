@@ -320,8 +320,7 @@ class Pwm:
         done = _word_writes(vals, cyc, self._word16, self._per_buf if per else self._dty_buf, self._per_buf,
                             self._dty_buf, self._per_lat, self._dty_lat, self._origin, self._pending)
         for k in range(done, PAIRS):  # not an enabled 16-bit output, or a value refused
-            v = values[k]
-            v = int(v) if isinstance(v, np.integer) else v
+            v = int(values[k]) if vals is values else values[k]  # (as write_reg takes it: an int)
             _check_byte(f"PWM{kind}{_PAIR_NAMES[k]}", v, 16)  # raises with write_reg's message
             self._write_bytes(per, (2 * k, 2 * k + 1), (v >> 8, v & 0xFF), cyc)
 

@@ -411,3 +411,18 @@ def test_the_mixer_s_stores_and_their_latch_time_in_one_call(ops: list[tuple[int
         t += dt
         assert _apply(a, op, t, "latch", cpu_us) == _apply(b, op, t, "reg", cpu_us)
         _same_chip(a, b, t)
+
+
+def test_word_writes_take_the_values_write_reg_takes() -> None:
+    """A word that `write_reg` refuses (a numpy integer, not a Python int) `write_words` refuses too, from a
+    list; the mixer's int64 array is the one array it takes."""
+    pwm = Pwm()
+    EscDriver(pwm).configure_esc(t_us=0)
+    with pytest.raises(ValueError, match="PWMDTY01 is a 16-bit register"):
+        pwm.write_reg("PWMDTY01", np.int64(6000), 10)
+    with pytest.raises(ValueError, match="PWMDTY01 is a 16-bit register"):
+        pwm.write_words("DTY", [np.int64(6000), 7000, 7000, 7000], 10)
+    with pytest.raises(ValueError, match="PWMDTY01 is a 16-bit register"):
+        pwm.write_words("DTY", np.array([6000, 7000, 7000, 7000], dtype=np.int32), 10)
+    pwm.write_words("DTY", np.array([6000, 7000, 7000, 7000], dtype=np.int64), 10)
+    assert pwm.read_reg("PWMDTY01") == 6000
