@@ -33,7 +33,7 @@ import math
 from collections import deque
 from collections.abc import Sequence
 from dataclasses import asdict, dataclass, field
-from typing import Literal
+from typing import Literal, NamedTuple
 
 import numpy as np
 from numba import njit
@@ -474,11 +474,10 @@ class FixParams:
         _non_negative(self, "pos_sigma_m", "yaw_sigma_rad", "latency_s")
 
 
-@dataclass(frozen=True, slots=True)
-class Fix:
+class Fix(NamedTuple):
     """One position fix, paper frame (m, rad, yaw wrapped into (-pi, pi]). seq counts fixes from 1 (0 is
     free for "no fix yet"), so the receiver knows whether the one it holds is new; t_sample is the sim time
-    the truth was sampled."""
+    the truth was sampled. (Immutable and cheap to make: one a fix, 50 a second.)"""
 
     seq: int
     t_sample: float
