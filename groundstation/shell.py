@@ -135,13 +135,8 @@ class Shell:
         # thread, which would leave the main thread asleep until it next ran
         signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
         while not self.stop.is_set():
-            if not self.printer.prompting:  # a command runs, or is about to: it has the links (and their
-                # lock) to itself, and pumps them as it needs. Pumping here too would take the lock back
-                # from it as fast as it is released: telemetry at 40x real time keeps this loop busy
-                time.sleep(0.01)
-                continue
             try:
-                self.cmds.st.pump(0.05)
+                self.cmds.st.pump(0.2)
             except Exception as e:  # a link that breaks must not end the shell silently
                 self.printer(f"link error: {type(e).__name__}: {e}")
                 time.sleep(1.0)
@@ -206,7 +201,7 @@ class Shell:
         try:
             end = time.monotonic() + FIRST_PROMPT_WAIT_S  # a first prompt that shows the vehicle
             while not self.cmds.st.vehicle.alive and time.monotonic() < end:
-                self.cmds.st.pump(0.05)
+                time.sleep(0.05)
         except KeyboardInterrupt:
             pass
         try:
