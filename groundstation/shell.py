@@ -130,10 +130,6 @@ class Shell:
         self._reader = threading.Thread(target=self._read_links, daemon=True)
 
     def _read_links(self) -> None:
-        # Ctrl-C is the main thread's (Python runs its handler there): blocked here, so the kernel delivers
-        # it to the main thread and wakes it from a wait on a lock or a full terminal, instead of to this
-        # thread, which would leave the main thread asleep until it next ran
-        signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
         while not self.stop.is_set():
             try:
                 self.cmds.st.pump(0.2)
