@@ -45,7 +45,7 @@ def hash_mix(h: np.uint64, c: np.int64, i: int) -> np.uint64:
     """The hash h with the cell index c of input i mixed in."""
     cu = np.uint64(c & np.int64(0xFFFFFFFF))
     h = (h ^ ((cu * HASH_PRIMES[i % 7]) & _M32)) & _M32
-    return (((h ^ (h >> np.uint64(15))) * np.uint64(0x2C1B3C6D)) & _M32)
+    return np.uint64(((h ^ (h >> np.uint64(15))) * np.uint64(0x2C1B3C6D)) & _M32)
 
 
 @njit(cache=True)

@@ -107,7 +107,7 @@ def wrap_angle(a: float) -> float:
         return a
     if not math.isfinite(a):
         return math.nan
-    a = np.fmod(a + math.pi, 2.0 * math.pi)  # C fmod, as math.fmod: exact
+    a = float(np.fmod(a + math.pi, 2.0 * math.pi))  # C fmod, as math.fmod: exact
     if a <= 0.0:
         a += 2.0 * math.pi
     return a - math.pi
