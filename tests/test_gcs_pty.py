@@ -7,6 +7,7 @@ import fcntl
 import os
 import pty
 import select
+import signal
 import subprocess
 import sys
 import termios
@@ -19,7 +20,11 @@ INSTANCE = 39  # ports 9392, 14940, 14950: away from a real session's and test_u
 
 
 def _controlling_terminal() -> None:
-    """In the child, a session leader: the pty becomes its terminal, so Ctrl-C sends SIGINT."""
+    """In the child, a session leader: the pty becomes its terminal, so Ctrl-C sends SIGINT. SIGINT at its
+    default, as a terminal's shell starts a foreground program: a suite started in the background of a
+    non-interactive shell has SIGINT ignored, the child would inherit that, and Python would then install
+    no KeyboardInterrupt (the CI failure of `wait: interrupted`, reproduced with `trap '' INT`)."""
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
     fcntl.ioctl(0, termios.TIOCSCTTY, 0)
 
 
