@@ -23,7 +23,6 @@ import numpy as np
 from harness.frames import ActuatorFrame, SensorFrame
 
 _F32 = struct.Struct("<20f")  # the sixteen volts and the fix, as the wire's float32
-_FIX32 = struct.Struct("<4f")
 
 
 class FirmwareEnd(Protocol):
@@ -114,7 +113,8 @@ class Lockstep:
         self.frames = 0
         self.unanswered = 0
         self.mismatched = 0
-        self._rows_struct: dict[int, struct.Struct] = {}  # frames_of's, by the number of frames
+        # frames_of's struct and array of wire rows (volts, fix), by the number of frames
+        self._wire: dict[int, tuple[struct.Struct, np.ndarray]] = {}
 
     def _frame(self, time_us: int, volts: Sequence[float], fix_seq: int,
                fix: tuple[float, float, float, float]) -> SensorFrame:
@@ -129,26 +129,29 @@ class Lockstep:
         self.transport.post(self._frame(time_us, volts, fix_seq, fix))
         self.frames += 1
 
-    def frames_of(self, times: Sequence[int], volts: np.ndarray,
-                  fixes: Sequence[tuple[int, tuple[float, float, float, float]]]) -> list[SensorFrame]:
-        """Several sampling instants as numbered frames (rows of volts; fix_seq and fix of each), as
-        `_frame` makes them one at a time: float32 on the wire, the window's volts through one struct."""
+    def frames_of(self, times: Sequence[int], volts: np.ndarray, fixes: np.ndarray) -> list[SensorFrame]:
+        """Several sampling instants as numbered frames (rows of volts; rows of fixes: fix_seq, then the
+        fix's x, y, z, yaw), as `_frame` makes them one at a time: float32 on the wire, the window's numbers
+        through one struct."""
         n = len(times)
-        if len(fixes) != n or volts.shape[0] < n:
-            raise ValueError(f"frames_of needs a fix and a row of volts for each of {n} times, got "
-                             f"{len(fixes)} and {volts.shape[0]}")
-        s = self._rows_struct.get(n)
-        if s is None:
-            s = self._rows_struct[n] = struct.Struct(f"<{16 * n}f")
+        if volts.shape[0] < n or fixes.ndim != 2 or fixes.shape[0] < n or fixes.shape[1] != 5:
+            raise ValueError(f"frames_of needs a row of volts and a row of fix_seq, x, y, z, yaw for each of "
+                             f"{n} times, got {volts.shape} and {fixes.shape}")
+        wire = self._wire.get(n)
+        if wire is None:
+            wire = self._wire[n] = (struct.Struct(f"<{20 * n}f"), np.zeros((n, 20)))
+        s, rows = wire
+        rows[:, :16] = volts[:n]
+        rows[:, 16:] = fixes[:n, 1:]
+        seqs = fixes[:n, 0].astype(np.int64).tolist()
         try:
-            v = s.unpack(s.pack(*volts[:n].ravel().tolist()))
-            f32 = [_FIX32.unpack(_FIX32.pack(*f)) for _, f in fixes]
-        except (OverflowError, struct.error):  # out of float32's range, not a number: one at a time,
-            # which refuses it as the wire does
-            return [self._frame(times[i], volts[i].tolist(), fixes[i][0], fixes[i][1]) for i in range(n)]
+            v = s.unpack(s.pack(*rows.ravel().tolist()))
+        except OverflowError:  # out of float32's range: one at a time, which refuses it as the wire does
+            return [self._frame(times[i], volts[i].tolist(), seqs[i], (fixes[i, 1], fixes[i, 2], fixes[i, 3],
+                                                                       fixes[i, 4])) for i in range(n)]
         seq = self.seq
         self.seq += n
-        return [SensorFrame(seq + i + 1, times[i], v[16 * i:16 * i + 16], fixes[i][0], f32[i])
+        return [SensorFrame(seq + i + 1, times[i], v[20 * i:20 * i + 16], seqs[i], v[20 * i + 16:20 * i + 20])
                 for i in range(n)]
 
     def post_many(self, frames: Sequence[SensorFrame]) -> None:

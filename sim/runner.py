@@ -47,6 +47,7 @@ class SimRunner:
         self.last: ActuatorFrame | None = None
         self._applied: tuple[tuple[int, ...], int] = ((), -1)
         self._rows = np.zeros((4, N_ADC))  # a window's ATD samples
+        self._fixes = np.zeros((4, 5))  # and its fixes (seq, x, y, z, yaw)
 
     @property
     def time_us(self) -> int:
@@ -78,7 +79,7 @@ class SimRunner:
         v = self.vehicle
         while self.k < k_stop:
             last = self.last
-            fixes = None
+            m = None
             if last is not None and self.k >= self.boot_frames:
                 # the frames before the hold (posted), then the one at it (its answer awaited)
                 before = max(0, -(-(last.hold_us - self.k * self.frame_us) // self.frame_us))
@@ -87,9 +88,9 @@ class SimRunner:
                 gap = steps[1] - steps[0]
                 if n > 1 and gap > 0 and all(steps[i + 1] - steps[i] == gap for i in range(1, n)):
                     if self._rows.shape[0] < n:
-                        self._rows = np.zeros((n, N_ADC))
-                    fixes = v.frames(gap, n, self._rows)
-            if fixes is None:
+                        self._rows, self._fixes = np.zeros((n, N_ADC)), np.zeros((n, 5))
+                    m = v.frames(gap, n, self._rows, self._fixes)
+            if m is None:
                 ans = self.step()
                 if ans is None:
                     return None
@@ -97,9 +98,8 @@ class SimRunner:
                     return ans
                 continue
             assert last is not None  # the window path runs on an answer's hold
-            m = len(fixes)
             times = range(self.k * self.frame_us, (self.k + m) * self.frame_us, self.frame_us)
-            frames = self.lock.frames_of(times, self._rows, [_fix_args(f) for f in fixes])
+            frames = self.lock.frames_of(times, self._rows, self._fixes)
             if times[-1] < last.hold_us:  # the window ends before the hold: all posted
                 self.lock.post_many(frames)
                 self.k += m

@@ -30,7 +30,6 @@ temperature (ambient). The parts' range and output swing still clip: they are li
 from __future__ import annotations
 
 import math
-from collections import deque
 from collections.abc import Sequence
 from dataclasses import asdict, dataclass, field
 from typing import Literal, NamedTuple
@@ -48,9 +47,10 @@ ADC_CHANNELS = AN_NAMES  # what the sensors put on each ATD input (harness.frame
 N_ADC = len(ADC_CHANNELS)
 
 
+@njit(cache=True)
 def wrap_pi(a: float) -> float:
-    """Angle into (-pi, pi]."""
-    w = math.fmod(a + math.pi, 2.0 * math.pi)
+    """Angle into (-pi, pi]. Compiled: the fix model's kernel wraps its yaw with it."""
+    w = float(np.fmod(a + math.pi, 2.0 * math.pi))  # C fmod, as math.fmod: exact
     if w <= 0.0:
         w += 2.0 * math.pi
     return w - math.pi
@@ -91,11 +91,26 @@ class NormalStream:
     def take(self, n: int) -> int:
         """Where in `buf` the next n normals are (the rest of the block, then a new one, when it runs out)."""
         i = self._i
+        if i + n > self.buf.shape[0]:
+            i = self.reserve(n)
+        self._i = i + n
+        return i
+
+    def reserve(self, n: int) -> int:
+        """Where in `buf` the next n normals are, none of them taken yet: a compiled window that may take
+        up to n reads them there, then `skip`s what it took. The values come in the same order either way."""
+        i = self._i
         while i + n > self.buf.shape[0]:
             self.buf = np.concatenate((self.buf[i:], self._rng.standard_normal(self._block)))
             i = 0
-        self._i = i + n
+        self._i = i
         return i
+
+    def skip(self, n: int) -> None:
+        """Take n normals after `reserve` has made room for them."""
+        if not 0 <= n <= self.buf.shape[0] - self._i:
+            raise ValueError(f"skip {n} normals: {self.buf.shape[0] - self._i} are reserved")
+        self._i += n
 
     def __call__(self) -> float:
         i = self._i
@@ -487,75 +502,86 @@ class Fix(NamedTuple):
     yaw: float
 
 
+# the fix model's state, in arrays that the Python path and a compiled window share: its schedule (int64),
+# its figures, and the fixes in flight (a ring of rows; `latest` is a row of the same layout, seq 0 and
+# zeros before the first fix)
+FS_N, FS_NEXT, FS_HEAD, FS_LEN = 0, 1, 2, 3  # samples taken, the step of the next, the ring's head and length
+FP_STEPS, FP_LATENCY, FP_POS_SIGMA, FP_YAW_SIGMA, FP_DT, FP_IDEAL = 0, 1, 2, 3, 4, 5
+FQ_DUE, FQ_SEQ, FQ_T, FQ_X, FQ_Y, FQ_Z, FQ_YAW = 0, 1, 2, 3, 4, 5, 6
+N_FQ = 7
+
+
+@njit(cache=True)
+def fix_take(sched: np.ndarray, prm: np.ndarray, queue: np.ndarray, latest: np.ndarray, buf: np.ndarray,
+             i: int, k: int, x: float, y: float, z: float, psi: float) -> None:
+    """Sample the truth at step k (its noise, if any, the four normals at buf[i]) into the fixes in flight.
+    The fixes already due by k arrive first: nobody reads the fix at a step before k any more, so the ring
+    holds at most the latency's steps plus one."""
+    fix_arrived(sched, queue, latest, k)
+    if prm[FP_IDEAL] == 0.0:
+        x += prm[FP_POS_SIGMA] * buf[i]
+        y += prm[FP_POS_SIGMA] * buf[i + 1]
+        z += prm[FP_POS_SIGMA] * buf[i + 2]
+        psi += prm[FP_YAW_SIGMA] * buf[i + 3]
+    n = sched[FS_N] + 1
+    r = queue[(sched[FS_HEAD] + sched[FS_LEN]) % queue.shape[0]]
+    r[FQ_DUE] = k + int(prm[FP_LATENCY])
+    r[FQ_SEQ] = n
+    r[FQ_T] = k * prm[FP_DT]
+    r[FQ_X], r[FQ_Y], r[FQ_Z], r[FQ_YAW] = x, y, z, wrap_pi(psi)
+    sched[FS_LEN] += 1
+    sched[FS_N] = n
+    sched[FS_NEXT] = max(k + 1, round(n * prm[FP_STEPS]))  # sample n + 1's step
+
+
+@njit(cache=True)
+def fix_arrived(sched: np.ndarray, queue: np.ndarray, latest: np.ndarray, k: int) -> None:
+    """The fixes due by step k out of flight: the newest of them is the latest."""
+    cap = queue.shape[0]
+    while sched[FS_LEN] > 0 and queue[sched[FS_HEAD], FQ_DUE] <= k:
+        latest[:] = queue[sched[FS_HEAD]]
+        sched[FS_HEAD] = (sched[FS_HEAD] + 1) % cap
+        sched[FS_LEN] -= 1
+
+
 class PositionFix:
     """Samples the truth on the physics-step grid at `rate_hz` and delivers each fix `latency_s` later.
 
-    Sample n is taken at step round(n / (rate dt)) from t = 0; ideal mode: no noise, no latency."""
+    Sample n is taken at step round(n / (rate dt)) from t = 0; ideal mode: no noise, no latency. The state
+    is in arrays (`sched`, `queue`, `latest`) so that `Vehicle.frames` runs the same rules (`fix_take`,
+    `fix_arrived`) inside its compiled window."""
 
     def __init__(self, params: FixParams | None, ideal: bool, dt: float, seed: SeedLike = 0) -> None:
         self.params = p = params or FixParams()
         self.ideal = ideal
         self.dt = dt
-        self._steps_per_fix = 1.0 / (p.rate_hz * dt)
-        self._latency_steps = 0 if ideal else round(p.latency_s / dt)
-        self._noise = NormalStream(_seeds(seed, 1)[0])
-        self._n = 0  # samples taken
-        self.next_step = 0
-        self._queue: deque[tuple[int, Fix]] = deque()
-        self._latest: Fix | None = None
+        latency = 0 if ideal else round(p.latency_s / dt)
+        self.prm = np.array([1.0 / (p.rate_hz * dt), latency, p.pos_sigma_m, p.yaw_sigma_rad, dt,
+                             1.0 if ideal else 0.0])
+        self.noise = NormalStream(_seeds(seed, 1)[0])
+        self.sched = np.zeros(4, dtype=np.int64)
+        self.queue = np.zeros((latency + 2, N_FQ))
+        self.latest_row = np.zeros(N_FQ)
+        self._latest: Fix | None = None  # `latest_row` as a Fix, made when its seq changes
+
+    @property
+    def next_step(self) -> int:
+        """The step of the next sample (the vehicle takes it when its clock reaches it)."""
+        return int(self.sched[FS_NEXT])
 
     def take(self, k: int, x: float, y: float, z: float, psi: float) -> None:
         """Sample the truth at step k (the vehicle calls this when k reaches next_step)."""
-        if not self.ideal:
-            i = self._noise.take(4)  # the next four normals, in order (a new block may replace buf)
-            b = self._noise.buf
-            sp, sy = self.params.pos_sigma_m, self.params.yaw_sigma_rad
-            x += sp * float(b[i])
-            y += sp * float(b[i + 1])
-            z += sp * float(b[i + 2])
-            psi += sy * float(b[i + 3])
-        self._queue.append((k + self._latency_steps, Fix(self._n + 1, k * self.dt, x, y, z, wrap_pi(psi))))
-        self._n += 1
-        self.next_step = self._after(k, self._n)
-
-    def _after(self, k: int, n: int) -> int:
-        """The step of sample n + 1, sample n taken at step k."""
-        return max(k + 1, round(n * self._steps_per_fix))
-
-    def steps_until(self, k_end: int) -> list[int]:
-        """The steps of the samples still to take up to k_end, in order (where a compiled run of several
-        frames records the truth for `take`)."""
-        out, k, n = [], self.next_step, self._n
-        while k <= k_end:
-            out.append(k)
-            n += 1
-            k = self._after(k, n)
-        return out
-
-    def window(self, ks: Sequence[int], sample_k: Sequence[int], truth: np.ndarray) -> list[Fix | None]:
-        """`take` and `latest` for a run of frames made in one call: at each frame step of ks (increasing)
-        the samples due by then taken (sample_k, their truth a row of x, y, z, psi each), then the newest
-        fix available."""
-        out: list[Fix | None] = []
-        q = self._queue
-        latest = self._latest
-        j, n = 0, len(sample_k)
-        for k in ks:
-            while j < n and sample_k[j] <= k:
-                x, y, z, psi = truth[j].tolist()
-                self.take(sample_k[j], x, y, z, psi)
-                j += 1
-            while q and q[0][0] <= k:
-                latest = q.popleft()[1]
-            out.append(latest)
-        self._latest = latest
-        return out
+        i = 0 if self.ideal else self.noise.take(4)  # the next four normals, in order
+        fix_take(self.sched, self.prm, self.queue, self.latest_row, self.noise.buf, i, k, x, y, z, psi)
 
     def latest(self, k: int) -> Fix | None:
         """The newest fix available at step k, or None before the first arrives."""
-        q = self._queue
-        while q and q[0][0] <= k:
-            self._latest = q.popleft()[1]
+        fix_arrived(self.sched, self.queue, self.latest_row, k)
+        r = self.latest_row
+        if r[FQ_SEQ] == 0.0:
+            return None
+        if self._latest is None or self._latest.seq != r[FQ_SEQ]:
+            self._latest = Fix(int(r[FQ_SEQ]), *r[FQ_T:].tolist())
         return self._latest
 
 

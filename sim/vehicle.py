@@ -33,6 +33,12 @@ from sim.esc import EscParams, lag_coeffs, lag_step, w_steady
 from sim.params import P_D, P_M, QuadParams
 from sim.plant import PHI, PSI, THETA, VX, VY, VZ, P, Plant, Q, R, X, Y, Z, lost, rk4_step, state_derivative
 from sim.sensors import (
+    FP_IDEAL,
+    FQ_SEQ,
+    FQ_X,
+    FQ_YAW,
+    FS_N,
+    FS_NEXT,
     N_ACST,
     N_ADC,
     N_GCST,
@@ -42,6 +48,8 @@ from sim.sensors import (
     Gyro,
     PositionFix,
     SensorParams,
+    fix_arrived,
+    fix_take,
     imu_sample,
     part_temperature,
     specific_force,
@@ -150,15 +158,17 @@ def _run_packed(work: np.ndarray, prm: np.ndarray, dist: np.ndarray, cst: np.nda
 
 @njit(cache=True)
 def _frames(work: np.ndarray, prm: np.ndarray, dist: np.ndarray, cst: np.ndarray, k0: int, gap: int, n: int,
-            dt: float, ev: np.ndarray, n_pend: int, n_fix: int, fix_at: np.ndarray, imu: np.ndarray,
+            dt: float, ev: np.ndarray, n_pend: int, fix_sched: np.ndarray, fix_prm: np.ndarray,
+            fix_queue: np.ndarray, fix_latest: np.ndarray, fix_buf: np.ndarray, fix_i: int, imu: np.ndarray,
             g_buf: np.ndarray, g_i: int, a_buf: np.ndarray, a_i: int, ideal: bool, temp_prm: np.ndarray,
-            t_held: float, g: float, ratio: float, out: np.ndarray) -> int:
-    """n sampling instants `gap` steps apart after step k0, in one call, as `Vehicle.advance` and
-    `adc_voltages` make them one at a time: the same `_steps` between the same events, then `_felt` and
-    the sample into its row of `out`. The events: pulses (throttles ev[i, 1:5]) from step ev[i, 0] for
-    the first n_pend rows of ev, then n_fix fix samples at the steps in ev[n_pend:, 0], whose truth goes
-    to `fix_at`. imu: the gyros' and accelerometers' state and constants (`Vehicle._imu`). Stops after a
-    frame that loses the aircraft; returns the frames made."""
+            t_held: float, g: float, ratio: float, out: np.ndarray, fixes: np.ndarray) -> int:
+    """n sampling instants `gap` steps apart after step k0, in one call, as `Vehicle.advance`,
+    `adc_voltages` and `position_fix` make them one at a time: the same `_steps` between the same events,
+    then `_felt` and the sample into its row of `out`, the newest fix into its row of `fixes` (seq, x, y, z,
+    yaw). The events: pulses (throttles ev[i, 1:5]) from step ev[i, 0] for the first n_pend rows of ev, and
+    the fix samples (`fix_take`, their noise from fix_buf at fix_i on). imu: the gyros' and accelerometers'
+    state and constants (`Vehicle._imu`). Stops after a frame that loses the aircraft; returns the frames
+    made."""
     nt = int(cst[_NMC])
     mc, soc_tab, ocv_tab = cst[:_NMC], cst[_NMC + 1:_NMC + 1 + nt], cst[_NMC + 1 + nt:_NMC + 1 + 2 * nt]
     x, w, w2, xdot = work[_WX:_WW], work[_WW:_WW2], work[_WW2:_WXD], work[_WXD:_WBAT]
@@ -167,15 +177,16 @@ def _frames(work: np.ndarray, prm: np.ndarray, dist: np.ndarray, cst: np.ndarray
     wn = np.empty(4)
     k1, k2, k3, k4, tmp = np.empty(12), np.empty(12), np.empty(12), np.empty(12), np.empty(12)
     k = k0
-    ip, jf = 0, 0
+    ip = 0
+    noisy = fix_prm[FP_IDEAL] == 0.0
     for i in range(n):
         k_end = k0 + (i + 1) * gap
         while k < k_end:
             nxt = k_end
             if ip < n_pend and ev[ip, 0] < nxt:
                 nxt = int(ev[ip, 0])
-            if jf < n_fix and ev[n_pend + jf, 0] < nxt:
-                nxt = int(ev[n_pend + jf, 0])
+            if fix_sched[FS_NEXT] < nxt:
+                nxt = fix_sched[FS_NEXT]
             _steps(x, w, w2, bat, thr, leg, prm, dist, mc, soc_tab, ocv_tab, k, nxt - k, dt, wn, k1, k2, k3,
                    k4, tmp)
             k = nxt
@@ -183,9 +194,14 @@ def _frames(work: np.ndarray, prm: np.ndarray, dist: np.ndarray, cst: np.ndarray
                 for j in range(4):
                     thr[j] = ev[ip, 1 + j]
                 ip += 1
-            if jf < n_fix and ev[n_pend + jf, 0] == k:
-                fix_at[jf, 0], fix_at[jf, 1], fix_at[jf, 2], fix_at[jf, 3] = x[X], x[Y], x[Z], x[PSI]
-                jf += 1
+            if fix_sched[FS_NEXT] == k:
+                fix_take(fix_sched, fix_prm, fix_queue, fix_latest, fix_buf, fix_i, k, x[X], x[Y], x[Z],
+                         x[PSI])
+                if noisy:
+                    fix_i += 4
+        fix_arrived(fix_sched, fix_queue, fix_latest, k)
+        fixes[i, 0] = fix_latest[FQ_SEQ]
+        fixes[i, 1:5] = fix_latest[FQ_X:FQ_YAW + 1]
         _felt(x, w, w2, xdot, leg, prm, dist, mc, k, dt)
         row = out[i]
         if i > 0:
@@ -300,7 +316,7 @@ class Vehicle:
         self._fix_on = True
         self._fix_frozen: Fix | None = None
         # `frames`' arrays: the gyros' and accelerometers' state and constants in one (the parts keep views
-        # of their rows), its events, the truth at its fix samples
+        # of their rows), its events
         self._imu = np.zeros((4, max(N_ST, N_GCST, N_ACST)))
         for row, (part, name, n) in enumerate(((self.gyro, "st", N_ST), (self.gyro, "cst", N_GCST),
                                                (self.accel, "st", N_ST), (self.accel, "cst", N_ACST))):
@@ -309,7 +325,6 @@ class Vehicle:
             self._imu[row, :n] = arr
             setattr(part, name, self._imu[row, :n])
         self._ev = np.zeros((4, 5))
-        self._fix_at = np.zeros((8, 4))
         self._integrate(0)
         self._events()
 
@@ -362,53 +377,52 @@ class Vehicle:
         self._adc_k, self._held_h = k, None
         return self._sample(h, False)
 
-    def frames(self, gap: int, n: int, out: np.ndarray) -> list[Fix | None] | None:
+    def frames(self, gap: int, n: int, out: np.ndarray, fixes: np.ndarray) -> int | None:
         """n sampling instants `gap` physics steps apart from now, in one compiled call (`_frames`): each
-        is `advance` to its step, then `adc_voltages` into its row of `out` and `position_fix`, with the
-        same numbers. Returns the fix at each frame made: it stops after a frame that loses the aircraft
-        (`lost()` is then true; fewer than n if that frame is not the last). None, having done nothing,
-        where the frames need the one-at-a-time path: the first sample or the first after a hold, a failed
-        sensor, a payload pick-up due."""
+        is `advance` to its step, then `adc_voltages` into its row of `out` and `position_fix` into its row
+        of `fixes` (seq, x, y, z, yaw; 0 and zeros before the first fix), with the same numbers. Returns the
+        frames made: it stops after a frame that loses the aircraft (`lost()` is then true; fewer than n
+        if that frame is not the last). None, having done nothing, where the frames need the one-at-a-time
+        path: the first sample or the first after a hold, a failed sensor, a payload pick-up due."""
         if n < 1 or gap < 1:
             raise ValueError(f"frames takes at least one frame at least one step apart, got {n} x {gap}")
-        if out.ndim != 2 or out.shape[0] < n or out.shape[1] != N_ADC:
-            raise ValueError(f"frames needs an out array of {n} x {N_ADC} at least, got {out.shape}")
+        if out.ndim != 2 or out.shape[0] < n or out.shape[1] != N_ADC or fixes.shape[0] < n \
+                or fixes.shape[1:] != (5,):
+            raise ValueError(f"frames needs arrays of {n} x {N_ADC} and {n} x 5 at least, got {out.shape} "
+                             f"and {fixes.shape}")
         k0 = self._k
         k_end = k0 + n * gap
         if (self._adc_k != k0 or self._held_h is not None or self._gyro_fail[0] or self._accel_fail
                 or (self._k_payload is not None and self._k_payload <= k_end)):
             return None
         pend = [c for c in self._pending if c[0] <= k_end]
-        fix_k = self.fix.steps_until(k_end)
         ev = self._ev
-        n_ev = len(pend) + len(fix_k)
-        if ev.shape[0] < n_ev:
-            ev = self._ev = np.zeros((n_ev, 5))
+        if ev.shape[0] < len(pend):
+            ev = self._ev = np.zeros((len(pend), 5))
         for i, c in enumerate(pend):
             ev[i, 0] = c[0]
             ev[i, 1:5] = c[2]
-        for i, k in enumerate(fix_k):
-            ev[len(pend) + i, 0] = k
-        if self._fix_at.shape[0] < len(fix_k):
-            self._fix_at = np.zeros((len(fix_k), 4))
-        g, a, dt = self.gyro, self.accel, self.dt
+        g, a, f, dt = self.gyro, self.accel, self.fix, self.dt
         h = gap * dt  # as adc_voltages works it out
         gi, ai = g.prepare(h, n), a.prepare(h, n)
+        taken = int(f.sched[FS_N])
+        fi = 0 if f.ideal else f.noise.reserve(4 * n * gap)  # at most a sample a step
         out[0] = self._adc
-        m = _frames(self._work, self._prm, self._dist, self._cst, k0, gap, n, dt, ev, len(pend), len(fix_k),
-                    self._fix_at, self._imu, g.noise.buf, gi, a.noise.buf, ai, g.ideal, g.temp_prm,
-                    self._t_held, self._g, self._divider_ratio, out)
-        # the fix system runs on while off (its noise stays the same); a frame carries the frozen fix then
-        fixes = self.fix.window(range(k0 + gap, k0 + (m + 1) * gap, gap), fix_k, self._fix_at)
-        if not self._fix_on:
-            fixes = [self._fix_frozen] * m
+        m = _frames(self._work, self._prm, self._dist, self._cst, k0, gap, n, dt, ev, len(pend), f.sched,
+                    f.prm, f.queue, f.latest_row, f.noise.buf, fi, self._imu, g.noise.buf, gi, a.noise.buf,
+                    ai, g.ideal, g.temp_prm, self._t_held, self._g, self._divider_ratio, out, fixes)
+        if not f.ideal:
+            f.noise.skip(4 * (int(f.sched[FS_N]) - taken))
+        if not self._fix_on:  # the fix system runs on while off (its noise stays the same); a frame
+            ff = self._fix_frozen  # carries the frozen fix then
+            fixes[:m] = 0.0 if ff is None else (ff.seq, ff.x, ff.y, ff.z, ff.yaw)
         self._k = k0 + m * gap
         self._apply_pulses()  # those due by now (the kernel set the same throttles at their steps)
         self._schedule()
         self.plant.t = self._k * dt
         self._adc_k = self._k
         self._adc[:] = out[m - 1]
-        return fixes
+        return m
 
     def held_adc_voltages(self, h: float) -> list[float]:
         """A sampling instant h seconds after the previous one while the aircraft is held still (on the

@@ -6,7 +6,6 @@ through real sockets as MAVLink 2.
 
 from __future__ import annotations
 
-import struct
 import threading
 import time
 from collections.abc import Callable, Iterator
@@ -271,33 +270,31 @@ def test_a_window_of_frames_is_numbered_and_rounded_as_frames_one_at_a_time() ->
     for _ in range(50):
         n = int(rng.integers(1, 6))
         volts = rng.uniform(-1.0, 6.0, (n, 16)) * rng.choice([1.0, 1e-30, 1e3], (n, 16))
-        fixes = [(int(rng.integers(0, 9)), (float(rng.normal(0, 50)), float(rng.normal()), 1e-40, 3.1415926))
-                 for _ in range(n)]
+        fixes = np.array([(int(rng.integers(0, 9)), float(rng.normal(0, 50)), float(rng.normal()), 1e-40,
+                           3.1415926) for _ in range(n)])
         times = [int(t) for t in rng.integers(0, 10**9, n)]
         for i in range(n):
-            la.post(times[i], volts[i].tolist(), fixes[i][0], fixes[i][1])
+            f = fixes[i].tolist()
+            la.post(times[i], volts[i].tolist(), int(f[0]), (f[1], f[2], f[3], f[4]))
         lb.post_many(lb.frames_of(times, volts, fixes))
     assert b.got == a.got and la.seq == lb.seq and la.frames == lb.frames
+    assert all(type(f.fix_seq) is int for f in b.got)
     # out of float32's range: refused as the wire's struct refuses it one frame at a time
     big = np.full((1, 16), 1e39)
     with pytest.raises(OverflowError):
         la.post(0, big[0].tolist(), 0, (0.0, 0.0, 0.0, 0.0))
     with pytest.raises(OverflowError):
-        lb.frames_of([0], big, [(0, (0.0, 0.0, 0.0, 0.0))])
-    inf = lb.frames_of([0], np.full((1, 16), np.inf), [(0, (np.nan, 0.0, 0.0, 0.0))])[0]
+        lb.frames_of([0], big, np.zeros((1, 5)))
+    with pytest.raises(OverflowError):
+        lb.frames_of([0, 5000], np.zeros((2, 16)), np.array([[0.0] * 5, [1.0, 0.0, 1e39, 0.0, 0.0]]))
+    inf = lb.frames_of([0], np.full((1, 16), np.inf), np.array([[0.0, np.nan, 0.0, 0.0, 0.0]]))[0]
     assert inf.volts == (np.inf,) * 16 and np.isnan(inf.fix[0])
-    # not a number, or a fix of three: refused with the error (and the numbering) of one frame at a time
-    la.seq = lb.seq
-    for fix in ((None, 0.0, 0.0, 0.0), (0.0, 0.0, 0.0)):
-        ok = np.zeros((2, 16))
-        with pytest.raises(struct.error) as one:
-            la.post(0, ok[0].tolist(), 0, (0.0,) * 4)
-            la.post(5000, ok[1].tolist(), 1, fix)  # type: ignore[arg-type]
-        with pytest.raises(struct.error) as window:
-            lb.frames_of([0, 5000], ok, [(0, (0.0,) * 4), (1, fix)])  # type: ignore[list-item]
-        assert str(window.value) == str(one.value) and lb.seq == la.seq
-    with pytest.raises(ValueError, match="for each of 2 times"):
-        lb.frames_of([0, 5000], np.zeros((2, 16)), [(0, (0.0,) * 4)])
+    # a fix row of other than seq and four numbers, or too few rows: refused, nothing numbered
+    seq = lb.seq
+    for fixes in (np.zeros((2, 4)), np.zeros((1, 5)), np.zeros(10)):
+        with pytest.raises(ValueError, match="for each of 2 times"):
+            lb.frames_of([0, 5000], np.zeros((2, 16)), fixes)
+    assert lb.seq == seq
 
 
 def test_the_in_memory_transport_refuses_a_firmware_that_breaks_its_hold() -> None:
@@ -321,11 +318,11 @@ def test_the_in_memory_transport_refuses_a_firmware_that_breaks_its_hold() -> No
             answers = [self.on_frame(f) for f in frames]
             return answers[-2], answers[-1]
 
-    no_fix = (0, (0.0, 0.0, 0.0, 0.0))
     for handed in ("posted", "with the frame at the end"):
         lock = Lockstep(InMemoryTransport(Breaks()))
-        assert lock.exchange(lock.frames_of([0], np.zeros((1, 16)), [no_fix])[0]) is not None  # its promise
-        window = lock.frames_of([5000, 10000, 15000, 20000], np.zeros((4, 16)), [no_fix] * 4)
+        first = lock.frames_of([0], np.zeros((1, 16)), np.zeros((1, 5)))[0]
+        assert lock.exchange(first) is not None  # its promise
+        window = lock.frames_of([5000, 10000, 15000, 20000], np.zeros((4, 16)), np.zeros((4, 5)))
         with pytest.raises(HoldBrokenError, match="changed the outputs before 20000 us"):
             if handed == "posted":
                 lock.post_many(window[:3])

@@ -23,7 +23,7 @@ from sim import (
     ocv_per_cell,
     specific_force,
 )
-from sim.sensors import NormalStream, wrap_pi
+from sim.sensors import NormalStream, PositionFix, wrap_pi
 
 DEG = 180.0 / math.pi
 G = 9.81
@@ -286,3 +286,44 @@ def test_wrap_pi() -> None:
         assert -math.pi < w <= math.pi
         assert math.cos(w) == pytest.approx(math.cos(a))
         assert math.sin(w) == pytest.approx(math.sin(a), abs=1e-12)
+
+
+def test_the_fix_in_flight_is_the_newest_sampled_a_latency_ago_however_long_between_reads() -> None:
+    """The fix model's ring holds the latency's steps of fixes: fixes already due arrive when a new one is
+    sampled, so a caller that samples for a long time between reads (an `advance` of seconds) reads the
+    fix it would have read at once, its noise drawn in order."""
+    p = FixParams(rate_hz=250.0, latency_s=0.02)  # a sample every 4 steps, 20 steps of latency
+    dt = 0.001
+    for gap in (1, 3, 50, 400):  # steps between reads
+        f = PositionFix(p, ideal=False, dt=dt, seed=3)
+        noise = np.random.default_rng(np.random.SeedSequence(3).spawn(1)[0]).standard_normal(4 * 2000)
+        taken: list[tuple[int, int]] = []  # (step, seq)
+        for k in range(2000):
+            if k == f.next_step:
+                f.take(k, 1.0, 2.0, 3.0, 0.5 * k)
+                taken.append((k, len(taken) + 1))
+            if k % gap == 0:
+                got = f.latest(k)
+                due = [(ks, n) for ks, n in taken if ks + 20 <= k]
+                if not due:
+                    assert got is None
+                    continue
+                ks, n = due[-1]
+                b = noise[4 * (n - 1):4 * n]
+                assert got == (n, ks * dt, 1.0 + 1e-3 * b[0], 2.0 + 1e-3 * b[1], 3.0 + 1e-3 * b[2],
+                               wrap_pi(0.5 * ks + 0.005 * b[3]))
+        assert len(taken) == 500 and f.queue.shape[0] == 22
+
+
+def test_normals_reserved_then_skipped_are_the_normals_taken() -> None:
+    a, b = NormalStream(4, block=10), NormalStream(4, block=10)
+    got_a, got_b = [], []
+    for n in (3, 7, 1, 12, 5, 9):
+        i = a.take(n)
+        got_a += a.buf[i:i + n].tolist()
+        j = b.reserve(n + 4)  # room for more than is then taken
+        got_b += b.buf[j:j + n].tolist()
+        b.skip(n)
+    assert got_a == got_b == np.random.default_rng(4).standard_normal(40)[:37].tolist()
+    with pytest.raises(ValueError, match="reserved"):
+        b.skip(100)

@@ -388,7 +388,7 @@ def test_frames_in_one_call_are_the_frames_made_one_at_a_time(sensors: str) -> N
     for ground in (False, True):
         a, b = (Vehicle(w0=WH, sensors=sp, disturbance=Disturbance("paper"), seed=5, ground=ground)
                 for _ in range(2))
-        rows = np.zeros((4, len(ADC_CHANNELS)))
+        rows, fix_rows = np.zeros((4, len(ADC_CHANNELS))), np.zeros((4, 5))
         for v in (a, b):
             v.advance(0.005)
             v.adc_voltages()
@@ -400,8 +400,11 @@ def test_frames_in_one_call_are_the_frames_made_one_at_a_time(sensors: str) -> N
                 if w in (20, 40):  # the fix system off for a while: the frames carry the last fix
                     v.enable_fix(w == 40)
             want, want_fix = _one_at_a_time(a, 5, 4)
-            got = b.frames(5, 4, rows)
-            assert got == want_fix and rows.tolist() == want
+            assert b.frames(5, 4, rows, fix_rows) == 4
+            assert rows.tolist() == want
+            assert fix_rows.tolist() == [[0.0] * 5 if f is None else [f.seq, f.x, f.y, f.z, f.yaw]
+                                         for f in want_fix]
+            assert b.position_fix() == a.position_fix()  # the fix model's state after the window, too
             assert b.state.tobytes() == a.state.tobytes() and b.W.tobytes() == a.W.tobytes()
             assert b.battery_voltage == a.battery_voltage and b.pulses == a.pulses
         assert a.position_fix() is not None
@@ -409,24 +412,24 @@ def test_frames_in_one_call_are_the_frames_made_one_at_a_time(sensors: str) -> N
 
 def test_frames_stop_at_a_lost_aircraft_and_leave_the_awkward_cases_to_the_frame_path() -> None:
     v = Vehicle(w0=WH, sensors=IDEAL)
-    rows = np.zeros((4, len(ADC_CHANNELS)))
-    assert v.frames(5, 4, rows) is None  # no sample yet: the first needs its own step length
+    rows, fixes = np.zeros((4, len(ADC_CHANNELS))), np.zeros((4, 5))
+    assert v.frames(5, 4, rows, fixes) is None  # no sample yet: the first needs its own step length
     v.advance(0.005)
     v.adc_voltages()
     v.fail_gyros(1, 1)
-    assert v.frames(5, 4, rows) is None  # a failed sensor's output is the frame path's
+    assert v.frames(5, 4, rows, fixes) is None  # a failed sensor's output is the frame path's
     v.fail_gyros(0, 0)
     v.held_adc_voltages(0.005)
-    assert v.frames(5, 4, rows) is None  # the first sample after a hold: one more frame of its length
+    assert v.frames(5, 4, rows, fixes) is None  # the first sample after a hold: one more frame of its length
     v.adc_voltages()
     v.set_pulses([v.esc.pulse_min_us] * 4, v.t)  # motors off: it falls, and past 100 m it is lost
     while True:
-        fixes = v.frames(50, 4, rows)
-        assert fixes is not None
-        if len(fixes) < 4 or v.lost():  # the frame that loses it is the last made
+        m = v.frames(50, 4, rows, fixes)
+        assert m is not None
+        if m < 4 or v.lost():  # the frame that loses it is the last made
             break
     assert v.lost() and v.state[2] < -100.0
-    for gap, n, out in ((5, 0, rows), (0, 2, rows), (5, 3, np.zeros((1, len(ADC_CHANNELS)))),
-                        (5, 2, np.zeros((2, 3)))):
+    for gap, n, out, fx in ((5, 0, rows, fixes), (0, 2, rows, fixes), (5, 3, rows[:1], fixes),
+                            (5, 2, np.zeros((2, 3)), fixes), (5, 3, rows, fixes[:2]), (5, 2, rows, rows)):
         with pytest.raises(ValueError, match="frames"):
-            v.frames(gap, n, out)
+            v.frames(gap, n, out, fx)
