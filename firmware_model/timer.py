@@ -38,13 +38,14 @@ class Pit:
         self.bus_hz = bus_hz
         self.PITMTLD0 = 0  # reset values
         self.PITLD0 = 0
+        self._period = 1  # bus cycles a time-out: of the load registers, set when they are loaded
         self.enabled = False
         self._start = 0  # bus cycle of the (virtual) load; timeout i at _start + (i + 1) * period
         self._last = 0  # bus cycle up to which timeouts were reported
 
     @property
     def period_cycles(self) -> int:
-        return (self.PITMTLD0 + 1) * (self.PITLD0 + 1)
+        return self._period
 
     @property
     def period_us(self) -> Fraction:
@@ -61,6 +62,7 @@ class Pit:
             if isinstance(v, bool) or not isinstance(v, int) or not 0 <= v <= top:
                 raise ValueError(f"{name} holds 0..{top}, got {v!r}")
         self.PITMTLD0, self.PITLD0 = PITMTLD0, PITLD0
+        self._period = (PITMTLD0 + 1) * (PITLD0 + 1)
 
     def configure(self, period_us: int) -> tuple[int, int]:
         """Load the registers for exactly period_us and return (PITMTLD0, PITLD0).
@@ -99,28 +101,26 @@ class Pit:
 
     def _count_by(self, cyc: int) -> int:
         """How many timeouts fell at or before bus cycle cyc."""
-        return max(0, (cyc - self._start) // self.period_cycles)
+        return max(0, (cyc - self._start) // self._period)
 
     def timeout_us(self, i: int) -> int:
         """The first whole microsecond at which timeout i has happened."""
-        cyc = self._start + (i + 1) * self.period_cycles
+        cyc = self._start + (i + 1) * self._period
         return -(-cyc * 1_000_000 // self.bus_hz)
 
     def next_timeout_us(self, t_us: int) -> int:
         """The first timeout after t_us (the next tick), in whole microseconds."""
-        return self.timeout_us(self._count_by(self._cycle(t_us)))
+        return self.timeout_us(self._count_by(t_us * self.bus_hz // 1_000_000))
 
     def expired(self, t_us: int) -> list[int]:
         """Indices of the timeouts in (previous call, t_us], in order; empty while disabled."""
-        cyc = self._cycle(t_us)
+        cyc = t_us * self.bus_hz // 1_000_000  # (`_cycle`, on the tick's path)
         if cyc < self._last:
             raise ValueError(f"PIT time went backwards (to {t_us} us)")
+        first, self._last = self._last, cyc
         if not self.enabled:
-            self._last = cyc
             return []
-        first, last = self._count_by(self._last), self._count_by(cyc)
-        self._last = cyc
-        return list(range(first, last))
+        return list(range(self._count_by(first), self._count_by(cyc)))
 
 
 @dataclass(frozen=True)

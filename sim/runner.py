@@ -15,6 +15,7 @@ from __future__ import annotations
 from collections.abc import Sequence
 
 import numpy as np
+from numba import njit
 
 from harness.frames import ActuatorFrame
 from harness.lockstep import Lockstep
@@ -23,6 +24,22 @@ from sim.vehicle import Vehicle
 
 FRAME_US = 5000
 _NO_FIX = (0.0, 0.0, 0.0, 0.0)
+
+
+@njit(cache=True)
+def even_gap(step: int, k: int, n: int, frame_us: int, boot_us: int, dt: float) -> int:
+    """The physics steps from `step` (the vehicle's now) to frame k and between frames k to k + n - 1 in
+    flight, if they are all the same and positive, else 0 (the window needs an even grid). A frame's step
+    is its flight time rounded to the step grid, as `Vehicle.advance` rounds it."""
+    gap = 0
+    for i in range(n):
+        s = round(((k + i) * frame_us - boot_us) / 1e6 / dt)
+        if i == 0:
+            gap = s - step
+        elif s - step != gap:
+            return 0
+        step = s
+    return gap if gap > 0 else 0
 
 
 def _fix_args(fix: Fix | None) -> tuple[int, tuple[float, float, float, float]]:
@@ -84,9 +101,7 @@ class SimRunner:
                 # the frames before the hold (posted), then the one at it (its answer awaited)
                 before = max(0, -(-(last.hold_us - self.k * self.frame_us) // self.frame_us))
                 n = min(k_stop - self.k, before + 1)
-                steps = [v.step_index] + [self._step_of(self.k + i) for i in range(n)]
-                gap = steps[1] - steps[0]
-                if n > 1 and gap > 0 and all(steps[i + 1] - steps[i] == gap for i in range(1, n)):
+                if n > 1 and (gap := even_gap(v.step_index, self.k, n, self.frame_us, self.boot_us, v.dt)):
                     if self._rows.shape[0] < n:
                         self._rows, self._fixes = np.zeros((n, N_ADC)), np.zeros((n, 5))
                     m = v.frames(gap, n, self._rows, self._fixes)
@@ -113,10 +128,6 @@ class SimRunner:
             if m < n or v.lost():  # a frame lost the aircraft (the last of the window, or one before it)
                 return ans
         return ans
-
-    def _step_of(self, k: int) -> int:
-        """The physics step of frame k in flight, as `Vehicle.advance` rounds its time."""
-        return round((k * self.frame_us - self.boot_us) / 1e6 / self.vehicle.dt)
 
     def _send(self, t_us: int, volts: Sequence[float], fix: Fix | None) -> ActuatorFrame | None:
         """The frame through the lockstep: posted if it cannot change the outputs, else its answer awaited

@@ -226,7 +226,7 @@ def _check_failure(mode: int) -> None:
 
 def _finite_floats(values: Sequence[float], n: int, what: str) -> list[float]:
     try:
-        out = [float(v) for v in values]
+        out = list(map(float, values))
     except (TypeError, ValueError) as e:
         raise ValueError(f"{what} must be a sequence of {n} numbers, got {values!r}") from e
     if len(out) != n:
@@ -339,7 +339,8 @@ class Vehicle:
         if k < self._k:
             raise ValueError(f"t_apply {t_apply} s is before now ({self.t} s): pulses cannot act in the past")
         thr = self.esc.throttles(vals)
-        self._pending = [c for c in self._pending if c[0] < k]
+        if self._pending:
+            self._pending = [c for c in self._pending if c[0] < k]
         self._pending.append((k, (vals[0], vals[1], vals[2], vals[3]), thr))
         if k == self._k:
             self._apply_pulses()
@@ -395,20 +396,21 @@ class Vehicle:
         if (self._adc_k != k0 or self._held_h is not None or self._gyro_fail[0] or self._accel_fail
                 or (self._k_payload is not None and self._k_payload <= k_end)):
             return None
-        pend = [c for c in self._pending if c[0] <= k_end]
-        ev = self._ev
-        if ev.shape[0] < len(pend):
-            ev = self._ev = np.zeros((len(pend), 5))
-        for i, c in enumerate(pend):
-            ev[i, 0] = c[0]
-            ev[i, 1:5] = c[2]
+        ev, n_pend = self._ev, 0
+        if self._pending:  # the pulses due in the window, as events
+            pend = [c for c in self._pending if c[0] <= k_end]
+            if ev.shape[0] < len(pend):
+                ev = self._ev = np.zeros((len(pend), 5))
+            for n_pend, c in enumerate(pend, 1):
+                ev[n_pend - 1, 0] = c[0]
+                ev[n_pend - 1, 1:5] = c[2]
         g, a, f, dt = self.gyro, self.accel, self.fix, self.dt
         h = gap * dt  # as adc_voltages works it out
         gi, ai = g.prepare(h, n), a.prepare(h, n)
         taken = int(f.sched[FS_N])
         fi = 0 if f.ideal else f.noise.reserve(4 * n * gap)  # at most a sample a step
         out[0] = self._adc
-        m = _frames(self._work, self._prm, self._dist, self._cst, k0, gap, n, dt, ev, len(pend), f.sched,
+        m = _frames(self._work, self._prm, self._dist, self._cst, k0, gap, n, dt, ev, n_pend, f.sched,
                     f.prm, f.queue, f.latest_row, f.noise.buf, fi, self._imu, g.noise.buf, gi, a.noise.buf,
                     ai, g.ideal, g.temp_prm, self._t_held, self._g, self._divider_ratio, out, fixes)
         if not f.ideal:
@@ -417,7 +419,8 @@ class Vehicle:
             ff = self._fix_frozen  # carries the frozen fix then
             fixes[:m] = 0.0 if ff is None else (ff.seq, ff.x, ff.y, ff.z, ff.yaw)
         self._k = k0 + m * gap
-        self._apply_pulses()  # those due by now (the kernel set the same throttles at their steps)
+        if n_pend:
+            self._apply_pulses()  # those due by now (the kernel set the same throttles at their steps)
         self._schedule()
         self.plant.t = self._k * dt
         self._adc_k = self._k
