@@ -28,6 +28,7 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+from numba import njit
 
 from firmware_model.atd import FULL_SCALE
 
@@ -57,60 +58,103 @@ class FailsafeParams:
     batt_low_s: float = 5.0  # BATT_LOW_TIMER
 
 
+# the monitor's state, one array a compiled tick updates: the previous tick's six sums, whether there is
+# one, the seconds each has not moved, the fix's age, the seconds the battery has been low, the z
+# accelerometer's expected code (smoothed) and its lowest and highest since the code last moved
+S_LAST, S_HAVE, S_SAME, S_FIX_AGE, S_LOW, S_THRUST, S_SPAN_LO, S_SPAN_HI = 0, 6, 7, 13, 14, 15, 16, 17
+N_S = 18
+P_DT, P_GYRO_STUCK, P_ACC_STUCK, P_FIX_TIMEOUT, P_BATT_LOW_V, P_BATT_LOW_S = 0, 1, 2, 3, 4, 5
+# what a channel shows (`why`, one a channel; then the fix and the battery, 1 when lost or low)
+WHY_NONE, WHY_RAILED, WHY_STUCK, WHY_MOVED = 0, 1, 2, 3
+WHY_FIX, WHY_BATTERY = 6, 7
+
+
+@njit(cache=True)
+def _check(st: np.ndarray, prm: np.ndarray, gyro4: np.ndarray, acc4: np.ndarray, new_fix: bool,
+           vbatt: float, rotors: bool, thrust_code: float, why: np.ndarray) -> int:
+    """`Monitor.check`'s tick on its state array: what each channel, the fix and the battery show now into
+    `why`; returns how many show a fault."""
+    dt = prm[P_DT]
+    lo, hi = 4 * RAIL_CODES, 4 * (FULL_SCALE - RAIL_CODES)
+    for i in range(6):
+        v = gyro4[i] if i < 3 else acc4[i - 3]
+        if st[S_HAVE] != 0.0 and rotors:
+            st[S_SAME + i] = st[S_SAME + i] + dt if v == st[S_LAST + i] else 0.0
+        else:
+            st[S_SAME + i] = 0.0
+        st[S_LAST + i] = v
+    st[S_HAVE] = 1.0
+    st[S_FIX_AGE] = 0.0 if new_fix else st[S_FIX_AGE] + dt
+    moved = False
+    if math.isfinite(thrust_code) and st[S_FIX_AGE] <= prm[P_FIX_TIMEOUT]:
+        m = st[S_THRUST] if math.isfinite(st[S_THRUST]) else thrust_code
+        m = m + dt / ACC_MODEL_TAU_S * (thrust_code - m)
+        st[S_THRUST] = m
+        if st[S_SAME + 5] > 0.0:
+            if m < st[S_SPAN_LO]:  # min and max as Python's take them: the first unless the second beats it
+                st[S_SPAN_LO] = m
+            if m > st[S_SPAN_HI]:
+                st[S_SPAN_HI] = m
+            moved = st[S_SPAN_HI] - st[S_SPAN_LO] > ACC_MOVE_CODES and st[S_SAME + 5] >= ACC_STILL_S - 1e-9
+        else:
+            st[S_SPAN_LO] = st[S_SPAN_HI] = m
+    else:  # not known, or no fix: the next span starts afresh (a fix back mid-hold is no old span's)
+        st[S_THRUST] = math.nan
+        st[S_SPAN_LO], st[S_SPAN_HI] = math.inf, -math.inf
+    n = 0
+    for i in range(6):
+        v = st[S_LAST + i]
+        limit = prm[P_GYRO_STUCK] if i < 3 else prm[P_ACC_STUCK]
+        if v <= lo or v >= hi:
+            why[i] = WHY_RAILED
+        elif 0 < limit <= st[S_SAME + i]:
+            why[i] = WHY_STUCK
+        elif i == 5 and moved and prm[P_ACC_STUCK] > 0:
+            why[i] = WHY_MOVED
+        else:
+            why[i] = WHY_NONE
+        n += why[i] != WHY_NONE
+    why[WHY_FIX] = st[S_FIX_AGE] > prm[P_FIX_TIMEOUT]
+    st[S_LOW] = st[S_LOW] + dt if vbatt < prm[P_BATT_LOW_V] else 0.0
+    why[WHY_BATTERY] = st[S_LOW] >= prm[P_BATT_LOW_S]
+    return int(n + why[WHY_FIX] + why[WHY_BATTERY])
+
+
 class Monitor:
     """Per tick: `check` with the tick's ATD sums, whether a new fix came and the bus voltage; the faults
-    present are `faults` (name: what it says), the ones new this tick are returned."""
+    present are `faults` (name: what it says), the ones new this tick are returned. The tick's numbers are
+    one compiled call (`_check`); the words are made only when there is a fault to say."""
 
     def __init__(self, p: FailsafeParams, dt: float) -> None:
         self.p = p
         self.dt = dt
         self.faults: dict[str, str] = {}
-        self._last: list[int] | None = None  # the previous tick's gyro and accelerometer sums
-        self._same = [0.0] * 6  # seconds each channel's sum has not moved
-        self._fix_age = 0.0
-        self._low_s = 0.0
-        self._thrust = math.nan  # the z accelerometer's expected code, smoothed
-        self._thrust_span = (math.inf, -math.inf)  # its lowest and highest since the code last moved
+        self.st = np.zeros(N_S)
+        self.st[S_THRUST], self.st[S_SPAN_LO], self.st[S_SPAN_HI] = math.nan, math.inf, -math.inf
+        self.prm = np.array([dt, p.gyro_stuck_s, p.accel_stuck_s, p.fix_timeout_s, p.batt_low_v,
+                             p.batt_low_s])
+        self.why = np.zeros(8, dtype=np.int64)
 
     def check(self, gyro4: np.ndarray, acc4: np.ndarray, new_fix: bool, vbatt: float,
               rotors: bool, thrust_code: float = math.nan) -> tuple[list[str], list[str]]:
         """`thrust_code`: the z accelerometer's code the commanded thrust gives (nan: not known)."""
-        p, dt = self.p, self.dt
+        if not _check(self.st, self.prm, gyro4, acc4, new_fix, vbatt, rotors, thrust_code, self.why) \
+                and not self.faults:
+            return [], []
+        p, st, why = self.p, self.st, self.why.tolist()
         now: dict[str, str] = {}
-        sums = gyro4.tolist() + acc4.tolist()  # (plain numbers: six channels a tick, numpy costs more)
-        lo, hi = 4 * RAIL_CODES, 4 * (FULL_SCALE - RAIL_CODES)
-        last, same = self._last, self._same
-        if last is not None and rotors:
-            self._same = same = [s + dt if v == w else 0.0 for v, w, s in zip(sums, last, same, strict=True)]
-        else:
-            self._same = same = [0.0] * 6
-        self._last = sums
-        self._fix_age = 0.0 if new_fix else self._fix_age + dt
-        moved = False
-        if math.isfinite(thrust_code) and self._fix_age <= p.fix_timeout_s:
-            m = self._thrust if math.isfinite(self._thrust) else thrust_code
-            self._thrust = m = m + dt / ACC_MODEL_TAU_S * (thrust_code - m)
-            if same[5] > 0.0:
-                a, b = self._thrust_span
-                self._thrust_span = (min(a, m), max(b, m))
-                moved = (self._thrust_span[1] - self._thrust_span[0] > ACC_MOVE_CODES
-                         and same[5] >= ACC_STILL_S - 1e-9)
-            else:
-                self._thrust_span = (m, m)
-        else:  # not known, or no fix: the next span starts afresh (a fix back mid-hold is no old span's)
-            self._thrust = math.nan
-            self._thrust_span = (math.inf, -math.inf)
         for i, name in enumerate(_CHANNEL_NAMES):
-            if sums[i] <= lo or sums[i] >= hi:
-                now[name] = f"{name} railed (ATD code {int(sums[i]) // 4})"
-            elif 0 < (limit := p.gyro_stuck_s if i < 3 else p.accel_stuck_s) <= same[i]:
-                now[name] = f"{name} stuck at code {int(sums[i]) // 4} for {limit:g} s"
-            elif i == 5 and moved and p.accel_stuck_s > 0:
-                now[name] = f"{name} stuck at code {int(sums[i]) // 4} as thrust moved"  # <= 50 chars
-        if self._fix_age > p.fix_timeout_s:
-            now["fix"] = f"position fix lost ({self._fix_age:.1f} s old)"
-        self._low_s = self._low_s + dt if vbatt < p.batt_low_v else 0.0
-        if self._low_s >= p.batt_low_s:
+            code = int(st[S_LAST + i]) // 4
+            if why[i] == WHY_RAILED:
+                now[name] = f"{name} railed (ATD code {code})"
+            elif why[i] == WHY_STUCK:
+                limit = p.gyro_stuck_s if i < 3 else p.accel_stuck_s
+                now[name] = f"{name} stuck at code {code} for {limit:g} s"
+            elif why[i] == WHY_MOVED:
+                now[name] = f"{name} stuck at code {code} as thrust moved"  # <= 50 chars
+        if why[WHY_FIX]:
+            now["fix"] = f"position fix lost ({st[S_FIX_AGE]:.1f} s old)"
+        if why[WHY_BATTERY]:
             now["battery"] = f"battery low: {vbatt:.2f} V, under {p.batt_low_v:g} V for {p.batt_low_s:g} s"
         new = [k for k in now if k not in self.faults]
         cleared = [k for k in self.faults if k == "fix" and k not in now]  # a fix comes back; parts latch

@@ -392,6 +392,8 @@ class Firmware:
             fl.failsafe(k, mon.faults[k])
         if "fix" in cleared:
             fl.fix_back()
+        if not mon.faults:
+            return 0
         failed = sum(bit for bit, ax in zip(FAILED_GYRO, AXES, strict=True) if f"gyro {ax}" in mon.faults)
         return failed | (0 if mon.accels_ok else FAILED_ACCEL) | (FAILED_FIX if "fix" in mon.faults else 0)
 
