@@ -37,7 +37,8 @@ class Rules:
               thrust_code: float) -> tuple[list[str], list[str]]:
         p, dt = self.p, self.dt
         if self.last is not None and rotors:
-            self.same = [s + dt if v == w else 0.0 for v, w, s in zip(sums, self.last, self.same, strict=True)]
+            self.same = [s + dt if v == w else 0.0
+                         for v, w, s in zip(sums, self.last, self.same, strict=True)]
         else:
             self.same = [0.0] * 6
         self.last = sums
