@@ -1,6 +1,7 @@
 """The Python a 20 ms tick executes: lines and calls per tick, by module and by function.
 
-    python benchmarks/bench_lines.py [--engine firmware|ideal] [--top N] [--short S] [--long S] [--kernels]
+    python benchmarks/bench_lines.py [--engine firmware|ideal|processes] [--top N] [--short S] [--long S]
+                                     [--kernels]
 
 Flies the issue's flight (`--engine firmware --arith fixed --sensors real`, or the ideal engine's
 `--preset mcu --adapt alt --wind paper`) twice under `sys.settrace`, for `--short` and `--long` seconds,
@@ -12,6 +13,11 @@ glue shows in it exactly (docs/performance.md uses it to say what the speed bars
 `--kernels` adds the other half of a tick's budget, over the same ticks (the long flight less the
 short): their wall time unprofiled (each flight the best of three), and the numba dispatchers' own
 times under cProfile, which are the compiled work (their dispatch included).
+
+`--engine processes` counts the quadsitl-fw process instead, in `bench_processes.py`'s flight (`--speed 0`,
+the AC4490 model, a GCS reading all telemetry; arm, take off to 1 m, the paper's disturbance): its frames,
+its tick, its vehicle link, its SCI and radio, its harness end, a tick (the process runs itself under the
+same counter, `--child`, and writes its counts at the end).
 """
 
 from __future__ import annotations
@@ -23,7 +29,7 @@ import pstats
 import sys
 from collections import Counter
 from pathlib import Path
-from types import FrameType
+from types import CodeType, FrameType
 from typing import Any
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # this tree, not an installed copy
@@ -41,13 +47,20 @@ def _config(engine: str, duration: float) -> RunConfig:
     return RunConfig(preset="mcu", overrides={"adapt": "alt"}, wind="paper", duration=duration)
 
 
+_WHERE: dict[CodeType, tuple[str, str]] = {}
+
+
 def _where(frame: FrameType) -> tuple[str, str]:
-    path = frame.f_code.co_filename
-    try:
-        module = str(Path(path).resolve().relative_to(ROOT))
-    except ValueError:
-        module = "(outside: " + Path(path).name + ")"
-    return module, frame.f_code.co_qualname
+    """(module, function) of a frame's code, worked out once a code object (a path's resolve is slow)."""
+    code = frame.f_code
+    got = _WHERE.get(code)
+    if got is None:
+        try:
+            module = str(Path(code.co_filename).resolve().relative_to(ROOT))
+        except ValueError:
+            module = "(outside: " + Path(code.co_filename).name + ")"
+        got = _WHERE[code] = (module, code.co_qualname)
+    return got
 
 
 def count(cfg: RunConfig) -> tuple[Counter[tuple[str, str]], Counter[tuple[str, str]]]:
@@ -69,6 +82,67 @@ def count(cfg: RunConfig) -> tuple[Counter[tuple[str, str]], Counter[tuple[str, 
     finally:
         sys.settrace(None)
     return lines, calls
+
+
+def _child(out: str, argv: list[str]) -> int:
+    """quadsitl-fw's main under the counter; its counts to `out` (JSON) when it stops."""
+    import json
+
+    import firmware_model.process
+
+    lines: Counter[tuple[str, str]] = Counter()
+    calls: Counter[tuple[str, str]] = Counter()
+
+    def trace(frame: FrameType, event: str, arg: Any) -> Any:
+        if event == "call":
+            calls[_where(frame)] += 1
+            return trace
+        if event == "line":
+            lines[_where(frame)] += 1
+        return trace
+
+    sys.settrace(trace)
+    try:
+        rc = firmware_model.process.main(argv)
+    finally:
+        sys.settrace(None)
+        Path(out).write_text(json.dumps({"lines": [[*k, v] for k, v in lines.items()],
+                                         "calls": [[*k, v] for k, v in calls.items()]}))
+    return rc
+
+
+def count_processes(duration: float) -> tuple[Counter[tuple[str, str]], Counter[tuple[str, str]]]:
+    """Lines and calls per (module, function) of the firmware process in one three-process flight."""
+    import json
+    import signal
+    import tempfile
+
+    from mavdialect import mavlink as ml
+    from mavdialect.wire import SIM, FlightState
+    from tests.helpers import Gcs, free_udp_port, running, start
+
+    with tempfile.TemporaryDirectory() as d, running(Path(d)) as procs:
+        tmp = Path(d)
+        hport, vport, bport = free_udp_port(), free_udp_port(), free_udp_port()
+        gcs, bench = Gcs(f"udpin:127.0.0.1:{vport}"), Gcs(f"udpout:127.0.0.1:{bport}", target=SIM)
+        with gcs, bench:
+            start(procs, tmp, "sim", "sim.process", "--harness-port", str(hport), "--bench",
+                  f"udpin:127.0.0.1:{bport}", "--speed", "0", "--duration", str(duration))
+            start(procs, tmp, "fw", "benchmarks.bench_lines", "--child", str(tmp / "counts.json"),
+                  "--sim-port", str(hport), "--link", f"udpout:127.0.0.1:{vport}", "--eeprom",
+                  str(tmp / "ee.bin"))
+            if not gcs.wait_state(FlightState.DISARMED, 120):
+                raise RuntimeError(f"no vehicle: {procs['fw'].text()[-2000:]}")
+            gcs.command(ml.MAV_CMD_COMPONENT_ARM_DISARM, 1)
+            gcs.command(ml.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, 0, 0, 0, 1.0)
+            bench.ping()
+            bench.command(ml.MAV_CMD_QS_SIM_DISTURBANCE, 1, 1.0, 0.5, 6.283185307179586)
+            while procs["sim"].p.poll() is None:  # read telemetry as a GCS does, to the end of the run
+                gcs.recv(None, 1.0)
+            procs["fw"].p.send_signal(signal.SIGINT)  # it stops cleanly and writes its counts
+            procs["fw"].p.wait(60)
+        got = json.loads((tmp / "counts.json").read_text())
+    return Counter({(m, f): n for m, f, n in got["lines"]}), Counter({(m, f): n for m, f, n in got["calls"]})
 
 
 def _kernel_times(cfg: RunConfig) -> dict[str, float]:
@@ -102,8 +176,10 @@ def kernels(short: RunConfig, long: RunConfig) -> tuple[float, list[tuple[float,
 
 
 def main() -> None:
+    if sys.argv[1:2] == ["--child"]:
+        sys.exit(_child(sys.argv[2], sys.argv[3:]))
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--engine", choices=("firmware", "ideal"), default="firmware")
+    ap.add_argument("--engine", choices=("firmware", "ideal", "processes"), default="firmware")
     ap.add_argument("--short", type=float, default=10.0, help="the shorter flight, s")
     ap.add_argument("--long", type=float, default=30.0, help="the longer flight, s")
     ap.add_argument("--top", type=int, default=25, help="functions listed")
@@ -111,13 +187,19 @@ def main() -> None:
     a = ap.parse_args()
     if not 0 < a.short < a.long:
         ap.error("need 0 < --short < --long")
-    run(_config(a.engine, 1.0))  # every kernel loaded before counting
-    l0, c0 = count(_config(a.engine, a.short))
-    l1, c1 = count(_config(a.engine, a.long))
+    if a.kernels and a.engine == "processes":
+        ap.error("--kernels times the engines in this process, not the three processes")
+    if a.engine == "processes":
+        (l0, c0), (l1, c1) = count_processes(a.short), count_processes(a.long)
+        what = "the three processes' quadsitl-fw"
+    else:
+        run(_config(a.engine, 1.0))  # every kernel loaded before counting
+        (l0, c0), (l1, c1) = count(_config(a.engine, a.short)), count(_config(a.engine, a.long))
+        what = f"{a.engine} engine"
     ticks = round((a.long - a.short) / TICK_S)
     lines = {k: (l1[k] - l0.get(k, 0)) / ticks for k in l1}
     calls = {k: (c1[k] - c0.get(k, 0)) / ticks for k in c1}
-    print(f"{a.engine} engine: {sum(lines.values()):.0f} Python lines and {sum(calls.values()):.0f} calls a "
+    print(f"{what}: {sum(lines.values()):.0f} Python lines and {sum(calls.values()):.0f} calls a "
           f"20 ms tick ({a.long:g} s less {a.short:g} s of flight, {ticks} ticks)")
     by_module: Counter[str] = Counter()
     for (module, _), n in lines.items():
