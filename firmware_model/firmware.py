@@ -160,12 +160,15 @@ class TaskStats:
 
 
 def warm_up(cfg: FirmwareConfig) -> None:
-    """Run a throwaway firmware through its boot and a second of flight, so that every compiled kernel is
-    loaded before the first real frame (a process would otherwise stall its first frames on it)."""
-    fw = Firmware(replace(cfg, estimator=replace(cfg.estimator, calib_s=0.1), autostart=True))
+    """Run throwaway firmwares through their boot and a second of ticks, so that every compiled kernel is
+    loaded before the first real frame (a process would otherwise stall its first frames on it): the
+    autostart build, which flies at once, and the build with the monitor, whose estimator reads the
+    battery and the parts apart."""
     volts = tuple([2.5] * 6 + [2.5, 2.5, 3.5, 3.7] + [0.0] * 6)
-    for k in range(220):
-        fw.on_frame(SensorFrame(k + 1, k * 5000, volts, 1, (0.0, 0.0, 0.0, 0.0)))
+    for autostart in (True, False):  # flying at once; and with the monitor, whose estimator reads apart
+        fw = Firmware(replace(cfg, estimator=replace(cfg.estimator, calib_s=0.1), autostart=autostart))
+        for k in range(220):
+            fw.on_frame(SensorFrame(k + 1, k * 5000, volts, 1, (0.0, 0.0, 0.0, 0.0)))
 
 
 class Firmware:

@@ -212,3 +212,30 @@ def test_the_task_s_step_and_mix_in_one_call_are_its_step_then_its_mix(
         in_range += lo < min(duties[0]) and max(duties[0]) < lo + span
     assert in_range >= 90  # most ticks off the rails: u reaches the duties
     assert tasks[0].law.mode == Mode.HOVER  # ORIENT ended (in both, on the same tick)
+
+
+def test_warm_up_loads_every_kernel_the_firmware_process_runs() -> None:
+    """A process's first frames must not stall on a compile: after `warm_up`, the build a process runs
+    (no autostart: the monitor and the flight state machine on) loads no kernel it had not loaded."""
+    import sys
+
+    from numba.core.registry import CPUDispatcher
+
+    from firmware_model.firmware import warm_up
+
+    cfg = FirmwareConfig(controller=preset("mcu"), autostart=False)
+    warm_up(cfg)
+
+    def loaded() -> dict[str, int]:
+        return {f"{m.__name__}.{k}": len(v.signatures) for m in list(sys.modules.values())
+                if m is not None and m.__name__.split(".")[0] in ("firmware_model", "autopilot")
+                for k, v in list(vars(m).items()) if isinstance(v, CPUDispatcher)}
+
+    before = loaded()
+    fw = Firmware(cfg)
+    volts = (2.5,) * 6 + (2.5, 2.5, 3.5, 3.7) + (0.0,) * 6
+    for k in range(600):  # the boot, the 2 s calibration, then ticks on the ground with the monitor
+        fw.on_frame(SensorFrame(k + 1, k * 5000, volts, 1, (0.0, 0.0, 0.0, 0.0)))
+    assert fw.monitor is not None and fw.calibrated
+    after = loaded()
+    assert {k: n for k, n in after.items() if n > before.get(k, 0)} == {}
