@@ -101,6 +101,8 @@ class FlightRecord:
     def _hovering(self, t: np.ndarray) -> np.ndarray:
         """Samples taken in the hover state: the RMS is a hover error, not a takeoff's or a landing's."""
         out = np.zeros(len(t), dtype=bool)
+        if not self.states:  # no HEARTBEAT from the vehicle (it never came up): never hovering
+            return out
         ends = [*(te for te, _ in self.states[1:]), math.inf]
         for (t0, name), t1 in zip(self.states, ends, strict=True):
             if name == FlightState.HOVER.label:

@@ -90,6 +90,22 @@ def test_the_record_knows_its_phases_wind_rms_and_losses(tmp_path: Path) -> None
     assert "| A | 0-5 | alt | calm | 3.00 | 4.00 | 5.00 |" in table and "| 3 (" in table
 
 
+def test_a_record_of_a_vehicle_that_never_came_up_has_its_table(tmp_path: Path) -> None:
+    """`quadsitl fly` writes its table even when the vehicle did not come up: the log then holds the
+    bench's messages and the GCS's marks, and no vehicle HEARTBEAT (no flight state)."""
+    p = tmp_path / "none.tlog"
+    w = tlog.TlogWriter(p)
+    w.mark(record.phase_mark("A", 0.0))
+    _write(w, BENCH, ml.MAVLink_command_ack_message(ml.MAV_CMD_QS_SIM_DISTURBANCE, 0, 0, 0, 0, 0))
+    w.close()
+    rec = record.load(p)
+    assert rec.states == []
+    rows = rec.summary()
+    assert [r.name for r in rows] == ["A"] and all(math.isnan(v) for v in rows[0].rms_m)
+    assert "| A |" in record.format_table(rows)
+    rec.write_csv(tmp_path / "none.csv")
+
+
 def test_csv_and_plot_from_a_record(tmp_path: Path) -> None:
     import matplotlib.image as mpimg
 
