@@ -29,6 +29,7 @@ from benchmarks.bench_floor import floor_s  # noqa: E402
 from groundstation.link import Link  # noqa: E402
 from mavdialect import mavlink as ml  # noqa: E402
 from mavdialect.wire import SIM, FlightState  # noqa: E402
+from quadsitl.launcher import load_kernels  # noqa: E402
 from tests.helpers import Gcs, free_udp_port, running, start  # noqa: E402
 
 
@@ -72,25 +73,13 @@ def _flight(tmp: Path, speed: float, duration: float, commands: int,
             "ack_ms_max": 1e3 * max(lat) if lat else float("nan"), "acks": len(lat)}
 
 
-def _warm() -> None:
-    """Compile (the first time) or load the processes' kernels here, untimed: on a fresh tree the cache is
-    empty, and a child compiling them would miss the GCS's wait for its first HEARTBEAT."""
-    from autopilot.params import preset
-    from firmware_model.firmware import FirmwareConfig, warm_up
-    from quadsitl.config import RunConfig
-    from quadsitl.engine import run
-
-    run(RunConfig(engine="firmware", arith="fixed", sensors="real", duration=1.0))
-    warm_up(FirmwareConfig(controller=preset("mcu"), autostart=False))
-
-
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--duration", type=float, default=120.0)
     ap.add_argument("--realtime", type=float, default=60.0)
     ap.add_argument("--commands", type=int, default=10)
     a = ap.parse_args()
-    _warm()
+    load_kernels()  # untimed: on a fresh tree a child compiling them would miss the GCS's wait
     with tempfile.TemporaryDirectory() as tmp:
         fast = _flight(Path(tmp), 0.0, a.duration, 2)
         print(f"--speed 0, AC4490 model: {fast['sim_s']:.0f} s of flight in {fast['wall_s']:.1f} s: "

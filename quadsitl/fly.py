@@ -18,7 +18,7 @@ import sys
 from pathlib import Path
 
 from harness.options import nonneg
-from quadsitl.launcher import Processes, add_vehicle_arguments, commands
+from quadsitl.launcher import Processes, add_vehicle_arguments, commands, load_kernels
 
 
 def add_arguments(ap: argparse.ArgumentParser) -> None:
@@ -71,6 +71,7 @@ def main(a: argparse.Namespace) -> int:
     procs: Processes | None = None
     try:
         st.start_log(tlog)  # this run's own directory: an earlier fly's log is replaced
+        load_kernels(a.arith)
         procs = Processes(commands(a, h, v, b), out)
         print(f"quadsitl fly {a.script}: sim and firmware on 127.0.0.1 (logs in {out}/: sim.log, fw.log, "
               f"gcs.log); flight log {tlog}", flush=True)
