@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import argparse
 import ctypes
+import os
 import signal
 import subprocess
 import sys
@@ -75,10 +76,21 @@ def _forward(name: str, stream: IO[str]) -> None:
         sys.stdout.flush()
 
 
+def _child_env() -> dict[str, str]:
+    """The children import the packages this process runs (the installed copy, or the tree it runs from),
+    never another copy in the working directory, which `-m` would put first (the commands' `-P` keeps it
+    out): a clone's sources next to an installed copy would otherwise run other code, and load other
+    kernels than `load_kernels` loaded."""
+    root = str(Path(__file__).resolve().parents[1])
+    rest = os.environ.get("PYTHONPATH")
+    return dict(os.environ, PYTHONPATH=root + os.pathsep + rest if rest else root)
+
+
 class Processes:
     """quadsitl-sim and quadsitl-fw as children: logs forwarded (or to DIR/NAME.log), stopped together."""
 
     def __init__(self, cmds: dict[str, list[str]], logdir: Path | None = None) -> None:
+        env = _child_env()
         self.procs: dict[str, subprocess.Popen[str]] = {}
         self.logs: dict[str, Path] = {}
         self._files: list[IO[str]] = []
@@ -86,7 +98,8 @@ class Processes:
             for name, cmd in cmds.items():
                 if logdir is None:
                     p = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
-                                         bufsize=1, start_new_session=True, preexec_fn=_die_with_parent)
+                                         bufsize=1, start_new_session=True, preexec_fn=_die_with_parent,
+                                         env=env)
                     assert p.stdout is not None
                     threading.Thread(target=_forward, args=(name, p.stdout), daemon=True).start()
                 else:
@@ -95,7 +108,7 @@ class Processes:
                     f = self.logs[name].open("w")
                     self._files.append(f)
                     p = subprocess.Popen(cmd, stdout=f, stderr=subprocess.STDOUT, text=True,
-                                         start_new_session=True, preexec_fn=_die_with_parent)
+                                         start_new_session=True, preexec_fn=_die_with_parent, env=env)
                 self.procs[name] = p
         except BaseException:
             self.stop()
@@ -150,10 +163,10 @@ def load_kernels(arith: str = "fixed") -> None:
 
 def commands(a: argparse.Namespace, harness: int, vehicle: int, bench: int) -> dict[str, list[str]]:
     """The sim's and the firmware's command lines on these ports."""
-    sim = [sys.executable, "-m", "sim.process", "--harness-port", str(harness), "--bench",
+    sim = [sys.executable, "-P", "-m", "sim.process", "--harness-port", str(harness), "--bench",
            f"udpin:127.0.0.1:{bench}", "--speed", str(a.speed), "--sensors", a.sensors, "--wind", a.wind,
            "--seed", str(a.seed)]
-    fw = [sys.executable, "-m", "firmware_model.process", "--sim-port", str(harness), "--link",
+    fw = [sys.executable, "-P", "-m", "firmware_model.process", "--sim-port", str(harness), "--link",
           f"udpout:127.0.0.1:{vehicle}", "--radio", a.radio, "--radio-loss", str(a.radio_loss), "--arith",
           a.arith, "--seed", str(a.seed)]
     if a.eeprom:

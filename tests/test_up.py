@@ -3,6 +3,7 @@ process that dies is named and brings the rest down."""
 
 from __future__ import annotations
 
+import os
 import signal
 import subprocess
 import sys
@@ -74,3 +75,32 @@ def test_a_dying_process_is_named_and_the_rest_stop(tmp_path: Path) -> None:
         out, _ = p.communicate(timeout=30)
         assert p.returncode == 1 and "quadsitl-fw exited with code -9" in out
         assert _all_gone(kids)
+
+
+def test_the_processes_run_the_launcher_s_packages_not_a_copy_in_the_working_directory(
+        tmp_path: Path) -> None:
+    """Started from a directory holding other sources of the same packages (a clone next to an installed
+    copy), the sim and the firmware import what the launcher imports: here a decoy quadsitl-fw that
+    would exit with code 99 is never run."""
+    decoy = tmp_path / "firmware_model"
+    decoy.mkdir()
+    (decoy / "__init__.py").write_text("")
+    (decoy / "process.py").write_text("import sys\nsys.exit(99)\n")
+    env = dict(os.environ, PYTHONPATH=str(ROOT))
+    cmd = [sys.executable, "-P", "-m", "quadsitl.cli", "up", "--no-shell", "--instance", str(INSTANCE),
+           "--speed", "2", "--eeprom", str(tmp_path / "ee.bin")]
+    p = subprocess.Popen(cmd, cwd=tmp_path, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
+                         text=True)
+    gcs = Gcs(f"udpin:127.0.0.1:{14550 + 10 * INSTANCE}")
+    try:
+        if gcs.wait_heartbeat(60) is None:
+            p.kill()
+            raise AssertionError(p.communicate(timeout=10)[0])
+        p.send_signal(signal.SIGINT)
+        out, _ = p.communicate(timeout=30)
+        assert p.returncode == 0 and "exited with code 99" not in out
+    finally:
+        gcs.close()
+        if p.poll() is None:
+            p.kill()
+            p.communicate(timeout=10)
