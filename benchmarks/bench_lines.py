@@ -28,9 +28,10 @@ import importlib
 import pstats
 import sys
 from collections import Counter
+from collections.abc import Callable
 from pathlib import Path
 from types import CodeType, FrameType
-from typing import Any
+from typing import Any, TypeVar
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # this tree, not an installed copy
 
@@ -39,6 +40,7 @@ from quadsitl.engine import run
 
 ROOT = Path(__file__).resolve().parents[1]
 TICK_S = 0.02
+T = TypeVar("T")
 
 
 def _config(engine: str, duration: float) -> RunConfig:
@@ -63,8 +65,11 @@ def _where(frame: FrameType) -> tuple[str, str]:
     return got
 
 
-def count(cfg: RunConfig) -> tuple[Counter[tuple[str, str]], Counter[tuple[str, str]]]:
-    """Lines and calls per (module, function) in one flight."""
+Counts = tuple[Counter[tuple[str, str]], Counter[tuple[str, str]]]
+
+
+def _counted(fn: Callable[[], T]) -> tuple[T, Counts]:
+    """fn's result, and the lines and calls per (module, function) it ran."""
     lines: Counter[tuple[str, str]] = Counter()
     calls: Counter[tuple[str, str]] = Counter()
 
@@ -78,10 +83,15 @@ def count(cfg: RunConfig) -> tuple[Counter[tuple[str, str]], Counter[tuple[str, 
 
     sys.settrace(trace)
     try:
-        run(cfg)
+        out = fn()
     finally:
         sys.settrace(None)
-    return lines, calls
+    return out, (lines, calls)
+
+
+def count(cfg: RunConfig) -> Counts:
+    """Lines and calls per (module, function) in one flight."""
+    return _counted(lambda: run(cfg))[1]
 
 
 def _child(out: str, argv: list[str]) -> int:
@@ -90,28 +100,13 @@ def _child(out: str, argv: list[str]) -> int:
 
     import firmware_model.process
 
-    lines: Counter[tuple[str, str]] = Counter()
-    calls: Counter[tuple[str, str]] = Counter()
-
-    def trace(frame: FrameType, event: str, arg: Any) -> Any:
-        if event == "call":
-            calls[_where(frame)] += 1
-            return trace
-        if event == "line":
-            lines[_where(frame)] += 1
-        return trace
-
-    sys.settrace(trace)
-    try:
-        rc = firmware_model.process.main(argv)
-    finally:
-        sys.settrace(None)
-        Path(out).write_text(json.dumps({"lines": [[*k, v] for k, v in lines.items()],
-                                         "calls": [[*k, v] for k, v in calls.items()]}))
+    rc, (lines, calls) = _counted(lambda: firmware_model.process.main(argv))
+    Path(out).write_text(json.dumps({"lines": [[*k, v] for k, v in lines.items()],
+                                     "calls": [[*k, v] for k, v in calls.items()]}))
     return rc
 
 
-def count_processes(duration: float) -> tuple[Counter[tuple[str, str]], Counter[tuple[str, str]]]:
+def count_processes(duration: float) -> Counts:
     """Lines and calls per (module, function) of the firmware process in one three-process flight."""
     import json
     import signal
