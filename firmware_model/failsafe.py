@@ -46,7 +46,7 @@ ACC_MODEL_TAU_S = 0.1
 ACC_STILL_S = 0.2
 AXES = ("roll", "pitch", "yaw")
 ACCEL_AXES = ("x", "y", "z")
-_CHANNEL_NAMES = tuple(f"gyro {a}" for a in AXES) + tuple(f"accelerometer {a}" for a in ACCEL_AXES)
+CHANNEL_NAMES = tuple(f"gyro {a}" for a in AXES) + tuple(f"accelerometer {a}" for a in ACCEL_AXES)
 
 
 @dataclass(frozen=True)
@@ -143,7 +143,7 @@ class Monitor:
             return [], []
         p, st, why = self.p, self.st, self.why.tolist()
         now: dict[str, str] = {}
-        for i, name in enumerate(_CHANNEL_NAMES):
+        for i, name in enumerate(CHANNEL_NAMES):
             code = int(st[S_LAST + i]) // 4
             if why[i] == WHY_RAILED:
                 now[name] = f"{name} railed (ATD code {code})"

@@ -11,10 +11,10 @@ from hypothesis import strategies as st
 
 from firmware_model.atd import FULL_SCALE
 from firmware_model.failsafe import (
-    _CHANNEL_NAMES,
     ACC_MODEL_TAU_S,
     ACC_MOVE_CODES,
     ACC_STILL_S,
+    CHANNEL_NAMES,
     RAIL_CODES,
     FailsafeParams,
     Monitor,
@@ -55,7 +55,7 @@ class Rules:
         else:
             self.thrust, self.span = math.nan, (math.inf, -math.inf)
         now: dict[str, str] = {}
-        for i, name in enumerate(_CHANNEL_NAMES):
+        for i, name in enumerate(CHANNEL_NAMES):
             limit = p.gyro_stuck_s if i < 3 else p.accel_stuck_s
             if sums[i] <= 4 * RAIL_CODES or sums[i] >= 4 * (FULL_SCALE - RAIL_CODES):
                 now[name] = f"{name} railed (ATD code {sums[i] // 4})"
