@@ -71,7 +71,11 @@ def main(a: argparse.Namespace) -> int:
     procs: Processes | None = None
     try:
         st.start_log(tlog)  # this run's own directory: an earlier fly's log is replaced
-        load_kernels(a.arith)
+        try:
+            load_kernels(a.arith)
+        except KeyboardInterrupt:  # a first run's compile is long enough to want out of
+            print("quadsitl fly: stopped before the processes started", flush=True)
+            return 130
         procs = Processes(commands(a, h, v, b), out)
         print(f"quadsitl fly {a.script}: sim and firmware on 127.0.0.1 (logs in {out}/: sim.log, fw.log, "
               f"gcs.log); flight log {tlog}", flush=True)

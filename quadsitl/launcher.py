@@ -137,28 +137,42 @@ class Processes:
 
 
 def load_kernels(arith: str = "fixed") -> None:
-    """Load the compiled kernels the two processes run, here, before they start: from numba's cache in
-    about a second, but the first run after installing compiles them, a minute or more on a small
-    machine, and a process doing that would miss the ground station's wait for its first HEARTBEAT.
-    (The processes then load them from the cache this fills.) Says so when it takes long."""
+    """Load the compiled kernels the two processes run before they start: from numba's cache in about a
+    second, but the first run after installing compiles them, a minute or more on a small machine, and a
+    process doing that would miss the ground station's wait for its first HEARTBEAT. A child does it
+    (`load_kernels_here`), so that a Ctrl-C in the compile ends it at once and cleanly (here it raises
+    KeyboardInterrupt); the processes then load what it put in the cache. Says so when it takes long."""
     notice = threading.Timer(3.0, print, ("quadsitl: compiling the numba kernels (once after installing; a "
                                           "minute or two on a small machine)",), {"flush": True})
     notice.daemon = True
     notice.start()
     try:
-        from autopilot.params import preset
-        from firmware_model.firmware import FirmwareConfig, warm_up
-        from firmware_model.radio import Ac4490, RadioParams
-        from quadsitl.config import RunConfig
-        from quadsitl.engine import run
-
-        run(RunConfig(engine="firmware", arith=arith, sensors="real", duration=1.0))  # sim and firmware
-        warm_up(FirmwareConfig(controller=preset("mcu"), arith=arith, autostart=False))  # the monitor's
-        radio = Ac4490(RadioParams())
-        radio.from_vehicle(bytes(64), 0.0)  # the AC4490's serial line
-        radio.advance(1.0)
+        code = subprocess.run([sys.executable, "-P", "-c", "from quadsitl.launcher import load_kernels_here; "
+                               f"load_kernels_here({arith!r})"], env=_child_env()).returncode
     finally:
         notice.cancel()
+    if code == -signal.SIGINT:
+        raise KeyboardInterrupt
+    if code != 0:  # the processes will say what fails; they may compile for themselves
+        print(f"quadsitl: loading the kernels failed (exit {code}); starting the processes anyway",
+              flush=True)
+
+
+def load_kernels_here(arith: str) -> None:
+    """`load_kernels`' child: a firmware flight of a second (the sim's and the firmware's kernels), the
+    build with the monitor, the AC4490's serial line."""
+    signal.signal(signal.SIGINT, signal.SIG_DFL)  # Ctrl-C ends it at once, without a traceback
+    from autopilot.params import preset
+    from firmware_model.firmware import FirmwareConfig, warm_up
+    from firmware_model.radio import Ac4490, RadioParams
+    from quadsitl.config import RunConfig
+    from quadsitl.engine import run
+
+    run(RunConfig(engine="firmware", arith=arith, sensors="real", duration=1.0))
+    warm_up(FirmwareConfig(controller=preset("mcu"), arith=arith, autostart=False))
+    radio = Ac4490(RadioParams())
+    radio.from_vehicle(bytes(64), 0.0)
+    radio.advance(1.0)
 
 
 def commands(a: argparse.Namespace, harness: int, vehicle: int, bench: int) -> dict[str, list[str]]:
@@ -183,7 +197,11 @@ def main(a: argparse.Namespace) -> int:
     h, v, b = port(HARNESS_PORT, n), port(VEHICLE_PORT, n), port(BENCH_PORT, n)
     print(f"quadsitl up (instance {n}): vehicle link udpin:127.0.0.1:{v} (a GCS listens there), sim bench "
           f"udpout:127.0.0.1:{b}, harness udp 127.0.0.1:{h}", flush=True)
-    load_kernels(a.arith)
+    try:
+        load_kernels(a.arith)
+    except KeyboardInterrupt:  # a first run's compile is long enough to want out of
+        print("quadsitl up: stopped before the processes started", flush=True)
+        return 130
     if a.no_shell:
         return _headless(Processes(commands(a, h, v, b)))
     return _with_shell(a, Processes(commands(a, h, v, b), a.logs), v, b)
