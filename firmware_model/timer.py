@@ -110,11 +110,11 @@ class Pit:
 
     def next_timeout_us(self, t_us: int) -> int:
         """The first timeout after t_us (the next tick), in whole microseconds."""
-        return self.timeout_us(self._count_by(t_us * self.bus_hz // 1_000_000))
+        return self.timeout_us(self._count_by(self._cycle(t_us)))
 
     def expired(self, t_us: int) -> list[int]:
         """Indices of the timeouts in (previous call, t_us], in order; empty while disabled."""
-        cyc = t_us * self.bus_hz // 1_000_000  # (`_cycle`, on the tick's path)
+        cyc = self._cycle(t_us)
         if cyc < self._last:
             raise ValueError(f"PIT time went backwards (to {t_us} us)")
         first, self._last = self._last, cyc

@@ -168,7 +168,7 @@ def load_kernels_here(arith: str) -> None:
     from quadsitl.config import RunConfig
     from quadsitl.engine import run
 
-    run(RunConfig(engine="firmware", arith=arith, sensors="real", duration=1.0))
+    run(RunConfig(engine="firmware", arith=arith, sensors="real", duration=0.1))  # (it warms up first)
     warm_up(FirmwareConfig(controller=preset("mcu"), arith=arith, autostart=False))
     radio = Ac4490(RadioParams())
     radio.from_vehicle(bytes(64), 0.0)
