@@ -256,14 +256,20 @@ class Firmware:
         """At least two frames in order, as `on_frame` one after another: the answers to the last two (the
         lockstep checks that the one before the tick kept the outputs it promised). A hold window and the
         frame at its end go in one call, as in `on_frames`."""
+        answers = self.window_answers(frames)
+        return answers[-2], answers[-1]
+
+    def window_answers(self, frames: Sequence[SensorFrame]) -> list[ActuatorFrame]:
+        """`on_window`, with an answer for every frame. Those before the PIT's time-out share one: the
+        outputs as they are, numbered as the next-to-last frame (a frame's own seq and time go on when its
+        answer is sent)."""
         n = len(frames)
         if n < 2:
             raise ValueError("on_window needs at least two frames")
         times = list(map(_TIME_US, frames))
         if self.booted_us is None or self.now_us > times[0] or times[-2] >= self._next_tick_us \
                 or times != sorted(times):
-            answers = [self.on_frame(f) for f in frames]
-            return answers[-2], answers[-1]
+            return [self.on_frame(f) for f in frames]
         last = frames[-1]
         t = last.time_us
         self.now_us = t
@@ -274,8 +280,9 @@ class Firmware:
             if f.fix_seq != self.last_fix_seq:
                 self._take_fix(f)
         prev = frames[-2]  # before the PIT's time-out: its answer is the outputs as they are
-        return (ActuatorFrame(prev.seq, prev.time_us, self._pins, self._period, self._clock, self.apply_us,
-                              self._next_tick_us), self._pit(t, last.seq))
+        held = ActuatorFrame(prev.seq, prev.time_us, self._pins, self._period, self._clock, self.apply_us,
+                             self._next_tick_us)
+        return [held] * (n - 1) + [self._pit(t, last.seq)]
 
     def _take_fix(self, frame: SensorFrame) -> None:
         """A new position fix into the firmware's G format."""

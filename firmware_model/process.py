@@ -134,6 +134,7 @@ class FirmwareHost:
         self.fw: Firmware
         self.link: VehicleLink | None = None
         self._frame: SensorFrame | None = None  # the frame `answer` ran last
+        self._window: Sequence[SensorFrame] = ()  # the frames `answer_window` ran last
         self._start("boot")
 
     def _config(self) -> FirmwareConfig:
@@ -239,9 +240,41 @@ class FirmwareHost:
         self._link_work()  # a second fault reboots again, and the next frame runs on that firmware
         return ans
 
-    def _link_work(self) -> bool:
-        """The deferred work; False if it faulted (the firmware is then rebooted)."""
-        t, self._tick_us = self._tick_us, None
+    def answer_window(self, frames: Sequence[SensorFrame]) -> list[ActuatorFrame]:
+        """A window's frames (`Firmware.window_answers`), an answer each; their SCI and radio work and the
+        tick's link work wait for `after_window`. A fault reboots the firmware, which runs the window's
+        frames again one by one (`answer`), so it boots at the window's first frame."""
+        self._window = frames
+        self._frame = frames[-1]
+        self.t_us = max(self.t_us, frames[-1].time_us)
+        try:
+            return self.fw.window_answers(frames)
+        except Exception as e:
+            log.exception("firmware fault in the window to %d us", frames[-1].time_us)
+            self.reboot(f"fault ({type(e).__name__}: {e})")
+            return [self.answer(f) for f in frames]
+
+    def after_window(self) -> None:
+        """`after_answer` for each of a window's frames in turn, as if they had come one by one: the SCI
+        and the radio at each frame's time, the tick's link work at the last. A fault reboots the firmware
+        and runs the frames from the faulting one again, on the fresh firmware."""
+        frames, t_last = self._window, self.t_us
+        for i in range(len(frames) - 1):
+            self.t_us = frames[i].time_us
+            if not self._link_work(tick=False):
+                for f in frames[i:]:
+                    self.answer(f)
+                    self.after_answer()
+                return
+        self.t_us = t_last
+        self.after_answer()
+
+    def _link_work(self, tick: bool = True) -> bool:
+        """The deferred work (the tick's only with `tick`); False if it faulted (the firmware is then
+        rebooted)."""
+        t = None
+        if tick:
+            t, self._tick_us = self._tick_us, None
         try:
             if t is not None:
                 self._on_tick(t)
@@ -316,6 +349,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     end = UdpFirmwareEnd(host.answer, "127.0.0.1", sport, loss=a.harness_loss, seed=a.seed + 202)
     end.on_restart = host.reboot
     end.after_answer = host.after_answer
+    end.on_window, end.after_window = host.answer_window, host.after_window
     stopping = stop_on_signals()
     me = end.sock.getsockname()
     print(f"quadsitl-fw: lockstep client of udp 127.0.0.1:{sport} from {me[0]}:{me[1]}; vehicle link {url} "

@@ -60,6 +60,16 @@ class ActuatorMessage(NamedTuple):
     nonce: int
 
 
+class SensorWindow(NamedTuple):
+    """Several QS_HARNESS_SENSORS in one datagram, in the order sent: a hold window's frames (harness.udp)."""
+
+    messages: tuple[SensorMessage, ...]
+
+
+# the most frames one datagram carries: a 40 ms tick's, 8 x 114 bytes, within an Ethernet MTU
+WINDOW_FRAMES = 8
+
+
 class Framer:
     """One sender: its system and component ids and its sequence number."""
 
@@ -83,6 +93,21 @@ class Framer:
         return self.frame(ACTUATORS.id, ACTUATORS.unpacker.pack(a.time_us, a.apply_us, a.hold_us, a.seq,
                                                                 *a.clock_hz, *a.duty, *a.period, fw_boot,
                                                                 nonce))
+
+
+def parse_window(data: bytes) -> SensorWindow | None:
+    """The frames of a datagram that holds two to WINDOW_FRAMES whole QS_HARNESS_SENSORS messages and
+    nothing else, else None."""
+    out: list[SensorMessage] = []
+    i, end = 0, len(data)
+    while i + 12 <= end and len(out) < WINDOW_FRAMES:
+        j = i + 12 + data[i + 1]
+        m = parse(data[i:j])
+        if not isinstance(m, SensorMessage):
+            return None
+        out.append(m)
+        i = j
+    return SensorWindow(tuple(out)) if i == end and len(out) > 1 else None
 
 
 def parse(data: bytes) -> SensorMessage | ActuatorMessage | None:

@@ -46,7 +46,7 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Any
 
-from harness.codec import ActuatorMessage, Framer, SensorMessage
+from harness.codec import WINDOW_FRAMES, ActuatorMessage, Framer, SensorMessage, SensorWindow, parse_window
 from harness.codec import parse as codec_parse
 from harness.frames import ActuatorFrame, SensorFrame, actuator_fault, sensor_fault
 from harness.options import HARNESS_PORT
@@ -137,6 +137,9 @@ class _Endpoint:
         fast = codec_parse(data)
         if fast is not None:
             return fast, addr
+        window = parse_window(data)
+        if window is not None:
+            return window, addr
         msgs = parse_datagram(self.mav, data)
         if not msgs:
             self.stats.bad += 1
@@ -191,12 +194,24 @@ class UdpSimEnd(_Endpoint):
             self._unsent.add(frame.seq)
 
     def post_many(self, frames: Sequence[SensorFrame]) -> None:
+        """`post` each, in datagrams of up to WINDOW_FRAMES frames: a window wakes the firmware once."""
+        bufs = []
         for f in frames:
-            self.post(f)
+            buf = self._encode(f)
+            self._outstanding[f.seq] = (f.time_us, buf)
+            bufs.append(buf)
+        if self._to is None:
+            self._unsent.update(f.seq for f in frames)
+            return
+        self._send_joined(bufs)
 
     def exchange_many(self, frames: Sequence[SensorFrame]) -> ActuatorFrame | None:
-        self.post_many(frames[:-1])
-        return self.exchange(frames[-1])
+        self.post_many(frames)
+        return self._wait(frames[-1].seq, frames[-1].time_us)
+
+    def _send_joined(self, bufs: Sequence[bytes]) -> None:
+        for i in range(0, len(bufs), WINDOW_FRAMES):
+            self._send(b"".join(bufs[i:i + WINDOW_FRAMES]), self._to)
 
     def flush(self) -> bool:
         """Collect the answers still outstanding (the end of a run); False if the link stopped first."""
@@ -215,7 +230,7 @@ class UdpSimEnd(_Endpoint):
     def _hello(self, m: Any, addr: tuple[str, int]) -> bool:
         """A firmware's hello from a new address: frames go there if the sim has no peer, or its peer has
         been silent for rebind_s (a firmware restarted on a new port). True if they now do."""
-        if isinstance(m, SensorMessage | ActuatorMessage) or m.get_type() != "HEARTBEAT" or \
+        if isinstance(m, SensorMessage | ActuatorMessage | SensorWindow) or m.get_type() != "HEARTBEAT" or \
                 (m.get_srcSystem(), m.get_srcComponent()) != VEHICLE:
             return False
         if self.fw_addr is not None and time.monotonic() - max(self._heard, self._wait_start) < self.rebind_s:
@@ -283,12 +298,12 @@ class UdpSimEnd(_Endpoint):
             if not out:
                 return got
             if self._to is not None:  # go back N: everything unanswered, in order
-                for seq, (_, buf) in out.items():
+                for seq in out:
                     if seq in self._unsent:
                         self._unsent.discard(seq)
                     else:
                         self.stats.resent += 1
-                    self._send(buf, self._to)
+                self._send_joined([buf for _, buf in out.values()])
             now = time.monotonic()
             if now - last_say >= self.say_every_s:
                 self.connected = False
@@ -317,6 +332,10 @@ class UdpFirmwareEnd(_Endpoint):
         # after an answer is sent: the work that can wait until then (the firmware's vehicle link, its
         # radio), off the path the sim waits on
         self.after_answer: Callable[[], object] = lambda: None
+        # a window's frames in one call (`Firmware.window_answers`), an answer each, then the work after
+        # them; None: frame by frame
+        self.on_window: Callable[[Sequence[SensorFrame]], Sequence[ActuatorFrame]] | None = None
+        self.after_window: Callable[[], object] = lambda: None
         self.fw_boot = 0
         self.hello_every_s = hello_every_s
         self._last_hello = -1e9
@@ -344,15 +363,28 @@ class UdpFirmwareEnd(_Endpoint):
         if now - self._last_rx > self.hello_every_s and now - self._last_hello > self.hello_every_s:
             self.hello()
         m, addr = self._recv(timeout)
-        if not isinstance(m, SensorMessage):
+        if not isinstance(m, SensorMessage | SensorWindow):
             return False
         if addr != self.sim_addr:  # the kernel filters a connected socket; this says so in the code too
             self.stats.foreign += 1
             return False
+        if isinstance(m, SensorWindow):
+            if self.on_window is not None and self._in_order(m.messages):
+                return self._serve_window(m.messages)
+            served = False  # a resend, a restart, a refusal among them: frame by frame
+            for one in m.messages:
+                served = self._serve(one) or served
+            return served
+        return self._serve(m)
+
+    def _serve(self, m: Any) -> bool:
+        """One frame from the sim: run, answered from the cache, or refused; True if it ran."""
+        if not isinstance(m, SensorMessage):
+            return False
         frame, sim_boot, nonce = m.frame, m.sim_boot, m.nonce
         why = sensor_fault(frame)
         if why:
-            self._refuse(why, addr)
+            self._refuse(why, self.sim_addr)
             return False
         self._last_rx = time.monotonic()
         t, seq = frame.time_us, frame.seq
@@ -373,33 +405,64 @@ class UdpFirmwareEnd(_Endpoint):
             cached = self._answers.get(seq)
             if cached is not None:
                 self.stats.duplicates += 1
-                self._send(self.framer.actuators(*cached), None)  # a resend: the same answer, the
-                # firmware not run twice
+                ans, boot, was = cached  # a resend: the same answer, the firmware not run twice
+                self._send(self.framer.actuators(_numbered(ans, seq, t), boot, was), None)
             elif self._latest is not None:
                 # older than anything this end has run (it started after the sim did): the sim still
                 # waits for it, so it gets the outputs as they are, without running the firmware
                 self.stats.stale += 1
-                self._send(self.framer.actuators(self._latest._replace(seq=seq, time_us=t), self.fw_boot,
-                                                 nonce), None)
+                self._send(self.framer.actuators(_numbered(self._latest, seq, t), self.fw_boot, nonce), None)
             return False
         if seq != self._last_seq + 1 and self._last_seq:
             self.stats.stale += 1  # a frame before it was lost: it comes again, then this one
             return False
-        ans = self.on_frame(frame)
+        self._answered(seq, t, self.on_frame(frame), nonce)
+        self.after_answer()
+        return True
+
+    def _in_order(self, msgs: Sequence[SensorMessage]) -> bool:
+        """Whether a window's frames are all new, in order, of this run and within bounds: then they run
+        in one call (`on_window`), as `_serve` would run them one by one."""
+        if self._nonce is None or not self._last_seq:
+            return False
+        seq, t, run = self._last_seq, self._last_time, (self._sim_boot, self._nonce)
+        for m in msgs:
+            f = m.frame
+            if f.seq != seq + 1 or f.time_us < t or (m.sim_boot, m.nonce) != run or sensor_fault(f):
+                return False
+            seq, t = f.seq, f.time_us
+        return True
+
+    def _serve_window(self, msgs: Sequence[SensorMessage]) -> bool:
+        self._last_rx = time.monotonic()
+        assert self.on_window is not None
+        frames = [m.frame for m in msgs]
+        answers = self.on_window(frames)
+        nonce = self._nonce or 0
+        for f, ans in zip(frames, answers, strict=True):
+            self._answered(f.seq, f.time_us, ans, nonce)
+        self.after_window()
+        return True
+
+    def _answered(self, seq: int, t: int, ans: ActuatorFrame, nonce: int) -> None:
+        """A frame ran: its answer cached for resends, and sent unless the sim need not wait for it. A
+        frame before the promised hold, with the promised outputs: the sim does not wait for it, and the
+        next answer it waits for acknowledges it (cumulative). Only the answer to a frame at or past the
+        hold is a new promise: the sim takes its hold from the answers it waits for, and an answer that
+        breaks the promise (a reboot's outputs) is sent, but the sim does not take its hold."""
         promised = self._promised
         self._latest = ans
         self._answers[seq] = (ans, self.fw_boot, nonce)
         self._answers.pop(seq - ANSWER_CACHE, None)
         self._last_seq, self._last_time = seq, t
         self.stats.frames += 1
-        # a frame before the promised hold, with the promised outputs: the sim does not wait for it, and
-        # the next answer it waits for acknowledges it (cumulative). Only the answer to a frame at or past
-        # the hold is a new promise: the sim takes its hold from the answers it waits for, and an answer
-        # that breaks the promise (a reboot's outputs) is sent, but the sim does not take its hold.
         if promised is None or t >= promised.hold_us:
             self._promised = ans
-            self._send(self.framer.actuators(ans, self.fw_boot, nonce), None)
+            self._send(self.framer.actuators(_numbered(ans, seq, t), self.fw_boot, nonce), None)
         elif (ans.duty, ans.apply_us) != (promised.duty, promised.apply_us):
-            self._send(self.framer.actuators(ans, self.fw_boot, nonce), None)
-        self.after_answer()
-        return True
+            self._send(self.framer.actuators(_numbered(ans, seq, t), self.fw_boot, nonce), None)
+
+
+def _numbered(ans: ActuatorFrame, seq: int, t: int) -> ActuatorFrame:
+    """An answer as the answer to frame `seq` at `t` (a window's frames before its tick share one)."""
+    return ans if ans.seq == seq else ans._replace(seq=seq, time_us=t)

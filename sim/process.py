@@ -177,6 +177,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     bench = Bench(vehicle, Wind(a.seed + 303, a.drag), bconn.write if bconn is not None else (lambda b: None),
                   a.speed, status)
     per_trace = 4  # 50 Hz rows: t and the plant's TRACE_STATE
+    k_end = runner.boot_frames + round(a.duration * 1e6 / runner.frame_us) if a.duration else sys.maxsize
     window: deque[tuple[float, ...]] = deque(maxlen=round(a.window * 50) + 1)  # the summary's RMS window
     trace_file = None
     if a.trace is not None:
@@ -206,7 +207,15 @@ def main(argv: Sequence[str] | None = None) -> int:
         if bench.speed != pacer.speed:  # SIM_SPEED in flight: pace from here at the new speed
             pacer.speed = bench.speed
             pacer.start(runner.time_us / 1e6)
-        ans = runner.step()
+        if pacer.speed == 0.0 and bench.wind.still and runner.last is not None \
+                and runner.k > runner.boot_frames:
+            # as fast as it goes, in still air: on to the next trace row in windows (`run_to`: the
+            # frames up to the firmware's hold in one compiled call and one datagram). Paced, frame by
+            # frame, so that the firmware's radio runs on the wall clock at the frames' own times.
+            ans = runner.run_to(min(runner.k + per_trace - (runner.k - 1 - runner.boot_frames) % per_trace,
+                                    k_end))
+        else:
+            ans = runner.step()
         if ans is None:
             break
         if runner.k == 1:
@@ -231,7 +240,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             log.info("t %.1f s, speed %.1fx, frames %d, resent %d, duplicates %d, stale %d", runner.t,
                      pacer.achieved, st.frames, st.resent, st.duplicates, st.stale)
             last_say = now
-        if a.duration and runner.k >= runner.boot_frames + round(a.duration * 1e6 / runner.frame_us):
+        if runner.k >= k_end:
             break
     if not stopping.is_set():
         runner.lock.flush()

@@ -67,6 +67,11 @@ class Wind:
             raise ValueError(why)
         self.setting = s
 
+    @property
+    def still(self) -> bool:
+        """Still air, settled: every later `velocity` gives the last one, until a new setting."""
+        return self.setting is self._calm
+
     def velocity(self, t: float) -> tuple[float, float, float]:
         s = self.setting
         if s is self._calm:  # still air, settled: the same velocity, the same object (`Bench.tick`)

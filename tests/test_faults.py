@@ -6,9 +6,11 @@ from __future__ import annotations
 from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
+from typing import Any
 
 import pytest
 
+from harness import ActuatorFrame, SensorFrame
 from mavdialect import mavlink as ml
 from mavdialect.wire import RADIO, FlightState
 from tests.helpers import Gcs, Proc, free_udp_port, running, start
@@ -140,3 +142,77 @@ def test_a_vehicle_link_fault_after_the_answer_reboots_at_that_frame() -> None:
     assert host.boots == 2 and host.fw.booted_us == 200 * 5000
     texts = [m.text for m in decode(out) if m.get_type() == "STATUSTEXT"]
     assert any(t.startswith("rebooted: fault (RuntimeError: a link fault)") for t in texts), texts
+
+
+def _hosts_fly(windows: bool, fault_at_us: int | None = None, gcs_at: int | None = None,
+               ) -> tuple[list[ActuatorFrame], list[bytes], Any, int | None]:
+    """400 frames through a FirmwareHost with the AC4490 model and its vehicle link: one by one
+    (`on_frame`), or as quadsitl-fw takes a window's datagram (`answer_window`, `after_window`: the frames
+    up to the last answer's hold in one call). A command comes in before frame `gcs_at` (with windows,
+    before the first window from it on: returned); the radio faults once at `fault_at_us`."""
+    from autopilot.params import preset
+    from firmware_model.firmware import FirmwareConfig
+    from firmware_model.params import Params
+    from firmware_model.process import FirmwareHost
+    from firmware_model.radio import RadioParams
+    from mavdialect.wire import VEHICLE
+    from tests.helpers import encoder
+
+    out: list[bytes] = []
+    host = FirmwareHost(Params(None), FirmwareConfig(controller=preset("mcu"), autostart=True), out.append,
+                        RadioParams())
+    real = host.pump
+
+    def pump() -> None:
+        if host.t_us == fault_at_us:
+            host.pump = real  # type: ignore[method-assign]
+            raise RuntimeError("a radio fault")
+        real()
+
+    host.pump = pump  # type: ignore[method-assign]
+    g = encoder()
+    cmd = bytes(ml.MAVLink_command_long_message(*VEHICLE, ml.MAV_CMD_REQUEST_MESSAGE, 0, 148, 0, 0, 0, 0, 0,
+                                                0).pack(g))
+    volts = tuple([2.5] * 6 + [2.5, 2.5, 3.5, 3.7] + [0.0] * 6)
+    frames = [SensorFrame(k + 1, k * 5000, volts, 1 + k // 8, (0.001 * k, 0.0, 0.0, 0.0)) for k in range(400)]
+    answers: list[ActuatorFrame] = []
+    pending: list[SensorFrame] = []
+    hold = -1
+    for k, f in enumerate(frames):
+        if not windows:
+            if k == gcs_at:
+                host.gcs_in(cmd)
+            answers.append(host.on_frame(f))
+            continue
+        if gcs_at is not None and k >= gcs_at and not pending:
+            host.gcs_in(cmd)
+            gcs_at, gcs_done = None, k
+        pending.append(f)
+        if f.time_us < hold:
+            continue
+        if len(pending) == 1:
+            answers.append(host.on_frame(f))
+        else:
+            got = host.answer_window(pending)
+            host.after_window()
+            answers += [a._replace(seq=p.seq, time_us=p.time_us) for a, p in zip(got, pending, strict=True)]
+        hold, pending = answers[-1].hold_us, []
+    answers += [host.on_frame(f) for f in pending]  # the frames after the last hold
+    return answers, out, host, gcs_done if windows and "gcs_done" in locals() else None
+
+
+def test_a_window_through_the_host_is_its_frames_one_by_one() -> None:
+    """quadsitl-fw runs a window's frames in one call and then their SCI, radio and link work in turn, at
+    each frame's time: the same answers, the same bytes to the GCS (telemetry and the command's answer),
+    the same firmware after; and a radio fault at a frame inside a window reboots the firmware there, so
+    it boots at that frame's time, as frame by frame."""
+    win, win_out, win_host, at = _hosts_fly(True, gcs_at=100)
+    one, one_out, one_host, _ = _hosts_fly(False, gcs_at=at)
+    assert at is not None and win == one and win_out == one_out and len(one_out) > 10
+    assert win_host.fw.report() == one_host.fw.report() and win_host.radio.stats() == one_host.radio.stats()
+    fault = 201 * 5000  # frame 202: not a tick's (ticks are every fourth frame), so inside a window
+    win, win_out, win_host, _ = _hosts_fly(True, fault)
+    one, one_out, one_host, _ = _hosts_fly(False, fault)
+    assert win_host.boots == one_host.boots == 2 and win_host.fw.booted_us == one_host.fw.booted_us == fault
+    assert win_out == one_out and win_host.fw.report() == one_host.fw.report()
+    assert win[-100:] == one[-100:]  # the answers of the window after the fault are the faulted firmware's

@@ -26,8 +26,10 @@ CFG = RunConfig(engine="firmware", duration=8.0, boot_s=0.5, window_s=5.0)
 
 
 @contextmanager
-def _udp(loss: float = 0.0) -> Iterator[tuple[Callable[[Firmware], Transport], dict[str, Any]]]:
-    """A transport factory for `fly`: sim end here, firmware end served by a thread."""
+def _udp(loss: float = 0.0, windows: bool = False,
+         ) -> Iterator[tuple[Callable[[Firmware], Transport], dict[str, Any]]]:
+    """A transport factory for `fly`: sim end here, firmware end served by a thread (`windows`: a
+    window's datagram run in one call, as quadsitl-fw runs it)."""
     stop = threading.Event()
     ends: dict[str, Any] = {}
     threads: list[threading.Thread] = []
@@ -36,6 +38,8 @@ def _udp(loss: float = 0.0) -> Iterator[tuple[Callable[[Firmware], Transport], d
     def factory(fw: Firmware) -> Transport:
         sim = UdpSimEnd(port=0, loss=loss, seed=11)
         fw_end = UdpFirmwareEnd(fw.on_frame, port=sim.address[1], loss=loss, seed=12)
+        if windows:
+            fw_end.on_window = fw.window_answers
         ends["sim"], ends["fw"] = sim, fw_end
         fw_ends.append(fw_end)
 
@@ -85,8 +89,34 @@ def test_udp_flight_is_the_in_memory_flight(in_memory: np.ndarray) -> None:
     assert ticks <= fw.sent - fw.duplicates < ticks + round(CFG.boot_s * 200) + 10, (fw.sent, ticks)
 
 
-def test_five_percent_loss_each_way_changes_nothing(in_memory: np.ndarray) -> None:
-    with _udp(loss=0.05) as (factory, ends):
+def test_a_window_crosses_in_one_datagram_and_runs_in_one_call(in_memory: np.ndarray) -> None:
+    """The frames up to the firmware's hold go in one datagram, and the firmware end runs them in one
+    call (`Firmware.window_answers`): the same flight, a datagram a control tick each way."""
+    calls = {"windows": 0}
+    with _udp(windows=True) as (factory, ends):
+        def counted(fw: Firmware) -> Transport:
+            sim = factory(fw)
+            run = fw.window_answers
+
+            def window(frames: Any) -> Any:
+                calls["windows"] += 1
+                return run(frames)
+            ends["fw"].on_window = window
+            return sim
+        tr = _trace_of(counted)
+        st, fw = ends["sim"].stats, ends["fw"].stats
+    assert np.array_equal(tr, in_memory)
+    n, ticks = round((CFG.boot_s + CFG.duration) * 200), round(CFG.duration * 50)
+    boot = round(CFG.boot_s * 200)
+    assert st.frames == fw.frames == n
+    assert ticks - 2 <= calls["windows"] <= ticks  # every tick of flight but the first (the release's)
+    assert st.sent - st.resent < ticks + boot + 10, (st.sent, ticks)  # not a datagram a frame
+    assert ticks <= fw.sent - fw.duplicates < ticks + boot + 10, (fw.sent, ticks)
+
+
+@pytest.mark.parametrize("windows", [False, True])
+def test_five_percent_loss_each_way_changes_nothing(in_memory: np.ndarray, windows: bool) -> None:
+    with _udp(loss=0.05, windows=windows) as (factory, ends):
         tr = _trace_of(factory)
         st = ends["sim"].stats
     assert np.array_equal(tr, in_memory)  # the firmware never ran a frame twice, nor skipped one
@@ -328,3 +358,71 @@ def test_the_in_memory_transport_refuses_a_firmware_that_breaks_its_hold() -> No
                 lock.post_many(window[:3])
             else:
                 lock.exchange_many(window)
+
+
+def test_a_window_datagram_is_two_to_eight_whole_sensor_frames_and_nothing_else() -> None:
+    from harness.codec import WINDOW_FRAMES, Framer, SensorMessage, SensorWindow, parse, parse_window
+
+    fr = Framer(1, 1)
+    bufs = [fr.sensors(_frame(k + 1, k * 5000), 3, 77) for k in range(WINDOW_FRAMES + 1)]
+    for n in range(2, WINDOW_FRAMES + 1):
+        w = parse_window(b"".join(bufs[:n]))
+        assert isinstance(w, SensorWindow) and [m.frame for m in w.messages] == [_frame(k + 1, k * 5000)
+                                                                                for k in range(n)]
+        assert all(isinstance(m, SensorMessage) and (m.sim_boot, m.nonce) == (3, 77) for m in w.messages)
+    answer = fr.actuators(ActuatorFrame(1, 0, (1,) * 4, (2,) * 4, (5e6,) * 4, 0), 0, 77)
+    bad = bytearray(bufs[1])
+    bad[20] ^= 0xFF  # a CRC that fails
+    for data in (bufs[0],  # one frame: `parse`'s
+                 b"".join(bufs),  # more than a datagram carries
+                 bufs[0] + answer,  # not all sensor frames
+                 bufs[0] + bufs[1] + b"\xfd\x00",  # a tail that is no frame
+                 bufs[0] + bytes(bad),
+                 bufs[0] + bufs[1][:-1]):
+        assert parse_window(data) is None
+    assert parse(bufs[0]) is not None and parse(bufs[0] + bufs[1]) is None  # a window is not one message
+
+
+def test_a_window_with_a_resend_or_another_run_in_it_runs_frame_by_frame() -> None:
+    """The firmware end runs a window in one call only when all its frames are new and in order, of the
+    run it serves: a window that repeats a frame already run (a go-back-N resend), or that comes from a
+    restarted sim, goes through the frame-by-frame rules, so nothing runs twice and the restart reboots."""
+    runs: list[int] = []
+    windows: list[list[int]] = []
+    restarts: list[str] = []
+
+    def on_frame(f: SensorFrame) -> ActuatorFrame:
+        runs.append(f.seq)
+        return ActuatorFrame(f.seq, f.time_us, (5000,) * 4, (12500,) * 4, (5e6,) * 4, f.time_us,
+                             f.time_us + 20000)
+
+    def on_window(frames: Any) -> list[ActuatorFrame]:
+        windows.append([f.seq for f in frames])
+        return [on_frame(f) for f in frames]
+
+    sim = UdpSimEnd(port=0, sim_boot=5)
+    fw = UdpFirmwareEnd(on_frame, port=sim.address[1])
+    fw.on_window = on_window
+    fw.on_restart = restarts.append
+    with _serving(fw, sim):
+        fw.hello()
+        sim.fw_addr = sim._to = fw.sock.getsockname()
+        assert sim.exchange(_frame(1, 0)) is not None
+        ans = sim.exchange_many([_frame(k, (k - 1) * 5000) for k in (2, 3, 4, 5)])
+        assert ans is not None and ans.seq == 5 and windows == [[2, 3, 4, 5]]
+        # 4 and 5 again (their answers lost, say) with 6 to 9 new: 4 and 5 from the cache, 6 on, one by one
+        ans = sim.exchange_many([_frame(k, (k - 1) * 5000) for k in range(4, 10)])
+        assert ans is not None and ans.seq == 9 and windows == [[2, 3, 4, 5]]
+        assert runs == list(range(1, 10)) and fw.stats.duplicates == 2
+        # a frame out of the fix system's range in a window: refused, the frames after it wait for it
+        sim2 = UdpSimEnd(port=0, sim_boot=6, timeout_s=0.05)
+        sim2.stop = lambda: sim2.stats.resent > 0
+        sim2.fw_addr = sim2._to = fw.sock.getsockname()
+        fw.sim_addr = sim2.address  # (the same socket would refuse another sender: the test moves it)
+        fw.sock.connect(sim2.address)
+        far = _frame(2, 5000)._replace(fix=(500.0, 0.0, 0.0, 0.0))
+        assert sim2.exchange(_frame(1, 0)) is not None  # another run: the firmware end restarts
+        assert restarts and "restarted" in restarts[0]
+        assert sim2.exchange_many([far, _frame(3, 10000)]) is None
+        assert fw.stats.refused >= 1 and windows == [[2, 3, 4, 5]]
+        sim2.close()

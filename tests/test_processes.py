@@ -45,7 +45,10 @@ def test_the_processes_fly_the_in_process_flight_exactly(tmp_path: Path) -> None
     ref = _in_process()
     assert tr.shape == ref.shape
     assert np.array_equal(tr, ref)  # bit for bit: the same code on both sides of the UDP harness
-    assert s["lockstep"]["frames"] == round((2.0 + DURATION) * 200)  # type: ignore[index]
+    st = s["lockstep"]
+    assert st["frames"] == round((2.0 + DURATION) * 200)  # type: ignore[index]
+    # in flight, as fast as it goes: a datagram a control tick (its frames up to the hold), not a frame
+    assert st["sent"] - st["resent"] < round(2.0 * 200 + DURATION * 50) + 20, st  # type: ignore[index,operator]
 
 
 def test_five_percent_harness_loss_leaves_the_flight_unchanged(tmp_path: Path) -> None:
