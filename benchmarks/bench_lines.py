@@ -1,7 +1,7 @@
 """The Python a 20 ms tick executes: lines and calls per tick, by module and by function.
 
-    python benchmarks/bench_lines.py [--engine firmware|ideal|processes] [--top N] [--short S] [--long S]
-                                     [--kernels]
+    python benchmarks/bench_lines.py [--engine firmware|ideal|processes] [--process fw|sim] [--top N]
+                                     [--short S] [--long S] [--kernels]
 
 Flies the issue's flight (`--engine firmware --arith fixed --sensors real`, or the ideal engine's
 `--preset mcu --adapt alt --wind paper`) twice under `sys.settrace`, for `--short` and `--long` seconds,
@@ -14,10 +14,11 @@ glue shows in it exactly (docs/performance.md uses it to say what the speed bars
 short): their wall time unprofiled (each flight the best of three), and the numba dispatchers' own
 times under cProfile, which are the compiled work (their dispatch included).
 
-`--engine processes` counts the quadsitl-fw process instead, in `bench_processes.py`'s flight (`--speed 0`,
-the AC4490 model, a GCS reading all telemetry; arm, take off to 1 m, the paper's disturbance): its frames,
-its tick, its vehicle link, its SCI and radio, its harness end, a tick (the process runs itself under the
-same counter, `--child`, and writes its counts at the end).
+`--engine processes` counts the quadsitl-fw process instead (or with `--process sim` quadsitl-sim), in
+`bench_processes.py`'s flight (`--speed 0`, the AC4490 model, a GCS reading all telemetry; arm, take off
+to 1 m, the paper's disturbance): its frames, its tick, its vehicle link, its SCI and radio, its harness
+end, a tick (the process runs itself under the same counter, `--child`, and writes its counts at the
+end).
 """
 
 from __future__ import annotations
@@ -94,20 +95,21 @@ def count(cfg: RunConfig) -> Counts:
     return _counted(lambda: run(cfg))[1]
 
 
-def _child(out: str, argv: list[str]) -> int:
-    """quadsitl-fw's main under the counter; its counts to `out` (JSON) when it stops."""
+def _child(which: str, out: str, argv: list[str]) -> int:
+    """quadsitl-fw's main (`which` "fw") or quadsitl-sim's ("sim") under the counter; its counts to `out`
+    (JSON) when it stops."""
     import json
 
-    import firmware_model.process
-
-    rc, (lines, calls) = _counted(lambda: firmware_model.process.main(argv))
+    main = importlib.import_module("firmware_model.process" if which == "fw" else "sim.process").main
+    rc, (lines, calls) = _counted(lambda: main(argv))
     Path(out).write_text(json.dumps({"lines": [[*k, v] for k, v in lines.items()],
                                      "calls": [[*k, v] for k, v in calls.items()]}))
     return rc
 
 
-def count_processes(duration: float) -> Counts:
-    """Lines and calls per (module, function) of the firmware process in one three-process flight."""
+def count_processes(duration: float, which: str = "fw") -> Counts:
+    """Lines and calls per (module, function) of the firmware process (`which` "fw") or the sim's ("sim")
+    in one three-process flight."""
     import json
     import signal
     import tempfile
@@ -121,9 +123,11 @@ def count_processes(duration: float) -> Counts:
         hport, vport, bport = free_udp_port(), free_udp_port(), free_udp_port()
         gcs, bench = Gcs(f"udpin:127.0.0.1:{vport}"), Gcs(f"udpout:127.0.0.1:{bport}", target=SIM)
         with gcs, bench:
-            start(procs, tmp, "sim", "sim.process", "--harness-port", str(hport), "--bench",
-                  f"udpin:127.0.0.1:{bport}", "--speed", "0", "--duration", str(duration))
-            start(procs, tmp, "fw", "benchmarks.bench_lines", "--child", str(tmp / "counts.json"),
+            counted = ("benchmarks.bench_lines", "--child", which, str(tmp / "counts.json"))
+            start(procs, tmp, "sim", *(counted if which == "sim" else ("sim.process",)), "--harness-port",
+                  str(hport), "--bench", f"udpin:127.0.0.1:{bport}", "--speed", "0", "--duration",
+                  str(duration))
+            start(procs, tmp, "fw", *(counted if which == "fw" else ("firmware_model.process",)),
                   "--sim-port", str(hport), "--link", f"udpout:127.0.0.1:{vport}", "--eeprom",
                   str(tmp / "ee.bin"))
             if not gcs.wait_state(FlightState.DISARMED, 120):
@@ -134,8 +138,9 @@ def count_processes(duration: float) -> Counts:
             bench.command(ml.MAV_CMD_QS_SIM_DISTURBANCE, 1, 1.0, 0.5, 6.283185307179586)
             while procs["sim"].p.poll() is None:  # read telemetry as a GCS does, to the end of the run
                 gcs.recv(None, 1.0)
-            procs["fw"].p.send_signal(signal.SIGINT)  # it stops cleanly and writes its counts
-            procs["fw"].p.wait(60)
+            if which == "fw":  # the sim stops at the end of its flight; the firmware when told
+                procs["fw"].p.send_signal(signal.SIGINT)  # it stops cleanly and writes its counts
+                procs["fw"].p.wait(60)
         got = json.loads((tmp / "counts.json").read_text())
     return Counter({(m, f): n for m, f, n in got["lines"]}), Counter({(m, f): n for m, f, n in got["calls"]})
 
@@ -172,9 +177,11 @@ def kernels(short: RunConfig, long: RunConfig) -> tuple[float, list[tuple[float,
 
 def main() -> None:
     if sys.argv[1:2] == ["--child"]:
-        sys.exit(_child(sys.argv[2], sys.argv[3:]))
+        sys.exit(_child(sys.argv[2], sys.argv[3], sys.argv[4:]))
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--engine", choices=("firmware", "ideal", "processes"), default="firmware")
+    ap.add_argument("--process", choices=("fw", "sim"), default="fw",
+                    help="with --engine processes: the process counted")
     ap.add_argument("--short", type=float, default=10.0, help="the shorter flight, s")
     ap.add_argument("--long", type=float, default=30.0, help="the longer flight, s")
     ap.add_argument("--top", type=int, default=25, help="functions listed")
@@ -185,8 +192,8 @@ def main() -> None:
     if a.kernels and a.engine == "processes":
         ap.error("--kernels times the engines in this process, not the three processes")
     if a.engine == "processes":
-        (l0, c0), (l1, c1) = count_processes(a.short), count_processes(a.long)
-        what = "the three processes' quadsitl-fw"
+        (l0, c0), (l1, c1) = count_processes(a.short, a.process), count_processes(a.long, a.process)
+        what = f"the three processes' quadsitl-{a.process}"
     else:
         run(_config(a.engine, 1.0))  # every kernel loaded before counting
         (l0, c0), (l1, c1) = count(_config(a.engine, a.short)), count(_config(a.engine, a.long))

@@ -13,8 +13,6 @@ from __future__ import annotations
 
 from typing import Any, NamedTuple
 
-from pymavlink.generator.mavcrc import x25crc
-
 from harness.frames import ActuatorFrame, SensorFrame
 from mavdialect import framing, ned
 from mavdialect import mavlink as ml
@@ -123,7 +121,7 @@ def parse(data: bytes) -> SensorMessage | ActuatorMessage | None:
     if lay is None:
         return None
     unpacker, extra = lay
-    if x25crc(data[1:10 + n] + framing.BYTE[extra]).crc != data[10 + n] | data[11 + n] << 8:
+    if framing.crc(data[1:10 + n] + framing.BYTE[extra]) != data[10 + n] | data[11 + n] << 8:
         return None
     payload = data[10:10 + n]
     if n < unpacker.size:

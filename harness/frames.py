@@ -9,6 +9,7 @@ Named tuples, immutable and cheap: 200 of each cross per simulated second.
 from __future__ import annotations
 
 import math
+from functools import lru_cache
 from typing import NamedTuple
 
 # the flight computer's wiring (the paper's Appendix A): what each ATD input carries, index = channel
@@ -83,6 +84,29 @@ def actuator_fault(a: ActuatorFrame, time_us: int) -> str | None:
         return f"outputs applied from {a.apply_us} us, more than a tick after {time_us} us"
     if a.hold_us > time_us + MAX_TICK_US:
         return f"outputs held to {a.hold_us} us, more than a tick past {time_us} us"
+    d, p = a.duty, a.period  # the answer of every tick: its outputs checked at once, the frames once
+    if 0 <= d[0] <= (p[0] or 0xFFFF) and 0 <= d[1] <= (p[1] or 0xFFFF) and 0 <= d[2] <= (p[2] or 0xFFFF) \
+            and 0 <= d[3] <= (p[3] or 0xFFFF) and _frames_ok(p, a.clock_hz):
+        return None
+    return output_fault(a)
+
+
+@lru_cache(maxsize=64)
+def _frames_ok(period: tuple[int, int, int, int], clock_hz: tuple[float, float, float, float]) -> bool:
+    """The PWM frames `output_fault` allows (a duty within its period is checked beside it): the periods
+    and clocks of a flight are a few, so each is worked out once."""
+    lo, hi = PWM_FRAME_US
+    for p, c in zip(period, clock_hz, strict=True):
+        if not 0 <= p <= 0xFFFF:
+            return False
+        if p and not (math.isfinite(c) and c > 0 and lo <= p / c * 1e6 <= hi):
+            return False
+    return True
+
+
+def output_fault(a: ActuatorFrame) -> str | None:
+    """Which output of an answer cannot be, and why, one output after another (the rule `actuator_fault`
+    checks at once)."""
     lo, hi = PWM_FRAME_US
     for k in range(4):
         d, p, c = a.duty[k], a.period[k], a.clock_hz[k]

@@ -13,9 +13,10 @@ from __future__ import annotations
 
 import inspect
 import struct
+from collections.abc import Callable
 from typing import Any
 
-from pymavlink.generator.mavcrc import x25crc
+from pymavlink.generator.mavcrc import mcrf4xx, x25crc
 
 from mavdialect import mavlink as ml
 
@@ -24,13 +25,22 @@ _CRC = struct.Struct("<H")
 BYTE = [bytes((b,)) for b in range(256)]  # a byte as bytes (a crc_extra after a frame's bytes)
 
 
+def _crc_pure(data: bytes) -> int:
+    return int(x25crc(data).crc)
+
+
+# MAVLink's CRC-16/MCRF4XX of some bytes (from 0xFFFF): fastcrc's, as pymavlink takes it when installed,
+# called straight (pymavlink's wrapper object costs more than the CRC), else pymavlink's own
+crc: Callable[[bytes], int] = mcrf4xx if mcrf4xx is not None else _crc_pure
+
+
 def frame(msgid: int, crc_extra: int, payload: bytes, seq: int, sysid: int, compid: int) -> bytes:
     """One unsigned MAVLink 2 frame of an encoded payload."""
     n = len(payload)
     while n > 1 and payload[n - 1] == 0:  # MAVLink 2 drops the trailing zeros (one byte stays)
         n -= 1
     body = _HDR.pack(n, 0, 0, seq, sysid, compid, msgid & 0xFFFF, msgid >> 16) + payload[:n]
-    return b"\xfd" + body + _CRC.pack(x25crc(body + BYTE[crc_extra]).crc)  # the CRC runs on into crc_extra
+    return b"\xfd" + body + _CRC.pack(crc(body + BYTE[crc_extra]))  # the CRC runs on into crc_extra
 
 
 class _Plan:

@@ -6,6 +6,7 @@ fly bit for bit as the unattacked one, with both processes alive and the firmwar
 from __future__ import annotations
 
 import json
+import math
 import re
 import socket
 import threading
@@ -15,6 +16,8 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from harness.codec import Framer, SensorMessage, parse
 from harness.frames import ActuatorFrame, SensorFrame
@@ -172,6 +175,25 @@ def test_answers_outside_the_pwm_s_bounds_are_refused_in_the_sim_s_end() -> None
     assert "longer than its period" in (actuator_fault(good._replace(duty=(13000,) * 4), fr.time_us) or "")
     assert actuator_fault(good._replace(clock_hz=(float("nan"),) * 4), fr.time_us)
     assert actuator_fault(good._replace(time_us=5), fr.time_us)
+
+
+_OUTPUT = st.tuples(st.sampled_from([0, 1, 5000, 12499, 12500, 12501, 65535, 65536, -1, 70000]),
+                    st.sampled_from([0, 1, 5000, 12500, 65535, 65536, -1, 2500, 250000]),
+                    st.sampled_from([5e6, 1e6, 0.0, -5e6, math.nan, math.inf, 2e9, 1.0]))
+
+
+@settings(deadline=None, max_examples=400)
+@given(st.lists(_OUTPUT, min_size=4, max_size=4), st.booleans())
+def test_an_answer_is_refused_exactly_when_one_of_its_outputs_cannot_be(outputs: list[tuple[int, int, float]],
+                                                                          twice: bool) -> None:
+    """`actuator_fault` checks a tick's outputs at once and each PWM frame once (`_frames_ok`): it refuses
+    exactly what the output-by-output rule refuses, with that rule's reason."""
+    from harness.frames import actuator_fault, output_fault
+
+    a = ActuatorFrame(7, 100_000, tuple(o[0] for o in outputs), tuple(o[1] for o in outputs),  # type: ignore[arg-type]
+                      tuple(o[2] for o in outputs), 101_000, 120_000)  # type: ignore[arg-type]
+    for _ in range(2 if twice else 1):  # the second from the frames' cache
+        assert actuator_fault(a, 100_000) == output_fault(a)
 
 
 def test_sensor_frames_outside_what_the_sim_sends_are_refused() -> None:
