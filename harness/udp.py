@@ -283,8 +283,12 @@ class UdpSimEnd(_Endpoint):
                     log.warning("the firmware rebooted (boot %d -> %d)", self.fw_boot, fw_boot)
                     self.on_fw_reboot(fw_boot)
                 self.fw_boot = fw_boot
-                if sent is not None:
-                    for done in [k for k in out if k <= seq]:  # cumulative: every frame up to it ran
+                if sent is not None:  # cumulative: every frame up to it ran
+                    if seq >= max(out):  # all those outstanding: the usual answer
+                        self.stats.frames += len(out)
+                        self._unsent.difference_update(out)
+                        out.clear()
+                    for done in [k for k in out if k <= seq]:
                         del out[done]
                         self._unsent.discard(done)
                         self.stats.frames += 1
