@@ -3,12 +3,13 @@
     python benchmarks/bench_floor.py [--duration S]
 
 The same exchanges a flight of S seconds makes (200 frames a second; per 20 ms tick three frames posted
-within the hold window and one waited for), with the harness codec and loopback UDP and nothing else: no
-plant, no sensors, no firmware. The "sim" here encodes each sensor frame and sends it; a child process,
-the "firmware", parses it and, for the tick frame, answers with an actuator frame (encoded), which
-acknowledges the frames before it as well (harness.udp's answers are cumulative); the sim waits for that
-answer and parses it. Prints the real-time factor that traffic alone allows. `bench_processes.py` prints
-the three processes' ratio to it.
+within the hold window and one waited for, the four in one datagram, as quadsitl-sim sends them at
+`--speed 0`), with the harness codec and loopback UDP and nothing else: no plant, no sensors, no
+firmware. The "sim" here encodes each sensor frame and sends a tick's in one datagram; a child process,
+the "firmware", parses them (`parse_window`) and answers the tick frame with an actuator frame
+(encoded), which acknowledges the frames before it as well (harness.udp's answers are cumulative); the
+sim waits for that answer and parses it. Prints the real-time factor that traffic alone allows.
+`bench_processes.py` prints the three processes' ratio to it.
 """
 
 from __future__ import annotations
@@ -32,7 +33,7 @@ PER_TICK = 4  # frames per 20 ms tick; the last of each is waited for
 _FIRMWARE = r"""
 import socket, sys
 sys.path.insert(0, sys.argv[1])
-from harness.codec import Framer, SensorMessage, parse
+from harness.codec import Framer, parse_window
 from harness.frames import ActuatorFrame
 s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
 s.bind(("127.0.0.1", 0))
@@ -41,12 +42,11 @@ out = Framer(1, 1)
 per_tick = int(sys.argv[2])
 while True:
     data, addr = s.recvfrom(2048)
-    m = parse(data)
-    if not isinstance(m, SensorMessage):
+    w = parse_window(data)
+    if w is None:
         break
+    m = w.messages[-1]  # the tick frame: its answer acknowledges the frames before it
     f = m.frame
-    if f.seq % per_tick:
-        continue  # posted within the hold: the tick frame's answer acknowledges it
     a = ActuatorFrame(f.seq, f.time_us, (3000, 3000, 3000, 3000), (20000,) * 4, (5e6,) * 4, f.time_us + 900,
                       f.time_us + 20000)
     s.sendto(out.actuators(a, 1, m.nonce), addr)
@@ -68,10 +68,13 @@ def floor_s(duration_s: float) -> tuple[float, int]:
         n = round(duration_s * 1e6 / FRAME_US)
         answered = 0
         t0 = time.perf_counter()
+        window: list[bytes] = []
         for k in range(n):
             f = SensorFrame(k + 1, k * FRAME_US, volts, k // 4, (0.1, -0.2, 1.0, 0.05))
-            s.sendto(framer.sensors(f, 1, 7), peer)
+            window.append(framer.sensors(f, 1, 7))
             if k % PER_TICK == PER_TICK - 1:  # the tick frame: its answer, for it and the three before
+                s.sendto(b"".join(window), peer)
+                window.clear()
                 while answered < k + 1:
                     m = parse(s.recv(2048))
                     if isinstance(m, ActuatorMessage) and isinstance(m.frame, ActuatorFrame):

@@ -1,7 +1,9 @@
 """The lockstep over UDP: the sim's end is a server (default 127.0.0.1:9002), the firmware's a client.
 
-Frames are the dialect's QS_HARNESS_SENSORS and QS_HARNESS_ACTUATORS, MAVLink 2, one per datagram; the fix
-crosses in NED. What the protocol guarantees, on a lossy, duplicating, reordering link:
+Frames are the dialect's QS_HARNESS_SENSORS and QS_HARNESS_ACTUATORS, MAVLink 2, one per datagram, or a
+hold window's sensor frames in one (`post_many`, `exchange_many`: up to WINDOW_FRAMES messages one after
+another, which the firmware end runs in one call when they are all new and in order, else frame by
+frame); the fix crosses in NED. What the protocol guarantees, on a lossy, duplicating, reordering link:
 
 - The sim resends a frame that got no answer within `timeout_s` (counted as `resent`). It waits as long as
   it takes, saying every few seconds that it waits; it never gives up on its own.
