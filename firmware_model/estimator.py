@@ -129,6 +129,17 @@ FAILED_FIX = 16  # the position fix is lost: what the filter last learnt from it
 
 
 @njit(cache=True)
+def _thrust_code(wq6: np.ndarray, k_per_mass: float, v_per_g: float, vref: float) -> float:
+    """`Estimator.thrust_code`: the sum of the squared speeds in order, then the scale, in float64."""
+    w2 = 0.0
+    for w in wq6:
+        x = w / 64.0
+        w2 += x * x
+    f = k_per_mass * w2
+    return (0.5 + f / GRAVITY * v_per_g / vref) * 1024
+
+
+@njit(cache=True)
 def _tilt(fx: int, fy: int, fz: int, ctr: np.ndarray) -> tuple[int, int]:
     """Roll and pitch from the specific force at rest: f = g (sin th, -sin ph cos th, cos ph cos th)."""
     nyz = gsqrt(add32(gmul(fy, fy, ctr), gmul(fz, fz, ctr), ctr), ctr)
@@ -455,12 +466,7 @@ class Estimator:
         """The z accelerometer's ATD code that the thrust of these rotor speeds (Q9.6) gives, by the
         airframe model and the part's nominal scale (the monitor's plausibility check)."""
         p = self.p
-        w2 = 0.0
-        for w in wq6.tolist():  # (four numbers: plain floats, the sum in order as numpy's of four)
-            x = w / 64.0
-            w2 += x * x
-        f = p.thrust_factor / p.mass_kg * w2
-        return (0.5 + f / GRAVITY * p.accel_v_per_g / p.adc_vref) * 1024
+        return float(_thrust_code(wq6, p.thrust_factor / p.mass_kg, p.accel_v_per_g, p.adc_vref))
 
     def excess_accel(self, acc_z4: int, wq6: np.ndarray) -> float:
         """What the z accelerometer (a four-sample sum) reads beyond the thrust of these rotor speeds, m/s^2:

@@ -169,6 +169,7 @@ def warm_up(cfg: FirmwareConfig) -> None:
         fw = Firmware(replace(cfg, estimator=replace(cfg.estimator, calib_s=0.1), autostart=autostart))
         for k in range(220):
             fw.on_frame(SensorFrame(k + 1, k * 5000, volts, 1, (0.0, 0.0, 0.0, 0.0)))
+        fw.est.thrust_code(fw.w_cmd)  # the monitor's thrust model, which only a hover asks
 
 
 class Firmware:

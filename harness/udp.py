@@ -445,8 +445,20 @@ class UdpFirmwareEnd(_Endpoint):
         frames = [m.frame for m in msgs]
         answers = self.on_window(frames)
         nonce = self._nonce or 0
-        for f, ans in zip(frames, answers, strict=True):
-            self._answered(f.seq, f.time_us, ans, nonce)
+        promised, held, last = self._promised, answers[-2], frames[-1]
+        if promised is not None and answers[0] is held and frames[-2].time_us < promised.hold_us \
+                and (held.duty, held.apply_us) == (promised.duty, promised.apply_us):
+            # the usual window: its frames before the tick share the promised outputs (one answer), so
+            # only the last frame's answer goes, and the sim waits on it: it goes first, the cache after
+            self._answered(last.seq, last.time_us, answers[-1], nonce)
+            cache, boot = self._answers, self.fw_boot
+            for f in frames[:-1]:
+                cache[f.seq] = (held, boot, nonce)
+                cache.pop(f.seq - ANSWER_CACHE, None)
+            self.stats.frames += len(frames) - 1
+        else:
+            for f, ans in zip(frames, answers, strict=True):
+                self._answered(f.seq, f.time_us, ans, nonce)
         self.after_window()
         return True
 

@@ -177,6 +177,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     bench = Bench(vehicle, Wind(a.seed + 303, a.drag), bconn.write if bconn is not None else (lambda b: None),
                   a.speed, status)
     per_trace = 4  # 50 Hz rows: t and the plant's TRACE_STATE
+    trace_idx = list(TRACE_STATE)
     k_end = runner.boot_frames + round(a.duration * 1e6 / runner.frame_us) if a.duration else sys.maxsize
     window: deque[tuple[float, ...]] = deque(maxlen=round(a.window * 50) + 1)  # the summary's RMS window
     trace_file = None
@@ -229,7 +230,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             log.error(why_lost)
             break
         if (runner.k - 1 - runner.boot_frames) % per_trace == 0:
-            row = (runner.t, *(float(s[i]) for i in TRACE_STATE))
+            row = (runner.t, *s[trace_idx].tolist())
             window.append(row)
             if trace_file is not None:
                 trace_file.write(",".join(map(repr, row)) + "\n")  # repr: every bit of the double

@@ -237,5 +237,6 @@ def test_warm_up_loads_every_kernel_the_firmware_process_runs() -> None:
     for k in range(600):  # the boot, the 2 s calibration, then ticks on the ground with the monitor
         fw.on_frame(SensorFrame(k + 1, k * 5000, volts, 1, (0.0, 0.0, 0.0, 0.0)))
     assert fw.monitor is not None and fw.calibrated
+    fw.est.thrust_code(fw.w_cmd)  # what the monitor asks in a hover
     after = loaded()
     assert {k: n for k, n in after.items() if n > before.get(k, 0)} == {}
