@@ -243,7 +243,7 @@ class Firmware:
         self.n_acc += 1
         if frame.fix_seq != self.last_fix_seq:
             self._take_fix(frame)
-        return self._pit(t, frame.seq)
+        return self.on_pit(t, frame.seq)
 
     def on_frames(self, frames: Sequence[SensorFrame]) -> ActuatorFrame:
         """Frames in order, as `on_frame` one after another; the answer to the last. When none but the last
@@ -268,22 +268,34 @@ class Firmware:
         if n < 2:
             raise ValueError("on_window needs at least two frames")
         times = list(map(_TIME_US, frames))
-        if self.booted_us is None or self.now_us > times[0] or times[-2] >= self._next_tick_us \
-                or times != sorted(times):
+        if not self.takes_window(times):
             return [self.on_frame(f) for f in frames]
+        held = self.sample_window(frames, times)
         last = frames[-1]
-        t = last.time_us
-        self.now_us = t
+        return [held] * (n - 1) + [self.on_pit(last.time_us, last.seq)]
+
+    def takes_window(self, times: Sequence[int]) -> bool:
+        """Whether frames at these times (two or more) can run as one window: the firmware booted, the
+        times in order from now, and none before the last at or past the PIT's next time-out (nothing
+        writes the PWM registers before it)."""
+        return self.booted_us is not None and self.now_us <= times[0] and times[-2] < self._next_tick_us \
+            and list(times) == sorted(times)
+
+    def sample_window(self, frames: Sequence[SensorFrame], times: Sequence[int]) -> ActuatorFrame:
+        """The ATD sequences and the fixes of a window's frames (`takes_window`) in one call, as `on_frame`
+        samples each; returns the answer of every frame before the last: the outputs as they are. The
+        last frame's PIT (`on_pit`) comes after."""
+        n = len(frames)
+        self.now_us = times[-1]
         self.atd.convert_rows(np.array(list(map(_VOLTS, frames))), ATD_SEQUENCE, self._acc)
         self.ctr[0] += n * ATD_ISR_CYCLES  # the sequence-complete ISR of each
         self.n_acc += n
         for f in frames:
             if f.fix_seq != self.last_fix_seq:
                 self._take_fix(f)
-        prev = frames[-2]  # before the PIT's time-out: its answer is the outputs as they are
-        held = ActuatorFrame(prev.seq, prev.time_us, self._pins, self._period, self._clock, self.apply_us,
+        prev = frames[-2]
+        return ActuatorFrame(prev.seq, prev.time_us, self._pins, self._period, self._clock, self.apply_us,
                              self._next_tick_us)
-        return [held] * (n - 1) + [self._pit(t, last.seq)]
 
     def _take_fix(self, frame: SensorFrame) -> None:
         """A new position fix into the firmware's G format."""
@@ -293,7 +305,7 @@ class Firmware:
         self.fix_g[:] = [round(frame.fix[0] * g), round(frame.fix[1] * g), round(frame.fix[2] * g),
                          round(frame.fix[3] * g)]
 
-    def _pit(self, t: int, seq: int) -> ActuatorFrame:
+    def on_pit(self, t: int, seq: int) -> ActuatorFrame:
         """The PIT at a frame's time: the control tick when its time-out has come; the frame's answer."""
         if t >= self._next_tick_us:  # the PIT's next time-out has come (it interrupts no sooner)
             if self.pit.expired(t):

@@ -241,33 +241,46 @@ class FirmwareHost:
         return ans
 
     def answer_window(self, frames: Sequence[SensorFrame]) -> list[ActuatorFrame]:
-        """A window's frames (`Firmware.window_answers`), an answer each; their SCI and radio work and the
-        tick's link work wait for `after_window`. A fault reboots the firmware, which runs the window's
-        frames again one by one (`answer`), so it boots at the window's first frame."""
-        self._window = frames
-        self._frame = frames[-1]
-        self.t_us = max(self.t_us, frames[-1].time_us)
+        """A window's frames, an answer each: sampled in one call (`Firmware.sample_window`), then the last
+        frame's PIT; their SCI and radio work and the tick's link work wait for `after_window`. A fault at
+        the PIT is a fault at the last frame (`answer`'s rule: the fresh firmware runs it again). Frames
+        that cannot run as a window (a tick before the last: a rebooted firmware's grid) go one by one,
+        each with its work after it (`on_frame`)."""
+        fw, last = self.fw, frames[-1]
+        times = [f.time_us for f in frames]
+        self._window = ()
+        if not fw.takes_window(times):
+            return [self.on_frame(f) for f in frames]
+        self.t_us = max(self.t_us, last.time_us)
         try:
-            return self.fw.window_answers(frames)
-        except Exception as e:
-            log.exception("firmware fault in the window to %d us", frames[-1].time_us)
+            held = fw.sample_window(frames, times)
+        except Exception as e:  # (frames within the harness's bounds do not fault the sampling)
+            log.exception("firmware fault sampling the window to %d us", last.time_us)
             self.reboot(f"fault ({type(e).__name__}: {e})")
-            return [self.answer(f) for f in frames]
+            return [self.on_frame(f) for f in frames]
+        self._window, self._frame = frames, last
+        try:
+            ans = fw.on_pit(last.time_us, last.seq)
+        except Exception as e:
+            ans = self._faulted(last, e)
+        return [held] * (len(frames) - 1) + [ans]
 
     def after_window(self) -> None:
         """`after_answer` for each of a window's frames in turn, as if they had come one by one: the SCI
-        and the radio at each frame's time, the tick's link work at the last. A fault reboots the firmware
-        and runs the frames from the faulting one again, on the fresh firmware."""
+        and the radio at each frame's time, the tick's link work at the last. The sim already has the
+        answers to all the window's frames, so a fault at one before the last reboots the firmware as a
+        fault at the last would (`after_answer`): the fresh firmware runs the last frame, and boots at it."""
         frames, t_last = self._window, self.t_us
+        self._window = ()
         for i in range(len(frames) - 1):
             self.t_us = frames[i].time_us
             if not self._link_work(tick=False):
-                for f in frames[i:]:
-                    self.answer(f)
-                    self.after_answer()
+                self.answer(frames[-1])
+                self._link_work()  # a second fault reboots again, and the next frame runs on that firmware
                 return
-        self.t_us = t_last
-        self.after_answer()
+        if frames:
+            self.t_us = t_last
+            self.after_answer()
 
     def _link_work(self, tick: bool = True) -> bool:
         """The deferred work (the tick's only with `tick`); False if it faulted (the firmware is then
@@ -290,19 +303,23 @@ class FirmwareHost:
         self._frame = frame
         self.t_us = max(self.t_us, frame.time_us)
         try:
-            ans = self.fw.on_frame(frame)
+            return self.fw.on_frame(frame)
         except Exception as e:  # a firmware fault must not take the process down: reboot, as a watchdog would
-            log.exception("firmware fault at %d us", frame.time_us)
-            self.reboot(f"fault ({type(e).__name__}: {e})")
-            self.t_us = frame.time_us
-            try:
-                ans = self.fw.on_frame(frame)
-            except Exception as e2:  # it faults the fresh firmware too: the pins as a reset leaves them
-                log.error("the frame at %d us faults the rebooted firmware as well (%s: %s): answered with "
-                          "the outputs off", frame.time_us, type(e2).__name__, e2)
-                self.reboot(f"fault ({type(e2).__name__})")
-                ans = ActuatorFrame(frame.seq, frame.time_us, (0,) * 4, (0,) * 4, (1.0,) * 4, frame.time_us)
-        return ans
+            return self._faulted(frame, e)
+
+    def _faulted(self, frame: SensorFrame, e: Exception) -> ActuatorFrame:
+        """The firmware faulted on a frame: reboot, and the fresh firmware runs the frame (so it boots at its
+        time); if that faults too, the pins as a reset leaves them."""
+        log.exception("firmware fault at %d us", frame.time_us, exc_info=e)
+        self.reboot(f"fault ({type(e).__name__}: {e})")
+        self.t_us = frame.time_us
+        try:
+            return self.fw.on_frame(frame)
+        except Exception as e2:
+            log.error("the frame at %d us faults the rebooted firmware as well (%s: %s): answered with "
+                      "the outputs off", frame.time_us, type(e2).__name__, e2)
+            self.reboot(f"fault ({type(e2).__name__})")
+            return ActuatorFrame(frame.seq, frame.time_us, (0,) * 4, (0,) * 4, (1.0,) * 4, frame.time_us)
 
 
 def main(argv: Sequence[str] | None = None) -> int:

@@ -119,9 +119,9 @@ class _Endpoint:
 
     def _recv(self, timeout: float) -> tuple[Any, tuple[str, int] | None]:
         """One datagram within `timeout` seconds, decoded: a harness message (SensorMessage,
-        ActuatorMessage) by the fast codec, anything else as a pymavlink message; (None, None) on
-        timeout. Each datagram is parsed on its own: it holds whole frames, and nothing of one carries
-        into the next."""
+        ActuatorMessage) or a window of sensor frames (SensorWindow) by the fast codec, anything else as a
+        pymavlink message; (None, None) on timeout. Each datagram is parsed on its own: it holds whole
+        frames, and nothing of one carries into the next."""
         try:
             data, addr = self.sock.recvfrom(2048)  # often already there: no select needed
         except BlockingIOError:
@@ -290,10 +290,11 @@ class UdpSimEnd(_Endpoint):
                         self.stats.frames += len(out)
                         self._unsent.difference_update(out)
                         out.clear()
-                    for done in [k for k in out if k <= seq]:
-                        del out[done]
-                        self._unsent.discard(done)
-                        self.stats.frames += 1
+                    else:
+                        for done in [k for k in out if k <= seq]:
+                            del out[done]
+                            self._unsent.discard(done)
+                            self.stats.frames += 1
                     self.connected = True
                     if seq == want:
                         got = m.frame
@@ -383,10 +384,8 @@ class UdpFirmwareEnd(_Endpoint):
             return served
         return self._serve(m)
 
-    def _serve(self, m: Any) -> bool:
+    def _serve(self, m: SensorMessage) -> bool:
         """One frame from the sim: run, answered from the cache, or refused; True if it ran."""
-        if not isinstance(m, SensorMessage):
-            return False
         frame, sim_boot, nonce = m.frame, m.sim_boot, m.nonce
         why = sensor_fault(frame)
         if why:

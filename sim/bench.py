@@ -126,6 +126,12 @@ class Bench:
                 round(t * 1e6), int(s.get("frames", 0)), int(s.get("resent", 0)), int(s.get("duplicates", 0)),
                 int(s.get("stale", 0)), float(s.get("speed", 0.0)), self.speed, int(s.get("connected", 0))))
 
+    def frames_made(self, t: float) -> None:
+        """Frames were made up to the one at t in still air without a `tick` each (a window): the wind's
+        clock goes there, as a tick a frame would have taken it, so that the wind's first step after a
+        new setting is a frame long."""
+        self.wind.velocity(t)
+
     # ---- in
     def receive(self, data: bytes) -> None:
         for m in parse_datagram(self.rx, data):  # a datagram on its own: junk never swallows the next

@@ -215,6 +215,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             # frame, so that the firmware's radio runs on the wall clock at the frames' own times.
             ans = runner.run_to(min(runner.k + per_trace - (runner.k - 1 - runner.boot_frames) % per_trace,
                                     k_end))
+            bench.frames_made((runner.time_us - runner.frame_us) / 1e6)
         else:
             ans = runner.step()
         if ans is None:

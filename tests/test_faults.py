@@ -144,14 +144,16 @@ def test_a_vehicle_link_fault_after_the_answer_reboots_at_that_frame() -> None:
     assert any(t.startswith("rebooted: fault (RuntimeError: a link fault)") for t in texts), texts
 
 
-def _hosts_fly(windows: bool, fault_at_us: int | None = None, gcs_at: int | None = None,
+def _hosts_fly(windows: bool, radio_fault_us: int | None = None, gcs_at: int | None = None,
+               tick_fault_us: int | None = None, every: int | None = None,
                ) -> tuple[list[ActuatorFrame], list[bytes], Any, int | None]:
     """400 frames through a FirmwareHost with the AC4490 model and its vehicle link: one by one
-    (`on_frame`), or as quadsitl-fw takes a window's datagram (`answer_window`, `after_window`: the frames
-    up to the last answer's hold in one call). A command comes in before frame `gcs_at` (with windows,
-    before the first window from it on: returned); the radio faults once at `fault_at_us`."""
+    (`on_frame`), or as quadsitl-fw takes a window's datagram (`answer_window`, `after_window`): the
+    frames up to the last answer's hold, or with `every` that many at a time whatever the hold. A command
+    comes in before frame `gcs_at` (with windows, before the first window from it on: returned); the
+    radio faults once at `radio_fault_us`, the firmware's tick once at `tick_fault_us`."""
     from autopilot.params import preset
-    from firmware_model.firmware import FirmwareConfig
+    from firmware_model.firmware import Firmware, FirmwareConfig
     from firmware_model.params import Params
     from firmware_model.process import FirmwareHost
     from firmware_model.radio import RadioParams
@@ -161,15 +163,24 @@ def _hosts_fly(windows: bool, fault_at_us: int | None = None, gcs_at: int | None
     out: list[bytes] = []
     host = FirmwareHost(Params(None), FirmwareConfig(controller=preset("mcu"), autostart=True), out.append,
                         RadioParams())
-    real = host.pump
+    real_pump = host.pump
 
     def pump() -> None:
-        if host.t_us == fault_at_us:
-            host.pump = real  # type: ignore[method-assign]
+        if host.t_us == radio_fault_us:
+            host.pump = real_pump  # type: ignore[method-assign]
             raise RuntimeError("a radio fault")
-        real()
+        real_pump()
 
     host.pump = pump  # type: ignore[method-assign]
+    real_tick = Firmware._tick
+    faulted = [False]
+
+    def tick(fw: Firmware, t: int) -> None:
+        if t == tick_fault_us and not faulted[0]:
+            faulted[0] = True
+            raise OverflowError("a firmware fault")
+        real_tick(fw, t)
+
     g = encoder()
     cmd = bytes(ml.MAVLink_command_long_message(*VEHICLE, ml.MAV_CMD_REQUEST_MESSAGE, 0, 148, 0, 0, 0, 0, 0,
                                                 0).pack(g))
@@ -177,42 +188,66 @@ def _hosts_fly(windows: bool, fault_at_us: int | None = None, gcs_at: int | None
     frames = [SensorFrame(k + 1, k * 5000, volts, 1 + k // 8, (0.001 * k, 0.0, 0.0, 0.0)) for k in range(400)]
     answers: list[ActuatorFrame] = []
     pending: list[SensorFrame] = []
-    hold = -1
-    for k, f in enumerate(frames):
-        if not windows:
-            if k == gcs_at:
+    hold, gcs_done = -1, None
+    Firmware._tick = tick  # type: ignore[method-assign]
+    try:
+        for k, f in enumerate(frames):
+            if not windows:
+                if k == gcs_at:
+                    host.gcs_in(cmd)
+                answers.append(host.on_frame(f))
+                continue
+            if gcs_at is not None and k >= gcs_at and not pending:
                 host.gcs_in(cmd)
-            answers.append(host.on_frame(f))
-            continue
-        if gcs_at is not None and k >= gcs_at and not pending:
-            host.gcs_in(cmd)
-            gcs_at, gcs_done = None, k
-        pending.append(f)
-        if f.time_us < hold:
-            continue
-        if len(pending) == 1:
-            answers.append(host.on_frame(f))
-        else:
-            got = host.answer_window(pending)
-            host.after_window()
-            answers += [a._replace(seq=p.seq, time_us=p.time_us) for a, p in zip(got, pending, strict=True)]
-        hold, pending = answers[-1].hold_us, []
-    answers += [host.on_frame(f) for f in pending]  # the frames after the last hold
-    return answers, out, host, gcs_done if windows and "gcs_done" in locals() else None
+                gcs_at, gcs_done = None, k
+            pending.append(f)
+            if (f.time_us < hold) if every is None else (len(pending) < every):
+                continue
+            if len(pending) == 1:
+                answers.append(host.on_frame(f))
+            else:
+                got = host.answer_window(pending)
+                host.after_window()
+                answers += [a._replace(seq=p.seq, time_us=p.time_us)
+                            for a, p in zip(got, pending, strict=True)]
+            hold, pending = answers[-1].hold_us, []
+        answers += [host.on_frame(f) for f in pending]  # the frames after the last hold
+    finally:
+        Firmware._tick = real_tick  # type: ignore[method-assign]
+    return answers, out, host, gcs_done
 
 
 def test_a_window_through_the_host_is_its_frames_one_by_one() -> None:
     """quadsitl-fw runs a window's frames in one call and then their SCI, radio and link work in turn, at
     each frame's time: the same answers, the same bytes to the GCS (telemetry and the command's answer),
-    the same firmware after; and a radio fault at a frame inside a window reboots the firmware there, so
-    it boots at that frame's time, as frame by frame."""
+    the same firmware after. So too when the firmware faults at a window's tick (it reboots there and
+    runs that frame again, booting at its time), and for windows that straddle a tick (they go one by
+    one)."""
     win, win_out, win_host, at = _hosts_fly(True, gcs_at=100)
     one, one_out, one_host, _ = _hosts_fly(False, gcs_at=at)
     assert at is not None and win == one and win_out == one_out and len(one_out) > 10
     assert win_host.fw.report() == one_host.fw.report() and win_host.radio.stats() == one_host.radio.stats()
-    fault = 201 * 5000  # frame 202: not a tick's (ticks are every fourth frame), so inside a window
-    win, win_out, win_host, _ = _hosts_fly(True, fault)
-    one, one_out, one_host, _ = _hosts_fly(False, fault)
-    assert win_host.boots == one_host.boots == 2 and win_host.fw.booted_us == one_host.fw.booted_us == fault
-    assert win_out == one_out and win_host.fw.report() == one_host.fw.report()
-    assert win[-100:] == one[-100:]  # the answers of the window after the fault are the faulted firmware's
+    tick = 204 * 5000  # frame 205 is a tick's: the last of its window
+    win, win_out, win_host, _ = _hosts_fly(True, tick_fault_us=tick)
+    one, one_out, one_host, _ = _hosts_fly(False, tick_fault_us=tick)
+    assert win_host.boots == one_host.boots == 2 and win_host.fw.booted_us == one_host.fw.booted_us == tick
+    assert win == one and win_out == one_out and win_host.fw.report() == one_host.fw.report()
+    for every in (3, 5):  # windows across ticks, with the command in and the tick's fault
+        win, win_out, win_host, at = _hosts_fly(True, gcs_at=100, tick_fault_us=tick, every=every)
+        one, one_out, one_host, _ = _hosts_fly(False, gcs_at=at, tick_fault_us=tick)
+        assert win == one and win_out == one_out and win_host.fw.report() == one_host.fw.report()
+        assert win_host.radio.stats() == one_host.radio.stats()
+
+
+def test_a_radio_fault_inside_a_window_reboots_the_firmware_at_the_window_s_last_frame() -> None:
+    """The sim has the answers to all a window's frames before their radio work runs, so a radio fault at
+    a frame before the last reboots the firmware as a fault at the last frame would: the fresh firmware
+    runs that frame again, boots at its time, says why, and flies on."""
+    from tests.helpers import decode
+
+    fault = 201 * 5000  # frame 202: inside the window of frames 202 to 205 (205 is a tick's)
+    win, win_out, win_host, _ = _hosts_fly(True, radio_fault_us=fault)
+    assert win_host.boots == 2 and win_host.fw.booted_us == 204 * 5000  # frame 205, its window's last
+    texts = [m.text for m in decode(win_out) if m.get_type() == "STATUSTEXT"]
+    assert any(t.startswith("rebooted: fault (RuntimeError: a radio fault)") for t in texts), texts
+    assert len(win) == 400 and win[-1].seq == 400 and win_host.fw.calibrated is False

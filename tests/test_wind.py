@@ -49,6 +49,25 @@ def _bench() -> tuple[Bench, list[bytes]]:
     return Bench(v, Wind(0), out.append), out
 
 
+def test_a_new_wind_after_frames_made_in_a_window_steps_as_after_a_tick_a_frame() -> None:
+    """quadsitl-sim makes a window's frames in still air with one bench tick (`frames_made` after it):
+    a wind set then blows as it does after a tick at every frame."""
+    a, _ = _bench()
+    b, _ = _bench()
+    for k in range(40):  # 0.2 s of frames: a ticked at each, b at each fourth and told of the rest
+        a.tick(k * 0.005, 0.0)
+        if k % 4 == 0:
+            b.tick(k * 0.005, 0.0)
+        elif k % 4 == 3:
+            b.frames_made(k * 0.005)
+    assert a.wind.still and b.wind.still
+    for bench in (a, b):
+        bench.wind.set(WindSetting(speed=5.0, direction=0.0, tc=1.0))
+    va = [a.wind.velocity(k * 0.005) for k in range(40, 60)]
+    vb = [b.wind.velocity(k * 0.005) for k in range(40, 60)]
+    assert va == vb and va[0] != (0.0, 0.0, 0.0)
+
+
 def _send(b: Bench, out: list[bytes], cmd: int, *p: float) -> list[Any]:
     b.receive(command(cmd, *p, target=SIM))
     return decode(out)
