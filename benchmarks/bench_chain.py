@@ -80,7 +80,7 @@ def _child(which: str, out: str, argv: list[str]) -> int:
 
 def chain(duration: float) -> dict[str, float]:
     """The median of each link of a tick's chain, µs, and the windows it is taken over."""
-    from mavdialect import mavlink as ml
+    from benchmarks.bench_processes import hover_in_disturbance
     from mavdialect.wire import SIM, FlightState
     from tests.helpers import Gcs, free_udp_port, running, start
 
@@ -96,12 +96,7 @@ def chain(duration: float) -> dict[str, float]:
                   str(tmp / "ee.bin"))
             if not gcs.wait_state(FlightState.DISARMED, 120):
                 raise RuntimeError(f"no vehicle: {procs['fw'].text()[-2000:]}")
-            gcs.command(ml.MAV_CMD_COMPONENT_ARM_DISARM, 1)
-            gcs.command(ml.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, 0, 0, 0, 1.0)
-            bench.ping()
-            bench.command(ml.MAV_CMD_QS_SIM_DISTURBANCE, 1, 1.0, 0.5, 6.283185307179586)
-            while procs["sim"].p.poll() is None:  # read telemetry as a GCS does, to the end of the run
-                gcs.recv(None, 1.0)
+            hover_in_disturbance(procs, gcs, bench)
             procs["fw"].p.send_signal(signal.SIGINT)  # it stops cleanly and writes its stamps
             procs["fw"].p.wait(60)
         s, f = (json.loads((tmp / n).read_text()) for n in ("sim.json", "fw.json"))

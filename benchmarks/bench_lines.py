@@ -114,7 +114,7 @@ def count_processes(duration: float, which: str = "fw") -> Counts:
     import signal
     import tempfile
 
-    from mavdialect import mavlink as ml
+    from benchmarks.bench_processes import hover_in_disturbance
     from mavdialect.wire import SIM, FlightState
     from tests.helpers import Gcs, free_udp_port, running, start
 
@@ -132,12 +132,7 @@ def count_processes(duration: float, which: str = "fw") -> Counts:
                   str(tmp / "ee.bin"))
             if not gcs.wait_state(FlightState.DISARMED, 120):
                 raise RuntimeError(f"no vehicle: {procs['fw'].text()[-2000:]}")
-            gcs.command(ml.MAV_CMD_COMPONENT_ARM_DISARM, 1)
-            gcs.command(ml.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, 0, 0, 0, 1.0)
-            bench.ping()
-            bench.command(ml.MAV_CMD_QS_SIM_DISTURBANCE, 1, 1.0, 0.5, 6.283185307179586)
-            while procs["sim"].p.poll() is None:  # read telemetry as a GCS does, to the end of the run
-                gcs.recv(None, 1.0)
+            hover_in_disturbance(procs, gcs, bench)
             if which == "fw":  # the sim stops at the end of its flight; the firmware when told
                 procs["fw"].p.send_signal(signal.SIGINT)  # it stops cleanly and writes its counts
                 procs["fw"].p.wait(60)

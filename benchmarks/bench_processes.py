@@ -30,7 +30,21 @@ from groundstation.link import Link  # noqa: E402
 from mavdialect import mavlink as ml  # noqa: E402
 from mavdialect.wire import SIM, FlightState  # noqa: E402
 from quadsitl.launcher import load_kernels  # noqa: E402
-from tests.helpers import Gcs, free_udp_port, running, start  # noqa: E402
+from tests.helpers import Gcs, Proc, free_udp_port, running, start  # noqa: E402
+
+
+def hover_in_disturbance(procs: dict[str, Proc], gcs: Gcs, bench: Gcs) -> int:
+    """The benchmarks' flight once the vehicle is up: arm, take off to 1 m, the paper's disturbance, and
+    all telemetry read as a GCS does until the sim's flight ends; returns the messages read."""
+    gcs.command(ml.MAV_CMD_COMPONENT_ARM_DISARM, 1)
+    gcs.command(ml.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, 0, 0, 0, 1.0)
+    bench.ping()
+    bench.command(ml.MAV_CMD_QS_SIM_DISTURBANCE, 1, 1.0, 0.5, 6.283185307179586)
+    n = 0
+    while procs["sim"].p.poll() is None:
+        if gcs.recv(None, 1.0) is not None:
+            n += 1
+    return n
 
 
 def _flight(tmp: Path, speed: float, duration: float, commands: int,
@@ -55,14 +69,7 @@ def _flight(tmp: Path, speed: float, duration: float, commands: int,
                     r = Link.command(gcs, ml.MAV_CMD_COMPONENT_ARM_DISARM, on, retries=0)
                     if r.ok and r.latency_s is not None:
                         lat.append(r.latency_s)
-            gcs.command(ml.MAV_CMD_COMPONENT_ARM_DISARM, 1)
-            gcs.command(ml.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, 0, 0, 0, 1.0)
-            bench.ping()
-            bench.command(ml.MAV_CMD_QS_SIM_DISTURBANCE, 1, 1.0, 0.5, 6.283185307179586)
-            n = 0
-            while procs["sim"].p.poll() is None:  # read telemetry as a GCS does, to the end of the run
-                if gcs.recv(None, 1.0) is not None:
-                    n += 1
+            n = hover_in_disturbance(procs, gcs, bench)
             procs["sim"].wait(30)
         finally:
             gcs.close()
