@@ -85,9 +85,7 @@ class Framer:
         n, e, d = ned.to_ned(f.fix[0], f.fix[1], f.fix[2])
         yaw = ned.yaw_to_ned(f.fix[3]) if f.fix_seq else 0.0
         payload = SENSORS.unpacker.pack(f.time_us, f.seq, f.fix_seq, *f.volts, n, e, d, yaw, sim_boot, nonce)
-        buf = framing.frame(SENSORS.id, SENSORS.crc_extra, payload, self.seq, self.sysid, self.compid)
-        self.seq = (self.seq + 1) & 0xFF  # (as `frame`, without its call: 400 to 4000 a second)
-        return buf
+        return self.frame(SENSORS.id, payload)
 
     def actuators(self, a: ActuatorFrame, fw_boot: int, nonce: int) -> bytes:
         return self.frame(ACTUATORS.id, ACTUATORS.unpacker.pack(a.time_us, a.apply_us, a.hold_us, a.seq,

@@ -188,15 +188,11 @@ class UdpSimEnd(_Endpoint):
 
     def post(self, frame: SensorFrame) -> None:
         """Send a frame whose answer the sim does not wait for (lookahead); a later exchange collects it."""
-        buf = self._encode(frame)
-        self._outstanding[frame.seq] = (frame.time_us, buf)
-        if self._to is not None:
-            self._send(buf, self._to)
-        else:
-            self._unsent.add(frame.seq)
+        self.post_many((frame,))
 
     def post_many(self, frames: Sequence[SensorFrame]) -> None:
-        """`post` each, in datagrams of up to WINDOW_FRAMES frames: a window wakes the firmware once."""
+        """Send frames whose answers the sim does not wait for, in datagrams of up to WINDOW_FRAMES frames
+        (a window wakes the firmware once); held until the firmware is found."""
         bufs = []
         for f in frames:
             buf = self._encode(f)
