@@ -11,6 +11,7 @@ owns their wire layout, including the fix's conversion to NED: nothing outside i
 
 from __future__ import annotations
 
+import struct
 from typing import Any, NamedTuple
 
 from harness.frames import ActuatorFrame, SensorFrame
@@ -95,7 +96,11 @@ class Framer:
 
 def parse_window(data: bytes) -> SensorWindow | None:
     """The frames of a datagram that holds two to WINDOW_FRAMES whole QS_HARNESS_SENSORS messages and
-    nothing else, else None."""
+    nothing else, else None. A window of untrimmed messages (the usual: the nonce ends each) is read in
+    one unpack, with the same checks as `parse` a message; any other, message by message."""
+    n, rest = divmod(len(data), _FULL)
+    if not rest and 1 < n <= WINDOW_FRAMES and (window := _full_window(data, n)) is not None:
+        return window
     out: list[SensorMessage] = []
     i, end = 0, len(data)
     while i + 12 <= end and len(out) < WINDOW_FRAMES:
@@ -106,6 +111,37 @@ def parse_window(data: bytes) -> SensorWindow | None:
         out.append(m)
         i = j
     return SensorWindow(tuple(out)) if i == end and len(out) > 1 else None
+
+
+_SIZE = SENSORS.unpacker.size
+_FULL = 12 + _SIZE  # a sensor message none of whose trailing zeros were trimmed
+_HEAD = bytes((0xFD, _SIZE, 0))  # MAVLink 2, the full length, unsigned
+_MSGID = SENSORS.id.to_bytes(3, "little")
+_EXTRA = framing.BYTE[SENSORS.crc_extra]
+_NF = _S["nonce"].stop  # the fields of one message in the unpacked tuple
+# n messages' payloads in one struct: each skips its header (10 bytes) and its CRC (2, checked apart)
+_WINDOW = {n: struct.Struct("<" + ("10x" + SENSORS.unpacker.format.lstrip("<") + "2x") * n)
+           for n in range(2, WINDOW_FRAMES + 1)}
+
+
+def _full_window(data: bytes, n: int) -> SensorWindow | None:
+    """`parse_window` of n untrimmed messages; None if one is not (its caller then goes message by
+    message, which gives None too for a bad CRC or a foreign message)."""
+    crc, head, msgid, extra = framing.crc, _HEAD, _MSGID, _EXTRA
+    for i in range(0, n * _FULL, _FULL):
+        j = i + 10 + _SIZE  # the CRC's two bytes
+        if data[i:i + 3] != head or data[i + 7:i + 10] != msgid or \
+                crc(data[i + 1:j] + extra) != data[j] | data[j + 1] << 8:
+            return None
+    f = _WINDOW[n].unpack(data)
+    out = []
+    v0, v1, p = _S_VOLTS.start, _S_VOLTS.stop, _S_FIX_POS.start
+    for b in range(0, n * _NF, _NF):
+        x, y, z = ned.from_ned(f[b + p], f[b + p + 1], f[b + p + 2])
+        fix = (x, y, z, ned.yaw_from_ned(f[b + _S_FIX_YAW]))
+        frame = SensorFrame(f[b + _S_SEQ], f[b + _S_TIME], f[b + v0:b + v1], f[b + _S_FIX_SEQ], fix)
+        out.append(SensorMessage(frame, f[b + _S_BOOT], f[b + _S_NONCE]))
+    return SensorWindow(tuple(out))
 
 
 def parse(data: bytes) -> SensorMessage | ActuatorMessage | None:

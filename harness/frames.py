@@ -62,11 +62,15 @@ PWM_FRAME_US = (500.0, 50_000.0)
 def sensor_fault(f: SensorFrame) -> str | None:
     """Why a sensor frame cannot be a sampling instant of the sim, else None. The volts need no check:
     the ATD clips what lies outside its references, as the chip does."""
+    x, y, z, yaw = f.fix
+    r, pi = FIX_RANGE_M, math.pi + 1e-6  # the usual frame in one expression (NaN and inf fail it)
+    if len(f.volts) == ATD_CHANNELS and f.time_us >= 0 and -r <= x <= r and -r <= y <= r and -r <= z <= r \
+            and -pi <= yaw <= pi:
+        return None
     if len(f.volts) != ATD_CHANNELS:
         return f"{len(f.volts)} voltages, not {ATD_CHANNELS}"
     if f.time_us < 0:
         return f"time {f.time_us} us"
-    x, y, z, yaw = f.fix
     if not all(map(math.isfinite, f.fix)):
         return "a position fix that is not finite"
     if max(abs(x), abs(y), abs(z)) > FIX_RANGE_M:

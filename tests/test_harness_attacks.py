@@ -196,6 +196,37 @@ def test_an_answer_is_refused_exactly_when_one_of_its_outputs_cannot_be(outputs:
         assert actuator_fault(a, 100_000) == output_fault(a)
 
 
+def _sensor_reason(f: SensorFrame) -> str | None:
+    """The sensor frame's rules one by one, as `sensor_fault` gives their reasons."""
+    if len(f.volts) != 16:
+        return f"{len(f.volts)} voltages, not 16"
+    if f.time_us < 0:
+        return f"time {f.time_us} us"
+    if not all(map(math.isfinite, f.fix)):
+        return "a position fix that is not finite"
+    if max(map(abs, f.fix[:3])) > 200.0:
+        return "a position fix outside the +-200 m the fix system covers"
+    if abs(f.fix[3]) > math.pi + 1e-6:
+        return f"a fix yaw of {f.fix[3]:g} rad, outside +-pi"
+    return None
+
+
+_FIX = st.sampled_from([0.0, -0.0, 1.5, 199.9, 200.0, 200.00001, -200.0, -200.1, 3e38, math.nan, math.inf,
+                        -math.inf, math.pi, -math.pi, math.pi + 1e-6, math.pi + 2e-6, -math.pi - 2e-6, 7.0])
+
+
+@settings(deadline=None, max_examples=400)
+@given(st.lists(_FIX, min_size=4, max_size=4), st.sampled_from([15, 16, 17]), st.sampled_from([-1, 0, 5000]))
+def test_a_sensor_frame_is_refused_exactly_by_its_rules_one_by_one(fix: list[float], n_volts: int,
+                                                                   t_us: int) -> None:
+    """`sensor_fault` passes the usual frame in one expression: it refuses exactly what the rules one by
+    one refuse, with their reason."""
+    from harness.frames import sensor_fault
+
+    f = SensorFrame(1, t_us, VOLTS[:1] * n_volts, 1, (fix[0], fix[1], fix[2], fix[3]))
+    assert sensor_fault(f) == _sensor_reason(f)
+
+
 def test_sensor_frames_outside_what_the_sim_sends_are_refused() -> None:
     from harness.frames import sensor_fault
 

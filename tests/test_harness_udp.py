@@ -14,9 +14,12 @@ from typing import Any
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from firmware_model.firmware import Firmware
 from harness import ActuatorFrame, SensorFrame
+from harness.codec import WINDOW_FRAMES, Framer, SensorMessage, SensorWindow, parse, parse_window
 from harness.lockstep import HoldBrokenError, InMemoryTransport, Lockstep, Transport
 from harness.udp import UdpFirmwareEnd, UdpSimEnd
 from quadsitl.config import RunConfig
@@ -361,8 +364,6 @@ def test_the_in_memory_transport_refuses_a_firmware_that_breaks_its_hold() -> No
 
 
 def test_a_window_datagram_is_two_to_eight_whole_sensor_frames_and_nothing_else() -> None:
-    from harness.codec import WINDOW_FRAMES, Framer, SensorMessage, SensorWindow, parse, parse_window
-
     fr = Framer(1, 1)
     bufs = [fr.sensors(_frame(k + 1, k * 5000), 3, 77) for k in range(WINDOW_FRAMES + 1)]
     for n in range(2, WINDOW_FRAMES + 1):
@@ -381,6 +382,43 @@ def test_a_window_datagram_is_two_to_eight_whole_sensor_frames_and_nothing_else(
                  bufs[0] + bufs[1][:-1]):
         assert parse_window(data) is None
     assert parse(bufs[0]) is not None and parse(bufs[0] + bufs[1]) is None  # a window is not one message
+
+
+# what a float32 field carries (NaN apart: it equals nothing)
+_F32 = st.floats(width=32, allow_nan=False, allow_infinity=False, allow_subnormal=False)
+
+
+def _one_by_one(data: bytes) -> SensorWindow | None:
+    """A datagram's window as its messages parsed one at a time, each by its own length byte."""
+    out, i = [], 0
+    while i + 12 <= len(data) and len(out) < WINDOW_FRAMES:
+        m = parse(data[i:i + 12 + data[i + 1]])
+        if not isinstance(m, SensorMessage):
+            return None
+        out.append(m)
+        i += 12 + data[i + 1]
+    return SensorWindow(tuple(out)) if i == len(data) and len(out) > 1 else None
+
+
+@settings(deadline=None, max_examples=300)
+@given(st.integers(2, WINDOW_FRAMES), st.integers(0, 0xFFFFFFFF), st.integers(0, 0xFFFF),
+       st.lists(_F32, min_size=20, max_size=20), st.integers(0, 3), st.integers(0, 10_000),
+       st.integers(0, 255))
+def test_a_window_reads_as_its_messages_one_by_one_whatever_its_bytes(
+        n: int, nonce: int, boot: int, values: list[float], fix_seq: int, at: int, flip: int) -> None:
+    """`parse_window` reads a window of untrimmed messages (the usual one: a random nonce ends each) in
+    one unpack: the same messages as parsing them one at a time, trimmed ones and a window with a byte
+    changed anywhere (a CRC, a length, a header) included."""
+    fr = Framer(1, 1)
+    frames = [SensorFrame(k + 1, k * 5000, tuple(values[:16]), fix_seq, (values[16], values[17], values[18],
+                                                                       values[19] % 3.0)) for k in range(n)]
+    data = b"".join(fr.sensors(f, boot, nonce) for f in frames)
+    w = parse_window(data)
+    assert w == _one_by_one(data)
+    assert w is not None and [m.frame.seq for m in w.messages] == list(range(1, n + 1))
+    bad = bytearray(data)
+    bad[at % len(data)] ^= flip or 0x40
+    assert parse_window(bytes(bad)) == _one_by_one(bytes(bad))
 
 
 def test_a_window_with_a_resend_or_another_run_in_it_runs_frame_by_frame() -> None:
