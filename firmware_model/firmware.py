@@ -37,12 +37,14 @@ from firmware_model.pwm import EscDriver, Pwm
 from firmware_model.resources import ram_budget
 from firmware_model.timer import Pit
 from harness.frames import AN_ACCEL, AN_BATTERY, AN_GYRO, AN_TEMP, AN_WIRED, ActuatorFrame, SensorFrame
+from harness.lockstep import SensorRows
 from mavdialect.ned import wrap_pi
 from mavdialect.wire import FlightState
 
 TASKS = ("atd", "estimator", "outer+inner", "inner", "mixer")
 _DTY = ("PWMDTY01", "PWMDTY23", "PWMDTY45", "PWMDTY67")
 _TIME_US, _VOLTS = operator.attrgetter("time_us"), operator.attrgetter("volts")  # of a SensorFrame
+_FIX_SEQ, _FIX = operator.attrgetter("fix_seq"), operator.attrgetter("fix")
 ATD_SEQUENCE = AN_WIRED  # ATDCTL3 sequence length: AN0..AN9, the wired channels (AN10-15 are spare)
 # the sequence-complete ISR: per channel a load, an add, an add with carry and a store; entry and RTI
 ATD_ISR_CYCLES = ATD_SEQUENCE * (3 + 2 + 2 + 3) + 12
@@ -242,7 +244,7 @@ class Firmware:
         self.ctr[0] += ATD_ISR_CYCLES
         self.n_acc += 1
         if frame.fix_seq != self.last_fix_seq:
-            self._take_fix(frame)
+            self._take_fix(frame.fix_seq, frame.fix)
         return self.on_pit(t, frame.seq)
 
     def on_frames(self, frames: Sequence[SensorFrame]) -> ActuatorFrame:
@@ -281,29 +283,44 @@ class Firmware:
         return self.booted_us is not None and self.now_us <= times[0] and times[-2] < self._next_tick_us \
             and list(times) == sorted(times)
 
+    def on_rows(self, rows: SensorRows) -> tuple[ActuatorFrame, ActuatorFrame]:
+        """`on_window` of the frames of `rows` (the lockstep in one process hands a window over as arrays)."""
+        times = rows.times
+        if not self.takes_window(times):
+            answers = [self.on_frame(f) for f in rows.frames()]
+            return answers[-2], answers[-1]
+        n = len(times)
+        held = self._sample(times, rows.volts, rows.fix_seq, rows.fix, rows.seq0 + n - 2)
+        return held, self.on_pit(times[-1], rows.seq0 + n - 1)
+
     def sample_window(self, frames: Sequence[SensorFrame], times: Sequence[int]) -> ActuatorFrame:
         """The ATD sequences and the fixes of a window's frames (`takes_window`) in one call, as `on_frame`
         samples each; returns the answer of every frame before the last: the outputs as they are. The
         last frame's PIT (`on_pit`) comes after."""
-        n = len(frames)
+        return self._sample(times, np.array(list(map(_VOLTS, frames))), list(map(_FIX_SEQ, frames)),
+                            list(map(_FIX, frames)), frames[-2].seq)
+
+    def _sample(self, times: Sequence[int], volts: np.ndarray, fix_seq: Sequence[int],
+                fixes: Sequence[Sequence[float]] | np.ndarray, prev_seq: int) -> ActuatorFrame:
+        """`sample_window` of frames at `times` with these rows of volts, fix_seq and fixes; prev_seq the
+        number of the next-to-last."""
+        n = len(times)
         self.now_us = times[-1]
-        self.atd.convert_rows(np.array(list(map(_VOLTS, frames))), ATD_SEQUENCE, self._acc)
+        self.atd.convert_rows(volts, ATD_SEQUENCE, self._acc)
         self.ctr[0] += n * ATD_ISR_CYCLES  # the sequence-complete ISR of each
         self.n_acc += n
-        for f in frames:
-            if f.fix_seq != self.last_fix_seq:
-                self._take_fix(f)
-        prev = frames[-2]
-        return ActuatorFrame(prev.seq, prev.time_us, self._pins, self._period, self._clock, self.apply_us,
+        for i, seq in enumerate(fix_seq):
+            if seq != self.last_fix_seq:
+                self._take_fix(seq, fixes[i])
+        return ActuatorFrame(prev_seq, times[-2], self._pins, self._period, self._clock, self.apply_us,
                              self._next_tick_us)
 
-    def _take_fix(self, frame: SensorFrame) -> None:
-        """A new position fix into the firmware's G format."""
+    def _take_fix(self, seq: int, fix: Sequence[float] | np.ndarray) -> None:
+        """A new position fix (x, y, z, yaw) into the firmware's G format."""
         self._new_fix = True
-        self.last_fix_seq = frame.fix_seq
+        self.last_fix_seq = seq
         g = 1 << 16
-        self.fix_g[:] = [round(frame.fix[0] * g), round(frame.fix[1] * g), round(frame.fix[2] * g),
-                         round(frame.fix[3] * g)]
+        self.fix_g[:] = [round(fix[0] * g), round(fix[1] * g), round(fix[2] * g), round(fix[3] * g)]
 
     def on_pit(self, t: int, seq: int) -> ActuatorFrame:
         """The PIT at a frame's time: the control tick when its time-out has come; the frame's answer."""

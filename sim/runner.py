@@ -114,15 +114,14 @@ class SimRunner:
                 continue
             assert last is not None  # the window path runs on an answer's hold
             times = range(self.k * self.frame_us, (self.k + m) * self.frame_us, self.frame_us)
-            frames = self.lock.frames_of(times, self._rows, self._fixes)
             if times[-1] < last.hold_us:  # the window ends before the hold: all posted
-                self.lock.post_many(frames)
+                self.lock.post_many(self.lock.frames_of(times, self._rows, self._fixes))
                 self.k += m
                 self.t = (times[-1] - self.boot_us) / 1e6
             else:  # those before the hold posted, the one at it exchanged
                 self.k += m - 1
                 self.t = (times[-1] - self.boot_us) / 1e6
-                ans = self._answered(self.lock.exchange_many(frames))
+                ans = self._answered(self.lock.exchange_window(times, self._rows, self._fixes))
                 if ans is None:
                     return None
             if m < n or v.lost():  # a frame lost the aircraft (the last of the window, or one before it)
