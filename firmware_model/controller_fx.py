@@ -674,7 +674,7 @@ class FxController:
             self._sp_key = key
             self.setpoint_g[:] = (_g(sp.x), _g(sp.y), _g(sp.z), _g(sp.heading), _g(self.p.orient_yaw_step),
                             _g(sp.vx or 0.0))
-        k = self.tick % self.p.outer_ratio
+        k = self.tick % len(self._age)  # the age table has a row a tick of the outer period
         t, t2h = self._age[k]
         return k, self.mode == Mode.ORIENT, self.mode == Mode.FLY, t, t2h
 
