@@ -11,7 +11,8 @@ Presets:
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass, field, replace
+import math
+from dataclasses import asdict, dataclass, field, fields, replace
 from typing import Any
 
 # Table 2's input cell sizes, plus 0.5 rad for the desired angles (q in (48) lists them; Table 2 doesn't).
@@ -109,9 +110,10 @@ def check(p: ControllerParams) -> None:
             raise ValueError(f"{name} needs four values (Z0, roll, pitch, yaw), got {len(vals)}")
         for i, v in enumerate(vals):
             _positive(f"{name}[{i}]", v)
-    for name in ("alpha", "zeta1", "zeta2", "kappa", "eta", "rho", "K1", "K2", "f_inner", "f_outer"):
+    for name in ("alpha", "zeta1", "zeta2", "kappa", "eta", "rho", "K1", "K2", "f_inner", "f_outer",
+                 "orient_tol", "orient_yaw_step", "g"):
         _positive(name, getattr(p, name))
-    for name in ("nu", "delta"):
+    for name in ("nu", "delta", "u1_max"):
         v = getattr(p, name)
         if not (v >= 0.0 and v < float("inf")):
             raise ValueError(f"{name} must be a non-negative finite number, got {v}")
@@ -155,6 +157,57 @@ PRESETS: dict[str, ControllerParams] = {
 }
 
 DEFAULT_PRESET = "mcu"
+
+
+FIELDS = tuple(f.name for f in fields(ControllerParams))
+
+
+def _number(name: str, text: str, kind: type) -> float | int:
+    try:
+        v: float | int = int(text) if kind is int else float(text)
+    except ValueError:
+        raise ValueError(f"{name} takes {'a whole number' if kind is int else 'a number'}, got {text!r}") \
+            from None
+    if kind is float and not math.isfinite(v):
+        raise ValueError(f"{name} takes a finite number, got {text!r}")
+    return v
+
+
+def field_value(base: ControllerParams, name: str, text: str) -> Any:
+    """A field's value from its text, typed as the field is: numbers, words, per-channel lists
+    comma-separated ("2.5e-6,5e-5,5e-5,3e-6"), the inputs as channels separated by ";" of names by ","
+    ("z1,phi,theta;z2,dtheta,dpsi,wdelta;..."), and one cell width as `cell_widths.NAME`. The ranges
+    are `check`'s, when the parameters are built with it."""
+    if name.startswith("cell_widths."):
+        cell = name.removeprefix("cell_widths.")
+        if cell not in base.cell_widths:
+            raise ValueError(f"unknown CMAC input {cell!r}; known: {', '.join(sorted(base.cell_widths))}")
+        return {**base.cell_widths, cell: _number(name, text, float)}
+    if name not in FIELDS:
+        raise ValueError(f"unknown controller parameter {name!r}; the parameters: {', '.join(FIELDS)}")
+    now = getattr(base, name)
+    if isinstance(now, dict):
+        raise ValueError(f"set one cell width at a time: cell_widths.NAME=VALUE (NAME one of "
+                         f"{', '.join(sorted(now))})")
+    if name == "inputs":
+        return tuple(tuple(n.strip() for n in ch.split(",") if n.strip()) for ch in text.split(";"))
+    if isinstance(now, tuple):
+        kind = type(now[0])
+        return tuple(_number(f"{name}[{i}]", v.strip(), kind) for i, v in enumerate(text.split(",")))
+    if isinstance(now, bool | str):
+        return text
+    return _number(name, text, type(now))
+
+
+def field_values(base: ControllerParams, texts: dict[str, str]) -> dict[str, Any]:
+    """These fields' values from their texts (`field_value`), checked over `base` (`check` refuses one out
+    of its range, naming it and the range)."""
+    values: dict[str, Any] = {}
+    for name, text in texts.items():  # (cell widths set one by one add up)
+        now = replace(base, cell_widths=values["cell_widths"]) if "cell_widths" in values else base
+        values[name.split(".")[0]] = field_value(now, name, text)
+    base.with_(**values)
+    return values
 
 
 def preset(name: str) -> ControllerParams:

@@ -4,21 +4,13 @@ the ground-station shell), `run` (one in-process flight), `reproduce` (the paper
 from __future__ import annotations
 
 import argparse
-import math
-import os
 import sys
 from collections.abc import Sequence
 from pathlib import Path
 
-from autopilot import Mode
 from autopilot.params import ADAPT_LAWS, DEFAULT_PRESET, PRESETS
-from firmware_model.control_task import ARITHS
-from harness.options import finite as _finite
-from harness.options import nonneg as _nonneg
 from harness.options import positive as _positive
-from quadsitl import fly, launcher
-from quadsitl.config import ENGINES
-from sim.scenario import SENSOR_MODES
+from quadsitl import fly, launcher, run_options
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -26,32 +18,7 @@ def build_parser() -> argparse.ArgumentParser:
     sub = ap.add_subparsers(dest="cmd", required=True, metavar="COMMAND")
 
     r = sub.add_parser("run", help="fly one headless run; writes DIR/summary.json and DIR/trace.csv")
-    r.add_argument("--preset", choices=sorted(PRESETS), default=DEFAULT_PRESET)
-    r.add_argument("--adapt", choices=ADAPT_LAWS, default="alt",
-                   help="alternate weights (27)-(28) or e-modification (21)")
-    r.add_argument("--nu", type=_nonneg, default=None, help="e-modification gain (default 0.05)")
-    r.add_argument("--wind", choices=("none", "paper"), default="paper",
-                   help="disturbance: none, or the paper's d_i = D1 + D2 sin(w t) on all four channels")
-    r.add_argument("--D1", type=_finite, default=1.0)
-    r.add_argument("--D2", type=_finite, default=0.5)
-    r.add_argument("--omega", type=_finite, default=2 * math.pi, help="rad/s")
-    r.add_argument("--duration", type=_positive, default=120.0, help="simulated seconds")
-    r.add_argument("--window", type=_positive, default=30.0, help="steady-state window, s")
-    r.add_argument("--seed", type=int, default=0)
-    r.add_argument("--payload", type=_finite, default=0.0, help="kg added (or dropped if < 0)")
-    r.add_argument("--payload-t", type=_nonneg, default=0.0, help="when the payload changes, s")
-    r.add_argument("--mode", choices=[m.value for m in Mode], default=Mode.HOVER.value)
-    r.add_argument("--heading", type=_finite, default=0.0, help="rad; orientation mode turns to it")
-    r.add_argument("--vx", type=_finite, default=0.0, help="m/s; forward speed of the flying mode")
-    r.add_argument("--dt", type=_positive, default=1e-3, help="physics step, s")
-    r.add_argument("--engine", choices=ENGINES, default="ideal",
-                   help="ideal: the paper's loop on the true state; firmware: the emulated MC9S12XDP512")
-    r.add_argument("--arith", choices=ARITHS, default="fixed",
-                   help="firmware engine: the fixed-point controller or the float reference")
-    r.add_argument("--sensors", choices=SENSOR_MODES, default="ideal",
-                   help="firmware engine: sensors without noise and bias, or with them")
-    r.add_argument("--boot", type=_positive, default=2.0, help="firmware engine: held-still boot time, s")
-    r.add_argument("--hash-size", type=int, default=None, help="CMAC slots per channel (default: preset)")
+    run_options.add_arguments(r)
     r.add_argument("--out", type=Path, default=Path("out/run"), metavar="DIR")
 
     f = sub.add_parser("fw-report", help="RAM and CPU use of the firmware on the MC9S12XDP512")
@@ -65,8 +32,20 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("reproduce", help="run the study of Section 5; writes results, table, figures")
     p.add_argument("--quick", action="store_true", help="shorter runs (CI); under two minutes")
     p.add_argument("--out", type=Path, default=Path("out/reproduce"), metavar="DIR")
-    p.add_argument("--jobs", type=int, default=os.cpu_count() or 1, help="parallel runs")
+    p.add_argument("--workers", "--jobs", type=int, default=None, dest="workers",
+                   help="the local cluster's workers (default: a core each)")
+    p.add_argument("--scheduler", default=None, metavar="ADDR", help="a running Dask scheduler (tcp://HOST:PORT)")
     p.add_argument("--no-progress", action="store_true")
+
+    w = sub.add_parser("sweep", help="fly a spec's grid and random draws on Dask; a table, statistics, plots")
+    w.add_argument("spec", type=Path, metavar="SPEC.toml")
+    w.add_argument("--out", type=Path, required=True, metavar="DIR")
+    w.add_argument("--scheduler", default=None, metavar="ADDR",
+                   help="a running Dask scheduler (tcp://HOST:PORT); default: a local cluster")
+    w.add_argument("--workers", type=int, default=None,
+                   help="the local cluster's workers (default: a core each)")
+    w.add_argument("--traces", action="store_true", help="also write each flight's trace")
+    w.add_argument("--no-progress", action="store_true")
 
     u = sub.add_parser("up", help="start quadsitl-sim and quadsitl-fw and open the ground-station shell")
     launcher.add_arguments(u)
@@ -77,21 +56,11 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def _cmd_run(a: argparse.Namespace) -> int:
-    from quadsitl.config import RunConfig, trace_columns
+    from quadsitl.config import trace_columns
     from quadsitl.engine import run
     from quadsitl.output import write_run
 
-    overrides: dict[str, object] = {"adapt": a.adapt}
-    if a.nu is not None:
-        overrides["nu"] = a.nu
-    if a.hash_size is not None:
-        overrides["hash_size"] = a.hash_size
-    cfg = RunConfig(
-        preset=a.preset, overrides=overrides, wind=a.wind, D1=a.D1, D2=a.D2, omega=a.omega,
-        duration=a.duration, window_s=a.window, seed=a.seed, payload_kg=a.payload,
-        payload_t=a.payload_t, mode=a.mode, heading=a.heading, vx=a.vx, dt_physics=a.dt,
-        engine=a.engine, arith=a.arith, sensors=a.sensors, boot_s=a.boot,
-    )
+    cfg = run_options.config(a)
     summary, trace = run(cfg)
     write_run(a.out, summary, trace, columns=trace_columns(cfg.engine))
     rm = summary["rms_m"]
@@ -131,9 +100,7 @@ def _cmd_fw_report(a: argparse.Namespace) -> int:
 def _cmd_reproduce(a: argparse.Namespace) -> int:
     from quadsitl.study import reproduce
 
-    if a.jobs < 1:
-        raise ValueError("--jobs must be at least 1")
-    reproduce(a.out, quick=a.quick, jobs=a.jobs, progress=not a.no_progress)
+    reproduce(a.out, quick=a.quick, workers=a.workers, progress=not a.no_progress, scheduler=a.scheduler)
     print(f"results: {a.out / 'results.md'}, {a.out / 'results.json'}, figures in {a.out}")
     return 0
 
@@ -150,6 +117,10 @@ def main(argv: Sequence[str] | None = None) -> int:
             return launcher.main(a)
         if a.cmd == "fly":
             return fly.main(a)
+        if a.cmd == "sweep":
+            from quadsitl import sweep
+
+            return sweep.main(a.spec, a.out, a.scheduler, a.workers, a.traces, not a.no_progress)
         return _cmd_reproduce(a)
     except (ValueError, OSError) as e:
         print(f"quadsitl {a.cmd}: error: {e}", file=sys.stderr)

@@ -20,13 +20,15 @@ from sim import Disturbance, Payload, Plant
 from sim.plant import THETA, lost
 
 
-def run(cfg: RunConfig) -> tuple[dict[str, Any], np.ndarray]:
-    """Fly one run; return (summary, trace array with the engine's `config.trace_columns`)."""
+def run(cfg: RunConfig, warm: bool = True) -> tuple[dict[str, Any], np.ndarray]:
+    """Fly one run; return (summary, trace array with the engine's `config.trace_columns`). `warm`: load
+    the compiled kernels first (a short flight), so that `rtf` times the flight alone; a process that
+    flies many (a sweep's worker) loads them once and passes False."""
     check(cfg)
     if cfg.engine == "firmware":
         from quadsitl.fw_engine import run_firmware  # the emulated chip's modules only where it flies
 
-        return run_firmware(cfg)
+        return run_firmware(cfg, warm)
     return run_ideal(cfg)
 
 

@@ -44,10 +44,12 @@ def scenario(cfg: RunConfig) -> Scenario:
                     cfg.seed, cfg.dt_physics, cfg.boot_s)
 
 
-def run_firmware(cfg: RunConfig) -> tuple[dict[str, Any], np.ndarray]:
-    """Fly one run through the firmware; return (summary with `fw`, trace with FW_TRACE_COLUMNS)."""
+def run_firmware(cfg: RunConfig, warm: bool = True) -> tuple[dict[str, Any], np.ndarray]:
+    """Fly one run through the firmware; return (summary with `fw`, trace with FW_TRACE_COLUMNS). `warm`:
+    a short flight first, which loads every kernel."""
     jit0 = time.perf_counter()
-    fly(replace(cfg, duration=0.1, boot_s=0.04, payload_kg=0.0))  # load every kernel first
+    if warm:
+        fly(replace(cfg, duration=0.1, boot_s=0.04, payload_kg=0.0))
     return fly(cfg, time.perf_counter() - jit0)
 
 

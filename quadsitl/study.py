@@ -1,6 +1,7 @@
 """`quadsitl reproduce`: the simulation study of Section 5, for the `paper` and `mcu` presets.
 
-Runs every case in parallel, then checks each claim of the paper (docs/reproduction.md) against the
+Runs every case in parallel on the sweeps' executor (Dask: a local cluster, or `--scheduler`'s), then
+checks each claim of the paper (docs/reproduction.md) against the
 numbers, writes results.json, results.md and the figures 6-12. A claim that does not hold is reported
 as such, with what happens instead.
 """
@@ -8,10 +9,7 @@ as such, with what happens instead.
 from __future__ import annotations
 
 import math
-import sys
-import time
 from collections.abc import Callable
-from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -20,6 +18,7 @@ import numpy as np
 
 from quadsitl.config import TRACE_COLUMNS, RunConfig
 from quadsitl.engine import run
+from quadsitl.executor import Executor, Progress
 from quadsitl.output import write_json
 
 COL = {n: i for i, n in enumerate(TRACE_COLUMNS)}
@@ -60,44 +59,20 @@ def cases(quick: bool) -> list[Case]:
 
 
 def _one(case: Case) -> tuple[str, dict[str, Any], np.ndarray]:
-    summary, trace = run(case.cfg)
+    summary, trace = run(case.cfg, warm=False)  # the worker loaded the kernels when it joined
     summary["name"] = case.name
     return case.name, summary, trace
 
 
-class Progress:
-    """A one-line progress bar on stderr (no dependency for one line of text)."""
-
-    def __init__(self, total: int, enabled: bool) -> None:
-        self.total, self.done, self.enabled, self.t0 = total, 0, enabled, time.perf_counter()
-
-    def step(self, label: str) -> None:
-        self.done += 1
-        if not self.enabled:
-            return
-        n = 30 * self.done // self.total
-        el = time.perf_counter() - self.t0
-        sys.stderr.write(f"\r[{'#' * n}{'.' * (30 - n)}] {self.done}/{self.total} {el:5.0f} s  {label:32s}")
-        if self.done == self.total:
-            sys.stderr.write("\n")
-        sys.stderr.flush()
-
-
-def run_all(cs: list[Case], jobs: int, progress: bool) -> dict[str, tuple[dict[str, Any], np.ndarray]]:
+def run_all(cs: list[Case], workers: int | None = None, progress: bool = True,
+            scheduler: str | None = None) -> dict[str, tuple[dict[str, Any], np.ndarray]]:
+    """Every case on the sweeps' executor (quadsitl.executor: a local cluster, or a scheduler's)."""
     res: dict[str, tuple[dict[str, Any], np.ndarray]] = {}
-    bar = Progress(len(cs), progress)
-    # longest first, so the pool is not left waiting on one long run at the end
+    bar = Progress(len(cs), progress, "runs")
+    # longest first, so the workers are not left waiting on one long run at the end
     order = sorted(cs, key=lambda c: -c.cfg.duration * (20 if c.cfg.preset == "paper" else 1))
-    if jobs == 1:
-        for c in order:
-            name, s, tr = _one(c)
-            res[name] = (s, tr)
-            bar.step(name)
-        return res
-    with ProcessPoolExecutor(max_workers=jobs) as ex:
-        futs = {ex.submit(_one, c): c.name for c in order}
-        for f in as_completed(futs):
-            name, s, tr = f.result()
+    with Executor(scheduler, workers) as ex:
+        for _, (name, s, tr) in ex.map(_one, order):
             res[name] = (s, tr)
             bar.step(name)
     return res
@@ -312,11 +287,11 @@ def results_md(runs: list[dict[str, Any]], claims: list[Claim], quick: bool) -> 
     return "\n".join(lines)
 
 
-def reproduce(out: Path, quick: bool = False, jobs: int = 1, progress: bool = True,
-              figures: Callable[..., object] | None = None) -> dict[str, Any]:
+def reproduce(out: Path, quick: bool = False, workers: int | None = None, progress: bool = True,
+              figures: Callable[..., object] | None = None, scheduler: str | None = None) -> dict[str, Any]:
     out.mkdir(parents=True, exist_ok=True)
     cs = cases(quick)
-    res = run_all(cs, jobs, progress)
+    res = run_all(cs, workers, progress, scheduler)
     runs = [res[c.name][0] for c in cs]
     claims: list[Claim] = []
     for pr in ("paper", "mcu"):

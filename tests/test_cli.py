@@ -45,6 +45,17 @@ def test_run_writes_summary_and_trace(tmp_path: Path) -> None:
     assert len(rows) == 1 + 65 * 50
 
 
+def test_run_sets_any_controller_parameter_over_the_preset(tmp_path: Path) -> None:
+    p = _quadsitl("run", "--duration", "2", "--window", "1", "--set", "b_hat=2.5e-6,6e-5,6e-5,3e-6", "--set",
+                  "K1=0.08", "--set", "cell_widths.phi=0.4", "--set", "scope=all", "--adapt", "emod",
+                  "--set", "adapt=alt", "--out", str(tmp_path))
+    assert p.returncode == 0, p.stderr
+    c = json.loads((tmp_path / "summary.json").read_text())["config"]["controller"]
+    assert c["b_hat"] == [2.5e-6, 6e-5, 6e-5, 3e-6] and c["K1"] == 0.08 and c["scope"] == "all"
+    assert c["cell_widths"]["phi"] == 0.4 and c["cell_widths"]["theta"] == 0.5
+    assert c["adapt"] == "alt" and c["hash_size"] == preset("mcu").hash_size  # --set over --adapt
+
+
 def test_unstable_run_ends_cleanly(tmp_path: Path) -> None:
     p = _quadsitl("run", "--preset", "paper-literal", "--duration", "30", "--out", str(tmp_path))
     assert p.returncode == 0, p.stderr
@@ -63,6 +74,12 @@ def test_unstable_run_ends_cleanly(tmp_path: Path) -> None:
         (["run", "--D1", "nan"], "must be finite"),
         (["run", "--dt", "0.003", "--duration", "1"], "whole number of physics steps"),
         (["reproduce", "--jobs", "0"], "at least 1"),
+        (["run", "--set", "K1=-1"], "K1 must be a positive finite number, got -1.0"),
+        (["run", "--set", "K9=1"], "unknown controller parameter 'K9'; the parameters: k, b_hat"),
+        (["run", "--set", "b_hat=1e-5,1e-5"], "b_hat needs four values (Z0, roll, pitch, yaw), got 2"),
+        (["run", "--set", "layers=2.5"], "layers takes a whole number, got '2.5'"),
+        (["run", "--set", "K1"], "expected FIELD=VALUE"),
+        (["run", "--set", "cell_widths.phi=0"], "cell_widths[phi] must be a positive finite number"),
         (["hover"], "invalid choice"),
         (["fly"], "required: script"),
         (["fly", "no/such/script.gcs"], "cannot read no/such/script.gcs: No such file"),

@@ -1,0 +1,218 @@
+"""`quadsitl sweep` as a user runs it: a real Dask scheduler and workers on 127.0.0.1, the local cluster,
+a worker killed mid-sweep, a sweep interrupted and resumed, and the specs it refuses."""
+
+from __future__ import annotations
+
+import math
+import os
+import signal
+import socket
+import subprocess
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+import pyarrow.parquet as pq
+import pytest
+
+from quadsitl import spec
+from quadsitl.results import TIMING
+from tests.helpers import ROOT, running, start
+
+# 16 firmware flights of 60 s (about half a second each): long enough to kill a worker among them
+SPEC = """
+[run]
+engine = "firmware"
+sensors = "real"
+duration = 60
+window = 20
+
+[grid]
+adapt = ["alt", "emod"]
+D1 = [0.5, 1.5]
+
+[random]
+samples = 4
+draw_seed = 7
+seed = { integers = [0, 1000] }
+payload = { uniform = [0.0, 0.05] }
+"""
+N_FLIGHTS = 16
+NOT_THE_FLIGHT = {*TIMING, "flight_s", "session"}  # the machine's speed and the invocation, not the flight
+
+
+def _sweep(*args: str) -> subprocess.Popen[str]:
+    return subprocess.Popen([sys.executable, "-m", "quadsitl.cli", "sweep", *args], cwd=ROOT, text=True,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            env=dict(os.environ, PYTHONUNBUFFERED="1"))
+
+
+def _rows(out: Path) -> dict[str, dict[str, Any]]:
+    return {r["run_id"]: r for r in pq.read_table(out / "results.parquet").to_pylist()}
+
+
+def _flight(row: dict[str, Any]) -> dict[str, Any]:
+    return {k: v for k, v in row.items() if k not in NOT_THE_FLIGHT}
+
+
+def _free_tcp_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return int(s.getsockname()[1])
+
+
+def _wait_rows(out: Path, n: int, p: subprocess.Popen[str], timeout: float) -> None:
+    """Until the table on disk has n rows (it is written every couple of seconds)."""
+    end = time.monotonic() + timeout
+    while time.monotonic() < end:
+        if (out / "results.parquet").exists() and len(_rows(out)) >= n:
+            return
+        assert p.poll() is None, p.communicate()
+        time.sleep(0.2)
+    raise AssertionError(f"fewer than {n} rows after {timeout} s")
+
+
+@pytest.fixture(scope="module")
+def local(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, dict[str, dict[str, Any]]]:
+    """The spec on the local cluster (two workers): the reference rows."""
+    d = tmp_path_factory.mktemp("local")
+    (d / "spec.toml").write_text(SPEC)
+    p = _sweep(str(d / "spec.toml"), "--out", str(d / "out"), "--workers", "2", "--no-progress")
+    stdout, stderr = p.communicate(timeout=300)
+    assert p.returncode == 0, stderr
+    assert f"{N_FLIGHTS} flights in" in stdout and "on 2 workers" in stdout
+    return d, _rows(d / "out")
+
+
+def test_a_sweep_flies_every_combination_and_draw_once(local: tuple[Path, dict[str, dict[str, Any]]]) -> None:
+    d, rows = local
+    assert len(rows) == N_FLIGHTS and all(r["error"] == "" for r in rows.values())
+    assert {(r["adapt"], r["D1"]) for r in rows.values()} == {("alt", 0.5), ("alt", 1.5), ("emod", 0.5),
+                                                              ("emod", 1.5)}
+    assert all(r["engine"] == "firmware" and r["duration"] == 60.0 and r["sensors"] == "real"
+               for r in rows.values())
+    seeds = {r["seed"] for r in rows.values()}
+    assert len(seeds) > 8 and all(0 <= s <= 1000 for s in seeds)  # drawn: the sensor noise spreads
+    assert all(0.0 <= r["payload"] <= 0.05 and r["ram_bytes"] > 0 and r["cpu_load_max"] > 0
+               and math.isfinite(r["rms_z_m"]) for r in rows.values())
+    # the figures are the run's own: the same flight through `quadsitl run` gives the same RMS
+    one = next(iter(rows.values()))
+    flight = next(f for f in spec.load(d / "spec.toml").flights()
+                  if spec.run_id(spec.config(f)) == one["run_id"])
+    from quadsitl.engine import run
+
+    summary, _ = run(spec.config(flight))
+    assert summary["rms_m"]["x"] == one["rms_x_m"] and summary["max_abs_w"][3] == one["max_w4"]
+    csv = (d / "out" / "results.csv").read_text().splitlines()
+    assert len(csv) == 1 + N_FLIGHTS and csv[0].startswith('"run_id"')
+    md = (d / "out" / "summary.md").read_text()
+    assert "| adapt | D1 | n |" in md and "| alt | 0.5 | 4 |" in md
+    for fig in ("by_adapt.png", "by_D1.png", "heat_adapt_D1.png"):
+        assert (d / "out" / fig).stat().st_size > 1000 and f"]({fig})" in md
+
+
+def test_a_cluster_that_loses_a_worker_mid_sweep_still_gives_every_row(
+        tmp_path: Path, local: tuple[Path, dict[str, dict[str, Any]]]) -> None:
+    """`dask scheduler` and two `dask worker`s on 127.0.0.1; one is SIGKILLed once flights have finished:
+    Dask flies its flights again on the other, and every row equals the local cluster's."""
+    d, want = local
+    port = _free_tcp_port()
+    addr = f"tcp://127.0.0.1:{port}"
+    with running(tmp_path) as procs:
+        sched = start(procs, tmp_path, "scheduler", "dask", "scheduler", "--host", "127.0.0.1", "--port",
+                      str(port), "--no-dashboard")
+        assert sched.wait_for("Scheduler at", 60), sched.text()
+        workers = [start(procs, tmp_path, f"worker{i}", "dask", "worker", addr, "--nthreads", "1",
+                         "--no-nanny", "--host", "127.0.0.1", "--no-dashboard") for i in range(2)]
+        for w in workers:
+            assert w.wait_for("Registered to", 60), w.text()
+        out = tmp_path / "out"
+        p = _sweep(str(d / "spec.toml"), "--out", str(out), "--scheduler", addr, "--no-progress")
+        try:
+            _wait_rows(out, 3, p, 120)
+            workers[0].p.send_signal(signal.SIGKILL)
+            assert p.poll() is None and len(_rows(out)) < N_FLIGHTS  # mid-sweep
+            stdout, stderr = p.communicate(timeout=300)
+        finally:
+            if p.poll() is None:
+                p.kill()
+        assert workers[0].p.wait(10) == -signal.SIGKILL
+        assert p.returncode == 0, stderr
+        assert "on 2 workers" in stdout
+    got = _rows(out)
+    assert len(got) == N_FLIGHTS
+    assert {k: _flight(r) for k, r in got.items()} == {k: _flight(r) for k, r in want.items()}
+
+
+def test_an_interrupted_sweep_resumes_without_flying_a_finished_flight_again(
+        tmp_path: Path, local: tuple[Path, dict[str, dict[str, Any]]]) -> None:
+    d, want = local
+    out = tmp_path / "out"
+    p = _sweep(str(d / "spec.toml"), "--out", str(out), "--workers", "1", "--no-progress")
+    _wait_rows(out, 3, p, 120)
+    p.send_signal(signal.SIGINT)  # Ctrl-C: what has finished is written, the table resumes
+    stdout, stderr = p.communicate(timeout=120)
+    assert p.returncode == 130, stderr
+    assert "interrupted" in stdout and "Traceback" not in stderr
+    first = _rows(out)
+    assert 3 <= len(first) < N_FLIGHTS and {r["session"] for r in first.values()} == {1}
+    p = _sweep(str(d / "spec.toml"), "--out", str(out), "--workers", "2", "--no-progress")
+    stdout, stderr = p.communicate(timeout=300)
+    assert p.returncode == 0, stderr
+    assert f"{N_FLIGHTS} flights, {len(first)} in" in stdout and f"{N_FLIGHTS - len(first)} to fly" in stdout
+    got = _rows(out)
+    assert len(got) == N_FLIGHTS
+    for k, r in first.items():  # the finished flights kept their rows: not flown again
+        assert got[k] == r
+    assert sum(r["session"] == 2 for r in got.values()) == N_FLIGHTS - len(first)
+    assert {k: _flight(r) for k, r in got.items()} == {k: _flight(r) for k, r in want.items()}
+
+
+@pytest.mark.parametrize(
+    "text, needle",
+    [
+        ("[run]\ndurration = 5\n", "[run] durration: unknown option of quadsitl run"),
+        ("[run]\nduration = 'long'\n", "[run] duration = 'long': argument --duration: not a number"),
+        ("[run]\nduration = true\n", "[run] duration: takes a number or a word, not true/false"),
+        ("[run]\nseed = 1.5\n", "[run] seed = 1.5: argument --seed: invalid int value"),
+        ("[grid]\nD1 = []\n", "[grid] D1: needs a non-empty list of values"),
+        ("[grid]\nengine = ['ideal', 'warp']\n", "[grid] engine = 'warp': argument --engine: invalid choice"),
+        ("[grid]\nD1 = 1.0\n", "[grid] D1: needs a non-empty list of values, got 1.0"),
+        ("[random]\nsamples = 3\npayload = { beta = [1, 2] }\n", "[random] payload: a distribution is one"),
+        ("[random]\nsamples = 3\npayload = { uniform = [0.1, 0.0] }\n", "uniform needs lo < hi"),
+        ("[random]\nsamples = 3\npayload = { normal = [0.0, -1] }\n", "normal needs a standard deviation"),
+        ("[random]\nsamples = 3\nseed = { integers = [0.5, 3] }\n", "integers needs two whole numbers"),
+        ("[random]\nsamples = 0\nseed = { integers = [0, 3] }\n", "samples: needs a whole number of at"),
+        ("[random]\nseed = { integers = [0, 3] }\n", "samples: how many draws"),
+        ("[random]\nsamples = 3\nengine = { choice = ['ideal', 'warp'] }\n", "invalid choice: 'warp'"),
+        ("[run]\n'set.K1' = -0.1\n", "[run] set.K1 = -0.1: K1 must be a positive finite number"),
+        ("[grid]\n'set.K9' = [1]\n", "[grid] set.K9: unknown controller parameter 'K9'"),
+        ("[run]\nD1 = 1.0\n[grid]\nD1 = [0.5]\n", "[grid] D1: also in [run]"),
+        ("[runs]\nD1 = 1.0\n", "[runs]: unknown table"),
+        ("[run]\nout = 'x'\n", "[run] out: unknown option"),
+        ("[run\n", "not TOML"),
+    ],
+)
+def test_a_bad_spec_is_refused_before_anything_flies(text: str, needle: str, tmp_path: Path) -> None:
+    (tmp_path / "spec.toml").write_text(text)
+    p = _sweep(str(tmp_path / "spec.toml"), "--out", str(tmp_path / "out"))
+    stdout, stderr = p.communicate(timeout=60)
+    assert p.returncode == 2, (stdout, stderr)
+    assert needle in stderr and "Traceback" not in stderr
+    assert not (tmp_path / "out").exists()
+
+
+def test_a_combination_that_cannot_fly_is_a_row_with_its_error(tmp_path: Path) -> None:
+    """Every value is good alone; a CMAC table of 4096 slots does not fit the chip's RAM: that flight's
+    row says so, and the sweep goes on."""
+    (tmp_path / "spec.toml").write_text('[run]\nengine = "firmware"\nduration = 2\nwindow = 1\n'
+                                        '[grid]\nhash_size = [256, 4096]\n')
+    p = _sweep(str(tmp_path / "spec.toml"), "--out", str(tmp_path / "out"), "--workers", "1",
+               "--no-progress")
+    stdout, stderr = p.communicate(timeout=300)
+    assert p.returncode == 0, stderr
+    rows = sorted(_rows(tmp_path / "out").values(), key=lambda r: r["hash_size"])
+    assert rows[0]["error"] == "" and math.isfinite(rows[0]["rms_x_m"])
+    assert "bytes of RAM and the MC9S12XDP512 has 32768" in rows[1]["error"] and rows[1]["rms_x_m"] is None
+    assert "1 flights could not fly" in stdout
