@@ -52,9 +52,47 @@ def fly(job: Job) -> dict[str, Any]:
     return out | {"flight_s": time.perf_counter() - t0, "error": error, "trace": trace}
 
 
+@dataclass(frozen=True)
+class Stats:
+    """What a sweep did: its flights, those flown now, on how many workers, in what time."""
+
+    flights: int
+    in_table: int  # rows in the table now
+    flown: int  # flights flown by this invocation
+    workers: int
+    wall_s: float  # from the first flight handed out to the last result in
+    flight_s: float  # the flights' own time, summed over the workers
+    errors: int
+    interrupted: bool = False
+
+    @property
+    def overhead_s(self) -> float:
+        """The workers' time not spent flying (scheduling, transfers, the wait on the last flights), a
+        flight."""
+        return max(0.0, self.wall_s * self.workers - self.flight_s) / self.flown if self.flown else 0.0
+
+
 def main(spec_path: Path, out: Path, scheduler: str | None = None, workers: int | None = None,
          traces: bool = False, progress: bool = True) -> int:
-    """The sweep; 0 when every flight is in the table, 130 if interrupted (the table resumes)."""
+    """The command: 0 when every flight is in the table, 130 if interrupted (the table resumes)."""
+    st = sweep(spec_path, out, scheduler, workers, traces, progress)
+    if st.interrupted:
+        print(f"\nquadsitl sweep: interrupted; {st.in_table} of {st.flights} flights in "
+              f"{out / results.PARQUET}: the same command again flies the rest", flush=True)
+        return 130
+    if st.flown:
+        print(f"quadsitl sweep: {st.flown} flights in {st.wall_s:.1f} s on {st.workers} workers "
+              f"({st.flown / max(st.wall_s, 1e-9) * 60:.1f} a minute); the executor's own time "
+              f"{st.overhead_s:.3f} s a flight; table {out / results.PARQUET}, summary {out / 'summary.md'}",
+              flush=True)
+    if st.errors:
+        print(f"quadsitl sweep: {st.errors} flights could not fly: their rows say why", flush=True)
+    return 0
+
+
+def sweep(spec_path: Path, out: Path, scheduler: str | None = None, workers: int | None = None,
+          traces: bool = False, progress: bool = True) -> Stats:
+    """Fly what the spec has and the table in `out` has not; the table and the summary written."""
     sp = spec.load(spec_path)
     flights = sp.flights()
     rows = results.read(out)
@@ -82,7 +120,7 @@ def main(spec_path: Path, out: Path, scheduler: str | None = None, workers: int 
     results.write(out, rows)
     if traces:
         (out / "traces").mkdir(parents=True, exist_ok=True)
-    flown_s, n_workers, wall = 0.0, 1, 0.0
+    flown_s, n_flown, n_workers, wall = 0.0, 0, 1, 0.0
     try:
         with Executor(scheduler, workers) as ex:
             n_workers = ex.n_workers
@@ -91,6 +129,7 @@ def main(spec_path: Path, out: Path, scheduler: str | None = None, workers: int 
             for job, got in ex.map(fly, jobs):
                 trace = got.pop("trace")
                 flown_s += got["flight_s"]
+                n_flown += 1
                 if trace is not None:
                     _write_trace(out / "traces" / f"{job.run_id}.csv", trace, job.cfg.engine)
                 rows.append(waiting.pop(job.run_id) | got)
@@ -101,20 +140,11 @@ def main(spec_path: Path, out: Path, scheduler: str | None = None, workers: int 
             wall = time.perf_counter() - wall0
     except KeyboardInterrupt:
         results.write(out, rows)
-        print(f"\nquadsitl sweep: interrupted; {len(rows)} of {len(flights)} flights in "
-              f"{out / results.PARQUET}: the same command again flies the rest", flush=True)
-        return 130
+        return Stats(len(flights), len(rows), n_flown, n_workers, wall, flown_s, 0, interrupted=True)
     results.write(out, rows)
     write_summary(out, sp, rows)
-    if jobs:  # the workers' time not spent flying (scheduling, transfers, the last flights' wait), a flight
-        over = max(0.0, wall * n_workers - flown_s) / len(jobs)
-        print(f"quadsitl sweep: {len(jobs)} flights in {wall:.1f} s on {n_workers} workers "
-              f"({len(jobs) / wall * 60:.1f} a minute); the executor's own time {over:.3f} s a flight; table "
-              f"{out / results.PARQUET}, summary {out / 'summary.md'}", flush=True)
-    errors = sum(1 for r in rows if r.get("error"))
-    if errors:
-        print(f"quadsitl sweep: {errors} flights could not fly: their rows say why", flush=True)
-    return 0
+    return Stats(len(flights), len(rows), n_flown, n_workers, wall, flown_s,
+                 sum(1 for r in rows if r.get("error")))
 
 
 def _write_trace(path: Path, trace: np.ndarray, engine: str) -> None:
