@@ -4,11 +4,11 @@
 
 A firmware-engine sweep (`--arith fixed --sensors real`, the paper's disturbance, `--duration` s each,
 seeds drawn) flown by `quadsitl.sweep` on a local cluster of 1 worker, then of `--workers` (default 2),
-each into a fresh directory. Each runs twice, interleaved (the machine's speed wanders). Printed for each run: the flights' wall time (first flight handed out to the last
-result in), the command's whole time (the cluster's start and each worker's loading of the kernels
-included), the flights' own time summed, and the executor's own time a flight (the workers' time not
-spent flying: scheduling, transfers, the wait on the last flights); then the speed-up of the best wall
-times (the issue's bar: 1.7 on 2 workers).
+each into a fresh directory, twice each, interleaved (the machine's speed wanders). Printed for each
+run: the flights' wall time (first flight handed out to the last result in), the command's whole time
+(the cluster's start and each worker's loading of the kernels included), the flights' own time summed,
+and the executor's own time a flight (the workers' time not spent flying: scheduling, transfers, the
+wait on the last flights); then the speed-up of the best wall times (the issue's bar: 1.7 on 2 workers).
 """
 
 from __future__ import annotations
@@ -56,8 +56,8 @@ def main() -> int:
             walls[n] = min(walls.get(n, st.wall_s), st.wall_s)
             print(f"{n} worker(s): {st.flown} flights of {a.duration:g} s in {st.wall_s:.2f} s "
                   f"({st.flown / st.wall_s * 60:.0f} a minute; the command {whole:.1f} s with the cluster's "
-                  f"start); the flights' own time {st.flight_s:.2f} s, {st.flight_s / st.flown:.3f} s each; the "
-                  f"executor's own time {st.overhead_s * 1000:.0f} ms a flight", flush=True)
+                  f"start); the flights' own time {st.flight_s:.2f} s, {st.flight_s / st.flown:.3f} s each; "
+                  f"the executor's own time {st.overhead_s * 1000:.0f} ms a flight", flush=True)
     print(f"speed-up on {a.workers} workers (best wall of two each): {walls[1] / walls[a.workers]:.2f}x "
           f"(bar 1.7x on 2)")
     return 0
