@@ -29,11 +29,11 @@ def run(cfg: RunConfig, warm: bool = True) -> tuple[dict[str, Any], np.ndarray]:
         from quadsitl.fw_engine import run_firmware  # the emulated chip's modules only where it flies
 
         return run_firmware(cfg, warm)
-    return run_ideal(cfg)
+    return run_ideal(cfg, warm)
 
 
-def run_ideal(cfg: RunConfig) -> tuple[dict[str, Any], np.ndarray]:
-    """The ideal engine's flight: (summary, trace with TRACE_COLUMNS)."""
+def run_ideal(cfg: RunConfig, warm: bool = True) -> tuple[dict[str, Any], np.ndarray]:
+    """The ideal engine's flight: (summary, trace with TRACE_COLUMNS); `warm` as `run`'s."""
     cp = cfg.controller_params()
     qp = cfg.quad_params()
     dist = Disturbance("paper" if cfg.wind == "paper" else "none", cfg.D1, cfg.D2, cfg.omega)
@@ -59,7 +59,8 @@ def run_ideal(cfg: RunConfig) -> tuple[dict[str, Any], np.ndarray]:
     w_at: dict[str, list[float]] = {}
     next_w_at = 30.0
     jit0 = time.perf_counter()
-    warm_up()
+    if warm:
+        warm_up()
     jit_s = time.perf_counter() - jit0
     wall0 = time.perf_counter()
     t = 0.0

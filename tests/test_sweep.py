@@ -216,3 +216,17 @@ def test_a_combination_that_cannot_fly_is_a_row_with_its_error(tmp_path: Path) -
     assert rows[0]["error"] == "" and math.isfinite(rows[0]["rms_x_m"])
     assert "bytes of RAM and the MC9S12XDP512 has 32768" in rows[1]["error"] and rows[1]["rms_x_m"] is None
     assert "1 flights could not fly" in stdout
+
+
+def test_traces_and_the_progress_bar(tmp_path: Path) -> None:
+    """--traces writes each flight's trace as `quadsitl run` writes it; the progress bar says the count,
+    the flights a minute and the time left."""
+    (tmp_path / "spec.toml").write_text('[run]\nduration = 3\nwindow = 1\n[grid]\nadapt = ["alt", "emod"]\n')
+    p = _sweep(str(tmp_path / "spec.toml"), "--out", str(tmp_path / "out"), "--workers", "1", "--traces")
+    _, stderr = p.communicate(timeout=300)
+    assert p.returncode == 0, stderr
+    assert "2/2 flights" in stderr and "/min" in stderr and "left" in stderr
+    for rid, row in _rows(tmp_path / "out").items():
+        lines = (tmp_path / "out" / "traces" / f"{rid}.csv").read_text().splitlines()
+        assert lines[0].startswith("t,x,y,z") and len(lines) == 1 + 3 * 50
+        assert row["ram_bytes"] is None and row["error"] == ""  # the ideal engine: no chip figures
