@@ -17,11 +17,15 @@ from collections.abc import Callable, Iterator, Sequence
 from types import TracebackType
 from typing import Any, TypeVar
 
+import dask
 from distributed import Client, LocalCluster, as_completed
 from distributed.diagnostics.plugin import WorkerPlugin
 
 T = TypeVar("T")
 R = TypeVar("R")
+# a worker's statistical profiler samples its task thread's stack every 10 ms, taking the GIL from the
+# flight each time: off (`DASK_DISTRIBUTED__WORKER__PROFILE__ENABLED=False` does it for `dask worker`)
+WORKER_CONFIG = {"distributed.worker.profile.enabled": False}
 
 
 def warm_kernels() -> None:
@@ -61,8 +65,12 @@ class Executor:
 
     def __enter__(self) -> Executor:
         if self.scheduler is None:
-            self.cluster = LocalCluster(n_workers=self.workers, threads_per_worker=1, processes=True,
-                                        host="127.0.0.1", dashboard_address=None, silence_logs=logging.ERROR)
+            # the nannies hand the config to the workers they start; a flight's errors are its row's, and
+            # the workers' own at shutdown (a heartbeat to a scheduler already closed) are noise
+            with dask.config.set(WORKER_CONFIG):
+                self.cluster = LocalCluster(n_workers=self.workers, threads_per_worker=1, processes=True,
+                                            host="127.0.0.1", dashboard_address=None,
+                                            silence_logs=logging.CRITICAL)
             self.client = Client(self.cluster)
         else:
             try:
@@ -85,9 +93,11 @@ class Executor:
         if self.cluster is not None:
             self.cluster.close()
 
-    def map(self, fn: Callable[[T], R], items: Sequence[T]) -> Iterator[tuple[T, R]]:
+    def map(self, fn: Callable[[T], R], items: Sequence[T],
+            failed: Callable[[T, Exception], R] | None = None) -> Iterator[tuple[T, R]]:
         """(item, fn(item)) as each finishes, on the cluster's workers. fn's own exceptions are its
-        business: make it return its errors."""
+        business (make it return its errors); the cluster's (a flight whose workers kept dying: Dask's
+        KilledWorker) are `failed`'s, or raised without it."""
         assert self.client is not None, "use the executor in a with block"
         futures = self.client.map(fn, items, pure=False)
         pending = {f.key: (i, f) for i, f in enumerate(futures)}
@@ -95,7 +105,12 @@ class Executor:
         try:
             for f in as_completed([f for _, f in pending.values()]):
                 i, _ = pending.pop(f.key)
-                result = f.result()
+                try:
+                    result = f.result()
+                except Exception as e:
+                    if failed is None:
+                        raise
+                    result = failed(items[i], e)
                 f.release()  # its result is ours: a worker lost later does not fly it again
                 yield items[i], result
         finally:

@@ -72,6 +72,12 @@ class Stats:
         return max(0.0, self.wall_s * self.workers - self.flight_s) / self.flown if self.flown else 0.0
 
 
+def _lost(job: Job, e: Exception) -> dict[str, Any]:
+    """A flight the cluster could not fly (its workers kept dying on it): a row with the reason."""
+    error = f"not flown: {type(e).__name__}: {e}"
+    return results.no_metrics() | {"flight_s": 0.0, "error": error, "trace": None}
+
+
 def main(spec_path: Path, out: Path, scheduler: str | None = None, workers: int | None = None,
          traces: bool = False, progress: bool = True) -> int:
     """The command: 0 when every flight is in the table, 130 if interrupted (the table resumes)."""
@@ -126,7 +132,7 @@ def sweep(spec_path: Path, out: Path, scheduler: str | None = None, workers: int
             n_workers = ex.n_workers
             bar = Progress(len(jobs), progress)
             wall0 = last_write = time.perf_counter()
-            for job, got in ex.map(fly, jobs):
+            for job, got in ex.map(fly, jobs, _lost):
                 trace = got.pop("trace")
                 flown_s += got["flight_s"]
                 n_flown += 1

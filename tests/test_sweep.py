@@ -230,3 +230,20 @@ def test_traces_and_the_progress_bar(tmp_path: Path) -> None:
         lines = (tmp_path / "out" / "traces" / f"{rid}.csv").read_text().splitlines()
         assert lines[0].startswith("t,x,y,z") and len(lines) == 1 + 3 * 50
         assert row["ram_bytes"] is None and row["error"] == ""  # the ideal engine: no chip figures
+
+
+def _die(_: int) -> int:
+    os._exit(3)  # a flight that takes its worker down with it
+
+
+def test_a_flight_whose_worker_dies_is_the_map_s_failure_not_the_end() -> None:
+    """Dask gives up on a task that kills its workers (KilledWorker); the executor hands that to the
+    caller's `failed` (the sweep makes it the flight's row) and goes on with the others."""
+    import dask
+
+    from quadsitl.executor import Executor
+
+    with dask.config.set({"distributed.scheduler.allowed-failures": 0}), Executor(workers=1) as ex:
+        got = dict(ex.map(_die, [1], failed=lambda i, e: -1 if type(e).__name__ == "KilledWorker" else -2))
+        assert got == {1: -1}
+        assert dict(ex.map(abs, [-5, 6])) == {-5: 5, 6: 6}  # the cluster flies on
