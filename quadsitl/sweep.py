@@ -11,6 +11,7 @@ invocation flew a row.
 from __future__ import annotations
 
 import hashlib
+import signal
 import time
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -80,7 +81,9 @@ def _lost(job: Job, e: Exception) -> dict[str, Any]:
 
 def main(spec_path: Path, out: Path, scheduler: str | None = None, workers: int | None = None,
          traces: bool = False, progress: bool = True) -> int:
-    """The command: 0 when every flight is in the table, 130 if interrupted (the table resumes)."""
+    """The command: 0 when every flight is in the table, 130 if interrupted by Ctrl-C or SIGTERM (the
+    table resumes)."""
+    signal.signal(signal.SIGTERM, signal.default_int_handler)  # a batch system's stop is a Ctrl-C
     st = sweep(spec_path, out, scheduler, workers, traces, progress)
     if st.interrupted:
         print(f"\nquadsitl sweep: interrupted; {st.in_table} of {st.flights} flights in "

@@ -43,9 +43,12 @@ NOT_THE_FLIGHT = {*TIMING, "flight_s", "session"}  # the machine's speed and the
 
 
 def _sweep(*args: str) -> subprocess.Popen[str]:
+    # SIGINT as a terminal's Ctrl-C finds it, even when the suite runs in the background (where the
+    # shell starts it, and so every child, with SIGINT ignored)
     return subprocess.Popen([sys.executable, "-m", "quadsitl.cli", "sweep", *args], cwd=ROOT, text=True,
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                            env=dict(os.environ, PYTHONUNBUFFERED="1"))
+                            env=dict(os.environ, PYTHONUNBUFFERED="1"),
+                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
 
 
 def _rows(out: Path) -> dict[str, dict[str, Any]]:
@@ -66,9 +69,9 @@ def _wait_rows(out: Path, n: int, p: subprocess.Popen[str], timeout: float) -> N
     """Until the table on disk has n rows (it is written every couple of seconds)."""
     end = time.monotonic() + timeout
     while time.monotonic() < end:
+        assert p.poll() is None, p.communicate()
         if (out / "results.parquet").exists() and len(_rows(out)) >= n:
             return
-        assert p.poll() is None, p.communicate()
         time.sleep(0.2)
     raise AssertionError(f"fewer than {n} rows after {timeout} s")
 
@@ -145,13 +148,15 @@ def test_a_cluster_that_loses_a_worker_mid_sweep_still_gives_every_row(
     assert {k: _flight(r) for k, r in got.items()} == {k: _flight(r) for k, r in want.items()}
 
 
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
 def test_an_interrupted_sweep_resumes_without_flying_a_finished_flight_again(
-        tmp_path: Path, local: tuple[Path, dict[str, dict[str, Any]]]) -> None:
+        tmp_path: Path, local: tuple[Path, dict[str, dict[str, Any]]], sig: int) -> None:
+    """Ctrl-C (or a batch system's SIGTERM): what has finished is written, and the table resumes."""
     d, want = local
     out = tmp_path / "out"
     p = _sweep(str(d / "spec.toml"), "--out", str(out), "--workers", "1", "--no-progress")
     _wait_rows(out, 3, p, 120)
-    p.send_signal(signal.SIGINT)  # Ctrl-C: what has finished is written, the table resumes
+    p.send_signal(sig)
     stdout, stderr = p.communicate(timeout=120)
     assert p.returncode == 130, stderr
     assert "interrupted" in stdout and "Traceback" not in stderr
