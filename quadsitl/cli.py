@@ -47,6 +47,12 @@ def build_parser() -> argparse.ArgumentParser:
     w.add_argument("--traces", action="store_true", help="also write each flight's trace")
     w.add_argument("--no-progress", action="store_true")
 
+    t = sub.add_parser("tune", help="the inner loop's B^ for a loop rate (ZOH analysis) and its poles")
+    t.add_argument("--inner-hz", type=_positive, required=True, help="the inner loop's rate")
+    t.add_argument("--pole", type=float, default=0.5, help="where the auxiliary error's pole goes (-1, 1)")
+    t.add_argument("--preset", choices=sorted(PRESETS), default=DEFAULT_PRESET, help="its K and Lambda")
+    t.add_argument("--json", action="store_true", help='print {"b_hat": [...], "poles": [...], ...}')
+
     u = sub.add_parser("up", help="start quadsitl-sim and quadsitl-fw and open the ground-station shell")
     launcher.add_arguments(u)
 
@@ -117,6 +123,11 @@ def main(argv: Sequence[str] | None = None) -> int:
             return launcher.main(a)
         if a.cmd == "fly":
             return fly.main(a)
+        if a.cmd == "tune":
+            from autopilot.params import preset
+            from quadsitl import tune
+
+            return tune.main(preset(a.preset), a.inner_hz, a.pole, a.json)
         if a.cmd == "sweep":
             from quadsitl import sweep
 

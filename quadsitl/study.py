@@ -16,10 +16,13 @@ from typing import Any
 
 import numpy as np
 
+from autopilot.params import preset
 from quadsitl.config import TRACE_COLUMNS, RunConfig
 from quadsitl.engine import run
 from quadsitl.executor import Executor, Progress
 from quadsitl.output import write_json
+from quadsitl.tune import poles
+from sim import QuadParams
 
 COL = {n: i for i, n in enumerate(TRACE_COLUMNS)}
 
@@ -240,13 +243,16 @@ def claims_for(pr: str, res: dict[str, tuple[dict[str, Any], np.ndarray]]) -> li
 def literal_claim(res: dict[str, tuple[dict[str, Any], np.ndarray]]) -> Claim:
     s, _ = res["paper-literal/dist-alt"]
     s0, _ = res["paper-literal/nodist-alt"]
+    lit = preset("paper-literal")
+    worst = [max(abs(p) for p in ch) for ch in poles(lit, QuadParams(), lit.f_inner)]
     return {
         "preset": "paper-literal", "id": "literal-50hz-unstable",
         "claim": ("Table 2's B^ and K with the paper's 50 Hz inner loop (docs/reproduction.md: the 50 Hz "
                   "problem)"),
         "paper": "the paper reports a stable 50 Hz simulation with these numbers",
         "ours": (f"unstable at t = {s['t_unstable']} s (disturbance), t = {s0['t_unstable']} s (none); "
-                 "discrete loop poles 1 - T b_i/b_i^ = -1.33, -1.33, -12.4 for roll, pitch, yaw"),
+                 f"the held loops' largest |pole| (quadsitl tune's analysis) {worst[1]:.2f}, {worst[2]:.2f}, "
+                 f"{worst[3]:.2f} for roll, pitch, yaw"),
         "holds": bool(s["unstable"] and s0["unstable"]),
         "why_not": "",
         "note": "holds means: our model confirms the instability the analysis predicts, so the paper's "

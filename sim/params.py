@@ -36,6 +36,12 @@ class QuadParams:
         return asdict(self)
 
     @property
+    def input_gains(self) -> tuple[float, float, float, float]:
+        """b1..b4 of (41)-(46) about hover (level, cos ph cos th = 1): each channel's acceleration per
+        unit of its control u_i, in (rad/s)^2 of rotor speed squared: b/m (Z0), L b/Jx, L b/Jy, d/Jz."""
+        return (self.b / self.m, self.L * self.b / self.Jx, self.L * self.b / self.Jy, self.d / self.Jz)
+
+    @property
     def hover_speed(self) -> float:
         """Rotor speed at hover, each rotor carrying a quarter of the weight."""
         return float(np.sqrt(self.m * self.g / (4.0 * self.b)))
