@@ -47,6 +47,8 @@ def add_arguments(r: argparse.ArgumentParser) -> None:
                    help="firmware engine: sensors without noise and bias, or with them")
     r.add_argument("--boot", type=positive, default=2.0, help="firmware engine: held-still boot time, s")
     r.add_argument("--hash-size", type=int, default=None, help="CMAC slots per channel (default: preset)")
+    r.add_argument("--inner-hz", type=positive, default=None,
+                   help="the inner loop rate; the outer loop keeps the preset's share of the ticks")
     r.add_argument("--set", action="append", default=[], metavar="FIELD=VALUE", type=_field_setting,
                    help="a controller parameter over the preset (repeatable; lists comma-separated, e.g. "
                         "b_hat=2.5e-6,5e-5,5e-5,3e-6; one cell width as cell_widths.phi=0.4)")
@@ -66,6 +68,8 @@ def config(a: argparse.Namespace) -> RunConfig:
         overrides["nu"] = a.nu
     if a.hash_size is not None:
         overrides["hash_size"] = a.hash_size
+    if a.inner_hz is not None:  # the outer loop keeps its share of ticks (a tenth in mcu and paper-literal)
+        overrides |= {"f_inner": a.inner_hz, "f_outer": a.inner_hz / preset(a.preset).outer_ratio}
     if a.set:  # over the options above: the same field set twice takes the --set
         overrides |= field_values(preset(a.preset).with_(**overrides), dict(a.set))
     return RunConfig(

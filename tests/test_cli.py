@@ -56,6 +56,18 @@ def test_run_sets_any_controller_parameter_over_the_preset(tmp_path: Path) -> No
     assert c["adapt"] == "alt" and c["hash_size"] == preset("mcu").hash_size  # --set over --adapt
 
 
+@pytest.mark.parametrize("hz, stable", [(1000, True), (50, False)])
+def test_table_2_s_gains_are_stable_at_1_khz_and_not_at_50_hz(hz: int, stable: bool, tmp_path: Path) -> None:
+    """The paper's loop-rate question on `--inner-hz` (quadsitl tune's poles: inside at 1 kHz, outside at
+    50 Hz); the outer loop keeps its tenth of the ticks."""
+    p = _quadsitl("run", "--preset", "paper-literal", "--inner-hz", str(hz), "--duration", "20", "--window",
+                  "10", "--out", str(tmp_path))
+    assert p.returncode == 0, p.stderr
+    s = json.loads((tmp_path / "summary.json").read_text())
+    assert s["unstable"] is not stable and s["config"]["controller"]["f_inner"] == hz
+    assert s["config"]["controller"]["f_outer"] == hz / 10
+
+
 def test_unstable_run_ends_cleanly(tmp_path: Path) -> None:
     p = _quadsitl("run", "--preset", "paper-literal", "--duration", "30", "--out", str(tmp_path))
     assert p.returncode == 0, p.stderr
