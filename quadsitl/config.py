@@ -75,6 +75,7 @@ class RunConfig:
     arith: str = "fixed"  # firmware engine: the fixed-point port or the float reference
     sensors: str = "ideal"  # firmware engine: "ideal" (no noise, no bias) or "real"
     boot_s: float = 2.0  # firmware engine: held still while the firmware calibrates, then released
+    noise_scale: float = 1.0  # firmware engine, real sensors: every sensor noise figure times this
 
     def controller_params(self) -> ControllerParams:
         return preset(self.preset).with_(**self.overrides)
@@ -100,6 +101,8 @@ def check(cfg: RunConfig) -> None:
                           ("mode", tuple(m.value for m in Mode))):
         if getattr(cfg, name) not in allowed:
             raise ValueError(f"{name} must be one of {', '.join(allowed)}, not {getattr(cfg, name)!r}")
+    if not (cfg.noise_scale >= 0 and math.isfinite(cfg.noise_scale)):
+        raise ValueError(f"noise scale must be a finite number >= 0, got {cfg.noise_scale}")
     if not (cfg.boot_s >= 0.02 and math.isfinite(cfg.boot_s)):
         raise ValueError(f"boot time must be at least one 20 ms tick, got {cfg.boot_s}")
 

@@ -41,7 +41,7 @@ def scenario(cfg: RunConfig) -> Scenario:
     """The sim's side of a run: what the sim process builds from the same options."""
     dist = Disturbance("paper" if cfg.wind == "paper" else "none", cfg.D1, cfg.D2, cfg.omega)
     return Scenario(cfg.quad_params(), dist, Payload(cfg.payload_kg, cfg.payload_t), cfg.sensors, cfg.theta0,
-                    cfg.seed, cfg.dt_physics, cfg.boot_s)
+                    cfg.seed, cfg.dt_physics, cfg.boot_s, noise_scale=cfg.noise_scale)
 
 
 def run_firmware(cfg: RunConfig, warm: bool = True) -> tuple[dict[str, Any], np.ndarray]:

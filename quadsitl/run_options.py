@@ -46,6 +46,8 @@ def add_arguments(r: argparse.ArgumentParser) -> None:
     r.add_argument("--sensors", choices=SENSOR_MODES, default="ideal",
                    help="firmware engine: sensors without noise and bias, or with them")
     r.add_argument("--boot", type=positive, default=2.0, help="firmware engine: held-still boot time, s")
+    r.add_argument("--noise-scale", type=nonneg, default=1.0, metavar="K",
+                   help="firmware engine, real sensors: every sensor noise figure times K")
     r.add_argument("--hash-size", type=int, default=None, help="CMAC slots per channel (default: preset)")
     r.add_argument("--inner-hz", type=positive, default=None,
                    help="the inner loop rate; the outer loop keeps the preset's share of the ticks")
@@ -76,7 +78,7 @@ def config(a: argparse.Namespace) -> RunConfig:
         preset=a.preset, overrides=overrides, wind=a.wind, D1=a.D1, D2=a.D2, omega=a.omega,
         duration=a.duration, window_s=a.window, seed=a.seed, payload_kg=a.payload,
         payload_t=a.payload_t, mode=a.mode, heading=a.heading, vx=a.vx, dt_physics=a.dt,
-        engine=a.engine, arith=a.arith, sensors=a.sensors, boot_s=a.boot,
+        engine=a.engine, arith=a.arith, sensors=a.sensors, boot_s=a.boot, noise_scale=a.noise_scale,
     )
 
 

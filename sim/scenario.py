@@ -34,6 +34,7 @@ class Scenario:
     dt: float = 1e-3
     boot_s: float = 2.0
     start: str = "air"
+    noise_scale: float = 1.0  # every sensor noise figure times this (real sensors)
 
     def __post_init__(self) -> None:
         if self.start not in ("air", "ground"):
@@ -42,9 +43,13 @@ class Scenario:
             raise ValueError(f"sensors must be one of {', '.join(SENSOR_MODES)}, not {self.sensors!r}")
         if not (self.boot_s >= 0.0 and np.isfinite(self.boot_s)):
             raise ValueError(f"boot time must be >= 0 s, got {self.boot_s}")
+        if not (self.noise_scale >= 0.0 and np.isfinite(self.noise_scale)):
+            raise ValueError(f"the noise scale must be a finite number >= 0, got {self.noise_scale}")
 
     def sensor_params(self) -> SensorParams:
-        return SensorParams.ideal() if self.sensors == "ideal" else SensorParams()
+        if self.sensors == "ideal":
+            return SensorParams.ideal()
+        return SensorParams() if self.noise_scale == 1.0 else SensorParams().noise_scaled(self.noise_scale)
 
     @property
     def hold_s(self) -> float:

@@ -31,7 +31,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 from typing import Literal, NamedTuple
 
 import numpy as np
@@ -613,6 +613,16 @@ class SensorParams:
     @property
     def is_ideal(self) -> bool:
         return self.mode == "ideal"
+
+    def noise_scaled(self, k: float) -> SensorParams:
+        """Every noise figure times k: the gyros' and accelerometers' densities and the fix's sigmas (the
+        parts' biases, offsets and drifts stay as they are)."""
+        if not (k >= 0.0 and math.isfinite(k)):
+            raise ValueError(f"the noise scale must be a finite number >= 0, got {k}")
+        g, a, f = self.gyro, self.accel, self.fix
+        return replace(self, gyro=replace(g, noise_dps_rthz=g.noise_dps_rthz * k),
+                       accel=replace(a, noise_ug_rthz=a.noise_ug_rthz * k),
+                       fix=replace(f, pos_sigma_m=f.pos_sigma_m * k, yaw_sigma_rad=f.yaw_sigma_rad * k))
 
     def to_dict(self) -> dict[str, object]:
         return asdict(self)

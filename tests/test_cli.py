@@ -68,6 +68,18 @@ def test_table_2_s_gains_are_stable_at_1_khz_and_not_at_50_hz(hz: int, stable: b
     assert s["config"]["controller"]["f_outer"] == hz / 10
 
 
+def test_the_noise_scale_sets_how_much_the_real_sensors_spread_the_error(tmp_path: Path) -> None:
+    rms = {}
+    for k in ("0", "3"):
+        p = _quadsitl("run", "--engine", "firmware", "--sensors", "real", "--noise-scale", k, "--duration",
+                      "30", "--window", "10", "--out", str(tmp_path / k))
+        assert p.returncode == 0, p.stderr
+        s = json.loads((tmp_path / k / "summary.json").read_text())
+        assert s["config"]["run"]["noise_scale"] == float(k)
+        rms[k] = s["rms_m"]["x"]
+    assert rms["3"] > 1.5 * rms["0"]
+
+
 def test_unstable_run_ends_cleanly(tmp_path: Path) -> None:
     p = _quadsitl("run", "--preset", "paper-literal", "--duration", "30", "--out", str(tmp_path))
     assert p.returncode == 0, p.stderr
@@ -92,6 +104,7 @@ def test_unstable_run_ends_cleanly(tmp_path: Path) -> None:
         (["run", "--set", "layers=2.5"], "layers takes a whole number, got '2.5'"),
         (["run", "--set", "K1"], "expected FIELD=VALUE"),
         (["run", "--set", "cell_widths.phi=0"], "cell_widths[phi] must be a positive finite number"),
+        (["run", "--noise-scale", "-1"], "must not be negative"),
         (["hover"], "invalid choice"),
         (["fly"], "required: script"),
         (["fly", "no/such/script.gcs"], "cannot read no/such/script.gcs: No such file"),

@@ -327,3 +327,23 @@ def test_normals_reserved_then_skipped_are_the_normals_taken() -> None:
     assert got_a == got_b == np.random.default_rng(4).standard_normal(40)[:37].tolist()
     with pytest.raises(ValueError, match="reserved"):
         b.skip(100)
+
+
+def test_a_noise_scale_multiplies_every_noise_figure_and_nothing_else() -> None:
+    from dataclasses import asdict
+
+    from sim.sensors import SensorParams
+
+    base, k = SensorParams(), 2.5
+    s = base.noise_scaled(k)
+    assert s.gyro.noise_dps_rthz == base.gyro.noise_dps_rthz * k
+    assert s.accel.noise_ug_rthz == base.accel.noise_ug_rthz * k
+    assert (s.fix.pos_sigma_m, s.fix.yaw_sigma_rad) == (base.fix.pos_sigma_m * k, base.fix.yaw_sigma_rad * k)
+    noise = {"noise_dps_rthz", "noise_ug_rthz", "pos_sigma_m", "yaw_sigma_rad"}
+    for part in ("gyro", "accel", "fix", "divider"):
+        a, b = asdict(getattr(base, part)), asdict(getattr(s, part))
+        assert {n: v for n, v in a.items() if n not in noise} == \
+            {n: v for n, v in b.items() if n not in noise}
+    assert base.noise_scaled(1.0) == base
+    with pytest.raises(ValueError, match="noise scale"):
+        base.noise_scaled(float("nan"))
