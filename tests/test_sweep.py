@@ -199,12 +199,15 @@ def test_an_interrupted_sweep_resumes_without_flying_a_finished_flight_again(
         ("[run\n", "not TOML"),
     ],
 )
-def test_a_bad_spec_is_refused_before_anything_flies(text: str, needle: str, tmp_path: Path) -> None:
+def test_a_bad_spec_is_refused_before_anything_flies(text: str, needle: str, tmp_path: Path,
+                                                     capsys: pytest.CaptureFixture[str]) -> None:
+    """The command's own entry point, in this process (a spec is refused before any cluster starts)."""
+    from quadsitl.cli import main
+
     (tmp_path / "spec.toml").write_text(text)
-    p = _sweep(str(tmp_path / "spec.toml"), "--out", str(tmp_path / "out"))
-    stdout, stderr = p.communicate(timeout=60)
-    assert p.returncode == 2, (stdout, stderr)
-    assert needle in stderr and "Traceback" not in stderr
+    assert main(["sweep", str(tmp_path / "spec.toml"), "--out", str(tmp_path / "out")]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("quadsitl sweep: error: ") and needle in err
     assert not (tmp_path / "out").exists()
 
 
