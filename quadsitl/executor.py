@@ -64,6 +64,14 @@ class Executor:
         self.client: Client | None = None
 
     def __enter__(self) -> Executor:
+        try:
+            self._start()
+        except BaseException:  # (a Ctrl-C in the cluster's start included): nothing left running
+            self.__exit__(None, None, None)
+            raise
+        return self
+
+    def _start(self) -> None:
         if self.scheduler is None:
             # the nannies hand the config to the workers they start; a flight's errors are its row's, and
             # the workers' own at shutdown (a heartbeat to a scheduler already closed) are noise
@@ -78,7 +86,6 @@ class Executor:
             except OSError as e:
                 raise OSError(f"no Dask scheduler at {self.scheduler}: {e}") from None
         self.client.register_plugin(WarmKernels())
-        return self
 
     @property
     def n_workers(self) -> int:
