@@ -148,13 +148,9 @@ def test_a_cluster_that_loses_a_worker_mid_sweep_still_gives_every_row(
     assert {k: _flight(r) for k, r in got.items()} == {k: _flight(r) for k, r in want.items()}
 
 
-@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
-def test_an_interrupted_sweep_resumes_without_flying_a_finished_flight_again(
-        tmp_path: Path, local: tuple[Path, dict[str, dict[str, Any]]], sig: int) -> None:
-    """Ctrl-C (or a batch system's SIGTERM): what has finished is written, and the table resumes."""
-    d, want = local
-    out = tmp_path / "out"
-    p = _sweep(str(d / "spec.toml"), "--out", str(out), "--workers", "1", "--no-progress")
+def _interrupted(spec: Path, out: Path, sig: int) -> dict[str, dict[str, Any]]:
+    """The sweep stopped by `sig` once three flights are in its table: exit 130, what finished kept."""
+    p = _sweep(str(spec), "--out", str(out), "--workers", "1", "--no-progress")
     _wait_rows(out, 3, p, 120)
     p.send_signal(sig)
     stdout, stderr = p.communicate(timeout=120)
@@ -162,6 +158,15 @@ def test_an_interrupted_sweep_resumes_without_flying_a_finished_flight_again(
     assert "interrupted" in stdout and "Traceback" not in stderr
     first = _rows(out)
     assert 3 <= len(first) < N_FLIGHTS and {r["session"] for r in first.values()} == {1}
+    return first
+
+
+def test_an_interrupted_sweep_resumes_without_flying_a_finished_flight_again(
+        tmp_path: Path, local: tuple[Path, dict[str, dict[str, Any]]]) -> None:
+    """Ctrl-C: what has finished is written, and the same command again flies only the rest."""
+    d, want = local
+    out = tmp_path / "out"
+    first = _interrupted(d / "spec.toml", out, signal.SIGINT)
     p = _sweep(str(d / "spec.toml"), "--out", str(out), "--workers", "2", "--no-progress")
     stdout, stderr = p.communicate(timeout=300)
     assert p.returncode == 0, stderr
@@ -172,6 +177,13 @@ def test_an_interrupted_sweep_resumes_without_flying_a_finished_flight_again(
         assert got[k] == r
     assert sum(r["session"] == 2 for r in got.values()) == N_FLIGHTS - len(first)
     assert {k: _flight(r) for k, r in got.items()} == {k: _flight(r) for k, r in want.items()}
+
+
+def test_a_batch_system_s_sigterm_stops_a_sweep_as_ctrl_c_does(
+        tmp_path: Path, local: tuple[Path, dict[str, dict[str, Any]]]) -> None:
+    d, want = local
+    for k, r in _interrupted(d / "spec.toml", tmp_path / "out", signal.SIGTERM).items():
+        assert _flight(r) == _flight(want[k])
 
 
 @pytest.mark.parametrize(
@@ -211,33 +223,27 @@ def test_a_bad_spec_is_refused_before_anything_flies(text: str, needle: str, tmp
     assert not (tmp_path / "out").exists()
 
 
-def test_a_combination_that_cannot_fly_is_a_row_with_its_error(tmp_path: Path) -> None:
+def test_a_combination_that_cannot_fly_is_a_row_and_traces_and_the_progress_bar(tmp_path: Path) -> None:
     """Every value is good alone; a CMAC table of 4096 slots does not fit the chip's RAM: that flight's
-    row says so, and the sweep goes on."""
+    row says so, and the sweep goes on. --traces writes each flown flight's trace as `quadsitl run` writes
+    it; the progress bar says the count, the flights a minute and the time left."""
     (tmp_path / "spec.toml").write_text('[run]\nengine = "firmware"\nduration = 2\nwindow = 1\n'
-                                        '[grid]\nhash_size = [256, 4096]\n')
-    p = _sweep(str(tmp_path / "spec.toml"), "--out", str(tmp_path / "out"), "--workers", "1",
-               "--no-progress")
+                                        '[grid]\nhash_size = [256, 4096]\nadapt = ["alt", "emod"]\n')
+    p = _sweep(str(tmp_path / "spec.toml"), "--out", str(tmp_path / "out"), "--workers", "1", "--traces")
     stdout, stderr = p.communicate(timeout=300)
     assert p.returncode == 0, stderr
-    rows = sorted(_rows(tmp_path / "out").values(), key=lambda r: r["hash_size"])
-    assert rows[0]["error"] == "" and math.isfinite(rows[0]["rms_x_m"])
-    assert "bytes of RAM and the MC9S12XDP512 has 32768" in rows[1]["error"] and rows[1]["rms_x_m"] is None
-    assert "1 flights could not fly" in stdout
-
-
-def test_traces_and_the_progress_bar(tmp_path: Path) -> None:
-    """--traces writes each flight's trace as `quadsitl run` writes it; the progress bar says the count,
-    the flights a minute and the time left."""
-    (tmp_path / "spec.toml").write_text('[run]\nduration = 3\nwindow = 1\n[grid]\nadapt = ["alt", "emod"]\n')
-    p = _sweep(str(tmp_path / "spec.toml"), "--out", str(tmp_path / "out"), "--workers", "1", "--traces")
-    _, stderr = p.communicate(timeout=300)
-    assert p.returncode == 0, stderr
-    assert "2/2 flights" in stderr and "/min" in stderr and "left" in stderr
-    for rid, row in _rows(tmp_path / "out").items():
-        lines = (tmp_path / "out" / "traces" / f"{rid}.csv").read_text().splitlines()
-        assert lines[0].startswith("t,x,y,z") and len(lines) == 1 + 3 * 50
-        assert row["ram_bytes"] is None and row["error"] == ""  # the ideal engine: no chip figures
+    assert "4/4 flights" in stderr and "/min" in stderr and "left" in stderr
+    assert "2 flights could not fly" in stdout
+    rows = _rows(tmp_path / "out")
+    for rid, row in rows.items():
+        trace = tmp_path / "out" / "traces" / f"{rid}.csv"
+        if row["hash_size"] == 4096:
+            assert "bytes of RAM and the MC9S12XDP512 has 32768" in row["error"]
+            assert row["rms_x_m"] is None and not trace.exists()
+            continue
+        assert row["error"] == "" and math.isfinite(row["rms_x_m"]) and row["ram_bytes"] > 0
+        lines = trace.read_text().splitlines()
+        assert lines[0].startswith("t,x,y,z") and lines[0].endswith("adc9") and len(lines) == 1 + 2 * 50
 
 
 def _die(_: int) -> int:

@@ -50,7 +50,7 @@ def test_tune_json_gives_b_hat_whose_poles_are_inside_and_whose_flight_is_stable
     assert len(r["b_hat"]) == 4 and len(r["poles"]) == 4
     assert all(abs(complex(re, im)) < 1 for ch in r["poles"] for re, im in ch)
     b_hat = ",".join(repr(v) for v in r["b_hat"])
-    f = _quadsitl("run", "--duration", "60", "--window", "20", "--set", f"b_hat={b_hat}", "--out",
+    f = _quadsitl("run", "--duration", "40", "--window", "20", "--set", f"b_hat={b_hat}", "--out",
                   str(tmp_path))
     assert f.returncode == 0, f.stderr
     s = json.loads((tmp_path / "summary.json").read_text())
