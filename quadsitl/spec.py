@@ -76,8 +76,8 @@ def argv(values: dict[str, Any]) -> tuple[str, ...]:
     for key, v in values.items():
         if key.startswith(SET):
             out += ["--set", f"{key[len(SET):]}={_text(v)}"]
-        else:
-            out += [_LONG[key], _text(v)]
+        else:  # joined: a value such as -1e-05 would read as an option of its own
+            out.append(f"{_LONG[key]}={_text(v)}")
     return tuple(out)
 
 
@@ -95,12 +95,14 @@ def config(flight: Flight) -> RunConfig:
 
 def options(flight: Flight) -> dict[str, Any]:
     """Every option of `quadsitl run` as this flight has it (the defaults for those the spec leaves),
-    and the controller parameters it sets: a results table's columns."""
-    ns = vars(_PARSER.parse_args(list(flight.argv)))
-    out = {k: v for k, v in ns.items() if k != "set"}
-    out |= {k: v if isinstance(v, bool | int | float | str) else _text(v) for k, v in flight.values.items()
-            if k.startswith(SET)}
-    return out
+    and the controller parameters it sets: a results table's columns. A flight the command line refuses
+    (a draw out of its option's range) has the spec's own values (ValueError from `config` says why)."""
+    given = {k: v if isinstance(v, bool | int | float | str) else _text(v) for k, v in flight.values.items()}
+    try:
+        ns = vars(_PARSER.parse_args(list(flight.argv)))
+    except ValueError:
+        return given
+    return {k: v for k, v in ns.items() if k != "set"} | {k: v for k, v in given.items() if k.startswith(SET)}
 
 
 def run_id(cfg: RunConfig) -> str:
@@ -125,6 +127,13 @@ def parse(doc: dict[str, Any]) -> Spec:
             raise SpecError(f"[{table}]: unknown table; a spec has [run], [grid] and [random]")
         if not isinstance(doc[table], dict):
             raise SpecError(f"{table}: must be a table ([{table}])")
+        if isinstance(doc[table].get("set"), dict):
+            raise SpecError(f"[{table}] set: a controller parameter's key is quoted, \"set.FIELD\" = ... "
+                            "(unquoted, TOML reads set.FIELD as a table)")
+        spelled = [k.replace("-", "_") for k in doc[table]]
+        if len(set(spelled)) != len(spelled):
+            twice = next(k for k in doc[table] if spelled.count(k.replace("-", "_")) > 1)
+            raise SpecError(f"[{table}] {twice}: given twice (dashes and underscores name the same option)")
     fixed = {_key("run", k): v for k, v in doc.get("run", {}).items()}
     grid = {_key("grid", k): v for k, v in doc.get("grid", {}).items()}
     rnd = dict(doc.get("random", {}))
@@ -143,8 +152,8 @@ def parse(doc: dict[str, Any]) -> Spec:
             raise SpecError(f"[grid] {k}: needs a non-empty list of values, got {vs!r}")
         for v in vs:
             _check_value("grid", k, v)
-    if not isinstance(draw_seed, int) or isinstance(draw_seed, bool):
-        raise SpecError(f"[random] draw_seed: needs a whole number, got {draw_seed!r}")
+    if not isinstance(draw_seed, int) or isinstance(draw_seed, bool) or draw_seed < 0:
+        raise SpecError(f"[random] draw_seed: needs a whole number >= 0, got {draw_seed!r}")
     if random and samples is None:
         raise SpecError("[random] samples: how many draws at each grid point? (samples = N)")
     if samples is None:

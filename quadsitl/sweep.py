@@ -126,27 +126,28 @@ def sweep(spec_path: Path, out: Path, scheduler: str | None = None, workers: int
         jobs.append(Job(rid, cfg, traces))
     print(f"quadsitl sweep: {len(flights)} flights, {len(flights) - len(jobs)} in {out / results.PARQUET} "
           f"already, {len(jobs)} to fly", flush=True)
-    results.write(out, rows)
     if traces:
         (out / "traces").mkdir(parents=True, exist_ok=True)
     flown_s, n_flown, n_workers, wall = 0.0, 0, 1, 0.0
     try:
-        with Executor(scheduler, workers) as ex:
-            n_workers = ex.n_workers
-            bar = Progress(len(jobs), progress)
-            wall0 = last_write = time.perf_counter()
-            for job, got in ex.map(fly, jobs, _lost):
-                trace = got.pop("trace")
-                flown_s += got["flight_s"]
-                n_flown += 1
-                if trace is not None:
-                    _write_trace(out / "traces" / f"{job.run_id}.csv", trace, job.cfg.engine)
-                rows.append(waiting.pop(job.run_id) | got)
-                bar.step(job.run_id)
-                if time.perf_counter() - last_write > WRITE_EVERY_S:
-                    results.write(out, rows)
-                    last_write = time.perf_counter()
-            wall = time.perf_counter() - wall0
+        results.write(out, rows)
+        if jobs:  # (none: every flight is in the table already, no cluster to start)
+            with Executor(scheduler, workers) as ex:
+                n_workers = ex.n_workers
+                bar = Progress(len(jobs), progress)
+                wall0 = last_write = time.perf_counter()
+                for job, got in ex.map(fly, jobs, _lost):
+                    trace = got.pop("trace")
+                    flown_s += got["flight_s"]
+                    n_flown += 1
+                    if trace is not None:
+                        _write_trace(out / "traces" / f"{job.run_id}.csv", trace, job.cfg.engine)
+                    rows.append(waiting.pop(job.run_id) | got)
+                    bar.step(job.run_id)
+                    if time.perf_counter() - last_write > WRITE_EVERY_S:
+                        results.write(out, rows)
+                        last_write = time.perf_counter()
+                wall = time.perf_counter() - wall0
     except KeyboardInterrupt:
         results.write(out, rows)
         return Stats(len(flights), len(rows), n_flown, n_workers, wall, flown_s, 0, interrupted=True)

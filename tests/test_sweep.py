@@ -209,6 +209,9 @@ def test_a_batch_system_s_sigterm_stops_a_sweep_as_ctrl_c_does(
         ("[runs]\nD1 = 1.0\n", "[runs]: unknown table"),
         ("[run]\nout = 'x'\n", "[run] out: unknown option"),
         ("[run\n", "not TOML"),
+        ("[run]\nset.K1 = 0.2\n", 'a controller parameter\'s key is quoted, "set.FIELD"'),
+        ("[run]\npayload-t = 1\npayload_t = 5\n", "given twice (dashes and underscores"),
+        ("[random]\nsamples = 2\ndraw_seed = -1\nseed = { integers = [0, 3] }\n", "draw_seed: needs a whole"),
     ],
 )
 def test_a_bad_spec_is_refused_before_anything_flies(text: str, needle: str, tmp_path: Path,
@@ -244,6 +247,30 @@ def test_a_combination_that_cannot_fly_is_a_row_and_traces_and_the_progress_bar(
         assert row["error"] == "" and math.isfinite(row["rms_x_m"]) and row["ram_bytes"] > 0
         lines = trace.read_text().splitlines()
         assert lines[0].startswith("t,x,y,z") and lines[0].endswith("adc9") and len(lines) == 1 + 2 * 50
+
+
+def test_small_negative_values_and_draws_out_of_range_are_flights_not_refusals(tmp_path: Path) -> None:
+    """A value such as -1e-05 is a number on the command line, not an option; a draw out of its option's
+    range (a negative duration from a normal) is that flight's row with the reason, and the rest fly."""
+    doc = {"run": {"payload": -1e-5, "window": 0.5}, "random": {"samples": 6, "draw_seed": 4,
+                                                                "duration": {"normal": [1.0, 1.0]},
+                                                                "heading": {"normal": [0.0, 1e-5]}}}
+    sp = spec.parse(doc)
+    flights = sp.flights()
+    assert any(f.values["duration"] <= 0 for f in flights) and any(f.values["duration"] > 0 for f in flights)
+    toml = ('[run]\npayload = -1e-5\nwindow = 0.5\n[random]\nsamples = 6\ndraw_seed = 4\n'
+            'duration = { normal = [1.0, 1.0] }\nheading = { normal = [0.0, 1e-5] }\n')
+    (tmp_path / "spec.toml").write_text(toml)
+    from quadsitl.sweep import sweep
+
+    st = sweep(tmp_path / "spec.toml", tmp_path / "out", workers=1, progress=False)
+    rows = _rows(tmp_path / "out")
+    assert len(rows) == 6 and st.flown == sum(f.values["duration"] > 0 for f in flights)
+    for r in rows.values():
+        if r["duration"] <= 0:
+            assert "--duration: must be positive" in r["error"] and r["rms_x_m"] is None
+        else:
+            assert r["error"] == "" and r["payload"] == -1e-5 and abs(r["heading"]) < 1e-3
 
 
 def _die(_: int) -> int:
