@@ -72,7 +72,7 @@ def test_the_noise_scale_sets_how_much_the_real_sensors_spread_the_error(tmp_pat
     rms = {}
     for k in ("0", "3"):
         p = _quadsitl("run", "--engine", "firmware", "--sensors", "real", "--noise-scale", k, "--duration",
-                      "15", "--window", "5", "--out", str(tmp_path / k))
+                      "30", "--window", "10", "--out", str(tmp_path / k))
         assert p.returncode == 0, p.stderr
         s = json.loads((tmp_path / k / "summary.json").read_text())
         assert s["config"]["run"]["noise_scale"] == float(k)
