@@ -71,9 +71,16 @@ def write(out: Path, rows: Sequence[dict[str, Any]]) -> None:
         os.replace(tmp, out / name)
 
 
+def finite(values: Sequence[Any]) -> np.ndarray:
+    """The figures of a column that flights gave: not empty, not NaN or infinite."""
+    v = np.array([float(x) for x in values if x is not None], dtype=float)
+    out: np.ndarray = v[np.isfinite(v)]
+    return out
+
+
 def spread(values: Sequence[float | None]) -> tuple[float, float, float]:
     """Mean, standard deviation and 95th percentile of the finite values (NaN where there are none)."""
-    v = np.array([float(x) for x in values if x is not None and math.isfinite(float(x))])
+    v = finite(values)
     if not len(v):
         return math.nan, math.nan, math.nan
     return float(v.mean()), float(v.std()), float(np.percentile(v, 95))

@@ -202,7 +202,7 @@ def _figures(out: Path, axes: Sequence[str], rows: Sequence[dict[str, Any]]) -> 
         levels = list(dict.fromkeys(r[ax_name] for r in rows))
         fig, axs = plt.subplots(1, len(SUMMARY_METRICS), figsize=(4 * len(SUMMARY_METRICS), 3.2))
         for a, m in zip(axs, SUMMARY_METRICS, strict=True):
-            stats = [_finite([r[m] for r in rows if r[ax_name] == lv]) for lv in levels]
+            stats = [results.finite([r[m] for r in rows if r[ax_name] == lv]) for lv in levels]
             x = np.arange(len(levels))
             mean = [float(np.mean(s)) if len(s) else np.nan for s in stats]
             lo = [float(np.percentile(s, 5)) if len(s) else np.nan for s in stats]
@@ -241,14 +241,8 @@ def _figures(out: Path, axes: Sequence[str], rows: Sequence[dict[str, Any]]) -> 
     return made
 
 
-def _finite(values: Sequence[Any]) -> np.ndarray:
-    v = np.array([float(x) for x in values if x is not None], dtype=float)
-    out: np.ndarray = v[np.isfinite(v)]
-    return out
-
-
 def _mean(values: Sequence[Any]) -> float:
-    v = _finite(values)
+    v = results.finite(values)
     return float(v.mean()) if len(v) else np.nan
 
 
