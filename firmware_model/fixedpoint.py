@@ -41,7 +41,7 @@ N_COUNTERS = 2 + len(OPS)
 _C = np.array([CYCLES[o] for o in OPS], dtype=np.int64)
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def charge(ctr: np.ndarray, op: int, n: int) -> None:
     c = _C[op] * n
     ctr[0] += c
@@ -71,7 +71,7 @@ class Cpu:
         return self.cycles / self.bus_hz
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def sat(v: int, lo: int, hi: int, ctr: np.ndarray) -> int:
     """Clamp, charging the branch on V and counting the overflow when it clamps."""
     charge(ctr, OP_BRANCH, 1)
@@ -84,24 +84,24 @@ def sat(v: int, lo: int, hi: int, ctr: np.ndarray) -> int:
     return v
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def sat16(v: int, ctr: np.ndarray) -> int:
     return sat(v, INT16_MIN, INT16_MAX, ctr)
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def sat32(v: int, ctr: np.ndarray) -> int:
     return sat(v, INT32_MIN, INT32_MAX, ctr)
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def add16(a: int, b: int, ctr: np.ndarray) -> int:
     """Saturating signed 16-bit add (ADDD, then a branch on V)."""
     charge(ctr, OP_ADD, 1)
     return sat16(a + b, ctr)
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def add32(a: int, b: int, ctr: np.ndarray) -> int:
     """Saturating signed 32-bit add: two 16-bit adds with carry."""
     charge(ctr, OP_ADD, 2)
@@ -126,7 +126,7 @@ def emuls(a: int, b: int, ctr: np.ndarray) -> int:
     return a * b
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def _trunc_div(n: int, d: int) -> tuple[int, int]:
     """Quotient rounded toward zero and its remainder (the sign of the dividend), as the HCS12X does."""
     q = abs(n) // abs(d)
@@ -179,7 +179,7 @@ def emacs(acc: int, a: int, b: int, ctr: np.ndarray) -> int:
     return sat32(acc + a * b, ctr)
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def charge_shift(bits: int, ctr: np.ndarray) -> None:
     charge(ctr, OP_SHIFT, (bits & 7) + (bits >> 3))
 
