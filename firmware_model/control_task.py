@@ -119,8 +119,9 @@ class ControlTask(Protocol):
 class FixedPointTask:
     """The integer port, every operation charged to the CPU's counters."""
 
-    def __init__(self, cp: ControllerParams, mode: Mode, sp: Setpoint, ctr: np.ndarray) -> None:
-        self.law = FxController(cp, mode, sp, ctr)
+    def __init__(self, cp: ControllerParams, mode: Mode, sp: Setpoint, ctr: np.ndarray,
+                 weight_bits: int = 32) -> None:
+        self.law = FxController(cp, mode, sp, ctr, weight_bits)
         self.ctr = ctr
         self.w_q6 = np.zeros(4, dtype=np.int64)  # the rotor speeds the mixer computed
 
@@ -168,8 +169,10 @@ class FloatTask:
         return wr, c_law
 
 
-def control_task(arith: str, cp: ControllerParams, mode: Mode, sp: Setpoint, ctr: np.ndarray) -> ControlTask:
-    """The task the firmware is built with: "fixed" (the port) or "float" (the reference)."""
+def control_task(arith: str, cp: ControllerParams, mode: Mode, sp: Setpoint, ctr: np.ndarray,
+                 weight_bits: int = 32) -> ControlTask:
+    """The task the firmware is built with: "fixed" (the port, its weights in `weight_bits` words) or
+    "float" (the reference)."""
     if check_arith(arith) == "fixed":
-        return FixedPointTask(cp, mode, sp, ctr)
+        return FixedPointTask(cp, mode, sp, ctr, weight_bits)
     return FloatTask(cp, mode, sp, ctr)

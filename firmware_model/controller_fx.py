@@ -10,7 +10,11 @@ reference's, so the two can be compared step by step; `docs/firmware.md` has the
 The trap of fixed-point learning: an increment dt beta Gamma z is often far below one LSB of a 16-bit
 weight and would round to nothing, freezing the learning. Weights are therefore 32 bits: the output uses
 the rounded high word (an EMACS per layer, as a 16-bit MCU would), and the low word accumulates what the
-high word cannot yet show. Only increments below 2^-16 of a high-word LSB still vanish.
+high word cannot yet show. Only increments below 2^-16 of a high-word LSB still vanish. The firmware can
+be built with 16-bit weights instead (`weight_bits`, the study's question of what the trap costs): w and p
+are stored as their rounded high words (Q2.13 for Z0, Q0.15 for the attitude channels), the update still
+computed in 32 bits, so an increment below half a stored LSB is lost at the store; a slot then takes 49
+bits instead of 81, and the same 32 KB hold more of them.
 """
 
 from __future__ import annotations
@@ -111,13 +115,23 @@ Q_FORMATS: dict[str, tuple[QFormat, str]] = {
 }
 
 MAX_INPUTS = 4
+WEIGHT_BITS = (16, 32)  # the weights' storage words: the HCS12X's word and long
+
+
+def check_weight_bits(bits: int) -> int:
+    """The weights' storage word, refused outside the two the firmware is built for."""
+    if isinstance(bits, bool) or bits not in WEIGHT_BITS:
+        raise ValueError(f"the CMAC weights are stored in 32-bit or 16-bit words (the HCS12X's long and "
+                         f"word), not {bits!r}")
+    return bits
+
 
 # ---- the constants vector: named slots
 (K_LAM, K_K, K_INVB, K_AB, K_AN, K_CR, K_CE, K_AKA, K_ALPHA, K_ABZ1, K_ABZ2) = (
     0, 8, 16, 24, 32, 40, 48, 56, 64, 72, 80)  # each: 4 mantissas then 4 exponents
 K_FZ, K_FT = 88, 92
 K_DELTA, K_U1MAX, K_ADAPT, K_SCOPE_ALL, K_PBAR_ACTIVE, K_TAU_VECTOR, K_LEARN = 96, 97, 98, 99, 100, 101, 102
-K_K1, K_K2, K_CLIP, K_ASIN_CLIP, K_GRAV, K_EXTRAP = 103, 104, 105, 106, 107, 108
+K_K1, K_K2, K_CLIP, K_ASIN_CLIP, K_GRAV, K_EXTRAP, K_WORD16 = 103, 104, 105, 106, 107, 108, 109
 N_CONSTS = 110
 
 
@@ -127,6 +141,16 @@ def _whi(v: int, ctr: np.ndarray) -> int:
     charge(ctr, OP_LOAD, 2)
     charge(ctr, OP_ADD, 1)
     return sat16((v + 32768) >> 16, ctr)
+
+
+@njit(cache=True)
+def _stored(v: int, K: np.ndarray, ctr: np.ndarray) -> int:
+    """A weight as its storage word keeps it: 32 bits as computed; 16 bits, the rounded high word (the
+    rounding add charged; the store it saves is not credited)."""
+    if K[K_WORD16] == 0:
+        return v
+    charge(ctr, OP_ADD, 1)
+    return sat16((v + 32768) >> 16, ctr) << 16
 
 
 @njit(cache=True)
@@ -301,10 +325,10 @@ def _inner(
             for j in range(layers):
                 if first_use(slots[i], j):
                     s = slots[i, j]
-                    w[i, s] = add32(w[i, s], -mul32x32(w[i, s], leak, 31, ctr), ctr)
+                    w[i, s] = _stored(add32(w[i, s], -mul32x32(w[i, s], leak, 31, ctr), ctr), K, ctr)
             for j in range(layers):
                 s = slots[i, j]
-                w[i, s] = add32(w[i, s], mul32x16(za, gam[i, j], F_GAM + fz - fw, ctr), ctr)
+                w[i, s] = _stored(add32(w[i, s], mul32x16(za, gam[i, j], F_GAM + fz - fw, ctr), ctr), K, ctr)
                 charge(ctr, OP_STORE, 2)
         return
     tn = 0
@@ -344,8 +368,8 @@ def _inner(
         for j in range(layers):
             s = slots[i, j]
             if big:
-                p[i, s] = add32(p[i, s], mul32x16(ta, gam[i, j], F_GAM + ft - fw, ctr), ctr)
-            w[i, s] = add32(w[i, s], mul32x16(ze, gam[i, j], F_GAM + fz - fw, ctr), ctr)
+                p[i, s] = _stored(add32(p[i, s], mul32x16(ta, gam[i, j], F_GAM + ft - fw, ctr), ctr), K, ctr)
+            w[i, s] = _stored(add32(w[i, s], mul32x16(ze, gam[i, j], F_GAM + fz - fw, ctr), ctr), K, ctr)
             charge(ctr, OP_STORE, 4)
 
 
@@ -358,8 +382,8 @@ def _free(w: np.ndarray, p: np.ndarray, s: int, pbar: int, K: np.ndarray, i: int
     charge(ctr, OP_LOAD, 4)
     dp = add32(scale(pbar, K[K_CR + i], K[K_CR + 4 + i], ctr), -scale(ps, K[K_CE + i], K[K_CE + 4 + i], ctr),
                ctr)
-    p[s] = add32(ps, dp, ctr)
-    w[s] = add32(ws, scale(add32(ps, -ws, ctr), zeta_m, zeta_e, ctr), ctr)
+    p[s] = _stored(add32(ps, dp, ctr), K, ctr)
+    w[s] = _stored(add32(ws, scale(add32(ps, -ws, ctr), zeta_m, zeta_e, ctr), ctr), K, ctr)
     charge(ctr, OP_STORE, 4)
 
 
@@ -522,8 +546,9 @@ class FxController:
     setpoints as `autopilot.Controller`."""
 
     def __init__(self, params: ControllerParams, mode: str = Mode.HOVER, setpoint: Setpoint | None = None,
-                 ctr: np.ndarray | None = None) -> None:
+                 ctr: np.ndarray | None = None, weight_bits: int = 32) -> None:
         self.mode = check_mode(mode)
+        self.weight_bits = check_weight_bits(weight_bits)
         size = params.hash_size
         if size & (size - 1):
             raise ValueError(
@@ -559,6 +584,7 @@ class FxController:
                 for j in range(layers):
                     self.offs[i, j, k] = round(((j * params.displacement[k]) % layers) / layers * 65536)
         self.K = self._constants(params)
+        self.K[K_WORD16] = 1 if weight_bits == 16 else 0
         self.sig = np.zeros(N_SIGNALS, dtype=np.int64)
         self.z = np.zeros(4, dtype=np.int64)
         self.c = np.zeros(4, dtype=np.int64)

@@ -25,8 +25,9 @@ from numba import njit
 from autopilot import Mode, Setpoint
 from autopilot.law import ControlLaw, check_mode, to_flying_frame
 from autopilot.params import ControllerParams
-from firmware_model.atd import Atd
+from firmware_model.atd import Atd, check_bits
 from firmware_model.control_task import check_arith, control_task
+from firmware_model.controller_fx import check_weight_bits
 from firmware_model.estimator import FAILED_ACCEL, FAILED_FIX, FAILED_GYRO, Estimator, EstimatorParams
 from firmware_model.failsafe import AXES, FailsafeParams, Monitor
 from firmware_model.fixedpoint import N_COUNTERS, OPS
@@ -48,6 +49,12 @@ _FIX_SEQ, _FIX = operator.attrgetter("fix_seq"), operator.attrgetter("fix")
 ATD_SEQUENCE = AN_WIRED  # ATDCTL3 sequence length: AN0..AN9, the wired channels (AN10-15 are spare)
 # the sequence-complete ISR: per channel a load, an add, an add with carry and a store; entry and RTI
 ATD_ISR_CYCLES = ATD_SEQUENCE * (3 + 2 + 2 + 3) + 12
+ATD_ALIGN_CYCLES = 2  # per channel at 8 bits: two ASLD put the result in the 10-bit scale of the sums
+
+
+def atd_isr_cycles(bits: int) -> int:
+    """The sequence-complete ISR's cycles at the ATD's resolution."""
+    return ATD_ISR_CYCLES + (ATD_SEQUENCE * ATD_ALIGN_CYCLES if check_bits(bits) == 8 else 0)
 
 
 @dataclass(frozen=True)
@@ -67,6 +74,8 @@ class FirmwareConfig:
     pwm_hz: float = 400.0
     pwm_prescaler_exp: int = 3
     samples_per_tick: int = 4  # ATD sampling instants per 50 Hz tick (200 Hz frames)
+    adc_bits: int = 10  # the ATD's resolution (ATDCTL4 SRES8): 10 or 8
+    weight_bits: int = 32  # the storage word of the CMAC weights w and p: 32 or 16 (the high word only)
     autostart: bool = True  # the paper's runs: fly from the end of the boot calibration; False: the
     # flight state machine (disarmed on the ground until armed and told to take off)
     flight: FlightParams = field(default_factory=FlightParams)
@@ -77,6 +86,11 @@ class FirmwareConfig:
         check_mode(self.mode)
         if self.samples_per_tick != 4:
             raise ValueError("the estimator averages four ATD samples per tick (200 Hz frames at 50 Hz)")
+        check_bits(self.adc_bits)
+        check_weight_bits(self.weight_bits)
+        if self.weight_bits != 32 and self.arith != "fixed":
+            raise ValueError("the weights' storage word is the fixed-point port's: the float reference keeps "
+                             "its weights in floating point")
         if not (self.km > 0 and math.isfinite(self.km)):
             raise ValueError(f"motor constant must be positive, got {self.km}")
         if not (0 < self.pulse_min_us < self.pulse_max_us):
@@ -119,8 +133,9 @@ class TaskStats:
     """Cycles per task per tick: worst case and mean (a row a task, then whole ticks: worst, total, runs;
     booked by a compiled call every tick)."""
 
-    def __init__(self) -> None:
+    def __init__(self, atd_cycles: int = ATD_ISR_CYCLES) -> None:
         self.rows = np.zeros((len(TASKS) + 1, 3), dtype=np.int64)
+        self.atd_cycles = atd_cycles  # the sequence-complete ISR's, the same every sample
 
     def add(self, task: str, cycles: int) -> None:
         _book(self.rows, _ROW[task], cycles)
@@ -131,7 +146,8 @@ class TaskStats:
     def tick(self, c_start: int, c0: int, c1: int, c_law: int, law: str | None, c_end: int) -> None:
         """A tick from c_start to c_end: the ATD, the estimator from c0 to c1, the law's task (None: it did
         not run) to c_law, the mixer after it."""
-        _book_tick(self.rows, ATD_ISR_CYCLES, c_start, c0, c1, c_law, -1 if law is None else _ROW[law], c_end)
+        _book_tick(self.rows, self.atd_cycles, c_start, c0, c1, c_law, -1 if law is None else _ROW[law],
+                   c_end)
 
     def _column(self, col: int) -> dict[str, int]:
         return {task: int(self.rows[i, col]) for i, task in enumerate(TASKS)}
@@ -180,7 +196,7 @@ class Firmware:
     def __init__(self, cfg: FirmwareConfig) -> None:
         self.cfg = cfg
         cp = cfg.controller
-        self.ram = ram_budget(cp)
+        self.ram = ram_budget(cp, cfg.weight_bits)
         if self.ram["total"] > RAM_BYTES:
             raise ValueError(
                 f"this configuration needs {self.ram['total']} bytes of RAM and the MC9S12XDP512 has "
@@ -190,7 +206,8 @@ class Firmware:
             raise ValueError(
                 f"the firmware's PIT runs the inner loop at 50 Hz; this preset asks {cp.f_inner:g} Hz")
         self.ctr = np.zeros(N_COUNTERS, dtype=np.int64)
-        self.atd = Atd()
+        self.atd = Atd(bits=cfg.adc_bits)
+        self.atd_cycles = atd_isr_cycles(cfg.adc_bits)
         self.pwm = Pwm(BUS_HZ)
         self.esc = EscDriver(self.pwm)
         self.pit = Pit(BUS_HZ)
@@ -199,9 +216,9 @@ class Firmware:
         self.tick_cycles = BUS_HZ / cp.f_inner  # the CPU budget of one tick
         self.est = Estimator(cfg.estimator, cp.f_inner, self.ctr)
         sp = Setpoint(heading=cfg.heading, vx=cfg.vx if cfg.mode == Mode.FLY else None)
-        self.task = control_task(cfg.arith, cp, Mode(cfg.mode), sp, self.ctr)
+        self.task = control_task(cfg.arith, cp, Mode(cfg.mode), sp, self.ctr, cfg.weight_bits)
         self.law: ControlLaw[Any, Any] = self.task.law
-        self.stats = TaskStats()
+        self.stats = TaskStats(self.atd_cycles)
         self.booted_us: int | None = None
         self.calibrated = False
         self.flight = Flight(1.0 / cp.f_inner, cfg.flight, autostart=cfg.autostart)
@@ -241,7 +258,7 @@ class Firmware:
         self.now_us = t
         self.atd.convert(frame.volts, ATD_SEQUENCE, self._acc)  # into the result registers and the sums
         # the ATD sequence-complete ISR: ten result loads, adds with carry, stores
-        self.ctr[0] += ATD_ISR_CYCLES
+        self.ctr[0] += self.atd_cycles
         self.n_acc += 1
         if frame.fix_seq != self.last_fix_seq:
             self._take_fix(frame.fix_seq, frame.fix)
@@ -307,7 +324,7 @@ class Firmware:
         n = len(times)
         self.now_us = times[-1]
         self.atd.convert_rows(volts, ATD_SEQUENCE, self._acc)
-        self.ctr[0] += n * ATD_ISR_CYCLES  # the sequence-complete ISR of each
+        self.ctr[0] += n * self.atd_cycles  # the sequence-complete ISR of each
         self.n_acc += n
         for i, seq in enumerate(fix_seq):
             if seq != self.last_fix_seq:
@@ -399,7 +416,7 @@ class Firmware:
             self._acc[:] = 0
             self.n_acc = 0
             self.est.calibrate(a[AN_GYRO:AN_GYRO + 3], a[AN_TEMP:AN_TEMP + 3], a[AN_ACCEL:AN_ACCEL + 3])
-            self.stats.add("atd", ATD_ISR_CYCLES)  # the same fixed cost every sample: booked once a tick
+            self.stats.add("atd", self.atd_cycles)  # the same fixed cost every sample: booked once a tick
             self.stats.add("estimator", int(self.ctr[0]) - c_start)
             return True
         self.est.finish_calibration(self.fix_g.copy() if self.last_fix_seq else None)

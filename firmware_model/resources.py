@@ -1,9 +1,10 @@
 """RAM of the MC9S12XDP512 (32 KB) and what the firmware keeps in it.
 
-Counted item by item as the firmware lays it out: per CMAC slot a 32-bit w, a 32-bit p, a 16-bit cell tag
-and one bit of the "shared" map; per layer the activated slot and its Gamma; the estimator's state and
-position history; the controller's signals; the ATD accumulators; the SCI buffers to the radio; MAVLink's
-packet buffers and the parameter table; a stack reserve. Constants and tables live in flash (512 KB).
+Counted item by item as the firmware lays it out: per CMAC slot a w and a p of the weights' storage word
+(32 or 16 bits), a 16-bit cell tag and one bit of the "shared" map; per layer the activated slot and its
+Gamma; the estimator's state and position history; the controller's signals; the ATD accumulators; the
+SCI buffers to the radio; MAVLink's packet buffers and the parameter table; a stack reserve. Constants
+and tables live in flash (512 KB).
 """
 
 from __future__ import annotations
@@ -18,9 +19,9 @@ PARAM_TABLE = 96 * 4  # float values of the parameters; names are in flash
 STACK = 1536
 
 
-def ram_budget(cp: ControllerParams) -> dict[str, int]:
-    """Bytes of RAM per item for a controller configuration, and their total."""
-    per_slot_bits = 32 + 32 + 16 + 1
+def ram_budget(cp: ControllerParams, weight_bits: int = 32) -> dict[str, int]:
+    """Bytes of RAM per item for a controller configuration and weight word, and their total."""
+    per_slot_bits = 2 * weight_bits + 16 + 1
     cmac = 4 * (cp.hash_size * per_slot_bits + 7) // 8 + 4 * cp.layers * (2 + 2)
     items = {
         "cmac": cmac,

@@ -25,6 +25,7 @@ def build_parser() -> argparse.ArgumentParser:
     f.add_argument("--preset", choices=sorted(PRESETS), default=DEFAULT_PRESET)
     f.add_argument("--adapt", choices=ADAPT_LAWS, default="alt")
     f.add_argument("--hash-size", type=int, default=None, help="CMAC slots per channel (default: preset)")
+    run_options.add_chip_arguments(f)
     f.add_argument("--duration", type=_positive, default=20.0,
                    help="seconds of flight (paper disturbance) over which the CPU load is measured")
     f.add_argument("--json", type=Path, default=None, metavar="FILE", help="also write the report as JSON")
@@ -79,9 +80,11 @@ def _cmd_run(a: argparse.Namespace) -> int:
     )
     if "fw" in summary:
         fw = summary["fw"]
-        print(f"firmware: RAM {fw['ram_bytes']} of {fw['ram_limit_bytes']} bytes, CPU load "
-              f"{fw['cpu_load_max'] * 100:.1f}% worst / {fw['cpu_load_mean'] * 100:.1f}% mean "
-              f"of the 20 ms tick, {fw['overflows']} overflows")
+        tick_ms = fw["tick_cycles_budget"] / fw["bus_hz"] * 1e3
+        print(f"firmware ({cfg.adc_bits}-bit ATD, {cfg.weight_bits}-bit weights): RAM {fw['ram_bytes']} of "
+              f"{fw['ram_limit_bytes']} bytes, CPU load {fw['cpu_load_max'] * 100:.1f}% worst / "
+              f"{fw['cpu_load_mean'] * 100:.1f}% mean of the {tick_ms:g} ms tick, "
+              f"{fw['overflows']} overflows")
     return 0
 
 
@@ -95,9 +98,10 @@ def _cmd_fw_report(a: argparse.Namespace) -> int:
     if a.hash_size is not None:
         overrides["hash_size"] = a.hash_size
     cfg = RunConfig(preset=a.preset, overrides=overrides, duration=a.duration, engine="firmware",
-                    arith="fixed", window_s=min(30.0, a.duration))
+                    arith="fixed", window_s=min(30.0, a.duration), adc_bits=a.adc_bits,
+                    weight_bits=a.weight_bits)
     summary, _ = run(cfg)
-    print(format_fw_report(summary["fw"], a.preset, summary["cells"]))
+    print(format_fw_report(summary["fw"], a.preset, summary["cells"], a.adc_bits))
     if a.json is not None:
         write_json(a.json, summary["fw"])
     return 0

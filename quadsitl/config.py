@@ -18,7 +18,9 @@ import numpy as np
 from autopilot import ControlLaw, ControllerParams, Mode, preset
 from autopilot.law import CONTROLLER_COLUMNS
 from autopilot.params import DEFAULT_PRESET
+from firmware_model.atd import check_bits
 from firmware_model.control_task import ARITHS
+from firmware_model.controller_fx import check_weight_bits
 from harness.frames import AN_WIRED
 from sim import QuadParams
 from sim.plant import TRACE_STATE, TRACE_STATE_NAMES
@@ -76,6 +78,8 @@ class RunConfig:
     sensors: str = "ideal"  # firmware engine: "ideal" (no noise, no bias) or "real"
     boot_s: float = 2.0  # firmware engine: held still while the firmware calibrates, then released
     noise_scale: float = 1.0  # firmware engine, real sensors: every sensor noise figure times this
+    adc_bits: int = 10  # firmware engine: the ATD's resolution, 10 or 8 bits
+    weight_bits: int = 32  # firmware engine, fixed point: the CMAC weights' storage word, 32 or 16 bits
 
     def controller_params(self) -> ControllerParams:
         return preset(self.preset).with_(**self.overrides)
@@ -103,6 +107,15 @@ def check(cfg: RunConfig) -> None:
             raise ValueError(f"{name} must be one of {', '.join(allowed)}, not {getattr(cfg, name)!r}")
     if not (cfg.noise_scale >= 0 and math.isfinite(cfg.noise_scale)):
         raise ValueError(f"noise scale must be a finite number >= 0, got {cfg.noise_scale}")
+    check_bits(cfg.adc_bits)
+    check_weight_bits(cfg.weight_bits)
+    for name, default, what in (("adc_bits", 10, "the emulated chip's ATD"),
+                                ("weight_bits", 32, "the fixed-point firmware's weight word")):
+        if getattr(cfg, name) != default and cfg.engine != "firmware":
+            raise ValueError(f"{name.replace('_', '-')} is {what}: it needs the firmware engine")
+    if cfg.weight_bits != 32 and cfg.arith != "fixed":
+        raise ValueError("weight-bits is the fixed-point port's: the float reference keeps its weights in "
+                         "floating point")
     if not (cfg.boot_s >= 0.02 and math.isfinite(cfg.boot_s)):
         raise ValueError(f"boot time must be at least one 20 ms tick, got {cfg.boot_s}")
 

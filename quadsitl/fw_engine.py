@@ -34,7 +34,7 @@ def firmware_config(cfg: RunConfig, sensors: SensorParams) -> FirmwareConfig:
     latency = sensors.fix.latency_s if sensors.mode == "real" else 0.0
     est = EstimatorParams(fix_latency_s=latency, calib_s=cfg.boot_s)
     return FirmwareConfig(controller=cfg.controller_params(), arith=cfg.arith, estimator=est, mode=cfg.mode,
-                          heading=cfg.heading, vx=cfg.vx)
+                          heading=cfg.heading, vx=cfg.vx, adc_bits=cfg.adc_bits, weight_bits=cfg.weight_bits)
 
 
 def scenario(cfg: RunConfig) -> Scenario:

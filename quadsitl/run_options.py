@@ -9,11 +9,14 @@ from __future__ import annotations
 
 import argparse
 import math
+from collections.abc import Callable
 from typing import Any, NoReturn
 
 from autopilot import Mode
 from autopilot.params import ADAPT_LAWS, DEFAULT_PRESET, PRESETS, field_values, preset
+from firmware_model.atd import check_bits
 from firmware_model.control_task import ARITHS
+from firmware_model.controller_fx import check_weight_bits
 from harness.options import finite, nonneg, positive
 from quadsitl.config import ENGINES, RunConfig
 from sim.scenario import SENSOR_MODES
@@ -48,12 +51,39 @@ def add_arguments(r: argparse.ArgumentParser) -> None:
     r.add_argument("--boot", type=positive, default=2.0, help="firmware engine: held-still boot time, s")
     r.add_argument("--noise-scale", type=nonneg, default=1.0, metavar="K",
                    help="firmware engine, real sensors: every sensor noise figure times K")
+    add_chip_arguments(r)
     r.add_argument("--hash-size", type=int, default=None, help="CMAC slots per channel (default: preset)")
     r.add_argument("--inner-hz", type=positive, default=None,
                    help="the inner loop rate; the outer loop keeps the preset's share of the ticks")
     r.add_argument("--set", action="append", default=[], metavar="FIELD=VALUE", type=_field_setting,
                    help="a controller parameter over the preset (repeatable; lists comma-separated, e.g. "
                         "b_hat=2.5e-6,5e-5,5e-5,3e-6; one cell width as cell_widths.phi=0.4)")
+
+
+def add_chip_arguments(r: argparse.ArgumentParser) -> None:
+    """The emulated chip's build choices (`quadsitl run` and `quadsitl fw-report`)."""
+    r.add_argument("--adc-bits", type=_adc_bits, default=10, metavar="8|10",
+                   help="firmware engine: the ATD's resolution (the S12 ATD's 10-bit or 8-bit mode)")
+    r.add_argument("--weight-bits", type=_weight_bits, default=32, metavar="16|32",
+                   help="firmware engine, fixed point: the CMAC weights' storage word")
+
+
+def _chip_choice(check: Callable[[int], int]) -> Callable[[str], int]:
+    """An option's parser that refuses what the chip cannot do, in the check's words."""
+
+    def parse(text: str) -> int:
+        try:
+            n = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"expected a whole number, got {text!r}") from None
+        try:
+            return check(n)
+        except ValueError as e:
+            raise argparse.ArgumentTypeError(str(e)) from None
+    return parse
+
+
+_adc_bits, _weight_bits = _chip_choice(check_bits), _chip_choice(check_weight_bits)
 
 
 def _field_setting(text: str) -> tuple[str, str]:
@@ -79,6 +109,7 @@ def config(a: argparse.Namespace) -> RunConfig:
         duration=a.duration, window_s=a.window, seed=a.seed, payload_kg=a.payload,
         payload_t=a.payload_t, mode=a.mode, heading=a.heading, vx=a.vx, dt_physics=a.dt,
         engine=a.engine, arith=a.arith, sensors=a.sensors, boot_s=a.boot, noise_scale=a.noise_scale,
+        adc_bits=a.adc_bits, weight_bits=a.weight_bits,
     )
 
 

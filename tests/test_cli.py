@@ -105,6 +105,13 @@ def test_unstable_run_ends_cleanly(tmp_path: Path) -> None:
         (["run", "--set", "K1"], "expected FIELD=VALUE"),
         (["run", "--set", "cell_widths.phi=0"], "cell_widths[phi] must be a positive finite number"),
         (["run", "--noise-scale", "-1"], "must not be negative"),
+        (["run", "--engine", "firmware", "--adc-bits", "12"],
+         "the MC9S12XDP512's ATD converts 8 or 10 bits (ATDCTL4 SRES8), not 12"),
+        (["run", "--engine", "firmware", "--weight-bits", "8"],
+         "the CMAC weights are stored in 32-bit or 16-bit words (the HCS12X's long and word), not 8"),
+        (["run", "--adc-bits", "8"], "adc-bits is the emulated chip's ATD: it needs the firmware engine"),
+        (["run", "--engine", "firmware", "--arith", "float", "--weight-bits", "16"],
+         "the float reference keeps its weights in floating point"),
         (["hover"], "invalid choice"),
         (["fly"], "required: script"),
         (["fly", "no/such/script.gcs"], "cannot read no/such/script.gcs: No such file"),
@@ -122,13 +129,27 @@ def test_run_on_the_firmware_engine_writes_the_fw_block_and_raw_columns(tmp_path
     p = _quadsitl("run", "--engine", "firmware", "--arith", "fixed", "--sensors", "real", "--duration", "6",
                   "--window", "4", "--out", str(out))
     assert p.returncode == 0, p.stderr
-    assert "firmware: RAM" in p.stdout
+    assert "firmware (10-bit ATD, 32-bit weights): RAM" in p.stdout
     s = json.loads((out / "summary.json").read_text())
     for key in ("ram_bytes", "ram_limit_bytes", "cpu_load_max", "cpu_load_mean", "overflows"):
         assert key in s["fw"]
     with (out / "trace.csv").open() as f:
         header = next(csv.reader(f))
     assert header[-14:] == [f"pwm{i}" for i in range(1, 5)] + [f"adc{i}" for i in range(10)]
+
+
+def test_run_flies_the_chip_s_choices_and_reports_their_ram_and_cpu(tmp_path: Path) -> None:
+    """The 8-bit ATD and 16-bit weights through the command line (the figures themselves:
+    tests/test_firmware.py): the line names the build, its RAM (16-bit weights: 49 bits a slot) and load."""
+    out = tmp_path / "chip"
+    p = _quadsitl("run", "--engine", "firmware", "--sensors", "real", "--adc-bits", "8",
+                  "--weight-bits", "16", "--duration", "4", "--window", "2", "--out", str(out))
+    assert p.returncode == 0, p.stderr
+    ram = ram_budget(preset("mcu"), 16)["total"]
+    assert f"firmware (8-bit ATD, 16-bit weights): RAM {ram} of 32768 bytes, CPU load" in p.stdout
+    fw = json.loads((out / "summary.json").read_text())
+    assert fw["config"]["firmware"]["adc_bits"] == 8 and fw["config"]["firmware"]["weight_bits"] == 16
+    assert fw["fw"]["ram_bytes"] == ram and 0 < fw["fw"]["cpu_load_max"] < 0.2
 
 
 def test_fw_report_prints_the_budget_and_refuses_what_does_not_fit(tmp_path: Path) -> None:

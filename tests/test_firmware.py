@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from dataclasses import replace
 from functools import cache
 from typing import Any
 
@@ -9,10 +10,12 @@ import numpy as np
 import pytest
 
 from autopilot.params import preset
+from firmware_model.controller_fx import FxController
 from firmware_model.firmware import Firmware, FirmwareConfig
-from harness import SensorFrame
+from harness import InMemoryTransport, SensorFrame
 from quadsitl.config import FW_TRACE_COLUMNS, RunConfig
 from quadsitl.engine import run
+from quadsitl.fw_engine import fly
 
 C = {n: i for i, n in enumerate(FW_TRACE_COLUMNS)}
 
@@ -240,3 +243,52 @@ def test_warm_up_loads_every_kernel_the_firmware_process_runs() -> None:
     fw.est.thrust_code(fw.w_cmd)  # what the monitor asks in a hover
     after = loaded()
     assert {k: n for k, n in after.items() if n > before.get(k, 0)} == {}
+
+
+def _flown(cfg: RunConfig) -> tuple[dict[str, Any], Firmware]:
+    """A firmware-engine flight and the firmware that flew it."""
+    flown: list[Firmware] = []
+
+    def transport(fw: Firmware) -> InMemoryTransport:
+        flown.append(fw)
+        return InMemoryTransport(fw)
+
+    summary, _ = fly(cfg, transport=transport)
+    return summary, flown[0]
+
+
+def test_16_bit_weights_store_the_high_word_only_and_free_ram_for_more_slots() -> None:
+    """--weight-bits 16: every stored w and p is a rounded high word (its low word zero), while the 32-bit
+    build keeps low words; the hover still holds; a slot costs 49 bits, so a table twice the preset's,
+    which does not fit the RAM in 32-bit words, fits and flies in 16-bit ones."""
+    base = RunConfig(engine="firmware", sensors="real", duration=20.0, window_s=10.0)
+    s32, fw32 = _flown(base)
+    s16, fw16 = _flown(replace(base, weight_bits=16))
+    law32, law16 = fw32.law, fw16.law
+    assert isinstance(law32, FxController) and isinstance(law16, FxController)
+    assert np.any(law32.w % 65536 != 0) and np.any(law32.pw % 65536 != 0)
+    assert np.all(law16.w % 65536 == 0) and np.all(law16.pw % 65536 == 0)
+    assert np.count_nonzero(law16.w) > 100  # it learnt: the high words moved
+    assert not s16["unstable"] and max(s16["rms_m"].values()) < 1.5 * max(s32["rms_m"].values())
+    assert s16["fw"]["ram"]["per_slot_bits"] == 49 and s32["fw"]["ram"]["per_slot_bits"] == 81
+    assert s16["fw"]["ram_bytes"] < s32["fw"]["ram_bytes"]
+    big = {"hash_size": 2 * preset("mcu").hash_size}
+    with pytest.raises(ValueError, match="bytes of RAM and the MC9S12XDP512 has 32768"):
+        _flown(replace(base, overrides=big, duration=1.0))
+    s, _ = _flown(replace(base, overrides=big, weight_bits=16, duration=5.0, window_s=5.0))
+    assert s["fw"]["ram_bytes"] <= 32768 and not s["unstable"]
+
+
+def test_the_8_bit_atd_reads_a_quarter_of_the_codes_and_still_hovers() -> None:
+    """--adc-bits 8: the raw codes are 8-bit (the gyro null near 128, not 512), the sums the estimator
+    reads stay in the 10-bit scale (the flight is the 10-bit one's within half its error), and the ISR's
+    two shifts a channel show in the ATD's cycles."""
+    base = RunConfig(engine="firmware", sensors="real", duration=20.0, window_s=10.0)
+    s10, fw10 = _flown(base)
+    s8, fw8 = _flown(replace(base, adc_bits=8))
+    assert fw8.atd.bits == 8 and int(fw8.atd.results[:10].max()) <= 255
+    assert abs(int(fw8.atd.results[0]) - 128) <= 3 and abs(int(fw10.atd.results[0]) - 512) <= 12
+    assert not s8["unstable"] and max(s8["rms_m"].values()) < 1.5 * max(s10["rms_m"].values())
+    atd8, atd10 = (s["fw"]["tasks"]["atd"]["cycles_worst"] for s in (s8, s10))
+    assert atd8 == atd10 + 10 * 2
+    assert s8["fw"]["cpu_load_mean"] > s10["fw"]["cpu_load_mean"]
