@@ -45,12 +45,16 @@ from firmware_model.sci import Sci  # noqa: E402
 from firmware_model.vehicle_link import VehicleLink  # noqa: E402
 from harness import InMemoryTransport, Lockstep  # noqa: E402
 from harness.codec import Framer, parse  # noqa: E402
-from harness.frames import ActuatorFrame, SensorFrame  # noqa: E402
+from harness.frames import (  # noqa: E402
+    FRAME_US,
+    ActuatorFrame,
+    SensorFrame,
+)
 from mavdialect import mavlink as ml  # noqa: E402
 from mavdialect.wire import SIM, VEHICLE  # noqa: E402
 from quadsitl.config import RunConfig  # noqa: E402
 from quadsitl.fw_engine import firmware_config, scenario  # noqa: E402
-from sim.runner import FRAME_US, SimRunner  # noqa: E402
+from sim.runner import SimRunner  # noqa: E402
 from sim.vehicle import Vehicle  # noqa: E402
 
 FRAMES_PER_TICK = 4

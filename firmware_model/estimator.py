@@ -59,11 +59,12 @@ class EstimatorParams:
     accel_v_per_g: float = 1.0  # ADXL203 at 5 V, ratiometric
     battery_divider: float = 3.0  # V_batt / V_pin: R1 20k over R2 10k
     tau_att_s: float = 2.0  # complementary filter time constant
-    yaw_gain: float = 0.02  # fraction of the fix's yaw error taken per tick
+    yaw_gain: float = 0.02  # fraction of the fix's yaw error taken per fix (per tick if the tick is slower)
     fix_hz: float = 1.0  # the position filter's triple pole
     tau_tilt_s: float = 1.0  # in flight: time constant of the fix-aided roll and pitch correction
     tau_gbias_s: float = 2.0  # its integral: the roll and pitch gyro nulls (critically damped at 2 x tilt)
     fix_latency_s: float = 0.02  # age of a position fix when it arrives
+    fix_rate_hz: float = 50.0  # how often the position system sends a fix
     calib_s: float = 2.0  # boot calibration time, aircraft held still
     accel_bias_tau_s: float = 5.0  # in flight: time constant of the x and y zero-g offset learning
     bias_avg_s: float = 2.0  # the acceleration bias's average, dead reckoned on without a fix
@@ -79,7 +80,7 @@ class EstimatorParams:
 
     def __post_init__(self) -> None:
         for name in ("thrust_factor", "drag_factor", "arm_m", "mass_kg", "model_w", "model_w_yaw",
-                     "bias_avg_s"):
+                     "bias_avg_s", "fix_rate_hz"):
             v = getattr(self, name)
             if not (v > 0 and math.isfinite(v)):
                 raise ValueError(f"estimator {name} must be positive, got {v}")
@@ -375,6 +376,9 @@ class Estimator:
         self.p = params
         self.ctr = ctr
         dt = 1.0 / f_tick
+        # a fix corrects the filters once a tick that brings one: at the slower of the tick's and the fix's
+        # rates, so each correction's gains are for that interval (50 Hz both: the tick's)
+        dt_fix = max(dt, 1.0 / params.fix_rate_hz)
         lsb_mv = params.adc_vref / 1024 * 1000
         E = np.zeros(N_ECONSTS, dtype=np.int64)
         # rad/s per count of a four-sample sum; gyro counts per temperature count; m/s^2 per count
@@ -384,14 +388,14 @@ class Estimator:
         E[E_KA], E[E_KA + 1] = const(lsb_mv / 1000 / params.accel_v_per_g * GRAVITY / 4)
         E[E_KB], E[E_KB + 1] = const(params.adc_vref / 1024 / 4 * params.battery_divider)
         E[E_KATT], E[E_KATT + 1] = const(dt / params.tau_att_s)
-        E[E_KYAW], E[E_KYAW + 1] = const(params.yaw_gain)
+        E[E_KYAW], E[E_KYAW + 1] = const(params.yaw_gain * (dt_fix * params.fix_rate_hz))  # per fix
         E[E_KOFF], E[E_KOFF + 1] = const(dt / params.accel_bias_tau_s)
-        E[E_KBAVG], E[E_KBAVG + 1] = const(dt / params.bias_avg_s)  # the fix comes every tick (50 Hz)
-        E[E_NSETTLE] = round(2.0 / params.fix_hz * f_tick)  # its triple pole settles in about 1.1 / fix_hz
+        E[E_KBAVG], E[E_KBAVG + 1] = const(dt_fix / params.bias_avg_s)  # once a fix
+        E[E_NSETTLE] = round(2.0 / params.fix_hz / dt_fix)  # its triple pole settles in about 1.1 / fix_hz
         w = 2 * math.pi * params.fix_hz
-        E[E_KX], E[E_KX + 1] = const(3 * w * dt)  # (s + w)^3: position, velocity, acceleration bias
-        E[E_KV], E[E_KV + 1] = const(3 * w * w * dt)
-        E[E_KBETA], E[E_KBETA + 1] = const(w ** 3 * dt)
+        E[E_KX], E[E_KX + 1] = const(3 * w * dt_fix)  # (s + w)^3: position, velocity, acceleration bias
+        E[E_KV], E[E_KV + 1] = const(3 * w * w * dt_fix)
+        E[E_KBETA], E[E_KBETA + 1] = const(w ** 3 * dt_fix)
         E[E_KTILT], E[E_KTILT + 1] = const(dt / (params.tau_tilt_s * GRAVITY))
         E[E_KGB], E[E_KGB + 1] = const(dt / (params.tau_gbias_s ** 2 * GRAVITY))
         E[E_KDT], E[E_KDT + 1] = const(dt)
@@ -401,18 +405,19 @@ class Estimator:
             E[E_KM + 2 * i], E[E_KM + 2 * i + 1] = const(k)  # (44)-(46) and (37): per W^2
         w = params.model_w  # (s + w)^5 on position, velocity, tilt, rate, disturbance
         gains = (5 * w, 10 * w ** 2, 10 * w ** 3 / GRAVITY, 5 * w ** 4 / GRAVITY, w ** 5 / GRAVITY)
-        for i, k in enumerate(gains):
-            E[E_ML + 2 * i], E[E_ML + 2 * i + 1] = const(k * dt)
+        for i, k in enumerate(gains):  # the observers' corrections come with the fix too
+            E[E_ML + 2 * i], E[E_ML + 2 * i + 1] = const(k * dt_fix)
         w = params.model_w_yaw  # (s + w)^3 on yaw, its rate, its disturbance
         for i, k in enumerate((3 * w, 3 * w ** 2, w ** 3)):
-            E[E_MY + 2 * i], E[E_MY + 2 * i + 1] = const(k * dt)
+            E[E_MY + 2 * i], E[E_MY + 2 * i + 1] = const(k * dt_fix)
         g = 1 << G_FRAC
         E[E_DT] = round(dt * g)
         E[E_GRAV] = round(GRAVITY * g)
         E[E_HALF_DT2] = round(0.5 * dt * dt * g)
         lat = round(params.fix_latency_s * f_tick)
         if not (0 <= lat < HIST):
-            raise ValueError(f"fix latency {params.fix_latency_s} s is beyond the {HIST}-tick history")
+            raise ValueError(f"a fix latency of {params.fix_latency_s:g} s is {lat} ticks at {f_tick:g} Hz, "
+                             f"beyond the estimator's {HIST}-tick position history")
         E[E_LAT] = lat
         self.E = E
         self.st = np.zeros(N_STATE, dtype=np.int64)

@@ -1,9 +1,12 @@
 """The flight computer: peripherals, the interrupt-driven tasks, the estimator and the controller.
 
 `Firmware.on_frame` is one ATD sampling instant of the lockstep: the clock advances to the frame time, the
-ATD converts, and on every fourth sample the PIT's 50 Hz tick runs the tasks in order: estimator, the outer
-loop when due (every tenth tick), inner loop, mixer and PWM. The frame's answer is the PWM outputs and
-when they reach the pins: the tick's CPU time at 40 MHz, then the PWM's double buffering.
+ATD converts, and on every fourth sample the PIT's tick (50 Hz; the inner loop's rate, `check_inner_hz`)
+runs the tasks in order: estimator, the outer loop when due (every tenth tick), inner loop, mixer and PWM.
+The frame's answer is the PWM outputs and when they reach the pins: the tick's CPU time at 40 MHz, then
+the PWM's double buffering. The ATD samples four times a tick at any rate, so the sim's frames come every
+quarter tick (`frame_us`). A tick whose tasks need more cycles than its period is refused
+(`TickOverrunError`): the rate does not fit the chip.
 
 Boot: for `calib_s` the aircraft is held still and the firmware calibrates the gyros (motors at minimum);
 then it arms and the controller runs. `arith` picks the control task (firmware_model.control_task): the
@@ -37,7 +40,16 @@ from firmware_model.mcu import BUS_HZ, RAM_BYTES
 from firmware_model.pwm import EscDriver, Pwm
 from firmware_model.resources import ram_budget
 from firmware_model.timer import Pit
-from harness.frames import AN_ACCEL, AN_BATTERY, AN_GYRO, AN_TEMP, AN_WIRED, ActuatorFrame, SensorFrame
+from harness.frames import (
+    AN_ACCEL,
+    AN_BATTERY,
+    AN_GYRO,
+    AN_TEMP,
+    AN_WIRED,
+    MAX_TICK_US,
+    ActuatorFrame,
+    SensorFrame,
+)
 from harness.lockstep import SensorRows
 from mavdialect.ned import wrap_pi
 from mavdialect.wire import FlightState
@@ -50,6 +62,30 @@ ATD_SEQUENCE = AN_WIRED  # ATDCTL3 sequence length: AN0..AN9, the wired channels
 # the sequence-complete ISR: per channel a load, an add, an add with carry and a store; entry and RTI
 ATD_ISR_CYCLES = ATD_SEQUENCE * (3 + 2 + 2 + 3) + 12
 ATD_ALIGN_CYCLES = 2  # per channel at 8 bits: two ASLD put the result in the 10-bit scale of the sums
+
+
+SAMPLES_PER_TICK = 4  # ATD sampling instants a tick (200 Hz frames at 50 Hz): the estimator's sums
+MIN_INNER_HZ = 1e6 / MAX_TICK_US  # 25 Hz: the longest tick the lockstep's answers may hold the sim for
+
+
+class TickOverrunError(ValueError):
+    """A tick needed more cycles than its period: the inner loop's rate does not fit the CPU."""
+
+
+def check_inner_hz(f_inner: float, samples: int = SAMPLES_PER_TICK) -> int:
+    """The PIT period (us) for an inner-loop rate; refused, naming the limit, where the firmware cannot run
+    it: below MIN_INNER_HZ, or a period that is not a whole number of us in which the ATD's `samples`
+    sampling instants fall on whole us (the sim's frames). The CPU's limit shows in flight
+    (`TickOverrunError`)."""
+    if not (math.isfinite(f_inner) and f_inner >= MIN_INNER_HZ):
+        raise ValueError(f"the firmware runs its inner loop at {MIN_INNER_HZ:g} Hz or faster (a tick of at "
+                         f"most {MAX_TICK_US} us), not {f_inner:g} Hz")
+    period = 1e6 / f_inner
+    if abs(period - round(period)) > 1e-6 or round(period) % samples:
+        raise ValueError(f"at {f_inner:g} Hz the PIT's period is {period:g} us: the firmware needs a whole "
+                         f"number of us that its {samples} ATD samples a tick divide (e.g. 25, 40, 50, 100, "
+                         f"125, 200, 250, 500 Hz)")
+    return round(period)
 
 
 def atd_isr_cycles(bits: int) -> int:
@@ -73,7 +109,7 @@ class FirmwareConfig:
     pulse_max_us: float = 2000.0
     pwm_hz: float = 400.0
     pwm_prescaler_exp: int = 3
-    samples_per_tick: int = 4  # ATD sampling instants per 50 Hz tick (200 Hz frames)
+    samples_per_tick: int = SAMPLES_PER_TICK
     adc_bits: int = 10  # the ATD's resolution (ATDCTL4 SRES8): 10 or 8
     weight_bits: int = 32  # the storage word of the CMAC weights w and p: 32 or 16 (the high word only)
     autostart: bool = True  # the paper's runs: fly from the end of the boot calibration; False: the
@@ -84,8 +120,8 @@ class FirmwareConfig:
     def __post_init__(self) -> None:
         check_arith(self.arith)
         check_mode(self.mode)
-        if self.samples_per_tick != 4:
-            raise ValueError("the estimator averages four ATD samples per tick (200 Hz frames at 50 Hz)")
+        if self.samples_per_tick != SAMPLES_PER_TICK:
+            raise ValueError("the estimator sums four ATD samples per tick (200 Hz frames at 50 Hz)")
         check_bits(self.adc_bits)
         check_weight_bits(self.weight_bits)
         if self.weight_bits != 32 and self.arith != "fixed":
@@ -186,7 +222,7 @@ def warm_up(cfg: FirmwareConfig) -> None:
     for autostart in (True, False):  # flying at once; and with the monitor, whose estimator reads apart
         fw = Firmware(replace(cfg, estimator=replace(cfg.estimator, calib_s=0.1), autostart=autostart))
         for k in range(220):
-            fw.on_frame(SensorFrame(k + 1, k * 5000, volts, 1, (0.0, 0.0, 0.0, 0.0)))
+            fw.on_frame(SensorFrame(k + 1, k * fw.frame_us, volts, 1, (0.0, 0.0, 0.0, 0.0)))
         fw.est.thrust_code(fw.w_cmd)  # the monitor's thrust model, which only a hover asks
 
 
@@ -202,17 +238,15 @@ class Firmware:
                 f"this configuration needs {self.ram['total']} bytes of RAM and the MC9S12XDP512 has "
                 f"{RAM_BYTES}: the weight tables take {self.ram['cmac']} bytes; lower hash_size "
                 f"(each slot costs {self.ram['per_slot_bits']} bits in each of the four channels)")
-        if cp.f_inner != 50.0:
-            raise ValueError(
-                f"the firmware's PIT runs the inner loop at 50 Hz; this preset asks {cp.f_inner:g} Hz")
+        self.tick_us = check_inner_hz(cp.f_inner, cfg.samples_per_tick)
+        self.frame_us = self.tick_us // cfg.samples_per_tick  # the ATD's sampling period: the sim's frames
         self.ctr = np.zeros(N_COUNTERS, dtype=np.int64)
         self.atd = Atd(bits=cfg.adc_bits)
         self.atd_cycles = atd_isr_cycles(cfg.adc_bits)
         self.pwm = Pwm(BUS_HZ)
         self.esc = EscDriver(self.pwm)
         self.pit = Pit(BUS_HZ)
-        self.pit.configure(round(1e6 / cp.f_inner))
-        self.tick_us = round(1e6 / cp.f_inner)
+        self.pit.configure(self.tick_us)
         self.tick_cycles = BUS_HZ / cp.f_inner  # the CPU budget of one tick
         self.est = Estimator(cfg.estimator, cp.f_inner, self.ctr)
         sp = Setpoint(heading=cfg.heading, vx=cfg.vx if cfg.mode == Mode.FLY else None)
@@ -480,6 +514,13 @@ class Firmware:
         time."""
         c3 = int(self.ctr[0])
         self.stats.tick(*marks, law, c3)
+        used = c3 - marks[0] + self.cfg.samples_per_tick * self.atd_cycles
+        if used > self.tick_cycles:
+            raise TickOverrunError(
+                f"a tick took {used} cycles and the {self.tick_us} us period at "
+                f"{self.cfg.controller.f_inner:g} Hz has {self.tick_cycles:.0f}: the MC9S12XDP512 at "
+                f"{BUS_HZ / 1e6:g} MHz cannot run this rate (the tick's tasks and its "
+                f"{self.cfg.samples_per_tick} ATD interrupts)")
         write_us = t + math.ceil((c3 - marks[0]) * 1e6 / BUS_HZ)
         self.apply_us = self.pwm.write_words_latch("DTY", self.duty, t, write_us)  # PWMDTY01, 23, 45, 67
         d = self.duty.tolist()

@@ -26,12 +26,12 @@ from pymavlink import mavutil
 from autopilot.params import ADAPT_LAWS, DEFAULT_PRESET, PRESETS, preset
 from firmware_model.control_task import ARITHS
 from firmware_model.estimator import EstimatorParams
-from firmware_model.firmware import Firmware, FirmwareConfig, warm_up
+from firmware_model.firmware import SAMPLES_PER_TICK, Firmware, FirmwareConfig, check_inner_hz, warm_up
 from firmware_model.params import Params
 from firmware_model.radio import Ac4490, RadioParams
 from firmware_model.sci import Sci
 from firmware_model.vehicle_link import VehicleLink
-from harness.frames import ActuatorFrame, SensorFrame
+from harness.frames import FRAME_US, ActuatorFrame, SensorFrame
 from harness.options import (
     HARNESS_PORT,
     VEHICLE_PORT,
@@ -322,9 +322,24 @@ class FirmwareHost:
             return ActuatorFrame(frame.seq, frame.time_us, (0,) * 4, (0,) * 4, (1.0,) * 4, frame.time_us)
 
 
+def _frames_fit(name: str) -> None:
+    """The preset's inner loop is the one whose four ATD samples a tick are the sim process's frames."""
+    f = preset(name).f_inner
+    if check_inner_hz(f) != FRAME_US * SAMPLES_PER_TICK:
+        raise ValueError(f"the firmware process's ATD samples the sim process's frames, one every {FRAME_US} "
+                         f"us: its inner loop runs at {1e6 / (FRAME_US * SAMPLES_PER_TICK):g} Hz, and preset "
+                         f"{name} asks {f:g} Hz (other rates fly in one process: quadsitl run --engine "
+                         "firmware --inner-hz)")
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     a = build_parser().parse_args(argv)
     setup_logging("quadsitl-fw", a.log_level)
+    try:
+        _frames_fit(a.preset)
+    except ValueError as e:
+        log.error("%s", e)
+        return 2
     eeprom = a.eeprom or Path("eeprom.bin" if a.instance == 0 else f"eeprom-{a.instance}.bin")
     try:
         params = Params(eeprom, _overrides(a))

@@ -9,9 +9,9 @@ flight. By default the first timeout comes one period after enable (the counters
 the enable instant, as if the timer had been started earlier). Only channel 0 is modelled; the firmware
 needs one tick. Reloading while the timer runs is refused: the firmware configures it once at boot.
 
-The schedule: the inner loop runs on every 20 ms tick (50 Hz, PITMTLD0 = 15, PITLD0 = 49999 at 40 MHz),
-the outer loop on ticks 0, 10, 20, ... (5 Hz) and before the inner loop, so the inner loop of that tick
-already tracks the outer loop's new reference.
+The schedule: the inner loop runs on every 20 ms tick (50 Hz, PITMTLD0 = 15, PITLD0 = 49999 at 40 MHz;
+another rate with `--inner-hz`), the outer loop on ticks 0, 10, 20, ... (5 Hz) and before the inner loop,
+so the inner loop of that tick already tracks the outer loop's new reference.
 """
 
 from __future__ import annotations

@@ -55,6 +55,7 @@ class ActuatorFrame(NamedTuple):
 # ---- what a frame can carry: the bounds of the hardware on each side (a frame outside them is refused)
 FIX_RANGE_M = 200.0  # the position-fix system's coverage per axis; the sim loses the aircraft at 100 m
 MAX_TICK_US = 40_000  # the longest control tick the firmware runs (a 25 Hz inner loop): hold_us's reach
+FRAME_US = 5000  # the sim process's frame period: the ATD's four samples a tick of the 50 Hz build
 # what the ESCs take on their pins: a frame of 0.5 to 50 ms (2 kHz to 20 Hz), a pulse no longer than it
 PWM_FRAME_US = (500.0, 50_000.0)
 

@@ -116,8 +116,8 @@ def check(cfg: RunConfig) -> None:
     if cfg.weight_bits != 32 and cfg.arith != "fixed":
         raise ValueError("weight-bits is the fixed-point port's: the float reference keeps its weights in "
                          "floating point")
-    if not (cfg.boot_s >= 0.02 and math.isfinite(cfg.boot_s)):
-        raise ValueError(f"boot time must be at least one 20 ms tick, got {cfg.boot_s}")
+    if not (cfg.boot_s > 0 and math.isfinite(cfg.boot_s)):  # the firmware engine: longer than a tick
+        raise ValueError(f"boot time must be a positive number of seconds, got {cfg.boot_s}")
 
 
 def summarise(

@@ -9,6 +9,7 @@ controller's `ControlLaw`).
 
 from __future__ import annotations
 
+import math
 import time
 from collections.abc import Callable
 from dataclasses import replace
@@ -24,15 +25,15 @@ from harness.lockstep import Transport
 from quadsitl.config import ADC, CONTROLLER, FW_TRACE_COLUMNS, PWM, RunConfig, state_into, summarise
 from sim import Disturbance, Payload
 from sim.plant import lost
-from sim.runner import FRAME_US, SimRunner
+from sim.runner import SimRunner
 from sim.scenario import Scenario
 from sim.sensors import SensorParams
 
 
 def firmware_config(cfg: RunConfig, sensors: SensorParams) -> FirmwareConfig:
-    """The firmware's build for a run: the estimator knows the fix latency the sensors have."""
+    """The firmware's build for a run: the estimator knows the fix latency and rate the sensors have."""
     latency = sensors.fix.latency_s if sensors.mode == "real" else 0.0
-    est = EstimatorParams(fix_latency_s=latency, calib_s=cfg.boot_s)
+    est = EstimatorParams(fix_latency_s=latency, fix_rate_hz=sensors.fix.rate_hz, calib_s=cfg.boot_s)
     return FirmwareConfig(controller=cfg.controller_params(), arith=cfg.arith, estimator=est, mode=cfg.mode,
                           heading=cfg.heading, vx=cfg.vx, adc_bits=cfg.adc_bits, weight_bits=cfg.weight_bits)
 
@@ -49,7 +50,8 @@ def run_firmware(cfg: RunConfig, warm: bool = True) -> tuple[dict[str, Any], np.
     a short flight first, which loads every kernel."""
     jit0 = time.perf_counter()
     if warm:
-        fly(replace(cfg, duration=0.1, boot_s=0.04, payload_kg=0.0))
+        fly(replace(cfg, duration=0.1, boot_s=max(0.04, 2.0 / cfg.controller_params().f_inner),
+                    payload_kg=0.0))
     return fly(cfg, time.perf_counter() - jit0)
 
 
@@ -63,11 +65,20 @@ def fly(cfg: RunConfig, jit_s: float = 0.0, transport: Callable[[Firmware], Tran
     cp = fw.cfg.controller
     qp = scen.quad
     vehicle = scen.build()
+    frame_us = fw.frame_us  # the ATD samples four times a tick: 200 Hz frames at 50 Hz
+    steps = frame_us * 1e-6 / cfg.dt_physics
+    if abs(steps - round(steps)) > 1e-9:
+        fits = next(k for k in range(math.ceil(steps - 1e-9), frame_us + 1) if frame_us % k == 0)
+        raise ValueError(f"at {cp.f_inner:g} Hz the ATD samples every {frame_us} us: the physics step "
+                         f"({cfg.dt_physics:g} s) must divide it (--dt {frame_us // fits * 1e-6:g})")
+    if round(cfg.boot_s * 1e6) <= fw.tick_us:
+        raise ValueError(f"boot time must be longer than one tick ({fw.tick_us} us at {cp.f_inner:g} Hz): "
+                         f"the tick at boot has a single sample and is discarded, got {cfg.boot_s:g} s")
     lock = Lockstep(transport(fw))
-    runner = SimRunner(vehicle, lock, cfg.boot_s, FRAME_US)
+    runner = SimRunner(vehicle, lock, cfg.boot_s, frame_us)
     boot_frames = runner.boot_frames
-    per_tick = round(1e6 / cp.f_inner / FRAME_US)
-    n_frames = boot_frames + round(cfg.duration * 1e6 / FRAME_US)
+    per_tick = fw.cfg.samples_per_tick
+    n_frames = boot_frames + round(cfg.duration * 1e6 / frame_us)
     every = max(1, round(cp.f_inner / cfg.trace_hz)) * per_tick
     trace = np.zeros(((n_frames - boot_frames) // every + 1, len(FW_TRACE_COLUMNS)))
     rows = 0

@@ -17,12 +17,11 @@ from collections.abc import Sequence
 import numpy as np
 from numba import njit
 
-from harness.frames import ActuatorFrame
+from harness.frames import FRAME_US, ActuatorFrame
 from harness.lockstep import Lockstep
 from sim.sensors import N_ADC, Fix
 from sim.vehicle import Vehicle
 
-FRAME_US = 5000
 _NO_FIX = (0.0, 0.0, 0.0, 0.0)
 
 

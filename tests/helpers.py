@@ -25,11 +25,12 @@ from firmware_model.params import Params
 from firmware_model.vehicle_link import VehicleLink
 from groundstation.link import Link
 from harness import InMemoryTransport, Lockstep
+from harness.frames import FRAME_US
 from mavdialect import mavlink as ml
 from mavdialect.wire import GCS, VEHICLE, FlightState, Peer
 from quadsitl.config import RunConfig
 from quadsitl.fw_engine import firmware_config, scenario
-from sim.runner import FRAME_US, SimRunner
+from sim.runner import SimRunner
 from sim.vehicle import Vehicle
 
 ROOT = Path(__file__).resolve().parents[1]

@@ -110,6 +110,8 @@ def test_unstable_run_ends_cleanly(tmp_path: Path) -> None:
         (["run", "--engine", "firmware", "--weight-bits", "8"],
          "the CMAC weights are stored in 32-bit or 16-bit words (the HCS12X's long and word), not 8"),
         (["run", "--adc-bits", "8"], "adc-bits is the emulated chip's ATD: it needs the firmware engine"),
+        (["run", "--engine", "firmware", "--inner-hz", "1000", "--dt", "0.00025", "--boot", "0.01"],
+         "cannot run this rate"),
         (["run", "--engine", "firmware", "--arith", "float", "--weight-bits", "16"],
          "the float reference keeps its weights in floating point"),
         (["hover"], "invalid choice"),
@@ -139,17 +141,21 @@ def test_run_on_the_firmware_engine_writes_the_fw_block_and_raw_columns(tmp_path
 
 
 def test_run_flies_the_chip_s_choices_and_reports_their_ram_and_cpu(tmp_path: Path) -> None:
-    """The 8-bit ATD and 16-bit weights through the command line (the figures themselves:
-    tests/test_firmware.py): the line names the build, its RAM (16-bit weights: 49 bits a slot) and load."""
+    """The 8-bit ATD, 16-bit weights and a 100 Hz inner loop through the command line (the figures
+    themselves: tests/test_firmware.py): the line names the build, its RAM (16-bit weights: 49 bits a slot)
+    and its load of the 10 ms tick."""
     out = tmp_path / "chip"
     p = _quadsitl("run", "--engine", "firmware", "--sensors", "real", "--adc-bits", "8",
-                  "--weight-bits", "16", "--duration", "4", "--window", "2", "--out", str(out))
+                  "--weight-bits", "16", "--inner-hz", "100", "--dt", "0.0005", "--duration", "4",
+                  "--window", "2", "--out", str(out))
     assert p.returncode == 0, p.stderr
     ram = ram_budget(preset("mcu"), 16)["total"]
     assert f"firmware (8-bit ATD, 16-bit weights): RAM {ram} of 32768 bytes, CPU load" in p.stdout
+    assert "mean of the 10 ms tick" in p.stdout
     fw = json.loads((out / "summary.json").read_text())
     assert fw["config"]["firmware"]["adc_bits"] == 8 and fw["config"]["firmware"]["weight_bits"] == 16
-    assert fw["fw"]["ram_bytes"] == ram and 0 < fw["fw"]["cpu_load_max"] < 0.2
+    assert fw["fw"]["ram_bytes"] == ram and 0 < fw["fw"]["cpu_load_max"] < 0.3
+    assert fw["config"]["controller"]["f_inner"] == 100.0 and fw["fw"]["tick_cycles_budget"] == 400_000
 
 
 def test_fw_report_prints_the_budget_and_refuses_what_does_not_fit(tmp_path: Path) -> None:

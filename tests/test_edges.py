@@ -176,3 +176,12 @@ def test_no_other_local_socket_can_fly_the_aircraft_or_take_its_ports(tmp_path: 
             thief.close()
         intruder.close()
         assert gcs.command(ml.MAV_CMD_COMPONENT_ARM_DISARM, 1)[0] == ml.MAV_RESULT_ACCEPTED  # its GCS can
+
+
+def test_the_firmware_process_refuses_a_rate_the_sim_process_s_frames_do_not_sample(tmp_path: Path) -> None:
+    """The three processes fly the 50 Hz build: the paper preset's 1 kHz loop is refused, with where it
+    flies instead, before a port or the EEPROM is touched."""
+    p = subprocess.run([sys.executable, "-m", "firmware_model.process", "--preset", "paper"], cwd=tmp_path,
+                       capture_output=True, text=True, timeout=60)
+    assert p.returncode == 2 and "preset paper asks 1000 Hz" in p.stderr and "--inner-hz" in p.stderr
+    assert list(tmp_path.iterdir()) == []  # no EEPROM image made

@@ -11,7 +11,8 @@ import pytest
 
 from autopilot.params import preset
 from firmware_model.controller_fx import FxController
-from firmware_model.firmware import Firmware, FirmwareConfig
+from firmware_model.estimator import EstimatorParams
+from firmware_model.firmware import Firmware, FirmwareConfig, TickOverrunError
 from harness import InMemoryTransport, SensorFrame
 from quadsitl.config import FW_TRACE_COLUMNS, RunConfig
 from quadsitl.engine import run
@@ -292,3 +293,45 @@ def test_the_8_bit_atd_reads_a_quarter_of_the_codes_and_still_hovers() -> None:
     atd8, atd10 = (s["fw"]["tasks"]["atd"]["cycles_worst"] for s in (s8, s10))
     assert atd8 == atd10 + 10 * 2
     assert s8["fw"]["cpu_load_mean"] > s10["fw"]["cpu_load_mean"]
+
+
+def test_the_inner_loop_runs_at_the_pit_rate_it_is_built_for() -> None:
+    """--inner-hz on the chip: at 100 Hz the PIT ticks every 10 ms (PITLD0 for 400000 cycles), the sim's
+    frames come every 2.5 ms (four ATD samples a tick), the outer loop keeps its tenth of the ticks, and the
+    same tasks take twice the share of a tick half as long."""
+    base = RunConfig(engine="firmware", sensors="real", duration=10.0, window_s=5.0, dt_physics=5e-4)
+    s50, fw50 = _flown(base)
+    s100, fw100 = _flown(replace(base, overrides={"f_inner": 100.0, "f_outer": 10.0}))
+    assert (fw100.tick_us, fw100.frame_us, fw100.pit.period_cycles) == (10_000, 2500, 400_000)
+    assert fw100.stats.ticks == 2 * fw50.stats.ticks
+    assert fw100.stats.runs["outer+inner"] == 2 * fw50.stats.runs["outer+inner"]
+    assert s100["lockstep"]["frames"] == 2 * s50["lockstep"]["frames"]
+    assert not s100["unstable"] and s100["fw"]["tick_cycles_budget"] == 400_000
+    assert 1.8 < s100["fw"]["cpu_load_mean"] / s50["fw"]["cpu_load_mean"] < 2.2
+
+
+def test_a_rate_the_chip_cannot_run_is_refused_naming_its_limit() -> None:
+    """Below 25 Hz, a period the ATD's four samples do not divide into whole us, a fix latency beyond the
+    estimator's history: refused when the firmware is built. Past the CPU: the first tick that needs more
+    cycles than its period stops the flight, with the cycles counted (1 kHz: 40000 a tick)."""
+    def build(hz: float, latency: float = 0.0) -> Firmware:
+        cp = preset("mcu").with_(f_inner=hz, f_outer=hz / 10)
+        return Firmware(FirmwareConfig(controller=cp, estimator=EstimatorParams(fix_latency_s=latency)))
+
+    with pytest.raises(ValueError, match="25 Hz or faster"):
+        build(20.0)
+    with pytest.raises(ValueError, match=r"period is 33333\.3 us"):
+        build(30.0)
+    with pytest.raises(ValueError, match="20 ticks at 1000 Hz, beyond the estimator's 16-tick position"):
+        build(1000.0, latency=0.02)
+    assert build(25.0).pit.period_cycles == 1_600_000 and build(500.0).frame_us == 500
+    cfg = RunConfig(engine="firmware", duration=0.5, window_s=0.5, boot_s=0.01, dt_physics=2.5e-4,
+                    overrides={"f_inner": 1000.0, "f_outer": 100.0})
+    with pytest.raises(TickOverrunError, match=r"a tick took \d+ cycles and the 1000 us period at 1000 Hz "
+                                               r"has 40000: the MC9S12XDP512 at 40 MHz cannot run this rate"):
+        _flown(cfg)
+    with pytest.raises(ValueError, match=r"every 2500 us: the physics step \(0.001 s\) must divide it "
+                                         r"\(--dt 0.000625\)"):
+        _flown(replace(cfg, dt_physics=1e-3, overrides={"f_inner": 100.0, "f_outer": 10.0}))
+    with pytest.raises(ValueError, match="longer than one tick"):
+        _flown(replace(cfg, boot_s=0.02, dt_physics=1e-3, overrides={}))
