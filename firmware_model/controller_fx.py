@@ -322,10 +322,17 @@ def _inner(
             leak = scale(zn, K[K_AN + i], K[K_AN + 4 + i] + F_NORM - 31, ctr)
             fw = F_W[0] if i == 0 else F_W[1]
             layers = slots.shape[1]
-            for j in range(layers):
-                if first_use(slots[i], j):
-                    s = slots[i, j]
-                    w[i, s] = _stored(add32(w[i, s], -mul32x32(w[i, s], leak, 31, ctr), ctr), K, ctr)
+            if K[K_SCOPE_ALL] == 1:  # the leak on the whole weight vector, as (21) writes it
+                for s in range(tags.shape[1]):
+                    charge(ctr, OP_LOAD, 1)
+                    charge(ctr, OP_BRANCH, 1)
+                    if tags[i, s] != 0:
+                        w[i, s] = _stored(add32(w[i, s], -mul32x32(w[i, s], leak, 31, ctr), ctr), K, ctr)
+            else:
+                for j in range(layers):
+                    if first_use(slots[i], j):
+                        s = slots[i, j]
+                        w[i, s] = _stored(add32(w[i, s], -mul32x32(w[i, s], leak, 31, ctr), ctr), K, ctr)
             for j in range(layers):
                 s = slots[i, j]
                 w[i, s] = _stored(add32(w[i, s], mul32x16(za, gam[i, j], F_GAM + fz - fw, ctr), ctr), K, ctr)
@@ -348,8 +355,10 @@ def _inner(
         zeta_e = K[K_ABZ1 + 4 + i] if big else K[K_ABZ2 + 4 + i]
         layers = slots.shape[1]
         # Gamma-free terms from the old weights
-        if K[K_SCOPE_ALL] == 1:
+        if K[K_SCOPE_ALL] == 1:  # the whole vectors, as (27)-(28) write them: a scan of the table's tags
             for s in range(tags.shape[1]):
+                charge(ctr, OP_LOAD, 1)
+                charge(ctr, OP_BRANCH, 1)
                 if tags[i, s] != 0:
                     _free(w[i], p[i], s, pbar, K, i, zeta_m, zeta_e, ctr)
         else:

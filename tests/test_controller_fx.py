@@ -28,8 +28,8 @@ KMV = 30.0 * 11.1  # Km V of the mixer, rad/s at full throttle
 SPAN, LO = 5000, 5000  # 1000 us at 5 MHz, from 1000 us
 
 
-def _fly_both(adapt: str, seconds: float) -> dict[str, np.ndarray]:
-    cp = preset("mcu").with_(adapt=adapt)
+def _fly_both(adapt: str, seconds: float, scope: str = "active") -> dict[str, np.ndarray]:
+    cp = preset("mcu").with_(adapt=adapt, scope=scope)
     x0 = np.zeros(12)
     x0[7] = 0.1
     plant = Plant(disturbance=Disturbance("paper"), x0=x0)
@@ -60,9 +60,11 @@ def _fly_both(adapt: str, seconds: float) -> dict[str, np.ndarray]:
         [[fl.cmacs[i].n_alloc, int(fx.n_alloc[i])] for i in range(4)]), "overflows": np.array(fx.ctr[1])}
 
 
+@pytest.mark.parametrize("scope", ["active", "all"])
 @pytest.mark.parametrize("adapt", ["alt", "emod"])
-def test_fixed_and_float_controllers_agree_over_a_120_s_flight(adapt: str) -> None:
-    r = _fly_both(adapt, 120.0)
+def test_fixed_and_float_controllers_agree_over_a_120_s_flight(adapt: str, scope: str) -> None:
+    """Both laws, with the Gamma-free terms on the activated weights or on the whole vectors."""
+    r = _fly_both(adapt, 120.0, scope)
     d = r["d_duty"]
     assert np.max(np.abs(d)) <= 2, f"duty differs by {np.max(np.abs(d))} counts"
     assert np.sqrt(np.mean(d * d)) < 0.5
