@@ -89,6 +89,8 @@ def _cmd_run(a: argparse.Namespace) -> int:
 
 
 def _cmd_fw_report(a: argparse.Namespace) -> int:
+    from dataclasses import replace
+
     from quadsitl.config import RunConfig
     from quadsitl.engine import run
     from quadsitl.output import write_json
@@ -101,7 +103,12 @@ def _cmd_fw_report(a: argparse.Namespace) -> int:
                     arith="fixed", window_s=min(30.0, a.duration), adc_bits=a.adc_bits,
                     weight_bits=a.weight_bits)
     summary, _ = run(cfg)
-    print(format_fw_report(summary["fw"], a.preset, summary["cells"], a.adc_bits))
+    # what the other scope of the update laws' Gamma-free terms costs, on the same flight
+    scope = cfg.controller_params().scope
+    other = "all" if scope == "active" else "active"
+    alt_summary, _ = run(replace(cfg, overrides=cfg.overrides | {"scope": other}))
+    print(format_fw_report(summary["fw"], a.preset, summary["cells"], a.adc_bits,
+                           (scope, other, alt_summary["fw"])))
     if a.json is not None:
         write_json(a.json, summary["fw"])
     return 0

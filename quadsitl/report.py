@@ -8,7 +8,10 @@ from firmware_model.atd import ATD_CLOCK_HZ, Atd
 from firmware_model.firmware import ATD_SEQUENCE
 
 
-def format_fw_report(fw: dict[str, Any], preset: str, cells: list[dict[str, int]], adc_bits: int = 10) -> str:
+def format_fw_report(fw: dict[str, Any], preset: str, cells: list[dict[str, int]], adc_bits: int = 10,
+                     scopes: tuple[str, str, dict[str, Any]] | None = None) -> str:
+    """The report; `scopes` (this flight's scope of the update laws' Gamma-free terms, the other one, and
+    the other's report on the same flight) adds what switching costs in cycles."""
     ram = fw["ram"]
     head = f"MC9S12XDP512 at {fw['bus_hz'] / 1e6:g} MHz, preset {preset}, {fw['arith']}-point controller"
     lines = [head, "",
@@ -32,6 +35,13 @@ def format_fw_report(fw: dict[str, Any], preset: str, cells: list[dict[str, int]
     for task, t in fw["tasks"].items():
         lines.append(f"  {task:<12} {t['runs']:>7} {t['cycles_worst']:>13} {t['cycles_mean']:>12.0f} "
                      f"{t['cycles_worst'] / budget * 100:>15.2f}%")
+    if scopes is not None:
+        mine, other, fw2 = scopes
+        what = {"active": "the activated weights", "all": "every allocated weight (the whole vectors)"}
+        d = fw2["tick_cycles_worst"] - fw["tick_cycles_worst"]
+        lines += ["", f"the update laws' Gamma-free terms act on {what[mine]} (scope {mine});",
+                  f"  on {what[other]} (--set scope={other}) the worst tick takes "
+                  f"{fw2['tick_cycles_worst']} cycles: {d:+d} ({d / budget * 100:+.2f}% of the tick)"]
     atd = Atd(bits=adc_bits)
     lines += ["", f"ATD {adc_bits}-bit at {ATD_CLOCK_HZ / 1e6:g} MHz: a sequence of the {ATD_SEQUENCE} wired "
               f"channels converts in {atd.sequence_us(ATD_SEQUENCE):g} us; its ISR "

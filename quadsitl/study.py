@@ -136,6 +136,10 @@ def _cm(v: float) -> str:
 
 
 Claim = dict[str, Any]
+# the drift claim's bars, in each attitude channel: alternate weights' max|w| grows at most 1.2x from 120 s
+# to the end of the 600 s run, e-mod's (nu = 0.05) at least 1.5x, and e-mod chatters at least 10x more
+DRIFT_FROM_S, ALT_GROWTH_MAX, EMOD_GROWTH_MIN, CHATTER_RATIO_MIN = 120.0, 1.2, 1.5, 10.0
+CHANNELS = ("Z0", "roll", "pitch", "yaw")
 
 
 def claims_for(pr: str, res: dict[str, tuple[dict[str, Any], np.ndarray]]) -> list[Claim]:
@@ -221,22 +225,37 @@ def claims_for(pr: str, res: dict[str, tuple[dict[str, Any], np.ndarray]]) -> li
     add("alt-10x-better", "Alternate weights: error more than ten times smaller than e-mod (nu = 50)",
         "more than ten times smaller", f"total RMS e-mod nu=50 / alternate = {ratio:.1f}x",
         ratio >= 10.0, f"the ratio is {ratio:.1f}x, not 10x")
-    # --- drift over a long run
+    # --- drift over a long run: max|w| from DRIFT_FROM_S (once the weights have learnt) to the end
     (sle, tle), (sla, tla) = get("long-emod-0.05"), get("long-alt")
-    half = float(tle[-1, 0]) / 2
-    gle = [channel_growth(tle, half, i) for i in range(4)]
-    gla = [channel_growth(tla, half, i) for i in range(4)]
+    t_end = float(tle[-1, 0])
+    t0 = DRIFT_FROM_S if t_end >= 2 * DRIFT_FROM_S else t_end / 4
+    gle = [1 + channel_growth(tle, t0, i) for i in range(4)]
+    gla = [1 + channel_growth(tla, t0, i) for i in range(4)]
     ch = [sle["chatter"][i] / sla["chatter"][i] if sla["chatter"][i] > 0 else math.inf for i in range(4)]
-    att = min(ch[1:])
+    # the attitude channels carry the comparison: channel 1's du/dt is mostly the response to d1's 1 Hz
+    # sinusoid in both laws
+    alt_ok = max(gla[1:]) <= ALT_GROWTH_MAX
+    emod_drifts = min(gle[1:]) >= EMOD_GROWTH_MIN
+    chatters = min(ch[1:]) >= CHATTER_RATIO_MIN
+    worst = 1 + int(np.argmax(gla[1:]))
+    # a channel still learning slows down; a drift does not: its growth early in the window and late
+    seg = float(round((t_end - t0) / 4))
+    early = channel_growth(_window(tla, 0, t0 + seg), t0, worst)
+    late = channel_growth(tla, t_end - seg, worst)
+    how = (f"still converging: {early * 100:.1f}% in {t0:g}-{t0 + seg:g} s, {late * 100:.1f}% in the last "
+           f"{seg:g} s" if late < early / 4 else "growing steadily")
+    why = [f"alternate weights grew {gla[worst]:.2f}x in {CHANNELS[worst]} (bar {ALT_GROWTH_MAX}x), {how}"
+           if not alt_ok else "",
+           f"e-mod grew only {min(gle[1:]):.2f}x (bar {EMOD_GROWTH_MIN}x)" if not emod_drifts else "",
+           f"e-mod chatters only {min(ch[1:]):.1f}x more (bar {CHATTER_RATIO_MIN:g}x)" if not chatters
+           else ""]
     add("drift-chatter", "Long run with disturbance: e-mod (small nu) weights drift and its controls "
         "chatter; alternate weights level off with no visible chatter",
         "e-mod weights drift, severe chatter (Figs. 8, 12); alternate: no drift, no chatter (Figs. 11, 12)",
-        f"max|w| growth per channel over the second half: e-mod {[f'{v * 100:.0f}%' for v in gle]}, "
-        f"alternate {[f'{v * 100:.1f}%' for v in gla]}; "
+        f"max|w| from {t0:g} s to {t_end:g} s per channel (Z0, roll, pitch, yaw): e-mod "
+        f"{[f'{v:.2f}x' for v in gle]}, alternate {[f'{v:.2f}x' for v in gla]}; "
         f"chatter ratio e-mod/alt per channel {[round(v, 1) for v in ch]}",
-        max(gle[1:]) > 0.10 and max(gla) < 0.05 and att >= 10.0,
-        "drift or chatter ratio below the bar (channel 1's du/dt is mostly the response to d1's 1 Hz "
-        "sinusoid in both laws, so the attitude channels 2-4 carry the comparison)")
+        alt_ok and emod_drifts and chatters, "; ".join(w for w in why if w))
     return out
 
 

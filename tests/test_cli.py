@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import csv
 import json
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -34,7 +35,7 @@ def test_run_writes_summary_and_trace(tmp_path: Path) -> None:
                 "max_abs_m", "max_abs_w", "max_abs_w_at", "chatter", "cells"):
         assert key in s, key
     assert s["config"]["controller"]["adapt"] == "emod" and s["config"]["controller"]["nu"] == 5.0
-    assert s["config"]["controller"]["beta"] == [0.4, 0.2, 0.2, 0.2]  # every parameter recorded
+    assert s["config"]["controller"]["beta"] == list(preset("mcu").beta)  # every parameter recorded
     assert s["config"]["plant"]["m"] == 0.52
     assert set(s["rms_m"]) == {"x", "y", "z"} and len(s["max_abs_w"]) == 4 and len(s["chatter"]) == 4
     assert sorted(s["max_abs_w_at"]) == ["30", "60"] and len(s["max_abs_w_at"]["60"]) == 4
@@ -164,6 +165,10 @@ def test_fw_report_prints_the_budget_and_refuses_what_does_not_fit(tmp_path: Pat
     ram = ram_budget(preset("mcu"))["total"]
     assert f"RAM {ram} of 32768 bytes" in p.stdout and "% left at worst" in p.stdout
     assert json.loads((tmp_path / "fw.json").read_text())["ram_free_bytes"] == 32768 - ram
+    # the whole-vector update's cost, flown: more cycles than the activated weights' update
+    m = re.search(r"\(--set scope=all\) the worst tick takes (\d+) cycles: \+(\d+) \(\+[\d.]+% of the tick\)",
+                  p.stdout)
+    assert m and int(m.group(2)) > 0, p.stdout
     p = _quadsitl("fw-report", "--hash-size", "4096")
     assert p.returncode == 2
     assert "bytes of RAM and the MC9S12XDP512 has 32768" in p.stderr and "Traceback" not in p.stderr

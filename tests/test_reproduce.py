@@ -55,6 +55,17 @@ def test_issue_bars_on_the_mcu_preset(quick: Path) -> None:
     le, la = runs["mcu/long-emod-0.05"], runs["mcu/long-alt"]
     assert le["sim_s"] == 600.0
     assert min(le["chatter"][i] / la["chatter"][i] for i in (1, 2, 3)) >= 10.0
+    # the paper's central claim, from 120 s to 600 s: e-mod's weights grow at least 1.5x in every attitude
+    # channel; alternate weights' roll and pitch level off (at most 1.2x), their yaw is still converging
+    # at 120 s (1.4x; docs/reproduction.md), and the study's check says so, with the reason
+    def growth(r: dict[str, dict[str, list[float]]], i: int) -> float:
+        return r["max_abs_w_at"]["600"][i] / r["max_abs_w_at"]["120"][i]
+    assert max(growth(la, i) for i in (1, 2)) <= 1.2, [growth(la, i) for i in range(4)]
+    assert min(growth(le, i) for i in (1, 2, 3)) >= 1.5, [growth(le, i) for i in range(4)]
+    drift = next(c for c in doc["claims"] if (c["preset"], c["id"]) == ("mcu", "drift-chatter"))
+    assert drift["holds"] == (max(growth(la, i) for i in (1, 2, 3)) <= 1.2), drift
+    if not drift["holds"]:
+        assert "in yaw (bar 1.2x), still converging" in drift["why_not"], drift
 
 
 def test_results_md_explains_every_failed_claim(quick: Path) -> None:
