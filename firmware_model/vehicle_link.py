@@ -57,6 +57,7 @@ STREAMS: dict[int, tuple[int, ...]] = {
 }
 STREAMS[ml.MAV_DATA_STREAM_ALL] = tuple(m for g in STREAMS.values() for m in g)
 SIGNING_RESERVE = 100_000  # 1 s of signing timestamp (10 us units): how far the persisted bound leads
+SENDERS_KEPT = 8  # the senders whose last COMMAND_LONG is kept for its retransmissions
 PARAMS_PER_TICK = 5  # PARAM_VALUE messages per 20 ms tick while a list is streamed: 250/s
 # the monitor's faults (firmware_model.failsafe), by name, and the SYS_STATUS sensor each one is
 FAULT_BITS = {"gyro": ml.MAV_SYS_STATUS_SENSOR_3D_GYRO, "accelerometer": ml.MAV_SYS_STATUS_SENSOR_3D_ACCEL,
@@ -64,6 +65,12 @@ FAULT_BITS = {"gyro": ml.MAV_SYS_STATUS_SENSOR_3D_GYRO, "accelerometer": ml.MAV_
 CAPABILITIES = (ml.MAV_PROTOCOL_CAPABILITY_MAVLINK2 | ml.MAV_PROTOCOL_CAPABILITY_PARAM_FLOAT
                 | ml.MAV_PROTOCOL_CAPABILITY_SET_POSITION_TARGET_LOCAL_NED
                 | ml.MAV_PROTOCOL_CAPABILITY_COMMAND_INT)
+
+
+def _same(v: float) -> float | str:
+    """A parameter as the retransmission check compares it: NaN (a "leave as is" parameter, as ground
+    stations send it) is the same as NaN."""
+    return "nan" if v != v else v
 
 
 class VehicleLink:
@@ -96,6 +103,9 @@ class VehicleLink:
         self.gcs_seen_us: int | None = None
         self._status_seq = 0
         self._unsupported_said: set[int] = set()
+        # each sender's last COMMAND_LONG executed (command and parameters) and its result: a
+        # retransmission of it (confirmation > 0: its ACK was lost on the radio) gets that result again
+        self._last_command: dict[tuple[int, int], tuple[tuple[Any, ...], int]] = {}
         self.tx_dropped: Callable[[], int] = lambda: 0  # the host's SCI: messages dropped at its TX ring
         self.rx_dropped: Callable[[], int] = lambda: 0  # the host's datagram filter: datagrams not whole
         self.refused_unsigned = 0  # messages refused for a missing or wrong signature (signing on)
@@ -359,6 +369,28 @@ class VehicleLink:
             self.statustext(ml.MAV_SEVERITY_WARNING, ans.text)
 
     def _command(self, m: Any) -> None:
+        """A command, executed once: the command protocol retransmits a COMMAND_LONG whose ACK it did not
+        get with its confirmation counted up, and the first one may have been carried out (a takeoff
+        that completed, a land that disarmed); the retransmission is answered with the first's result,
+        not run again into a refusal of what the vehicle already did. A sender retransmits only the
+        command it last sent, so no clock is needed (the ground station's retry timeout is its own time,
+        which at `--speed 0` runs slower than the vehicle's)."""
+        sender = (m.get_srcSystem(), m.get_srcComponent())
+        key = (m.get_type(), m.command,
+               *(_same(getattr(m, f)) for f in ("param1", "param2", "param3", "param4", "param5", "param6",
+                                                "param7", "x", "y", "z", "frame") if hasattr(m, f)))
+        last = self._last_command.get(sender)
+        if getattr(m, "confirmation", 0) > 0 and last is not None and last[0] == key:
+            self._send(ml.MAVLink_command_ack_message(m.command, last[1], 0, 0, 0, 0))
+            return
+        result = self._execute(m)
+        self._last_command.pop(sender, None)
+        self._last_command[sender] = (key, result)
+        while len(self._last_command) > SENDERS_KEPT:  # the longest-silent sender goes first
+            del self._last_command[next(iter(self._last_command))]
+
+    def _execute(self, m: Any) -> int:
+        """Carry out a command and ACK it; its MAV_RESULT."""
         c = m.command
         p = (m.param1, m.param2, m.param3, m.param4)
         p7 = m.param7 if m.get_type() == "COMMAND_LONG" else float(m.z)
@@ -391,9 +423,10 @@ class VehicleLink:
             ans = Answer(Result.UNSUPPORTED, f"command {c} is not supported by this vehicle")
             if c in self._unsupported_said:  # ACK every time, say why once
                 self._send(ml.MAVLink_command_ack_message(c, ans.result, 0, 0, 0, 0))
-                return
+                return int(ans.result)
             self._unsupported_said.add(c)
         self._ack(c, ans)
+        return int(ans.result)
 
     def _set_mode(self, base: float, custom: float, sub: float) -> Answer:
         if not math.isfinite(base) or not int(base) & ml.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED:

@@ -196,10 +196,11 @@ def decode(out: list[bytes], key: bytes | None = None) -> list[Any]:
     return msgs
 
 
-def command(cmd: int, *params: float, target: Peer = VEHICLE, mav: ml.MAVLink | None = None) -> bytes:
-    """A COMMAND_LONG's bytes, from `mav` (default: an unsigned GCS)."""
+def command(cmd: int, *params: float, target: Peer = VEHICLE, mav: ml.MAVLink | None = None,
+            confirmation: int = 0) -> bytes:
+    """A COMMAND_LONG's bytes, from `mav` (default: an unsigned GCS); confirmation > 0 is a retransmission."""
     p = [float(v) for v in params] + [0.0] * (7 - len(params))
-    return bytes(ml.MAVLink_command_long_message(target.sysid, target.compid, cmd, 0, *p)
+    return bytes(ml.MAVLink_command_long_message(target.sysid, target.compid, cmd, confirmation, *p)
                  .pack(mav or encoder()))
 
 

@@ -15,8 +15,8 @@ from firmware_model.controller_fx import FxController
 from firmware_model.params import TABLE
 from firmware_model.vehicle_link import VehicleLink
 from mavdialect import mavlink as ml
-from mavdialect.wire import VEHICLE, FlightState
-from tests.helpers import command, decode, encoder, vehicle_link
+from mavdialect.wire import GCS, VEHICLE, FlightState, Peer
+from tests.helpers import ack_results, command, decode, encoder, vehicle_link
 
 G = encoder()
 
@@ -92,6 +92,51 @@ def test_parameter_list_and_an_unsupported_command() -> None:
         got = _cmd(link, out, 12345)
         assert [m.result for m in got if m.get_type() == "COMMAND_ACK"] == [ml.MAV_RESULT_UNSUPPORTED]
         assert len([m for m in got if m.get_type() == "STATUSTEXT"]) == (1 if k == 0 else 0)
+
+
+def test_a_retransmitted_command_gets_its_first_result_and_is_not_run_again() -> None:
+    """The radio lost a land's ACK; by the retransmission (confirmation 1) the aircraft has landed and
+    disarmed. The vehicle answers the retransmission with the land's ACCEPTED, not a refusal of the land
+    it did; a new land (confirmation 0) is a new command and is refused; a retransmission with other
+    parameters, of an older command, or from another sender, is run."""
+    link, out = vehicle_link()
+    fl = link.fw.flight
+    fl.booted(0.0, 0.0, 0.0, 0.0)
+    fl.state = FlightState.HOVER
+    land = ml.MAV_CMD_NAV_LAND
+    nan = float("nan")  # as ground stations send a parameter they leave as is
+    assert ack_results(_cmd(link, out, land, 0, 0, 0, nan)) == [ml.MAV_RESULT_ACCEPTED]
+    assert fl.state == FlightState.LAND
+    fl.state = FlightState.DISARMED  # it landed
+    got = decode_after(link, out, command(land, 0, 0, 0, nan, confirmation=1))
+    assert ack_results(got) == [ml.MAV_RESULT_ACCEPTED] and fl.state == FlightState.DISARMED
+    assert not [m for m in got if m.get_type() == "STATUSTEXT"]
+    assert ack_results(decode_after(link, out, command(land))) == [ml.MAV_RESULT_DENIED]
+    # the refused land is now the last: its retransmission is refused again, without a second text
+    got = decode_after(link, out, command(land, confirmation=1))
+    assert ack_results(got) == [ml.MAV_RESULT_DENIED] and not [m for m in got if m.get_type() == "STATUSTEXT"]
+    # arm, then a retransmission of it with other parameters is another command
+    arm = ml.MAV_CMD_COMPONENT_ARM_DISARM
+    assert ack_results(_cmd(link, out, arm, 1)) == [ml.MAV_RESULT_ACCEPTED] and fl.state == FlightState.ARMED
+    assert ack_results(decode_after(link, out, command(arm, 0, confirmation=1))) == [ml.MAV_RESULT_ACCEPTED]
+    assert fl.state == FlightState.DISARMED
+    # a retransmission of an older command, another one sent since, is run as it comes
+    fl.state = FlightState.HOVER
+    assert ack_results(_cmd(link, out, land)) == [ml.MAV_RESULT_ACCEPTED]
+    fl.state = FlightState.DISARMED
+    assert ack_results(_cmd(link, out, arm, 0)) == [ml.MAV_RESULT_ACCEPTED]
+    assert ack_results(decode_after(link, out, command(land, confirmation=2))) == [ml.MAV_RESULT_DENIED]
+    # each sender's own: another ground station's retransmission of the same land is not this one's
+    fl.state = FlightState.HOVER
+    assert ack_results(_cmd(link, out, land)) == [ml.MAV_RESULT_ACCEPTED]
+    fl.state = FlightState.DISARMED
+    other = decode_after(link, out, command(land, confirmation=1, mav=encoder(Peer(254, GCS.compid))))
+    assert ack_results(other) == [ml.MAV_RESULT_DENIED]
+
+
+def decode_after(link: VehicleLink, out: list[bytes], data: bytes) -> list[Any]:
+    link.receive(data)
+    return decode(out)
 
 
 def test_mode_adaptation_law_learning_and_velocity_commands() -> None:
