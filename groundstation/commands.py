@@ -101,6 +101,7 @@ class Commands:
         self.tty = tty
         self.quit = False
         self.log_locked = False  # quadsitl fly: the run's own log, which a script may not stop
+        self.stopped_at = ""  # the script line that stopped a run of lines ("where> command"), if one did
 
     # ---- entry
     def execute(self, line: str) -> int:

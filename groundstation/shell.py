@@ -101,6 +101,7 @@ def run_lines(cmds: Commands, lines: Iterable[tuple[str, str]]) -> int:
         cmds.say(f"[{'-' if t != t else f'{t:.1f}'}] {where}> {text}")
         code = cmds.execute(text)
         if code != OK:
+            cmds.stopped_at = f"{where}> {text}"
             cmds.say(f"{where}: stopped ({'usage error' if code == USAGE else 'command failed'})")
             return code
         if cmds.quit:

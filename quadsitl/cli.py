@@ -1,5 +1,6 @@
 """The `quadsitl` command: `fly` (a ground-station script on the three processes), `up` (the processes and
-the ground-station shell), `run` (one in-process flight), `reproduce` (the paper's study), `fw-report`."""
+the ground-station shell), `run` (one in-process flight), `reproduce` (the paper's study), `sweep`,
+`study embedded` (what the chip's choices cost), `tune`, `fw-report`."""
 
 from __future__ import annotations
 
@@ -26,6 +27,8 @@ def build_parser() -> argparse.ArgumentParser:
     f.add_argument("--adapt", choices=ADAPT_LAWS, default="alt")
     f.add_argument("--hash-size", type=int, default=None, help="CMAC slots per channel (default: preset)")
     run_options.add_chip_arguments(f)
+    f.add_argument("--inner-hz", type=_positive, default=None,
+                   help="the PIT's rate (default: the preset's); the outer loop at its share of it")
     f.add_argument("--duration", type=_positive, default=20.0,
                    help="seconds of flight (paper disturbance) over which the CPU load is measured")
     f.add_argument("--json", type=Path, default=None, metavar="FILE", help="also write the report as JSON")
@@ -47,6 +50,19 @@ def build_parser() -> argparse.ArgumentParser:
                    help="the local cluster's workers (default: a core each)")
     w.add_argument("--traces", action="store_true", help="also write each flight's trace")
     w.add_argument("--no-progress", action="store_true")
+
+    e = sub.add_parser("study", help="the embedded study: what each of the chip's choices costs the law")
+    e.add_argument("which", choices=("embedded", "loop-rate"),
+                   help="embedded: the chip's choices; loop-rate: where Table 2's gains become stable")
+    e.add_argument("--out", type=Path, required=True, metavar="DIR")
+    e.add_argument("--quick", action="store_true", help="60 s flights, two seeds a level (CI)")
+    e.add_argument("--factor", action="append", default=None, metavar="NAME",
+                   help="only this factor (repeatable; an unknown name is refused with the list)")
+    e.add_argument("--workers", type=int, default=None,
+                   help="the local cluster's workers (default: a core each)")
+    e.add_argument("--scheduler", default=None, metavar="ADDR",
+                   help="a running Dask scheduler (tcp://HOST:PORT)")
+    e.add_argument("--no-progress", action="store_true")
 
     t = sub.add_parser("tune", help="the inner loop's B^ for a loop rate (ZOH analysis) and its poles")
     t.add_argument("--inner-hz", type=_positive, required=True, help="the inner loop's rate")
@@ -91,7 +107,8 @@ def _cmd_run(a: argparse.Namespace) -> int:
 def _cmd_fw_report(a: argparse.Namespace) -> int:
     from dataclasses import replace
 
-    from quadsitl.config import RunConfig
+    from autopilot.params import preset
+    from quadsitl.config import RunConfig, physics_step
     from quadsitl.engine import run
     from quadsitl.output import write_json
     from quadsitl.report import format_fw_report
@@ -99,9 +116,13 @@ def _cmd_fw_report(a: argparse.Namespace) -> int:
     overrides: dict[str, object] = {"adapt": a.adapt}
     if a.hash_size is not None:
         overrides["hash_size"] = a.hash_size
+    cp = preset(a.preset)
+    f_inner = a.inner_hz if a.inner_hz is not None else cp.f_inner
+    if a.inner_hz is not None:
+        overrides |= {"f_inner": f_inner, "f_outer": f_inner / cp.outer_ratio}
     cfg = RunConfig(preset=a.preset, overrides=overrides, duration=a.duration, engine="firmware",
                     arith="fixed", window_s=min(30.0, a.duration), adc_bits=a.adc_bits,
-                    weight_bits=a.weight_bits)
+                    weight_bits=a.weight_bits, dt_physics=physics_step(f_inner, "firmware"))
     summary, _ = run(cfg)
     # what the other scope of the update laws' Gamma-free terms costs, on the same flight
     scope = cfg.controller_params().scope
@@ -111,6 +132,23 @@ def _cmd_fw_report(a: argparse.Namespace) -> int:
                            (scope, other, alt_summary["fw"])))
     if a.json is not None:
         write_json(a.json, summary["fw"])
+    return 0
+
+
+def _cmd_study(a: argparse.Namespace) -> int:
+    if a.which == "loop-rate":
+        if a.quick or a.factor:
+            raise ValueError("--quick and --factor are the embedded study's; the loop-rate study flies "
+                             "its 15 rates of 20 s each")
+        from quadsitl import loop_rate
+
+        loop_rate.run_study(a.out, a.workers, a.scheduler, not a.no_progress)
+        print(f"results: {a.out / 'results.md'}, figure {a.out / 'loop_rate.png'}")
+        return 0
+    from quadsitl.embedded import run_study
+
+    run_study(a.out, a.quick, a.workers, a.scheduler, not a.no_progress, a.factor)
+    print(f"results: {a.out / 'results.md'}, table {a.out / 'results.parquet'}, figures in {a.out}")
     return 0
 
 
@@ -139,6 +177,8 @@ def main(argv: Sequence[str] | None = None) -> int:
             from quadsitl import tune
 
             return tune.main(preset(a.preset), a.inner_hz, a.pole, a.json)
+        if a.cmd == "study":
+            return _cmd_study(a)
         if a.cmd == "sweep":
             from quadsitl import sweep
 

@@ -69,6 +69,7 @@ def main(a: argparse.Namespace) -> int:
     st = Station(f"udpin:127.0.0.1:{v}", f"udpout:127.0.0.1:{b}", say)
     tlog = out / f"{stem}.tlog"
     procs: Processes | None = None
+    stopped_at = ""
     try:
         st.start_log(tlog)  # this run's own directory: an earlier fly's log is replaced
         try:
@@ -89,6 +90,7 @@ def main(a: argparse.Namespace) -> int:
             cmds = Commands(st, say)
             cmds.log_locked = True
             code = run_lines(cmds, lines)
+            stopped_at = cmds.stopped_at
     finally:
         st.close()
         if procs is not None:
@@ -101,7 +103,8 @@ def main(a: argparse.Namespace) -> int:
     (out / "summary.md").write_text(f"# quadsitl fly {a.script}\n\n{table}\n\nRMS while hovering, after each "
                                     "phase's settling time; X0 north, Y0 west, Z0 up.\n")
     (out / "summary.json").write_text(json.dumps(
-        {"script": str(a.script), "exit_code": code, "phases": [dataclasses.asdict(r) for r in rows]},
+        {"script": str(a.script), "exit_code": code, "stopped_at": stopped_at,
+         "phases": [dataclasses.asdict(r) for r in rows]},
         indent=2, allow_nan=True) + "\n")
     print(f"\n{table}\n")
     print(f"quadsitl fly: {'done' if code == 0 else f'the script stopped (exit {code})'}; log {tlog}, CSV "

@@ -18,7 +18,7 @@ from firmware_model.atd import check_bits
 from firmware_model.control_task import ARITHS
 from firmware_model.controller_fx import check_weight_bits
 from harness.options import finite, nonneg, positive
-from quadsitl.config import ENGINES, RunConfig
+from quadsitl.config import ENGINES, RunConfig, physics_step
 from sim.scenario import SENSOR_MODES
 
 
@@ -41,7 +41,8 @@ def add_arguments(r: argparse.ArgumentParser) -> None:
     r.add_argument("--mode", choices=[m.value for m in Mode], default=Mode.HOVER.value)
     r.add_argument("--heading", type=finite, default=0.0, help="rad; orientation mode turns to it")
     r.add_argument("--vx", type=finite, default=0.0, help="m/s; forward speed of the flying mode")
-    r.add_argument("--dt", type=positive, default=1e-3, help="physics step, s")
+    r.add_argument("--dt", type=positive, default=None,
+                   help="physics step, s (default 1 ms, or with --inner-hz a step that divides its frames)")
     r.add_argument("--engine", choices=ENGINES, default="ideal",
                    help="ideal: the paper's loop on the true state; firmware: the emulated MC9S12XDP512")
     r.add_argument("--arith", choices=ARITHS, default="fixed",
@@ -104,10 +105,12 @@ def config(a: argparse.Namespace) -> RunConfig:
         overrides |= {"f_inner": a.inner_hz, "f_outer": a.inner_hz / preset(a.preset).outer_ratio}
     if a.set:  # over the options above: the same field set twice takes the --set
         overrides |= field_values(preset(a.preset).with_(**overrides), dict(a.set))
+    dt = a.dt if a.dt is not None else (
+        physics_step(a.inner_hz, a.engine) if a.inner_hz is not None else RunConfig.dt_physics)
     return RunConfig(
         preset=a.preset, overrides=overrides, wind=a.wind, D1=a.D1, D2=a.D2, omega=a.omega,
         duration=a.duration, window_s=a.window, seed=a.seed, payload_kg=a.payload,
-        payload_t=a.payload_t, mode=a.mode, heading=a.heading, vx=a.vx, dt_physics=a.dt,
+        payload_t=a.payload_t, mode=a.mode, heading=a.heading, vx=a.vx, dt_physics=dt,
         engine=a.engine, arith=a.arith, sensors=a.sensors, boot_s=a.boot, noise_scale=a.noise_scale,
         adc_bits=a.adc_bits, weight_bits=a.weight_bits,
     )

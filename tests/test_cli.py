@@ -115,6 +115,9 @@ def test_unstable_run_ends_cleanly(tmp_path: Path) -> None:
          "cannot run this rate"),
         (["run", "--engine", "firmware", "--arith", "float", "--weight-bits", "16"],
          "the float reference keeps its weights in floating point"),
+        (["study", "loop-rate", "--quick", "--out", "x"], "--quick and --factor are the embedded study's"),
+        (["study", "embedded", "--factor", "radio", "--out", "x"], "no factor radio; the factors: adc_bits"),
+        (["study", "atd", "--out", "x"], "invalid choice: 'atd'"),
         (["hover"], "invalid choice"),
         (["fly"], "required: script"),
         (["fly", "no/such/script.gcs"], "cannot read no/such/script.gcs: No such file"),
@@ -147,7 +150,7 @@ def test_run_flies_the_chip_s_choices_and_reports_their_ram_and_cpu(tmp_path: Pa
     and its load of the 10 ms tick."""
     out = tmp_path / "chip"
     p = _quadsitl("run", "--engine", "firmware", "--sensors", "real", "--adc-bits", "8",
-                  "--weight-bits", "16", "--inner-hz", "100", "--dt", "0.0005", "--duration", "4",
+                  "--weight-bits", "16", "--inner-hz", "100", "--duration", "4",
                   "--window", "2", "--out", str(out))
     assert p.returncode == 0, p.stderr
     ram = ram_budget(preset("mcu"), 16)["total"]
@@ -157,6 +160,7 @@ def test_run_flies_the_chip_s_choices_and_reports_their_ram_and_cpu(tmp_path: Pa
     assert fw["config"]["firmware"]["adc_bits"] == 8 and fw["config"]["firmware"]["weight_bits"] == 16
     assert fw["fw"]["ram_bytes"] == ram and 0 < fw["fw"]["cpu_load_max"] < 0.3
     assert fw["config"]["controller"]["f_inner"] == 100.0 and fw["fw"]["tick_cycles_budget"] == 400_000
+    assert fw["config"]["run"]["dt_physics"] == 6.25e-4  # no --dt: a step that divides the 2.5 ms frames
 
 
 def test_fw_report_prints_the_budget_and_refuses_what_does_not_fit(tmp_path: Path) -> None:
@@ -172,3 +176,8 @@ def test_fw_report_prints_the_budget_and_refuses_what_does_not_fit(tmp_path: Pat
     p = _quadsitl("fw-report", "--hash-size", "4096")
     assert p.returncode == 2
     assert "bytes of RAM and the MC9S12XDP512 has 32768" in p.stderr and "Traceback" not in p.stderr
+    # at another rate: the same tasks against a shorter tick; past the chip's cycles, refused by them
+    p = _quadsitl("fw-report", "--inner-hz", "200", "--duration", "2")
+    assert p.returncode == 0 and "CPU per 5 ms tick (200000 cycles)" in p.stdout, p.stderr
+    p = _quadsitl("fw-report", "--inner-hz", "1000", "--duration", "1")
+    assert p.returncode == 2 and "the 1000 us period at 1000 Hz has 40000" in p.stderr
