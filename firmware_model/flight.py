@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from enum import IntEnum
 
 from mavdialect import ned
 from mavdialect.wire import FlightState, Result
@@ -42,12 +43,28 @@ class FlightParams:
     batt_act: int = 1  # BATT_FS_LOW_ACT: a low battery lands (disarms on the ground)
 
 
+class Refusal(IntEnum):
+    """Why a setpoint was refused, as a type: a stream of refusals for one cause is said once."""
+
+    NONE = 0
+    NOT_FINITE = 1
+    NOT_HOVERING = 2
+    NO_FIX = 3
+    ALTITUDE = 4  # outside (0, FENCE_ALT_MAX]
+    DISTANCE = 5  # past FENCE_RADIUS from the takeoff point
+    SPEED = 6  # faster than WPNAV_SPEED
+    FRAME = 7  # a coordinate frame the vehicle does not take
+    EMPTY = 8  # neither position nor velocity given
+
+
 @dataclass
 class Answer:
-    """A command's outcome: the MAV_RESULT for its acknowledgement, and the reason a person reads."""
+    """A command's outcome: the MAV_RESULT for its acknowledgement, the reason a person reads, and for a
+    refused setpoint its cause."""
 
     result: Result
     text: str
+    cause: Refusal = Refusal.NONE
 
 
 class Flight:
@@ -285,17 +302,18 @@ class Flight:
     def goto(self, x: float, y: float, z: float, heading: float | None) -> Answer:
         vals = (x, y, z) if heading is None else (x, y, z, heading)
         if not all(math.isfinite(v) for v in vals):
-            return Answer(Result.DENIED, "setpoint refused: not a finite number")
+            return Answer(Result.DENIED, "setpoint refused: not a finite number", Refusal.NOT_FINITE)
         if self.state != FlightState.HOVER:
-            return Answer(Result.DENIED, f"setpoint refused: not hovering ({self.name})")
+            return Answer(Result.DENIED, f"setpoint refused: not hovering ({self.name})",
+                          Refusal.NOT_HOVERING)
         if "fix" in self.faults:
-            return Answer(Result.DENIED, "setpoint refused: the position fix is lost")
+            return Answer(Result.DENIED, "setpoint refused: the position fix is lost", Refusal.NO_FIX)
         if not (0.0 < z <= self.p.max_alt_m):
             return Answer(Result.DENIED, f"setpoint refused: altitude {z:.2f} m is outside "
-                                  f"(0, {self.p.max_alt_m:g}] m")
+                                  f"(0, {self.p.max_alt_m:g}] m", Refusal.ALTITUDE)
         if math.hypot(x - self.home[0], y - self.home[1]) > self.p.max_dist_m:
             return Answer(Result.DENIED, f"setpoint refused: more than {self.p.max_dist_m:g} m from the "
-                                  "takeoff point")
+                                  "takeoff point", Refusal.DISTANCE)
         self.returning = False
         self.vel = None
         self.goal = (x, y, z)
@@ -314,13 +332,15 @@ class Flight:
 
     def velocity(self, vx: float, vy: float, vz: float) -> Answer:
         if not all(math.isfinite(v) for v in (vx, vy, vz)):
-            return Answer(Result.DENIED, "velocity refused: not a finite number")
+            return Answer(Result.DENIED, "velocity refused: not a finite number", Refusal.NOT_FINITE)
         if self.state != FlightState.HOVER:
-            return Answer(Result.DENIED, f"velocity refused: not hovering ({self.name})")
+            return Answer(Result.DENIED, f"velocity refused: not hovering ({self.name})",
+                          Refusal.NOT_HOVERING)
         if "fix" in self.faults:
-            return Answer(Result.DENIED, "velocity refused: the position fix is lost")
+            return Answer(Result.DENIED, "velocity refused: the position fix is lost", Refusal.NO_FIX)
         if math.sqrt(vx * vx + vy * vy + vz * vz) > self.p.max_speed_mps:
-            return Answer(Result.DENIED, f"velocity refused: faster than {self.p.max_speed_mps:g} m/s")
+            return Answer(Result.DENIED, f"velocity refused: faster than {self.p.max_speed_mps:g} m/s",
+                          Refusal.SPEED)
         self.returning = False
         self.goal = None
         self.vel = None if vx == vy == vz == 0.0 else (vx, vy, vz)

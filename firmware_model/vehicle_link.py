@@ -18,7 +18,7 @@ from typing import Any
 from autopilot.law import M_DPHI, M_DPSI, M_DTHETA, M_PHI, M_PSI, M_THETA, M_VX, M_VY, M_VZ, M_X, M_Y, M_Z
 from firmware_model.controller_fx import measurement_floats
 from firmware_model.firmware import Firmware
-from firmware_model.flight import Answer
+from firmware_model.flight import Answer, Refusal
 from firmware_model.params import TABLE, ParamError, Params
 from harness.frames import AN_ACCEL, AN_GYRO, AN_TEMP
 from mavdialect import mavlink as ml
@@ -57,6 +57,7 @@ STREAMS: dict[int, tuple[int, ...]] = {
 }
 STREAMS[ml.MAV_DATA_STREAM_ALL] = tuple(m for g in STREAMS.values() for m in g)
 SIGNING_RESERVE = 100_000  # 1 s of signing timestamp (10 us units): how far the persisted bound leads
+EPISODE_GAP_US = 2_000_000  # refused setpoints this far apart are a new episode (a person, not a stream)
 SENDERS_KEPT = 8  # the senders whose last COMMAND_LONG is kept for its retransmissions
 PARAMS_PER_TICK = 5  # PARAM_VALUE messages per 20 ms tick while a list is streamed: 250/s
 # the monitor's faults (firmware_model.failsafe), by name, and the SYS_STATUS sensor each one is
@@ -103,6 +104,10 @@ class VehicleLink:
         self.gcs_seen_us: int | None = None
         self._status_seq = 0
         self._unsupported_said: set[int] = set()
+        # the refused setpoints' episode: its cause, the flight state it was in, its latest refusal (a
+        # client streaming setpoints into a refusal hears why once, until a setpoint is taken, the cause
+        # or the state changes, or the refusals pause)
+        self._setpoint_said: tuple[Refusal, FlightState, int] | None = None
         # each sender's last COMMAND_LONG executed (command and parameters) and its result: a
         # retransmission of it (confirmation > 0: its ACK was lost on the radio) gets that result again
         self._last_command: dict[tuple[int, int], tuple[tuple[Any, ...], int]] = {}
@@ -533,14 +538,14 @@ class VehicleLink:
 
     def _position_target(self, m: Any) -> None:
         """A setpoint. SET_POSITION_TARGET_LOCAL_NED has no acknowledgement of its own: one taken shows in
-        POSITION_TARGET_LOCAL_NED, one refused is answered by QS_SETPOINT_ACK with its MAV_RESULT and a
-        STATUSTEXT after it that says why (nothing for the taken ones: clients stream setpoints, and the
-        radio is 57.6 kbps)."""
+        POSITION_TARGET_LOCAL_NED, one refused is answered by QS_SETPOINT_ACK with its MAV_RESULT, and the
+        first of an episode of refusals for one cause by a STATUSTEXT that says why (nothing for the taken
+        ones: clients stream setpoints, and the radio is 57.6 kbps)."""
         fl = self.fw.flight
         mask = m.type_mask
         if m.coordinate_frame != ml.MAV_FRAME_LOCAL_NED:
             ans = Answer(Result.DENIED, f"setpoint refused: frame {m.coordinate_frame}, use LOCAL_NED "
-                                        f"({ml.MAV_FRAME_LOCAL_NED})")
+                                        f"({ml.MAV_FRAME_LOCAL_NED})", Refusal.FRAME)
         elif not mask & POS_IGNORED:
             heading = None if mask & YAW_IGNORED else ned.yaw_from_ned(m.yaw)  # NaN if not finite: refused
             x, y, z = ned.from_ned(m.x, m.y, m.z)
@@ -549,10 +554,16 @@ class VehicleLink:
             vx, vy, vz = ned.from_ned(m.vx, m.vy, m.vz)
             ans = fl.velocity(vx, vy, vz)
         else:
-            ans = Answer(Result.DENIED, "setpoint refused: neither position nor velocity given")
-        if ans.result != Result.ACCEPTED:
-            t_ms = (self.now_us // 1000) & 0xFFFFFFFF
-            self._send(ml.MAVLink_qs_setpoint_ack_message(t_ms, ans.result, m.coordinate_frame & 0xFF,
-                                                          mask & 0xFFFF))
-            self.statustext(ml.MAV_SEVERITY_WARNING, ans.text)
+            ans = Answer(Result.DENIED, "setpoint refused: neither position nor velocity given",
+                         Refusal.EMPTY)
+        if ans.result == Result.ACCEPTED:
+            self._setpoint_said = None  # the refusals' episode is over
+            return
+        t_ms = (self.now_us // 1000) & 0xFFFFFFFF
+        self._send(ml.MAVLink_qs_setpoint_ack_message(t_ms, ans.result, m.coordinate_frame & 0xFF,
+                                                      mask & 0xFFFF))
+        said = self._setpoint_said
+        if said is None or said[:2] != (ans.cause, fl.state) or self.now_us - said[2] > EPISODE_GAP_US:
+            self.statustext(ml.MAV_SEVERITY_WARNING, ans.text)  # a stream refused for one cause: said once
+        self._setpoint_said = (ans.cause, fl.state, self.now_us)
 

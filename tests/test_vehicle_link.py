@@ -13,7 +13,7 @@ import pytest
 
 from firmware_model.controller_fx import FxController
 from firmware_model.params import TABLE
-from firmware_model.vehicle_link import VehicleLink
+from firmware_model.vehicle_link import EPISODE_GAP_US, VehicleLink
 from mavdialect import mavlink as ml
 from mavdialect.wire import GCS, VEHICLE, FlightState, Peer
 from tests.helpers import ack_results, command, decode, encoder, vehicle_link
@@ -191,6 +191,44 @@ def test_mode_adaptation_law_learning_and_velocity_commands() -> None:
     assert decode(out) == []  # taken: no answer (it shows in POSITION_TARGET_LOCAL_NED), no text
     assert result(_cmd(link, out, ml.MAV_CMD_DO_SET_MODE, 1, 5)) == ml.MAV_RESULT_ACCEPTED
     assert fw.flight.name == "land"
+
+
+def test_a_stream_of_refused_setpoints_is_said_once_per_cause_and_episode() -> None:
+    """A client still streaming setpoints after a land (25 Hz for 4 s): every one gets its QS_SETPOINT_ACK,
+    the reason comes once. A new cause, a new flight state, or a pause of more than EPISODE_GAP_US (a
+    person typing, not a stream) says it again; a setpoint taken ends the episode."""
+    link, out = vehicle_link()
+    fl = link.fw.flight
+    fl.booted(0.0, 0.0, 0.0, 0.0)
+    fl.state = FlightState.LAND
+
+    def stream(n: int, t0_us: int, z: float = -1.0) -> list[Any]:
+        for k in range(n):
+            link.now_us = t0_us + k * 40_000
+            link.receive(ml.MAVLink_set_position_target_local_ned_message(
+                0, *VEHICLE, ml.MAV_FRAME_LOCAL_NED, 0x0DF8, 0, 0, z, 0, 0, 0, 0, 0, 0, 0, 0).pack(G))
+        return decode(out)
+
+    def texts(msgs: list[Any]) -> list[str]:  # whole texts (a long one comes in 50-byte chunks)
+        out: list[str] = []
+        for m in (m for m in msgs if m.get_type() == "STATUSTEXT"):
+            if m.chunk_seq:
+                out[-1] += m.text
+            else:
+                out.append(m.text)
+        return out
+
+    got = stream(100, 0)
+    assert len([m for m in got if m.get_type() == "QS_SETPOINT_ACK"]) == 100
+    assert texts(got) == ["setpoint refused: not hovering (land)"]
+    fl.state = FlightState.DISARMED  # landed: the same cause in another state is said again, once
+    assert texts(stream(10, 4_000_000)) == ["setpoint refused: not hovering (disarmed)"]
+    assert texts(stream(3, 4_400_000 + EPISODE_GAP_US + 1)) == ["setpoint refused: not hovering (disarmed)"]
+    fl.state = FlightState.HOVER  # flying: a setpoint out of the fence, then one taken, then out again
+    assert texts(stream(5, 10_000_000, z=-50.0)) == [
+        "setpoint refused: altitude 50.00 m is outside (0, 10] m"]
+    assert stream(1, 10_300_000) == []
+    assert len(texts(stream(5, 10_340_000, z=-50.0))) == 1
 
 
 def test_a_command_that_fails_inside_gets_failed_not_silence(monkeypatch: Any) -> None:
