@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import logging
 import math
+import struct
 from dataclasses import dataclass, replace
 from pathlib import Path
 
@@ -17,7 +18,10 @@ from firmware_model.eeprom import EEPROM_SIZE, Eeprom, EepromFullError, ParamSto
 from firmware_model.estimator import EstimatorParams
 from firmware_model.failsafe import FailsafeParams
 from firmware_model.flight import FlightParams
+from mavdialect.geo import ALT_RANGE_M, MAX_ABS_LAT_DEG, Origin
 from mavdialect.wire import ADAPT_CODES, ADAPT_NAMES, VEHICLE
+
+HOME_DEFAULT = (-35.363261, 149.165230, 584.0)  # ArduPilot SITL's default home (CMAC), without its heading
 
 
 @dataclass(frozen=True)
@@ -61,6 +65,12 @@ TABLE: tuple[Param, ...] = (
     Param("EST_FIX_HZ", 1.0, 0.2, 3, False, False, "position filter pole, Hz"),
     Param("EST_FIX_LAT", 0.02, 0, 0.3, False, False, "age of the position fix the estimator allows for, s"),
     Param("EST_CAL_TIME", 2.0, 0.1, 30, False, False, "gyro calibration at boot, s (keep still)"),
+    # the home origin: where the local frame's (0, 0, 0) is on the map (mavdialect.geo); by default
+    # ArduPilot SITL's, the Canberra Model Aircraft Club's field
+    Param("HOME_LAT", HOME_DEFAULT[0], -MAX_ABS_LAT_DEG, MAX_ABS_LAT_DEG, False, False,
+          "home origin latitude, deg"),
+    Param("HOME_LON", HOME_DEFAULT[1], -180, 180, False, False, "home origin longitude, deg"),
+    Param("HOME_ALT", HOME_DEFAULT[2], *ALT_RANGE_M, False, False, "home origin altitude, m above sea level"),
 )
 BY_NAME = {p.name: p for p in TABLE}
 KEY_LEN = 32
@@ -218,6 +228,13 @@ class Params:
                             gcs_timeout_s=v["FS_GCS_TIMEOUT"], imu_act=int(v["FS_IMU_ACT"]),
                             fix_act=int(v["FS_FIX_ACT"]), fix_hold_s=v["FS_FIX_HOLD"],
                             batt_act=int(v["BATT_FS_LOW_ACT"]))
+
+    def origin(self) -> Origin:
+        """The home origin as its float32 parameters hold it (within 0.5 m of what was set at these
+        latitudes; positions about it are exact)."""
+        v = self.values
+        return Origin(*(float(struct.unpack(">f", struct.pack(">f", v[name]))[0])
+                        for name in ("HOME_LAT", "HOME_LON", "HOME_ALT")))
 
     def failsafe(self) -> FailsafeParams:
         v = self.values

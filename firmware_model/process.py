@@ -38,6 +38,7 @@ from harness.options import (
     bind_towards,
     exclusive,
     fraction,
+    home,
     instance,
     nonneg,
     port,
@@ -81,6 +82,10 @@ def build_parser() -> argparse.ArgumentParser:
                          "set the key; refuse (default): only one signed with the current key may")
     ap.add_argument("--eeprom", type=Path, default=None,
                     help="EEPROM image file (default eeprom.bin, eeprom-N.bin for instance N)")
+    ap.add_argument("--home", type=home, default=None, metavar="LAT,LON,ALT",
+                    help="the home origin, stored in the EEPROM's HOME_LAT/LON/ALT (default: what the EEPROM "
+                         "holds; a fresh one ArduPilot SITL's); a negative first value takes =: "
+                         "--home=-35.363261,149.165230,584")
     ap.add_argument("--preset", choices=sorted(PRESETS), default=DEFAULT_PRESET)
     ap.add_argument("--adapt", choices=ADAPT_LAWS, default=None, help="overrides CMAC_ADAPT this run")
     ap.add_argument("--nu", type=nonneg, default=None, help="overrides CMAC_NU this run")
@@ -346,6 +351,14 @@ def main(argv: Sequence[str] | None = None) -> int:
     except (ValueError, OSError) as e:
         log.error("parameters: %s", e)
         return 2
+    if a.home is not None:  # kept, as the parameters are: the next run without --home has it too
+        try:
+            for name, v in zip(("HOME_LAT", "HOME_LON", "HOME_ALT"), (a.home.lat, a.home.lon, a.home.alt),
+                               strict=True):
+                params.set(name, v)
+        except ValueError as e:
+            log.error("--home: %s", e)
+            return 2
     if a.signing_passphrase:
         params.set_signing_key(hashlib.sha256(a.signing_passphrase.encode()).digest())
     url = a.link or f"udpout:127.0.0.1:{port(VEHICLE_PORT, a.instance)}"

@@ -21,8 +21,8 @@ from firmware_model.firmware import Firmware
 from firmware_model.flight import Answer, Refusal
 from firmware_model.params import TABLE, ParamError, Params
 from harness.frames import AN_ACCEL, AN_GYRO, AN_TEMP
+from mavdialect import geo, ned
 from mavdialect import mavlink as ml
-from mavdialect import ned
 from mavdialect.framing import send_fields
 from mavdialect.receiver import VerifyingMAVLink
 from mavdialect.wire import (
@@ -81,6 +81,7 @@ class VehicleLink:
                  apply_live: Callable[[str, float], None] | None = None, setup_signing: bool = False) -> None:
         self.fw = fw
         self.params = params
+        self.origin = params.origin()  # read at boot, as the HOME_* parameters say
         self.sysid = int(params.values["SYSID_THISMAV"])
         self.mav = ml.MAVLink(SendTo(send), srcSystem=self.sysid, srcComponent=VEHICLE.compid)
         self.rx = VerifyingMAVLink(None)
@@ -284,6 +285,16 @@ class VehicleLink:
             n, e, d = ned.to_ned(m[M_X], m[M_Y], m[M_Z])
             vn, ve, vd = ned.to_ned(m[M_VX], m[M_VY], m[M_VZ])
             return ml.MAVLink_local_position_ned_message, (t_ms, n, e, d, vn, ve, vd)
+        if mid == ml.MAVLINK_MSG_ID_GLOBAL_POSITION_INT:  # the estimate on the map, through the origin
+            n, e, d = ned.to_ned(m[M_X], m[M_Y], m[M_Z])
+            vn, ve, vd = ned.to_ned(m[M_VX], m[M_VY], m[M_VZ])
+            lat, lon, alt = geo.to_global(self.origin, n, e, d)
+            hdg = round(math.degrees(ned.yaw_to_ned(m[M_PSI])) * 100) % 36000
+            return ml.MAVLink_global_position_int_message, (
+                t_ms, geo.to_e7(lat), geo.to_e7(lon), round(alt * 1000), round(-d * 1000),
+                round(vn * 100), round(ve * 100), round(vd * 100), hdg)
+        if mid == ml.MAVLINK_MSG_ID_HOME_POSITION:
+            return self._home_fields()
         raise KeyError(mid)
 
     def _cmac_fields(self, t_ms: int) -> tuple[type[ml.MAVLink_message], tuple[Any, ...]]:
@@ -292,10 +303,22 @@ class VehicleLink:
                                                    ADAPT_CODES[s.adapt], 1 if s.learning else 0, s.p_max)
 
     def home_position(self) -> Any:
-        """The takeoff point, local NED (no GPS: latitude, longitude and altitude are 0)."""
-        n, e, _ = ned.to_ned(self.fw.flight.home[0], self.fw.flight.home[1], 0.0)
-        return ml.MAVLink_home_position_message(0, 0, 0, n, e, 0.0, [1.0, 0.0, 0.0, 0.0], 0.0, 0.0, 0.0,
-                                                self.now_us)
+        """The takeoff point: local NED, and on the map through the home origin (geo)."""
+        cls, args = self._home_fields()
+        return cls(*args)
+
+    def _home_fields(self) -> tuple[type[ml.MAVLink_message], tuple[Any, ...]]:
+        n, e, d = ned.to_ned(self.fw.flight.home[0], self.fw.flight.home[1], 0.0)
+        lat, lon, alt = geo.to_global(self.origin, n, e, d)
+        return ml.MAVLink_home_position_message, (
+            geo.to_e7(lat), geo.to_e7(lon), round(alt * 1000), n, e, d, [1.0, 0.0, 0.0, 0.0], 0.0, 0.0, 0.0,
+            self.now_us)
+
+    def gps_global_origin(self) -> Any:
+        """The local frame's (0, 0, 0) on the map: the home origin's parameters."""
+        o = self.origin
+        return ml.MAVLink_gps_global_origin_message(geo.to_e7(o.lat), geo.to_e7(o.lon), round(o.alt * 1000),
+                                                    self.now_us)
 
     def autopilot_version(self) -> Any:
         v = VERSION[0] << 24 | VERSION[1] << 16 | VERSION[2] << 8 | 0xFF  # FIRMWARE_VERSION_TYPE_OFFICIAL
@@ -493,8 +516,8 @@ class VehicleLink:
         k = int(mid) if math.isfinite(mid) else -1
         if k == ml.MAVLINK_MSG_ID_AUTOPILOT_VERSION:
             self._send(self.autopilot_version())
-        elif k == ml.MAVLINK_MSG_ID_HOME_POSITION:
-            self._send(self.home_position())
+        elif k == ml.MAVLINK_MSG_ID_GPS_GLOBAL_ORIGIN:
+            self._send(self.gps_global_origin())
         elif k in TELEMETRY_HZ:
             self._send(self._message(k))
         else:

@@ -15,6 +15,8 @@ import socket
 import sys
 import threading
 
+from mavdialect.geo import Origin, parse_origin
+
 HARNESS_PORT = 9002  # sim's lockstep server
 VEHICLE_PORT = 14550  # the GCS listens; the firmware sends there
 BENCH_PORT = 14555  # the sim's bench endpoint: 5 off the vehicle port, so no two instances collide
@@ -74,6 +76,14 @@ def fraction(text: str) -> float:
     if not 0.0 <= v < 1.0:
         raise argparse.ArgumentTypeError(f"must be in [0, 1), got {text!r}")
     return v
+
+
+def home(text: str) -> Origin:
+    """--home LAT,LON,ALT: the home origin (mavdialect.geo), refused with the reason."""
+    try:
+        return parse_origin(text)
+    except ValueError as e:
+        raise argparse.ArgumentTypeError(str(e)) from None
 
 
 def instance(text: str) -> int:

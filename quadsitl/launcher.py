@@ -29,6 +29,7 @@ from harness.options import (
     HARNESS_PORT,
     VEHICLE_PORT,
     fraction,
+    home,
     instance,
     nonneg,
     port,
@@ -60,6 +61,9 @@ def add_vehicle_arguments(ap: argparse.ArgumentParser) -> None:
     ap.add_argument("--sensors", choices=SENSOR_MODES, default="real")
     ap.add_argument("--arith", choices=ARITHS, default="fixed")
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--home", type=home, default=None, metavar="LAT,LON,ALT",
+                    help="the home origin on the map, kept in the EEPROM (default ArduPilot SITL's); a "
+                         "negative first value takes =: --home=-35.36,149.17,584")
 
 
 def _die_with_parent() -> None:
@@ -187,6 +191,8 @@ def commands(a: argparse.Namespace, harness: int, vehicle: int, bench: int) -> d
         fw += ["--eeprom", str(a.eeprom)]
     if a.radio_range is not None:
         fw += ["--radio-range", str(a.radio_range)]
+    if a.home is not None:
+        fw += [f"--home={a.home.lat!r},{a.home.lon!r},{a.home.alt!r}"]  # = : a southern latitude is no flag
     return {"sim": sim, "fw": fw}
 
 

@@ -17,6 +17,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from firmware_model.params import TABLE
 from groundstation import record
 from groundstation.commands import FAILED, OK, Commands
 from groundstation.station import Station
@@ -89,11 +90,11 @@ def test_refused_commands_are_reported_with_the_vehicles_reason(gcs: Commands) -
 
 def test_parameters_are_saved_and_loaded(gcs: Commands, vehicle: Vehicle) -> None:
     f = vehicle.tmp / "saved.param"
-    assert "saved 26 parameters" in _run(gcs, f"param save {f}")
+    assert f"saved {len(TABLE)} parameters" in _run(gcs, f"param save {f}")
     text = f.read_text()
     assert "CMAC_NU          0.05" in text
     f.write_text(text.replace("CMAC_NU          0.05", "CMAC_NU          0.2"))
-    assert "1 set, 25 unchanged" in _run(gcs, f"param load {f}")
+    assert f"1 set, {len(TABLE) - 1} unchanged" in _run(gcs, f"param load {f}")
     assert "CMAC_NU = 0.2" in _run(gcs, "param get CMAC_NU")
     listing = _run(gcs, "param list cmac")
     assert listing.splitlines() == ["CMAC_ADAPT       0", "CMAC_NU          0.2", "CMAC_LEARN       1"]

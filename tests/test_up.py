@@ -104,3 +104,17 @@ def test_the_processes_run_the_launcher_s_packages_not_a_copy_in_the_working_dir
         if p.poll() is None:
             p.kill()
             p.communicate(timeout=10)
+
+
+def test_a_southern_home_reaches_the_firmware_as_given() -> None:
+    """`quadsitl up --home=-35.36,...`: the launcher hands the firmware the same origin (its command line
+    says --home=..., so a negative latitude is not read as an option)."""
+    from firmware_model.process import build_parser as fw_parser
+    from mavdialect.geo import Origin
+    from quadsitl import launcher
+    from quadsitl.cli import build_parser
+
+    a = build_parser().parse_args(["up", "--home=-35.363261,149.16523,584"])
+    fw = launcher.commands(a, 9002, 14550, 14555)["fw"]
+    assert fw[:4] == [sys.executable, "-P", "-m", "firmware_model.process"]
+    assert fw_parser().parse_args(fw[4:]).home == Origin(-35.363261, 149.16523, 584.0)

@@ -7,12 +7,15 @@ AUTOPILOT_VERSION (MAV_CMD_REQUEST_MESSAGE) and sets stream rates with SET_MESSA
 
 from __future__ import annotations
 
+import math
+from pathlib import Path
 from typing import Any
 
 import pytest
 
+from autopilot.law import M_X, M_Y, M_Z
 from firmware_model.controller_fx import FxController
-from firmware_model.params import TABLE
+from firmware_model.params import TABLE, Params
 from firmware_model.vehicle_link import EPISODE_GAP_US, VehicleLink
 from mavdialect import mavlink as ml
 from mavdialect.wire import GCS, VEHICLE, FlightState, Peer
@@ -37,7 +40,7 @@ def test_default_telemetry_rates() -> None:
     names = [m.get_type() for m in decode(out)]
     for name, n in (("HEARTBEAT", 2), ("SYS_STATUS", 2), ("ATTITUDE", 20), ("LOCAL_POSITION_NED", 20),
                     ("RAW_IMU", 20), ("SERVO_OUTPUT_RAW", 20), ("QS_CMAC_STATUS", 10),
-                    ("POSITION_TARGET_LOCAL_NED", 10)):
+                    ("POSITION_TARGET_LOCAL_NED", 10), ("GLOBAL_POSITION_INT", 4), ("HOME_POSITION", 1)):
         assert names.count(name) == n, (name, names.count(name))
 
 
@@ -66,6 +69,13 @@ def test_autopilot_version_home_and_message_interval() -> None:
     assert [m.result for m in got if m.get_type() == "COMMAND_ACK"] == [ml.MAV_RESULT_ACCEPTED]
     got = _cmd(link, out, ml.MAV_CMD_GET_HOME_POSITION)
     assert [m.get_type() for m in got] == ["HOME_POSITION", "COMMAND_ACK"]
+    # the home on the map: the takeoff point through the home origin (by default ArduPilot SITL's)
+    home, origin = got[0], link.params.origin()
+    assert (home.latitude, home.longitude, home.altitude) == (
+        round(origin.lat * 1e7), round(origin.lon * 1e7), 584_000)
+    got = _cmd(link, out, ml.MAV_CMD_REQUEST_MESSAGE, ml.MAVLINK_MSG_ID_GPS_GLOBAL_ORIGIN)
+    assert [(m.latitude, m.longitude, m.altitude) for m in got if m.get_type() == "GPS_GLOBAL_ORIGIN"] == [
+        (home.latitude, home.longitude, home.altitude)]
     # ATTITUDE at 50 Hz, RAW_IMU off, for one second
     _cmd(link, out, ml.MAV_CMD_SET_MESSAGE_INTERVAL, ml.MAVLINK_MSG_ID_ATTITUDE, 20_000)
     _cmd(link, out, ml.MAV_CMD_SET_MESSAGE_INTERVAL, ml.MAVLINK_MSG_ID_RAW_IMU, -1)
@@ -79,6 +89,31 @@ def test_autopilot_version_home_and_message_interval() -> None:
     _run(link, 2_000_000, 1.0)
     names = [m.get_type() for m in decode(out)]
     assert names.count("ATTITUDE") == 2 and names.count("RAW_IMU") == 2
+
+
+def test_the_estimate_on_the_map_through_the_home_origin(tmp_path: Path, monkeypatch: Any) -> None:
+    """GLOBAL_POSITION_INT is the estimate (LOCAL_POSITION_NED's) through HOME_LAT/LON/ALT, which the
+    EEPROM keeps; the home moves with the takeoff point. 10 m north of the origin is 10 / 111319.5 deg."""
+    ee = tmp_path / "ee.bin"
+    params = Params(ee)
+    for name, v in (("HOME_LAT", 51.08), ("HOME_LON", -114.13), ("HOME_ALT", 1111.0)):
+        params.set(name, v)
+    link, out = vehicle_link(ee)
+    o = link.origin
+    assert (o.lat, o.lon, o.alt) == pytest.approx((51.08, -114.13, 1111.0), abs=1e-5)
+    link.fw.flight.booted(10.0, 4.0, 0.0, 0.0)  # takeoff point 10 m north, 4 m west (paper frame)
+    meas = [0.0] * 12
+    meas[M_X], meas[M_Y], meas[M_Z] = 10.0, 4.0, 2.0  # the estimate: above it, 2 m up
+    monkeypatch.setattr(link, "_meas", lambda: meas)
+    got = _cmd(link, out, ml.MAV_CMD_REQUEST_MESSAGE, ml.MAVLINK_MSG_ID_GLOBAL_POSITION_INT)
+    g = next(m for m in got if m.get_type() == "GLOBAL_POSITION_INT")
+    deg_m = 111_319.4908  # a degree of latitude, m
+    assert g.lat == round((o.lat + 10.0 / deg_m) * 1e7)
+    assert g.lon == round((o.lon - 4.0 / (deg_m * math.cos(math.radians(o.lat)))) * 1e7)
+    assert (g.alt, g.relative_alt) == (round((o.alt + 2.0) * 1000), 2000)
+    home = next(m for m in _cmd(link, out, ml.MAV_CMD_GET_HOME_POSITION) if m.get_type() == "HOME_POSITION")
+    assert (home.latitude, home.longitude, home.x, home.y) == (g.lat, g.lon, 10.0, -4.0)
+    assert home.altitude == round(o.alt * 1000)
 
 
 def test_parameter_list_and_an_unsupported_command() -> None:
