@@ -94,6 +94,11 @@ class ControllerParams:
     def outer_ratio(self) -> int:
         return round(self.f_inner / self.f_outer)
 
+    def rate(self, f_inner: float) -> dict[str, float]:
+        """The overrides that run the inner loop at f_inner: the outer loop keeps its share of the ticks
+        (a tenth in mcu and paper-literal)."""
+        return {"f_inner": float(f_inner), "f_outer": f_inner / self.outer_ratio}
+
 
 def _positive(name: str, v: float) -> None:
     if not (v > 0.0 and v < float("inf")):

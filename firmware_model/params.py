@@ -230,8 +230,9 @@ class Params:
                             batt_act=int(v["BATT_FS_LOW_ACT"]))
 
     def origin(self) -> Origin:
-        """The home origin as its float32 parameters hold it (within 0.5 m of what was set at these
-        latitudes; positions about it are exact)."""
+        """The home origin as its float32 parameters hold it: within half a float32 step of what was set,
+        at most 0.42 m in latitude (|lat| >= 64 deg) and 0.85 m in longitude (|lon| >= 128 deg, at the
+        equator); every position is converted about this same value."""
         v = self.values
         return Origin(*(float(struct.unpack(">f", struct.pack(">f", v[name]))[0])
                         for name in ("HOME_LAT", "HOME_LON", "HOME_ALT")))

@@ -48,9 +48,9 @@ VERSION = (0, 1, 0)
 # REQUEST_DATA_STREAM's groups, as ArduPilot maps them
 STREAMS: dict[int, tuple[int, ...]] = {
     ml.MAV_DATA_STREAM_RAW_SENSORS: (ml.MAVLINK_MSG_ID_RAW_IMU,),
-    ml.MAV_DATA_STREAM_EXTENDED_STATUS: (ml.MAVLINK_MSG_ID_SYS_STATUS,),
+    ml.MAV_DATA_STREAM_EXTENDED_STATUS: (ml.MAVLINK_MSG_ID_SYS_STATUS, ml.MAVLINK_MSG_ID_HOME_POSITION),
     ml.MAV_DATA_STREAM_RC_CHANNELS: (ml.MAVLINK_MSG_ID_SERVO_OUTPUT_RAW,),
-    ml.MAV_DATA_STREAM_POSITION: (ml.MAVLINK_MSG_ID_LOCAL_POSITION_NED,
+    ml.MAV_DATA_STREAM_POSITION: (ml.MAVLINK_MSG_ID_LOCAL_POSITION_NED, ml.MAVLINK_MSG_ID_GLOBAL_POSITION_INT,
                                   ml.MAVLINK_MSG_ID_POSITION_TARGET_LOCAL_NED),
     ml.MAV_DATA_STREAM_EXTRA1: (ml.MAVLINK_MSG_ID_ATTITUDE,),
     ml.MAV_DATA_STREAM_EXTRA2: (ml.MAVLINK_MSG_ID_QS_CMAC_STATUS,),
@@ -58,7 +58,11 @@ STREAMS: dict[int, tuple[int, ...]] = {
 STREAMS[ml.MAV_DATA_STREAM_ALL] = tuple(m for g in STREAMS.values() for m in g)
 SIGNING_RESERVE = 100_000  # 1 s of signing timestamp (10 us units): how far the persisted bound leads
 EPISODE_GAP_US = 2_000_000  # refused setpoints this far apart are a new episode (a person, not a stream)
+SETPOINT_FIELDS = ("coordinate_frame", "type_mask", "x", "y", "z", "vx", "vy", "vz", "yaw")
 SENDERS_KEPT = 8  # the senders whose last COMMAND_LONG is kept for its retransmissions
+# commands that only ask for something: a retransmission asks again (its answer may be what was lost)
+QUERIES = frozenset((ml.MAV_CMD_REQUEST_MESSAGE, ml.MAV_CMD_GET_HOME_POSITION,
+                     ml.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES, ml.MAV_CMD_SET_MESSAGE_INTERVAL))
 PARAMS_PER_TICK = 5  # PARAM_VALUE messages per 20 ms tick while a list is streamed: 250/s
 # the monitor's faults (firmware_model.failsafe), by name, and the SYS_STATUS sensor each one is
 FAULT_BITS = {"gyro": ml.MAV_SYS_STATUS_SENSOR_3D_GYRO, "accelerometer": ml.MAV_SYS_STATUS_SENSOR_3D_ACCEL,
@@ -105,10 +109,10 @@ class VehicleLink:
         self.gcs_seen_us: int | None = None
         self._status_seq = 0
         self._unsupported_said: set[int] = set()
-        # the refused setpoints' episode: its cause, the flight state it was in, its latest refusal (a
-        # client streaming setpoints into a refusal hears why once, until a setpoint is taken, the cause
-        # or the state changes, or the refusals pause)
-        self._setpoint_said: tuple[Refusal, FlightState, int] | None = None
+        # the refused setpoints' episode (its cause, the flight state, the setpoint's fields) and its
+        # latest refusal: a client streaming a setpoint into a refusal hears why once, until a setpoint is
+        # taken, the cause, the state or the setpoint changes, or the refusals pause
+        self._setpoint_said: tuple[tuple[Any, ...], int] | None = None
         # each sender's last COMMAND_LONG executed (command and parameters) and its result: a
         # retransmission of it (confirmation > 0: its ACK was lost on the radio) gets that result again
         self._last_command: dict[tuple[int, int], tuple[tuple[Any, ...], int]] = {}
@@ -397,12 +401,13 @@ class VehicleLink:
             self.statustext(ml.MAV_SEVERITY_WARNING, ans.text)
 
     def _command(self, m: Any) -> None:
-        """A command, executed once: the command protocol retransmits a COMMAND_LONG whose ACK it did not
-        get with its confirmation counted up, and the first one may have been carried out (a takeoff
-        that completed, a land that disarmed); the retransmission is answered with the first's result,
-        not run again into a refusal of what the vehicle already did. A sender retransmits only the
-        command it last sent, so no clock is needed (the ground station's retry timeout is its own time,
-        which at `--speed 0` runs slower than the vehicle's)."""
+        """A command, carried out once: the command protocol retransmits a COMMAND_LONG whose ACK it did
+        not get with its confirmation counted up, and the first one may have been carried out (a takeoff
+        that completed, a land that disarmed); the retransmission of one accepted is answered ACCEPTED,
+        not run again into a refusal of what the vehicle already did. A refused one did nothing and a
+        query only asks, so those run again (the reason, or the answer, is said again). A sender
+        retransmits only the command it last sent, so no clock is needed (the ground station's retry
+        timeout is its own time, which at `--speed 0` runs slower than the vehicle's)."""
         sender = (m.get_srcSystem(), m.get_srcComponent())
         key = (m.get_type(), m.command,
                *(_same(getattr(m, f)) for f in ("param1", "param2", "param3", "param4", "param5", "param6",
@@ -413,6 +418,8 @@ class VehicleLink:
             return
         result = self._execute(m)
         self._last_command.pop(sender, None)
+        if result != Result.ACCEPTED or m.command in QUERIES:
+            return  # nothing to answer from: a retransmission runs again
         self._last_command[sender] = (key, result)
         while len(self._last_command) > SENDERS_KEPT:  # the longest-silent sender goes first
             del self._last_command[next(iter(self._last_command))]
@@ -585,8 +592,9 @@ class VehicleLink:
         t_ms = (self.now_us // 1000) & 0xFFFFFFFF
         self._send(ml.MAVLink_qs_setpoint_ack_message(t_ms, ans.result, m.coordinate_frame & 0xFF,
                                                       mask & 0xFFFF))
+        episode = (ans.cause, fl.state, *(_same(getattr(m, f)) for f in SETPOINT_FIELDS))
         said = self._setpoint_said
-        if said is None or said[:2] != (ans.cause, fl.state) or self.now_us - said[2] > EPISODE_GAP_US:
+        if said is None or said[0] != episode or self.now_us - said[1] > EPISODE_GAP_US:
             self.statustext(ml.MAV_SEVERITY_WARNING, ans.text)  # a stream refused for one cause: said once
-        self._setpoint_said = (ans.cause, fl.state, self.now_us)
+        self._setpoint_said = (episode, self.now_us)
 

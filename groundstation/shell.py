@@ -92,7 +92,9 @@ def wait_for_vehicle(st: Station, timeout: float) -> bool:
 
 
 def run_lines(cmds: Commands, lines: Iterable[tuple[str, str]]) -> int:
-    """Run (where, line) pairs in order; stop at the first that fails and return its code."""
+    """Run (where, line) pairs in order; stop at the first that fails and return its code (and say where
+    in `cmds.stopped_at`)."""
+    cmds.stopped_at = ""
     for where, line in lines:
         text = line.strip()
         if not text or text.startswith("#"):

@@ -2,10 +2,12 @@
 
 The paper's aircraft has a position fix in a local frame, not a GPS. A ground station plans in latitude and
 longitude, so the vehicle places its local frame on the map at a home origin (HOME_LAT, HOME_LON,
-HOME_ALT: the local frame's (0, 0, 0), which GPS_GLOBAL_ORIGIN reports) and converts through it. Over the
-few hundred metres this aircraft flies, the Earth is flat to well under a millimetre: a north or east
-offset is an arc on the WGS-84 sphere of radius EARTH_RADIUS_M, the longitude scaled by cos(latitude), as
-ArduPilot does for its offsets. Altitudes are metres above mean sea level; down is minus up.
+HOME_ALT: the local frame's (0, 0, 0), which GPS_GLOBAL_ORIGIN reports) and converts through it, as
+ArduPilot converts its offsets: a north or east offset is an arc on a sphere of WGS-84's equatorial radius,
+the longitude scaled by cos(the origin's latitude). Over the few hundred metres this aircraft flies that
+is about 1 cm from a tangent plane (300 m north and east) and up to 0.3% of the offset from the WGS-84
+ellipsoid; the vehicle converts both ways with the same model, so what goes in comes back. Altitudes are
+metres above mean sea level; down is minus up.
 """
 
 from __future__ import annotations

@@ -51,7 +51,8 @@ def build_parser() -> argparse.ArgumentParser:
     w.add_argument("--traces", action="store_true", help="also write each flight's trace")
     w.add_argument("--no-progress", action="store_true")
 
-    e = sub.add_parser("study", help="the embedded study: what each of the chip's choices costs the law")
+    e = sub.add_parser("study", help="embedded: what each of the chip's choices costs the law; loop-rate: "
+                                     "where Table 2's gains become stable")
     e.add_argument("which", choices=("embedded", "loop-rate"),
                    help="embedded: the chip's choices; loop-rate: where Table 2's gains become stable")
     e.add_argument("--out", type=Path, required=True, metavar="DIR")
@@ -119,7 +120,7 @@ def _cmd_fw_report(a: argparse.Namespace) -> int:
     cp = preset(a.preset)
     f_inner = a.inner_hz if a.inner_hz is not None else cp.f_inner
     if a.inner_hz is not None:
-        overrides |= {"f_inner": f_inner, "f_outer": f_inner / cp.outer_ratio}
+        overrides |= cp.rate(f_inner)
     cfg = RunConfig(preset=a.preset, overrides=overrides, duration=a.duration, engine="firmware",
                     arith="fixed", window_s=min(30.0, a.duration), adc_bits=a.adc_bits,
                     weight_bits=a.weight_bits, dt_physics=physics_step(f_inner, "firmware"))

@@ -21,7 +21,7 @@ from autopilot.params import DEFAULT_PRESET
 from firmware_model.atd import check_bits
 from firmware_model.control_task import ARITHS
 from firmware_model.controller_fx import check_weight_bits
-from firmware_model.firmware import SAMPLES_PER_TICK
+from firmware_model.firmware import SAMPLES_PER_TICK, check_inner_hz
 from harness.frames import AN_WIRED
 from sim import QuadParams
 from sim.plant import TRACE_STATE, TRACE_STATE_NAMES
@@ -95,7 +95,7 @@ def physics_step(f_inner: float, engine: str) -> float:
     sampling instants; the period is whole us, `firmware.check_inner_hz`)."""
     if engine != "firmware":
         return (1.0 / f_inner) / math.ceil(1e3 / f_inner - 1e-9)
-    frame_us = round(1e6 / f_inner) // SAMPLES_PER_TICK
+    frame_us = check_inner_hz(f_inner) // SAMPLES_PER_TICK  # a rate the firmware cannot run: refused by name
     k = next(k for k in range(max(1, math.ceil(frame_us / 1000)), frame_us + 1) if frame_us % k == 0)
     return (frame_us // k) / 1e6
 

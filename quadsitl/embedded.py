@@ -42,6 +42,7 @@ from typing import Any
 
 import numpy as np
 
+from firmware_model.radio import RadioParams
 from quadsitl import results
 from quadsitl.config import RunConfig, physics_step
 from quadsitl.executor import Executor, Progress
@@ -50,7 +51,6 @@ from sim import QuadParams
 
 RADIO_TIMEOUT_S = 600.0  # one three-process radio flight, boot to landed, as fast as it goes
 BAR_XY_M, BAR_Z_M = 0.01, 0.015  # the paper's accuracy (Section 5): 1 cm in X0 and Y0, 1.5 cm in Z0
-CHANNELS = ("Z0", "roll", "pitch", "yaw")
 
 
 @dataclass(frozen=True)
@@ -64,15 +64,20 @@ class Factor:
     designed: bool = True  # a choice of the chip's build or the firmware's design (not the parts' noise)
 
 
+_AS_BUILT = RunConfig(engine="firmware")  # the firmware engine's defaults: the chip as built
+_CP = _AS_BUILT.controller_params()
 FACTORS = (
-    Factor("adc_bits", "the ATD's resolution, bits (the S12 ATD has two)", (8, 10), 10),
-    Factor("inner_hz", "the inner loop's rate, Hz (the preset's B^)", (25, 50, 100, 200, 500, 1000), 50),
-    Factor("weight_bits", "the CMAC weights' storage word, bits (the HCS12X's word and long)", (16, 32), 32),
-    Factor("hash_size", "CMAC slots a channel", (64, 128, 256, 512), 512),
-    Factor("noise_scale", "every sensor noise figure times", (0.5, 1.0, 2.0, 4.0), 1.0, designed=False),
-    Factor("scope", "the update laws' Gamma-free terms on", ("active", "all"), "active"),
-    Factor("radio_loss", "the AC4490's RF loss per attempt (three processes, 4 retries)",
-           (0.0, 0.2, 0.4, 0.6), 0.0, designed=False),
+    Factor("adc_bits", "the ATD's resolution, bits (the S12 ATD has two)", (8, 10), _AS_BUILT.adc_bits),
+    Factor("inner_hz", "the inner loop's rate, Hz (the preset's B^)", (25, 50, 100, 200, 500, 1000),
+           round(_CP.f_inner)),
+    Factor("weight_bits", "the CMAC weights' storage word, bits (the HCS12X's word and long)", (16, 32),
+           _AS_BUILT.weight_bits),
+    Factor("hash_size", "CMAC slots a channel", (64, 128, 256, 512), _CP.hash_size),
+    Factor("noise_scale", "every sensor noise figure times", (0.5, 1.0, 2.0, 4.0), _AS_BUILT.noise_scale,
+           designed=False),
+    Factor("scope", "the update laws' Gamma-free terms on", ("active", "all"), _CP.scope),
+    Factor("radio_loss", f"the AC4490's RF loss per attempt (three processes, {RadioParams().retries} "
+           "retries)", (0.0, 0.2, 0.4, 0.6), RadioParams().loss, designed=False),
 )
 RADIO = "radio_loss"
 COMBINED = "combined"  # the best level of every in-process factor at once
@@ -102,7 +107,7 @@ def level_config(base: RunConfig, factor: str, level: Any) -> RunConfig:
     ov = dict(base.overrides)
     if factor == "inner_hz":
         f = float(level)
-        ov |= {"f_inner": f, "f_outer": f / base.controller_params().outer_ratio}
+        ov |= base.controller_params().rate(f)
         return replace(base, overrides=ov, dt_physics=physics_step(f, "firmware"))
     if factor in ("hash_size", "scope"):
         return replace(base, overrides=ov | {factor: level})
@@ -114,7 +119,7 @@ class Flight:
     factor: str  # "" for the ideal baseline
     level: Any
     seed: int
-    cfg: RunConfig  # for the radio, its duration is the hover's
+    cfg: RunConfig  # for the radio, its duration is the hover the script holds
     script: str = ""  # the radio's: where its ground-station script is
 
 
@@ -175,9 +180,11 @@ def growth(summary: dict[str, Any]) -> list[float]:
 def fly_processes(flight: Flight) -> dict[str, Any]:
     """A radio level: the three processes flying the radio script (`python -m quadsitl fly`, its own
     processes on free loopback ports); the hover phase's figures as the ground station measured them."""
-    out = Path(flight.script).parent / f"radio_{flight.level}_{flight.seed}"
-    proc = subprocess.run(
-        [sys.executable, "-m", "quadsitl", "fly", flight.script, "--out", str(out), "--radio-loss",
+    script = Path(flight.script)
+    out = script.parent / f"radio_{flight.level}_{flight.seed}"
+    (out / "summary.json").unlink(missing_ok=True)  # an earlier study's flight is not this one
+    proc = subprocess.run(  # -P: the installed packages, as the launcher runs its processes
+        [sys.executable, "-P", "-m", "quadsitl", "fly", str(script), "--out", str(out), "--radio-loss",
          str(flight.level), "--seed", str(flight.seed)], capture_output=True, text=True,
         timeout=RADIO_TIMEOUT_S)
     try:
@@ -186,15 +193,15 @@ def fly_processes(flight: Flight) -> dict[str, Any]:
         raise RuntimeError(f"quadsitl fly gave no summary (exit {proc.returncode}): "
                            f"{proc.stderr.strip()[-200:]}") from e
     hover = next((p for p in summary["phases"] if p["name"] == "hover"), None)
+    where = summary["stopped_at"]  # "SCRIPT:LINE> command": the script's own name for the table
     stopped = {"script_exit": summary["exit_code"],
-               "stopped_at": Path(summary["stopped_at"]).name if summary["stopped_at"] else ""}
+               "stopped_at": where.removeprefix(f"{script.parent}/") if where else ""}
     if hover is None:  # the script stopped before its hover
         return {**results.no_metrics(), "unstable": False, "telemetry_received": 0, "telemetry_lost": 0,
                 **stopped}
     x, y, z = hover["rms_m"]
     return {**results.no_metrics(), "rms_x_m": x, "rms_y_m": y, "rms_z_m": z, "unstable": False,
-            "max_w1": hover["max_w"], "telemetry_received": hover["received"],
-            "telemetry_lost": hover["lost"], **stopped}
+            "telemetry_received": hover["received"], "telemetry_lost": hover["lost"], **stopped}
 
 
 def fly(flight: Flight) -> dict[str, Any]:
@@ -232,10 +239,12 @@ def run_study(out: Path, quick: bool = False, workers: int | None = None, schedu
     `out`; return the rows."""
     flights = plan(quick, factors)
     out.mkdir(parents=True, exist_ok=True)
-    script = out / "radio_hover.gcs"
-    hold = base_config(quick).duration / 2
-    script.write_text(RADIO_SCRIPT.format(settle=hold / 3, hold=hold))
-    flights = [replace(f, script=str(script.resolve())) if f.factor == RADIO else f for f in flights]
+    radio = [f for f in flights if f.factor == RADIO]
+    if radio:  # the hover the radio levels hold is their flights' duration
+        script = out / "radio_hover.gcs"
+        hold = radio[0].cfg.duration
+        script.write_text(RADIO_SCRIPT.format(settle=hold / 3, hold=hold))
+        flights = [replace(f, script=str(script.resolve())) if f.factor == RADIO else f for f in flights]
     rows: list[dict[str, Any]] = []
     bar = Progress(len(flights), progress)
     with Executor(scheduler, workers) as ex:
@@ -270,8 +279,7 @@ def best_levels(rows: Sequence[dict[str, Any]]) -> dict[str, Any]:
         if not mine or built is None:
             continue
         best = min(mine, key=lambda x: x.distance)
-        margin = max(best.rms_spread[0], built.rms_spread[0]) / BAR_XY_M
-        if built.distance - best.distance > margin:
+        if built.distance - best.distance > max(best.spread, built.spread):
             choice[fa.name] = next(v for v in fa.levels if str(v) == best.level)
     return choice
 
@@ -314,8 +322,18 @@ class Level:
     @property
     def distance(self) -> float:
         """How far from the paper's accuracy: the worst of X0/1 cm, Y0/1 cm, Z0/1.5 cm (1 meets it)."""
-        x, y, z = self.rms
-        return max(x / BAR_XY_M, y / BAR_XY_M, z / BAR_Z_M) if not (self.errors or self.lost) else math.inf
+        ratios = _to_bars(self.rms)
+        return math.inf if self.errors or self.lost or any(math.isnan(r) for r in ratios) else max(ratios)
+
+    @property
+    def spread(self) -> float:
+        """The seeds' spread in the same units: the largest of the three channels' over their bars."""
+        return max((r for r in _to_bars(self.rms_spread) if not math.isnan(r)), default=0.0)
+
+
+def _to_bars(v: tuple[float, float, float]) -> tuple[float, float, float]:
+    """X0, Y0, Z0 figures over the paper's bars (1 cm, 1 cm, 1.5 cm)."""
+    return v[0] / BAR_XY_M, v[1] / BAR_XY_M, v[2] / BAR_Z_M
 
 
 def levels(rows: Sequence[dict[str, Any]]) -> list[Level]:
@@ -355,7 +373,7 @@ def _f(v: float, fmt: str) -> str:
 def _held_pole(f: float) -> float:
     """The preset's largest held |pole| over the channels at inner-loop rate f."""
     cp = RunConfig().controller_params()
-    cp = cp.with_(f_inner=f, f_outer=f / cp.outer_ratio)
+    cp = cp.with_(**cp.rate(f))
     return max(abs(p) for ch in poles(cp, QuadParams(), f) for p in ch)
 
 
@@ -407,15 +425,15 @@ def results_md(rows: Sequence[dict[str, Any]], quick: bool, figs: Sequence[str])
     lv = levels([r for r in rows if r["factor"] != RADIO])
     base = next(x for x in lv if x.factor == "")
     n_seeds = max(x.n for x in lv if x.factor) if any(x.factor for x in lv) else 0
-    dur = 60 if quick else 300
+    cfg = base_config(quick)
+    built = ", ".join(f"{fa.name} {fa.built}" for fa in FACTORS if fa.name != RADIO)
     lines = ["# What the chip costs the controller", "",
-             f"{'Quick' if quick else 'Full'} study: {dur} s flights in the paper's disturbance (mcu preset, "
-             f"alternate weights), the fixed-point firmware with real sensors over {n_seeds} seeds a level, "
-             "one factor at a time from the firmware as built (10-bit ATD, 50 Hz, 32-bit weights, 512 slots, "
-             "the sensors' own noise, activated weights); RMS over the last "
-             f"{min(30, dur // 2)} s, means over the seeds that held (spread: largest minus smallest; lost: "
-             "flights in which the aircraft was lost). Growth: the largest attitude channel's max |w| at the "
-             "end over the same at a quarter of the run.", "",
+             f"{'Quick' if quick else 'Full'} study: {cfg.duration:g} s flights in the paper's disturbance "
+             f"({cfg.preset} preset, {_CP.adapt} law), the fixed-point firmware with real sensors over "
+             f"{n_seeds} seeds a level, one factor at a time from the firmware as built ({built}); RMS over "
+             f"the last {cfg.window_s:g} s, means over the seeds that held (spread: largest minus "
+             "smallest; lost: flights in which the aircraft was lost). Growth: the largest attitude "
+             "channel's max |w| at the end over the same at a quarter of the run.", "",
              f"Baseline, the float law on the true state (the ideal engine): X0 {base.rms[0] * 100:.3f} cm, "
              f"Y0 {base.rms[1] * 100:.3f} cm, Z0 {base.rms[2] * 100:.3f} cm, growth {base.growth:.2f}x, "
              f"roll chatter {base.chatter:.3g}.", ""]
@@ -438,7 +456,8 @@ def results_md(rows: Sequence[dict[str, Any]], quick: bool, figs: Sequence[str])
         lines += [f"## {COMBINED}: the best levels together (each pair, and all)", "", _HEAD,
                   "|---" * 13 + "|", *(_row(x) for x in combined), ""]
     lines += ["## The smallest configuration that meets the paper's accuracy", ""]
-    chip = [x for x in lv if x.factor]
+    designed = {fa.name for fa in FACTORS if fa.designed} | {COMBINED}  # the parts' noise is no choice
+    chip = [x for x in lv if x.factor in designed]
     ok = [x for x in chip if x.meets]
     if ok:
         best = min(ok, key=lambda x: (x.ram, x.load))

@@ -37,7 +37,7 @@ _COL = {n: i for i, n in enumerate(TRACE_COLUMNS)}
 
 def at_rate(cp: ControllerParams, f: float) -> ControllerParams:
     """The preset at another inner-loop rate, the outer loop keeping its share of the ticks."""
-    return cp.with_(f_inner=float(f), f_outer=f / cp.outer_ratio)
+    return cp.with_(**cp.rate(f))
 
 
 def largest_poles(cp: ControllerParams, f: float) -> list[float]:
@@ -61,7 +61,7 @@ def boundary(cp: ControllerParams, channel: int, lo: float = 1.0, hi: float = 1e
 
 def flight_config(f: float) -> RunConfig:
     cp = preset(PRESET)
-    return RunConfig(preset=PRESET, overrides={"f_inner": float(f), "f_outer": f / cp.outer_ratio},
+    return RunConfig(preset=PRESET, overrides=cp.rate(f),
                      duration=DURATION_S, window_s=DURATION_S / 2, dt_physics=physics_step(f, "ideal"))
 
 
@@ -89,9 +89,10 @@ def fly(f: float) -> dict[str, Any]:
     qp = QuadParams()
     thrust = float(np.mean(u[:, 0]) / (qp.m * qp.g / qp.b)) if len(u) else math.nan
     verdict = ("lost" if s["unstable"] else "limit cycle" if clip > LIMIT_CYCLE_SHARE else "stable")
+    u1_min = float(np.min(tr[:, _COL["u1"]])) if len(tr) else math.nan  # the whole flight's, to its loss
     return {"rate": f, "unstable": bool(s["unstable"]), "t_unstable": s["t_unstable"],
             "rms_m": s["rms_m"], "amp": amp, "clipped": clip, "yaw_cmd": yaw_cmd, "thrust": thrust,
-            "verdict": verdict}
+            "u1_min": u1_min, "verdict": verdict}
 
 
 def run_study(out: Path, workers: int | None = None, scheduler: str | None = None, progress: bool = True,
@@ -127,7 +128,8 @@ def results_md(rows: Sequence[dict[str, Any]], edges: Sequence[float]) -> str:
              "A flight is lost, a limit cycle (a rotor clipped at zero over more than "
              f"{LIMIT_CYCLE_SHARE:.0%} of the last half), or stable; |u4|/u1 above 1 is a yaw command the "
              "rotors cannot give; mean u1 / hover is the thrust command over m g / b (the disturbance's "
-             "constant 1 m/s^2 on Z0 makes a clean flight's 1.10).",
+             f"constant D1 = {RunConfig().D1:g} m/s^2 on Z0 asks (g + D1) / g = "
+             f"{(QuadParams().g + RunConfig().D1) / QuadParams().g:.2f} of it).",
              "", "| rate Hz | largest pole Z0 | roll | pitch | yaw | predicted | flown | rotor clipped, "
              "last half | max \\|u4\\|/u1 | mean u1 / hover | max angle, last half (roll, pitch, yaw) rad |",
              "|---|---|---|---|---|---|---|---|---|---|---|"]
@@ -150,29 +152,38 @@ def results_md(rows: Sequence[dict[str, Any]], edges: Sequence[float]) -> str:
                           for r in rows if r not in agree) + "."]
     cycles = [r for r in rows if r["verdict"] == "limit cycle"]
     if cycles:
-        lost_yaw = [r for r in rows if r["unstable"] and max(r["poles"][:3]) < 1]
+        outside = sorted({c for r in cycles for c, v in zip(CHANNELS, r["poles"], strict=True) if v >= 1},
+                         key=CHANNELS.index)
+        which = f"only the {outside[0]} loop's pole is" if len(outside) == 1 else \
+            f"the {', '.join(outside)} loops' poles are"
+        lost_same = [r for r in rows if r["unstable"] and
+                     {c for c, v in zip(CHANNELS, r["poles"], strict=True) if v >= 1} == set(outside)]
+        below = [r for r in lost_same if r["u1_min"] < 0]
         lines += ["", "Where the analysis says unstable and the aircraft still flies, the instability is "
-                  "there but bounded: at " + ", ".join(f"{r['rate']:g}" for r in cycles) + " Hz only the yaw "
-                  "loop's pole is outside the circle, its command alternates tick by tick and grows until "
-                  "it asks a rotor to pull; the mixer clips W^2 at zero (the paper's airframe has no other "
-                  "limit), so the yaw torque saturates at what the rotors can give and the divergence ends "
-                  f"in a limit cycle: a rotor clipped in at least {min(r['clipped'] for r in cycles):.0%} "
-                  f"of the last half, a yaw command {min(r['yaw_cmd'] for r in cycles):.1f}x to "
-                  f"{max(r['yaw_cmd'] for r in cycles):.1f}x what the rotors can give, while the angles "
-                  "stay within a few mrad (the torque flips faster than the airframe turns). The clipped "
-                  "rotors deliver more thrust than u1 asks (the sum of the clipped W^2 exceeds u1 once "
-                  "|u4| > u1), so the altitude loop holds height with a thrust command of "
-                  f"{min(r['thrust'] for r in cycles):.2f} to {max(r['thrust'] for r in cycles):.2f} of "
-                  "hover's."
-                  + (" With a larger yaw pole (" + ", ".join(
-                      f"{r['poles'][3]:.1f} at {r['rate']:g} Hz" for r in lost_yaw) + ") that extra thrust "
-                     "outgrows what the altitude loop can take back (u1 is driven below zero) and the "
-                     "aircraft is lost." if lost_yaw else "")]
+                  "there but bounded: at " + ", ".join(f"{r['rate']:g}" for r in cycles) + f" Hz {which} "
+                  "outside the circle, its command alternates tick by tick and grows until it asks a rotor "
+                  "to pull; the mixer clips W^2 at zero (the paper's airframe has no other limit), so the "
+                  "torque saturates at what the rotors can give and the divergence ends in a limit cycle: "
+                  f"a rotor clipped in at least {min(r['clipped'] for r in cycles):.0%} of the last half, a "
+                  f"yaw command {min(r['yaw_cmd'] for r in cycles):.1f}x to "
+                  f"{max(r['yaw_cmd'] for r in cycles):.1f}x what the rotors can give, the angles within "
+                  f"{max(max(r['amp'].values()) for r in cycles) * 1000:.1f} mrad (the torque flips faster "
+                  "than the airframe turns). The clipped rotors deliver more thrust than u1 asks (the sum of "
+                  "the clipped W^2 exceeds u1 once |u4| > u1), so the altitude loop holds height with a "
+                  f"thrust command of {min(r['thrust'] for r in cycles):.2f} to "
+                  f"{max(r['thrust'] for r in cycles):.2f} of hover's."
+                  + (" With a larger pole in the same loops (" + ", ".join(
+                      f"{max(r['poles']):.1f} at {r['rate']:g} Hz" for r in lost_same) + ") the aircraft is "
+                     "lost" + (f"; in {len(below)} of them the altitude loop drove u1 below zero against "
+                               "the extra thrust" if below else "") + "." if lost_same else "")]
     clean = [r["rate"] for r in rows if r["verdict"] == "stable"]
     if clean:
         lines += ["", f"Flown, Table 2's gains hold clean from {min(clean):g} Hz; the analysis puts the "
-                  f"boundary at {max(edges):.1f} Hz (the {CHANNELS[int(np.argmax(edges))]} loop). At the "
-                  f"paper's 50 Hz they are unstable in roll, pitch and yaw."]
+                  f"boundary at {max(edges):.1f} Hz (the {CHANNELS[int(np.argmax(edges))]} loop)."]
+    paper = next((r for r in rows if r["rate"] == preset(PRESET).f_inner), None)
+    if paper is not None:
+        lines.append(f"At the paper's {paper['rate']:g} Hz the analysis says {_predicted(paper)} and the "
+                     f"aircraft is {'lost' if paper['unstable'] else paper['verdict']}.")
     return "\n".join(lines) + "\n"
 
 

@@ -102,7 +102,7 @@ def config(a: argparse.Namespace) -> RunConfig:
     if a.hash_size is not None:
         overrides["hash_size"] = a.hash_size
     if a.inner_hz is not None:  # the outer loop keeps its share of ticks (a tenth in mcu and paper-literal)
-        overrides |= {"f_inner": a.inner_hz, "f_outer": a.inner_hz / preset(a.preset).outer_ratio}
+        overrides |= preset(a.preset).rate(a.inner_hz)
     if a.set:  # over the options above: the same field set twice takes the --set
         overrides |= field_values(preset(a.preset).with_(**overrides), dict(a.set))
     dt = a.dt if a.dt is not None else (

@@ -113,6 +113,7 @@ def test_unstable_run_ends_cleanly(tmp_path: Path) -> None:
         (["run", "--adc-bits", "8"], "adc-bits is the emulated chip's ATD: it needs the firmware engine"),
         (["run", "--engine", "firmware", "--inner-hz", "1000", "--dt", "0.00025", "--boot", "0.01"],
          "cannot run this rate"),
+        (["run", "--engine", "firmware", "--inner-hz", "1000000"], "the firmware needs a whole number of us"),
         (["run", "--engine", "firmware", "--arith", "float", "--weight-bits", "16"],
          "the float reference keeps its weights in floating point"),
         (["study", "loop-rate", "--quick", "--out", "x"], "--quick and --factor are the embedded study's"),

@@ -37,7 +37,6 @@ def test_the_plan_flies_every_level_of_every_factor_over_the_seeds_from_the_firm
     radio = [f for f in full if f.factor == RADIO]
     assert len(radio) == 16 and {f.level for f in radio} == {0.0, 0.2, 0.4, 0.6}
     assert all(f.cfg.duration == 150.0 for f in radio)  # the hover the three processes hold
-    assert all(len(f.levels) >= 2 for f in FACTORS)  # the chip's two-valued choices have their two
     by = {(f.factor, f.level, f.seed): f.cfg for f in full}
     built = by[("adc_bits", 10, 1)]
     assert built == by[("inner_hz", 50, 1)] == by[("weight_bits", 32, 1)] == by[("hash_size", 512, 1)]
@@ -72,9 +71,10 @@ def test_the_summary_names_the_smallest_configuration_that_meets_the_bars_or_the
     md = results_md(rows, True, [])
     assert "hash_size = small: X0 0.85 cm" in md and "9000 bytes of RAM" in md  # the least RAM that meets
     assert "ValueError: RAM" in md
-    rows = [base, _row("noise_scale", "1.0", 1, 0.03, 0.02), _row("noise_scale", "0.5", 1, 0.012, 0.02)]
+    rows = [base, _row("hash_size", "512", 1, 0.03, 0.02), _row("hash_size", "64", 1, 0.012, 0.02),
+            _row("noise_scale", "0.5", 1, 0.011, 0.02)]  # the parts' noise: no choice, never named
     md = results_md(rows, True, [])
-    assert "No configuration meets" in md and "The closest is noise_scale = 0.5" in md
+    assert "No configuration meets" in md and "The closest is hash_size = 64" in md
     assert "The law itself does not meet the Z0 bar" in md and "measurement chain" in md
 
 

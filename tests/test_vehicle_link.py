@@ -13,7 +13,7 @@ from typing import Any
 
 import pytest
 
-from autopilot.law import M_X, M_Y, M_Z
+from autopilot.law import M_PSI, M_VX, M_VY, M_VZ, M_X, M_Y, M_Z
 from firmware_model.controller_fx import FxController
 from firmware_model.params import TABLE, Params
 from firmware_model.vehicle_link import EPISODE_GAP_US, VehicleLink
@@ -104,6 +104,8 @@ def test_the_estimate_on_the_map_through_the_home_origin(tmp_path: Path, monkeyp
     link.fw.flight.booted(10.0, 4.0, 0.0, 0.0)  # takeoff point 10 m north, 4 m west (paper frame)
     meas = [0.0] * 12
     meas[M_X], meas[M_Y], meas[M_Z] = 10.0, 4.0, 2.0  # the estimate: above it, 2 m up
+    meas[M_VX], meas[M_VY], meas[M_VZ] = 0.5, 0.25, 0.1  # north, west, up (paper frame)
+    meas[M_PSI] = -math.pi / 2  # the paper's psi turns counter-clockwise: -90 deg is east, NED 90 deg
     monkeypatch.setattr(link, "_meas", lambda: meas)
     got = _cmd(link, out, ml.MAV_CMD_REQUEST_MESSAGE, ml.MAVLINK_MSG_ID_GLOBAL_POSITION_INT)
     g = next(m for m in got if m.get_type() == "GLOBAL_POSITION_INT")
@@ -111,6 +113,7 @@ def test_the_estimate_on_the_map_through_the_home_origin(tmp_path: Path, monkeyp
     assert g.lat == round((o.lat + 10.0 / deg_m) * 1e7)
     assert g.lon == round((o.lon - 4.0 / (deg_m * math.cos(math.radians(o.lat)))) * 1e7)
     assert (g.alt, g.relative_alt) == (round((o.alt + 2.0) * 1000), 2000)
+    assert (g.vx, g.vy, g.vz, g.hdg) == (50, -25, -10, 9000)  # cm/s north, east, down; cdeg
     home = next(m for m in _cmd(link, out, ml.MAV_CMD_GET_HOME_POSITION) if m.get_type() == "HOME_POSITION")
     assert (home.latitude, home.longitude, home.x, home.y) == (g.lat, g.lon, 10.0, -4.0)
     assert home.altitude == round(o.alt * 1000)
@@ -132,8 +135,8 @@ def test_parameter_list_and_an_unsupported_command() -> None:
 def test_a_retransmitted_command_gets_its_first_result_and_is_not_run_again() -> None:
     """The radio lost a land's ACK; by the retransmission (confirmation 1) the aircraft has landed and
     disarmed. The vehicle answers the retransmission with the land's ACCEPTED, not a refusal of the land
-    it did; a new land (confirmation 0) is a new command and is refused; a retransmission with other
-    parameters, of an older command, or from another sender, is run."""
+    it did; a new land (confirmation 0) is a new command and is refused; a retransmission of a refused
+    command, of a query, with other parameters, of an older command, or from another sender, is run."""
     link, out = vehicle_link()
     fl = link.fw.flight
     fl.booted(0.0, 0.0, 0.0, 0.0)
@@ -147,9 +150,15 @@ def test_a_retransmitted_command_gets_its_first_result_and_is_not_run_again() ->
     assert ack_results(got) == [ml.MAV_RESULT_ACCEPTED] and fl.state == FlightState.DISARMED
     assert not [m for m in got if m.get_type() == "STATUSTEXT"]
     assert ack_results(decode_after(link, out, command(land))) == [ml.MAV_RESULT_DENIED]
-    # the refused land is now the last: its retransmission is refused again, without a second text
+    # a refused land did nothing: its retransmission runs again, and says why again
     got = decode_after(link, out, command(land, confirmation=1))
-    assert ack_results(got) == [ml.MAV_RESULT_DENIED] and not [m for m in got if m.get_type() == "STATUSTEXT"]
+    assert ack_results(got) == [ml.MAV_RESULT_DENIED]
+    assert [m.text for m in got if m.get_type() == "STATUSTEXT"] == ["land refused: not flying (disarmed)"]
+    # a query only asks: its retransmission is answered again, the message and the ACK (both may be lost)
+    for k in (0, 1):
+        got = decode_after(link, out, command(ml.MAV_CMD_REQUEST_MESSAGE, ml.MAVLINK_MSG_ID_AUTOPILOT_VERSION,
+                                              confirmation=k))
+        assert [m.get_type() for m in got] == ["AUTOPILOT_VERSION", "COMMAND_ACK"]
     # arm, then a retransmission of it with other parameters is another command
     arm = ml.MAV_CMD_COMPONENT_ARM_DISARM
     assert ack_results(_cmd(link, out, arm, 1)) == [ml.MAV_RESULT_ACCEPTED] and fl.state == FlightState.ARMED
@@ -230,8 +239,8 @@ def test_mode_adaptation_law_learning_and_velocity_commands() -> None:
 
 def test_a_stream_of_refused_setpoints_is_said_once_per_cause_and_episode() -> None:
     """A client still streaming setpoints after a land (25 Hz for 4 s): every one gets its QS_SETPOINT_ACK,
-    the reason comes once. A new cause, a new flight state, or a pause of more than EPISODE_GAP_US (a
-    person typing, not a stream) says it again; a setpoint taken ends the episode."""
+    the reason comes once. A new cause, flight state or setpoint, or a pause of more than EPISODE_GAP_US
+    (a person typing, not a stream) says it again; a setpoint taken ends the episode."""
     link, out = vehicle_link()
     fl = link.fw.flight
     fl.booted(0.0, 0.0, 0.0, 0.0)
@@ -264,6 +273,9 @@ def test_a_stream_of_refused_setpoints_is_said_once_per_cause_and_episode() -> N
         "setpoint refused: altitude 50.00 m is outside (0, 10] m"]
     assert stream(1, 10_300_000) == []
     assert len(texts(stream(5, 10_340_000, z=-50.0))) == 1
+    # another setpoint refused for the same cause (a person's next try): its own reason
+    assert texts(stream(1, 10_600_000, z=-40.0)) == [
+        "setpoint refused: altitude 40.00 m is outside (0, 10] m"]
 
 
 def test_a_command_that_fails_inside_gets_failed_not_silence(monkeypatch: Any) -> None:
