@@ -46,8 +46,7 @@ from firmware_model.radio import RadioParams
 from quadsitl import results
 from quadsitl.config import RunConfig, physics_step
 from quadsitl.executor import Executor, Progress
-from quadsitl.tune import poles
-from sim import QuadParams
+from quadsitl.tune import largest_poles
 
 RADIO_TIMEOUT_S = 600.0  # one three-process radio flight, boot to landed, as fast as it goes
 BAR_XY_M, BAR_Z_M = 0.01, 0.015  # the paper's accuracy (Section 5): 1 cm in X0 and Y0, 1.5 cm in Z0
@@ -370,13 +369,6 @@ def _f(v: float, fmt: str) -> str:
     return "-" if v is None or (isinstance(v, float) and math.isnan(v)) else format(v, fmt)
 
 
-def _held_pole(f: float) -> float:
-    """The preset's largest held |pole| over the channels at inner-loop rate f."""
-    cp = RunConfig().controller_params()
-    cp = cp.with_(**cp.rate(f))
-    return max(abs(p) for ch in poles(cp, QuadParams(), f) for p in ch)
-
-
 def _pct(v: float) -> str:
     return "-" if v is None or math.isnan(v) else f"{v * 100:.1f}%"
 
@@ -447,9 +439,9 @@ def results_md(rows: Sequence[dict[str, Any]], quick: bool, figs: Sequence[str])
         lines += [f"## {fa.name}: {fa.what}", "", _HEAD, "|---" * 13 + "|"]
         lines += [_row(x, " (built)" if x.level == str(fa.built) else "") for x in lv if x.factor == fa.name]
         if fa.name == "inner_hz":
+            held = ", ".join(f"{v:g} Hz {max(largest_poles(_CP, float(v))):.3f}" for v in fa.levels)
             lines += ["", "The preset's B^ held at each rate (`quadsitl tune`'s linear loops): largest "
-                      "|pole| " + ", ".join(f"{v:g} Hz {_held_pole(float(v)):.3f}" for v in fa.levels)
-                      + " (above 1 the loop the preset was tuned for no longer holds)."]
+                      f"|pole| {held} (above 1 the loop the preset was tuned for no longer holds)."]
         lines.append("")
     combined = [x for x in lv if x.factor == COMBINED]
     if combined:

@@ -24,7 +24,7 @@ import numpy as np
 from autopilot.params import ControllerParams, preset
 from quadsitl.config import TRACE_COLUMNS, RunConfig, physics_step
 from quadsitl.executor import Executor, Progress
-from quadsitl.tune import poles
+from quadsitl.tune import largest_poles
 from sim import QuadParams
 
 PRESET = "paper-literal"
@@ -33,16 +33,6 @@ CHANNELS = ("Z0", "roll", "pitch", "yaw")
 DURATION_S = 20.0
 LIMIT_CYCLE_SHARE = 0.5  # a rotor clipped at zero over more than this share of the last half
 _COL = {n: i for i, n in enumerate(TRACE_COLUMNS)}
-
-
-def at_rate(cp: ControllerParams, f: float) -> ControllerParams:
-    """The preset at another inner-loop rate, the outer loop keeping its share of the ticks."""
-    return cp.with_(**cp.rate(f))
-
-
-def largest_poles(cp: ControllerParams, f: float) -> list[float]:
-    """Each channel's largest |pole| at rate f (the held linear loop)."""
-    return [max(abs(p) for p in ch) for ch in poles(at_rate(cp, f), QuadParams(), f)]
 
 
 def boundary(cp: ControllerParams, channel: int, lo: float = 1.0, hi: float = 1e5) -> float:

@@ -62,6 +62,12 @@ def poles(cp: ControllerParams, qp: QuadParams, f_inner: float,
     return out
 
 
+def largest_poles(cp: ControllerParams, f_inner: float) -> list[float]:
+    """Each channel's largest |pole| with the controller moved to this rate (its outer loop keeping its
+    share of the ticks), B^ as it is."""
+    return [max(abs(p) for p in ch) for ch in poles(cp.with_(**cp.rate(f_inner)), QuadParams(), f_inner)]
+
+
 def check(f_inner: float, pole: float) -> None:
     if not (f_inner > 0 and np.isfinite(f_inner)):
         raise ValueError(f"--inner-hz must be a positive number of Hz, got {f_inner}")
