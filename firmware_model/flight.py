@@ -1,6 +1,7 @@
 """The flight state machine: what the firmware does with its controller, and what commands it takes when.
 
     boot -> disarmed -> armed -> takeoff -> hover (position or velocity setpoints) -> land -> disarmed
+                                            hover <-> offboard (a setpoint stream), mission, rtl -> land
 
 Pure logic on the estimator's state (paper frame, Z0 up), run once per 50 Hz tick; the vehicle link
 turns MAVLink commands into calls here and the answers (a MAV_RESULT and the reason) into COMMAND_ACK and
@@ -35,7 +36,8 @@ class FlightParams:
     idle_throttle: float = 0.05  # armed on the ground: the rotors turn slowly
     gcs_failsafe: bool = False  # GCS silent for gcs_timeout_s while hovering: fly home and hold there
     gcs_timeout_s: float = 5.0
-    return_mps: float = 0.5  # the failsafe's speed home
+    return_mps: float = 0.5  # the failsafe's and return-to-launch's speed home
+    offboard_loss_s: float = 1.0  # COM_OF_LOSS_T: offboard without a setpoint this long holds
     # what a failsafe does (firmware_model.failsafe detects): 0 only says so, 1 acts
     imu_act: int = 1  # FS_IMU_ACT: a failed gyro or accelerometer lands (disarms on the ground)
     fix_act: int = 1  # FS_FIX_ACT: a lost fix holds on the estimator for fix_hold_s, then lands
@@ -55,6 +57,14 @@ class Refusal(IntEnum):
     SPEED = 6  # faster than WPNAV_SPEED
     FRAME = 7  # a coordinate frame the vehicle does not take
     EMPTY = 8  # neither position nor velocity given
+    TURN_MOVING = 9  # a velocity with a new heading: the law turns level and still (ORIENT)
+
+
+# in the air holding a setpoint the controller flies: where position and velocity setpoints act (hover,
+# offboard), a mission flies its items, a return flies home
+AIRBORNE = frozenset((FlightState.HOVER, FlightState.MISSION, FlightState.RTL, FlightState.OFFBOARD))
+TAKES_SETPOINTS = frozenset((FlightState.HOVER, FlightState.OFFBOARD))
+HEADING_TOL_RAD = math.radians(1.0)  # a heading this close to the one held is no turn (a stream repeats it)
 
 
 @dataclass
@@ -89,15 +99,16 @@ class Flight:
         self.alerts: list[str] = []  # the same, critical: failsafes
         self.faults: dict[str, str] = {}  # the monitor's faults now (firmware_model.failsafe): arming waits
         self.fix_hold: float | None = None  # seconds left holding without a fix before landing
+        self.setpoint_age: float | None = None  # s since a position or velocity setpoint was taken
 
     # ---- what the firmware asks
     @property
     def armed(self) -> bool:
-        return self.state in (FlightState.ARMED, FlightState.TAKEOFF, FlightState.HOVER, FlightState.LAND)
+        return self.state == FlightState.ARMED or self.controller_on
 
     @property
     def controller_on(self) -> bool:
-        return self.state in (FlightState.TAKEOFF, FlightState.HOVER, FlightState.LAND)
+        return self.state in (FlightState.TAKEOFF, FlightState.LAND) or self.state in AIRBORNE
 
     @property
     def name(self) -> str:
@@ -128,9 +139,10 @@ class Flight:
         if self.gcs_silent_s is None:
             return
         self.gcs_silent_s += self.dt
-        if (self.p.gcs_failsafe and self.state == FlightState.HOVER and not self.returning
+        if (self.p.gcs_failsafe and self.state in TAKES_SETPOINTS and not self.returning
                 and self.gcs_silent_s > self.p.gcs_timeout_s
                 and self.gcs_silent_s - self.dt <= self.p.gcs_timeout_s):
+            self.state = FlightState.HOVER  # offboard's stream came from the GCS too
             far = math.hypot(self.sp[0] - self.home[0], self.sp[1] - self.home[1])
             self.vel = None
             self.goal = None
@@ -138,17 +150,17 @@ class Flight:
             self._say(f"GCS lost for {self.p.gcs_timeout_s:g} s: "
                       + (f"returning home ({far:.1f} m)" if far > 0.0 else "holding at home"))
 
-    def _return_step(self) -> None:
+    def _return_step(self) -> bool:
+        """The setpoint towards home at the return speed, at its height; True on arrival."""
         dx, dy = self.home[0] - self.sp[0], self.home[1] - self.sp[1]
         d = math.hypot(dx, dy)
         step = self.p.return_mps * self.dt
         if d <= step:
             self.sp[0], self.sp[1] = self.home
-            self.returning = False
-            self._say("home: holding")
-        else:
-            self.sp[0] += dx / d * step
-            self.sp[1] += dy / d * step
+            return True
+        self.sp[0] += dx / d * step
+        self.sp[1] += dy / d * step
+        return False
 
     def goal_velocity(self) -> tuple[float, float, float] | None:
         """How the setpoint moves towards a goto's position now (None: it does not: none, or a turn first)."""
@@ -186,11 +198,11 @@ class Flight:
         if self.state == FlightState.ARMED:  # on the ground, rotors idling: stop them
             self.state = FlightState.DISARMED
             self.alerts.append("failsafe: disarmed")
-        elif self.state in (FlightState.TAKEOFF, FlightState.HOVER):
-            if kind == "fix":  # hold where it is (a takeoff stops climbing there), then land
+        elif self.state == FlightState.TAKEOFF or self.state in AIRBORNE:
+            if kind == "fix":  # hold where it is (a takeoff stops climbing there, a mission there), then land
                 if self.state == FlightState.TAKEOFF:
-                    self.state = FlightState.HOVER
                     self.target_z = self.sp[2]
+                self.state = FlightState.HOVER
                 self.vel, self.goal, self.returning = None, None, False
                 self.fix_hold = self.p.fix_hold_s
                 self.alerts.append(f"failsafe: holding on the estimator, landing in {self.p.fix_hold_s:g} s")
@@ -213,17 +225,30 @@ class Flight:
                 self.fix_hold = None
                 self.land()
                 self.alerts.append("failsafe: no position fix: landing")
+        if self.setpoint_age is not None:
+            self.setpoint_age += self.dt
+        if self.state == FlightState.OFFBOARD and (self.setpoint_age or 0.0) > self.p.offboard_loss_s:
+            self.state = FlightState.HOVER  # the stream stopped: hold where the setpoint is
+            self.vel = self.goal = None
+            self.alerts.append(f"offboard: no setpoint for {self.p.offboard_loss_s:g} s: holding")
         if self.state == FlightState.HOVER and self.returning:
-            self._return_step()
+            if self._return_step():
+                self.returning = False
+                self._say("home: holding")
+        elif self.state == FlightState.RTL:
+            if self._return_step():
+                self.state = FlightState.LAND
+                self._still = 0.0
+                self._say("home: landing")
         elif self.state == FlightState.TAKEOFF:
             self.sp[2] = min(self.target_z, self.sp[2] + self.p.climb_mps * self.dt)
             if self.sp[2] >= self.target_z:
                 self.state = FlightState.HOVER
                 self._say(f"takeoff complete: holding {self.target_z:.2f} m")
-        elif self.state == FlightState.HOVER and self.goal is not None:
+        elif self.state in TAKES_SETPOINTS and self.goal is not None:
             if not (self.turning or self.turn is not None):  # ORIENT has no lateral control: wait for it
                 self._goal_step()
-        elif self.state == FlightState.HOVER and self.vel is not None:
+        elif self.state in TAKES_SETPOINTS and self.vel is not None:
             vx, vy, vz_sp = self.vel
             nx, ny = self.sp[0] + vx * self.dt, self.sp[1] + vy * self.dt
             if math.hypot(nx - self.home[0], ny - self.home[1]) > self.p.max_dist_m:
@@ -286,7 +311,7 @@ class Flight:
         return Answer(Result.ACCEPTED, f"taking off to {alt:.2f} m")
 
     def land(self) -> Answer:
-        if self.state in (FlightState.TAKEOFF, FlightState.HOVER):
+        if self.state == FlightState.TAKEOFF or self.state in AIRBORNE:
             self.state = FlightState.LAND
             self.vel = None
             self.goal = None
@@ -303,8 +328,8 @@ class Flight:
         vals = (x, y, z) if heading is None else (x, y, z, heading)
         if not all(math.isfinite(v) for v in vals):
             return Answer(Result.DENIED, "setpoint refused: not a finite number", Refusal.NOT_FINITE)
-        if self.state != FlightState.HOVER:
-            return Answer(Result.DENIED, f"setpoint refused: not hovering ({self.name})",
+        if self.state not in TAKES_SETPOINTS:
+            return Answer(Result.DENIED, f"setpoint refused: not hovering or offboard ({self.name})",
                           Refusal.NOT_HOVERING)
         if "fix" in self.faults:
             return Answer(Result.DENIED, "setpoint refused: the position fix is lost", Refusal.NO_FIX)
@@ -317,7 +342,8 @@ class Flight:
         self.returning = False
         self.vel = None
         self.goal = (x, y, z)
-        if heading is None:
+        self.setpoint_age = 0.0
+        if heading is None or abs(ned.wrap_pi(heading - self.sp[3])) < HEADING_TOL_RAD:
             return Answer(Result.ACCEPTED, "position setpoint")
         self.sp[3] = heading
         self.turn = heading
@@ -330,28 +356,71 @@ class Flight:
         self.turning = False
         self._say(f"turned: holding yaw {math.degrees(ned.yaw_to_ned(psi)):.0f} deg")
 
-    def velocity(self, vx: float, vy: float, vz: float) -> Answer:
-        if not all(math.isfinite(v) for v in (vx, vy, vz)):
+    def velocity(self, vx: float, vy: float, vz: float, heading: float | None = None) -> Answer:
+        vals = (vx, vy, vz) if heading is None else (vx, vy, vz, heading)
+        if not all(math.isfinite(v) for v in vals):
             return Answer(Result.DENIED, "velocity refused: not a finite number", Refusal.NOT_FINITE)
-        if self.state != FlightState.HOVER:
-            return Answer(Result.DENIED, f"velocity refused: not hovering ({self.name})",
+        if self.state not in TAKES_SETPOINTS:
+            return Answer(Result.DENIED, f"velocity refused: not hovering or offboard ({self.name})",
                           Refusal.NOT_HOVERING)
         if "fix" in self.faults:
             return Answer(Result.DENIED, "velocity refused: the position fix is lost", Refusal.NO_FIX)
         if math.sqrt(vx * vx + vy * vy + vz * vz) > self.p.max_speed_mps:
             return Answer(Result.DENIED, f"velocity refused: faster than {self.p.max_speed_mps:g} m/s",
                           Refusal.SPEED)
+        if heading is not None and abs(ned.wrap_pi(heading - self.sp[3])) >= HEADING_TOL_RAD:
+            return Answer(Result.DENIED, "velocity refused: a new heading while moving (the law turns "
+                                         "level and still: give a position with the heading)",
+                          Refusal.TURN_MOVING)
         self.returning = False
         self.goal = None
         self.vel = None if vx == vy == vz == 0.0 else (vx, vy, vz)
+        self.setpoint_age = 0.0
         return Answer(Result.ACCEPTED, "velocity setpoint")
 
     def hold(self, x: float, y: float, z: float) -> Answer:
-        """Stop a velocity setpoint where the aircraft is."""
-        if self.state != FlightState.HOVER:
-            return Answer(Result.DENIED, f"hold refused: not hovering ({self.name})")
+        """Hold where the aircraft is (hover): a velocity, a goto, a mission, offboard or a return stop."""
+        if self.state not in AIRBORNE:
+            return Answer(Result.DENIED, f"hold refused: not flying ({self.name})")
+        was = self.state
+        self.state = FlightState.HOVER
         self.returning = False
         self.vel = None
         self.goal = None
         self.sp[0], self.sp[1], self.sp[2] = x, y, max(0.1, z)
+        if was != FlightState.HOVER:
+            self._say(f"{was.label} stopped: holding")
         return Answer(Result.ACCEPTED, "holding")
+
+    def rtl(self) -> Answer:
+        """Return to launch: home at the return speed, at the height it flies, then land."""
+        if self.state == FlightState.RTL:
+            return Answer(Result.ACCEPTED, "already returning")
+        if not (self.state == FlightState.TAKEOFF or self.state in AIRBORNE):
+            return Answer(Result.DENIED, f"return refused: not flying ({self.name})")
+        if self.state == FlightState.TAKEOFF:
+            self.target_z = self.sp[2]
+        self.state = FlightState.RTL
+        self.vel = self.goal = None
+        self.returning = False
+        self.fix_hold = None
+        far = math.hypot(self.sp[0] - self.home[0], self.sp[1] - self.home[1])
+        self._say(f"returning to launch ({far:.1f} m)")
+        return Answer(Result.ACCEPTED, "returning to launch")
+
+    def offboard(self) -> Answer:
+        """Follow a setpoint stream; entered only while one streams (a setpoint within COM_OF_LOSS_T), as PX4
+        asks, so the aircraft is never left in offboard with nothing to follow."""
+        if self.state == FlightState.OFFBOARD:
+            return Answer(Result.ACCEPTED, "already offboard")
+        if self.state not in AIRBORNE:
+            return Answer(Result.DENIED, f"offboard refused: not flying ({self.name})")
+        if self.setpoint_age is None or self.setpoint_age > self.p.offboard_loss_s:
+            return Answer(Result.DENIED, "offboard refused: no setpoint in the last "
+                                         f"{self.p.offboard_loss_s:g} s (stream SET_POSITION_TARGET first)")
+        if self.state != FlightState.HOVER:  # from a mission or a return: the stream's setpoint is taken next
+            self.vel = self.goal = None
+            self.returning = False
+        self.state = FlightState.OFFBOARD
+        self._say("offboard")
+        return Answer(Result.ACCEPTED, "offboard")

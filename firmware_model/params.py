@@ -48,6 +48,7 @@ TABLE: tuple[Param, ...] = (
     Param("FENCE_ALT_MAX", 10, 0.5, 100, False, True, "highest takeoff or setpoint altitude, m"),
     Param("FENCE_RADIUS", 20, 1, 1000, False, True, "furthest setpoint from the takeoff point, m"),
     Param("WPNAV_SPEED", 2, 0.1, 5, False, True, "fastest velocity setpoint, m/s"),
+    Param("COM_OF_LOSS_T", 1.0, 0.2, 60, False, True, "offboard: s without a setpoint before it holds"),
     Param("FS_GCS_ENABLE", 0, 0, 1, True, True, "GCS failsafe: 1 flies home and holds there"),
     Param("FS_GCS_TIMEOUT", 5, 1, 120, False, True, "GCS failsafe: seconds without a GCS HEARTBEAT"),
     Param("FS_IMU_ACT", 1, 0, 1, True, True,
@@ -227,7 +228,7 @@ class Params:
                             max_speed_mps=v["WPNAV_SPEED"], gcs_failsafe=v["FS_GCS_ENABLE"] == 1.0,
                             gcs_timeout_s=v["FS_GCS_TIMEOUT"], imu_act=int(v["FS_IMU_ACT"]),
                             fix_act=int(v["FS_FIX_ACT"]), fix_hold_s=v["FS_FIX_HOLD"],
-                            batt_act=int(v["BATT_FS_LOW_ACT"]))
+                            batt_act=int(v["BATT_FS_LOW_ACT"]), offboard_loss_s=v["COM_OF_LOSS_T"])
 
     def origin(self) -> Origin:
         """The home origin as its float32 parameters hold it: within half a float32 step of what was set,

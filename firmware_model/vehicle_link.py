@@ -21,7 +21,7 @@ from firmware_model.firmware import Firmware
 from firmware_model.flight import Answer, Refusal
 from firmware_model.params import TABLE, ParamError, Params
 from harness.frames import AN_ACCEL, AN_GYRO, AN_TEMP
-from mavdialect import geo, ned
+from mavdialect import geo, modes, ned
 from mavdialect import mavlink as ml
 from mavdialect.framing import send_fields
 from mavdialect.receiver import VerifyingMAVLink
@@ -58,7 +58,8 @@ STREAMS: dict[int, tuple[int, ...]] = {
 STREAMS[ml.MAV_DATA_STREAM_ALL] = tuple(m for g in STREAMS.values() for m in g)
 SIGNING_RESERVE = 100_000  # 1 s of signing timestamp (10 us units): how far the persisted bound leads
 EPISODE_GAP_US = 2_000_000  # refused setpoints this far apart are a new episode (a person, not a stream)
-SETPOINT_FIELDS = ("coordinate_frame", "type_mask", "x", "y", "z", "vx", "vy", "vz", "yaw")
+SETPOINT_FIELDS = ("coordinate_frame", "type_mask", "x", "y", "z", "lat_int", "lon_int", "alt", "vx", "vy",
+                   "vz", "yaw")
 SENDERS_KEPT = 8  # the senders whose last COMMAND_LONG is kept for its retransmissions
 # commands that only ask for something: a retransmission asks again (its answer may be what was lost)
 QUERIES = frozenset((ml.MAV_CMD_REQUEST_MESSAGE, ml.MAV_CMD_GET_HOME_POSITION,
@@ -67,6 +68,10 @@ PARAMS_PER_TICK = 5  # PARAM_VALUE messages per 20 ms tick while a list is strea
 # the monitor's faults (firmware_model.failsafe), by name, and the SYS_STATUS sensor each one is
 FAULT_BITS = {"gyro": ml.MAV_SYS_STATUS_SENSOR_3D_GYRO, "accelerometer": ml.MAV_SYS_STATUS_SENSOR_3D_ACCEL,
               "fix": ml.MAV_SYS_STATUS_SENSOR_VISION_POSITION, "battery": ml.MAV_SYS_STATUS_SENSOR_BATTERY}
+# the global frames a setpoint or a mission item may use: True where the altitude is above mean sea level
+GLOBAL_FRAMES = {ml.MAV_FRAME_GLOBAL: True, ml.MAV_FRAME_GLOBAL_INT: True,
+                 ml.MAV_FRAME_GLOBAL_RELATIVE_ALT: False, ml.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT: False,
+                 ml.MAV_FRAME_GLOBAL_TERRAIN_ALT: False, ml.MAV_FRAME_GLOBAL_TERRAIN_ALT_INT: False}
 CAPABILITIES = (ml.MAV_PROTOCOL_CAPABILITY_MAVLINK2 | ml.MAV_PROTOCOL_CAPABILITY_PARAM_FLOAT
                 | ml.MAV_PROTOCOL_CAPABILITY_SET_POSITION_TARGET_LOCAL_NED
                 | ml.MAV_PROTOCOL_CAPABILITY_COMMAND_INT)
@@ -231,7 +236,7 @@ class VehicleLink:
         status = (ml.MAV_STATE_BOOT if fl.state == FlightState.BOOT else ml.MAV_STATE_ACTIVE if fl.armed
                   else ml.MAV_STATE_STANDBY)
         return ml.MAVLink_heartbeat_message, (ml.MAV_TYPE_QUADROTOR, ml.MAV_AUTOPILOT_GENERIC, base,
-                                              fl.state, status, 3)
+                                              modes.custom_mode(fl.state), status, 3)
 
     def _message(self, mid: int) -> Any:
         cls, args = self._fields(mid)
@@ -370,8 +375,10 @@ class VehicleLink:
             self._param_set(m)
         elif t == "SETUP_SIGNING" and self._for_us(m):
             self._setup_signing(m)
-        elif t == "SET_POSITION_TARGET_LOCAL_NED" and self._for_us(m):
+        elif t in ("SET_POSITION_TARGET_LOCAL_NED", "SET_POSITION_TARGET_GLOBAL_INT") and self._for_us(m):
             self._position_target(m)
+        elif t == "SET_MODE" and m.target_system in (0, self.sysid):
+            self._set_mode_message(m)
         elif t == "REQUEST_DATA_STREAM" and self._for_us(m):
             on = m.start_stop and m.req_message_rate > 0
             for mid in STREAMS.get(m.req_stream_id, ()):
@@ -438,6 +445,8 @@ class VehicleLink:
             ans = fl.takeoff(p7, est["z"])
         elif c == ml.MAV_CMD_NAV_LAND:
             ans = fl.land()
+        elif c == ml.MAV_CMD_NAV_RETURN_TO_LAUNCH:
+            ans = fl.rtl()
         elif c == ml.MAV_CMD_DO_SET_MODE:
             ans = self._set_mode(p[0], p[1], p[2])
         elif c == ml.MAV_CMD_SET_MESSAGE_INTERVAL:
@@ -464,25 +473,36 @@ class VehicleLink:
         return int(ans.result)
 
     def _set_mode(self, base: float, custom: float, sub: float) -> Answer:
+        """DO_SET_MODE: the custom mode and sub mode through the mode table (mavdialect.modes)."""
         if not math.isfinite(base) or not int(base) & ml.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED:
             return Answer(Result.DENIED, "set mode: only custom modes (base mode flag 1)")
+        state = modes.selected(custom, sub)
+        if state is None:
+            return Answer(Result.DENIED, f"set mode {custom:g}/{sub:g}: not a mode this vehicle selects "
+                                         f"({modes.help_text()})")
+        return self._select(state)
+
+    def _set_mode_message(self, m: Any) -> None:
+        """SET_MODE (no acknowledgement of its own: as ArduPilot does, a COMMAND_ACK for DO_SET_MODE)."""
+        state = modes.selected_by_set_mode(m.custom_mode) \
+            if m.base_mode & ml.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED else None
+        ans = self._select(state) if state is not None else Answer(
+            Result.DENIED, f"set mode {m.custom_mode}: not a mode this vehicle selects ({modes.help_text()})")
+        self._ack(ml.MAV_CMD_DO_SET_MODE, ans)
+
+    def _select(self, state: FlightState) -> Answer:
+        """A flight mode selected: what the flight state machine does with it."""
         fl = self.fw.flight
-        if custom == FlightState.LAND:
-            ans = fl.land()
-        elif custom == FlightState.HOVER:
+        if state == FlightState.HOVER:
             e = self.fw.est.state_float()
-            ans = fl.hold(e["x"], e["y"], e["z"]) if fl.state == FlightState.HOVER else \
-                Answer(Result.DENIED, f"set mode hover: not flying ({fl.name})")
-        elif custom == fl.state:
-            ans = Answer(Result.ACCEPTED, "")
-        else:
-            return Answer(Result.DENIED,
-                          f"set mode {custom:g}: only hover ({FlightState.HOVER:d}) and land "
-                          f"({FlightState.LAND:d}) can be selected; takeoff, arm and disarm are commands")
-        law = sub - 1.0  # the custom submode: 0 keeps the law, else the law's code + 1
-        if ans.result == Result.ACCEPTED and law in ADAPT_NAMES:
-            self._set_adapt(law, float("nan"))
-        return ans
+            return fl.hold(e["x"], e["y"], e["z"])
+        if state == FlightState.LAND:
+            return fl.land()
+        if state == FlightState.RTL:
+            return fl.rtl()
+        if state == FlightState.OFFBOARD:
+            return fl.offboard()
+        return Answer(Result.DENIED, "mission refused: no mission stored (upload one first)")
 
     def _set_adapt(self, law: float, nu: float) -> Answer:
         if law not in ADAPT_NAMES:
@@ -573,16 +593,19 @@ class VehicleLink:
         ones: clients stream setpoints, and the radio is 57.6 kbps)."""
         fl = self.fw.flight
         mask = m.type_mask
-        if m.coordinate_frame != ml.MAV_FRAME_LOCAL_NED:
-            ans = Answer(Result.DENIED, f"setpoint refused: frame {m.coordinate_frame}, use LOCAL_NED "
-                                        f"({ml.MAV_FRAME_LOCAL_NED})", Refusal.FRAME)
+        heading = None if mask & YAW_IGNORED else ned.yaw_from_ned(m.yaw)  # NaN if not finite: refused
+        pos = self._setpoint_ned(m)
+        if pos is None:
+            use = f"LOCAL_NED ({ml.MAV_FRAME_LOCAL_NED})" if m.get_type() == "SET_POSITION_TARGET_LOCAL_NED" \
+                else "GLOBAL_*_INT"
+            ans = Answer(Result.DENIED, f"setpoint refused: frame {m.coordinate_frame}, use {use}",
+                         Refusal.FRAME)
         elif not mask & POS_IGNORED:
-            heading = None if mask & YAW_IGNORED else ned.yaw_from_ned(m.yaw)  # NaN if not finite: refused
-            x, y, z = ned.from_ned(m.x, m.y, m.z)
+            x, y, z = ned.from_ned(*pos)
             ans = fl.goto(x, y, z, heading)
         elif not mask & VEL_IGNORED:
             vx, vy, vz = ned.from_ned(m.vx, m.vy, m.vz)
-            ans = fl.velocity(vx, vy, vz)
+            ans = fl.velocity(vx, vy, vz, heading)
         else:
             ans = Answer(Result.DENIED, "setpoint refused: neither position nor velocity given",
                          Refusal.EMPTY)
@@ -592,9 +615,20 @@ class VehicleLink:
         t_ms = (self.now_us // 1000) & 0xFFFFFFFF
         self._send(ml.MAVLink_qs_setpoint_ack_message(t_ms, ans.result, m.coordinate_frame & 0xFF,
                                                       mask & 0xFFFF))
-        episode = (ans.cause, fl.state, *(_same(getattr(m, f)) for f in SETPOINT_FIELDS))
+        episode = (ans.cause, fl.state, *(_same(getattr(m, f, 0.0)) for f in SETPOINT_FIELDS))
         said = self._setpoint_said
         if said is None or said[0] != episode or self.now_us - said[1] > EPISODE_GAP_US:
             self.statustext(ml.MAV_SEVERITY_WARNING, ans.text)  # a stream refused for one cause: said once
         self._setpoint_said = (episode, self.now_us)
 
+    def _setpoint_ned(self, m: Any) -> tuple[float, float, float] | None:
+        """A setpoint's position in local NED, m (None: a frame not taken). A global one goes through the
+        home origin; its altitude is above mean sea level (GLOBAL), or above home (RELATIVE_ALT), which on
+        the sim's flat ground at home's height is also above the terrain (TERRAIN_ALT)."""
+        f = m.coordinate_frame
+        if m.get_type() == "SET_POSITION_TARGET_LOCAL_NED":
+            return (m.x, m.y, m.z) if f == ml.MAV_FRAME_LOCAL_NED else None
+        if f not in GLOBAL_FRAMES:
+            return None
+        n, e, d = geo.to_local(self.origin, m.lat_int / 1e7, m.lon_int / 1e7, m.alt)
+        return n, e, (d if GLOBAL_FRAMES[f] else -m.alt)

@@ -25,6 +25,7 @@ from groundstation import record
 from groundstation.link import Link, Reply
 from groundstation.station import Station
 from mavdialect import mavlink as ml
+from mavdialect import modes
 from mavdialect.wire import (
     ADAPT_CODES,
     FORCE_DISARM,
@@ -264,7 +265,24 @@ class Commands:
 
     def c_hold(self, a: list[str]) -> str:
         self._argc(a, 0)
-        return self._vcmd("hold", ml.MAV_CMD_DO_SET_MODE, CUSTOM_MODE, float(FlightState.HOVER), 0)
+        return self._set_mode("hold", FlightState.HOVER)
+
+    def c_rtl(self, a: list[str]) -> str:
+        self._argc(a, 0)
+        return self._vcmd("return to launch", ml.MAV_CMD_NAV_RETURN_TO_LAUNCH, new_state=True)
+
+    def c_mode(self, a: list[str]) -> str:
+        self._argc(a, 1)
+        state = modes.NAMES.get(a[0].lower())
+        if state is None:
+            raise UsageError(f"'{a[0]}' is not a mode ({', '.join(modes.NAMES)})")
+        return self._set_mode(f"mode {a[0].lower()}", state)
+
+    def _set_mode(self, what: str, state: FlightState) -> str:
+        """DO_SET_MODE in the mode table's own layout (PX4's main and sub mode)."""
+        m = modes.BY_STATE[state]
+        return self._vcmd(what, ml.MAV_CMD_DO_SET_MODE, CUSTOM_MODE, float(m.main), float(m.sub),
+                          new_state=True)
 
     def c_goto(self, a: list[str]) -> str:
         self._argc(a, 3, 4)
@@ -850,6 +868,10 @@ COMMANDS = (
             "move the setpoint at this velocity (m/s, NED) until `hold` or `goto`"),
     Command("hold", Commands.c_hold, "hold", "stop and hold the position where the aircraft is"),
     Command("land", Commands.c_land, "land", "descend and disarm on touchdown"),
+    Command("rtl", Commands.c_rtl, "rtl", "return to the takeoff point at the height flown, then land"),
+    Command("mode", Commands.c_mode, "mode NAME",
+            "select a flight mode: hover (hold, loiter, guided), offboard (needs a setpoint stream), mission "
+            "(auto), rtl (return), land", tuple(modes.NAMES)),
     Command("adapt", Commands.c_adapt, "adapt alt|emod [NU]",
             "the CMAC's update law: alternate weights, or e-modification with gain NU", tuple(ADAPT_CODES)),
     Command("learn", Commands.c_learn, "learn on|off", "let the weights learn, or freeze them",

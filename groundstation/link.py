@@ -22,7 +22,8 @@ from pymavlink import mavutil
 from harness.options import exclusive
 from mavdialect import mavlink as ml
 from mavdialect import use
-from mavdialect.wire import GCS, Peer, result_name, state_label
+from mavdialect.modes import state_label
+from mavdialect.wire import GCS, Peer, result_name
 
 
 @dataclass
@@ -92,7 +93,7 @@ class Link:
         hb = self.last.get("HEARTBEAT")
         if hb is None:
             return "unknown"
-        return state_label(hb.custom_mode)
+        return state_label(hb)
 
     def _note(self, m: Any) -> None:
         t = m.get_type()

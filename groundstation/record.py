@@ -21,7 +21,8 @@ import numpy as np
 from groundstation import tlog
 from groundstation.seq import LossCounter
 from mavdialect import mavlink as ml
-from mavdialect.wire import ADAPT_NAMES, GCS, SIM, VEHICLE, FlightState, param_name, state_label
+from mavdialect.modes import state_label
+from mavdialect.wire import ADAPT_NAMES, GCS, SIM, VEHICLE, FlightState, param_name
 
 CHANNELS = ("Z0", "roll", "pitch", "yaw")
 
@@ -250,7 +251,7 @@ def load(path: Path) -> FlightRecord:
             elif typ == "PARAM_VALUE" and param_name(m.param_id) == "CMAC_NU":
                 nu.append((0.0 if math.isnan(t) else t, f"{m.param_value:.4g}"))
             elif typ == "HEARTBEAT":
-                name = state_label(m.custom_mode)
+                name = state_label(m)
                 if not states or states[-1][1] != name:
                     states.append((t, name))
         elif typ == "RADIO_STATUS":

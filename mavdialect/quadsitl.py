@@ -380,11 +380,17 @@ enums["QS_FLIGHT_STATE"][2] = EnumEntry("QS_FLIGHT_STATE_ARMED", """On the groun
 QS_FLIGHT_STATE_TAKEOFF = 3
 enums["QS_FLIGHT_STATE"][3] = EnumEntry("QS_FLIGHT_STATE_TAKEOFF", """Climbing to the takeoff altitude.""")
 QS_FLIGHT_STATE_HOVER = 4
-enums["QS_FLIGHT_STATE"][4] = EnumEntry("QS_FLIGHT_STATE_HOVER", """Holding a position, or moving at a velocity setpoint.""")
+enums["QS_FLIGHT_STATE"][4] = EnumEntry("QS_FLIGHT_STATE_HOVER", """Holding a position (hold, loiter, guided): a position or velocity setpoint moves it, one message or a stream.""")
 QS_FLIGHT_STATE_LAND = 5
 enums["QS_FLIGHT_STATE"][5] = EnumEntry("QS_FLIGHT_STATE_LAND", """Descending; disarms on touchdown.""")
-QS_FLIGHT_STATE_ENUM_END = 6
-enums["QS_FLIGHT_STATE"][6] = EnumEntry("QS_FLIGHT_STATE_ENUM_END", """""")
+QS_FLIGHT_STATE_MISSION = 6
+enums["QS_FLIGHT_STATE"][6] = EnumEntry("QS_FLIGHT_STATE_MISSION", """Flying the stored mission (auto): its items in order, then what its last item says.""")
+QS_FLIGHT_STATE_RTL = 7
+enums["QS_FLIGHT_STATE"][7] = EnumEntry("QS_FLIGHT_STATE_RTL", """Returning to the takeoff point at its height, then landing.""")
+QS_FLIGHT_STATE_OFFBOARD = 8
+enums["QS_FLIGHT_STATE"][8] = EnumEntry("QS_FLIGHT_STATE_OFFBOARD", """Following a stream of setpoints; holds where it is when the stream stops for OFFB_TIMEOUT.""")
+QS_FLIGHT_STATE_ENUM_END = 9
+enums["QS_FLIGHT_STATE"][9] = EnumEntry("QS_FLIGHT_STATE_ENUM_END", """""")
 
 # MAV_CMD
 enums["MAV_CMD"] = Enum()

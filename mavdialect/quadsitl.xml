@@ -20,7 +20,7 @@
       </entry>
     </enum>
     <enum name="QS_FLIGHT_STATE">
-      <description>The quadsitl vehicle's flight state: HEARTBEAT's custom_mode (with MAV_MODE_FLAG_CUSTOM_MODE_ENABLED).</description>
+      <description>The quadsitl vehicle's flight state. HEARTBEAT carries it through the flight mode table (docs/modes.md): custom_mode in PX4's layout, with the armed flag and system_status.</description>
       <entry value="0" name="QS_FLIGHT_STATE_BOOT">
         <description>Calibrating the gyros at boot: keep still; arming is refused.</description>
       </entry>
@@ -34,10 +34,19 @@
         <description>Climbing to the takeoff altitude.</description>
       </entry>
       <entry value="4" name="QS_FLIGHT_STATE_HOVER">
-        <description>Holding a position, or moving at a velocity setpoint.</description>
+        <description>Holding a position (hold, loiter, guided): a position or velocity setpoint moves it, one message or a stream.</description>
       </entry>
       <entry value="5" name="QS_FLIGHT_STATE_LAND">
         <description>Descending; disarms on touchdown.</description>
+      </entry>
+      <entry value="6" name="QS_FLIGHT_STATE_MISSION">
+        <description>Flying the stored mission (auto): its items in order, then what its last item says.</description>
+      </entry>
+      <entry value="7" name="QS_FLIGHT_STATE_RTL">
+        <description>Returning to the takeoff point at its height, then landing.</description>
+      </entry>
+      <entry value="8" name="QS_FLIGHT_STATE_OFFBOARD">
+        <description>Following a stream of setpoints; holds where it is when the stream stops for OFFB_TIMEOUT.</description>
       </entry>
     </enum>
     <enum name="MAV_CMD">

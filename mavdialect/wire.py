@@ -30,7 +30,8 @@ RADIO = Peer(51, ml.MAV_COMP_ID_TELEMETRY_RADIO)  # the AC4490 model's RADIO_STA
 
 
 class FlightState(IntEnum):
-    """The vehicle's flight state, HEARTBEAT's custom_mode (the dialect's QS_FLIGHT_STATE)."""
+    """The vehicle's flight state (the dialect's QS_FLIGHT_STATE). HEARTBEAT reports it through the flight
+    mode table, mavdialect.modes."""
 
     BOOT = ml.QS_FLIGHT_STATE_BOOT
     DISARMED = ml.QS_FLIGHT_STATE_DISARMED
@@ -38,6 +39,9 @@ class FlightState(IntEnum):
     TAKEOFF = ml.QS_FLIGHT_STATE_TAKEOFF
     HOVER = ml.QS_FLIGHT_STATE_HOVER
     LAND = ml.QS_FLIGHT_STATE_LAND
+    MISSION = ml.QS_FLIGHT_STATE_MISSION
+    RTL = ml.QS_FLIGHT_STATE_RTL
+    OFFBOARD = ml.QS_FLIGHT_STATE_OFFBOARD
 
     @property
     def label(self) -> str:
@@ -46,14 +50,6 @@ class FlightState(IntEnum):
 
 
 STATE_LABELS = tuple(s.label for s in FlightState)
-
-
-def state_label(custom_mode: int) -> str:
-    """A HEARTBEAT custom_mode as the state's label, or the number when it is none of ours."""
-    try:
-        return FlightState(custom_mode).label
-    except ValueError:
-        return str(custom_mode)
 
 
 class Result(IntEnum):
@@ -89,7 +85,7 @@ TELEMETRY = tuple(ml.mavlink_map[mid].msgname for mid in TELEMETRY_HZ)  # by nam
 
 
 # the update laws on the wire, by autopilot's names (QS_ADAPT_LAW: QS_CMAC_STATUS's law,
-# MAV_CMD_QS_SET_ADAPT's param1, the CMAC_ADAPT parameter; DO_SET_MODE's custom submode is the code + 1)
+# MAV_CMD_QS_SET_ADAPT's param1, the CMAC_ADAPT parameter)
 ADAPT_CODES = {"alt": ml.QS_ADAPT_LAW_ALTERNATE, "emod": ml.QS_ADAPT_LAW_EMOD}
 ADAPT_NAMES = {code: name for name, code in ADAPT_CODES.items()}
 

@@ -27,6 +27,7 @@ from groundstation.link import Link
 from harness import InMemoryTransport, Lockstep
 from harness.frames import FRAME_US
 from mavdialect import mavlink as ml
+from mavdialect.modes import state_of
 from mavdialect.wire import GCS, VEHICLE, FlightState, Peer
 from quadsitl.config import RunConfig
 from quadsitl.fw_engine import firmware_config, scenario
@@ -37,6 +38,11 @@ ROOT = Path(__file__).resolve().parents[1]
 
 
 # ---- processes and ports
+def heartbeat_state(hb: Any) -> FlightState | None:
+    """The flight state a HEARTBEAT reports, through the mode table."""
+    return state_of(hb.custom_mode, hb.base_mode, hb.system_status)
+
+
 def free_udp_port() -> int:
     with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
         s.bind(("127.0.0.1", 0))
@@ -143,7 +149,7 @@ class Gcs(Link):
         end = time.monotonic() + timeout
         while time.monotonic() < end:
             m = self.recv("HEARTBEAT", end - time.monotonic())
-            if m is not None and m.get_srcComponent() == self.target[1] and m.custom_mode == state:
+            if m is not None and m.get_srcComponent() == self.target[1] and heartbeat_state(m) == state:
                 return True
         return False
 

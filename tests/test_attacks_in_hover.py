@@ -15,7 +15,7 @@ import numpy as np
 
 from mavdialect import mavlink as ml
 from mavdialect.wire import SIM, VEHICLE, FlightState, Peer
-from tests.helpers import Gcs, Proc, encoder, free_udp_port, read_trace, start
+from tests.helpers import Gcs, Proc, encoder, free_udp_port, heartbeat_state, read_trace, start
 
 KEY = hashlib.sha256(b"quadsitl").digest()
 SETTLE_S = 40.0  # the CMAC learns the disturbance first: by then the hover is within 7.5 cm and closing
@@ -145,7 +145,7 @@ def test_the_link_attacks_thrown_at_a_hover_change_nothing(tmp_path: Path, procs
         assert seen and seen[-1].time_boot_ms >= (SETTLE_S + 20.0) * 1000
         t_end = seen[-1].time_boot_ms / 1000
         hb = gcs.recv("HEARTBEAT", 10)
-        assert hb is not None and hb.custom_mode == FlightState.HOVER
+        assert hb is not None and heartbeat_state(hb) == FlightState.HOVER
     for name in ("sim", "fw"):
         assert procs[name].p.poll() is None and "Traceback" not in procs[name].text(), name
     procs["sim"].stop()

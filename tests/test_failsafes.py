@@ -14,7 +14,7 @@ import pytest
 
 from mavdialect import mavlink as ml
 from mavdialect.wire import SIM, FlightState
-from tests.helpers import Gcs, Proc, free_udp_port, read_trace, start
+from tests.helpers import Gcs, Proc, free_udp_port, heartbeat_state, read_trace, start
 
 
 def _hover(tmp: Path, procs: dict[str, Proc], gcs: Gcs, bench: Gcs, ports: tuple[int, int, int],
@@ -52,7 +52,7 @@ def _until(gcs: Gcs, state: FlightState, timeout: float) -> tuple[bool, list[str
             texts.append(m.text)
         elif m.get_type() == "SYS_STATUS":
             status.append(m)
-        elif m.get_type() == "HEARTBEAT" and m.get_srcComponent() == 1 and m.custom_mode == state:
+        elif m.get_type() == "HEARTBEAT" and m.get_srcComponent() == 1 and heartbeat_state(m) == state:
             return True, texts, status
     return False, texts, status
 

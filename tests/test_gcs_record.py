@@ -16,8 +16,9 @@ from groundstation.commands import BY_NAME, OK, USAGE, Commands, split_commands
 from groundstation.plot import plot
 from groundstation.station import Station
 from mavdialect import mavlink as ml
+from mavdialect.modes import custom_mode
 from mavdialect.wire import GCS as GCS_ID
-from mavdialect.wire import SIM, VEHICLE
+from mavdialect.wire import SIM, VEHICLE, FlightState
 from tests.helpers import encoder, free_udp_port
 
 VEH, BENCH, GCS = encoder(VEHICLE), encoder(SIM), encoder(GCS_ID)
@@ -32,7 +33,7 @@ def _flight(path: Path) -> None:
     """10 s of hover at 10 Hz: phase A (0-5 s) with errors (3, 4, 5) cm in X0, Y0, Z0, phase B (5-10 s,
     settle 1 s) with 6 cm in X0 and the paper's disturbance from 5 to 8 s; 3 packets lost in B."""
     w = tlog.TlogWriter(path)
-    _write(w, VEH, ml.MAVLink_heartbeat_message(2, 0, 129, 4, 4, 3))
+    _write(w, VEH, ml.MAVLink_heartbeat_message(2, 0, 129, custom_mode(FlightState.HOVER), 4, 3))
     _write(w, VEH, ml.MAVLink_position_target_local_ned_message(0, 1, 0x0DF8, 0, 0, -1, 0, 0, 0, 0, 0, 0,
                                                                   0, 0))
     w.mark(record.phase_mark("A", 0.0))
@@ -374,7 +375,8 @@ def test_an_outage_read_late_is_still_said(tmp_path: Path) -> None:
     v = st.vehicle
     try:
         g = encoder(VEHICLE)
-        hb = ml.MAVLink_heartbeat_message(ml.MAV_TYPE_QUADROTOR, ml.MAV_AUTOPILOT_GENERIC, 0, 4, 4, 3)
+        hb = ml.MAVLink_heartbeat_message(ml.MAV_TYPE_QUADROTOR, ml.MAV_AUTOPILOT_GENERIC, 1,
+                                          custom_mode(FlightState.HOVER), 4, 3)
         for t_ms in (1000, 1100, 9100, 9200):  # 8 s of the vehicle's time with nothing from it
             for m in (hb, ml.MAVLink_attitude_message(t_ms, 0, 0, 0, 0, 0, 0)):
                 v._note(ml.MAVLink(None).parse_buffer(m.pack(g))[0])

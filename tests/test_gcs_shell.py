@@ -77,7 +77,7 @@ def _fails(cmds: Commands, line: str) -> str:
 
 def test_refused_commands_are_reported_with_the_vehicles_reason(gcs: Commands) -> None:
     assert "takeoff: DENIED: takeoff refused: disarmed; arm first" in _fails(gcs, "takeoff 1")
-    assert "goto: DENIED: setpoint refused: not hovering (disarmed)" in _fails(gcs, "goto 0 0 -1")
+    assert "goto: DENIED: setpoint refused: not hovering or offboard (disarmed)" in _fails(gcs, "goto 0 0 -1")
     assert "land: DENIED: land refused: not flying (disarmed)" in _fails(gcs, "land")
     out = _fails(gcs, "param set CMAC_NU -5")
     assert "CMAC_NU stays 0.05" in out and "refused" in out

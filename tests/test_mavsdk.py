@@ -1,11 +1,14 @@
 """Interoperability: MAVSDK (the native binding, 4.x) finds the firmware as an autopilot and streams its
-attitude and position, and its home and position on the map."""
+attitude and position, and its home and position on the map; it flies offboard to a position."""
 
 from __future__ import annotations
 
 import importlib.util
+import math
 import time
+from collections.abc import Callable
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pytest
@@ -50,3 +53,77 @@ def test_mavsdk_finds_the_autopilot_and_streams_attitude_and_position(tmp_path: 
         # --home is kept in the EEPROM's parameters: a run without it has the same home
         assert Params(tmp_path / "ee.bin").origin() == Origin(*(float(np.float32(v))
                                                                 for v in (51.08, -114.13, 1111.0)))
+
+
+def _ready(action: Any, timeout: float = 30.0) -> None:
+    """Arm once the boot calibration is over (arming is TEMPORARILY_REJECTED while it lasts)."""
+    from mavsdk.plugins.action import ActionError
+
+    end = time.monotonic() + timeout
+    while True:
+        try:
+            action.arm()
+            return
+        except ActionError:
+            if time.monotonic() > end:
+                raise
+            time.sleep(0.5)
+
+
+def _wait(cond: Callable[[], bool], timeout: float, what: str) -> None:
+    end = time.monotonic() + timeout
+    while not cond():
+        assert time.monotonic() < end, what
+        time.sleep(0.2)
+
+
+def test_mavsdk_offboard_reaches_a_position_setpoint_and_stops(tmp_path: Path) -> None:
+    """As a MAVSDK user flies: arm, take off (MAVSDK's 2 m), a position setpoint, Offboard.start(), the
+    position reached within 10 cm, Offboard.stop() (hold), land, disarmed on the ground."""
+    from mavsdk import ComponentType, Configuration, Mavsdk
+    from mavsdk.plugins.action import Action
+    from mavsdk.plugins.offboard import Offboard, PositionNedYaw
+    from mavsdk.plugins.telemetry import FlightMode, Telemetry
+
+    hport, vport = free_udp_port(), free_udp_port()
+    with running(tmp_path) as procs:
+        m = Mavsdk(Configuration.create_with_component_type(ComponentType.GROUND_STATION))
+        assert m.add_any_connection(f"udpin://127.0.0.1:{vport}") == 0
+        start(procs, tmp_path, "sim", "sim.process", "--harness-port", str(hport), "--bench", "none",
+              "--speed", "1")
+        start(procs, tmp_path, "fw", "firmware_model.process", "--sim-port", str(hport), "--link",
+              f"udpout:127.0.0.1:{vport}", "--eeprom", str(tmp_path / "ee.bin"))
+        try:
+            system = m.first_autopilot(30.0)
+            assert system is not None
+            tel, action, offboard = Telemetry(system), Action(system), Offboard(system)
+            _ready(action)
+            action.takeoff()
+            _wait(lambda: tel.flight_mode() == FlightMode.HOLD and tel.position().relative_altitude_m > 1.9,
+                  30, "the takeoff to 2 m did not end in hold")
+            target = (1.0, -0.5, -1.5)
+            offboard.set_position_ned(PositionNedYaw(*target, 0.0))
+            offboard.start()
+            assert offboard.is_active()
+
+            def at() -> tuple[float, float, float]:
+                p = tel.position_velocity_ned().position
+                return p.north_m, p.east_m, p.down_m
+
+            _wait(lambda: tel.flight_mode() == FlightMode.OFFBOARD, 5, "the vehicle did not say OFFBOARD")
+            inside: list[float] = []  # reached: within 10 cm for 3 s on end, not passed through
+
+            def settled() -> bool:
+                inside[:] = [*inside, time.monotonic()] if math.dist(at(), target) < 0.10 else []
+                return bool(inside) and inside[-1] - inside[0] >= 3.0
+
+            _wait(settled, 40, f"the setpoint was not reached within 10 cm: {at()}")
+            offboard.stop()
+            _wait(lambda: tel.flight_mode() == FlightMode.HOLD, 5, "Offboard.stop() did not hold")
+            held = at()
+            time.sleep(2.0)
+            assert math.dist(at(), held) < 0.10  # holding where offboard left it
+            action.land()
+            _wait(lambda: not tel.armed(), 40, "the landing did not disarm")
+        finally:
+            m.destroy()

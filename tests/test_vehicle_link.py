@@ -19,7 +19,7 @@ from firmware_model.params import TABLE, Params
 from firmware_model.vehicle_link import EPISODE_GAP_US, VehicleLink
 from mavdialect import mavlink as ml
 from mavdialect.wire import GCS, VEHICLE, FlightState, Peer
-from tests.helpers import ack_results, command, decode, encoder, vehicle_link
+from tests.helpers import ack_results, command, decode, encoder, heartbeat_state, vehicle_link
 
 G = encoder()
 
@@ -49,15 +49,17 @@ def test_heartbeat_identity_and_armed_flag() -> None:
     link.fw.flight.booted(0.0, 0.0, 0.0, 0.0)
     link.tick(0)
     hb = next(m for m in decode(out) if m.get_type() == "HEARTBEAT")
+    # the mode table's layout (PX4's): AUTO (4) READY (1) on the ground, the armed flag says which
     assert (hb.type, hb.autopilot, hb.custom_mode) == (ml.MAV_TYPE_QUADROTOR, ml.MAV_AUTOPILOT_GENERIC,
-                                                                 FlightState.DISARMED)
+                                                       4 << 16 | 1 << 24)
+    assert heartbeat_state(hb) == FlightState.DISARMED
     assert (hb.get_srcSystem(), hb.get_srcComponent()) == VEHICLE
     assert not hb.base_mode & ml.MAV_MODE_FLAG_SAFETY_ARMED
     acks = [m for m in _cmd(link, out, ml.MAV_CMD_COMPONENT_ARM_DISARM, 1) if m.get_type() == "COMMAND_ACK"]
     assert acks[0].result == ml.MAV_RESULT_ACCEPTED
     link.tick(1_000_000)
     hb = next(m for m in decode(out) if m.get_type() == "HEARTBEAT")
-    assert hb.base_mode & ml.MAV_MODE_FLAG_SAFETY_ARMED and hb.custom_mode == FlightState.ARMED
+    assert hb.base_mode & ml.MAV_MODE_FLAG_SAFETY_ARMED and heartbeat_state(hb) == FlightState.ARMED
     assert hb.system_status == ml.MAV_STATE_ACTIVE
 
 
@@ -201,18 +203,18 @@ def test_mode_adaptation_law_learning_and_velocity_commands() -> None:
     assert fw.law.status().adapt == "emod"
     assert result(_cmd(link, out, ml.MAV_CMD_QS_SET_LEARNING, 0)) == ml.MAV_RESULT_ACCEPTED
     assert not fw.law.learning_on
-    # DO_SET_MODE: land needs flight; hover (hold) with the law as the custom submode
-    assert result(_cmd(link, out, ml.MAV_CMD_DO_SET_MODE, 1, 5)) == ml.MAV_RESULT_DENIED
+    # DO_SET_MODE: land (PX4's AUTO/LAND, ArduCopter's 9) needs flight
+    assert result(_cmd(link, out, ml.MAV_CMD_DO_SET_MODE, 1, 4, 6)) == ml.MAV_RESULT_DENIED
+    assert result(_cmd(link, out, ml.MAV_CMD_DO_SET_MODE, 1, 9)) == ml.MAV_RESULT_DENIED
     assert result(_cmd(link, out, ml.MAV_CMD_DO_SET_MODE, 0, 4)) == ml.MAV_RESULT_DENIED  # no custom flag
     fw.flight.arm(True)
     fw.flight.takeoff(1.0, 0.0)
     for _ in range(150):
         fw.flight.tick(0.0, 0.0, fw.flight.sp[2], 0.0)
     assert fw.flight.name == "hover"
-    assert result(_cmd(link, out, ml.MAV_CMD_DO_SET_MODE, 1, 4, 0)) == ml.MAV_RESULT_ACCEPTED
-    assert fw.law.status().adapt == "emod"  # submode 0, what ground stations send: the law stays
-    assert result(_cmd(link, out, ml.MAV_CMD_DO_SET_MODE, 1, 4, 1)) == ml.MAV_RESULT_ACCEPTED
-    assert fw.law.status().adapt == "alt"  # submode 1: alternate weights (2: e-modification)
+    assert result(_cmd(link, out, ml.MAV_CMD_DO_SET_MODE, 1, 4, 0)) == ml.MAV_RESULT_ACCEPTED  # GUIDED
+    assert result(_cmd(link, out, ml.MAV_CMD_DO_SET_MODE, 1, 4, 3)) == ml.MAV_RESULT_ACCEPTED  # LOITER
+    assert fw.law.status().adapt == "emod"  # a mode leaves the law as it is
     # a velocity setpoint in NED: 0.5 m/s east is -Y0 in the paper's frame
     link.receive(ml.MAVLink_set_position_target_local_ned_message(
         0, *VEHICLE, ml.MAV_FRAME_LOCAL_NED, 0x0DC7, 0, 0, 0, 0.0, 0.5, 0.0, 0, 0, 0, 0, 0).pack(G))
@@ -233,7 +235,7 @@ def test_mode_adaptation_law_learning_and_velocity_commands() -> None:
     link.receive(ml.MAVLink_set_position_target_local_ned_message(
         0, *VEHICLE, ml.MAV_FRAME_LOCAL_NED, 0x0DF8, 1, 0, -1, 0, 0, 0, 0, 0, 0, 0, 0).pack(G))
     assert decode(out) == []  # taken: no answer (it shows in POSITION_TARGET_LOCAL_NED), no text
-    assert result(_cmd(link, out, ml.MAV_CMD_DO_SET_MODE, 1, 5)) == ml.MAV_RESULT_ACCEPTED
+    assert result(_cmd(link, out, ml.MAV_CMD_DO_SET_MODE, 1, 9)) == ml.MAV_RESULT_ACCEPTED
     assert fw.flight.name == "land"
 
 
@@ -264,10 +266,11 @@ def test_a_stream_of_refused_setpoints_is_said_once_per_cause_and_episode() -> N
 
     got = stream(100, 0)
     assert len([m for m in got if m.get_type() == "QS_SETPOINT_ACK"]) == 100
-    assert texts(got) == ["setpoint refused: not hovering (land)"]
+    assert texts(got) == ["setpoint refused: not hovering or offboard (land)"]
     fl.state = FlightState.DISARMED  # landed: the same cause in another state is said again, once
-    assert texts(stream(10, 4_000_000)) == ["setpoint refused: not hovering (disarmed)"]
-    assert texts(stream(3, 4_400_000 + EPISODE_GAP_US + 1)) == ["setpoint refused: not hovering (disarmed)"]
+    assert texts(stream(10, 4_000_000)) == ["setpoint refused: not hovering or offboard (disarmed)"]
+    assert texts(stream(3, 4_400_000 + EPISODE_GAP_US + 1)) == [
+        "setpoint refused: not hovering or offboard (disarmed)"]
     fl.state = FlightState.HOVER  # flying: a setpoint out of the fence, then one taken, then out again
     assert texts(stream(5, 10_000_000, z=-50.0)) == [
         "setpoint refused: altitude 50.00 m is outside (0, 10] m"]
