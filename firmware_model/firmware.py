@@ -34,7 +34,7 @@ from firmware_model.controller_fx import check_weight_bits
 from firmware_model.estimator import FAILED_ACCEL, FAILED_FIX, FAILED_GYRO, Estimator, EstimatorParams
 from firmware_model.failsafe import AXES, FailsafeParams, Monitor
 from firmware_model.fixedpoint import N_COUNTERS, OPS
-from firmware_model.flight import AIRBORNE, Flight, FlightParams
+from firmware_model.flight import Flight, FlightParams
 from firmware_model.fxmath import const
 from firmware_model.mcu import BUS_HZ, RAM_BYTES
 from firmware_model.pwm import EscDriver, Pwm
@@ -477,7 +477,7 @@ class Firmware:
         mon, fl = self.monitor, self.flight
         assert mon is not None
         # the thrust model holds in the air, not against the ground (takeoff and touchdown)
-        thrust = self.est.thrust_code(self.w_cmd) if fl.state in AIRBORNE else math.nan
+        thrust = self.est.thrust_code(self.w_cmd) if fl.airborne else math.nan
         new, cleared = mon.check(gyro4, acc4, self._new_fix, vq10 / 1024.0, fl.armed, thrust)
         for k in new:
             fl.failsafe(k, mon.faults[k])

@@ -15,6 +15,7 @@ import math
 from dataclasses import dataclass
 from enum import IntEnum
 
+from firmware_model.mission import Step, StepKind, Zone, outside
 from mavdialect import ned
 from mavdialect.wire import FlightState, Result
 
@@ -58,6 +59,7 @@ class Refusal(IntEnum):
     FRAME = 7  # a coordinate frame the vehicle does not take
     EMPTY = 8  # neither position nor velocity given
     TURN_MOVING = 9  # a velocity with a new heading: the law turns level and still (ORIENT)
+    ZONE = 10  # outside the fence's inclusion zones, or in an exclusion zone
 
 
 # in the air holding a setpoint the controller flies: where position and velocity setpoints act (hover,
@@ -100,6 +102,19 @@ class Flight:
         self.faults: dict[str, str] = {}  # the monitor's faults now (firmware_model.failsafe): arming waits
         self.fix_hold: float | None = None  # seconds left holding without a fix before landing
         self.setpoint_age: float | None = None  # s since a position or velocity setpoint was taken
+        self.zones: list[Zone] = []  # the geofence's zones (fence items), besides FENCE_RADIUS
+        self.rally: list[tuple[float, float]] = []  # where a return may go instead of home: the nearest
+        self.rtl_to = (0.0, 0.0)
+        # the mission: its steps (one per item: its index is the item's seq), the current one, whether it
+        # has been entered, how long it has held there, the speed a DO_CHANGE_SPEED set (0: WPNAV_SPEED);
+        # the items reached and the project's commands due, for the vehicle link
+        self.steps: list[Step] = []
+        self.seq = 0
+        self._entered = False
+        self._held = 0.0
+        self.mission_speed = 0.0
+        self.reached: list[int] = []
+        self.actions: list[tuple[int, float, float]] = []
 
     # ---- what the firmware asks
     @property
@@ -113,6 +128,13 @@ class Flight:
     @property
     def name(self) -> str:
         return self.state.label
+
+    @property
+    def airborne(self) -> bool:
+        """In the air on the controller's hover (not climbing from the ground: a mission's takeoff)."""
+        climbing = self.state == FlightState.MISSION and self.seq < len(self.steps) \
+            and self.steps[self.seq].kind == StepKind.TAKEOFF
+        return self.state in AIRBORNE and not climbing
 
     def _say(self, text: str) -> None:
         self.events.append(text)
@@ -150,13 +172,13 @@ class Flight:
             self._say(f"GCS lost for {self.p.gcs_timeout_s:g} s: "
                       + (f"returning home ({far:.1f} m)" if far > 0.0 else "holding at home"))
 
-    def _return_step(self) -> bool:
-        """The setpoint towards home at the return speed, at its height; True on arrival."""
-        dx, dy = self.home[0] - self.sp[0], self.home[1] - self.sp[1]
+    def _return_step(self, to: tuple[float, float]) -> bool:
+        """The setpoint towards `to` at the return speed, at its height; True on arrival."""
+        dx, dy = to[0] - self.sp[0], to[1] - self.sp[1]
         d = math.hypot(dx, dy)
         step = self.p.return_mps * self.dt
         if d <= step:
-            self.sp[0], self.sp[1] = self.home
+            self.sp[0], self.sp[1] = to
             return True
         self.sp[0] += dx / d * step
         self.sp[1] += dy / d * step
@@ -173,14 +195,14 @@ class Flight:
         k = self.p.max_speed_mps / n
         return d[0] * k, d[1] * k, d[2] * k
 
-    def _goal_step(self) -> None:
-        """The setpoint towards the position asked for, in a straight line at WPNAV_SPEED: the paper's
-        controller, designed for hover, is never handed a step of metres (with the disturbance one such
-        step rolled it past 1.2 rad)."""
+    def _goal_step(self, speed: float = 0.0) -> None:
+        """The setpoint towards the position asked for, in a straight line at WPNAV_SPEED (or `speed`): the
+        paper's controller, designed for hover, is never handed a step of metres (with the disturbance one
+        such step rolled it past 1.2 rad)."""
         assert self.goal is not None
         d = [g - s for g, s in zip(self.goal, self.sp[:3], strict=True)]
         n = math.sqrt(d[0] * d[0] + d[1] * d[1] + d[2] * d[2])
-        step = self.p.max_speed_mps * self.dt
+        step = (speed or self.p.max_speed_mps) * self.dt
         if n <= step:
             self.sp[0], self.sp[1], self.sp[2] = self.goal
             self.goal = None
@@ -232,14 +254,16 @@ class Flight:
             self.vel = self.goal = None
             self.alerts.append(f"offboard: no setpoint for {self.p.offboard_loss_s:g} s: holding")
         if self.state == FlightState.HOVER and self.returning:
-            if self._return_step():
+            if self._return_step(self.home):
                 self.returning = False
                 self._say("home: holding")
         elif self.state == FlightState.RTL:
-            if self._return_step():
+            if self._return_step(self.rtl_to):
                 self.state = FlightState.LAND
                 self._still = 0.0
-                self._say("home: landing")
+                self._say("home: landing" if self.rtl_to == self.home else "rally point: landing")
+        elif self.state == FlightState.MISSION:
+            self._mission_tick(x, y, z)
         elif self.state == FlightState.TAKEOFF:
             self.sp[2] = min(self.target_z, self.sp[2] + self.p.climb_mps * self.dt)
             if self.sp[2] >= self.target_z:
@@ -254,6 +278,9 @@ class Flight:
             if math.hypot(nx - self.home[0], ny - self.home[1]) > self.p.max_dist_m:
                 self.vel = None  # the fence: stop there
                 self._say(f"velocity stopped at the {self.p.max_dist_m:g} m fence")
+            elif self.zones and outside(self.zones, nx, ny):
+                self.vel = None
+                self._say(f"velocity stopped: {outside(self.zones, nx, ny)}")
             else:
                 self.sp[0], self.sp[1] = nx, ny
                 self.sp[2] = min(self.p.max_alt_m, max(0.1, self.sp[2] + vz_sp * self.dt))
@@ -313,6 +340,7 @@ class Flight:
     def land(self) -> Answer:
         if self.state == FlightState.TAKEOFF or self.state in AIRBORNE:
             self.state = FlightState.LAND
+            self._entered = False
             self.vel = None
             self.goal = None
             self.returning = False
@@ -339,6 +367,8 @@ class Flight:
         if math.hypot(x - self.home[0], y - self.home[1]) > self.p.max_dist_m:
             return Answer(Result.DENIED, f"setpoint refused: more than {self.p.max_dist_m:g} m from the "
                                   "takeoff point", Refusal.DISTANCE)
+        if self.zones and outside(self.zones, x, y):
+            return Answer(Result.DENIED, f"setpoint refused: {outside(self.zones, x, y)}", Refusal.ZONE)
         self.returning = False
         self.vel = None
         self.goal = (x, y, z)
@@ -384,6 +414,7 @@ class Flight:
             return Answer(Result.DENIED, f"hold refused: not flying ({self.name})")
         was = self.state
         self.state = FlightState.HOVER
+        self._entered = False  # a mission left here starts its item again
         self.returning = False
         self.vel = None
         self.goal = None
@@ -404,9 +435,14 @@ class Flight:
         self.vel = self.goal = None
         self.returning = False
         self.fix_hold = None
-        far = math.hypot(self.sp[0] - self.home[0], self.sp[1] - self.home[1])
-        self._say(f"returning to launch ({far:.1f} m)")
-        return Answer(Result.ACCEPTED, "returning to launch")
+        self._entered = False  # a mission left here starts its item again
+        # home, or a rally point nearer than it (as ArduPilot's RTL takes the nearest)
+        self.rtl_to = min((self.home, *self.rally),
+                          key=lambda p: math.hypot(p[0] - self.sp[0], p[1] - self.sp[1]))
+        far = math.hypot(self.sp[0] - self.rtl_to[0], self.sp[1] - self.rtl_to[1])
+        where = "launch" if self.rtl_to == self.home else "the nearest rally point"
+        self._say(f"returning to {where} ({far:.1f} m)")
+        return Answer(Result.ACCEPTED, f"returning to {where}")
 
     def offboard(self) -> Answer:
         """Follow a setpoint stream; entered only while one streams (a setpoint within COM_OF_LOSS_T), as PX4
@@ -424,3 +460,115 @@ class Flight:
         self.state = FlightState.OFFBOARD
         self._say("offboard")
         return Answer(Result.ACCEPTED, "offboard")
+
+    # ---- the mission
+    def start_mission(self, z_now: float) -> Answer:
+        """Fly the mission from its current item (from the first once it is complete). Armed on the ground,
+        its first flying item must be a takeoff; in the air it starts where the aircraft is."""
+        if not self.steps:
+            return Answer(Result.DENIED, "mission refused: no mission stored (upload one first)")
+        if self.state == FlightState.MISSION:
+            return Answer(Result.ACCEPTED, "already flying the mission")
+        if self.seq >= len(self.steps):
+            self.seq = 0
+        if self.state == FlightState.ARMED:
+            flying = (s for s in self.steps[self.seq:] if s.kind not in (StepKind.SPEED, StepKind.ACTION))
+            first = next(flying, None)
+            if first is None or first.kind != StepKind.TAKEOFF:
+                return Answer(Result.DENIED, "mission refused: on the ground it must start with a takeoff "
+                                             "item")
+            self.sp[2] = max(0.0, z_now)
+        elif self.state not in AIRBORNE:
+            return Answer(Result.DENIED, f"mission refused: not armed or flying ({self.name})")
+        self.state = FlightState.MISSION
+        self.vel = self.goal = None
+        self.returning = False
+        self._entered = False
+        self._say(f"mission: item {self.seq} of {len(self.steps)}")
+        return Answer(Result.ACCEPTED, "mission")
+
+    def set_current(self, seq: int) -> Answer:
+        """The item a mission flies next (MISSION_SET_CURRENT, DO_SET_MISSION_CURRENT)."""
+        if not 0 <= seq < len(self.steps):
+            return Answer(Result.DENIED, f"mission item {seq} does not exist (the mission has "
+                                         f"{len(self.steps)})")
+        self.seq = seq
+        self._entered = False
+        if self.state == FlightState.MISSION:
+            self.goal = None
+        return Answer(Result.ACCEPTED, f"mission item {seq} next")
+
+    def set_mission(self, steps: list[Step]) -> None:
+        """A new mission stored: it starts from its first item (the vehicle link refuses one while flying)."""
+        self.steps = steps
+        self.seq = 0
+        self._entered = False
+        self.mission_speed = 0.0
+
+    def _next(self) -> None:
+        self.reached.append(self.seq)
+        self.seq += 1
+        self._entered = False
+        self._held = 0.0
+
+    def _mission_tick(self, x: float, y: float, z: float) -> None:
+        """One control period of the mission: the steps that take no time, then the current item."""
+        while self.seq < len(self.steps):
+            s = self.steps[self.seq]
+            if s.kind == StepKind.SPEED:
+                self.mission_speed = s.speed
+            elif s.kind == StepKind.ACTION:
+                self.actions.append(s.action)
+            elif s.kind == StepKind.RTL:
+                self._next()
+                self.state = FlightState.HOVER  # rtl() takes it from a flying state
+                self.rtl()
+                return
+            else:
+                break
+            self._next()
+        else:
+            self.state = FlightState.HOVER
+            self.goal = None
+            self._say("mission complete: holding")
+            return
+        if not self._entered:
+            self._enter(s)
+        if s.kind == StepKind.TAKEOFF:
+            assert s.z is not None
+            rate = self.p.climb_mps if s.z >= self.sp[2] else self.p.descend_mps
+            dz = s.z - self.sp[2]
+            self.sp[2] = s.z if abs(dz) <= rate * self.dt else self.sp[2] + math.copysign(rate * self.dt, dz)
+            if self.sp[2] == s.z:
+                self._say(f"takeoff complete: {s.z:.2f} m")
+                self._next()
+            return
+        if self.goal is not None or self.turning or self.turn is not None:
+            if self.goal is not None and not (self.turning or self.turn is not None):
+                self._goal_step(self.mission_speed)
+            return
+        if s.kind == StepKind.LAND:
+            self._next()
+            self.state = FlightState.HOVER  # land() takes it from a flying state
+            self.land()
+            return
+        if s.kind == StepKind.LOITER_UNLIM:
+            return
+        if self._held == 0.0 and math.dist((x, y, z), self.sp[:3]) > s.radius_m:
+            return  # the setpoint is there: the aircraft not yet
+        self._held += self.dt
+        if self._held >= s.hold_s:
+            self._say(f"mission item {self.seq} reached")
+            self._next()
+
+    def _enter(self, s: Step) -> None:
+        """An item begins: the position it flies to (at the height flown, for a land), its heading."""
+        self._entered = True
+        self._held = 0.0
+        if s.kind != StepKind.TAKEOFF:
+            self.goal = (self.sp[0] if s.x is None else s.x, self.sp[1] if s.y is None else s.y,
+                         self.sp[2] if s.z is None else s.z)
+        if s.heading is not None and abs(ned.wrap_pi(s.heading - self.sp[3])) >= HEADING_TOL_RAD:
+            self.sp[3] = s.heading
+            self.turn = s.heading
+            self._say(f"turning to yaw {math.degrees(ned.yaw_to_ned(s.heading)):.0f} deg")

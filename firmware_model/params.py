@@ -14,7 +14,15 @@ from dataclasses import dataclass, replace
 from pathlib import Path
 
 from autopilot.params import ControllerParams
-from firmware_model.eeprom import EEPROM_SIZE, Eeprom, EepromFullError, ParamStore, crc16_ccitt_false
+from firmware_model.eeprom import (
+    EEPROM_SIZE,
+    HEADER_SIZE,
+    SLOT_SIZE,
+    Eeprom,
+    EepromFullError,
+    ParamStore,
+    crc16_ccitt_false,
+)
 from firmware_model.estimator import EstimatorParams
 from firmware_model.failsafe import FailsafeParams
 from firmware_model.flight import FlightParams
@@ -74,11 +82,17 @@ TABLE: tuple[Param, ...] = (
     Param("HOME_ALT", HOME_DEFAULT[2], *ALT_RANGE_M, False, False, "home origin altitude, m above sea level"),
 )
 BY_NAME = {p.name: p for p in TABLE}
+# the EEPROM's layout: the parameter store (64 slots: the table's parameters, with room to spare), the
+# mission store (firmware_model.mission: mission, fence and rally, 75 items in all), the signing
+# timestamp's ring, the signing key
 KEY_LEN = 32
 KEY_BASE = EEPROM_SIZE - 64  # the last 64 bytes: the signing key record
 TS_BASE = KEY_BASE - 64  # before it, the signing timestamp's ring: 8 records of 6 bytes and a CRC
+PARAM_SLOTS = 64
+MISSION_BASE = HEADER_SIZE + PARAM_SLOTS * SLOT_SIZE  # 1544: after the parameter store
+MISSION_LEN = TS_BASE - MISSION_BASE
 TS_SLOTS, TS_SLOT = 8, 8
-assert all(len(p.name) <= 16 for p in TABLE)
+assert all(len(p.name) <= 16 for p in TABLE) and len(TABLE) <= PARAM_SLOTS
 log = logging.getLogger(__name__)
 
 
@@ -98,9 +112,9 @@ class Params:
         self.eeprom = Eeprom(eeprom_path)
         self.problems: list[str] = []  # what the EEPROM held that could not be used: logged, said at boot
         try:
-            self.store = ParamStore(self.eeprom, 0, TS_BASE)
+            self.store = ParamStore(self.eeprom, 0, MISSION_BASE)
         except ValueError:  # an image that is not ours: start afresh rather than refuse to fly, keep a copy
-            self.store = ParamStore(self.eeprom, 0, TS_BASE, reformat=True)
+            self.store = ParamStore(self.eeprom, 0, MISSION_BASE, reformat=True)
             kept = ""
             if eeprom_path is not None:
                 bad = Path(f"{eeprom_path}.bad")

@@ -166,7 +166,7 @@ class FirmwareHost:
                 self.link.rx_dropped = lambda: ingress.dropped
             if self.boots > 1:
                 self.link.statustext(mavlink.MAV_SEVERITY_WARNING, f"rebooted: {why}")
-            for text in self.params.problems:
+            for text in (*self.params.problems, *self.link.missions.problems):
                 self.link.statustext(mavlink.MAV_SEVERITY_ERROR, text)
         self.fw.on_tick = self._tick_later
         self._tick_us: int | None = None  # a tick whose link work `after_answer` has still to do

@@ -16,10 +16,13 @@ from collections.abc import Callable
 from typing import Any
 
 from autopilot.law import M_DPHI, M_DPSI, M_DTHETA, M_PHI, M_PSI, M_THETA, M_VX, M_VY, M_VZ, M_X, M_Y, M_Z
+from firmware_model import mission
 from firmware_model.controller_fx import measurement_floats
 from firmware_model.firmware import Firmware
 from firmware_model.flight import Answer, Refusal
-from firmware_model.params import TABLE, ParamError, Params
+from firmware_model.mission import GLOBAL_FRAMES, MissionStore
+from firmware_model.mission_protocol import MissionProtocol
+from firmware_model.params import MISSION_BASE, MISSION_LEN, TABLE, ParamError, Params
 from harness.frames import AN_ACCEL, AN_GYRO, AN_TEMP
 from mavdialect import geo, modes, ned
 from mavdialect import mavlink as ml
@@ -48,7 +51,8 @@ VERSION = (0, 1, 0)
 # REQUEST_DATA_STREAM's groups, as ArduPilot maps them
 STREAMS: dict[int, tuple[int, ...]] = {
     ml.MAV_DATA_STREAM_RAW_SENSORS: (ml.MAVLINK_MSG_ID_RAW_IMU,),
-    ml.MAV_DATA_STREAM_EXTENDED_STATUS: (ml.MAVLINK_MSG_ID_SYS_STATUS, ml.MAVLINK_MSG_ID_HOME_POSITION),
+    ml.MAV_DATA_STREAM_EXTENDED_STATUS: (ml.MAVLINK_MSG_ID_SYS_STATUS, ml.MAVLINK_MSG_ID_HOME_POSITION,
+                                         ml.MAVLINK_MSG_ID_MISSION_CURRENT),
     ml.MAV_DATA_STREAM_RC_CHANNELS: (ml.MAVLINK_MSG_ID_SERVO_OUTPUT_RAW,),
     ml.MAV_DATA_STREAM_POSITION: (ml.MAVLINK_MSG_ID_LOCAL_POSITION_NED, ml.MAVLINK_MSG_ID_GLOBAL_POSITION_INT,
                                   ml.MAVLINK_MSG_ID_POSITION_TARGET_LOCAL_NED),
@@ -68,13 +72,16 @@ PARAMS_PER_TICK = 5  # PARAM_VALUE messages per 20 ms tick while a list is strea
 # the monitor's faults (firmware_model.failsafe), by name, and the SYS_STATUS sensor each one is
 FAULT_BITS = {"gyro": ml.MAV_SYS_STATUS_SENSOR_3D_GYRO, "accelerometer": ml.MAV_SYS_STATUS_SENSOR_3D_ACCEL,
               "fix": ml.MAV_SYS_STATUS_SENSOR_VISION_POSITION, "battery": ml.MAV_SYS_STATUS_SENSOR_BATTERY}
-# the global frames a setpoint or a mission item may use: True where the altitude is above mean sea level
-GLOBAL_FRAMES = {ml.MAV_FRAME_GLOBAL: True, ml.MAV_FRAME_GLOBAL_INT: True,
-                 ml.MAV_FRAME_GLOBAL_RELATIVE_ALT: False, ml.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT: False,
-                 ml.MAV_FRAME_GLOBAL_TERRAIN_ALT: False, ml.MAV_FRAME_GLOBAL_TERRAIN_ALT_INT: False}
+# what AUTOPILOT_VERSION says the vehicle does, exactly: no FTP, no terrain, no attitude targets
 CAPABILITIES = (ml.MAV_PROTOCOL_CAPABILITY_MAVLINK2 | ml.MAV_PROTOCOL_CAPABILITY_PARAM_FLOAT
                 | ml.MAV_PROTOCOL_CAPABILITY_SET_POSITION_TARGET_LOCAL_NED
-                | ml.MAV_PROTOCOL_CAPABILITY_COMMAND_INT)
+                | ml.MAV_PROTOCOL_CAPABILITY_SET_POSITION_TARGET_GLOBAL_INT
+                | ml.MAV_PROTOCOL_CAPABILITY_COMMAND_INT | ml.MAV_PROTOCOL_CAPABILITY_MISSION_INT
+                | ml.MAV_PROTOCOL_CAPABILITY_MISSION_FLOAT | ml.MAV_PROTOCOL_CAPABILITY_MISSION_FENCE
+                | ml.MAV_PROTOCOL_CAPABILITY_MISSION_RALLY)
+MISSION_MESSAGES = frozenset(("MISSION_REQUEST_LIST", "MISSION_REQUEST_INT", "MISSION_REQUEST",
+                              "MISSION_COUNT", "MISSION_ITEM_INT", "MISSION_ITEM", "MISSION_CLEAR_ALL",
+                              "MISSION_ACK", "MISSION_WRITE_PARTIAL_LIST", "MISSION_REQUEST_PARTIAL_LIST"))
 
 
 def _same(v: float) -> float | str:
@@ -130,6 +137,13 @@ class VehicleLink:
         if params.key_state() == "corrupt":  # fail closed: signing stays required and no key verifies
             self.key_corrupt = True
             self.set_key(secrets.token_bytes(32))
+        # the mission, fence and rally lists: kept in the EEPROM, flown by the flight state machine
+        self.missions = MissionStore(params.eeprom, MISSION_BASE, MISSION_LEN)
+        self.mission = MissionProtocol(self.missions, self._send, self._warn, self.mission_limits,
+                                       self._mission_changed, self._may_change)
+        for t in mission.TYPES:
+            self._mission_changed(t)
+        self._current_sent: tuple[int, int, int] | None = None
 
     def _apply_live(self, name: str, v: float) -> None:
         """A parameter that acts at once: into the running firmware."""
@@ -183,6 +197,14 @@ class VehicleLink:
         send_fields(self.mav, cls, *args)
         self.tx_messages += 1
 
+    def _warn(self, text: str) -> None:
+        self.statustext(ml.MAV_SEVERITY_WARNING, text)
+
+    def _send_telemetry(self, mid: int) -> None:
+        """A telemetry message now, outside its stream."""
+        cls, args = self._fields(mid)
+        self._send_fields(cls, *args)
+
     def statustext(self, severity: int, text: str) -> None:
         """STATUSTEXT, in 50-byte chunks with an id when longer (MAVLink 2's extension)."""
         data = text.encode("ascii", "replace")
@@ -223,6 +245,20 @@ class VehicleLink:
             self._due_us = nxt_due
         for _ in range(min(PARAMS_PER_TICK, len(self._param_queue))):
             self._send(self._param_value(self._param_queue.pop(0)))
+        self.mission.tick(t_us)
+        fl = self.fw.flight
+        for seq in fl.reached:
+            self._send(ml.MAVLink_mission_item_reached_message(seq))
+        fl.reached.clear()
+        for cmd, p1, p2 in fl.actions:  # the project's commands, as mission items
+            ans = self._set_adapt(p1, p2) if cmd == ml.MAV_CMD_QS_SET_ADAPT else \
+                self._set_param_live("CMAC_LEARN", p1, "learning")
+            ok = ans.result == Result.ACCEPTED
+            self.statustext(ml.MAV_SEVERITY_INFO if ok else ml.MAV_SEVERITY_WARNING, f"mission: {ans.text}")
+        fl.actions.clear()
+        now = self._mission_current_key()
+        if now != self._current_sent:  # MISSION_CURRENT when it changes, besides its stream
+            self._send_telemetry(ml.MAVLINK_MSG_ID_MISSION_CURRENT)
 
     # ---- telemetry
     def _meas(self) -> list[float]:
@@ -304,7 +340,63 @@ class VehicleLink:
                 round(vn * 100), round(ve * 100), round(vd * 100), hdg)
         if mid == ml.MAVLINK_MSG_ID_HOME_POSITION:
             return self._home_fields()
+        if mid == ml.MAVLINK_MSG_ID_MISSION_CURRENT:
+            return self._mission_current_fields()
         raise KeyError(mid)
+
+    def _mission_current_key(self) -> tuple[int, int, int]:
+        fl = self.fw.flight
+        total = len(fl.steps)
+        if not total:
+            state = ml.MISSION_STATE_NO_MISSION
+        elif fl.seq >= total:
+            state = ml.MISSION_STATE_COMPLETE
+        elif fl.state == FlightState.MISSION:
+            state = ml.MISSION_STATE_ACTIVE
+        else:
+            state = ml.MISSION_STATE_NOT_STARTED if fl.seq == 0 else ml.MISSION_STATE_PAUSED
+        return min(fl.seq, max(total - 1, 0)), total, state
+
+    def _mission_current_fields(self) -> tuple[type[ml.MAVLink_message], tuple[Any, ...]]:
+        """MISSION_CURRENT: the item flown next (the last one once the mission is complete), the count, the
+        mission's state, and whether the vehicle is in the mission mode (1) or not (2)."""
+        key = self._current_sent = self._mission_current_key()
+        mode = 1 if self.fw.flight.state == FlightState.MISSION else 2
+        return ml.MAVLink_mission_current_message, (*key, mode)
+
+    # ---- missions
+    def mission_limits(self) -> mission.Limits:
+        """What a mission item is checked against now: the fence (FENCE_RADIUS, FENCE_ALT_MAX, the zones),
+        WPNAV_SPEED, the home origin and the takeoff point, the update law's codes and CMAC_NU's range."""
+        fl = self.fw.flight
+        nu = TABLE[self.params.index("CMAC_NU")]
+        return mission.Limits(self.origin, fl.home, fl.p.max_dist_m, fl.p.max_alt_m, fl.p.max_speed_mps,
+                              tuple(fl.zones), (nu.lo, nu.hi), tuple(float(k) for k in ADAPT_NAMES))
+
+    def _mission_changed(self, mtype: int) -> None:
+        """A list stored (or read at boot): into the flight state machine, in the local frame."""
+        items, fl = self.missions.lists[mtype], self.fw.flight
+        if mtype == mission.MISSION:
+            fl.set_mission([mission.to_step(it, self.origin) for it in items])
+        elif mtype == mission.FENCE:
+            fl.zones = mission.zones(items, self.origin)
+        else:
+            fl.rally = mission.rally_points(items, self.origin)
+
+    def _may_change(self, mtype: int) -> str:
+        if mtype == mission.MISSION and self.fw.flight.state == FlightState.MISSION:
+            return "mission upload refused: it is being flown (select hover first)"
+        return ""
+
+    def _start_mission(self) -> Answer:
+        """The mission mode: the stored items checked again against the fence and limits of now (a
+        parameter may have changed since the upload), then flown."""
+        lim = self.mission_limits()
+        for seq, it in enumerate(self.missions.lists[mission.MISSION]):
+            bad = mission.check_item(mission.MISSION, seq, it, lim)
+            if bad is not None:
+                return Answer(Result.DENIED, f"mission refused: {bad.text}")
+        return self.fw.flight.start_mission(self.fw.est.state_float()["z"])
 
     def _cmac_fields(self, t_ms: int) -> tuple[type[ml.MAVLink_message], tuple[Any, ...]]:
         s = self.fw.law.status()
@@ -379,6 +471,13 @@ class VehicleLink:
             self._position_target(m)
         elif t == "SET_MODE" and m.target_system in (0, self.sysid):
             self._set_mode_message(m)
+        elif t in MISSION_MESSAGES and self._for_us(m):
+            self.mission.handle(m)
+        elif t == "MISSION_SET_CURRENT" and self._for_us(m):
+            ans = self.fw.flight.set_current(m.seq)
+            if ans.result != Result.ACCEPTED:
+                self._warn(ans.text)
+            self._send_telemetry(ml.MAVLINK_MSG_ID_MISSION_CURRENT)
         elif t == "REQUEST_DATA_STREAM" and self._for_us(m):
             on = m.start_stop and m.req_message_rate > 0
             for mid in STREAMS.get(m.req_stream_id, ()):
@@ -447,6 +546,14 @@ class VehicleLink:
             ans = fl.land()
         elif c == ml.MAV_CMD_NAV_RETURN_TO_LAUNCH:
             ans = fl.rtl()
+        elif c == ml.MAV_CMD_MISSION_START:  # param1: the first item (0: from the current one)
+            first = int(p[0]) if math.isfinite(p[0]) else -1
+            ans = fl.set_current(first) if first > 0 else Answer(Result.ACCEPTED, "")
+            if ans.result == Result.ACCEPTED:
+                ans = self._start_mission()
+        elif c == ml.MAV_CMD_DO_SET_MISSION_CURRENT:
+            ans = fl.set_current(int(p[0]) if math.isfinite(p[0]) else -1)
+            self._send_telemetry(ml.MAVLINK_MSG_ID_MISSION_CURRENT)
         elif c == ml.MAV_CMD_DO_SET_MODE:
             ans = self._set_mode(p[0], p[1], p[2])
         elif c == ml.MAV_CMD_SET_MESSAGE_INTERVAL:
@@ -502,7 +609,7 @@ class VehicleLink:
             return fl.rtl()
         if state == FlightState.OFFBOARD:
             return fl.offboard()
-        return Answer(Result.DENIED, "mission refused: no mission stored (upload one first)")
+        return self._start_mission()
 
     def _set_adapt(self, law: float, nu: float) -> Answer:
         if law not in ADAPT_NAMES:

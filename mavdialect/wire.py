@@ -80,6 +80,7 @@ TELEMETRY_HZ: dict[int, float] = {
     ml.MAVLINK_MSG_ID_POSITION_TARGET_LOCAL_NED: 5.0,  # the setpoint held: a GCS's position error
     ml.MAVLINK_MSG_ID_GLOBAL_POSITION_INT: 2.0,  # the estimate on a map (the home origin's, mavdialect.geo)
     ml.MAVLINK_MSG_ID_HOME_POSITION: 0.5,  # where a map puts home, and MAVSDK's Telemetry.home()
+    ml.MAVLINK_MSG_ID_MISSION_CURRENT: 1.0,  # the mission's progress (also sent when it changes)
 }
 TELEMETRY = tuple(ml.mavlink_map[mid].msgname for mid in TELEMETRY_HZ)  # by name
 

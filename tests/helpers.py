@@ -11,7 +11,7 @@ import socket
 import subprocess
 import sys
 import time
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from dataclasses import replace
 from pathlib import Path
@@ -232,3 +232,16 @@ def state_machine_flight(cfg: RunConfig, start: str = "air") -> tuple[Firmware, 
     vehicle = scen.build()
     runner = SimRunner(vehicle, Lockstep(InMemoryTransport(fw)), scen.hold_s, FRAME_US)
     return fw, vehicle, runner, runner.boot_frames + round(cfg.duration * 1e6 / FRAME_US)
+
+
+def fly_link(link: VehicleLink, runner: SimRunner, seconds: float,
+             each_tick: Callable[[], None] | None = None) -> None:
+    """An in-process flight's lockstep for `seconds`, the vehicle link ticked after each 50 Hz control tick
+    (as quadsitl-fw ticks it), `each_tick` before it."""
+    frames_per_tick = round(0.02e6 / FRAME_US)
+    for _ in range(round(seconds / 0.02)):
+        for _ in range(frames_per_tick):
+            runner.step()
+        if each_tick is not None:
+            each_tick()
+        link.tick(round(runner.t * 1e6))

@@ -5,7 +5,6 @@ firmware in process through its vehicle link's bytes."""
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
 
 import pytest
 from pymavlink import mavutil
@@ -13,17 +12,16 @@ from pymavlink import mavutil
 from firmware_model.flight import Flight, Refusal
 from firmware_model.params import Params
 from firmware_model.vehicle_link import VehicleLink
-from harness.frames import FRAME_US
 from mavdialect import geo, modes
 from mavdialect import mavlink as ml
 from mavdialect.wire import MASK_POSITION, MASK_POSITION_YAW, MASK_VELOCITY, VEHICLE, FlightState, Result
 from quadsitl.config import RunConfig
-from sim.runner import SimRunner
 from tests.helpers import (
     ack_results,
     command,
     decode,
     encoder,
+    fly_link,
     heartbeat_state,
     state_machine_flight,
     vehicle_link,
@@ -163,19 +161,6 @@ def test_set_mode_and_the_global_setpoint_on_the_bytes() -> None:
     assert got[1].text == "setpoint refused: frame 1, use GLOBAL_*_INT"
 
 
-def _fly(link: VehicleLink, runner: SimRunner, seconds: float,
-         each_tick: Callable[[], None] | None = None) -> None:
-    """The lockstep for `seconds`, the vehicle link ticked after each 50 Hz control tick (as quadsitl-fw
-    ticks it), `each_tick` before it."""
-    ticks_per_frame = round(0.02e6 / FRAME_US)
-    for _ in range(round(seconds / 0.02)):
-        for _ in range(ticks_per_frame):
-            runner.step()
-        if each_tick is not None:
-            each_tick()
-        link.tick(round(runner.t * 1e6))
-
-
 def test_offboard_and_return_to_launch_flown_by_the_firmware() -> None:
     """The fixed-point firmware with real sensors in calm air, driven through its vehicle link's bytes as
     MAVSDK drives it: a position streamed at 10 Hz, DO_SET_MODE OFFBOARD, the setpoint reached; the stream
@@ -185,10 +170,10 @@ def test_offboard_and_return_to_launch_flown_by_the_firmware() -> None:
     out: list[bytes] = []
     link = VehicleLink(fw, Params(None), out.append)
     while fw.flight.state == FlightState.BOOT:
-        _fly(link, runner, 0.1)
+        fly_link(link, runner, 0.1)
     link.receive(command(ml.MAV_CMD_COMPONENT_ARM_DISARM, 1))
     link.receive(command(ml.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, 0, 0, 0, 1.0))
-    _fly(link, runner, 6.0)
+    fly_link(link, runner, 6.0)
     assert fw.flight.state == FlightState.HOVER
     n = [0]
 
@@ -199,18 +184,18 @@ def test_offboard_and_return_to_launch_flown_by_the_firmware() -> None:
                 0, *VEHICLE, ml.MAV_FRAME_LOCAL_NED, MASK_POSITION_YAW, 1.5, 1.0, -1.2, 0, 0, 0, 0, 0, 0, 0.0,
                 0).pack(G))
 
-    _fly(link, runner, 0.5, setpoint)
+    fly_link(link, runner, 0.5, setpoint)
     link.receive(command(ml.MAV_CMD_DO_SET_MODE, ARMED, 6, 0))
-    _fly(link, runner, 8.0, setpoint)
+    fly_link(link, runner, 8.0, setpoint)
     hb = link._message(ml.MAVLINK_MSG_ID_HEARTBEAT)
     assert heartbeat_state(hb) == FlightState.OFFBOARD
     assert mavutil.interpret_px4_mode(hb.base_mode, hb.custom_mode) == "OFFBOARD"
     s = veh.state  # the true state, paper frame: north, west, up
     assert math.dist((s[0], s[1], s[2]), (1.5, -1.0, 1.2)) < 0.10
-    _fly(link, runner, 3.0)  # the stream stops
+    fly_link(link, runner, 3.0)  # the stream stops
     assert fw.flight.state == FlightState.HOVER and fw.flight.sp[:3] == pytest.approx([1.5, -1.0, 1.2])
     link.receive(command(ml.MAV_CMD_DO_SET_MODE, ARMED, 4, 5))
-    _fly(link, runner, 25.0)
+    fly_link(link, runner, 25.0)
     texts = [m.text for m in decode(out) if m.get_type() == "STATUSTEXT"]
     assert "offboard: no setpoint for 1 s: holding" in texts and "home: landing" in texts, texts
     assert fw.flight.state == FlightState.DISARMED and texts[-1] == "landed: disarmed"

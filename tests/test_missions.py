@@ -1,0 +1,282 @@
+"""The mission protocol at the vehicle, on the bytes: upload, download, clear, set current and every
+MISSION_ACK refusal; QGroundControl's connect sequence; the timeouts and retries; the EEPROM region and
+what fits in it; the geofence's zones and the rally points as the flight state machine uses them."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+from typing import Any
+
+import pytest
+
+from firmware_model.eeprom import Eeprom, ParamStore
+from firmware_model.flight import Refusal
+from firmware_model.mission import FENCE, MISSION, RALLY, Item, MissionStore
+from firmware_model.mission_protocol import RETRIES, TIMEOUT_US
+from firmware_model.params import MISSION_BASE, MISSION_LEN, TS_BASE, Params
+from firmware_model.vehicle_link import VehicleLink
+from mavdialect import geo
+from mavdialect import mavlink as ml
+from mavdialect.wire import GCS, VEHICLE, FlightState
+from quadsitl.config import RunConfig
+from tests.helpers import ack_results, command, decode, encoder, fly_link, state_machine_flight, vehicle_link
+
+G = encoder()
+REL = ml.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT
+WP, TAKEOFF, LAND = ml.MAV_CMD_NAV_WAYPOINT, ml.MAV_CMD_NAV_TAKEOFF, ml.MAV_CMD_NAV_LAND
+
+
+def _item(link: VehicleLink, seq: int, n: float, e: float, alt: float, cmd: int = WP, frame: int = REL,
+          p1: float = 0.0, p2: float = 0.0, mtype: int = MISSION) -> Any:
+    lat, lon, _ = geo.to_global(link.origin, n, e, 0.0)
+    return ml.MAVLink_mission_item_int_message(*VEHICLE, seq, frame, cmd, 0, 1, p1, p2, 0, math.nan,
+                                               geo.to_e7(lat), geo.to_e7(lon), alt, mtype)
+
+
+def _flying(link: VehicleLink) -> None:
+    fl = link.fw.flight
+    fl.booted(0.0, 0.0, 0.0, 0.0)
+    fl.arm(True)
+    fl.takeoff(1.0, 0.0)
+    fl.state, fl.sp[2] = FlightState.HOVER, 1.0
+
+
+def _send(link: VehicleLink, out: list[bytes], m: Any) -> list[Any]:
+    link.receive(m.pack(G))
+    return decode(out)
+
+
+def _said(got: list[Any]) -> str:
+    """What the STATUSTEXTs among `got` say, their chunks joined."""
+    return "".join(m.text for m in got if m.get_type() == "STATUSTEXT")
+
+
+def _upload(link: VehicleLink, out: list[bytes], items: list[Any], mtype: int = MISSION) -> list[Any]:
+    """The ground station's side of an upload, answering each request; what the vehicle said last."""
+    got = _send(link, out, ml.MAVLink_mission_count_message(*VEHICLE, len(items), mtype))
+    while got and got[0].get_type() == "MISSION_REQUEST_INT":
+        got = _send(link, out, items[got[0].seq])
+    return got
+
+
+def _three(link: VehicleLink) -> list[Any]:
+    return [_item(link, 0, 0, 0, 1.5, TAKEOFF), _item(link, 1, 3, 0, 1.5, p1=1.0),
+            _item(link, 2, 3, 3, 2.0), _item(link, 3, 0, 3, 1.5), _item(link, 4, 0, 0, 0, LAND)]
+
+
+def test_a_mission_uploads_downloads_back_identical_and_survives_a_reboot(tmp_path: Path) -> None:
+    link, out = vehicle_link(tmp_path / "ee.bin")
+    items = _three(link)
+    got = _upload(link, out, items)
+    assert [m.get_type() for m in got] == ["MISSION_ACK"] and got[0].type == ml.MAV_MISSION_ACCEPTED
+    assert (got[0].target_system, got[0].target_component) == GCS  # answered to who uploaded
+    assert len(link.fw.flight.steps) == 5
+    # a reboot: the EEPROM holds it; the download gives back what was uploaded, field for field
+    link2, out2 = vehicle_link(tmp_path / "ee.bin")
+    got = _send(link2, out2, ml.MAVLink_mission_request_list_message(*VEHICLE, MISSION))
+    assert got[0].get_type() == "MISSION_COUNT" and got[0].count == 5
+    for k, sent in enumerate(items):
+        back = _send(link2, out2, ml.MAVLink_mission_request_int_message(*VEHICLE, k, MISSION))[0]
+        fields = ("seq", "frame", "command", "autocontinue", "param1", "param2", "param3", "x", "y", "z",
+                  "mission_type")
+        assert [getattr(back, f) for f in fields] == [getattr(sent, f) for f in fields]
+        assert math.isnan(back.param4) and back.current == 0
+    # the float MISSION_REQUEST gets MISSION_ITEM, degrees as floats
+    back = _send(link2, out2, ml.MAVLink_mission_request_message(*VEHICLE, 1, MISSION))[0]
+    assert back.get_type() == "MISSION_ITEM" and back.x == pytest.approx(items[1].x / 1e7)
+    assert len(link2.fw.flight.steps) == 5
+
+
+def test_qgroundcontrol_s_connect_sequence_gets_a_count_for_each_list() -> None:
+    link, out = vehicle_link()
+    for t in (MISSION, FENCE, RALLY):  # what QGC asks on connecting, in this order
+        got = _send(link, out, ml.MAVLink_mission_request_list_message(*VEHICLE, t))
+        assert [(m.get_type(), m.count, m.mission_type) for m in got] == [("MISSION_COUNT", 0, t)]
+        assert _send(link, out, ml.MAVLink_mission_ack_message(*VEHICLE, ml.MAV_MISSION_ACCEPTED, t)) == []
+
+
+@pytest.mark.parametrize(("change", "result", "why"), [
+    ({"command": ml.MAV_CMD_DO_DIGICAM_CONTROL}, ml.MAV_MISSION_UNSUPPORTED, "not a mission command"),
+    ({"frame": ml.MAV_FRAME_BODY_FRD}, ml.MAV_MISSION_UNSUPPORTED_FRAME, "frame 12 is not taken"),
+    ({"z": math.nan}, ml.MAV_MISSION_INVALID_PARAM7, "altitude nan is not a finite number"),
+    ({"param1": math.nan}, ml.MAV_MISSION_INVALID_PARAM1, "hold time nan s"),
+    ({"param2": -1.0}, ml.MAV_MISSION_INVALID_PARAM2, "acceptance radius -1.0 m"),
+    ({"param4": math.inf}, ml.MAV_MISSION_INVALID_PARAM4, "yaw inf"),
+    ({"x": 95 * 10**7}, ml.MAV_MISSION_INVALID_PARAM5_X, "not a latitude and longitude"),
+    ({"n": 30.0}, ml.MAV_MISSION_INVALID_PARAM5_X, "30.0 m from home, past FENCE_RADIUS 20 m"),
+    ({"z": 12.0}, ml.MAV_MISSION_INVALID_PARAM7, "altitude 12.00 m above home is outside (0, 10] m"),
+    ({"z": -1.0}, ml.MAV_MISSION_INVALID_PARAM7, "altitude -1.00 m above home"),
+])
+def test_every_item_refusal_gets_its_mission_result_and_keeps_the_list_before(
+        change: dict[str, float], result: int, why: str) -> None:
+    link, out = vehicle_link()
+    items = _three(link)
+    assert _upload(link, out, items)[0].type == ml.MAV_MISSION_ACCEPTED
+    n = change.pop("n", None)
+    bad = _item(link, 2, n, 0, 2.0) if n is not None else items[2]
+    for k, v in change.items():
+        setattr(bad, k, v)
+    got = _upload(link, out, [*items[:2], bad, *items[3:]])
+    assert got[0].get_type() == "MISSION_ACK" and got[0].type == result
+    assert why in _said(got) and "mission item 2" in _said(got)
+    assert len(link.missions.lists[MISSION]) == 5  # the list before stands
+
+
+def test_the_list_level_refusals() -> None:
+    link, out = vehicle_link()
+    got = _send(link, out, ml.MAVLink_mission_count_message(*VEHICLE, link.missions.capacity + 1, MISSION))
+    assert got[0].type == ml.MAV_MISSION_NO_SPACE and "holds 75 items" in _said(got)
+    got = _send(link, out, ml.MAVLink_mission_count_message(*VEHICLE, 2, 7))  # no such mission type
+    assert got[0].type == ml.MAV_MISSION_UNSUPPORTED
+    for msg in (ml.MAVLink_mission_write_partial_list_message(*VEHICLE, 0, 1, MISSION),
+                ml.MAVLink_mission_request_partial_list_message(*VEHICLE, 0, 1, MISSION)):
+        assert _send(link, out, msg)[0].type == ml.MAV_MISSION_UNSUPPORTED
+    got = _send(link, out, ml.MAVLink_mission_request_int_message(*VEHICLE, 0, MISSION))
+    assert got[0].type == ml.MAV_MISSION_INVALID_SEQUENCE  # nothing stored
+    items = _three(link)
+    got = _send(link, out, ml.MAVLink_mission_count_message(*VEHICLE, 5, MISSION))
+    assert got[0].seq == 0
+    other = ml.MAVLink(None, srcSystem=254, srcComponent=190)  # a second ground station meanwhile
+    link.receive(ml.MAVLink_mission_count_message(*VEHICLE, 1, MISSION).pack(other))
+    got = decode(out)
+    assert got[0].type == ml.MAV_MISSION_DENIED and "system 255 is uploading" in _said(got)
+    assert _send(link, out, items[0])[0].seq == 1
+    assert _send(link, out, items[0]) == []  # a duplicate (its request crossed it): ignored
+    got = _send(link, out, items[3])  # one skipped
+    assert got[0].type == ml.MAV_MISSION_INVALID_SEQUENCE and link.missions.lists[MISSION] == []
+
+
+def test_an_unanswered_request_is_sent_again_then_the_upload_is_cancelled() -> None:
+    link, out = vehicle_link()
+    items = _three(link)
+    link.tick(0)
+    decode(out)
+    _send(link, out, ml.MAVLink_mission_count_message(*VEHICLE, 5, MISSION))
+    _send(link, out, items[0])
+    requests = []
+    t = 0
+    for _ in range(RETRIES + 1):
+        t += TIMEOUT_US
+        link.tick(t)
+        requests += [m for m in decode(out) if m.get_type() in ("MISSION_REQUEST_INT", "MISSION_ACK")]
+    assert [(m.get_type(), m.seq) for m in requests[:RETRIES]] == [("MISSION_REQUEST_INT", 1)] * RETRIES
+    ack = requests[RETRIES]
+    assert ack.get_type() == "MISSION_ACK" and ack.type == ml.MAV_MISSION_OPERATION_CANCELLED
+    assert link.missions.lists[MISSION] == []
+    assert _send(link, out, items[1]) == []  # too late: no upload
+
+
+def test_clear_and_set_current_and_no_upload_while_the_mission_flies() -> None:
+    link, out = vehicle_link()
+    _flying(link)
+    assert _upload(link, out, _three(link))[0].type == ml.MAV_MISSION_ACCEPTED
+    got = _send(link, out, ml.MAVLink_mission_set_current_message(*VEHICLE, 3))
+    assert got[0].get_type() == "MISSION_CURRENT" and got[0].seq == 3 and got[0].total == 5
+    link.receive(ml.MAVLink_command_long_message(*VEHICLE, ml.MAV_CMD_DO_SET_MODE, 0, 1, 4, 4, 0, 0, 0,
+                                                 0).pack(G))
+    assert link.fw.flight.state == FlightState.MISSION
+    decode(out)
+    got = _upload(link, out, _three(link))
+    assert got[0].type == ml.MAV_MISSION_DENIED and "being flown" in _said(got)
+    got = _send(link, out, ml.MAVLink_mission_clear_all_message(*VEHICLE, ml.MAV_MISSION_TYPE_ALL))
+    assert got[0].type == ml.MAV_MISSION_DENIED
+    link.receive(ml.MAVLink_command_long_message(*VEHICLE, ml.MAV_CMD_DO_SET_MODE, 0, 1, 4, 3, 0, 0, 0,
+                                                 0).pack(G))
+    decode(out)
+    got = _send(link, out, ml.MAVLink_mission_clear_all_message(*VEHICLE, ml.MAV_MISSION_TYPE_ALL))
+    assert got[0].type == ml.MAV_MISSION_ACCEPTED and link.fw.flight.steps == []
+
+
+def test_a_fence_polygon_refuses_setpoints_and_items_outside_it() -> None:
+    link, out = vehicle_link()
+    _flying(link)
+    square = [_item(link, k, n, e, 0.0, ml.MAV_CMD_NAV_FENCE_POLYGON_VERTEX_INCLUSION, p1=4.0, mtype=FENCE)
+              for k, (n, e) in enumerate(((-5, -5), (-5, 5), (5, 5), (5, -5)))]
+    bad = [*square[:3], _item(link, 3, 5, -5, 0.0, ml.MAV_CMD_NAV_FENCE_POLYGON_VERTEX_INCLUSION, p1=5.0,
+                              mtype=FENCE)]
+    got = _upload(link, out, bad, FENCE)
+    assert got[0].type == ml.MAV_MISSION_INVALID_PARAM1 and "4 vertices" in _said(got)
+    assert _upload(link, out, square, FENCE)[0].type == ml.MAV_MISSION_ACCEPTED
+    fl = link.fw.flight
+    assert fl.goto(4.0, -4.0, 1.0, None).result == ml.MAV_RESULT_ACCEPTED
+    assert fl.goto(6.0, 0.0, 1.0, None).cause == Refusal.ZONE
+    got = _upload(link, out, [_item(link, 0, 8, 0, 1.5)])
+    assert got[0].type == ml.MAV_MISSION_INVALID_PARAM5_X and "outside the fence's inclusion" in _said(got)
+    assert link.missions.used() == 4  # the fence's four
+
+
+def test_a_return_goes_to_the_nearest_rally_point() -> None:
+    link, out = vehicle_link()
+    _flying(link)
+    rally = [_item(link, 0, 6, 0, 0, ml.MAV_CMD_NAV_RALLY_POINT, mtype=RALLY)]
+    assert _upload(link, out, rally, RALLY)[0].type == ml.MAV_MISSION_ACCEPTED
+    fl = link.fw.flight
+    fl.sp[:2] = [5.0, 0.0]
+    fl.rtl()
+    assert fl.rtl_to == pytest.approx((6.0, 0.0), abs=0.01) and "rally point" in fl.events[-1]  # degE7
+    fl.hold(-1.0, 0.0, 1.0)
+    fl.rtl()
+    assert fl.rtl_to == fl.home
+
+
+def test_the_store_s_region_and_an_old_image(tmp_path: Path) -> None:
+    """The parameter store ends where the mission store begins; an image written before the mission
+    store existed (its parameter region ran to the timestamp ring, all but its first slots erased) keeps
+    its parameters and gains an empty mission store; a list whose CRC fails is dropped and said."""
+    path = tmp_path / "ee.bin"
+    old = ParamStore(Eeprom(path), 0, TS_BASE)
+    old.set("FENCE_RADIUS", 12.0)
+    p = Params(path)
+    assert p.values["FENCE_RADIUS"] == 12.0 and p.problems == []
+    store = MissionStore(p.eeprom, MISSION_BASE, MISSION_LEN)
+    assert store.capacity == 75 and store.problems == [] and store.lists[MISSION] == []
+    store.replace(RALLY, [Item(ml.MAV_FRAME_LOCAL_NED, ml.MAV_CMD_NAV_RALLY_POINT, 1, 0, 0, 0, 0,
+                               10000, 0, 0.0)])
+    raw = bytearray(path.read_bytes())
+    raw[MISSION_BASE + 20 + 5] ^= 0x40  # a bit of the rally point's record
+    path.write_bytes(bytes(raw))
+    again = MissionStore(Params(path).eeprom, MISSION_BASE, MISSION_LEN)
+    assert again.lists[RALLY] == [] and again.problems == ["EEPROM rally list fails its check: dropped"]
+
+
+def test_a_mission_flown_by_the_firmware_from_the_ground_to_its_landing() -> None:
+    """The fixed-point firmware with real sensors in the paper's disturbance: a takeoff, three global
+    waypoints (the first holds 1 s), a land; uploaded on the bytes, started armed on the ground with
+    DO_SET_MODE AUTO/MISSION. Every item is reached in order (MISSION_ITEM_REACHED), MISSION_CURRENT
+    follows, the aircraft passes within each waypoint's acceptance radius, lands and disarms."""
+    cfg = RunConfig(engine="firmware", sensors="real", wind="paper", duration=60.0, seed=4)
+    fw, veh, runner, _ = state_machine_flight(cfg, start="ground")
+    out: list[bytes] = []
+    link = VehicleLink(fw, Params(None), out.append)
+    while fw.flight.state == FlightState.BOOT:
+        fly_link(link, runner, 0.1)
+    decode(out)
+    items = _three(link)
+    assert _upload(link, out, items)[0].type == ml.MAV_MISSION_ACCEPTED
+    link.receive(command(ml.MAV_CMD_COMPONENT_ARM_DISARM, 1))
+    link.receive(command(ml.MAV_CMD_DO_SET_MODE, 129, 4, 4))
+    assert ack_results(decode(out)) == [ml.MAV_RESULT_ACCEPTED] * 2 and fw.flight.state == FlightState.MISSION
+    closest = [math.inf] * 5
+    wps = {1: (3.0, 0.0, 1.5), 2: (3.0, -3.0, 2.0), 3: (0.0, -3.0, 1.5)}  # paper frame: y west
+    reached: list[int] = []
+    current: list[int] = []
+
+    def watch() -> None:
+        s = veh.state
+        for k, p in wps.items():
+            closest[k] = min(closest[k], math.dist((s[0], s[1], s[2]), p))
+
+    for _ in range(60 * 5):
+        fly_link(link, runner, 0.2, watch)
+        for m in decode(out):
+            if m.get_type() == "MISSION_ITEM_REACHED":
+                reached.append(m.seq)
+            elif m.get_type() == "MISSION_CURRENT" and (not current or current[-1] != m.seq):
+                current.append(m.seq)
+        if fw.flight.state == FlightState.DISARMED:
+            break
+    assert reached == [0, 1, 2, 3, 4] and current == [0, 1, 2, 3, 4], (reached, current)
+    assert fw.flight.state == FlightState.DISARMED and veh.state[2] < 0.01
+    for k in wps:
+        assert closest[k] < 0.2, (k, closest)  # WAYPOINT's acceptance radius 0 is 0.2 m
