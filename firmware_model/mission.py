@@ -1,10 +1,11 @@
-"""Missions, geofences and rally points: the items as MISSION_ITEM_INT carries them, the checks each one
-must pass (answered with a MAV_MISSION_RESULT), the EEPROM region that keeps the three lists, and what an
-item means in the local frame.
+"""Missions, geofences and rally points at the vehicle: the checks each item must pass (answered with a
+MAV_MISSION_RESULT), the EEPROM region that keeps the three lists, the fence's zones and what the flight
+state machine flies.
 
-The items are kept as they came (the fields of MISSION_ITEM_INT, 32 bytes each), so a download returns
-what was uploaded; they are converted to the local frame through the home origin when they are checked
-and when they are flown. docs/missions.md has the commands, frames and the EEPROM layout.
+The items are kept as they came (mavdialect.mission_items.Item: the fields of MISSION_ITEM_INT, 32 bytes
+each), so a download returns what was uploaded; they are converted to the local frame through the home
+origin when they are checked and when they are flown. docs/missions.md has the commands, frames and the
+EEPROM layout.
 """
 
 from __future__ import annotations
@@ -14,23 +15,23 @@ import struct
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
 from enum import IntEnum
-from typing import Any, NamedTuple
+from typing import NamedTuple
 
 from firmware_model.eeprom import Eeprom, crc16_ccitt_false
 from mavdialect import geo, ned
 from mavdialect import mavlink as ml
-
-MISSION, FENCE, RALLY = ml.MAV_MISSION_TYPE_MISSION, ml.MAV_MISSION_TYPE_FENCE, ml.MAV_MISSION_TYPE_RALLY
-TYPES = {MISSION: "mission", FENCE: "fence", RALLY: "rally"}
-
-# frames an item's position may be in: True where its altitude is above mean sea level; the terrain frames'
-# altitude is above the sim's flat ground, which is at home's height
-GLOBAL_FRAMES = {ml.MAV_FRAME_GLOBAL: True, ml.MAV_FRAME_GLOBAL_INT: True,
-                 ml.MAV_FRAME_GLOBAL_RELATIVE_ALT: False, ml.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT: False,
-                 ml.MAV_FRAME_GLOBAL_TERRAIN_ALT: False, ml.MAV_FRAME_GLOBAL_TERRAIN_ALT_INT: False}
-POSITION_FRAMES = frozenset((*GLOBAL_FRAMES, ml.MAV_FRAME_LOCAL_NED))
-ANY_FRAME = frozenset((*POSITION_FRAMES, ml.MAV_FRAME_MISSION))
-LOCAL_SCALE = 1e4  # MISSION_ITEM_INT's x and y in a local frame: metres * 1e4
+from mavdialect.mission_items import (
+    ANY_FRAME,
+    FENCE,
+    GLOBAL_FRAMES,
+    MISSION,
+    POSITION_FRAMES,
+    RALLY,
+    TYPES,
+    Item,
+    here,
+    local_position,
+)
 
 C = ml  # the command numbers, by their MAVLink names
 NAV_POSITION = frozenset((C.MAV_CMD_NAV_WAYPOINT, C.MAV_CMD_NAV_LOITER_UNLIM, C.MAV_CMD_NAV_LOITER_TIME,
@@ -45,68 +46,6 @@ COMMANDS = {MISSION: MISSION_COMMANDS, FENCE: FENCE_COMMANDS, RALLY: RALLY_COMMA
 # the commands that take a position (the others are flown where the aircraft is, or take none)
 HAS_POSITION = NAV_POSITION | FENCE_COMMANDS | RALLY_COMMANDS
 ACCEPT_RADIUS_M = 0.2  # a waypoint with acceptance radius 0: reached within this of the estimate
-
-
-class Item(NamedTuple):
-    """A mission item as MISSION_ITEM_INT carries it, without its sequence number and type."""
-
-    frame: int
-    command: int
-    autocontinue: int
-    param1: float
-    param2: float
-    param3: float
-    param4: float
-    x: int
-    y: int
-    z: float
-
-    @classmethod
-    def from_message(cls, m: Any) -> Item:
-        """From MISSION_ITEM_INT, or from MISSION_ITEM (its float latitude and longitude in degE7, a local
-        position in metres * 1e4, as MISSION_ITEM_INT has them)."""
-        if m.get_type() == "MISSION_ITEM_INT":
-            x, y = int(m.x), int(m.y)
-        else:
-            k = LOCAL_SCALE if m.frame == ml.MAV_FRAME_LOCAL_NED else 1e7
-            x, y = (_int32(v * k) for v in (m.x, m.y))
-        return cls(int(m.frame), int(m.command), int(m.autocontinue), _f32(m.param1), _f32(m.param2),
-                   _f32(m.param3), _f32(m.param4), x, y, _f32(m.z))
-
-    def int_message(self, seq: int, mtype: int, target: tuple[int, int], current: bool) -> Any:
-        return ml.MAVLink_mission_item_int_message(*target, seq, self.frame, self.command, int(current),
-                                                   self.autocontinue, self.param1, self.param2, self.param3,
-                                                   self.param4, self.x, self.y, self.z, mtype)
-
-    def float_message(self, seq: int, mtype: int, target: tuple[int, int], current: bool) -> Any:
-        k = LOCAL_SCALE if self.frame == ml.MAV_FRAME_LOCAL_NED else 1e7
-        return ml.MAVLink_mission_item_message(*target, seq, self.frame, self.command, int(current),
-                                               self.autocontinue, self.param1, self.param2, self.param3,
-                                               self.param4, self.x / k, self.y / k, self.z, mtype)
-
-
-def _f32(v: float) -> float:
-    return float(struct.unpack(">f", struct.pack(">f", float(v)))[0]) if math.isfinite(v) else float(v)
-
-
-def _int32(v: float) -> int:
-    return max(-(1 << 31), min((1 << 31) - 1, round(v))) if math.isfinite(v) else 1 << 31
-
-
-# ---- where an item is
-def local_position(item: Item, origin: geo.Origin) -> tuple[float, float, float]:
-    """An item's position in local NED (m). Its altitude is above mean sea level (GLOBAL), above home (the
-    relative and terrain frames: the sim's ground is flat at home's height) or down (LOCAL_NED)."""
-    if item.frame == ml.MAV_FRAME_LOCAL_NED:
-        return item.x / LOCAL_SCALE, item.y / LOCAL_SCALE, item.z
-    n, e, d = geo.to_local(origin, item.x / 1e7, item.y / 1e7, item.z)
-    return n, e, (d if GLOBAL_FRAMES[item.frame] else -item.z)
-
-
-def here(item: Item) -> bool:
-    """A global item at latitude and longitude 0, 0: "where the aircraft is", as autopilots read it for a
-    takeoff, a land or a loiter."""
-    return item.frame in GLOBAL_FRAMES and item.x == 0 and item.y == 0
 
 
 # ---- zones of the geofence (the paper frame: x north, y west; the geometry does not mind the mirror)

@@ -18,8 +18,9 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
 
-from firmware_model.mission import TYPES, Item, Limits, MissionStore, NoSpaceError, check_item, check_list
+from firmware_model.mission import Limits, MissionStore, NoSpaceError, check_item, check_list
 from mavdialect import mavlink as ml
+from mavdialect.mission_items import TYPES, Item
 
 TIMEOUT_US = 1_500_000  # the mission protocol's recommended timeout before a request is sent again
 RETRIES = 5  # and how many times

@@ -20,13 +20,14 @@ from firmware_model import mission
 from firmware_model.controller_fx import measurement_floats
 from firmware_model.firmware import Firmware
 from firmware_model.flight import Answer, Refusal
-from firmware_model.mission import GLOBAL_FRAMES, MissionStore
+from firmware_model.mission import MissionStore
 from firmware_model.mission_protocol import MissionProtocol
 from firmware_model.params import MISSION_BASE, MISSION_LEN, TABLE, ParamError, Params
 from harness.frames import AN_ACCEL, AN_GYRO, AN_TEMP
 from mavdialect import geo, modes, ned
 from mavdialect import mavlink as ml
 from mavdialect.framing import send_fields
+from mavdialect.mission_items import FENCE, GLOBAL_FRAMES, MISSION, TYPES
 from mavdialect.receiver import VerifyingMAVLink
 from mavdialect.wire import (
     ADAPT_CODES,
@@ -141,7 +142,7 @@ class VehicleLink:
         self.missions = MissionStore(params.eeprom, MISSION_BASE, MISSION_LEN)
         self.mission = MissionProtocol(self.missions, self._send, self._warn, self.mission_limits,
                                        self._mission_changed, self._may_change)
-        for t in mission.TYPES:
+        for t in TYPES:
             self._mission_changed(t)
         self._current_sent: tuple[int, int, int] | None = None
 
@@ -376,15 +377,15 @@ class VehicleLink:
     def _mission_changed(self, mtype: int) -> None:
         """A list stored (or read at boot): into the flight state machine, in the local frame."""
         items, fl = self.missions.lists[mtype], self.fw.flight
-        if mtype == mission.MISSION:
+        if mtype == MISSION:
             fl.set_mission([mission.to_step(it, self.origin) for it in items])
-        elif mtype == mission.FENCE:
+        elif mtype == FENCE:
             fl.zones = mission.zones(items, self.origin)
         else:
             fl.rally = mission.rally_points(items, self.origin)
 
     def _may_change(self, mtype: int) -> str:
-        if mtype == mission.MISSION and self.fw.flight.state == FlightState.MISSION:
+        if mtype == MISSION and self.fw.flight.state == FlightState.MISSION:
             return "mission upload refused: it is being flown (select hover first)"
         return ""
 
@@ -392,8 +393,8 @@ class VehicleLink:
         """The mission mode: the stored items checked again against the fence and limits of now (a
         parameter may have changed since the upload), then flown."""
         lim = self.mission_limits()
-        for seq, it in enumerate(self.missions.lists[mission.MISSION]):
-            bad = mission.check_item(mission.MISSION, seq, it, lim)
+        for seq, it in enumerate(self.missions.lists[MISSION]):
+            bad = mission.check_item(MISSION, seq, it, lim)
             if bad is not None:
                 return Answer(Result.DENIED, f"mission refused: {bad.text}")
         return self.fw.flight.start_mission(self.fw.est.state_float()["z"])

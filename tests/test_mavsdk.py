@@ -127,3 +127,62 @@ def test_mavsdk_offboard_reaches_a_position_setpoint_and_stops(tmp_path: Path) -
             _wait(lambda: not tel.armed(), 40, "the landing did not disarm")
         finally:
             m.destroy()
+
+
+def test_mavsdk_uploads_downloads_and_flies_a_mission_of_three_global_waypoints(tmp_path: Path) -> None:
+    """MissionRaw: a takeoff, three waypoints in GLOBAL_RELATIVE_ALT_INT about the vehicle's home, a land;
+    uploaded, downloaded back identical, started armed on the ground; the progress runs to the end, the
+    mission is finished and the aircraft lands and disarms."""
+    from mavsdk import ComponentType, Configuration, Mavsdk
+    from mavsdk.plugins.action import Action
+    from mavsdk.plugins.mission_raw import MissionItem, MissionRaw
+    from mavsdk.plugins.telemetry import Telemetry
+
+    from firmware_model.params import HOME_DEFAULT
+    from mavdialect import geo
+    from mavdialect import mavlink as ml
+
+    hport, vport = free_udp_port(), free_udp_port()
+    origin = Origin(*HOME_DEFAULT)
+    rel = ml.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT
+
+    def wp(seq: int, cmd: int, n: float, e: float, alt: float) -> MissionItem:
+        lat, lon, _ = geo.to_global(origin, n, e, 0.0)
+        here = cmd in (ml.MAV_CMD_NAV_TAKEOFF, ml.MAV_CMD_NAV_LAND)
+        return MissionItem(seq, rel, cmd, int(seq == 0), 1, 0.0, 0.0, 0.0, float("nan"),
+                           0 if here else geo.to_e7(lat), 0 if here else geo.to_e7(lon), alt, 0)
+
+    items = [wp(0, ml.MAV_CMD_NAV_TAKEOFF, 0, 0, 1.5), wp(1, ml.MAV_CMD_NAV_WAYPOINT, 2, 0, 1.5),
+             wp(2, ml.MAV_CMD_NAV_WAYPOINT, 2, 2, 2.0), wp(3, ml.MAV_CMD_NAV_WAYPOINT, 0, 2, 1.5),
+             wp(4, ml.MAV_CMD_NAV_LAND, 0, 0, 0.0)]
+    with running(tmp_path) as procs:
+        m = Mavsdk(Configuration.create_with_component_type(ComponentType.GROUND_STATION))
+        assert m.add_any_connection(f"udpin://127.0.0.1:{vport}") == 0
+        start(procs, tmp_path, "sim", "sim.process", "--harness-port", str(hport), "--bench", "none",
+              "--speed", "1")
+        start(procs, tmp_path, "fw", "firmware_model.process", "--sim-port", str(hport), "--link",
+              f"udpout:127.0.0.1:{vport}", "--eeprom", str(tmp_path / "ee.bin"))
+        try:
+            system = m.first_autopilot(30.0)
+            assert system is not None
+            tel, action, mission = Telemetry(system), Action(system), MissionRaw(system)
+            mission.upload_mission(items)
+            back = mission.download_mission()
+            fields = ("seq", "frame", "command", "autocontinue", "param1", "param2", "param3", "x", "y", "z",
+                      "mission_type")
+            assert [[getattr(i, f) for f in fields] for i in back] == [[getattr(i, f) for f in fields]
+                                                                        for i in items]
+            _ready(action)
+            mission.start_mission()
+            seen: list[int] = []
+
+            def done() -> bool:
+                p = mission.mission_progress()
+                if not seen or seen[-1] != p.current:
+                    seen.append(p.current)
+                return bool(mission.is_mission_finished()) and not tel.armed()
+
+            _wait(done, 90, "the mission did not finish with the aircraft landed")
+            assert seen[-1] == len(items) and seen == sorted(seen), seen
+        finally:
+            m.destroy()

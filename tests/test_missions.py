@@ -12,13 +12,14 @@ import pytest
 
 from firmware_model.eeprom import Eeprom, ParamStore
 from firmware_model.flight import Refusal
-from firmware_model.mission import FENCE, MISSION, RALLY, Item, MissionStore
+from firmware_model.mission import MissionStore
 from firmware_model.mission_protocol import RETRIES, TIMEOUT_US
 from firmware_model.params import MISSION_BASE, MISSION_LEN, TS_BASE, Params
 from firmware_model.vehicle_link import VehicleLink
 from mavdialect import geo
 from mavdialect import mavlink as ml
-from mavdialect.wire import GCS, VEHICLE, FlightState
+from mavdialect.mission_items import FENCE, MISSION, RALLY, Item
+from mavdialect.wire import GCS, VEHICLE, FlightState, Peer
 from quadsitl.config import RunConfig
 from tests.helpers import ack_results, command, decode, encoder, fly_link, state_machine_flight, vehicle_link
 
@@ -137,7 +138,7 @@ def test_the_list_level_refusals() -> None:
     items = _three(link)
     got = _send(link, out, ml.MAVLink_mission_count_message(*VEHICLE, 5, MISSION))
     assert got[0].seq == 0
-    other = ml.MAVLink(None, srcSystem=254, srcComponent=190)  # a second ground station meanwhile
+    other = encoder(Peer(GCS.sysid - 1, GCS.compid))  # a second ground station meanwhile
     link.receive(ml.MAVLink_mission_count_message(*VEHICLE, 1, MISSION).pack(other))
     got = decode(out)
     assert got[0].type == ml.MAV_MISSION_DENIED and "system 255 is uploading" in _said(got)

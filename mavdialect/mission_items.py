@@ -1,0 +1,90 @@
+"""A mission item as MISSION_ITEM_INT carries it, and where it is: what the vehicle keeps and flies, and
+what the ground station loads from a plan file, uploads, downloads and reports on.
+
+Positions go through the home origin (mavdialect.geo). The altitude is above mean sea level in the GLOBAL
+frames, above home in the relative ones and in the terrain ones (the sim's ground is flat at home's
+height), and down in LOCAL_NED, whose x and y MISSION_ITEM_INT carries as metres * 1e4.
+"""
+
+from __future__ import annotations
+
+import math
+import struct
+from typing import Any, NamedTuple
+
+from mavdialect import geo
+from mavdialect import mavlink as ml
+
+MISSION, FENCE, RALLY = ml.MAV_MISSION_TYPE_MISSION, ml.MAV_MISSION_TYPE_FENCE, ml.MAV_MISSION_TYPE_RALLY
+TYPES = {MISSION: "mission", FENCE: "fence", RALLY: "rally"}
+
+# frames an item's position may be in: True where its altitude is above mean sea level; the terrain frames'
+# altitude is above the sim's flat ground, which is at home's height
+GLOBAL_FRAMES = {ml.MAV_FRAME_GLOBAL: True, ml.MAV_FRAME_GLOBAL_INT: True,
+                 ml.MAV_FRAME_GLOBAL_RELATIVE_ALT: False, ml.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT: False,
+                 ml.MAV_FRAME_GLOBAL_TERRAIN_ALT: False, ml.MAV_FRAME_GLOBAL_TERRAIN_ALT_INT: False}
+POSITION_FRAMES = frozenset((*GLOBAL_FRAMES, ml.MAV_FRAME_LOCAL_NED))
+ANY_FRAME = frozenset((*POSITION_FRAMES, ml.MAV_FRAME_MISSION))
+LOCAL_SCALE = 1e4  # MISSION_ITEM_INT's x and y in a local frame: metres * 1e4
+
+
+class Item(NamedTuple):
+    """A mission item as MISSION_ITEM_INT carries it, without its sequence number and type."""
+
+    frame: int
+    command: int
+    autocontinue: int
+    param1: float
+    param2: float
+    param3: float
+    param4: float
+    x: int
+    y: int
+    z: float
+
+    @classmethod
+    def from_message(cls, m: Any) -> Item:
+        """From MISSION_ITEM_INT, or from MISSION_ITEM (its float latitude and longitude in degE7, a local
+        position in metres * 1e4, as MISSION_ITEM_INT has them)."""
+        if m.get_type() == "MISSION_ITEM_INT":
+            x, y = int(m.x), int(m.y)
+        else:
+            k = LOCAL_SCALE if m.frame == ml.MAV_FRAME_LOCAL_NED else 1e7
+            x, y = (_int32(v * k) for v in (m.x, m.y))
+        return cls(int(m.frame), int(m.command), int(m.autocontinue), _f32(m.param1), _f32(m.param2),
+                   _f32(m.param3), _f32(m.param4), x, y, _f32(m.z))
+
+    def int_message(self, seq: int, mtype: int, target: tuple[int, int], current: bool) -> Any:
+        return ml.MAVLink_mission_item_int_message(*target, seq, self.frame, self.command, int(current),
+                                                   self.autocontinue, self.param1, self.param2, self.param3,
+                                                   self.param4, self.x, self.y, self.z, mtype)
+
+    def float_message(self, seq: int, mtype: int, target: tuple[int, int], current: bool) -> Any:
+        k = LOCAL_SCALE if self.frame == ml.MAV_FRAME_LOCAL_NED else 1e7
+        return ml.MAVLink_mission_item_message(*target, seq, self.frame, self.command, int(current),
+                                               self.autocontinue, self.param1, self.param2, self.param3,
+                                               self.param4, self.x / k, self.y / k, self.z, mtype)
+
+
+def _f32(v: float) -> float:
+    return float(struct.unpack(">f", struct.pack(">f", float(v)))[0]) if math.isfinite(v) else float(v)
+
+
+def _int32(v: float) -> int:
+    return max(-(1 << 31), min((1 << 31) - 1, round(v))) if math.isfinite(v) else 1 << 31
+
+
+# ---- where an item is
+def local_position(item: Item, origin: geo.Origin) -> tuple[float, float, float]:
+    """An item's position in local NED (m). Its altitude is above mean sea level (GLOBAL), above home (the
+    relative and terrain frames: the sim's ground is flat at home's height) or down (LOCAL_NED)."""
+    if item.frame == ml.MAV_FRAME_LOCAL_NED:
+        return item.x / LOCAL_SCALE, item.y / LOCAL_SCALE, item.z
+    n, e, d = geo.to_local(origin, item.x / 1e7, item.y / 1e7, item.z)
+    return n, e, (d if GLOBAL_FRAMES[item.frame] else -item.z)
+
+
+def here(item: Item) -> bool:
+    """A global item at latitude and longitude 0, 0: "where the aircraft is", as autopilots read it for a
+    takeoff, a land or a loiter."""
+    return item.frame in GLOBAL_FRAMES and item.x == 0 and item.y == 0
