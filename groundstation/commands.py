@@ -23,9 +23,12 @@ from typing import Any, TypeVar
 
 from groundstation import record
 from groundstation.link import Link, Reply
+from groundstation.missions import MISSION, TYPES, MissionClient, PlanError, load_plan, wpl_text
+from groundstation.missions import result_name as mission_result
 from groundstation.station import Station
 from mavdialect import mavlink as ml
 from mavdialect import modes
+from mavdialect.mission_items import GLOBAL_FRAMES, LOCAL_SCALE, Item
 from mavdialect.wire import (
     ADAPT_CODES,
     FORCE_DISARM,
@@ -42,6 +45,10 @@ log = logging.getLogger("quadsitl-gcs")
 OK, FAILED, USAGE = 0, 1, 2
 T = TypeVar("T")
 CUSTOM_MODE = float(ml.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED)
+FRAME_WORDS = {ml.MAV_FRAME_GLOBAL: "alt amsl", ml.MAV_FRAME_GLOBAL_INT: "alt amsl",
+               ml.MAV_FRAME_GLOBAL_RELATIVE_ALT: "alt", ml.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT: "alt",
+               ml.MAV_FRAME_GLOBAL_TERRAIN_ALT: "agl", ml.MAV_FRAME_GLOBAL_TERRAIN_ALT_INT: "agl",
+               ml.MAV_FRAME_LOCAL_NED: "D", ml.MAV_FRAME_MISSION: "z"}
 WAIT_VARS = ("t", "alt", "n", "e", "d", "err", "wmax", "link", "battery", "speed")
 OPS: dict[str, Callable[[float, float], bool]] = {"<": operator.lt, "<=": operator.le, ">": operator.gt,
                                                   ">=": operator.ge, "==": operator.eq, "!=": operator.ne}
@@ -469,6 +476,63 @@ class Commands:
             return self._load_params(Path(rest[0]))
         raise UsageError(f"unknown param command '{a[0]}'")
 
+    # ---- missions
+    def c_wp(self, a: list[str]) -> str:
+        if not a:
+            raise UsageError("what: load, list, save, clear, start or set")
+        sub, rest = a[0].lower(), a[1:]
+        client = MissionClient(self.st.vehicle)
+        if sub == "load":
+            self._argc(rest, 1)
+            try:
+                plan = load_plan(Path(rest[0]))
+            except PlanError as e:
+                raise CommandError(str(e)) from None
+            done: list[str] = []
+            for mtype, items in plan.lists.items():
+                r = client.upload(mtype, items)
+                if not r.ok:
+                    raise CommandError(f"{TYPES[mtype]} upload: {mission_result(r.result)}"
+                                       + (f" ({'; '.join(r.texts)})" if r.texts else "")
+                                       + (f"; uploaded before it: {', '.join(done)}" if done else ""))
+                done.append(f"{TYPES[mtype]} {len(items)} item{'s' if len(items) != 1 else ''}")
+            return f"wp load {rest[0]}: uploaded {', '.join(done)}"
+        if sub in ("list", "save"):
+            self._argc(rest, 0 if sub == "list" else 1)
+            r = client.download(MISSION)
+            if not r.ok:
+                raise CommandError(f"mission download: {mission_result(r.result)}"
+                                   + (f" ({'; '.join(r.texts)})" if r.texts else ""))
+            if sub == "list":
+                return "\n".join([f"mission: {len(r.items)} items", *(_item_line(k, it) for k, it in
+                                                                    enumerate(r.items))])
+            path = Path(rest[0])
+            try:
+                path.parent.mkdir(parents=True, exist_ok=True)
+                path.write_text(wpl_text(r.items))
+            except OSError as e:
+                raise CommandError(f"cannot write {path}: {e.strerror}") from None
+            return f"saved {len(r.items)} mission items to {path}"
+        if sub == "clear":
+            self._argc(rest, 0, 1)
+            which = rest[0].lower() if rest else "mission"
+            lists = {name: t for t, name in TYPES.items()} | {"all": ml.MAV_MISSION_TYPE_ALL}
+            if which not in lists:
+                raise UsageError(f"clear what: {', '.join(lists)}")
+            r = client.clear(lists[which])
+            if not r.ok:
+                raise CommandError(f"{which} clear: {mission_result(r.result)}"
+                                   + (f" ({'; '.join(r.texts)})" if r.texts else ""))
+            return f"{'mission, fence and rally' if which == 'all' else which} cleared"
+        if sub == "start":
+            self._argc(rest, 0)
+            return self._set_mode("wp start", FlightState.MISSION)
+        if sub == "set":
+            self._argc(rest, 1)
+            n = _num(rest[0], "N")
+            return self._vcmd(f"next item {n:g}", ml.MAV_CMD_DO_SET_MISSION_CURRENT, n)
+        raise UsageError(f"unknown wp command '{a[0]}'")
+
     def _all_params(self) -> dict[str, float]:
         vals = self.st.vehicle.params(timeout=20.0)
         if not vals:
@@ -581,7 +645,9 @@ class Commands:
         link = f"link {q * 100:.0f}%" if q is not None else "link -"
         speed = st.sim_speed()
         sim = f"sim {speed:.1f}x" if speed is not None else "sim -"
-        return f"{v.state} {'ARMED' if armed else 'SAFE'} | {err} | {link} | {sim}"
+        mc = v.last.get("MISSION_CURRENT")
+        wp = f" wp {min(mc.seq + 1, mc.total)}/{mc.total}" if mc is not None and mc.total else ""
+        return f"{v.state}{wp} {'ARMED' if armed else 'SAFE'} | {err} | {link} | {sim}"
 
     def c_watch(self, a: list[str]) -> str:
         self._argc(a, 0, 1)
@@ -869,6 +935,12 @@ COMMANDS = (
     Command("hold", Commands.c_hold, "hold", "stop and hold the position where the aircraft is"),
     Command("land", Commands.c_land, "land", "descend and disarm on touchdown"),
     Command("rtl", Commands.c_rtl, "rtl", "return to the takeoff point at the height flown, then land"),
+    Command("wp", Commands.c_wp,
+            "wp load FILE | list | save FILE | clear [mission|fence|rally|all] | start | set N",
+            "missions: upload a QGroundControl .plan (mission, fence, rally) or a QGC WPL file (MAVProxy's), "
+            "list or save the vehicle's mission (WPL), clear a list, fly the mission (mode mission), or fly "
+            "item N next",
+            ("load", "list", "save", "clear", "start", "set")),
     Command("mode", Commands.c_mode, "mode NAME",
             "select a flight mode: hover (hold, loiter, guided), offboard (needs a setpoint stream), mission "
             "(auto), rtl (return), land", tuple(modes.NAMES)),
@@ -950,3 +1022,19 @@ def _read_text(path: Path) -> str:
         raise CommandError(f"{path} is not a text file") from None
     except OSError as e:
         raise CommandError(f"cannot read {path}: {e.strerror}") from None
+
+
+def _item_line(k: int, it: Item) -> str:
+    """One mission item, as `wp list` shows it: its command, where (degrees or local metres), its height."""
+    e = ml.enums["MAV_CMD"].get(it.command)
+    name = e.name.removeprefix("MAV_CMD_") if e is not None else str(it.command)
+    frame = FRAME_WORDS.get(it.frame, f"frame {it.frame}")
+    if it.frame in GLOBAL_FRAMES:
+        where = "here" if it.x == it.y == 0 else f"{it.x / 1e7:.7f} {it.y / 1e7:.7f}"
+    elif it.frame == ml.MAV_FRAME_LOCAL_NED:
+        where = f"N {it.x / LOCAL_SCALE:+.2f} E {it.y / LOCAL_SCALE:+.2f}"
+    else:
+        where = ""
+    params = " ".join(f"p{i}={v:g}" for i, v in enumerate((it.param1, it.param2, it.param3, it.param4), 1)
+                      if v != 0)
+    return f"{k:3d} {name:<22} {where:<24} {frame} {it.z:g} m {params}".rstrip()

@@ -168,8 +168,8 @@ class Link:
                     if m.result != ml.MAV_RESULT_ACCEPTED:
                         return Reply(cmd, m.result, self.reason(), latency)
                     self.pump(0.05)  # what the vehicle says as it does it comes in its next control tick
-                    return Reply(cmd, m.result, self._carried(n0), latency)
-        return Reply(cmd, None, self._carried(n0))
+                    return Reply(cmd, m.result, self.carried(n0), latency)
+        return Reply(cmd, None, self.carried(n0))
 
     def reason(self, timeout: float = 0.3) -> list[str]:
         """A refusal's reason: the STATUSTEXT that follows the refusal just read (COMMAND_ACK,
@@ -177,9 +177,9 @@ class Link:
         n0, until = len(self.texts), time.monotonic() + timeout
         while (len(self.texts) == n0 or self._chunks) and time.monotonic() < until:
             self.pump(until - time.monotonic(), "STATUSTEXT")
-        return self._carried(n0)
+        return self.carried(n0)
 
-    def _carried(self, n0: int) -> list[str]:
+    def carried(self, n0: int) -> list[str]:
         """The texts from the n0-th on, which a reply carries from now (so they are not said twice)."""
         n1 = len(self.texts)
         self.replied.update(range(n0, n1))
@@ -222,8 +222,8 @@ class Link:
             m = self.pump(end - time.monotonic(), "PARAM_VALUE")
             if m is not None and m.param_id == name:
                 self.pump(0.02)  # the vehicle says why before its PARAM_VALUE: this is what follows
-                return float(m.param_value), self._carried(n0)
-        return None, self._carried(n0)
+                return float(m.param_value), self.carried(n0)
+        return None, self.carried(n0)
 
 
 def _refuse_a_shared_port(url: str) -> None:

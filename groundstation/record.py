@@ -20,7 +20,9 @@ import numpy as np
 
 from groundstation import tlog
 from groundstation.seq import LossCounter
+from mavdialect import geo
 from mavdialect import mavlink as ml
+from mavdialect.mission_items import MISSION, Item, here, local_position
 from mavdialect.modes import state_label
 from mavdialect.wire import ADAPT_NAMES, GCS, SIM, VEHICLE, FlightState, param_name
 
@@ -49,6 +51,23 @@ class PhaseSummary:
 
 
 @dataclass
+class Waypoint:
+    """A mission item with a position, as flown: where it is (local NED, m), when it was reached (NaN:
+    never), the estimate's distance from it then, and its closest while the item was the one flown."""
+
+    seq: int
+    command: str
+    target: tuple[float, float, float]
+    t_reached: float
+    err_m: float
+    closest_m: float
+
+
+# the items whose position the aircraft flies to and is reached at
+_FLOWN_TO = frozenset((ml.MAV_CMD_NAV_WAYPOINT, ml.MAV_CMD_NAV_LOITER_TIME, ml.MAV_CMD_NAV_LOITER_UNLIM))
+
+
+@dataclass
 class FlightRecord:
     pos: np.ndarray  # t, n, e, d, vn, ve, vd
     err: np.ndarray  # t, X0, Y0, Z0 error (m), NaN before the first setpoint
@@ -63,6 +82,7 @@ class FlightRecord:
     marks: list[tuple[float, str]] = field(default_factory=list)
     nu: list[tuple[float, str]] = field(default_factory=list)  # CMAC_NU as the vehicle reported it
     t_end: float = 0.0
+    waypoints: list[Waypoint] = field(default_factory=list)  # the mission's, as flown
 
     def summary(self) -> list[PhaseSummary]:
         return [self._phase_summary(p) for p in (self.phases or [Phase("flight", 0.0, self.t_end)])]
@@ -222,6 +242,9 @@ def load(path: Path) -> FlightRecord:
     offset, last_raw = 0.0, -math.inf
     counter = LossCounter()
     target: tuple[float, float, float] | None = None
+    uploaded: dict[int, Item] = {}  # the mission the ground station last uploaded, by seq
+    reached: list[tuple[float, int]] = []
+    home: Any = None
     for _, m in tlog.read(path):
         src = (m.get_srcSystem(), m.get_srcComponent())
         typ = m.get_type()
@@ -250,6 +273,10 @@ def load(path: Path) -> FlightRecord:
                 servo.append((t, m.servo1_raw, m.servo2_raw, m.servo3_raw, m.servo4_raw))
             elif typ == "PARAM_VALUE" and param_name(m.param_id) == "CMAC_NU":
                 nu.append((0.0 if math.isnan(t) else t, f"{m.param_value:.4g}"))
+            elif typ == "MISSION_ITEM_REACHED":
+                reached.append((t, m.seq))
+            elif typ == "HOME_POSITION":
+                home = m
             elif typ == "HEARTBEAT":
                 name = state_label(m)
                 if not states or states[-1][1] != name:
@@ -263,6 +290,10 @@ def load(path: Path) -> FlightRecord:
             env.acked(m)
         elif src == SIM and typ == "PARAM_VALUE":
             env.param(param_name(m.param_id), float(m.param_value), bench_values)
+        elif src == GCS and typ == "MISSION_COUNT" and m.mission_type == MISSION:
+            uploaded = {}
+        elif src == GCS and typ in ("MISSION_ITEM_INT", "MISSION_ITEM") and m.mission_type == MISSION:
+            uploaded[m.seq] = Item.from_message(m)
         elif src == GCS and typ == "STATUSTEXT" and m.text.startswith(tlog.MARK_PREFIX):
             marks.append((None if math.isnan(t) else t, m.text[len(tlog.MARK_PREFIX):]))
         if env.label != before:
@@ -273,10 +304,53 @@ def load(path: Path) -> FlightRecord:
     states = [(t0 if math.isnan(ts) else ts, name) for ts, name in states]  # heard before the first clock
     wind = [(a, b, label) for (a, label), (b, _) in zip(env_changes, [*env_changes[1:], (t_end, "")],
                                                           strict=True) if label and b > a]
+    posa = _arr(pos, 7)
     return FlightRecord(
-        pos=_arr(pos, 7), err=_arr(err, 4), att=_arr(att, 4), cmac=_arr(cmac, 11), servo=_arr(servo, 5),
+        pos=posa, err=_arr(err, 4), att=_arr(att, 4), cmac=_arr(cmac, 11), servo=_arr(servo, 5),
         packets=_arr([(t0 if math.isnan(tp) else tp, n) for tp, n in packets], 2), rssi=_arr(rssi, 3),
-        states=states, wind=wind, phases=_phases(fixed_marks, t_end), marks=fixed_marks, nu=nu, t_end=t_end)
+        states=states, wind=wind, phases=_phases(fixed_marks, t_end), marks=fixed_marks, nu=nu, t_end=t_end,
+        waypoints=_waypoints(uploaded, reached, home, posa))
+
+
+def _waypoints(items: dict[int, Item], reached: list[tuple[float, int]], home: Any,
+               pos: np.ndarray) -> list[Waypoint]:
+    """The mission's positions as flown. HOME_POSITION places the local frame on the map (its latitude,
+    longitude and altitude at its local x, y, z); an item is current from the previous one's reaching."""
+    if home is None or not items:
+        return []
+    at_home = geo.Origin(home.latitude / 1e7, home.longitude / 1e7, home.altitude / 1000)
+    origin = geo.Origin(*geo.to_global(at_home, -home.x, -home.y, -home.z))
+    when = {seq: tr for tr, seq in reached}
+    out = []
+    for seq in sorted(items):
+        it = items[seq]
+        if it.command not in _FLOWN_TO or here(it):
+            continue
+        target = local_position(it, origin)
+        t1 = when.get(seq, math.nan)
+        t0 = max((tr for s, tr in when.items() if s < seq), default=-math.inf)
+        window = (pos[:, 0] >= t0) & (pos[:, 0] <= (t1 if not math.isnan(t1) else math.inf))
+        d = np.linalg.norm(pos[window, 1:4] - np.array(target), axis=1) if window.any() else np.zeros(0)
+        at = math.nan
+        if not math.isnan(t1) and len(pos):
+            k = int(np.searchsorted(pos[:, 0], t1, side="right")) - 1
+            at = float(np.linalg.norm(pos[max(k, 0), 1:4] - np.array(target)))
+        e = ml.enums["MAV_CMD"].get(it.command)
+        out.append(Waypoint(seq, e.name.removeprefix("MAV_CMD_NAV_") if e is not None else str(it.command),
+                            target, t1, at, float(d.min()) if len(d) else math.nan))
+    return out
+
+
+def format_waypoints(wps: list[Waypoint]) -> str:
+    """The waypoint table (Markdown): the error at each waypoint, on the vehicle's estimate."""
+    lines = ["| item | command | N m | E m | D m | reached s | error when reached cm | closest cm |",
+             "|---|---|---|---|---|---|---|---|"]
+    for w in wps:
+        reached = "-" if math.isnan(w.t_reached) else f"{w.t_reached:.1f}"
+        n, e, d = w.target
+        lines.append(f"| {w.seq} | {w.command} | {n:+.2f} | {e:+.2f} | {d:+.2f} | {reached} "
+                     f"| {_cm(w.err_m)} | {_cm(w.closest_m)} |")
+    return "\n".join(lines)
 
 
 def _arr(rows: list[tuple[float, ...]], width: int) -> np.ndarray:

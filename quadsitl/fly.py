@@ -100,13 +100,17 @@ def main(a: argparse.Namespace) -> int:
     rows = rec.summary()
     table = record.format_table(rows)
     png = plot(rec, out / f"{stem}.png", title=f"quadsitl fly {a.script}") if len(rec.pos) else None
+    wps = record.format_waypoints(rec.waypoints) if rec.waypoints else ""
+    wp_md = (f"\n\nThe mission's waypoints: local NED about the takeoff point's frame; the error is the "
+             f"vehicle's position estimate's distance from each.\n\n{wps}") if wps else ""
     (out / "summary.md").write_text(f"# quadsitl fly {a.script}\n\n{table}\n\nRMS while hovering, after each "
-                                    "phase's settling time; X0 north, Y0 west, Z0 up.\n")
+                                    f"phase's settling time; X0 north, Y0 west, Z0 up.{wp_md}\n")
     (out / "summary.json").write_text(json.dumps(
         {"script": str(a.script), "exit_code": code, "stopped_at": stopped_at,
-         "phases": [dataclasses.asdict(r) for r in rows]},
+         "phases": [dataclasses.asdict(r) for r in rows],
+         "waypoints": [dataclasses.asdict(w) for w in rec.waypoints]},
         indent=2, allow_nan=True) + "\n")
-    print(f"\n{table}\n")
+    print(f"\n{table}\n" + (f"\n{wps}\n" if wps else ""))
     print(f"quadsitl fly: {'done' if code == 0 else f'the script stopped (exit {code})'}; log {tlog}, CSV "
           f"{tlog.with_suffix('.csv')}, plot {png or '(no position telemetry)'}, table {out / 'summary.md'}",
           flush=True)

@@ -60,3 +60,23 @@ def test_out_of_range_the_link_is_lost_the_failsafe_brings_it_home_and_the_fligh
     assert rec.pos[:, 1].max() > 4.0 and abs(rec.pos[rec.pos[:, 0] < rec.states[-2][0], 1][-1]) < 0.3
     row = json.loads((tmp_path / "summary.json").read_text())["phases"][0]
     assert row["lost"] > 20  # the packets that did not come while it was out of range
+
+
+def test_the_square_plan_is_flown_as_a_mission_with_its_waypoint_table(tmp_path: Path) -> None:
+    """examples/square.gcs: the .plan uploaded, the square flown in the paper's disturbance, each waypoint
+    reached in order (the estimate within the 0.2 m acceptance radius, then held 2 s), landed."""
+    res = _fly("examples/square.gcs", "--out", str(tmp_path))
+    assert res.returncode == 0, res.stdout[-3000:] + res.stderr[-3000:]
+    head = "| item | command | N m | E m | D m | reached s | error when reached cm | closest cm |"
+    assert head in res.stdout
+    s = json.loads((tmp_path / "summary.json").read_text())
+    wps = s["waypoints"]
+    assert [w["seq"] for w in wps] == [2, 3, 4, 5]
+    corners = [(4, 0), (4, 4), (0, 4), (0, 0)]
+    times = [w["t_reached"] for w in wps]
+    assert times == sorted(times) and all(np.isfinite(times))
+    for w, (n, e) in zip(wps, corners, strict=True):
+        assert np.allclose(w["target"], (n, e, -1.5), atol=0.02), w  # the plan's corners, about home
+        assert w["closest_m"] < 0.2 and w["err_m"] < 0.3, w
+    assert "| 5 | WAYPOINT |" in (tmp_path / "summary.md").read_text()
+    assert "landed: disarmed" in res.stdout

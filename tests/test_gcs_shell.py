@@ -182,3 +182,30 @@ def test_a_gcs_killed_in_flight_and_a_new_one_lands_it(vehicle: Vehicle) -> None
     out, _ = second.communicate(timeout=120)
     assert second.returncode == 0, out
     assert "vehicle link connected: hover" in out and "landed: disarmed" in out
+
+
+def test_a_plan_is_uploaded_listed_saved_flown_and_cleared(gcs: Commands, vehicle: Vehicle) -> None:
+    """The example's .plan: mission, fence and rally uploaded; `wp list` and `wp save` give the mission
+    back; a mission past the fence is refused with the vehicle's reason; `wp start` flies the square to its
+    landing, the status line showing the progress; the lists cleared after."""
+    plan = ROOT / "examples/square.plan"
+    assert "uploaded mission 7 items, fence 1 item, rally 1 item" in _run(gcs, f"wp load {plan}")
+    listing = _run(gcs, "wp list").splitlines()
+    assert listing[0] == "mission: 7 items" and len(listing) == 8
+    assert "NAV_TAKEOFF" in listing[1] and "DO_CHANGE_SPEED" in listing[2] and "p1=2" in listing[3]
+    saved = vehicle.tmp / "square.waypoints"
+    assert "saved 7 mission items" in _run(gcs, f"wp save {saved}")
+    from groundstation.missions import MISSION, load_plan
+
+    assert len(load_plan(saved).lists[MISSION]) == 7
+    far = vehicle.tmp / "far.waypoints"  # 30 m north: past FENCE_RADIUS, and outside the 12 m circle
+    far.write_text("QGC WPL 110\n0\t1\t1\t16\t0\t0\t0\t0\t30\t0\t-1.5\t1\n")
+    out = _fails(gcs, f"wp load {far}")
+    assert "mission upload: INVALID_PARAM5_X (mission item 0 (NAV_WAYPOINT): 30.0 m from home" in out
+    assert "cannot read" in _fails(gcs, "wp load /nonexistent.plan")
+    _run(gcs, "arm", "wp start", "wait 3")  # 3 s of the vehicle's time: climbing
+    assert " wp " in gcs.status_line() and gcs.status_line().startswith("mission")
+    out = _run(gcs, "wait until disarmed timeout 120")
+    assert "mission item 5 reached" in out and "landed: disarmed" in out
+    assert "mission, fence and rally cleared" in _run(gcs, "wp clear all")
+    assert _run(gcs, "wp list").splitlines() == ["mission: 0 items"]

@@ -281,3 +281,31 @@ def test_a_mission_flown_by_the_firmware_from_the_ground_to_its_landing() -> Non
     assert fw.flight.state == FlightState.DISARMED and veh.state[2] < 0.01
     for k in wps:
         assert closest[k] < 0.2, (k, closest)  # WAYPOINT's acceptance radius 0 is 0.2 m
+
+
+def test_autopilot_version_says_exactly_what_the_vehicle_does() -> None:
+    """Each capability bit claimed is answered on the bytes; the others (FTP, terrain, attitude targets,
+    flight termination, ...) are not claimed."""
+    link, out = vehicle_link()
+    _flying(link)
+    link.receive(command(ml.MAV_CMD_REQUEST_MESSAGE, ml.MAVLINK_MSG_ID_AUTOPILOT_VERSION))
+    (av,) = [m for m in decode(out) if m.get_type() == "AUTOPILOT_VERSION"]
+    caps = ml.enums["MAV_PROTOCOL_CAPABILITY"].items()
+    claimed = {e.name.removeprefix("MAV_PROTOCOL_CAPABILITY_") for bit, e in caps
+               if bit & av.capabilities and "ENUM_END" not in e.name}
+    assert claimed == {"MAVLINK2", "PARAM_FLOAT", "COMMAND_INT", "MISSION_INT", "MISSION_FLOAT",
+                       "MISSION_FENCE", "MISSION_RALLY", "SET_POSITION_TARGET_LOCAL_NED",
+                       "SET_POSITION_TARGET_GLOBAL_INT"}
+    for t in (FENCE, RALLY):  # the fence and rally lists
+        assert _send(link, out, ml.MAVLink_mission_request_list_message(*VEHICLE, t))[0].count == 0
+    items = _three(link)
+    assert _upload(link, out, items)[0].type == ml.MAV_MISSION_ACCEPTED  # MISSION_INT
+    assert _send(link, out, ml.MAVLink_mission_request_message(*VEHICLE, 0, MISSION))[0].get_type() == \
+        "MISSION_ITEM"  # MISSION_FLOAT
+    lat, lon, _ = geo.to_global(link.origin, 1.0, 0.0, 0.0)
+    link.receive(ml.MAVLink_set_position_target_global_int_message(
+        0, *VEHICLE, REL, 0x0DF8, geo.to_e7(lat), geo.to_e7(lon), 1.0, 0, 0, 0, 0, 0, 0, 0, 0).pack(G))
+    assert decode(out) == [] and link.fw.flight.goal is not None  # SET_POSITION_TARGET_GLOBAL_INT
+    link.receive(ml.MAVLink_command_int_message(*VEHICLE, ml.MAV_FRAME_GLOBAL, ml.MAV_CMD_NAV_LAND, 0, 0, 0,
+                                                0, 0, 0, 0, 0, 0).pack(G))
+    assert [m.result for m in decode(out) if m.get_type() == "COMMAND_ACK"] == [ml.MAV_RESULT_ACCEPTED]
