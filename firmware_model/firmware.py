@@ -276,6 +276,7 @@ class Firmware:
         self.wr_q6 = 0
         self.w_cmd = np.zeros(4, dtype=np.int64)  # rotor speeds commanded (Q9.6): the airframe model's input
         self.apply_us = 0
+        self.porta = 0  # PORTA's data register, the digital outputs: bit 0 the payload release (RELEASE)
         self.meas = self.est.out  # the estimator's output (controller formats), as the last tick left it
         self._km = const(cfg.km)
         self._outer_ratio = cp.outer_ratio
@@ -364,7 +365,7 @@ class Firmware:
             if seq != self.last_fix_seq:
                 self._take_fix(seq, fixes[i])
         return ActuatorFrame(prev_seq, times[-2], self._pins, self._period, self._clock, self.apply_us,
-                             self._next_tick_us)
+                             self._next_tick_us, self.porta)
 
     def _take_fix(self, seq: int, fix: Sequence[float] | np.ndarray) -> None:
         """A new position fix (x, y, z, yaw) into the firmware's G format."""
@@ -386,7 +387,8 @@ class Firmware:
                     self.n_acc = 0
             self._next_tick_us = self.pit.next_timeout_us(t)
         # nothing writes the PWM registers before the next tick: the sim need not wait for frames before it
-        return ActuatorFrame(seq, t, self._pins, self._period, self._clock, self.apply_us, self._next_tick_us)
+        return ActuatorFrame(seq, t, self._pins, self._period, self._clock, self.apply_us, self._next_tick_us,
+                             self.porta)
 
     def _boot(self, t: int) -> None:
         self.booted_us = t

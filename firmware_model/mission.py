@@ -37,7 +37,8 @@ C = ml  # the command numbers, by their MAVLink names
 NAV_POSITION = frozenset((C.MAV_CMD_NAV_WAYPOINT, C.MAV_CMD_NAV_LOITER_UNLIM, C.MAV_CMD_NAV_LOITER_TIME,
                           C.MAV_CMD_NAV_LAND))
 MISSION_COMMANDS = frozenset((*NAV_POSITION, C.MAV_CMD_NAV_TAKEOFF, C.MAV_CMD_NAV_RETURN_TO_LAUNCH,
-                              C.MAV_CMD_DO_CHANGE_SPEED, C.MAV_CMD_QS_SET_ADAPT, C.MAV_CMD_QS_SET_LEARNING))
+                              C.MAV_CMD_DO_CHANGE_SPEED, C.MAV_CMD_QS_SET_ADAPT, C.MAV_CMD_QS_SET_LEARNING,
+                              C.MAV_CMD_DO_GRIPPER))
 FENCE_COMMANDS = frozenset((C.MAV_CMD_NAV_FENCE_CIRCLE_INCLUSION, C.MAV_CMD_NAV_FENCE_CIRCLE_EXCLUSION,
                             C.MAV_CMD_NAV_FENCE_POLYGON_VERTEX_INCLUSION,
                             C.MAV_CMD_NAV_FENCE_POLYGON_VERTEX_EXCLUSION))
@@ -190,6 +191,11 @@ def _bad_param(it: Item, lim: Limits) -> tuple[int, str] | None:
             return 2, f"nu {p[1]} is outside {lim.nu_range[0]:g} .. {lim.nu_range[1]:g} (NaN: unchanged)"
     if c == C.MAV_CMD_QS_SET_LEARNING and p[0] not in (0.0, 1.0):
         return 1, f"learning {p[0]} is not 0 (frozen) or 1 (learning)"
+    if c == C.MAV_CMD_DO_GRIPPER:
+        if p[0] not in (0.0, 1.0):
+            return 1, f"gripper {p[0]}: this aircraft has one payload release (1)"
+        if p[1] not in (C.GRIPPER_ACTION_RELEASE, C.GRIPPER_ACTION_GRAB):
+            return 2, f"gripper action {p[1]} is not 0 (release) or 1 (grab)"
     if c in (C.MAV_CMD_NAV_FENCE_CIRCLE_INCLUSION, C.MAV_CMD_NAV_FENCE_CIRCLE_EXCLUSION) and \
             not (fin(p[0]) and p[0] > 0):
         return 1, f"circle radius {p[0]} m must be a positive number"
@@ -303,7 +309,7 @@ class StepKind(IntEnum):
     LAND = 5
     RTL = 6
     SPEED = 7
-    ACTION = 8  # one of the project's commands (the update law, learning): the vehicle link carries it out
+    ACTION = 8  # the update law, learning or the payload release: the vehicle link carries it out
 
 
 @dataclass(frozen=True)
@@ -327,7 +333,7 @@ _KIND = {C.MAV_CMD_NAV_WAYPOINT: StepKind.WAYPOINT, C.MAV_CMD_NAV_LOITER_TIME: S
          C.MAV_CMD_NAV_LOITER_UNLIM: StepKind.LOITER_UNLIM, C.MAV_CMD_NAV_TAKEOFF: StepKind.TAKEOFF,
          C.MAV_CMD_NAV_LAND: StepKind.LAND, C.MAV_CMD_NAV_RETURN_TO_LAUNCH: StepKind.RTL,
          C.MAV_CMD_DO_CHANGE_SPEED: StepKind.SPEED, C.MAV_CMD_QS_SET_ADAPT: StepKind.ACTION,
-         C.MAV_CMD_QS_SET_LEARNING: StepKind.ACTION}
+         C.MAV_CMD_QS_SET_LEARNING: StepKind.ACTION, C.MAV_CMD_DO_GRIPPER: StepKind.ACTION}
 
 
 def to_step(it: Item, origin: geo.Origin) -> Step:

@@ -23,7 +23,7 @@ from firmware_model.flight import Answer, Refusal
 from firmware_model.mission import MissionStore
 from firmware_model.mission_protocol import MissionProtocol
 from firmware_model.params import MISSION_BASE, MISSION_LEN, TABLE, ParamError, Params
-from harness.frames import AN_ACCEL, AN_GYRO, AN_TEMP
+from harness.frames import AN_ACCEL, AN_GYRO, AN_TEMP, RELEASE
 from mavdialect import geo, modes, ned
 from mavdialect import mavlink as ml
 from mavdialect.framing import send_fields
@@ -80,6 +80,8 @@ CAPABILITIES = (ml.MAV_PROTOCOL_CAPABILITY_MAVLINK2 | ml.MAV_PROTOCOL_CAPABILITY
                 | ml.MAV_PROTOCOL_CAPABILITY_COMMAND_INT | ml.MAV_PROTOCOL_CAPABILITY_MISSION_INT
                 | ml.MAV_PROTOCOL_CAPABILITY_MISSION_FLOAT | ml.MAV_PROTOCOL_CAPABILITY_MISSION_FENCE
                 | ml.MAV_PROTOCOL_CAPABILITY_MISSION_RALLY)
+# commands that are mission items too (firmware_model.mission's ACTION steps)
+ACTIONS = frozenset((ml.MAV_CMD_QS_SET_ADAPT, ml.MAV_CMD_QS_SET_LEARNING, ml.MAV_CMD_DO_GRIPPER))
 MISSION_MESSAGES = frozenset(("MISSION_REQUEST_LIST", "MISSION_REQUEST_INT", "MISSION_REQUEST",
                               "MISSION_COUNT", "MISSION_ITEM_INT", "MISSION_ITEM", "MISSION_CLEAR_ALL",
                               "MISSION_ACK", "MISSION_WRITE_PARTIAL_LIST", "MISSION_REQUEST_PARTIAL_LIST"))
@@ -251,9 +253,8 @@ class VehicleLink:
         for seq in fl.reached:
             self._send(ml.MAVLink_mission_item_reached_message(seq))
         fl.reached.clear()
-        for cmd, p1, p2 in fl.actions:  # the project's commands, as mission items
-            ans = self._set_adapt(p1, p2) if cmd == ml.MAV_CMD_QS_SET_ADAPT else \
-                self._set_param_live("CMAC_LEARN", p1, "learning")
+        for cmd, p1, p2 in fl.actions:  # the mission's DO items: the update law, learning, the payload
+            ans = self._action(cmd, p1, p2)
             ok = ans.result == Result.ACCEPTED
             self.statustext(ml.MAV_SEVERITY_INFO if ok else ml.MAV_SEVERITY_WARNING, f"mission: {ans.text}")
         fl.actions.clear()
@@ -567,10 +568,8 @@ class VehicleLink:
         elif c == ml.MAV_CMD_GET_HOME_POSITION:  # MAVProxy and MAVSDK ask for it
             self._send(self.home_position())
             ans = Answer(Result.ACCEPTED, "")
-        elif c == ml.MAV_CMD_QS_SET_ADAPT:
-            ans = self._set_adapt(p[0], p[1])
-        elif c == ml.MAV_CMD_QS_SET_LEARNING:
-            ans = self._set_param_live("CMAC_LEARN", p[0], "learning")
+        elif c in ACTIONS:
+            ans = self._action(c, p[0], p[1])
         else:
             ans = Answer(Result.UNSUPPORTED, f"command {c} is not supported by this vehicle")
             if c in self._unsupported_said:  # ACK every time, say why once
@@ -611,6 +610,28 @@ class VehicleLink:
         if state == FlightState.OFFBOARD:
             return fl.offboard()
         return self._start_mission()
+
+    def _action(self, c: int, p1: float, p2: float) -> Answer:
+        """A command a mission item may carry too: the update law (and nu), learning, the payload release."""
+        if c == ml.MAV_CMD_QS_SET_ADAPT:
+            return self._set_adapt(p1, p2)
+        if c == ml.MAV_CMD_QS_SET_LEARNING:
+            return self._set_param_live("CMAC_LEARN", p1, "learning")
+        return self._gripper(p1, p2)
+
+    def _gripper(self, instance: float, action: float) -> Answer:
+        """MAV_CMD_DO_GRIPPER: the payload release on PORTA0 (instance 1, or 0: this aircraft has one),
+        opened (GRIPPER_ACTION_RELEASE) or closed (GRAB)."""
+        if instance not in (0.0, 1.0):
+            return Answer(Result.DENIED, f"gripper {instance:g}: this aircraft has one payload release (1)")
+        if action not in (ml.GRIPPER_ACTION_RELEASE, ml.GRIPPER_ACTION_GRAB):
+            return Answer(Result.DENIED, f"gripper action {action:g}: 0 release or 1 grab")
+        fw = self.fw
+        if action == ml.GRIPPER_ACTION_RELEASE:
+            fw.porta |= RELEASE
+            return Answer(Result.ACCEPTED, "payload release open")
+        fw.porta &= ~RELEASE
+        return Answer(Result.ACCEPTED, "payload release closed")
 
     def _set_adapt(self, law: float, nu: float) -> Answer:
         if law not in ADAPT_NAMES:

@@ -427,6 +427,13 @@ class Commands:
         kg = _num(a[0], "KG")
         return self._bcmd(f"payload {kg:g} kg", ml.MAV_CMD_QS_SIM_PAYLOAD, kg)
 
+    def c_gripper(self, a: list[str]) -> str:
+        self._argc(a, 1)
+        actions = {"release": ml.GRIPPER_ACTION_RELEASE, "grab": ml.GRIPPER_ACTION_GRAB}
+        if a[0].lower() not in actions:
+            raise UsageError(f"'{a[0]}' is not a gripper action (release, grab)")
+        return self._vcmd(f"gripper {a[0].lower()}", ml.MAV_CMD_DO_GRIPPER, 1, actions[a[0].lower()])
+
     def c_speed(self, a: list[str]) -> str:
         self._argc(a, 1)
         x = _num(a[0], "X")
@@ -953,7 +960,11 @@ COMMANDS = (
             "the environment on the sim bench: the paper's disturbance d = D1 + D2 sin(W t) (default 1 0.5 "
             "6.283), a physical wind (m/s, from DIR degrees, gusts in m/s at Hz, Dryden turbulence in m/s, "
             "time constant in s), all off, or what is set", ("paper", "set", "off", "show")),
-    Command("payload", Commands.c_payload, "payload KG", "the payload carried from now on (0 drops it)"),
+    Command("payload", Commands.c_payload, "payload KG",
+            "the sim bench hangs a payload of KG on the aircraft's release (0 takes it off)"),
+    Command("gripper", Commands.c_gripper, "gripper release|grab",
+            "the vehicle opens its payload release (what hangs from it falls) or closes it",
+            ("release", "grab")),
     Command("param", Commands.c_param,
             "param list [PATTERN] | get NAME | set NAME VALUE | save FILE | load FILE",
             "vehicle parameters (SIM_* are the sim's); files are NAME VALUE lines as MAVProxy writes them",

@@ -40,7 +40,7 @@ _S_FIX_YAW, _S_BOOT, _S_NONCE = _S["fix_yaw"].start, _S["sim_boot"].start, _S["n
 _A = _fields(ACTUATORS)
 _A_TIME, _A_APPLY, _A_HOLD, _A_SEQ = (_A[n].start for n in ("time_usec", "apply_usec", "hold_usec", "seq"))
 _A_CLOCK, _A_DUTY, _A_PERIOD = _A["clock_hz"], _A["duty"], _A["period"]
-_A_BOOT, _A_NONCE = _A["fw_boot"].start, _A["nonce"].start
+_A_BOOT, _A_NONCE, _A_OUT = _A["fw_boot"].start, _A["nonce"].start, _A["outputs"].start
 
 
 class SensorMessage(NamedTuple):
@@ -91,7 +91,7 @@ class Framer:
     def actuators(self, a: ActuatorFrame, fw_boot: int, nonce: int) -> bytes:
         return self.frame(ACTUATORS.id, ACTUATORS.unpacker.pack(a.time_us, a.apply_us, a.hold_us, a.seq,
                                                                 *a.clock_hz, *a.duty, *a.period, fw_boot,
-                                                                nonce))
+                                                                nonce, a.outputs))
 
 
 def parse_window(data: bytes) -> SensorWindow | None:
@@ -174,5 +174,5 @@ def parse(data: bytes) -> SensorMessage | ActuatorMessage | None:
     answer = ActuatorFrame(int(f[_A_SEQ]), int(f[_A_TIME]), (int(d[0]), int(d[1]), int(d[2]), int(d[3])),
                            (int(p[0]), int(p[1]), int(p[2]), int(p[3])),
                            (float(c[0]), float(c[1]), float(c[2]), float(c[3])), int(f[_A_APPLY]),
-                           int(f[_A_HOLD]))
+                           int(f[_A_HOLD]), int(f[_A_OUT]))
     return ActuatorMessage(answer, int(f[_A_BOOT]), int(f[_A_NONCE]))

@@ -2,7 +2,8 @@
 
 Sim -> firmware: the sixteen ATD input voltages at one sampling instant and the newest position fix.
 Firmware -> sim: the four 16-bit PWM outputs as the pins show them (duty and period in counts of the PWM
-clock, so the sim sees the real resolution) and when the written values reach the pins.
+clock, so the sim sees the real resolution) and when the written values reach the pins, and the digital
+outputs (the payload release).
 Named tuples, immutable and cheap: 200 of each cross per simulated second.
 """
 
@@ -42,6 +43,7 @@ class ActuatorFrame(NamedTuple):
     clock_hz: tuple[float, float, float, float]
     apply_us: int  # sim time from which these values are on the pins (double buffering, CPU time)
     hold_us: int = 0  # the outputs cannot change before this sim time (the next control tick)
+    outputs: int = 0  # the digital outputs' pins: RELEASE
 
     def pulses_us(self) -> tuple[float, float, float, float]:
         """Pulse widths in microseconds; an output without a period carries no pulse (0)."""
@@ -50,6 +52,9 @@ class ActuatorFrame(NamedTuple):
                 d[1] / c[1] * 1e6 if p[1] > 0 and c[1] > 0 else 0.0,
                 d[2] / c[2] * 1e6 if p[2] > 0 and c[2] > 0 else 0.0,
                 d[3] / c[3] * 1e6 if p[3] > 0 and c[3] > 0 else 0.0)
+
+
+RELEASE = 0x01  # the digital outputs: PORTA0 drives the payload release's solenoid (1: open)
 
 
 # ---- what a frame can carry: the bounds of the hardware on each side (a frame outside them is refused)

@@ -6680,22 +6680,22 @@ class MAVLink_qs_harness_actuators_message(MAVLink_message):
 
     id = MAVLINK_MSG_ID_QS_HARNESS_ACTUATORS
     msgname = "QS_HARNESS_ACTUATORS"
-    fieldnames = ["time_usec", "apply_usec", "hold_usec", "seq", "clock_hz", "duty", "period", "fw_boot", "nonce"]
-    ordered_fieldnames = ["time_usec", "apply_usec", "hold_usec", "seq", "clock_hz", "duty", "period", "fw_boot", "nonce"]
-    fieldtypes = ["uint64_t", "uint64_t", "uint64_t", "uint32_t", "float", "uint16_t", "uint16_t", "uint16_t", "uint32_t"]
+    fieldnames = ["time_usec", "apply_usec", "hold_usec", "seq", "clock_hz", "duty", "period", "fw_boot", "nonce", "outputs"]
+    ordered_fieldnames = ["time_usec", "apply_usec", "hold_usec", "seq", "clock_hz", "duty", "period", "fw_boot", "nonce", "outputs"]
+    fieldtypes = ["uint64_t", "uint64_t", "uint64_t", "uint32_t", "float", "uint16_t", "uint16_t", "uint16_t", "uint32_t", "uint8_t"]
     fielddisplays_by_name: Dict[str, str] = {}
     fieldenums_by_name: Dict[str, str] = {}
     fieldunits_by_name: Dict[str, str] = {"time_usec": "us", "apply_usec": "us", "hold_usec": "us", "clock_hz": "Hz"}
-    native_format = bytearray(b"<QQQIfHHHI")
-    orders = [0, 1, 2, 3, 4, 5, 6, 7, 8]
-    lengths = [1, 1, 1, 1, 4, 4, 4, 1, 1]
-    array_lengths = [0, 0, 0, 0, 4, 4, 4, 0, 0]
+    native_format = bytearray(b"<QQQIfHHHIB")
+    orders = [0, 1, 2, 3, 4, 5, 6, 7, 8, 9]
+    lengths = [1, 1, 1, 1, 4, 4, 4, 1, 1, 1]
+    array_lengths = [0, 0, 0, 0, 4, 4, 4, 0, 0, 0]
     crc_extra = 199
-    unpacker = struct.Struct("<QQQI4f4H4HHI")
+    unpacker = struct.Struct("<QQQI4f4H4HHIB")
     instance_field = None
     instance_offset = -1
 
-    def __init__(self, time_usec: int, apply_usec: int, hold_usec: int, seq: int, clock_hz: Sequence[float], duty: Sequence[int], period: Sequence[int], fw_boot: int, nonce: int = 0):
+    def __init__(self, time_usec: int, apply_usec: int, hold_usec: int, seq: int, clock_hz: Sequence[float], duty: Sequence[int], period: Sequence[int], fw_boot: int, nonce: int = 0, outputs: int = 0):
         MAVLink_message.__init__(self, MAVLink_qs_harness_actuators_message.id, MAVLink_qs_harness_actuators_message.msgname)
         self._fieldnames = MAVLink_qs_harness_actuators_message.fieldnames
         self._instance_field = MAVLink_qs_harness_actuators_message.instance_field
@@ -6709,9 +6709,10 @@ class MAVLink_qs_harness_actuators_message(MAVLink_message):
         self.period = period
         self.fw_boot = fw_boot
         self.nonce = nonce
+        self.outputs = outputs
 
     def pack(self, mav: "MAVLink", force_mavlink1: bool = False) -> bytes:
-        return self._pack(mav, self.crc_extra, self.unpacker.pack(self.time_usec, self.apply_usec, self.hold_usec, self.seq, self.clock_hz[0], self.clock_hz[1], self.clock_hz[2], self.clock_hz[3], self.duty[0], self.duty[1], self.duty[2], self.duty[3], self.period[0], self.period[1], self.period[2], self.period[3], self.fw_boot, self.nonce), force_mavlink1=force_mavlink1)
+        return self._pack(mav, self.crc_extra, self.unpacker.pack(self.time_usec, self.apply_usec, self.hold_usec, self.seq, self.clock_hz[0], self.clock_hz[1], self.clock_hz[2], self.clock_hz[3], self.duty[0], self.duty[1], self.duty[2], self.duty[3], self.period[0], self.period[1], self.period[2], self.period[3], self.fw_boot, self.nonce, self.outputs), force_mavlink1=force_mavlink1)
 
 
 # Define name on the class for backwards compatibility (it is now msgname).
@@ -17574,7 +17575,7 @@ class MAVLink(object):
         """
         self.send(self.qs_harness_sensors_encode(time_usec, seq, fix_seq, volts, fix_pos, fix_yaw, sim_boot, nonce), force_mavlink1=force_mavlink1)
 
-    def qs_harness_actuators_encode(self, time_usec: int, apply_usec: int, hold_usec: int, seq: int, clock_hz: Sequence[float], duty: Sequence[int], period: Sequence[int], fw_boot: int, nonce: int = 0) -> MAVLink_qs_harness_actuators_message:
+    def qs_harness_actuators_encode(self, time_usec: int, apply_usec: int, hold_usec: int, seq: int, clock_hz: Sequence[float], duty: Sequence[int], period: Sequence[int], fw_boot: int, nonce: int = 0, outputs: int = 0) -> MAVLink_qs_harness_actuators_message:
         """
         Lockstep, firmware to sim: the four 16-bit PWM outputs as the pins
         show them, and from when.
@@ -17588,11 +17589,12 @@ class MAVLink(object):
         period                    : Frame of each output, PWM clock counts (0: no pulses). (type:uint16_t)
         fw_boot                   : Firmware boot number: changes when the firmware reboots. (type:uint16_t)
         nonce                     : The nonce of the sensor frame answered. (type:uint32_t)
+        outputs                   : The flight computer's digital outputs as its pins show them: bit 0 PORTA0, the payload release (1: open, the payload falls). (type:uint8_t)
 
         """
-        return MAVLink_qs_harness_actuators_message(time_usec, apply_usec, hold_usec, seq, clock_hz, duty, period, fw_boot, nonce)
+        return MAVLink_qs_harness_actuators_message(time_usec, apply_usec, hold_usec, seq, clock_hz, duty, period, fw_boot, nonce, outputs)
 
-    def qs_harness_actuators_send(self, time_usec: int, apply_usec: int, hold_usec: int, seq: int, clock_hz: Sequence[float], duty: Sequence[int], period: Sequence[int], fw_boot: int, nonce: int = 0, force_mavlink1: bool = False) -> None:
+    def qs_harness_actuators_send(self, time_usec: int, apply_usec: int, hold_usec: int, seq: int, clock_hz: Sequence[float], duty: Sequence[int], period: Sequence[int], fw_boot: int, nonce: int = 0, outputs: int = 0, force_mavlink1: bool = False) -> None:
         """
         Lockstep, firmware to sim: the four 16-bit PWM outputs as the pins
         show them, and from when.
@@ -17606,9 +17608,10 @@ class MAVLink(object):
         period                    : Frame of each output, PWM clock counts (0: no pulses). (type:uint16_t)
         fw_boot                   : Firmware boot number: changes when the firmware reboots. (type:uint16_t)
         nonce                     : The nonce of the sensor frame answered. (type:uint32_t)
+        outputs                   : The flight computer's digital outputs as its pins show them: bit 0 PORTA0, the payload release (1: open, the payload falls). (type:uint8_t)
 
         """
-        self.send(self.qs_harness_actuators_encode(time_usec, apply_usec, hold_usec, seq, clock_hz, duty, period, fw_boot, nonce), force_mavlink1=force_mavlink1)
+        self.send(self.qs_harness_actuators_encode(time_usec, apply_usec, hold_usec, seq, clock_hz, duty, period, fw_boot, nonce, outputs), force_mavlink1=force_mavlink1)
 
     def qs_cmac_status_encode(self, time_boot_ms: int, w_norm: Sequence[float], p_norm: Sequence[float], tau_norm: Sequence[float], w_max: Sequence[float], cells: Sequence[int], law: int, learning: int, p_max: Sequence[float] = (0, 0, 0, 0)) -> MAVLink_qs_cmac_status_message:
         """

@@ -127,6 +127,7 @@
       <field type="uint16_t" name="fw_boot">Firmware boot number: changes when the firmware reboots.</field>
       <extensions/>
       <field type="uint32_t" name="nonce">The nonce of the sensor frame answered.</field>
+      <field type="uint8_t" name="outputs">The flight computer's digital outputs as its pins show them: bit 0 PORTA0, the payload release (1: open, the payload falls).</field>
     </message>
     <message id="61002" name="QS_CMAC_STATUS">
       <description>The adaptive fuzzy controller's state, per channel Z0, roll, pitch, yaw.</description>

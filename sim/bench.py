@@ -126,6 +126,12 @@ class Bench:
                 round(t * 1e6), int(s.get("frames", 0)), int(s.get("resent", 0)), int(s.get("duplicates", 0)),
                 int(s.get("stale", 0)), float(s.get("speed", 0.0)), self.speed, int(s.get("connected", 0))))
 
+    def released(self, kg: float) -> None:
+        """The firmware opened the payload release (PORTA0): what hung from it fell; SIM_PAYLOAD says so."""
+        self.values = {**self.values, "SIM_PAYLOAD": 0.0}
+        self._text(ml.MAV_SEVERITY_INFO, f"payload released: {kg:.2f} kg fell" if kg > 0.0 else
+                   "payload release opened: nothing hung from it")
+
     def frames_made(self, t: float) -> None:
         """Frames were made up to the one at t in still air without a `tick` each (a window): the wind's
         clock goes there, as a tick a frame would have taken it, so that the wind's first step after a

@@ -203,6 +203,8 @@ def main(argv: Sequence[str] | None = None) -> int:
                 if data:
                     bench.receive(bytes(data) if not isinstance(data, str) else data.encode("latin-1"))
             bench.tick(runner.time_us / 1e6, time.monotonic(), max(0.0, runner.time_us / 1e6 - scen.hold_s))
+            while runner.released_kg:  # the firmware opened the payload release
+                bench.released(runner.released_kg.pop(0))
         except Exception:  # the bench must never stop the flight
             log.exception("bench link")
         if bench.speed != pacer.speed:  # SIM_SPEED in flight: pace from here at the new speed

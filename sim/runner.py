@@ -17,7 +17,7 @@ from collections.abc import Sequence
 import numpy as np
 from numba import njit
 
-from harness.frames import FRAME_US, ActuatorFrame
+from harness.frames import FRAME_US, RELEASE, ActuatorFrame
 from harness.lockstep import Lockstep
 from sim.sensors import N_ADC, Fix
 from sim.vehicle import Vehicle
@@ -62,6 +62,8 @@ class SimRunner:
         self.t = 0.0  # flight time (s since the release)
         self.last: ActuatorFrame | None = None
         self._applied: tuple[tuple[int, ...], int] = ((), -1)
+        self._released = False  # the payload release's pin, as the last answer had it
+        self.released_kg: list[float] = []  # each opening of the release: what fell (the bench says it)
         self._rows = np.zeros((4, N_ADC))  # a window's ATD samples
         self._fixes = np.zeros((4, 5))  # and its fixes (seq, x, y, z, yaw)
 
@@ -148,4 +150,7 @@ class SimRunner:
         if self.k > self.boot_frames and ans.apply_us >= self.boot_us and applied != self._applied:
             self.vehicle.set_pulses(ans.pulses_us(), max(self.t, (ans.apply_us - self.boot_us) / 1e6))
             self._applied = applied
+        if ans.outputs & RELEASE and not self._released:  # the release's solenoid pulled: the payload falls
+            self.released_kg.append(self.vehicle.release_payload())
+        self._released = bool(ans.outputs & RELEASE)
         return ans

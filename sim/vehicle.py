@@ -514,6 +514,18 @@ class Vehicle:
             raise ValueError(f"payload must be 0 .. {10 * self.params.m:g} kg, got {kg}")
         self._prm[P_M] = self.params.m + kg
 
+    @property
+    def payload_kg(self) -> float:
+        """What the airframe carries now, kg."""
+        return float(self._prm[P_M]) - self.params.m
+
+    def release_payload(self) -> float:
+        """The release opened: what hung from it falls (the mass it was, kg)."""
+        kg = self.payload_kg
+        if kg > 0.0:
+            self._prm[P_M] = self.params.m
+        return kg
+
     def position_fix(self) -> Fix | None:
         """The newest position fix available now (after its latency), None before the first arrives."""
         latest = self.fix.latest(self._k)  # the fix system runs on while off: its noise stays the same

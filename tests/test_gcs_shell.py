@@ -19,7 +19,7 @@ import pytest
 
 from firmware_model.params import TABLE
 from groundstation import record
-from groundstation.commands import FAILED, OK, Commands
+from groundstation.commands import FAILED, OK, USAGE, Commands
 from groundstation.station import Station
 from tests.helpers import ROOT, free_udp_port, running, start
 
@@ -209,3 +209,14 @@ def test_a_plan_is_uploaded_listed_saved_flown_and_cleared(gcs: Commands, vehicl
     assert "mission item 5 reached" in out and "landed: disarmed" in out
     assert "mission, fence and rally cleared" in _run(gcs, "wp clear all")
     assert _run(gcs, "wp list").splitlines() == ["mission: 0 items"]
+
+
+def test_the_vehicle_releases_a_payload_the_bench_hung_on_it(gcs: Commands) -> None:
+    """Across the processes: the bench hangs 0.2 kg; `gripper release` (DO_GRIPPER) opens PORTA0, the
+    harness frame carries the pin, the sim drops the mass and its bench says so; SIM_PAYLOAD reads 0."""
+    _run(gcs, "arm", "takeoff 1", "wait until hover timeout 30", "payload 0.2", "wait 3")
+    out = _run(gcs, "gripper release", "wait 2", "param get SIM_PAYLOAD")
+    assert "gripper release: ACCEPTED" in out and "sim: payload released: 0.20 kg fell" in out
+    assert "SIM_PAYLOAD = 0" in out
+    assert gcs.execute("gripper drop") == USAGE
+    _run(gcs, "gripper grab", "land", "wait until disarmed timeout 60")

@@ -20,6 +20,7 @@ from hypothesis import strategies as st
 from firmware_model.firmware import Firmware
 from harness import ActuatorFrame, SensorFrame
 from harness.codec import WINDOW_FRAMES, Framer, SensorMessage, SensorWindow, parse, parse_window
+from harness.frames import RELEASE
 from harness.lockstep import HoldBrokenError, InMemoryTransport, Lockstep, Transport
 from harness.udp import UdpFirmwareEnd, UdpSimEnd
 from quadsitl.config import RunConfig
@@ -223,6 +224,11 @@ def test_the_fast_codec_is_pymavlink_s_wire_format() -> None:
     bad = bytearray(mine)
     bad[12] ^= 1
     assert parse(bytes(bad)) is None  # CRC
+    released = ans._replace(outputs=RELEASE)  # the payload release's pin, the extension after the nonce
+    ref = ml.MAVLink_qs_harness_actuators_message(10, 2500, 20000, 42, [5e6] * 4, [7500, 0, 0, 0],
+                                                  [0] * 4, 0, 9, RELEASE).pack(tx)
+    mine = Framer(*VEHICLE).actuators(released, 0, 9)
+    assert mine[10:] == bytes(ref)[10:] and parse(mine) == ActuatorMessage(released, 0, 9)
 
 
 def test_a_firmware_end_that_starts_mid_run_answers_the_frames_before_its_first() -> None:

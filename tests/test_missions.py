@@ -309,3 +309,38 @@ def test_autopilot_version_says_exactly_what_the_vehicle_does() -> None:
     link.receive(ml.MAVLink_command_int_message(*VEHICLE, ml.MAV_FRAME_GLOBAL, ml.MAV_CMD_NAV_LAND, 0, 0, 0,
                                                 0, 0, 0, 0, 0, 0).pack(G))
     assert [m.result for m in decode(out) if m.get_type() == "COMMAND_ACK"] == [ml.MAV_RESULT_ACCEPTED]
+
+
+def test_a_mission_releases_its_payload_over_a_waypoint() -> None:
+    """The sim hangs 0.2 kg on the release; the mission's DO_GRIPPER (release) item opens PORTA0 after the
+    first waypoint, the harness frame carries the pin to the sim, the payload falls there (the airframe's
+    mass is m again) and the aircraft, lighter, flies on to its landing."""
+    cfg = RunConfig(engine="firmware", sensors="real", wind="none", duration=60.0, seed=5)
+    fw, veh, runner, _ = state_machine_flight(cfg, start="ground")
+    veh.set_payload(0.2)
+    out: list[bytes] = []
+    link = VehicleLink(fw, Params(None), out.append)
+    while fw.flight.state == FlightState.BOOT:
+        fly_link(link, runner, 0.1)
+    release = ml.MAVLink_mission_item_int_message(*VEHICLE, 2, ml.MAV_FRAME_MISSION, ml.MAV_CMD_DO_GRIPPER,
+                                                  0, 1, 1, ml.GRIPPER_ACTION_RELEASE, 0, 0, 0, 0, 0, MISSION)
+    items = [_item(link, 0, 0, 0, 1.0, TAKEOFF), _item(link, 1, 2, 0, 1.0, p1=1.0), release,
+             _item(link, 3, 0, 0, 1.0), _item(link, 4, 0, 0, 0, LAND)]
+    for k, it in enumerate(items):
+        it.seq = k
+    decode(out)
+    assert _upload(link, out, items)[0].type == ml.MAV_MISSION_ACCEPTED
+    link.receive(command(ml.MAV_CMD_COMPONENT_ARM_DISARM, 1))
+    link.receive(command(ml.MAV_CMD_DO_SET_MODE, 129, 4, 4))
+    where = None
+    for _ in range(300):
+        fly_link(link, runner, 0.2)
+        if runner.released_kg and where is None:
+            where = (veh.state[0], veh.state[1])
+        if fw.flight.state == FlightState.DISARMED:
+            break
+    texts = [m.text for m in decode(out) if m.get_type() == "STATUSTEXT"]
+    assert "mission: payload release open" in texts, texts
+    assert runner.released_kg == [pytest.approx(0.2)] and veh.payload_kg == pytest.approx(0.0)
+    assert where is not None and math.dist(where, (2.0, 0.0)) < 0.3  # over the waypoint held
+    assert fw.flight.state == FlightState.DISARMED and fw.porta == 1
