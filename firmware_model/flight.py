@@ -144,6 +144,8 @@ class Flight:
         self.sp = [x, y, z, psi]
         self.target_z = z
         self.home = (x, y)
+        if abs(ned.wrap_pi(psi)) >= HEADING_TOL_RAD:  # not facing north: the controller's flying frame
+            self.turn = psi  # is turned to the boot heading (ORIENT, at the first tick it flies)
         if self.autostart:
             self.state = FlightState.HOVER
             self._say("calibrated: flying (autostart)")

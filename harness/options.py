@@ -15,7 +15,7 @@ import socket
 import sys
 import threading
 
-from mavdialect.geo import Origin, parse_origin
+from mavdialect.geo import Origin, check_heading, parse_home, parse_origin
 
 HARNESS_PORT = 9002  # sim's lockstep server
 VEHICLE_PORT = 14550  # the GCS listens; the firmware sends there
@@ -84,6 +84,26 @@ def home(text: str) -> Origin:
         return parse_origin(text)
     except ValueError as e:
         raise argparse.ArgumentTypeError(str(e)) from None
+
+
+def home_heading(text: str) -> tuple[Origin, float | None]:
+    """--home LAT,LON,ALT[,HDG], as ArduPilot SITL's: the origin and the heading the aircraft starts at."""
+    try:
+        return parse_home(text)
+    except ValueError as e:
+        raise argparse.ArgumentTypeError(str(e)) from None
+
+
+def heading(text: str) -> float:
+    """--heading DEG: clockwise from north, 0 .. 360."""
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
+    why = check_heading(v)
+    if why:
+        raise argparse.ArgumentTypeError(why)
+    return v
 
 
 def instance(text: str) -> int:

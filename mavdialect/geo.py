@@ -48,19 +48,39 @@ def check_origin(lat: float, lon: float, alt: float) -> str:
 
 
 def parse_origin(text: str) -> Origin:
-    """LAT,LON,ALT (degrees, degrees, metres above mean sea level), as ArduPilot SITL's --home without its
-    heading: this aircraft starts facing north, so a heading is refused rather than ignored."""
+    """LAT,LON,ALT (degrees, degrees, metres above mean sea level): the firmware's home origin. A heading
+    is where the aircraft points, the sim's (`parse_home`), so the firmware refuses one rather than
+    ignore it."""
+    origin, heading = parse_home(text)
+    if heading is not None:
+        raise ValueError(f"home {text!r}: the heading is where the aircraft stands, not a firmware setting: "
+                         "give it to quadsitl-sim --heading, or to quadsitl up or fly as LAT,LON,ALT,HDG")
+    return origin
+
+
+def parse_home(text: str) -> tuple[Origin, float | None]:
+    """LAT,LON,ALT[,HDG], as ArduPilot SITL's --home: the origin, and the heading the aircraft starts at
+    (degrees clockwise from north, 0 .. 360; None if not given)."""
     parts = [p.strip() for p in text.split(",")]
-    if len(parts) == 4:
-        raise ValueError(f"home {text!r}: a heading is not supported (the aircraft starts facing north, "
-                         "yaw 0); give LAT,LON,ALT")
-    if len(parts) != 3:
-        raise ValueError(f"home {text!r}: expected LAT,LON,ALT")
+    if len(parts) not in (3, 4):
+        raise ValueError(f"home {text!r}: expected LAT,LON,ALT or LAT,LON,ALT,HDG")
     try:
-        lat, lon, alt = (float(p) for p in parts)
+        vals = [float(p) for p in parts]
     except ValueError:
-        raise ValueError(f"home {text!r}: LAT,LON,ALT must be numbers") from None
-    return Origin(lat, lon, alt)
+        raise ValueError(f"home {text!r}: LAT,LON,ALT,HDG must be numbers") from None
+    heading = vals[3] if len(vals) == 4 else None
+    if heading is not None:
+        why = check_heading(heading)
+        if why:
+            raise ValueError(f"home {text!r}: {why}")
+    return Origin(*vals[:3]), heading
+
+
+def check_heading(deg: float) -> str:
+    """Why `deg` cannot be a starting heading, or "" if it can."""
+    if not (math.isfinite(deg) and 0.0 <= deg <= 360.0):
+        return f"heading {deg:g} deg is outside 0 .. 360 (clockwise from north)"
+    return ""
 
 
 def to_global(o: Origin, n: float, e: float, d: float) -> tuple[float, float, float]:

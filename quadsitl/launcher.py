@@ -29,7 +29,7 @@ from harness.options import (
     HARNESS_PORT,
     VEHICLE_PORT,
     fraction,
-    home,
+    home_heading,
     instance,
     nonneg,
     port,
@@ -61,9 +61,10 @@ def add_vehicle_arguments(ap: argparse.ArgumentParser) -> None:
     ap.add_argument("--sensors", choices=SENSOR_MODES, default="real")
     ap.add_argument("--arith", choices=ARITHS, default="fixed")
     ap.add_argument("--seed", type=int, default=0)
-    ap.add_argument("--home", type=home, default=None, metavar="LAT,LON,ALT",
-                    help="the home origin on the map, kept in the EEPROM (default ArduPilot SITL's); a "
-                         "negative first value takes =: --home=-35.36,149.17,584")
+    ap.add_argument("--home", type=home_heading, default=None, metavar="LAT,LON,ALT[,HDG]",
+                    help="as ArduPilot SITL's: the home origin on the map, kept in the EEPROM (default "
+                         "ArduPilot SITL's), and the heading the aircraft starts at (degrees clockwise from "
+                         "north; default 0); a negative first value takes =: --home=-35.36,149.17,584,90")
 
 
 def _die_with_parent() -> None:
@@ -192,7 +193,10 @@ def commands(a: argparse.Namespace, harness: int, vehicle: int, bench: int) -> d
     if a.radio_range is not None:
         fw += ["--radio-range", str(a.radio_range)]
     if a.home is not None:
-        fw += [f"--home={a.home.lat!r},{a.home.lon!r},{a.home.alt!r}"]  # = : a southern latitude is no flag
+        origin, hdg = a.home
+        fw += [f"--home={origin.lat!r},{origin.lon!r},{origin.alt!r}"]  # = : a southern latitude is no flag
+        if hdg is not None:
+            sim += ["--heading", repr(hdg)]
     return {"sim": sim, "fw": fw}
 
 

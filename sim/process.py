@@ -32,6 +32,7 @@ from harness.options import (
     exclusive,
     finite,
     fraction,
+    heading,
     instance,
     nonneg,
     port,
@@ -94,6 +95,8 @@ def build_parser() -> argparse.ArgumentParser:
     ap.add_argument("--sensors", choices=SENSOR_MODES, default="real")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--theta0", type=finite, default=0.1, help="initial pitch, rad (the paper's 0.1)")
+    ap.add_argument("--heading", type=heading, default=0.0, metavar="DEG",
+                    help="the heading the aircraft starts at, degrees clockwise from north (--home's HDG)")
     ap.add_argument("--wind", choices=("none", "paper"), default="none",
                     help="the paper's disturbance from the start (the bench link sets it in flight)")
     ap.add_argument("--D1", type=finite, default=1.0)
@@ -146,7 +149,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     setup_logging("quadsitl-sim", a.log_level)
     dist = Disturbance("paper" if a.wind == "paper" else "none", a.D1, a.D2, a.omega)
     scen = Scenario(disturbance=dist, sensors=a.sensors, theta0=a.theta0, seed=a.seed, dt=a.dt, boot_s=a.boot,
-                    start=a.start)
+                    start=a.start, heading_deg=a.heading)
     vehicle = scen.build()
     hport = a.harness_port if a.harness_port is not None else port(HARNESS_PORT, a.instance)
     try:

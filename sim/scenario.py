@@ -6,10 +6,12 @@ the same flight whichever way it runs.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
 
+from mavdialect import ned
 from sim.disturbance import Disturbance, Payload
 from sim.esc import EscParams
 from sim.params import QuadParams
@@ -35,6 +37,7 @@ class Scenario:
     boot_s: float = 2.0
     start: str = "air"
     noise_scale: float = 1.0  # every sensor noise figure times this (real sensors)
+    heading_deg: float = 0.0  # the heading it starts at, clockwise from north (a home's HDG)
 
     def __post_init__(self) -> None:
         if self.start not in ("air", "ground"):
@@ -45,6 +48,8 @@ class Scenario:
             raise ValueError(f"boot time must be >= 0 s, got {self.boot_s}")
         if not (self.noise_scale >= 0.0 and np.isfinite(self.noise_scale)):
             raise ValueError(f"the noise scale must be a finite number >= 0, got {self.noise_scale}")
+        if not (np.isfinite(self.heading_deg) and 0.0 <= self.heading_deg <= 360.0):
+            raise ValueError(f"the heading must be 0 .. 360 deg, got {self.heading_deg}")
 
     def sensor_params(self) -> SensorParams:
         if self.sensors == "ideal":
@@ -61,12 +66,14 @@ class Scenario:
         with them at the minimum pulse."""
         qp = self.quad
         esc = EscParams()
+        x0 = np.zeros(12)
+        if self.heading_deg:  # (psi stays +0.0 facing north: -0.0 would move the last bits of a flight)
+            x0[8] = ned.yaw_from_ned(math.radians(self.heading_deg))  # psi: the paper's yaw, NED's negated
         if self.start == "ground":
             v = Vehicle(qp, self.disturbance, self.payload, self.sensor_params(), esc, dt=self.dt,
-                        seed=self.seed, ground=True)
+                        x0=None if self.heading_deg == 0.0 else x0, seed=self.seed, ground=True)
             v.set_pulses([esc.pulse_min_us] * 4, 0.0)
             return v
-        x0 = np.zeros(12)
         x0[7] = self.theta0
         v = Vehicle(qp, self.disturbance, self.payload, self.sensor_params(), esc, dt=self.dt, x0=x0,
                     seed=self.seed, w0=qp.hover_speed)

@@ -119,7 +119,7 @@ def test_unstable_run_ends_cleanly(tmp_path: Path) -> None:
         (["study", "loop-rate", "--quick", "--out", "x"], "--quick and --factor are the embedded study's"),
         (["study", "embedded", "--factor", "radio", "--out", "x"], "no factor radio; the factors: adc_bits"),
         (["study", "atd", "--out", "x"], "invalid choice: 'atd'"),
-        (["up", "--home=-35.363261,149.165230,584,353"], "a heading is not supported"),
+        (["up", "--home=-35.363261,149.165230,584,400"], "heading 400 deg is outside 0 .. 360"),
         (["fly", "examples/hover_in_wind.gcs", "--home", "91,0,0"], "home latitude 91 is outside +-89 deg"),
         (["hover"], "invalid choice"),
         (["fly"], "required: script"),

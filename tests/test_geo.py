@@ -9,7 +9,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from mavdialect.geo import EARTH_RADIUS_M, Origin, parse_origin, to_e7, to_global, to_local
+from mavdialect.geo import EARTH_RADIUS_M, Origin, parse_home, parse_origin, to_e7, to_global, to_local
 
 CMAC = Origin(-35.363261, 149.165230, 584.0)
 
@@ -45,7 +45,7 @@ def test_degrees_e7() -> None:
 
 
 @pytest.mark.parametrize(("text", "needle"), [
-    ("-35.363261,149.165230,584,353", "a heading is not supported"),
+    ("-35.363261,149.165230,584,353", "the heading is where the aircraft stands, not a firmware setting"),
     ("1,2", "expected LAT,LON,ALT"),
     ("a,b,c", "must be numbers"),
     ("95,0,0", "latitude 95 is outside +-89 deg"),
@@ -57,3 +57,12 @@ def test_a_home_that_cannot_be_is_refused_with_the_reason(text: str, needle: str
     with pytest.raises(ValueError, match=re.escape(needle)):
         parse_origin(text)
     assert parse_origin(" 51.08, -114.13 , 1111 ") == Origin(51.08, -114.13, 1111.0)
+
+
+def test_a_home_with_a_heading_as_arducopter_s_sitl_takes_it() -> None:
+    assert parse_home("-35.363261,149.165230,584,353") == (Origin(-35.363261, 149.16523, 584.0), 353.0)
+    assert parse_home("1,2,3") == (Origin(1.0, 2.0, 3.0), None)
+    for bad, needle in (("1,2,3,361", "heading 361 deg is outside 0 .. 360"), ("1,2,3,nan", "heading nan"),
+                        ("1,2,3,4,5", "expected LAT,LON,ALT or LAT,LON,ALT,HDG")):
+        with pytest.raises(ValueError, match=re.escape(needle)):
+            parse_home(bad)

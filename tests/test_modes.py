@@ -200,3 +200,36 @@ def test_offboard_and_return_to_launch_flown_by_the_firmware() -> None:
     assert "offboard: no setpoint for 1 s: holding" in texts and "home: landing" in texts, texts
     assert fw.flight.state == FlightState.DISARMED and texts[-1] == "landed: disarmed"
     assert math.hypot(veh.state[0], veh.state[1]) < 0.15 and veh.state[2] < 0.01
+
+
+def test_a_home_heading_east_is_held_and_a_goto_north_goes_north() -> None:
+    """The sim's aircraft placed facing east (--home's HDG 90): the estimator takes the heading from the
+    first fix, the takeoff holds it, and a setpoint 1.5 m north, in the world's frame, is flown north."""
+    from dataclasses import replace as dc_replace
+
+    from firmware_model.firmware import Firmware
+    from harness import InMemoryTransport, Lockstep
+    from harness.frames import FRAME_US
+    from quadsitl.fw_engine import firmware_config, scenario
+    from sim.runner import SimRunner
+
+    cfg = RunConfig(engine="firmware", sensors="real", wind="none", duration=30.0, seed=3)
+    scen = dc_replace(scenario(cfg), start="ground", heading_deg=90.0)
+    fw = Firmware(dc_replace(firmware_config(cfg, scen.sensor_params()), autostart=False))
+    veh = scen.build()
+    runner = SimRunner(veh, Lockstep(InMemoryTransport(fw)), scen.hold_s, FRAME_US)
+    out: list[bytes] = []
+    link = VehicleLink(fw, Params(None), out.append)
+    while fw.flight.state == FlightState.BOOT:
+        fly_link(link, runner, 0.1)
+    att = link._message(ml.MAVLINK_MSG_ID_ATTITUDE)
+    assert math.degrees(att.yaw) == pytest.approx(90.0, abs=1.0)  # NED yaw: east
+    link.receive(command(ml.MAV_CMD_COMPONENT_ARM_DISARM, 1))
+    link.receive(command(ml.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, 0, 0, 0, 1.0))
+    fly_link(link, runner, 8.0)
+    link.receive(ml.MAVLink_set_position_target_local_ned_message(
+        0, *VEHICLE, ml.MAV_FRAME_LOCAL_NED, MASK_POSITION, 1.5, 0.0, -1.0, 0, 0, 0, 0, 0, 0, 0, 0).pack(G))
+    fly_link(link, runner, 10.0)
+    s = veh.state  # paper frame: x north, y west, psi the paper's yaw (NED's negated)
+    assert math.dist((s[0], s[1], s[2]), (1.5, 0.0, 1.0)) < 0.1
+    assert math.degrees(-s[8]) == pytest.approx(90.0, abs=2.0)

@@ -118,3 +118,10 @@ def test_a_southern_home_reaches_the_firmware_as_given() -> None:
     fw = launcher.commands(a, 9002, 14550, 14555)["fw"]
     assert fw[:4] == [sys.executable, "-P", "-m", "firmware_model.process"]
     assert fw_parser().parse_args(fw[4:]).home == Origin(-35.363261, 149.16523, 584.0)
+    # with ArduPilot's HDG: the origin to the firmware, the heading to the sim (where the aircraft stands)
+    from sim.process import build_parser as sim_parser
+
+    a = build_parser().parse_args(["up", "--home=-35.363261,149.16523,584,90"])
+    cmds = launcher.commands(a, 9002, 14550, 14555)
+    assert fw_parser().parse_args(cmds["fw"][4:]).home == Origin(-35.363261, 149.16523, 584.0)
+    assert sim_parser().parse_args(cmds["sim"][4:]).heading == 90.0
