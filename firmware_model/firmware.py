@@ -425,8 +425,8 @@ class Firmware:
         if not cfg.autostart:
             e = self.est.state_float()
             read = fl.state == FlightState.LAND and not failed & FAILED_ACCEL  # only a landing asks
-            fl.tick(e["x"], e["y"], e["z"], e["vz"],
-                    self.est.excess_accel(acc_z4, self.w_cmd) if read else math.nan)
+            excess = self.est.excess_accel(acc_z4, self.w_cmd) if read else math.nan
+            fl.tick(e["x"], e["y"], e["z"], e["vz"], excess, math.hypot(e["vx"], e["vy"]))
         if not fl.controller_on:
             # on the ground: the controller does not run (nor learn); the ESCs get zero or idle throttle
             idle = round(fl.p.idle_throttle * span) if fl.state == FlightState.ARMED else 0

@@ -15,7 +15,7 @@ import math
 from dataclasses import dataclass
 from enum import IntEnum
 
-from firmware_model.mission import Step, StepKind, Zone, outside
+from firmware_model.mission import ACCEPT_RADIUS_M, Step, StepKind, Zone, outside
 from mavdialect import ned
 from mavdialect.wire import FlightState, Result
 
@@ -66,7 +66,10 @@ class Refusal(IntEnum):
 # offboard), a mission flies its items, a return flies home
 AIRBORNE = frozenset((FlightState.HOVER, FlightState.MISSION, FlightState.RTL, FlightState.OFFBOARD))
 TAKES_SETPOINTS = frozenset((FlightState.HOVER, FlightState.OFFBOARD))
+ZONE_STEP_M = 0.1  # a goto's way is checked against the fence's zones every this far
 HEADING_TOL_RAD = math.radians(1.0)  # a heading this close to the one held is no turn (a stream repeats it)
+STILL_MPS = 0.2  # a mission's turn waits for the aircraft to be this slow, within ACCEPT_RADIUS_M of its
+#                  setpoint (the paper's disturbance keeps it moving at some cm/s)
 
 
 @dataclass
@@ -95,6 +98,7 @@ class Flight:
         self._still = 0.0
         self.gcs_silent_s: float | None = None  # since the ground station's last HEARTBEAT (None: never)
         self.returning = False  # the GCS failsafe is flying home
+        self._gcs_acted = False  # the GCS failsafe has acted in this silence
         self.turn: float | None = None  # a heading asked for: the firmware turns to it (ORIENT), holds it
         self.turning = False
         self.events: list[str] = []  # STATUSTEXT for the vehicle link to send
@@ -115,6 +119,8 @@ class Flight:
         self.mission_speed = 0.0
         self.reached: list[int] = []
         self.actions: list[tuple[int, float, float]] = []
+        self.mission_started = False  # flown since it was stored (MISSION_CURRENT: paused, not not started)
+        self._pending_turn: float | None = None  # a takeoff item's heading, turned to once at its height
 
     # ---- what the firmware asks
     @property
@@ -158,14 +164,15 @@ class Flight:
         if self.gcs_silent_s is not None and self.gcs_silent_s > self.p.gcs_timeout_s:
             self._say(f"GCS back after {self.gcs_silent_s:.1f} s")
         self.gcs_silent_s = 0.0
+        self._gcs_acted = False
 
     def _failsafe(self) -> None:
         if self.gcs_silent_s is None:
             return
         self.gcs_silent_s += self.dt
         if (self.p.gcs_failsafe and self.state in TAKES_SETPOINTS and not self.returning
-                and self.gcs_silent_s > self.p.gcs_timeout_s
-                and self.gcs_silent_s - self.dt <= self.p.gcs_timeout_s):
+                and not self._gcs_acted and self.gcs_silent_s > self.p.gcs_timeout_s):
+            self._gcs_acted = True  # once per silence: it acts on entering hover or offboard, too
             self.state = FlightState.HOVER  # offboard's stream came from the GCS too
             far = math.hypot(self.sp[0] - self.home[0], self.sp[1] - self.home[1])
             self.vel = None
@@ -239,9 +246,11 @@ class Flight:
             self.fix_hold = None
             self.alerts.append("position fix back: holding")
 
-    def tick(self, x: float, y: float, z: float, vz: float, excess: float = math.nan) -> None:
+    def tick(self, x: float, y: float, z: float, vz: float, excess: float = math.nan,
+             vxy: float = 0.0) -> None:
         """One control period: move the setpoint, detect the end of takeoff and the touchdown. `excess`:
-        what the z accelerometer reads beyond the commanded thrust, m/s^2 (nan: not known)."""
+        what the z accelerometer reads beyond the commanded thrust, m/s^2 (nan: not known); `vxy` the
+        horizontal speed (a mission's turn waits for the aircraft to be still)."""
         self._failsafe()
         if self.fix_hold is not None and self.state == FlightState.HOVER:
             self.fix_hold -= self.dt
@@ -255,7 +264,9 @@ class Flight:
             self.state = FlightState.HOVER  # the stream stopped: hold where the setpoint is
             self.vel = self.goal = None
             self.alerts.append(f"offboard: no setpoint for {self.p.offboard_loss_s:g} s: holding")
-        if self.state == FlightState.HOVER and self.returning:
+        if self.state in (FlightState.HOVER, FlightState.RTL) and (self.turning or self.turn is not None):
+            pass  # a return waits for a turn to end, as a goto does: ORIENT has no lateral control
+        elif self.state == FlightState.HOVER and self.returning:
             if self._return_step(self.home):
                 self.returning = False
                 self._say("home: holding")
@@ -265,7 +276,7 @@ class Flight:
                 self._still = 0.0
                 self._say("home: landing" if self.rtl_to == self.home else "rally point: landing")
         elif self.state == FlightState.MISSION:
-            self._mission_tick(x, y, z)
+            self._mission_tick(x, y, z, vxy)
         elif self.state == FlightState.TAKEOFF:
             self.sp[2] = min(self.target_z, self.sp[2] + self.p.climb_mps * self.dt)
             if self.sp[2] >= self.target_z:
@@ -359,6 +370,7 @@ class Flight:
         if not all(math.isfinite(v) for v in vals):
             return Answer(Result.DENIED, "setpoint refused: not a finite number", Refusal.NOT_FINITE)
         if self.state not in TAKES_SETPOINTS:
+            self._stream_seen()
             return Answer(Result.DENIED, f"setpoint refused: not hovering or offboard ({self.name})",
                           Refusal.NOT_HOVERING)
         if "fix" in self.faults:
@@ -371,6 +383,9 @@ class Flight:
                                   "takeoff point", Refusal.DISTANCE)
         if self.zones and outside(self.zones, x, y):
             return Answer(Result.DENIED, f"setpoint refused: {outside(self.zones, x, y)}", Refusal.ZONE)
+        why = self._crossing(x, y)
+        if why:
+            return Answer(Result.DENIED, f"setpoint refused: the way there is {why}", Refusal.ZONE)
         self.returning = False
         self.vel = None
         self.goal = (x, y, z)
@@ -393,6 +408,7 @@ class Flight:
         if not all(math.isfinite(v) for v in vals):
             return Answer(Result.DENIED, "velocity refused: not a finite number", Refusal.NOT_FINITE)
         if self.state not in TAKES_SETPOINTS:
+            self._stream_seen()
             return Answer(Result.DENIED, f"velocity refused: not hovering or offboard ({self.name})",
                           Refusal.NOT_HOVERING)
         if "fix" in self.faults:
@@ -404,6 +420,12 @@ class Flight:
             return Answer(Result.DENIED, "velocity refused: a new heading while moving (the law turns "
                                          "level and still: give a position with the heading)",
                           Refusal.TURN_MOVING)
+        nx, ny = self.sp[0] + vx * self.dt, self.sp[1] + vy * self.dt
+        if (vx or vy) and math.hypot(nx - self.home[0], ny - self.home[1]) > self.p.max_dist_m:
+            return Answer(Result.DENIED, f"velocity refused: at the {self.p.max_dist_m:g} m fence",
+                          Refusal.DISTANCE)
+        if (vx or vy) and self.zones and outside(self.zones, nx, ny):
+            return Answer(Result.DENIED, f"velocity refused: {outside(self.zones, nx, ny)}", Refusal.ZONE)
         self.returning = False
         self.goal = None
         self.vel = None if vx == vy == vz == 0.0 else (vx, vy, vz)
@@ -411,9 +433,12 @@ class Flight:
         return Answer(Result.ACCEPTED, "velocity setpoint")
 
     def hold(self, x: float, y: float, z: float) -> Answer:
-        """Hold where the aircraft is (hover): a velocity, a goto, a mission, offboard or a return stop."""
-        if self.state not in AIRBORNE:
+        """Hold where the aircraft is (hover): a takeoff, a velocity, a goto, a mission, offboard or a
+        return stop."""
+        if self.state not in AIRBORNE and self.state != FlightState.TAKEOFF:
             return Answer(Result.DENIED, f"hold refused: not flying ({self.name})")
+        if self.state == FlightState.TAKEOFF:  # the climb stops where the setpoint is
+            z = self.target_z = self.sp[2]
         was = self.state
         self.state = FlightState.HOVER
         self._entered = False  # a mission left here starts its item again
@@ -431,6 +456,8 @@ class Flight:
             return Answer(Result.ACCEPTED, "already returning")
         if not (self.state == FlightState.TAKEOFF or self.state in AIRBORNE):
             return Answer(Result.DENIED, f"return refused: not flying ({self.name})")
+        if "fix" in self.faults:  # the fix failsafe holds, then lands: a return would fly on dead reckoning
+            return Answer(Result.DENIED, "return refused: the position fix is lost")
         if self.state == FlightState.TAKEOFF:
             self.target_z = self.sp[2]
         self.state = FlightState.RTL
@@ -446,6 +473,23 @@ class Flight:
         self._say(f"returning to {where} ({far:.1f} m)")
         return Answer(Result.ACCEPTED, f"returning to {where}")
 
+    def _stream_seen(self) -> None:
+        """A setpoint while a mission or a return flies: refused, but a stream is there for offboard."""
+        if self.state in (FlightState.MISSION, FlightState.RTL):
+            self.setpoint_age = 0.0
+
+    def _crossing(self, x: float, y: float) -> str:
+        """Why the straight way from the setpoint to (x, y) leaves the fence's zones ("" if it does not)."""
+        if not self.zones:
+            return ""
+        x0, y0 = self.sp[0], self.sp[1]
+        n = max(1, math.ceil(math.hypot(x - x0, y - y0) / ZONE_STEP_M))
+        for k in range(1, n):
+            why = outside(self.zones, x0 + (x - x0) * k / n, y0 + (y - y0) * k / n)
+            if why:
+                return why
+        return ""
+
     def offboard(self) -> Answer:
         """Follow a setpoint stream; entered only while one streams (a setpoint within COM_OF_LOSS_T), as PX4
         asks, so the aircraft is never left in offboard with nothing to follow."""
@@ -453,6 +497,8 @@ class Flight:
             return Answer(Result.ACCEPTED, "already offboard")
         if self.state not in AIRBORNE:
             return Answer(Result.DENIED, f"offboard refused: not flying ({self.name})")
+        if "fix" in self.faults:
+            return Answer(Result.DENIED, "offboard refused: the position fix is lost")
         if self.setpoint_age is None or self.setpoint_age > self.p.offboard_loss_s:
             return Answer(Result.DENIED, "offboard refused: no setpoint in the last "
                                          f"{self.p.offboard_loss_s:g} s (stream SET_POSITION_TARGET first)")
@@ -471,10 +517,11 @@ class Flight:
             return Answer(Result.DENIED, "mission refused: no mission stored (upload one first)")
         if self.state == FlightState.MISSION:
             return Answer(Result.ACCEPTED, "already flying the mission")
-        if self.seq >= len(self.steps):
-            self.seq = 0
+        if "fix" in self.faults:
+            return Answer(Result.DENIED, "mission refused: the position fix is lost")
+        seq = 0 if self.seq >= len(self.steps) else self.seq
         if self.state == FlightState.ARMED:
-            flying = (s for s in self.steps[self.seq:] if s.kind not in (StepKind.SPEED, StepKind.ACTION))
+            flying = (s for s in self.steps[seq:] if s.kind not in (StepKind.SPEED, StepKind.ACTION))
             first = next(flying, None)
             if first is None or first.kind != StepKind.TAKEOFF:
                 return Answer(Result.DENIED, "mission refused: on the ground it must start with a takeoff "
@@ -482,7 +529,11 @@ class Flight:
             self.sp[2] = max(0.0, z_now)
         elif self.state not in AIRBORNE:
             return Answer(Result.DENIED, f"mission refused: not armed or flying ({self.name})")
+        if seq == 0:
+            self.mission_speed = 0.0  # from its start, at WPNAV_SPEED until a DO_CHANGE_SPEED
+        self.seq = seq
         self.state = FlightState.MISSION
+        self.mission_started = True
         self.vel = self.goal = None
         self.returning = False
         self._entered = False
@@ -490,10 +541,15 @@ class Flight:
         return Answer(Result.ACCEPTED, "mission")
 
     def set_current(self, seq: int) -> Answer:
-        """The item a mission flies next (MISSION_SET_CURRENT, DO_SET_MISSION_CURRENT)."""
+        """The item a mission flies next (MISSION_SET_CURRENT, DO_SET_MISSION_CURRENT; -1 keeps it)."""
+        if seq == -1:
+            return Answer(Result.ACCEPTED, f"mission item {self.seq} next")
         if not 0 <= seq < len(self.steps):
-            return Answer(Result.DENIED, f"mission item {seq} does not exist (the mission has "
+            return Answer(Result.FAILED, f"mission item {seq} does not exist (the mission has "
                                          f"{len(self.steps)})")
+        if self.state == FlightState.MISSION and self.seq < len(self.steps) \
+                and self.steps[self.seq].kind == StepKind.TAKEOFF:
+            return Answer(Result.TEMPORARILY_REJECTED, "mission item refused: the takeoff is not over")
         self.seq = seq
         self._entered = False
         if self.state == FlightState.MISSION:
@@ -506,19 +562,22 @@ class Flight:
         self.seq = 0
         self._entered = False
         self.mission_speed = 0.0
+        self.mission_started = False
 
     def _next(self) -> None:
         self.reached.append(self.seq)
         self.seq += 1
         self._entered = False
         self._held = 0.0
+        self._pending_turn = None
 
-    def _mission_tick(self, x: float, y: float, z: float) -> None:
+    def _mission_tick(self, x: float, y: float, z: float, vxy: float) -> None:
         """One control period of the mission: the steps that take no time, then the current item."""
         while self.seq < len(self.steps):
             s = self.steps[self.seq]
             if s.kind == StepKind.SPEED:
-                self.mission_speed = s.speed
+                if s.speed >= 0.0:  # (0: WPNAV_SPEED again; below 0: unchanged)
+                    self.mission_speed = s.speed
             elif s.kind == StepKind.ACTION:
                 self.actions.append(s.action)
             elif s.kind == StepKind.RTL:
@@ -534,8 +593,8 @@ class Flight:
             self.goal = None
             self._say("mission complete: holding")
             return
-        if not self._entered:
-            self._enter(s)
+        if not self._entered and not self._enter(s, x, y, z, vxy):
+            return
         if s.kind == StepKind.TAKEOFF:
             assert s.z is not None
             rate = self.p.climb_mps if s.z >= self.sp[2] else self.p.descend_mps
@@ -544,6 +603,7 @@ class Flight:
             if self.sp[2] == s.z:
                 self._say(f"takeoff complete: {s.z:.2f} m")
                 self._next()
+                self._pending_turn = s.heading  # a takeoff's heading: turned to at the height, still
             return
         if self.goal is not None or self.turning or self.turn is not None:
             if self.goal is not None and not (self.turning or self.turn is not None):
@@ -563,14 +623,35 @@ class Flight:
             self._say(f"mission item {self.seq} reached")
             self._next()
 
-    def _enter(self, s: Step) -> None:
-        """An item begins: the position it flies to (at the height flown, for a land), its heading."""
+    def _enter(self, s: Step, x: float, y: float, z: float, vxy: float) -> bool:
+        """An item begins: its heading first (the paper's ORIENT turns level and still, so a turn waits for
+        the aircraft to be within the acceptance radius of the setpoint and slower than STILL_MPS), then
+        the position it flies to (at the height flown, for a land), if the way there keeps to the fence.
+        False while it waits."""
+        heading = s.heading if s.kind != StepKind.TAKEOFF else None
+        if heading is None and self._pending_turn is not None:
+            heading = self._pending_turn  # the takeoff's, before this item
+        if heading is not None and abs(ned.wrap_pi(heading - self.sp[3])) >= HEADING_TOL_RAD:
+            if self.turning or self.turn is not None:
+                return False
+            if math.dist((x, y, z), self.sp[:3]) > ACCEPT_RADIUS_M or vxy > STILL_MPS:
+                return False  # not still yet
+            self.sp[3] = heading
+            self.turn = heading
+            self._say(f"turning to yaw {math.degrees(ned.yaw_to_ned(heading)):.0f} deg")
+            return False
+        if self.turning or self.turn is not None:
+            return False
+        self._pending_turn = None
+        if s.kind != StepKind.TAKEOFF:
+            gx = self.sp[0] if s.x is None else s.x
+            gy = self.sp[1] if s.y is None else s.y
+            why = self._crossing(gx, gy)
+            if why:  # a fence uploaded since, or a way that cuts a zone's corner: stop before it
+                self.state = FlightState.HOVER
+                self.alerts.append(f"mission stopped at item {self.seq}: the way there is {why}")
+                return False
+            self.goal = (gx, gy, self.sp[2] if s.z is None else s.z)
         self._entered = True
         self._held = 0.0
-        if s.kind != StepKind.TAKEOFF:
-            self.goal = (self.sp[0] if s.x is None else s.x, self.sp[1] if s.y is None else s.y,
-                         self.sp[2] if s.z is None else s.z)
-        if s.heading is not None and abs(ned.wrap_pi(s.heading - self.sp[3])) >= HEADING_TOL_RAD:
-            self.sp[3] = s.heading
-            self.turn = s.heading
-            self._say(f"turning to yaw {math.degrees(ned.yaw_to_ned(s.heading)):.0f} deg")
+        return True

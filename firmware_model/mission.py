@@ -143,12 +143,13 @@ def check_item(mtype: int, seq: int, it: Item, lim: Limits) -> Refused | None:
     if bad is not None:
         k, why = bad
         return Refused(ml.MAV_MISSION_INVALID_PARAM1 + k - 1, f"{what}: {why}")
-    if it.command in HAS_POSITION and not (here(it) and it.command != C.MAV_CMD_NAV_RALLY_POINT):
+    if it.command in HAS_POSITION:
         if it.frame in GLOBAL_FRAMES and not (abs(it.x) <= 90e7 and abs(it.y) <= 180e7):
             return Refused(ml.MAV_MISSION_INVALID_PARAM5_X, f"{what}: not a latitude and longitude")
         n, e, d = local_position(it, lim.origin)
         x, y, z = ned.from_ned(n, e, d)
-        if mtype != FENCE:
+        # "here" (latitude and longitude 0) is where the aircraft will be: its height is checked, not where
+        if mtype != FENCE and not (here(it) and it.command != C.MAV_CMD_NAV_RALLY_POINT):
             far = math.hypot(x - lim.home[0], y - lim.home[1])
             if far > lim.max_dist_m:
                 return Refused(ml.MAV_MISSION_INVALID_PARAM5_X,
@@ -182,8 +183,10 @@ def _bad_param(it: Item, lim: Limits) -> tuple[int, str] | None:
     if c in NAV_POSITION | {C.MAV_CMD_NAV_TAKEOFF} and c != C.MAV_CMD_NAV_LOITER_TIME and \
             not (math.isnan(p[3]) or fin(p[3])):
         return 4, f"yaw {p[3]} is neither a number of degrees nor NaN (keep the heading)"
-    if c == C.MAV_CMD_DO_CHANGE_SPEED and not (p[1] == -1 or (fin(p[1]) and 0 < p[1] <= lim.max_speed_mps)):
-        return 2, f"speed {p[1]} m/s is outside (0, WPNAV_SPEED {lim.max_speed_mps:g}] (or -1: unchanged)"
+    speed_ok = p[1] in (-1, -2) or (fin(p[1]) and 0 < p[1] <= lim.max_speed_mps)
+    if c == C.MAV_CMD_DO_CHANGE_SPEED and not speed_ok:
+        return 2, (f"speed {p[1]} m/s is outside (0, WPNAV_SPEED {lim.max_speed_mps:g}] (or -1: unchanged, "
+                   "-2: WPNAV_SPEED)")
     if c == C.MAV_CMD_QS_SET_ADAPT:
         if p[0] not in lim.laws:
             return 1, f"update law {p[0]} is not 0 (alternate weights) or 1 (e-modification)"
@@ -265,6 +268,8 @@ class MissionStore:
             body = raw[off:off + count * RECORD.size]
             if count > self.capacity or len(body) != count * RECORD.size or crc16_ccitt_false(body) != crc:
                 self.problems.append(f"EEPROM {TYPES[t]} list fails its check: dropped")
+                if count <= self.capacity:
+                    off += count * RECORD.size  # the lists after it are where its count says
                 continue
             items = []
             for i in range(count):
@@ -281,15 +286,17 @@ class MissionStore:
         if len(new) + self.used(besides=mtype) > self.capacity:
             raise NoSpaceError(f"{TYPES[mtype]}: {len(new)} items do not fit: the EEPROM holds "
                                f"{self.capacity} items in all and the other lists use {self.used(mtype)}")
-        self.lists[mtype] = new
-        self._write()
+        lists = {**self.lists, mtype: new}
+        self._write(lists)  # (an item that cannot be packed leaves the lists as they were)
+        self.lists = lists
 
-    def _write(self) -> None:
+    def _write(self, lists: dict[int, list[Item]] | None = None) -> None:
+        lists = self.lists if lists is None else lists
         entries, bodies = b"", b""
         for t in TYPES:
             body = b"".join(RECORD.pack(it.command, it.frame, it.autocontinue, it.param1, it.param2,
-                                        it.param3, it.param4, it.x, it.y, it.z) for it in self.lists[t])
-            entries += ENTRY.pack(len(self.lists[t]), crc16_ccitt_false(body))
+                                        it.param3, it.param4, it.x, it.y, it.z) for it in lists[t])
+            entries += ENTRY.pack(len(lists[t]), crc16_ccitt_false(body))
             bodies += body
         data = _header() + entries + bodies
         self.eeprom.write(self.base, data + bytes([0xFF]) * (self.length - len(data)))
@@ -339,8 +346,8 @@ _KIND = {C.MAV_CMD_NAV_WAYPOINT: StepKind.WAYPOINT, C.MAV_CMD_NAV_LOITER_TIME: S
 def to_step(it: Item, origin: geo.Origin) -> Step:
     """A checked mission item (check_item passed) as the flight state machine flies it."""
     kind = _KIND[it.command]
-    if kind == StepKind.SPEED:
-        return Step(kind, speed=max(0.0, it.param2))
+    if kind == StepKind.SPEED:  # -1 keeps the speed (a negative step speed), -2 is WPNAV_SPEED (0)
+        return Step(kind, speed=0.0 if it.param2 == -2 else it.param2)
     if kind == StepKind.ACTION:
         return Step(kind, action=(it.command, it.param1, it.param2))
     if kind == StepKind.RTL:

@@ -49,6 +49,9 @@ class MissionProtocol:
         self.send, self.say, self.limits = send, say, limits
         self.changed, self.may_change = changed, may_change
         self.upload: _Upload | None = None
+        self._last_result = ml.MAV_MISSION_ACCEPTED
+        self.done: tuple[tuple[int, int], int, int, int] | None = None  # the last upload ended: partner,
+        # type, count, its result; its last item again (its ACK lost on the radio) gets the ACK again
         self.now_us = 0
 
     # ---- in
@@ -105,12 +108,19 @@ class MissionProtocol:
             self._store(partner, mtype, [])
             return
         self.upload = _Upload(partner, mtype, count)
+        self.done = None
         self._ask()
 
     def _item(self, partner: tuple[int, int], m: Any) -> None:
         up = self.upload
         if up is None or up.partner != partner or m.mission_type != up.mtype:
-            return  # not asked for (a retransmission after the upload ended): nothing to answer
+            done = self.done
+            if done is not None and done[:2] == (partner, m.mission_type) and m.seq == done[2] - 1:
+                self._ack(partner, m.mission_type, done[3], "")  # the last item again: its ACK was lost
+            else:
+                self._ack(partner, m.mission_type, ml.MAV_MISSION_ERROR,
+                          f"{TYPES.get(m.mission_type, 'mission')} item {m.seq}: no upload is open")
+            return
         if m.seq < len(up.items):
             return  # a duplicate of one already taken: the request for the next one is out
         if m.seq != len(up.items):
@@ -123,6 +133,7 @@ class MissionProtocol:
         if bad is not None:
             self.upload = None
             self._ack(partner, up.mtype, bad.result, bad.text)
+            self.done = (partner, up.mtype, m.seq + 1, bad.result)  # said again if the item comes again
             return
         up.items.append(it)
         if len(up.items) < up.count:
@@ -133,10 +144,15 @@ class MissionProtocol:
         bad = check_list(up.mtype, up.items)
         if bad is not None:
             self._ack(partner, up.mtype, bad.result, bad.text)
-            return
-        self._store(partner, up.mtype, up.items)
+        else:
+            self._store(partner, up.mtype, up.items)
+        self.done = (partner, up.mtype, up.count, self._last_result)
 
     def _store(self, partner: tuple[int, int], mtype: int, items: list[Item]) -> None:
+        why = self.may_change(mtype)  # again: the mission may have started since the upload began
+        if why:
+            self._ack(partner, mtype, ml.MAV_MISSION_DENIED, why)
+            return
         try:
             self.store.replace(mtype, items)
         except NoSpaceError as e:
@@ -168,6 +184,7 @@ class MissionProtocol:
         self.send(ml.MAVLink_mission_request_int_message(*up.partner, len(up.items), up.mtype))
 
     def _ack(self, partner: tuple[int, int], mtype: int, result: int, text: str) -> None:
+        self._last_result = result
         self.send(ml.MAVLink_mission_ack_message(*partner, result, mtype & 0xFF))
         if text:
             self.say(text)

@@ -146,7 +146,7 @@ class VehicleLink:
                                        self._mission_changed, self._may_change)
         for t in TYPES:
             self._mission_changed(t)
-        self._current_sent: tuple[int, int, int] | None = None
+        self._current_sent: tuple[int, int, int, int] | None = None
 
     def _apply_live(self, name: str, v: float) -> None:
         """A parameter that acts at once: into the running firmware."""
@@ -346,7 +346,7 @@ class VehicleLink:
             return self._mission_current_fields()
         raise KeyError(mid)
 
-    def _mission_current_key(self) -> tuple[int, int, int]:
+    def _mission_current_key(self) -> tuple[int, int, int, int]:
         fl = self.fw.flight
         total = len(fl.steps)
         if not total:
@@ -356,15 +356,15 @@ class VehicleLink:
         elif fl.state == FlightState.MISSION:
             state = ml.MISSION_STATE_ACTIVE
         else:
-            state = ml.MISSION_STATE_NOT_STARTED if fl.seq == 0 else ml.MISSION_STATE_PAUSED
-        return min(fl.seq, max(total - 1, 0)), total, state
+            state = ml.MISSION_STATE_PAUSED if fl.mission_started else ml.MISSION_STATE_NOT_STARTED
+        mode = 1 if fl.state == FlightState.MISSION else 2
+        return min(fl.seq, max(total - 1, 0)), total, state, mode
 
     def _mission_current_fields(self) -> tuple[type[ml.MAVLink_message], tuple[Any, ...]]:
         """MISSION_CURRENT: the item flown next (the last one once the mission is complete), the count, the
         mission's state, and whether the vehicle is in the mission mode (1) or not (2)."""
         key = self._current_sent = self._mission_current_key()
-        mode = 1 if self.fw.flight.state == FlightState.MISSION else 2
-        return ml.MAVLink_mission_current_message, (*key, mode)
+        return ml.MAVLink_mission_current_message, key
 
     # ---- missions
     def mission_limits(self) -> mission.Limits:
@@ -389,6 +389,20 @@ class VehicleLink:
         if mtype == MISSION and self.fw.flight.state == FlightState.MISSION:
             return "mission upload refused: it is being flown (select hover first)"
         return ""
+
+    def _mission_start(self, first: float) -> Answer:
+        """MAV_CMD_MISSION_START: from item `first`; the current item stays as it was if the start is
+        refused."""
+        fl = self.fw.flight
+        if not (math.isfinite(first) and first == int(first) and 0 <= first < max(len(fl.steps), 1)):
+            return Answer(Result.DENIED, f"mission start: item {first:g} does not exist (the mission has "
+                                         f"{len(fl.steps)})")
+        was = fl.seq
+        fl.seq = int(first)
+        ans = self._start_mission()
+        if ans.result != Result.ACCEPTED:
+            fl.seq = was
+        return ans
 
     def _start_mission(self) -> Answer:
         """The mission mode: the stored items checked again against the fence and limits of now (a
@@ -548,11 +562,8 @@ class VehicleLink:
             ans = fl.land()
         elif c == ml.MAV_CMD_NAV_RETURN_TO_LAUNCH:
             ans = fl.rtl()
-        elif c == ml.MAV_CMD_MISSION_START:  # param1: the first item (0: from the current one)
-            first = int(p[0]) if math.isfinite(p[0]) else -1
-            ans = fl.set_current(first) if first > 0 else Answer(Result.ACCEPTED, "")
-            if ans.result == Result.ACCEPTED:
-                ans = self._start_mission()
+        elif c == ml.MAV_CMD_MISSION_START:  # param1: the first item to fly
+            ans = self._mission_start(p[0])
         elif c == ml.MAV_CMD_DO_SET_MISSION_CURRENT:
             ans = fl.set_current(int(p[0]) if math.isfinite(p[0]) else -1)
             self._send_telemetry(ml.MAVLINK_MSG_ID_MISSION_CURRENT)

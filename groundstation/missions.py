@@ -18,7 +18,7 @@ from typing import Any
 
 from groundstation.link import Link
 from mavdialect import mavlink as ml
-from mavdialect.mission_items import FENCE, GLOBAL_FRAMES, LOCAL_SCALE, MISSION, RALLY, TYPES, Item
+from mavdialect.mission_items import FENCE, GLOBAL_FRAMES, MISSION, RALLY, TYPES, Item, xy_scale
 
 TIMEOUT_S = 1.5  # the mission protocol's recommended timeout before a message is sent again
 RETRIES = 5
@@ -26,6 +26,7 @@ WPL_HEADER = "QGC WPL 110"
 QGC_FIRMWARE_GENERIC = ml.MAV_AUTOPILOT_GENERIC
 FENCE_FRAME = ml.MAV_FRAME_GLOBAL  # what QGC writes fence and rally items in
 RALLY_FRAME = ml.MAV_FRAME_GLOBAL_RELATIVE_ALT
+FLOAT32_MAX = 3.4028234663852886e38
 
 
 class PlanError(ValueError):
@@ -39,40 +40,78 @@ class Plan:
     lists: dict[int, list[Item]] = field(default_factory=dict)
 
 
-def _xy(frame: int, a: float, b: float) -> tuple[int, int]:
-    """Params 5 and 6 as MISSION_ITEM_INT's x and y: degE7 in a global frame, metres * 1e4 in a local one,
-    the number itself otherwise (a command's own parameters)."""
-    k = 1e7 if frame in GLOBAL_FRAMES else LOCAL_SCALE if frame == ml.MAV_FRAME_LOCAL_NED else 1.0
+def _xy(frame: int, a: float, b: float, where: str) -> tuple[int, int]:
+    """Params 5 and 6 as MISSION_ITEM_INT's x and y (mission_items.xy_scale)."""
+    lat_ok, lon_ok = abs(a) <= 90.0 or math.isnan(a), abs(b) <= 180.0 or math.isnan(b)
+    if frame in GLOBAL_FRAMES and not (lat_ok and lon_ok):
+        raise PlanError(f"{where}: {a}, {b} is not a latitude and longitude")
+    k = xy_scale(frame)
     vals = []
     for v in (a, b):
         if not math.isfinite(v):
             v = 0.0  # QGC writes null (NaN) for an unused latitude and longitude: "where it is"
+        if abs(v * k) >= 2**31:
+            raise PlanError(f"{where}: param5/6 {v} does not fit MISSION_ITEM_INT")
         vals.append(round(v * k))
     return vals[0], vals[1]
 
 
 def _f(v: Any, where: str) -> float:
+    """A parameter: a float32 number, or null (NaN: unused)."""
     if v is None:
         return math.nan
     if isinstance(v, bool) or not isinstance(v, int | float):
         raise PlanError(f"{where}: {v!r} is not a number")
+    if math.isinf(v) or (math.isfinite(v) and abs(v) > FLOAT32_MAX):
+        raise PlanError(f"{where}: {v!r} does not fit a float32")
     return float(v)
 
 
-def _item(frame: int, command: int, auto: int, params: list[Any], where: str) -> Item:
-    if len(params) != 7:
-        raise PlanError(f"{where}: params must be 7 numbers (or null), got {len(params)}")
+def _int(v: Any, lo: int, hi: int, what: str, where: str) -> int:
+    if isinstance(v, bool) or not isinstance(v, int | float) or v != int(v) or not lo <= v <= hi:
+        raise PlanError(f"{where}: {what} {v!r} is not a whole number {lo} .. {hi}")
+    return int(v)
+
+
+def _item(frame: Any, command: Any, auto: Any, params: Any, where: str) -> Item:
+    f = _int(frame, 0, 255, "frame", where)
+    c = _int(command, 0, 65535, "command", where)
+    a = _int(auto, 0, 1, "autocontinue", where)
+    if not isinstance(params, list) or len(params) != 7:
+        raise PlanError(f"{where}: params must be 7 numbers (or null), got {params!r}")
     p = [_f(v, where) for v in params]
-    x, y = _xy(frame, p[4], p[5])
-    return Item(frame, command, auto, p[0], p[1], p[2], p[3], x, y, p[6])
+    x, y = _xy(f, p[4], p[5], where)
+    return Item(f, c, a, p[0], p[1], p[2], p[3], x, y, p[6])
+
+
+def _dict(doc: Any, key: str, where: str) -> dict[str, Any]:
+    v = doc.get(key, {}) if isinstance(doc, dict) else None
+    if not isinstance(v, dict):
+        raise PlanError(f"{where}: {key!r} must be an object, got {v!r}")
+    return v
+
+
+def _list(doc: dict[str, Any], key: str, where: str) -> list[Any]:
+    v = doc.get(key, [])
+    if not isinstance(v, list):
+        raise PlanError(f"{where}: {key!r} must be a list, got {v!r}")
+    return v
+
+
+def _latlon(v: Any, where: str) -> tuple[float, float]:
+    if not isinstance(v, list) or len(v) < 2:
+        raise PlanError(f"{where}: a position must be [latitude, longitude, ...], got {v!r}")
+    return _f(v[0], where), _f(v[1], where)
 
 
 def load_plan(path: Path) -> Plan:
     """A QGroundControl `.plan` or a QGC WPL file, by its content."""
     try:
-        text = path.read_text()
+        text = path.read_text(encoding="utf-8-sig")  # (a byte-order mark is no part of it)
     except OSError as e:
         raise PlanError(f"cannot read {path}: {e.strerror}") from None
+    except UnicodeDecodeError:
+        raise PlanError(f"{path}: not a text file") from None
     if text.lstrip().startswith("{"):
         try:
             doc = json.loads(text)
@@ -87,40 +126,44 @@ def load_plan(path: Path) -> Plan:
 def _qgc_plan(doc: Any, path: Path) -> Plan:
     if not isinstance(doc, dict) or doc.get("fileType") != "Plan":
         raise PlanError(f"{path}: not a QGroundControl plan (fileType is not 'Plan')")
-    mission = doc.get("mission", {})
     items: list[Item] = []
-    for k, it in enumerate(mission.get("items", [])):
+    for k, it in enumerate(_list(_dict(doc, "mission", str(path)), "items", f"{path}: mission")):
         where = f"{path}: mission item {k}"
         if not isinstance(it, dict) or it.get("type") != "SimpleItem":
             kind = it.get("complexItemType", it.get("type")) if isinstance(it, dict) else it
             raise PlanError(f"{where}: a {kind!r} item is not supported; save it as simple items")
-        try:
-            items.append(_item(int(it["frame"]), int(it["command"]), int(bool(it.get("autoContinue", True))),
-                               list(it["params"]), where))
-        except (KeyError, TypeError, ValueError) as e:
-            if isinstance(e, PlanError):
-                raise
-            raise PlanError(f"{where}: needs command, frame and params ({e})") from None
+        if "command" not in it or "frame" not in it or "params" not in it:
+            raise PlanError(f"{where}: needs command, frame and params")
+        auto = it.get("autoContinue", True)
+        items.append(_item(it["frame"], it["command"], int(auto) if isinstance(auto, bool) else auto,
+                           it["params"], where))
     fence: list[Item] = []
-    geo_fence = doc.get("geoFence", {})
-    for k, poly in enumerate(geo_fence.get("polygons", [])):
-        vertices = poly.get("polygon", [])
+    geo_fence = _dict(doc, "geoFence", str(path))
+    for k, poly in enumerate(_list(geo_fence, "polygons", f"{path}: geoFence")):
+        where = f"{path}: fence polygon {k}"
+        vertices = _list(poly, "polygon", where) if isinstance(poly, dict) else None
+        if vertices is None:
+            raise PlanError(f"{where}: must be an object with a 'polygon', got {poly!r}")
         cmd = ml.MAV_CMD_NAV_FENCE_POLYGON_VERTEX_INCLUSION if poly.get("inclusion", True) else \
             ml.MAV_CMD_NAV_FENCE_POLYGON_VERTEX_EXCLUSION
         for v in vertices:
-            lat, lon = (_f(c, f"{path}: fence polygon {k}") for c in v[:2])
-            fence.append(_item(FENCE_FRAME, cmd, 1, [len(vertices), 0, 0, 0, lat, lon, 0], f"{path}: fence"))
-    for k, c in enumerate(geo_fence.get("circles", [])):
-        circle = c.get("circle", {})
+            lat, lon = _latlon(v, where)
+            fence.append(_item(FENCE_FRAME, cmd, 1, [len(vertices), 0, 0, 0, lat, lon, 0], where))
+    for k, c in enumerate(_list(geo_fence, "circles", f"{path}: geoFence")):
+        where = f"{path}: fence circle {k}"
+        circle = _dict(c, "circle", where)
         cmd = ml.MAV_CMD_NAV_FENCE_CIRCLE_INCLUSION if c.get("inclusion", True) else \
             ml.MAV_CMD_NAV_FENCE_CIRCLE_EXCLUSION
-        lat, lon = (_f(v, f"{path}: fence circle {k}") for v in circle.get("center", [None, None])[:2])
-        fence.append(_item(FENCE_FRAME, cmd, 1, [circle.get("radius"), 0, 0, 0, lat, lon, 0],
-                           f"{path}: fence circle {k}"))
-    points = doc.get("rallyPoints", {}).get("points", [])
-    rally = [_item(RALLY_FRAME, ml.MAV_CMD_NAV_RALLY_POINT, 1, [0, 0, 0, 0, *p[:3]],
-                   f"{path}: rally point {k}") for k, p in enumerate(points)]
-    return Plan({MISSION: items, FENCE: fence, RALLY: rally})
+        lat, lon = _latlon(circle.get("center"), where)
+        fence.append(_item(FENCE_FRAME, cmd, 1, [circle.get("radius"), 0, 0, 0, lat, lon, 0], where))
+    rally: list[Item] = []
+    for k, p in enumerate(_list(_dict(doc, "rallyPoints", str(path)), "points", f"{path}: rallyPoints")):
+        where = f"{path}: rally point {k}"
+        if not isinstance(p, list) or len(p) != 3:
+            raise PlanError(f"{where}: must be [latitude, longitude, altitude], got {p!r}")
+        rally.append(_item(RALLY_FRAME, ml.MAV_CMD_NAV_RALLY_POINT, 1, [0, 0, 0, 0, *p], where))
+    # uploaded in this order: the fence and rally points first, so the mission is checked against them
+    return Plan({FENCE: fence, RALLY: rally, MISSION: items})
 
 
 def _wpl(text: str, path: Path) -> list[Item]:
@@ -140,7 +183,7 @@ def _wpl(text: str, path: Path) -> list[Item]:
             raise PlanError(f"{where}: not numbers") from None
         if seq != len(items):
             raise PlanError(f"{where}: item {seq} where {len(items)} was next")
-        items.append(_item(frame, command, auto, list(params), where))
+        items.append(_item(frame, command, auto, params, where))
     return items
 
 
@@ -148,8 +191,7 @@ def wpl_text(items: list[Item]) -> str:
     """The mission as QGC WPL 110, MAVProxy's `wp save` format (latitude and longitude in degrees)."""
     rows = [WPL_HEADER]
     for k, it in enumerate(items):
-        k_xy = 1e7 if it.frame in GLOBAL_FRAMES else (LOCAL_SCALE if it.frame == ml.MAV_FRAME_LOCAL_NED
-                                                      else 1.0)
+        k_xy = xy_scale(it.frame)
         vals = [k, int(k == 0), it.frame, it.command, *(f"{p:.9g}" for p in (it.param1, it.param2, it.param3,
                                                                                 it.param4)),
                 f"{it.x / k_xy:.8f}", f"{it.y / k_xy:.8f}", f"{it.z:.9g}", it.autocontinue]

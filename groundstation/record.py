@@ -242,7 +242,8 @@ def load(path: Path) -> FlightRecord:
     offset, last_raw = 0.0, -math.inf
     counter = LossCounter()
     target: tuple[float, float, float] | None = None
-    uploaded: dict[int, Item] = {}  # the mission the ground station last uploaded, by seq
+    uploaded: dict[int, Item] = {}  # the mission the vehicle last accepted from the ground station, by seq
+    sending: dict[int, Item] = {}  # an upload under way
     reached: list[tuple[float, int]] = []
     home: Any = None
     for _, m in tlog.read(path):
@@ -275,6 +276,8 @@ def load(path: Path) -> FlightRecord:
                 nu.append((0.0 if math.isnan(t) else t, f"{m.param_value:.4g}"))
             elif typ == "MISSION_ITEM_REACHED":
                 reached.append((t, m.seq))
+            elif typ == "MISSION_ACK" and m.mission_type == MISSION and m.type == ml.MAV_MISSION_ACCEPTED:
+                uploaded = sending  # (a refused upload leaves the mission the vehicle had)
             elif typ == "HOME_POSITION":
                 home = m
             elif typ == "HEARTBEAT":
@@ -291,9 +294,9 @@ def load(path: Path) -> FlightRecord:
         elif src == SIM and typ == "PARAM_VALUE":
             env.param(param_name(m.param_id), float(m.param_value), bench_values)
         elif src == GCS and typ == "MISSION_COUNT" and m.mission_type == MISSION:
-            uploaded = {}
+            sending = {}
         elif src == GCS and typ in ("MISSION_ITEM_INT", "MISSION_ITEM") and m.mission_type == MISSION:
-            uploaded[m.seq] = Item.from_message(m)
+            sending[m.seq] = Item.from_message(m)
         elif src == GCS and typ == "STATUSTEXT" and m.text.startswith(tlog.MARK_PREFIX):
             marks.append((None if math.isnan(t) else t, m.text[len(tlog.MARK_PREFIX):]))
         if env.label != before:

@@ -26,6 +26,7 @@ GLOBAL_FRAMES = {ml.MAV_FRAME_GLOBAL: True, ml.MAV_FRAME_GLOBAL_INT: True,
 POSITION_FRAMES = frozenset((*GLOBAL_FRAMES, ml.MAV_FRAME_LOCAL_NED))
 ANY_FRAME = frozenset((*POSITION_FRAMES, ml.MAV_FRAME_MISSION))
 LOCAL_SCALE = 1e4  # MISSION_ITEM_INT's x and y in a local frame: metres * 1e4
+INT32_MAX = (1 << 31) - 1
 
 
 class Item(NamedTuple):
@@ -49,7 +50,7 @@ class Item(NamedTuple):
         if m.get_type() == "MISSION_ITEM_INT":
             x, y = int(m.x), int(m.y)
         else:
-            k = LOCAL_SCALE if m.frame == ml.MAV_FRAME_LOCAL_NED else 1e7
+            k = xy_scale(m.frame)
             x, y = (_int32(v * k) for v in (m.x, m.y))
         return cls(int(m.frame), int(m.command), int(m.autocontinue), _f32(m.param1), _f32(m.param2),
                    _f32(m.param3), _f32(m.param4), x, y, _f32(m.z))
@@ -60,7 +61,7 @@ class Item(NamedTuple):
                                                    self.param4, self.x, self.y, self.z, mtype)
 
     def float_message(self, seq: int, mtype: int, target: tuple[int, int], current: bool) -> Any:
-        k = LOCAL_SCALE if self.frame == ml.MAV_FRAME_LOCAL_NED else 1e7
+        k = xy_scale(self.frame)
         return ml.MAVLink_mission_item_message(*target, seq, self.frame, self.command, int(current),
                                                self.autocontinue, self.param1, self.param2, self.param3,
                                                self.param4, self.x / k, self.y / k, self.z, mtype)
@@ -70,8 +71,16 @@ def _f32(v: float) -> float:
     return float(struct.unpack(">f", struct.pack(">f", float(v)))[0]) if math.isfinite(v) else float(v)
 
 
+def xy_scale(frame: int) -> float:
+    """MISSION_ITEM_INT's x and y per unit of MISSION_ITEM's: degE7 in a global frame, metres * 1e4 in
+    a local one, the number itself in MISSION (a command's own param5 and param6)."""
+    return 1e7 if frame in GLOBAL_FRAMES else LOCAL_SCALE if frame == ml.MAV_FRAME_LOCAL_NED else 1.0
+
+
 def _int32(v: float) -> int:
-    return max(-(1 << 31), min((1 << 31) - 1, round(v))) if math.isfinite(v) else 1 << 31
+    """A float x or y as MISSION_ITEM_INT's int32: clipped to its range, INT32_MAX (no value) if not a
+    number (a position item is then refused: not a latitude and longitude)."""
+    return max(-(1 << 31), min(INT32_MAX, round(v))) if math.isfinite(v) else INT32_MAX
 
 
 # ---- where an item is

@@ -224,10 +224,12 @@ def vehicle_link(eeprom: Path | None = None, setup_signing: bool = True) -> tupl
 
 
 # ---- an in-process flight
-def state_machine_flight(cfg: RunConfig, start: str = "air") -> tuple[Firmware, Vehicle, SimRunner, int]:
+def state_machine_flight(cfg: RunConfig, start: str = "air",
+                         heading_deg: float = 0.0) -> tuple[Firmware, Vehicle, SimRunner, int]:
     """The firmware of `cfg` without autostart (its flight state machine flies: arm, take off, land), the
-    sim's vehicle at `start`, their lockstep in memory, and the frames `cfg.duration` takes."""
-    scen = replace(scenario(cfg), start=start)
+    sim's vehicle at `start` (facing `heading_deg`), their lockstep in memory, and the frames
+    `cfg.duration` takes."""
+    scen = replace(scenario(cfg), start=start, heading_deg=heading_deg)
     fw = Firmware(replace(firmware_config(cfg, scen.sensor_params()), autostart=False))
     vehicle = scen.build()
     runner = SimRunner(vehicle, Lockstep(InMemoryTransport(fw)), scen.hold_s, FRAME_US)
@@ -245,3 +247,24 @@ def fly_link(link: VehicleLink, runner: SimRunner, seconds: float,
         if each_tick is not None:
             each_tick()
         link.tick(round(runner.t * 1e6))
+
+
+def linked_flight(cfg: RunConfig,
+                  heading_deg: float = 0.0) -> tuple[VehicleLink, Vehicle, SimRunner, list[bytes]]:
+    """`state_machine_flight` on the ground with the firmware's vehicle link (its bytes into the list
+    returned), flown to the end of the boot calibration."""
+    fw, veh, runner, _ = state_machine_flight(cfg, start="ground", heading_deg=heading_deg)
+    out: list[bytes] = []
+    link = VehicleLink(fw, Params(None), out.append)
+    while fw.flight.state == FlightState.BOOT:
+        fly_link(link, runner, 0.1)
+    return link, veh, runner, out
+
+
+def start_vehicle(procs: dict[str, Proc], tmp: Path, vport: int, speed: str = "1") -> None:
+    """quadsitl-sim (no bench) and quadsitl-fw, its vehicle link to udpout:127.0.0.1:vport, a fresh
+    EEPROM: what a third-party ground station connects to."""
+    hport = free_udp_port()
+    start(procs, tmp, "sim", "sim.process", "--harness-port", str(hport), "--bench", "none", "--speed", speed)
+    start(procs, tmp, "fw", "firmware_model.process", "--sim-port", str(hport), "--link",
+          f"udpout:127.0.0.1:{vport}", "--eeprom", str(tmp / "ee.bin"))

@@ -189,7 +189,7 @@ def test_a_plan_is_uploaded_listed_saved_flown_and_cleared(gcs: Commands, vehicl
     back; a mission past the fence is refused with the vehicle's reason; `wp start` flies the square to its
     landing, the status line showing the progress; the lists cleared after."""
     plan = ROOT / "examples/square.plan"
-    assert "uploaded mission 7 items, fence 1 item, rally 1 item" in _run(gcs, f"wp load {plan}")
+    assert "uploaded fence 1 item, rally 1 item, mission 7 items" in _run(gcs, f"wp load {plan}")
     listing = _run(gcs, "wp list").splitlines()
     assert listing[0] == "mission: 7 items" and len(listing) == 8
     assert "NAV_TAKEOFF" in listing[1] and "DO_CHANGE_SPEED" in listing[2] and "p1=2" in listing[3]

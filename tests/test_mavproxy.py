@@ -12,7 +12,7 @@ from pathlib import Path
 
 from firmware_model.params import TABLE
 from mavdialect.wire import GCS
-from tests.helpers import ROOT, free_udp_port, running, start
+from tests.helpers import ROOT, free_udp_port, running, start_vehicle
 
 MAVPROXY = shutil.which("mavproxy.py")
 
@@ -31,13 +31,10 @@ def _wait_for(log: Path, needle: str, mp: subprocess.Popen[str], timeout: float)
 
 def test_mavproxy_flies_the_vehicle(tmp_path: Path) -> None:
     assert MAVPROXY is not None, "MAVProxy is not installed: the README's test command installs it headless"
-    hport, vport = free_udp_port(), free_udp_port()
+    vport = free_udp_port()
     log = tmp_path / "mavproxy.log"
     with running(tmp_path) as procs, log.open("w") as out:
-        start(procs, tmp_path, "sim", "sim.process", "--harness-port", str(hport), "--bench", "none",
-              "--speed", "1")
-        start(procs, tmp_path, "fw", "firmware_model.process", "--sim-port", str(hport), "--link",
-              f"udpout:127.0.0.1:{vport}", "--eeprom", str(tmp_path / "ee.bin"))
+        start_vehicle(procs, tmp_path, vport, speed="1")
         mp = subprocess.Popen([MAVPROXY, f"--master=udpin:127.0.0.1:{vport}", f"--source-system={GCS.sysid}"],
                               cwd=tmp_path, stdin=subprocess.PIPE, stdout=out, stderr=subprocess.STDOUT,
                               text=True)
@@ -67,13 +64,10 @@ def test_mavproxy_loads_lists_and_flies_a_wpl_mission(tmp_path: Path) -> None:
     way.txt holds them), `arm throttle` and `mode auto` (ArduCopter's AUTO, 3, for a generic quadrotor)
     fly the square to its landing. The sim runs at 4x: MAVProxy keeps up."""
     assert MAVPROXY is not None, "MAVProxy is not installed: the README's test command installs it headless"
-    hport, vport = free_udp_port(), free_udp_port()
+    vport = free_udp_port()
     log = tmp_path / "mavproxy.log"
     with running(tmp_path) as procs, log.open("w") as out:
-        start(procs, tmp_path, "sim", "sim.process", "--harness-port", str(hport), "--bench", "none",
-              "--speed", "4")
-        start(procs, tmp_path, "fw", "firmware_model.process", "--sim-port", str(hport), "--link",
-              f"udpout:127.0.0.1:{vport}", "--eeprom", str(tmp_path / "ee.bin"))
+        start_vehicle(procs, tmp_path, vport, speed="4")
         mp = subprocess.Popen([MAVPROXY, f"--master=udpin:127.0.0.1:{vport}", f"--source-system={GCS.sysid}"],
                               cwd=tmp_path, stdin=subprocess.PIPE, stdout=out, stderr=subprocess.STDOUT,
                               text=True)

@@ -15,7 +15,7 @@ import pytest
 
 from firmware_model.params import Params
 from mavdialect.geo import Origin
-from tests.helpers import free_udp_port, running, start
+from tests.helpers import free_udp_port, running, start, start_vehicle
 
 
 def test_mavsdk_finds_the_autopilot_and_streams_attitude_and_position(tmp_path: Path) -> None:
@@ -85,14 +85,11 @@ def test_mavsdk_offboard_reaches_a_position_setpoint_and_stops(tmp_path: Path) -
     from mavsdk.plugins.offboard import Offboard, PositionNedYaw
     from mavsdk.plugins.telemetry import FlightMode, Telemetry
 
-    hport, vport = free_udp_port(), free_udp_port()
+    vport = free_udp_port()
     with running(tmp_path) as procs:
         m = Mavsdk(Configuration.create_with_component_type(ComponentType.GROUND_STATION))
         assert m.add_any_connection(f"udpin://127.0.0.1:{vport}") == 0
-        start(procs, tmp_path, "sim", "sim.process", "--harness-port", str(hport), "--bench", "none",
-              "--speed", "1")
-        start(procs, tmp_path, "fw", "firmware_model.process", "--sim-port", str(hport), "--link",
-              f"udpout:127.0.0.1:{vport}", "--eeprom", str(tmp_path / "ee.bin"))
+        start_vehicle(procs, tmp_path, vport)
         try:
             system = m.first_autopilot(30.0)
             assert system is not None
@@ -142,7 +139,7 @@ def test_mavsdk_uploads_downloads_and_flies_a_mission_of_three_global_waypoints(
     from mavdialect import geo
     from mavdialect import mavlink as ml
 
-    hport, vport = free_udp_port(), free_udp_port()
+    vport = free_udp_port()
     origin = Origin(*HOME_DEFAULT)
     rel = ml.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT
 
@@ -158,10 +155,7 @@ def test_mavsdk_uploads_downloads_and_flies_a_mission_of_three_global_waypoints(
     with running(tmp_path) as procs:
         m = Mavsdk(Configuration.create_with_component_type(ComponentType.GROUND_STATION))
         assert m.add_any_connection(f"udpin://127.0.0.1:{vport}") == 0
-        start(procs, tmp_path, "sim", "sim.process", "--harness-port", str(hport), "--bench", "none",
-              "--speed", "1")
-        start(procs, tmp_path, "fw", "firmware_model.process", "--sim-port", str(hport), "--link",
-              f"udpout:127.0.0.1:{vport}", "--eeprom", str(tmp_path / "ee.bin"))
+        start_vehicle(procs, tmp_path, vport)
         try:
             system = m.first_autopilot(30.0)
             assert system is not None

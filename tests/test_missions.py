@@ -11,17 +11,27 @@ from typing import Any
 import pytest
 
 from firmware_model.eeprom import Eeprom, ParamStore
-from firmware_model.flight import Refusal
-from firmware_model.mission import MissionStore
+from firmware_model.flight import Flight, FlightParams, Refusal
+from firmware_model.mission import MissionStore, Step, StepKind, check_item
 from firmware_model.mission_protocol import RETRIES, TIMEOUT_US
 from firmware_model.params import MISSION_BASE, MISSION_LEN, TS_BASE, Params
 from firmware_model.vehicle_link import VehicleLink
+from groundstation.missions import load_plan
 from mavdialect import geo
 from mavdialect import mavlink as ml
 from mavdialect.mission_items import FENCE, MISSION, RALLY, Item
 from mavdialect.wire import GCS, VEHICLE, FlightState, Peer
 from quadsitl.config import RunConfig
-from tests.helpers import ack_results, command, decode, encoder, fly_link, state_machine_flight, vehicle_link
+from tests.helpers import (
+    ROOT,
+    ack_results,
+    command,
+    decode,
+    encoder,
+    fly_link,
+    linked_flight,
+    vehicle_link,
+)
 
 G = encoder()
 REL = ml.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT
@@ -165,7 +175,8 @@ def test_an_unanswered_request_is_sent_again_then_the_upload_is_cancelled() -> N
     ack = requests[RETRIES]
     assert ack.get_type() == "MISSION_ACK" and ack.type == ml.MAV_MISSION_OPERATION_CANCELLED
     assert link.missions.lists[MISSION] == []
-    assert _send(link, out, items[1]) == []  # too late: no upload
+    late = _send(link, out, items[1])  # too late: no upload is open, and it is said so
+    assert late[0].type == ml.MAV_MISSION_ERROR and "no upload is open" in _said(late)
 
 
 def test_clear_and_set_current_and_no_upload_while_the_mission_flies() -> None:
@@ -247,11 +258,8 @@ def test_a_mission_flown_by_the_firmware_from_the_ground_to_its_landing() -> Non
     DO_SET_MODE AUTO/MISSION. Every item is reached in order (MISSION_ITEM_REACHED), MISSION_CURRENT
     follows, the aircraft passes within each waypoint's acceptance radius, lands and disarms."""
     cfg = RunConfig(engine="firmware", sensors="real", wind="paper", duration=60.0, seed=4)
-    fw, veh, runner, _ = state_machine_flight(cfg, start="ground")
-    out: list[bytes] = []
-    link = VehicleLink(fw, Params(None), out.append)
-    while fw.flight.state == FlightState.BOOT:
-        fly_link(link, runner, 0.1)
+    link, veh, runner, out = linked_flight(cfg)
+    fw = link.fw
     decode(out)
     items = _three(link)
     assert _upload(link, out, items)[0].type == ml.MAV_MISSION_ACCEPTED
@@ -316,12 +324,9 @@ def test_a_mission_releases_its_payload_over_a_waypoint() -> None:
     first waypoint, the harness frame carries the pin to the sim, the payload falls there (the airframe's
     mass is m again) and the aircraft, lighter, flies on to its landing."""
     cfg = RunConfig(engine="firmware", sensors="real", wind="none", duration=60.0, seed=5)
-    fw, veh, runner, _ = state_machine_flight(cfg, start="ground")
+    link, veh, runner, out = linked_flight(cfg)
+    fw = link.fw
     veh.set_payload(0.2)
-    out: list[bytes] = []
-    link = VehicleLink(fw, Params(None), out.append)
-    while fw.flight.state == FlightState.BOOT:
-        fly_link(link, runner, 0.1)
     release = ml.MAVLink_mission_item_int_message(*VEHICLE, 2, ml.MAV_FRAME_MISSION, ml.MAV_CMD_DO_GRIPPER,
                                                   0, 1, 1, ml.GRIPPER_ACTION_RELEASE, 0, 0, 0, 0, 0, MISSION)
     items = [_item(link, 0, 0, 0, 1.0, TAKEOFF), _item(link, 1, 2, 0, 1.0, p1=1.0), release,
@@ -344,3 +349,169 @@ def test_a_mission_releases_its_payload_over_a_waypoint() -> None:
     assert runner.released_kg == [pytest.approx(0.2)] and veh.payload_kg == pytest.approx(0.0)
     assert where is not None and math.dist(where, (2.0, 0.0)) < 0.3  # over the waypoint held
     assert fw.flight.state == FlightState.DISARMED and fw.porta == 1
+
+
+# ---- the review's cases, one each
+def _flight_with(steps: list[Step], **params: Any) -> Flight:
+    f = Flight(0.02, FlightParams(**params))
+    f.booted(0.0, 0.0, 0.0, 0.0)
+    f.arm(True)
+    f.takeoff(1.0, 0.0)
+    f.state, f.sp = FlightState.HOVER, [0.0, 0.0, 1.0, 0.0]
+    f.set_mission(steps)
+    return f
+
+
+def _tick(f: Flight, seconds: float, vxy: float = 0.0) -> None:
+    for _ in range(round(seconds / f.dt)):
+        f.tick(f.sp[0], f.sp[1], f.sp[2], 0.0, math.nan, vxy)
+        if f.turn is not None:  # the firmware's ORIENT: over at once here
+            f.turn, f.turning = None, False
+
+
+def test_a_waypoint_where_the_aircraft_is_still_has_its_height_checked() -> None:
+    link, out = vehicle_link()
+    here = _item(link, 1, 0, 0, 30.0)
+    here.x = here.y = 0  # latitude and longitude 0: "where it is", 30 m up
+    got = _upload(link, out, [_item(link, 0, 0, 0, 1.0, TAKEOFF), here])
+    assert got[0].type == ml.MAV_MISSION_INVALID_PARAM7 and "altitude 30.00 m" in _said(got)
+
+
+def test_without_a_fix_no_mission_return_or_offboard_starts() -> None:
+    f = _flight_with([Step(StepKind.LOITER_UNLIM, 2.0, 0.0, 1.0)])
+    f.faults["fix"] = "position fix lost"
+    f.failsafe("fix", "position fix lost")
+    for a in (f.start_mission(1.0), f.rtl(), f.offboard()):
+        assert a.result == ml.MAV_RESULT_DENIED and "position fix is lost" in a.text
+    _tick(f, f.p.fix_hold_s + 0.1)
+    assert f.state == FlightState.LAND  # the failsafe's landing comes
+
+
+def test_a_mission_turns_only_when_still_and_a_return_waits_for_a_turn() -> None:
+    f = _flight_with([Step(StepKind.WAYPOINT, 2.0, 0.0, 1.0, heading=math.pi)])
+    f.start_mission(1.0)
+    _tick(f, 1.0, vxy=0.5)  # still moving from what came before: no turn yet
+    assert f.turn is None and not f.turning and f.goal is None
+    f.tick(f.sp[0], f.sp[1], f.sp[2], 0.0, math.nan, 0.05)
+    assert f.turn == math.pi  # still: the turn, before the way there
+    g = _flight_with([])
+    g.sp[:2] = [3.0, 0.0]
+    g.turning = True  # the paper's ORIENT under way
+    g.rtl()
+    for _ in range(50):
+        g.tick(*g.sp[:3], 0.0)
+    assert g.sp[:2] == [3.0, 0.0]  # the return waits for the turn: no setpoint left behind by metres
+
+
+def test_offboard_takes_over_a_mission_from_its_stream() -> None:
+    f = _flight_with([Step(StepKind.LOITER_UNLIM, 2.0, 0.0, 1.0)])
+    f.start_mission(1.0)
+    assert f.goto(1.0, 0.0, 1.0, None).cause == Refusal.NOT_HOVERING  # refused, but the stream is there
+    assert f.offboard().result == ml.MAV_RESULT_ACCEPTED and f.state == FlightState.OFFBOARD
+
+
+def test_an_upload_begun_before_the_mission_started_is_refused_at_its_end() -> None:
+    link, out = vehicle_link()
+    _flying(link)
+    items = _three(link)
+    assert _upload(link, out, items)[0].type == ml.MAV_MISSION_ACCEPTED
+    assert _send(link, out, ml.MAVLink_mission_count_message(*VEHICLE, 2, MISSION))[0].seq == 0
+    _send(link, out, items[0])
+    link.receive(command(ml.MAV_CMD_DO_SET_MODE, 1, 4, 4))
+    decode(out)
+    got = _send(link, out, items[1])
+    assert got[0].type == ml.MAV_MISSION_DENIED and "being flown" in _said(got)
+    assert len(link.fw.flight.steps) == 5 and link.fw.flight.state == FlightState.MISSION
+
+
+def test_a_float_item_without_a_position_and_a_lost_final_ack() -> None:
+    link, out = vehicle_link()
+    nan = math.nan
+    speed = ml.MAVLink_mission_item_message(*VEHICLE, 0, ml.MAV_FRAME_MISSION, ml.MAV_CMD_DO_CHANGE_SPEED, 0,
+                                            1, 1.0, 1.0, -1.0, 0.0, nan, nan, 0.0, MISSION)
+    wp = ml.MAVLink_mission_item_message(*VEHICLE, 1, REL, WP, 0, 1, 0, 0, 0, nan, nan, nan, 1.5, MISSION)
+    got = _upload(link, out, [speed, wp])
+    assert got[0].type == ml.MAV_MISSION_INVALID_PARAM5_X  # a waypoint's NaN position: no latitude
+    got = _upload(link, out, [speed])
+    assert got[0].type == ml.MAV_MISSION_ACCEPTED  # (its NaN param5/6 kept as INT32_MAX: no value)
+    again = _send(link, out, speed)  # its ACK was lost: the item comes again, the ACK is said again
+    assert [(m.get_type(), m.type) for m in again] == [("MISSION_ACK", ml.MAV_MISSION_ACCEPTED)]
+    assert len(link.missions.lists[MISSION]) == 1
+
+
+def test_a_corrupt_list_leaves_the_lists_after_it(tmp_path: Path) -> None:
+    path = tmp_path / "ee.bin"
+    store = MissionStore(Params(path).eeprom, MISSION_BASE, MISSION_LEN)
+    point = Item(ml.MAV_FRAME_LOCAL_NED, ml.MAV_CMD_NAV_RALLY_POINT, 1, 0, 0, 0, 0, 10000, 0, 0.0)
+    store.replace(MISSION, [point._replace(command=WP, z=-1.0)])
+    store.replace(RALLY, [point])
+    raw = bytearray(path.read_bytes())
+    raw[MISSION_BASE + 20 + 5] ^= 0x40  # the mission's record
+    path.write_bytes(bytes(raw))
+    again = MissionStore(Params(path).eeprom, MISSION_BASE, MISSION_LEN)
+    assert again.lists[MISSION] == [] and again.lists[RALLY] == [point]
+
+
+def test_change_speed_keeps_or_resets_and_a_mission_from_its_start_resets_it() -> None:
+    steps = [Step(StepKind.SPEED, speed=0.5), Step(StepKind.SPEED, speed=-1.0),
+             Step(StepKind.WAYPOINT, 1.0, 0.0, 1.0)]
+    f = _flight_with(steps)
+    f.start_mission(1.0)
+    _tick(f, 0.04)
+    assert f.mission_speed == 0.5  # -1: unchanged
+    _tick(f, 5.0)
+    f.mission_speed = 0.3
+    f.start_mission(1.0)  # complete: from its first item again, at WPNAV_SPEED until it says otherwise
+    assert f.seq == 0 and f.mission_speed == 0.0
+    lim = vehicle_link()[0].mission_limits()
+    for p2, ok in ((-2.0, True), (-3.0, False)):
+        it = Item(ml.MAV_FRAME_MISSION, ml.MAV_CMD_DO_CHANGE_SPEED, 1, 1.0, p2, -1.0, 0.0, 0, 0, 0.0)
+        assert (check_item(MISSION, 0, it, lim) is None) == ok
+
+
+def test_mission_start_s_param1_is_the_first_item() -> None:
+    link, out = vehicle_link()
+    _flying(link)
+    assert _upload(link, out, _three(link))[0].type == ml.MAV_MISSION_ACCEPTED
+    link.fw.flight.seq = 3
+    link.receive(command(ml.MAV_CMD_MISSION_START, 0, 4))
+    assert ack_results(decode(out)) == [ml.MAV_RESULT_ACCEPTED] and link.fw.flight.seq == 0
+    link.receive(command(ml.MAV_CMD_MISSION_START, 9, 9))
+    assert ack_results(decode(out)) == [ml.MAV_RESULT_DENIED]
+
+
+def test_the_fence_holds_along_the_way_and_at_its_edge_a_stream_is_said_once() -> None:
+    link, out = vehicle_link()
+    _flying(link)
+    ring = _item(link, 0, 5, 0, 0, ml.MAV_CMD_NAV_FENCE_CIRCLE_EXCLUSION, p1=1.0, mtype=FENCE)
+    assert _upload(link, out, [ring], FENCE)[0].type == ml.MAV_MISSION_ACCEPTED
+    fl = link.fw.flight
+    a = fl.goto(10.0, 0.0, 1.0, None)
+    assert a.cause == Refusal.ZONE and "the way there is inside a fence exclusion zone" in a.text
+    fl.sp[:2] = [3.99, 0.0]  # at the zone's edge, a velocity stream into it
+    link.tick(0)
+    decode(out)
+    t = 0
+    for _ in range(100):
+        t += 20_000
+        link.tick(t)
+        link.receive(ml.MAVLink_set_position_target_local_ned_message(
+            0, *VEHICLE, ml.MAV_FRAME_LOCAL_NED, 0x0DC7, 0, 0, 0, 0.5, 0, 0, 0, 0, 0, 0, 0).pack(G))
+    texts = [m.text for m in decode(out) if m.get_type() == "STATUSTEXT"]
+    assert len(texts) == 1 and "inside a fence exclusion zone" in texts[0], texts
+
+
+def test_a_plan_s_fence_goes_up_before_its_mission() -> None:
+    plan = load_plan(ROOT / "examples/square.plan")
+    assert list(plan.lists) == [FENCE, RALLY, MISSION]
+
+
+def test_the_gcs_failsafe_acts_when_a_mission_it_was_silent_through_ends() -> None:
+    f = _flight_with([Step(StepKind.WAYPOINT, 5.0, 0.0, 1.0, hold_s=10.0)], gcs_failsafe=True)
+    f.gcs_seen()
+    f.start_mission(1.0)
+    _tick(f, 8.0)
+    assert f.state == FlightState.MISSION and not f.returning  # the mission flies on without its GCS
+    _tick(f, 10.0)
+    assert f.returning or f.sp[:2] == [0.0, 0.0]  # complete: then the failsafe brings it home
+    assert any("GCS lost" in e for e in f.events)

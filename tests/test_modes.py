@@ -10,8 +10,6 @@ import pytest
 from pymavlink import mavutil
 
 from firmware_model.flight import Flight, Refusal
-from firmware_model.params import Params
-from firmware_model.vehicle_link import VehicleLink
 from mavdialect import geo, modes
 from mavdialect import mavlink as ml
 from mavdialect.wire import MASK_POSITION, MASK_POSITION_YAW, MASK_VELOCITY, VEHICLE, FlightState, Result
@@ -23,7 +21,7 @@ from tests.helpers import (
     encoder,
     fly_link,
     heartbeat_state,
-    state_machine_flight,
+    linked_flight,
     vehicle_link,
 )
 
@@ -166,11 +164,8 @@ def test_offboard_and_return_to_launch_flown_by_the_firmware() -> None:
     MAVSDK drives it: a position streamed at 10 Hz, DO_SET_MODE OFFBOARD, the setpoint reached; the stream
     stops and it holds there; DO_SET_MODE RTL brings it home and lands it."""
     cfg = RunConfig(engine="firmware", sensors="real", wind="none", duration=60.0, seed=2)
-    fw, veh, runner, _ = state_machine_flight(cfg, start="ground")
-    out: list[bytes] = []
-    link = VehicleLink(fw, Params(None), out.append)
-    while fw.flight.state == FlightState.BOOT:
-        fly_link(link, runner, 0.1)
+    link, veh, runner, out = linked_flight(cfg)
+    fw = link.fw
     link.receive(command(ml.MAV_CMD_COMPONENT_ARM_DISARM, 1))
     link.receive(command(ml.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, 0, 0, 0, 1.0))
     fly_link(link, runner, 6.0)
@@ -205,23 +200,8 @@ def test_offboard_and_return_to_launch_flown_by_the_firmware() -> None:
 def test_a_home_heading_east_is_held_and_a_goto_north_goes_north() -> None:
     """The sim's aircraft placed facing east (--home's HDG 90): the estimator takes the heading from the
     first fix, the takeoff holds it, and a setpoint 1.5 m north, in the world's frame, is flown north."""
-    from dataclasses import replace as dc_replace
-
-    from firmware_model.firmware import Firmware
-    from harness import InMemoryTransport, Lockstep
-    from harness.frames import FRAME_US
-    from quadsitl.fw_engine import firmware_config, scenario
-    from sim.runner import SimRunner
-
     cfg = RunConfig(engine="firmware", sensors="real", wind="none", duration=30.0, seed=3)
-    scen = dc_replace(scenario(cfg), start="ground", heading_deg=90.0)
-    fw = Firmware(dc_replace(firmware_config(cfg, scen.sensor_params()), autostart=False))
-    veh = scen.build()
-    runner = SimRunner(veh, Lockstep(InMemoryTransport(fw)), scen.hold_s, FRAME_US)
-    out: list[bytes] = []
-    link = VehicleLink(fw, Params(None), out.append)
-    while fw.flight.state == FlightState.BOOT:
-        fly_link(link, runner, 0.1)
+    link, veh, runner, _ = linked_flight(cfg, heading_deg=90.0)
     att = link._message(ml.MAVLINK_MSG_ID_ATTITUDE)
     assert math.degrees(att.yaw) == pytest.approx(90.0, abs=1.0)  # NED yaw: east
     link.receive(command(ml.MAV_CMD_COMPONENT_ARM_DISARM, 1))

@@ -80,3 +80,43 @@ def test_a_plan_that_cannot_be_flown_is_refused_saying_where_and_why(tmp_path: P
 def test_a_missing_file_is_refused() -> None:
     with pytest.raises(PlanError, match="cannot read"):
         load_plan(Path("/nonexistent/plan.plan"))
+
+
+def test_any_mangled_plan_is_refused_as_a_plan_error(tmp_path: Path) -> None:
+    """The example's plan with two of its values, anywhere in it, swapped for odd ones (null, lists,
+    objects, strings, infinities, huge numbers), 1000 times: each loads or is a PlanError, nothing else."""
+    import random
+
+    base = json.loads((ROOT / "examples/square.plan").read_text())
+    rng = random.Random(7)
+    odd: list[object] = [None, [], {}, 5, "x", -1, 1e300, float("inf"), [1], [1, 2], {"a": 1}, True, 70000]
+
+    def mangle(d: object, depth: int = 0) -> None:
+        if isinstance(d, dict) and d:
+            k = rng.choice(list(d))
+            if rng.random() < 0.5 or depth > 3:
+                d[k] = rng.choice(odd)
+            else:
+                mangle(d[k], depth + 1)
+        elif isinstance(d, list) and d:
+            i = rng.randrange(len(d))
+            if rng.random() < 0.5 or depth > 3:
+                d[i] = rng.choice(odd)
+            else:
+                mangle(d[i], depth + 1)
+
+    f = tmp_path / "m.plan"
+    refused = 0
+    for _ in range(1000):
+        d = json.loads(json.dumps(base))
+        mangle(d)
+        mangle(d)
+        f.write_text(json.dumps(d))
+        try:
+            load_plan(f)
+        except PlanError:
+            refused += 1
+    assert refused > 100
+    f.write_bytes(b"\xff\xfe\x00binary")
+    with pytest.raises(PlanError, match="not a text file"):
+        load_plan(f)
