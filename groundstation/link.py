@@ -191,16 +191,14 @@ class Link:
         got: dict[int, tuple[str, float]] = {}
         count = None
         end = time.monotonic() + timeout
-        asked_missing = False
         while time.monotonic() < end and (count is None or len(got) < count):
             m = self.pump(min(1.0, end - time.monotonic()), "PARAM_VALUE")
             if m is not None:
                 got[m.param_index] = (m.param_id, float(m.param_value))
                 count = m.param_count
-            elif count is not None and not asked_missing:  # a gap: the link lost some
-                for i in set(range(count)) - set(got):
+            elif count is not None:  # a second with none: the link lost some; ask for those again (the
+                for i in sorted(set(range(count)) - set(got)):  # answers to a first ask may be lost too)
                     self.c.mav.param_request_read_send(self.target[0], self.target[1], b"", i)
-                asked_missing = True
         return dict(got[i] for i in sorted(got))
 
     def get_param(self, name: str, timeout: float = 5.0) -> float | None:
