@@ -8,6 +8,8 @@ from __future__ import annotations
 import shutil
 import subprocess
 import time
+from collections.abc import Iterator
+from contextlib import contextmanager
 from pathlib import Path
 
 from firmware_model.params import TABLE
@@ -29,28 +31,21 @@ def _wait_for(log: Path, needle: str, mp: subprocess.Popen[str], timeout: float)
     return text
 
 
-def test_mavproxy_flies_the_vehicle(tmp_path: Path) -> None:
+@contextmanager
+def _mavproxy(tmp_path: Path, speed: str) -> Iterator[tuple[subprocess.Popen[str], Path]]:
+    """The sim and the firmware at `speed`, MAVProxy headless on their vehicle link (its output in
+    mavproxy.log); MAVProxy ends at the end of its input, or is killed."""
     assert MAVPROXY is not None, "MAVProxy is not installed: the README's test command installs it headless"
     vport = free_udp_port()
     log = tmp_path / "mavproxy.log"
     with running(tmp_path) as procs, log.open("w") as out:
-        start_vehicle(procs, tmp_path, vport, speed="1")
+        start_vehicle(procs, tmp_path, vport, speed=speed)
         mp = subprocess.Popen([MAVPROXY, f"--master=udpin:127.0.0.1:{vport}", f"--source-system={GCS.sysid}"],
                               cwd=tmp_path, stdin=subprocess.PIPE, stdout=out, stderr=subprocess.STDOUT,
                               text=True)
         try:
             assert mp.stdin is not None
-            _wait_for(log, "Detected vehicle 1:1", mp, 30)
-            _wait_for(log, f"Received {len(TABLE)} parameters", mp, 60)
-            steps = ((None, "calibrated: ready to arm"),
-                     ("arm throttle", "Got COMMAND_ACK: COMPONENT_ARM_DISARM: ACCEPTED"),
-                     ("takeoff 1", "Got COMMAND_ACK: NAV_TAKEOFF: ACCEPTED"),
-                     (None, "takeoff complete"))
-            for cmd, needle in steps:
-                if cmd is not None:
-                    mp.stdin.write(cmd + "\n")
-                    mp.stdin.flush()
-                _wait_for(log, needle, mp, 30)
+            yield mp, log
             mp.stdin.close()  # MAVProxy leaves at the end of its input
             mp.wait(timeout=30)
         finally:
@@ -59,40 +54,41 @@ def test_mavproxy_flies_the_vehicle(tmp_path: Path) -> None:
                 mp.wait(timeout=10)
 
 
+def _steps(mp: subprocess.Popen[str], log: Path, steps: tuple[tuple[str | None, str], ...],
+           timeout: float) -> None:
+    """Each command typed (None: none), then what MAVProxy must print after it."""
+    assert mp.stdin is not None
+    for cmd, needle in steps:
+        if cmd is not None:
+            mp.stdin.write(cmd + "\n")
+            mp.stdin.flush()
+        _wait_for(log, needle, mp, timeout)
+
+
+def test_mavproxy_flies_the_vehicle(tmp_path: Path) -> None:
+    with _mavproxy(tmp_path, "1") as (mp, log):
+        _wait_for(log, "Detected vehicle 1:1", mp, 30)
+        _wait_for(log, f"Received {len(TABLE)} parameters", mp, 60)
+        _steps(mp, log, ((None, "calibrated: ready to arm"),
+                         ("arm throttle", "Got COMMAND_ACK: COMPONENT_ARM_DISARM: ACCEPTED"),
+                         ("takeoff 1", "Got COMMAND_ACK: NAV_TAKEOFF: ACCEPTED"),
+                         (None, "takeoff complete")), 30)
+
+
 def test_mavproxy_loads_lists_and_flies_a_wpl_mission(tmp_path: Path) -> None:
     """`wp load` of examples/square.waypoints (QGC WPL 110), `wp list` gives the seven items back (its
     way.txt holds them), `arm throttle` and `mode auto` (ArduCopter's AUTO, 3, for a generic quadrotor)
     fly the square to its landing. The sim runs at 4x: MAVProxy keeps up."""
-    assert MAVPROXY is not None, "MAVProxy is not installed: the README's test command installs it headless"
-    vport = free_udp_port()
-    log = tmp_path / "mavproxy.log"
-    with running(tmp_path) as procs, log.open("w") as out:
-        start_vehicle(procs, tmp_path, vport, speed="4")
-        mp = subprocess.Popen([MAVPROXY, f"--master=udpin:127.0.0.1:{vport}", f"--source-system={GCS.sysid}"],
-                              cwd=tmp_path, stdin=subprocess.PIPE, stdout=out, stderr=subprocess.STDOUT,
-                              text=True)
-        try:
-            assert mp.stdin is not None
-            _wait_for(log, f"Received {len(TABLE)} parameters", mp, 60)
-            wpl = ROOT / "examples/square.waypoints"
-            steps = ((f"wp load {wpl}", "Got MISSION_ACK: TYPE_MISSION: ACCEPTED"),
-                     ("wp list", "Saved 7 waypoints"),
-                     (None, "calibrated: ready to arm"),
-                     ("arm throttle", "Got COMMAND_ACK: COMPONENT_ARM_DISARM: ACCEPTED"),
-                     ("mode auto", "Got COMMAND_ACK: DO_SET_MODE: ACCEPTED"),
-                     (None, "mission item 5 reached"),
-                     (None, "landed: disarmed"))
-            for cmd, needle in steps:
-                if cmd is not None:
-                    mp.stdin.write(cmd + "\n")
-                    mp.stdin.flush()
-                _wait_for(log, needle, mp, 60)
-            mp.stdin.close()
-            mp.wait(timeout=30)
-        finally:
-            if mp.poll() is None:
-                mp.kill()
-                mp.wait(timeout=10)
+    with _mavproxy(tmp_path, "4") as (mp, log):
+        _wait_for(log, f"Received {len(TABLE)} parameters", mp, 60)
+        wpl = ROOT / "examples/square.waypoints"
+        _steps(mp, log, ((f"wp load {wpl}", "Got MISSION_ACK: TYPE_MISSION: ACCEPTED"),
+                         ("wp list", "Saved 7 waypoints"),
+                         (None, "calibrated: ready to arm"),
+                         ("arm throttle", "Got COMMAND_ACK: COMPONENT_ARM_DISARM: ACCEPTED"),
+                         ("mode auto", "Got COMMAND_ACK: DO_SET_MODE: ACCEPTED"),
+                         (None, "mission item 5 reached"),
+                         (None, "landed: disarmed")), 60)
     text = log.read_text()
     assert "Loaded 7 waypoints" in text and "Sent all 7 waypoints" in text
     listed = [line for line in text.splitlines() if line.startswith(("16 3", "22 3", "21 3", "178 2"))]

@@ -6,7 +6,8 @@ from __future__ import annotations
 import importlib.util
 import math
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
 
@@ -55,6 +56,24 @@ def test_mavsdk_finds_the_autopilot_and_streams_attitude_and_position(tmp_path: 
                                                                 for v in (51.08, -114.13, 1111.0)))
 
 
+@contextmanager
+def _vehicle(tmp_path: Path) -> Iterator[Any]:
+    """The sim and the firmware in real time, and MAVSDK's System for them (MAVSDK destroyed after)."""
+    from mavsdk import ComponentType, Configuration, Mavsdk
+
+    vport = free_udp_port()
+    with running(tmp_path) as procs:
+        m = Mavsdk(Configuration.create_with_component_type(ComponentType.GROUND_STATION))
+        assert m.add_any_connection(f"udpin://127.0.0.1:{vport}") == 0
+        start_vehicle(procs, tmp_path, vport)
+        try:
+            system = m.first_autopilot(30.0)
+            assert system is not None
+            yield system
+        finally:
+            m.destroy()
+
+
 def _ready(action: Any, timeout: float = 30.0) -> None:
     """Arm once the boot calibration is over (arming is TEMPORARILY_REJECTED while it lasts)."""
     from mavsdk.plugins.action import ActionError
@@ -80,57 +99,46 @@ def _wait(cond: Callable[[], bool], timeout: float, what: str) -> None:
 def test_mavsdk_offboard_reaches_a_position_setpoint_and_stops(tmp_path: Path) -> None:
     """As a MAVSDK user flies: arm, take off (MAVSDK's 2 m), a position setpoint, Offboard.start(), the
     position reached within 10 cm, Offboard.stop() (hold), land, disarmed on the ground."""
-    from mavsdk import ComponentType, Configuration, Mavsdk
     from mavsdk.plugins.action import Action
     from mavsdk.plugins.offboard import Offboard, PositionNedYaw
     from mavsdk.plugins.telemetry import FlightMode, Telemetry
 
-    vport = free_udp_port()
-    with running(tmp_path) as procs:
-        m = Mavsdk(Configuration.create_with_component_type(ComponentType.GROUND_STATION))
-        assert m.add_any_connection(f"udpin://127.0.0.1:{vport}") == 0
-        start_vehicle(procs, tmp_path, vport)
-        try:
-            system = m.first_autopilot(30.0)
-            assert system is not None
-            tel, action, offboard = Telemetry(system), Action(system), Offboard(system)
-            _ready(action)
-            action.takeoff()
-            _wait(lambda: tel.flight_mode() == FlightMode.HOLD and tel.position().relative_altitude_m > 1.9,
-                  30, "the takeoff to 2 m did not end in hold")
-            target = (1.0, -0.5, -1.5)
-            offboard.set_position_ned(PositionNedYaw(*target, 0.0))
-            offboard.start()
-            assert offboard.is_active()
+    with _vehicle(tmp_path) as system:
+        tel, action, offboard = Telemetry(system), Action(system), Offboard(system)
+        _ready(action)
+        action.takeoff()
+        _wait(lambda: tel.flight_mode() == FlightMode.HOLD and tel.position().relative_altitude_m > 1.9,
+              30, "the takeoff to 2 m did not end in hold")
+        target = (1.0, -0.5, -1.5)
+        offboard.set_position_ned(PositionNedYaw(*target, 0.0))
+        offboard.start()
+        assert offboard.is_active()
 
-            def at() -> tuple[float, float, float]:
-                p = tel.position_velocity_ned().position
-                return p.north_m, p.east_m, p.down_m
+        def at() -> tuple[float, float, float]:
+            p = tel.position_velocity_ned().position
+            return p.north_m, p.east_m, p.down_m
 
-            _wait(lambda: tel.flight_mode() == FlightMode.OFFBOARD, 5, "the vehicle did not say OFFBOARD")
-            inside: list[float] = []  # reached: within 10 cm for 3 s on end, not passed through
+        _wait(lambda: tel.flight_mode() == FlightMode.OFFBOARD, 5, "the vehicle did not say OFFBOARD")
+        inside: list[float] = []  # reached: within 10 cm for 3 s on end, not passed through
 
-            def settled() -> bool:
-                inside[:] = [*inside, time.monotonic()] if math.dist(at(), target) < 0.10 else []
-                return bool(inside) and inside[-1] - inside[0] >= 3.0
+        def settled() -> bool:
+            inside[:] = [*inside, time.monotonic()] if math.dist(at(), target) < 0.10 else []
+            return bool(inside) and inside[-1] - inside[0] >= 3.0
 
-            _wait(settled, 40, f"the setpoint was not reached within 10 cm: {at()}")
-            offboard.stop()
-            _wait(lambda: tel.flight_mode() == FlightMode.HOLD, 5, "Offboard.stop() did not hold")
-            held = at()
-            time.sleep(2.0)
-            assert math.dist(at(), held) < 0.10  # holding where offboard left it
-            action.land()
-            _wait(lambda: not tel.armed(), 40, "the landing did not disarm")
-        finally:
-            m.destroy()
+        _wait(settled, 40, f"the setpoint was not reached within 10 cm: {at()}")
+        offboard.stop()
+        _wait(lambda: tel.flight_mode() == FlightMode.HOLD, 5, "Offboard.stop() did not hold")
+        held = at()
+        time.sleep(2.0)
+        assert math.dist(at(), held) < 0.10  # holding where offboard left it
+        action.land()
+        _wait(lambda: not tel.armed(), 40, "the landing did not disarm")
 
 
 def test_mavsdk_uploads_downloads_and_flies_a_mission_of_three_global_waypoints(tmp_path: Path) -> None:
     """MissionRaw: a takeoff, three waypoints in GLOBAL_RELATIVE_ALT_INT about the vehicle's home, a land;
     uploaded, downloaded back identical, started armed on the ground; the progress runs to the end, the
     mission is finished and the aircraft lands and disarms."""
-    from mavsdk import ComponentType, Configuration, Mavsdk
     from mavsdk.plugins.action import Action
     from mavsdk.plugins.mission_raw import MissionItem, MissionRaw
     from mavsdk.plugins.telemetry import Telemetry
@@ -139,7 +147,6 @@ def test_mavsdk_uploads_downloads_and_flies_a_mission_of_three_global_waypoints(
     from mavdialect import geo
     from mavdialect import mavlink as ml
 
-    vport = free_udp_port()
     origin = Origin(*HOME_DEFAULT)
     rel = ml.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT
 
@@ -152,31 +159,23 @@ def test_mavsdk_uploads_downloads_and_flies_a_mission_of_three_global_waypoints(
     items = [wp(0, ml.MAV_CMD_NAV_TAKEOFF, 0, 0, 1.5), wp(1, ml.MAV_CMD_NAV_WAYPOINT, 2, 0, 1.5),
              wp(2, ml.MAV_CMD_NAV_WAYPOINT, 2, 2, 2.0), wp(3, ml.MAV_CMD_NAV_WAYPOINT, 0, 2, 1.5),
              wp(4, ml.MAV_CMD_NAV_LAND, 0, 0, 0.0)]
-    with running(tmp_path) as procs:
-        m = Mavsdk(Configuration.create_with_component_type(ComponentType.GROUND_STATION))
-        assert m.add_any_connection(f"udpin://127.0.0.1:{vport}") == 0
-        start_vehicle(procs, tmp_path, vport)
-        try:
-            system = m.first_autopilot(30.0)
-            assert system is not None
-            tel, action, mission = Telemetry(system), Action(system), MissionRaw(system)
-            mission.upload_mission(items)
-            back = mission.download_mission()
-            fields = ("seq", "frame", "command", "autocontinue", "param1", "param2", "param3", "x", "y", "z",
-                      "mission_type")
-            assert [[getattr(i, f) for f in fields] for i in back] == [[getattr(i, f) for f in fields]
-                                                                        for i in items]
-            _ready(action)
-            mission.start_mission()
-            seen: list[int] = []
+    with _vehicle(tmp_path) as system:
+        tel, action, mission = Telemetry(system), Action(system), MissionRaw(system)
+        mission.upload_mission(items)
+        back = mission.download_mission()
+        fields = ("seq", "frame", "command", "autocontinue", "param1", "param2", "param3", "x", "y", "z",
+                  "mission_type")
+        assert [[getattr(i, f) for f in fields] for i in back] == [[getattr(i, f) for f in fields]
+                                                                    for i in items]
+        _ready(action)
+        mission.start_mission()
+        seen: list[int] = []
 
-            def done() -> bool:
-                p = mission.mission_progress()
-                if not seen or seen[-1] != p.current:
-                    seen.append(p.current)
-                return bool(mission.is_mission_finished()) and not tel.armed()
+        def done() -> bool:
+            p = mission.mission_progress()
+            if not seen or seen[-1] != p.current:
+                seen.append(p.current)
+            return bool(mission.is_mission_finished()) and not tel.armed()
 
-            _wait(done, 90, "the mission did not finish with the aircraft landed")
-            assert seen[-1] == len(items) and seen == sorted(seen), seen
-        finally:
-            m.destroy()
+        _wait(done, 90, "the mission did not finish with the aircraft landed")
+        assert seen[-1] == len(items) and seen == sorted(seen), seen
