@@ -150,8 +150,8 @@ class Flight:
         self.sp = [x, y, z, psi]
         self.target_z = z
         self.home = (x, y)
-        if abs(ned.wrap_pi(psi)) >= HEADING_TOL_RAD:  # not facing north: the controller's flying frame
-            self.turn = psi  # is turned to the boot heading (ORIENT, at the first tick it flies)
+        if self._new_heading(psi, held=0.0):  # not facing north: the controller's flying frame is turned
+            self.turn = psi  # to the boot heading (ORIENT, at the first tick it flies)
         if self.autostart:
             self.state = FlightState.HOVER
             self._say("calibrated: flying (autostart)")
@@ -291,9 +291,9 @@ class Flight:
             if math.hypot(nx - self.home[0], ny - self.home[1]) > self.p.max_dist_m:
                 self.vel = None  # the fence: stop there
                 self._say(f"velocity stopped at the {self.p.max_dist_m:g} m fence")
-            elif self.zones and outside(self.zones, nx, ny):
+            elif self.zones and (why := outside(self.zones, nx, ny)):
                 self.vel = None
-                self._say(f"velocity stopped: {outside(self.zones, nx, ny)}")
+                self._say(f"velocity stopped: {why}")
             else:
                 self.sp[0], self.sp[1] = nx, ny
                 self.sp[2] = min(self.p.max_alt_m, max(0.1, self.sp[2] + vz_sp * self.dt))
@@ -365,38 +365,54 @@ class Flight:
             return Answer(Result.ACCEPTED, "already landing")
         return Answer(Result.DENIED, f"land refused: not flying ({self.name})")
 
-    def goto(self, x: float, y: float, z: float, heading: float | None) -> Answer:
-        vals = (x, y, z) if heading is None else (x, y, z, heading)
+    def _setpoint_refused(self, what: str, vals: tuple[float, ...]) -> Answer | None:
+        """What refuses any setpoint, position or velocity: not a number, a state that takes none (a
+        mission or a return still sees the stream, for offboard), no position fix."""
         if not all(math.isfinite(v) for v in vals):
-            return Answer(Result.DENIED, "setpoint refused: not a finite number", Refusal.NOT_FINITE)
+            return Answer(Result.DENIED, f"{what} refused: not a finite number", Refusal.NOT_FINITE)
         if self.state not in TAKES_SETPOINTS:
-            self._stream_seen()
-            return Answer(Result.DENIED, f"setpoint refused: not hovering or offboard ({self.name})",
+            if self.state in (FlightState.MISSION, FlightState.RTL):
+                self.setpoint_age = 0.0
+            return Answer(Result.DENIED, f"{what} refused: not hovering or offboard ({self.name})",
                           Refusal.NOT_HOVERING)
         if "fix" in self.faults:
-            return Answer(Result.DENIED, "setpoint refused: the position fix is lost", Refusal.NO_FIX)
+            return Answer(Result.DENIED, f"{what} refused: the position fix is lost", Refusal.NO_FIX)
+        return None
+
+    def _new_heading(self, heading: float | None, held: float | None = None) -> bool:
+        """A heading far enough from the one held (sp's, or `held`) to be a turn."""
+        ref = self.sp[3] if held is None else held
+        return heading is not None and abs(ned.wrap_pi(heading - ref)) >= HEADING_TOL_RAD
+
+    def _turn_to(self, heading: float) -> str:
+        """The paper's ORIENT to `heading`: the firmware turns there (level, still) and holds it; said."""
+        self.sp[3] = heading
+        self.turn = heading
+        text = f"turning to yaw {math.degrees(ned.yaw_to_ned(heading)):.0f} deg"
+        self._say(text)
+        return text
+
+    def goto(self, x: float, y: float, z: float, heading: float | None) -> Answer:
+        refused = self._setpoint_refused("setpoint", (x, y, z) if heading is None else (x, y, z, heading))
+        if refused is not None:
+            return refused
         if not (0.0 < z <= self.p.max_alt_m):
             return Answer(Result.DENIED, f"setpoint refused: altitude {z:.2f} m is outside "
                                   f"(0, {self.p.max_alt_m:g}] m", Refusal.ALTITUDE)
         if math.hypot(x - self.home[0], y - self.home[1]) > self.p.max_dist_m:
             return Answer(Result.DENIED, f"setpoint refused: more than {self.p.max_dist_m:g} m from the "
                                   "takeoff point", Refusal.DISTANCE)
-        if self.zones and outside(self.zones, x, y):
-            return Answer(Result.DENIED, f"setpoint refused: {outside(self.zones, x, y)}", Refusal.ZONE)
-        why = self._crossing(x, y)
-        if why:
+        if why := outside(self.zones, x, y):
+            return Answer(Result.DENIED, f"setpoint refused: {why}", Refusal.ZONE)
+        if why := self._crossing(x, y):
             return Answer(Result.DENIED, f"setpoint refused: the way there is {why}", Refusal.ZONE)
         self.returning = False
         self.vel = None
         self.goal = (x, y, z)
         self.setpoint_age = 0.0
-        if heading is None or abs(ned.wrap_pi(heading - self.sp[3])) < HEADING_TOL_RAD:
+        if heading is None or not self._new_heading(heading):
             return Answer(Result.ACCEPTED, "position setpoint")
-        self.sp[3] = heading
-        self.turn = heading
-        deg = math.degrees(ned.yaw_to_ned(heading))
-        self._say(f"turning to yaw {deg:.0f} deg")
-        return Answer(Result.ACCEPTED, f"position setpoint; turning to yaw {deg:.0f} deg")
+        return Answer(Result.ACCEPTED, f"position setpoint; {self._turn_to(heading)}")
 
     def turned(self, psi: float) -> None:
         """The turn is over (the controller left ORIENT): it holds this heading now."""
@@ -405,18 +421,13 @@ class Flight:
 
     def velocity(self, vx: float, vy: float, vz: float, heading: float | None = None) -> Answer:
         vals = (vx, vy, vz) if heading is None else (vx, vy, vz, heading)
-        if not all(math.isfinite(v) for v in vals):
-            return Answer(Result.DENIED, "velocity refused: not a finite number", Refusal.NOT_FINITE)
-        if self.state not in TAKES_SETPOINTS:
-            self._stream_seen()
-            return Answer(Result.DENIED, f"velocity refused: not hovering or offboard ({self.name})",
-                          Refusal.NOT_HOVERING)
-        if "fix" in self.faults:
-            return Answer(Result.DENIED, "velocity refused: the position fix is lost", Refusal.NO_FIX)
+        refused = self._setpoint_refused("velocity", vals)
+        if refused is not None:
+            return refused
         if math.sqrt(vx * vx + vy * vy + vz * vz) > self.p.max_speed_mps:
             return Answer(Result.DENIED, f"velocity refused: faster than {self.p.max_speed_mps:g} m/s",
                           Refusal.SPEED)
-        if heading is not None and abs(ned.wrap_pi(heading - self.sp[3])) >= HEADING_TOL_RAD:
+        if self._new_heading(heading):
             return Answer(Result.DENIED, "velocity refused: a new heading while moving (the law turns "
                                          "level and still: give a position with the heading)",
                           Refusal.TURN_MOVING)
@@ -424,8 +435,8 @@ class Flight:
         if (vx or vy) and math.hypot(nx - self.home[0], ny - self.home[1]) > self.p.max_dist_m:
             return Answer(Result.DENIED, f"velocity refused: at the {self.p.max_dist_m:g} m fence",
                           Refusal.DISTANCE)
-        if (vx or vy) and self.zones and outside(self.zones, nx, ny):
-            return Answer(Result.DENIED, f"velocity refused: {outside(self.zones, nx, ny)}", Refusal.ZONE)
+        if (vx or vy) and (why := outside(self.zones, nx, ny)):
+            return Answer(Result.DENIED, f"velocity refused: {why}", Refusal.ZONE)
         self.returning = False
         self.goal = None
         self.vel = None if vx == vy == vz == 0.0 else (vx, vy, vz)
@@ -472,11 +483,6 @@ class Flight:
         where = "launch" if self.rtl_to == self.home else "the nearest rally point"
         self._say(f"returning to {where} ({far:.1f} m)")
         return Answer(Result.ACCEPTED, f"returning to {where}")
-
-    def _stream_seen(self) -> None:
-        """A setpoint while a mission or a return flies: refused, but a stream is there for offboard."""
-        if self.state in (FlightState.MISSION, FlightState.RTL):
-            self.setpoint_age = 0.0
 
     def _crossing(self, x: float, y: float) -> str:
         """Why the straight way from the setpoint to (x, y) leaves the fence's zones ("" if it does not)."""
@@ -631,14 +637,12 @@ class Flight:
         heading = s.heading if s.kind != StepKind.TAKEOFF else None
         if heading is None and self._pending_turn is not None:
             heading = self._pending_turn  # the takeoff's, before this item
-        if heading is not None and abs(ned.wrap_pi(heading - self.sp[3])) >= HEADING_TOL_RAD:
+        if heading is not None and self._new_heading(heading):
             if self.turning or self.turn is not None:
                 return False
             if math.dist((x, y, z), self.sp[:3]) > ACCEPT_RADIUS_M or vxy > STILL_MPS:
                 return False  # not still yet
-            self.sp[3] = heading
-            self.turn = heading
-            self._say(f"turning to yaw {math.degrees(ned.yaw_to_ned(heading)):.0f} deg")
+            self._turn_to(heading)
             return False
         if self.turning or self.turn is not None:
             return False

@@ -27,7 +27,7 @@ from harness.frames import AN_ACCEL, AN_GYRO, AN_TEMP, RELEASE
 from mavdialect import geo, modes, ned
 from mavdialect import mavlink as ml
 from mavdialect.framing import send_fields
-from mavdialect.mission_items import FENCE, GLOBAL_FRAMES, MISSION, TYPES
+from mavdialect.mission_items import FENCE, GLOBAL_FRAMES, MISSION, TYPES, global_to_ned
 from mavdialect.receiver import VerifyingMAVLink
 from mavdialect.wire import (
     ADAPT_CODES,
@@ -768,7 +768,4 @@ class VehicleLink:
         f = m.coordinate_frame
         if m.get_type() == "SET_POSITION_TARGET_LOCAL_NED":
             return (m.x, m.y, m.z) if f == ml.MAV_FRAME_LOCAL_NED else None
-        if f not in GLOBAL_FRAMES:
-            return None
-        n, e, d = geo.to_local(self.origin, m.lat_int / 1e7, m.lon_int / 1e7, m.alt)
-        return n, e, (d if GLOBAL_FRAMES[f] else -m.alt)
+        return global_to_ned(self.origin, f, m.lat_int, m.lon_int, m.alt) if f in GLOBAL_FRAMES else None

@@ -28,7 +28,7 @@ from groundstation.missions import result_name as mission_result
 from groundstation.station import Station
 from mavdialect import mavlink as ml
 from mavdialect import modes
-from mavdialect.mission_items import GLOBAL_FRAMES, LOCAL_SCALE, Item
+from mavdialect.mission_items import GLOBAL_FRAMES, Item, xy_scale
 from mavdialect.wire import (
     ADAPT_CODES,
     FORCE_DISARM,
@@ -1040,10 +1040,11 @@ def _item_line(k: int, it: Item) -> str:
     e = ml.enums["MAV_CMD"].get(it.command)
     name = e.name.removeprefix("MAV_CMD_") if e is not None else str(it.command)
     frame = FRAME_WORDS.get(it.frame, f"frame {it.frame}")
+    unit = xy_scale(it.frame)
     if it.frame in GLOBAL_FRAMES:
-        where = "here" if it.x == it.y == 0 else f"{it.x / 1e7:.7f} {it.y / 1e7:.7f}"
+        where = "here" if it.x == it.y == 0 else f"{it.x / unit:.7f} {it.y / unit:.7f}"
     elif it.frame == ml.MAV_FRAME_LOCAL_NED:
-        where = f"N {it.x / LOCAL_SCALE:+.2f} E {it.y / LOCAL_SCALE:+.2f}"
+        where = f"N {it.x / unit:+.2f} E {it.y / unit:+.2f}"
     else:
         where = ""
     params = " ".join(f"p{i}={v:g}" for i, v in enumerate((it.param1, it.param2, it.param3, it.param4), 1)

@@ -89,8 +89,15 @@ def local_position(item: Item, origin: geo.Origin) -> tuple[float, float, float]
     relative and terrain frames: the sim's ground is flat at home's height) or down (LOCAL_NED)."""
     if item.frame == ml.MAV_FRAME_LOCAL_NED:
         return item.x / LOCAL_SCALE, item.y / LOCAL_SCALE, item.z
-    n, e, d = geo.to_local(origin, item.x / 1e7, item.y / 1e7, item.z)
-    return n, e, (d if GLOBAL_FRAMES[item.frame] else -item.z)
+    return global_to_ned(origin, item.frame, item.x, item.y, item.z)
+
+
+def global_to_ned(origin: geo.Origin, frame: int, lat_e7: int, lon_e7: int,
+                  alt: float) -> tuple[float, float, float]:
+    """A position in one of GLOBAL_FRAMES (degE7, degE7, m) as local NED about the home origin: the
+    altitude above mean sea level, or above home (the relative and terrain frames)."""
+    n, e, d = geo.to_local(origin, lat_e7 / 1e7, lon_e7 / 1e7, alt)
+    return n, e, (d if GLOBAL_FRAMES[frame] else -alt)
 
 
 def here(item: Item) -> bool:
