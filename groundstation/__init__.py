@@ -1,4 +1,5 @@
-"""The ground station: its MAVLink links to the vehicle and to the sim's bench (the shell comes next)."""
+"""The ground station, `quadsitl-gcs`: the MAVLink links to the vehicle and to the sim's bench, the shell
+and its commands, the tlogs and their plots."""
 
 from groundstation.link import Link, Reply
 
