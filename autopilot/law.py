@@ -1,7 +1,7 @@
 """The controller's interface, and the rules every implementation of it follows.
 
 Two implementations fly the paper's law: `autopilot.Controller` in floating point (the reference) and the
-MCU's fixed-point port (`firmware_model.controller_fx.FxController`). Whatever hosts one (the ideal
+MCU's fixed-point port (`firmware_model.app.controller_fx.FxController`). Whatever hosts one (the ideal
 engine, the emulated firmware, its vehicle link) uses only `ControlLaw`. The rules they share live here
 or beside the algorithm (the CMAC hash in `autopilot.cmac`, the slot rule in `autopilot.update_laws`), as
 public names the port imports, so that the two cannot drift apart:

@@ -33,16 +33,16 @@ from typing import Any
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))  # this tree, not an installed copy
 
-from firmware_model.atd import Atd  # noqa: E402
-from firmware_model.control_task import FixedPointTask, FloatTask  # noqa: E402
-from firmware_model.estimator import Estimator  # noqa: E402
-from firmware_model.firmware import Firmware  # noqa: E402
-from firmware_model.flight import Flight  # noqa: E402
-from firmware_model.params import Params  # noqa: E402
-from firmware_model.process import FirmwareHost  # noqa: E402
-from firmware_model.radio import Ac4490, RadioParams  # noqa: E402
-from firmware_model.sci import Sci  # noqa: E402
-from firmware_model.vehicle_link import VehicleLink  # noqa: E402
+from firmware_model.app.control_task import FixedPointTask, FloatTask  # noqa: E402
+from firmware_model.app.estimator import Estimator  # noqa: E402
+from firmware_model.app.firmware import Firmware  # noqa: E402
+from firmware_model.app.flight import Flight  # noqa: E402
+from firmware_model.app.params import Params  # noqa: E402
+from firmware_model.app.vehicle_link import VehicleLink  # noqa: E402
+from firmware_model.chip.atd import Atd  # noqa: E402
+from firmware_model.chip.sci import Sci  # noqa: E402
+from firmware_model.devices.ac4490 import Ac4490, RadioParams  # noqa: E402
+from firmware_model.host.process import FirmwareHost  # noqa: E402
 from harness import InMemoryTransport, Lockstep  # noqa: E402
 from harness.codec import Framer, parse  # noqa: E402
 from harness.frames import (  # noqa: E402
@@ -52,8 +52,8 @@ from harness.frames import (  # noqa: E402
 )
 from mavdialect import mavlink as ml  # noqa: E402
 from mavdialect.wire import SIM, VEHICLE  # noqa: E402
-from quadsitl.config import RunConfig  # noqa: E402
-from quadsitl.fw_engine import firmware_config, scenario  # noqa: E402
+from quadsitl.engines.config import RunConfig  # noqa: E402
+from quadsitl.engines.firmware import firmware_config, scenario  # noqa: E402
 from sim.runner import SimRunner  # noqa: E402
 from sim.vehicle import Vehicle  # noqa: E402
 

@@ -57,7 +57,7 @@ def _child(which: str, out: str, argv: list[str]) -> int:
         end.post_many = _stamped("send", end.post_many)  # type: ignore[method-assign]
         end._wait = _stamped("wait", end._wait)  # type: ignore[method-assign]
         return sim.process.main(argv)
-    import firmware_model.process as fwp
+    import firmware_model.host.process as fwp
 
     real_select = fwp.select.select
 
@@ -140,7 +140,7 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--duration", type=float, default=60.0, help="seconds of flight")
     a = ap.parse_args()
-    from quadsitl.launcher import load_kernels
+    from quadsitl.launch.up import load_kernels
 
     load_kernels()
     got = chain(a.duration)

@@ -33,8 +33,8 @@ ROOT = Path(__file__).resolve().parents[1]
 _FLY = r"""
 import sys
 sys.path.insert(0, sys.argv[1])  # that tree's packages, not an installed copy
-from quadsitl.config import RunConfig
-from quadsitl.engine import run
+from quadsitl.engines.config import RunConfig
+from quadsitl.engines import run
 eng = sys.argv[2]
 kw = {"engine": "firmware", "arith": "fixed", "sensors": "real"} if eng == "firmware" else {}
 cfg = RunConfig(preset="mcu", overrides={"adapt": "alt"}, wind="paper", duration=float(sys.argv[3]), **kw)

@@ -22,8 +22,9 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # this tree, not an installed copy
 
-from quadsitl.config import RunConfig
-from quadsitl.engine import run, warm_up
+from quadsitl.engines import run
+from quadsitl.engines.config import RunConfig
+from quadsitl.engines.ideal import warm_up
 from sim import Disturbance, Plant, QuadParams
 
 

@@ -16,8 +16,8 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # this tree, not an installed copy
 
-from quadsitl.config import RunConfig
-from quadsitl.engine import run
+from quadsitl.engines import run
+from quadsitl.engines.config import RunConfig
 
 
 def main() -> None:

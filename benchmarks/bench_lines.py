@@ -36,8 +36,8 @@ from typing import Any, TypeVar
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # this tree, not an installed copy
 
-from quadsitl.config import RunConfig
-from quadsitl.engine import run
+from quadsitl.engines import run
+from quadsitl.engines.config import RunConfig
 
 ROOT = Path(__file__).resolve().parents[1]
 TICK_S = 0.02
@@ -100,7 +100,7 @@ def _child(which: str, out: str, argv: list[str]) -> int:
     (JSON) when it stops."""
     import json
 
-    main = importlib.import_module("firmware_model.process" if which == "fw" else "sim.process").main
+    main = importlib.import_module("firmware_model.host.process" if which == "fw" else "sim.process").main
     rc, (lines, calls) = _counted(lambda: main(argv))
     Path(out).write_text(json.dumps({"lines": [[*k, v] for k, v in lines.items()],
                                      "calls": [[*k, v] for k, v in calls.items()]}))
@@ -127,7 +127,7 @@ def count_processes(duration: float, which: str = "fw") -> Counts:
             start(procs, tmp, "sim", *(counted if which == "sim" else ("sim.process",)), "--harness-port",
                   str(hport), "--bench", f"udpin:127.0.0.1:{bport}", "--speed", "0", "--duration",
                   str(duration))
-            start(procs, tmp, "fw", *(counted if which == "fw" else ("firmware_model.process",)),
+            start(procs, tmp, "fw", *(counted if which == "fw" else ("firmware_model.host.process",)),
                   "--sim-port", str(hport), "--link", f"udpout:127.0.0.1:{vport}", "--eeprom",
                   str(tmp / "ee.bin"))
             if not gcs.wait_state(FlightState.DISARMED, 120):

@@ -29,7 +29,7 @@ from benchmarks.bench_floor import floor_s  # noqa: E402
 from groundstation.link import Link  # noqa: E402
 from mavdialect import mavlink as ml  # noqa: E402
 from mavdialect.wire import SIM, FlightState  # noqa: E402
-from quadsitl.launcher import load_kernels  # noqa: E402
+from quadsitl.launch.up import load_kernels  # noqa: E402
 from tests.helpers import Gcs, Proc, free_udp_port, running, start  # noqa: E402
 
 
@@ -58,7 +58,7 @@ def _flight(tmp: Path, speed: float, duration: float, commands: int,
             start(procs, tmp, "sim", "sim.process", "--harness-port", str(hport), "--bench",
                   f"udpin:127.0.0.1:{bport}", "--speed", str(speed), "--duration", str(duration),
                   "--summary", str(out))
-            start(procs, tmp, "fw", "firmware_model.process", "--sim-port", str(hport), "--link",
+            start(procs, tmp, "fw", "firmware_model.host.process", "--sim-port", str(hport), "--link",
                   f"udpout:127.0.0.1:{vport}", "--eeprom", str(tmp / f"ee-{speed:g}-{radio}.bin"), "--radio",
                   radio)
             assert gcs.wait_heartbeat(60) is not None

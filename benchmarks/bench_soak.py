@@ -76,7 +76,7 @@ def main() -> None:
         simp = start(procs, tmp, "sim", "sim.process", "--harness-port", str(hport), "--bench",
                     f"udpin:127.0.0.1:{bport}", "--speed", "0", "--wind", "paper", "--seed", str(a.seed),
                     "--summary", str(tmp / "summary.json"), "--trace", str(tmp / "trace.csv"))
-        fw = start(procs, tmp, "fw", "firmware_model.process", "--sim-port", str(hport), "--link",
+        fw = start(procs, tmp, "fw", "firmware_model.host.process", "--sim-port", str(hport), "--link",
                    f"udpout:127.0.0.1:{vport}", "--radio-loss", "0.05", "--eeprom", str(tmp / "ee.bin"))
         try:
             assert gcs.wait_state(FlightState.DISARMED, 90), fw.text()

@@ -3,7 +3,7 @@
     python benchmarks/bench_sweep.py [--flights N] [--duration S] [--workers N]
 
 A firmware-engine sweep (`--arith fixed --sensors real`, the paper's disturbance, `--duration` s each,
-seeds drawn) flown by `quadsitl.sweep` on a local cluster of 1 worker, then of `--workers` (default 2),
+seeds drawn) flown by `quadsitl.sweeps.sweep` on a local cluster of 1 worker, then of `--workers` (default 2),
 each into a fresh directory, twice each, interleaved (the machine's speed wanders). Printed for each
 run: the flights' wall time (first flight handed out to the last result in), the command's whole time
 (the cluster's start and each worker's loading of the kernels included), the flights' own time summed,
@@ -21,7 +21,7 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # this tree, not an installed copy
 
-from quadsitl.sweep import sweep
+from quadsitl.sweeps.sweep import sweep
 
 SPEC = """
 [run]

@@ -1,10 +1,9 @@
-"""The MC9S12XDP512 flight computer, emulated: peripherals, estimator and the fixed-point controller.
+"""The flight computer, emulated, in the layers of the real one.
 
-So far: the fixed-point primitives with the HCS12X's multiply/divide widths and cycle costs, and the
-10-bit ATD with the paper's channel map.
+- `firmware_model.chip`: the MC9S12XDP512 itself (the CPU's fixed-point arithmetic and cycles, the ATD,
+  the PWM, the PIT, the SCI, the EEPROM); it knows nothing of the firmware.
+- `firmware_model.devices`: what is wired to the chip's ports (the AC4490 radio on the SCI).
+- `firmware_model.app`: the firmware that runs on the chip (the estimator, the controller, the flight
+  modes, missions and fence, the vehicle's MAVLink link, the parameters, the scheduler).
+- `firmware_model.host`: what runs it on a PC (the lockstep end, the `quadsitl-fw` process).
 """
-
-from firmware_model.atd import CHANNEL_MAP, Atd
-from firmware_model.fixedpoint import Cpu, QFormat
-
-__all__ = ["CHANNEL_MAP", "Atd", "Cpu", "QFormat"]

@@ -11,7 +11,8 @@ from pathlib import Path
 
 from autopilot.params import ADAPT_LAWS, DEFAULT_PRESET, PRESETS
 from harness.options import positive as _positive
-from quadsitl import fly, launcher, run_options
+from quadsitl.engines import options
+from quadsitl.launch import fly, up
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -19,14 +20,14 @@ def build_parser() -> argparse.ArgumentParser:
     sub = ap.add_subparsers(dest="cmd", required=True, metavar="COMMAND")
 
     r = sub.add_parser("run", help="fly one headless run; writes DIR/summary.json and DIR/trace.csv")
-    run_options.add_arguments(r)
+    options.add_arguments(r)
     r.add_argument("--out", type=Path, default=Path("out/run"), metavar="DIR")
 
     f = sub.add_parser("fw-report", help="RAM and CPU use of the firmware on the MC9S12XDP512")
     f.add_argument("--preset", choices=sorted(PRESETS), default=DEFAULT_PRESET)
     f.add_argument("--adapt", choices=ADAPT_LAWS, default="alt")
     f.add_argument("--hash-size", type=int, default=None, help="CMAC slots per channel (default: preset)")
-    run_options.add_chip_arguments(f)
+    options.add_chip_arguments(f)
     f.add_argument("--inner-hz", type=_positive, default=None,
                    help="the PIT's rate (default: the preset's); the outer loop at its share of it")
     f.add_argument("--duration", type=_positive, default=20.0,
@@ -72,7 +73,7 @@ def build_parser() -> argparse.ArgumentParser:
     t.add_argument("--json", action="store_true", help='print {"b_hat": [...], "poles": [...], ...}')
 
     u = sub.add_parser("up", help="start quadsitl-sim and quadsitl-fw and open the ground-station shell")
-    launcher.add_arguments(u)
+    up.add_arguments(u)
 
     fl = sub.add_parser("fly", help="run a ground-station script on the three processes; summary and plot")
     fly.add_arguments(fl)
@@ -80,11 +81,11 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def _cmd_run(a: argparse.Namespace) -> int:
-    from quadsitl.config import trace_columns
-    from quadsitl.engine import run
-    from quadsitl.output import write_run
+    from quadsitl.engines import run
+    from quadsitl.engines.config import trace_columns
+    from quadsitl.engines.output import write_run
 
-    cfg = run_options.config(a)
+    cfg = options.config(a)
     summary, trace = run(cfg)
     write_run(a.out, summary, trace, columns=trace_columns(cfg.engine))
     rm = summary["rms_m"]
@@ -109,10 +110,10 @@ def _cmd_fw_report(a: argparse.Namespace) -> int:
     from dataclasses import replace
 
     from autopilot.params import preset
-    from quadsitl.config import RunConfig, physics_step
-    from quadsitl.engine import run
-    from quadsitl.output import write_json
-    from quadsitl.report import format_fw_report
+    from quadsitl.engines import run
+    from quadsitl.engines.config import RunConfig, physics_step
+    from quadsitl.engines.output import write_json
+    from quadsitl.studies.fw_report import format_fw_report
 
     overrides: dict[str, object] = {"adapt": a.adapt}
     if a.hash_size is not None:
@@ -141,12 +142,12 @@ def _cmd_study(a: argparse.Namespace) -> int:
         if a.quick or a.factor:
             raise ValueError("--quick and --factor are the embedded study's; the loop-rate study flies "
                              "its 15 rates of 20 s each")
-        from quadsitl import loop_rate
+        from quadsitl.studies import loop_rate
 
         loop_rate.run_study(a.out, a.workers, a.scheduler, not a.no_progress)
         print(f"results: {a.out / 'results.md'}, figure {a.out / 'loop_rate.png'}")
         return 0
-    from quadsitl.embedded import run_study
+    from quadsitl.studies.embedded import run_study
 
     run_study(a.out, a.quick, a.workers, a.scheduler, not a.no_progress, a.factor)
     print(f"results: {a.out / 'results.md'}, table {a.out / 'results.parquet'}, figures in {a.out}")
@@ -154,7 +155,7 @@ def _cmd_study(a: argparse.Namespace) -> int:
 
 
 def _cmd_reproduce(a: argparse.Namespace) -> int:
-    from quadsitl.study import reproduce
+    from quadsitl.studies.reproduce import reproduce
 
     reproduce(a.out, quick=a.quick, workers=a.workers, progress=not a.no_progress, scheduler=a.scheduler)
     print(f"results: {a.out / 'results.md'}, {a.out / 'results.json'}, figures in {a.out}")
@@ -170,18 +171,18 @@ def main(argv: Sequence[str] | None = None) -> int:
         if a.cmd == "fw-report":
             return _cmd_fw_report(a)
         if a.cmd == "up":
-            return launcher.main(a)
+            return up.main(a)
         if a.cmd == "fly":
             return fly.main(a)
         if a.cmd == "tune":
             from autopilot.params import preset
-            from quadsitl import tune
+            from quadsitl.studies import tune
 
             return tune.main(preset(a.preset), a.inner_hz, a.pole, a.json)
         if a.cmd == "study":
             return _cmd_study(a)
         if a.cmd == "sweep":
-            from quadsitl import sweep
+            from quadsitl.sweeps import sweep
 
             return sweep.main(a.spec, a.out, a.scheduler, a.workers, a.traces, not a.no_progress)
         return _cmd_reproduce(a)

@@ -52,7 +52,7 @@ def _canonical(o: Any) -> Any:
 
 
 def trace_hashes(trace: np.ndarray, columns: tuple[str, ...], tmp: Path) -> dict[str, str]:
-    from quadsitl.output import write_trace
+    from quadsitl.engines.output import write_trace
 
     path = tmp / "trace.csv"
     write_trace(path, trace, columns)
@@ -69,8 +69,8 @@ def results_hash(summary: dict[str, Any]) -> str:
 def _engine(**kw: Any) -> Callable[[Path], dict[str, str]]:
     """A `quadsitl run` flight in process (the engine the CLI calls)."""
     def fly(tmp: Path) -> dict[str, str]:
-        from quadsitl.config import RunConfig, trace_columns
-        from quadsitl.engine import run
+        from quadsitl.engines import run
+        from quadsitl.engines.config import RunConfig, trace_columns
         cfg = RunConfig(**kw)
         summary, trace = run(cfg)
         out = trace_hashes(trace, trace_columns(cfg.engine), tmp)
@@ -92,7 +92,7 @@ def _three_processes(tmp: Path) -> dict[str, str]:
                     "--harness-loss", "0.05", "--seed", "7", "--summary", str(out),
                     "--trace", str(tmp / "trace.csv"))
         assert sim.wait_for("harness on udp", 60), sim.text()
-        start(procs, tmp, "fw", "firmware_model.process", "--sim-port", str(hport), "--autostart",
+        start(procs, tmp, "fw", "firmware_model.host.process", "--sim-port", str(hport), "--autostart",
               "--link", "none", "--harness-loss", "0.05", "--seed", "7", "--eeprom", str(tmp / "ee.bin"))
         assert sim.wait(180) == 0, sim.text()
     s = json.loads(out.read_text())
@@ -104,9 +104,9 @@ def _vehicle_link(tmp: Path) -> dict[str, str]:
     """The firmware with its vehicle link in process, flown by MAVLink commands at fixed sim times: a
     ground start, arm, takeoff, a position with yaw, a velocity, hold, e-modification, land."""
     from autopilot.params import preset
-    from firmware_model.firmware import FirmwareConfig
-    from firmware_model.params import Params
-    from firmware_model.process import FirmwareHost
+    from firmware_model.app.firmware import FirmwareConfig
+    from firmware_model.app.params import Params
+    from firmware_model.host.process import FirmwareHost
     from harness import InMemoryTransport, Lockstep
     from mavdialect import mavlink as ml
     from mavdialect.wire import VEHICLE

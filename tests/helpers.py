@@ -20,17 +20,17 @@ from typing import Any
 import numpy as np
 
 from autopilot.params import preset
-from firmware_model.firmware import Firmware, FirmwareConfig
-from firmware_model.params import Params
-from firmware_model.vehicle_link import VehicleLink
+from firmware_model.app.firmware import Firmware, FirmwareConfig
+from firmware_model.app.params import Params
+from firmware_model.app.vehicle_link import VehicleLink
 from groundstation.link import Link
 from harness import InMemoryTransport, Lockstep
 from harness.frames import FRAME_US
 from mavdialect import mavlink as ml
 from mavdialect.modes import state_of
 from mavdialect.wire import GCS, VEHICLE, FlightState, Peer
-from quadsitl.config import RunConfig
-from quadsitl.fw_engine import firmware_config, scenario
+from quadsitl.engines.config import RunConfig
+from quadsitl.engines.firmware import firmware_config, scenario
 from sim.runner import SimRunner
 from sim.vehicle import Vehicle
 
@@ -266,5 +266,5 @@ def start_vehicle(procs: dict[str, Proc], tmp: Path, vport: int, speed: str = "1
     EEPROM: what a third-party ground station connects to."""
     hport = free_udp_port()
     start(procs, tmp, "sim", "sim.process", "--harness-port", str(hport), "--bench", "none", "--speed", speed)
-    start(procs, tmp, "fw", "firmware_model.process", "--sim-port", str(hport), "--link",
+    start(procs, tmp, "fw", "firmware_model.host.process", "--sim-port", str(hport), "--link",
           f"udpout:127.0.0.1:{vport}", "--eeprom", str(tmp / "ee.bin"))

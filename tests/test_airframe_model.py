@@ -1,5 +1,6 @@
-"""The airframe model that stands in for a failed gyro or accelerometer (firmware_model.estimator), and the
-monitor's thrust plausibility check (firmware_model.failsafe), in process: the sim's vehicle, the firmware
+"""The airframe model that stands in for a failed gyro or accelerometer (firmware_model.app.estimator), and
+the monitor's thrust plausibility check (firmware_model.app.failsafe), in process: the sim's vehicle, the
+firmware
 with its flight state machine, the lockstep in memory."""
 
 from __future__ import annotations
@@ -10,11 +11,11 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from firmware_model.estimator import EstimatorParams
-from firmware_model.failsafe import ACC_MOVE_CODES, ACC_STILL_S, FailsafeParams, Monitor
-from firmware_model.firmware import Firmware
+from firmware_model.app.estimator import EstimatorParams
+from firmware_model.app.failsafe import ACC_MOVE_CODES, ACC_STILL_S, FailsafeParams, Monitor
+from firmware_model.app.firmware import Firmware
 from mavdialect.wire import FlightState
-from quadsitl.config import RunConfig
+from quadsitl.engines.config import RunConfig
 from sim.params import QuadParams
 from sim.vehicle import FAIL_RAILED, FAIL_STUCK
 from tests.helpers import state_machine_flight

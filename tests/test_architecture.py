@@ -128,7 +128,7 @@ def test_the_controllers_are_reached_only_through_their_law() -> None:
 def test_the_bus_clock_and_the_mavlink_identities_are_defined_once() -> None:
     code = _tracked(".py")
     clock = _grep(r"40_?000_?000|\b40(\.0)?e6|[^.\d]4(\.0)?e7|40 ?\* ?10 ?\*\* ?6", code)
-    assert [h.split(":")[0] for h in clock] == ["firmware_model/mcu.py"], clock
+    assert [h.split(":")[0] for h in clock] == ["firmware_model/chip/mcu.py"], clock
     ids = _grep(r"\b255, ?190\b|_message\(\s*1, ?(1|25)\b|(target=|== ?)\(1, ?(1|25)\)"
                 r"|\b(src|source_)(System|Component|system|component)=\d|\btarget_(system|component)=\d"
                 r"|--source-system=\d", code)

@@ -10,7 +10,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from firmware_model.atd import CHANNEL_MAP, CHANNELS, Atd, conversion_us
+from firmware_model.chip.atd import CHANNEL_MAP, CHANNELS, Atd, conversion_us
 
 
 def test_transfer_function_end_points_and_mid_scale() -> None:

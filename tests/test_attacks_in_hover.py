@@ -75,7 +75,7 @@ def test_the_link_attacks_thrown_at_a_hover_change_nothing(tmp_path: Path, procs
         start(procs, tmp_path, "sim", "sim.process", "--harness-port", str(hport), "--bench",
               f"udpin:127.0.0.1:{bport}", "--speed", "8", "--wind", "paper", "--seed", "3", "--trace",
               str(tmp_path / "trace.csv"))
-        start(procs, tmp_path, "fw", "firmware_model.process", "--sim-port", str(hport), "--link",
+        start(procs, tmp_path, "fw", "firmware_model.host.process", "--sim-port", str(hport), "--link",
               f"udpout:127.0.0.1:{vport}", "--eeprom", str(tmp_path / "ee.bin"), "--signing-passphrase",
               "quadsitl")
         gcs.c.setup_signing(KEY, sign_outgoing=True)

@@ -12,8 +12,8 @@ from pathlib import Path
 import pytest
 
 from autopilot.params import preset
-from firmware_model.resources import ram_budget
-from quadsitl.config import TRACE_COLUMNS
+from firmware_model.app.resources import ram_budget
+from quadsitl.engines.config import TRACE_COLUMNS
 
 REQUIRED_TRACE = ("t", "x", "y", "z", "phi", "theta", "psi", "phi_d", "theta_d", "u1", "u2", "u3", "u4",
                   "z1", "z2", "z3", "z4", "wmax1", "wmax2", "wmax3", "wmax4")

@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 
 from autopilot import Controller, Measurement, Mode, preset
-from quadsitl.config import TRACE_COLUMNS, RunConfig
-from quadsitl.engine import run
+from quadsitl.engines import run
+from quadsitl.engines.config import TRACE_COLUMNS, RunConfig
 
 COL = {n: i for i, n in enumerate(TRACE_COLUMNS)}
 

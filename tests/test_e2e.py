@@ -18,11 +18,11 @@ from pathlib import Path
 
 import numpy as np
 
-from firmware_model.params import TABLE
+from firmware_model.app.params import TABLE
 from mavdialect import mavlink as ml
 from mavdialect.wire import ADAPT_CODES, SIM, TELEMETRY_HZ, VEHICLE, FlightState
-from quadsitl.config import RunConfig
-from quadsitl.fw_engine import run_firmware
+from quadsitl.engines.config import RunConfig
+from quadsitl.engines.firmware import run_firmware
 from tests.helpers import Gcs, free_udp_port, running, start
 
 
@@ -33,7 +33,7 @@ def test_a_gcs_flies_the_paper_scenario_through_the_processes(tmp_path: Path) ->
         sim = start(procs, tmp_path, "sim", "sim.process", "--harness-port", str(hport), "--bench",
                     f"udpin:127.0.0.1:{bport}", "--sensors", "real", "--speed", "0")
         assert sim.wait_for("harness on udp", 30), sim.text()
-        start(procs, tmp_path, "fw", "firmware_model.process", "--sim-port", str(hport), "--link",
+        start(procs, tmp_path, "fw", "firmware_model.host.process", "--sim-port", str(hport), "--link",
               f"udpout:127.0.0.1:{vport}", "--eeprom", str(tmp_path / "eeprom.bin"), "--adapt", "emod")
         hb = gcs.wait_heartbeat()
         assert hb is not None and hb.type == ml.MAV_TYPE_QUADROTOR and hb.get_srcSystem() == VEHICLE.sysid

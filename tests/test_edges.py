@@ -12,10 +12,10 @@ from pathlib import Path
 import pytest
 
 from autopilot.params import preset
-from firmware_model.firmware import FirmwareConfig
-from firmware_model.params import Params
-from firmware_model.process import FirmwareHost
-from firmware_model.radio import RadioParams
+from firmware_model.app.firmware import FirmwareConfig
+from firmware_model.app.params import Params
+from firmware_model.devices.ac4490 import RadioParams
+from firmware_model.host.process import FirmwareHost
 from harness import SensorFrame
 from harness.options import BENCH_PORT, HARNESS_PORT, VEHICLE_PORT, bind_towards, port
 from harness.udp import UdpFirmwareEnd
@@ -156,7 +156,7 @@ def test_no_other_local_socket_can_fly_the_aircraft_or_take_its_ports(tmp_path: 
     with Gcs(f"udpin:127.0.0.1:{vport}") as gcs:
         start(procs, tmp_path, "sim", "sim.process", "--harness-port", str(hport), "--bench",
               f"udpin:127.0.0.1:{bport}", "--speed", "4")
-        start(procs, tmp_path, "fw", "firmware_model.process", "--sim-port", str(hport), "--link",
+        start(procs, tmp_path, "fw", "firmware_model.host.process", "--sim-port", str(hport), "--link",
               f"udpout:127.0.0.1:{vport}", "--eeprom", str(tmp_path / "ee.bin"), "--radio", "ideal")
         assert gcs.wait_state(FlightState.DISARMED, 90)
         vehicle = next(iter(gcs.c.clients))
@@ -181,7 +181,7 @@ def test_no_other_local_socket_can_fly_the_aircraft_or_take_its_ports(tmp_path: 
 def test_the_firmware_process_refuses_a_rate_the_sim_process_s_frames_do_not_sample(tmp_path: Path) -> None:
     """The three processes fly the 50 Hz build: the paper preset's 1 kHz loop is refused, with where it
     flies instead, before a port or the EEPROM is touched."""
-    p = subprocess.run([sys.executable, "-m", "firmware_model.process", "--preset", "paper"], cwd=tmp_path,
-                       capture_output=True, text=True, timeout=60)
+    p = subprocess.run([sys.executable, "-m", "firmware_model.host.process", "--preset", "paper"],
+                       cwd=tmp_path, capture_output=True, text=True, timeout=60)
     assert p.returncode == 2 and "preset paper asks 1000 Hz" in p.stderr and "--inner-hz" in p.stderr
     assert list(tmp_path.iterdir()) == []  # no EEPROM image made

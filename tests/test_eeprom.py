@@ -10,7 +10,7 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from firmware_model.eeprom import (
+from firmware_model.chip.eeprom import (
     EEPROM_SIZE,
     HEADER_SIZE,
     SLOT_SIZE,
@@ -182,7 +182,7 @@ def test_any_set_of_parameters_round_trips_exactly(params: dict[str, float]) -> 
 
 def test_what_the_eeprom_held_that_cannot_be_used_is_said_by_name_never_silently(
         tmp_path: Path, caplog: pytest.LogCaptureFixture) -> None:
-    from firmware_model.params import Params
+    from firmware_model.app.params import Params
 
     path = tmp_path / "ee.bin"
     p = Params(path)
@@ -205,7 +205,7 @@ def test_what_the_eeprom_held_that_cannot_be_used_is_said_by_name_never_silently
 
 
 def test_a_stored_value_the_firmware_cannot_run_with_is_refused_and_ignored(tmp_path: Path) -> None:
-    from firmware_model.params import ParamError, Params
+    from firmware_model.app.params import ParamError, Params
 
     p = Params(tmp_path / "ee.bin")
     with pytest.raises(ParamError, match=r"0.01 .. 2"):
@@ -220,9 +220,9 @@ def test_every_parameter_at_either_end_of_its_range_boots_and_flies() -> None:
     from dataclasses import replace
 
     from autopilot.params import preset
-    from firmware_model.estimator import EstimatorParams
-    from firmware_model.firmware import Firmware, FirmwareConfig
-    from firmware_model.params import TABLE, Params
+    from firmware_model.app.estimator import EstimatorParams
+    from firmware_model.app.firmware import Firmware, FirmwareConfig
+    from firmware_model.app.params import TABLE, Params
     from harness.frames import SensorFrame
 
     base = FirmwareConfig(controller=preset("mcu"), autostart=True)

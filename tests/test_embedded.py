@@ -9,9 +9,9 @@ from pathlib import Path
 import pytest
 
 from autopilot.params import preset
-from quadsitl import cli, results
-from quadsitl.config import RunConfig
-from quadsitl.embedded import (
+from quadsitl import cli
+from quadsitl.engines.config import RunConfig
+from quadsitl.studies.embedded import (
     FACTORS,
     RADIO,
     RADIO_SCRIPT,
@@ -25,6 +25,7 @@ from quadsitl.embedded import (
     plan,
     results_md,
 )
+from quadsitl.sweeps import results
 
 
 def test_the_plan_flies_every_level_of_every_factor_over_the_seeds_from_the_firmware_as_built() -> None:
@@ -142,7 +143,7 @@ def test_a_factor_flies_end_to_end_on_the_executor(tmp_path: Path,
     assert all(r["ram_bytes"] == 24855 and 0 < r["cpu_load_max"] < 0.2 for r in chip)
     assert all(r["growth2"] > 0 for r in chip)
     # a seed's flight is the one `quadsitl run` flies with the same options
-    from quadsitl.engine import run
+    from quadsitl.engines import run
 
     s, _ = run(RunConfig(engine="firmware", sensors="real", duration=60.0, window_s=30.0, seed=2, adc_bits=8),
                warm=False)

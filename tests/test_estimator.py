@@ -10,10 +10,10 @@ import math
 
 import numpy as np
 
-from firmware_model.controller_fx import MEAS_FRAC
-from firmware_model.estimator import FINE, S_AOFF, S_BETA, S_GB, Estimator, EstimatorParams
-from firmware_model.fixedpoint import N_COUNTERS
-from firmware_model.fxmath import G_ONE
+from firmware_model.app.controller_fx import MEAS_FRAC
+from firmware_model.app.estimator import FINE, S_AOFF, S_BETA, S_GB, Estimator, EstimatorParams
+from firmware_model.app.fxmath import G_ONE
+from firmware_model.chip.cpu import N_COUNTERS
 
 NULL4 = 2048  # a four-sample sum at mid-scale (2.5 V)
 ONE_G4 = round(1.0 / 5.0 * 1024 * 4)  # 1 V/g at 5 V: +819 in a four-sample sum

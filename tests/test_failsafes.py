@@ -23,7 +23,7 @@ def _hover(tmp: Path, procs: dict[str, Proc], gcs: Gcs, bench: Gcs, ports: tuple
     start(procs, tmp, "sim", "sim.process", "--harness-port", str(hport), "--bench",
           f"udpin:127.0.0.1:{bport}", "--speed", "4", "--wind", wind, "--seed", "3", "--trace",
           str(tmp / "trace.csv"))
-    start(procs, tmp, "fw", "firmware_model.process", "--sim-port", str(hport), "--link",
+    start(procs, tmp, "fw", "firmware_model.host.process", "--sim-port", str(hport), "--link",
           f"udpout:127.0.0.1:{vport}", "--eeprom", str(tmp / "ee.bin"), "--radio", "ideal")
     assert gcs.wait_state(FlightState.DISARMED, 90), procs["fw"].text()
     assert gcs.command(ml.MAV_CMD_COMPONENT_ARM_DISARM, 1)[0] == ml.MAV_RESULT_ACCEPTED

@@ -21,7 +21,7 @@ DISARMED = FlightState.DISARMED
 @contextmanager
 def _system(tmp: Path, *fw_args: str) -> Iterator[tuple[dict[str, Proc], Gcs, list[str]]]:
     hport, vport = free_udp_port(), free_udp_port()
-    fw_cmd = ["firmware_model.process", "--sim-port", str(hport), "--link", f"udpout:127.0.0.1:{vport}",
+    fw_cmd = ["firmware_model.host.process", "--sim-port", str(hport), "--link", f"udpout:127.0.0.1:{vport}",
               "--eeprom", str(tmp / "eeprom.bin"), *fw_args]
     sim_cmd = ["sim.process", "--harness-port", str(hport), "--bench", "none", "--speed", "5"]
     with running(tmp) as procs, Gcs(f"udpin:127.0.0.1:{vport}") as gcs:
@@ -80,9 +80,9 @@ def test_a_fault_inside_the_fault_handling_does_not_end_the_process(monkeypatch:
     it too, the frame is answered with the outputs off (as a reset leaves the pins), and the host serves
     on. A boot that fails on the stored parameters boots on the defaults, and says so."""
     from autopilot.params import preset
-    from firmware_model.firmware import Firmware, FirmwareConfig
-    from firmware_model.params import Params
-    from firmware_model.process import FirmwareHost
+    from firmware_model.app.firmware import Firmware, FirmwareConfig
+    from firmware_model.app.params import Params
+    from firmware_model.host.process import FirmwareHost
     from harness import SensorFrame
 
     out: list[bytes] = []
@@ -117,9 +117,9 @@ def test_a_vehicle_link_fault_after_the_answer_reboots_at_that_frame() -> None:
     the frame again on the fresh one, which so boots at that frame's time, as a fault inside the frame
     would have it, and says why."""
     from autopilot.params import preset
-    from firmware_model.firmware import FirmwareConfig
-    from firmware_model.params import Params
-    from firmware_model.process import FirmwareHost
+    from firmware_model.app.firmware import FirmwareConfig
+    from firmware_model.app.params import Params
+    from firmware_model.host.process import FirmwareHost
     from harness import SensorFrame
     from tests.helpers import decode
 
@@ -153,10 +153,10 @@ def _hosts_fly(windows: bool, radio_fault_us: int | None = None, gcs_at: int | N
     comes in before frame `gcs_at` (with windows, before the first window from it on: returned); the
     radio faults once at `radio_fault_us`, the firmware's tick once at `tick_fault_us`."""
     from autopilot.params import preset
-    from firmware_model.firmware import Firmware, FirmwareConfig
-    from firmware_model.params import Params
-    from firmware_model.process import FirmwareHost
-    from firmware_model.radio import RadioParams
+    from firmware_model.app.firmware import Firmware, FirmwareConfig
+    from firmware_model.app.params import Params
+    from firmware_model.devices.ac4490 import RadioParams
+    from firmware_model.host.process import FirmwareHost
     from mavdialect.wire import VEHICLE
     from tests.helpers import encoder
 

@@ -10,13 +10,13 @@ import numpy as np
 import pytest
 
 from autopilot.params import preset
-from firmware_model.controller_fx import FxController
-from firmware_model.estimator import EstimatorParams
-from firmware_model.firmware import Firmware, FirmwareConfig, TickOverrunError
+from firmware_model.app.controller_fx import FxController
+from firmware_model.app.estimator import EstimatorParams
+from firmware_model.app.firmware import Firmware, FirmwareConfig, TickOverrunError
 from harness import InMemoryTransport, SensorFrame
-from quadsitl.config import FW_TRACE_COLUMNS, RunConfig
-from quadsitl.engine import run
-from quadsitl.fw_engine import fly
+from quadsitl.engines import run
+from quadsitl.engines.config import FW_TRACE_COLUMNS, RunConfig
+from quadsitl.engines.firmware import fly
 
 C = {n: i for i, n in enumerate(FW_TRACE_COLUMNS)}
 
@@ -163,9 +163,9 @@ def test_the_task_s_step_and_mix_in_one_call_are_its_step_then_its_mix(
     another do, on the estimator outputs of a flight with real sensors: in HOVER, in FLY with a speed, and
     in ORIENT to a new heading and back to HOVER."""
     from autopilot import Mode, Setpoint
-    from firmware_model import control_task as ct
-    from firmware_model.fixedpoint import N_COUNTERS
-    from firmware_model.fxmath import const
+    from firmware_model.app import control_task as ct
+    from firmware_model.app.fxmath import const
+    from firmware_model.chip.cpu import N_COUNTERS
 
     seen: list[tuple[np.ndarray, int]] = []
     cls = ct.FixedPointTask if arith == "fixed" else ct.FloatTask
@@ -225,7 +225,7 @@ def test_warm_up_loads_every_kernel_the_firmware_process_runs() -> None:
 
     from numba.core.registry import CPUDispatcher
 
-    from firmware_model.firmware import warm_up
+    from firmware_model.app.firmware import warm_up
 
     cfg = FirmwareConfig(controller=preset("mcu"), autostart=False)
     warm_up(cfg)

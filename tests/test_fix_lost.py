@@ -10,9 +10,9 @@ import math
 import numpy as np
 import pytest
 
-from firmware_model.flight import Flight
+from firmware_model.app.flight import Flight
 from mavdialect.wire import FlightState
-from quadsitl.config import RunConfig
+from quadsitl.engines.config import RunConfig
 from tests.helpers import state_machine_flight
 
 

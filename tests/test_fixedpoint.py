@@ -8,7 +8,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from firmware_model.fixedpoint import (
+from firmware_model.chip.cpu import (
     INT16_MAX,
     INT16_MIN,
     INT32_MAX,

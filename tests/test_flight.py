@@ -8,9 +8,9 @@ import numpy as np
 import pytest
 
 from autopilot.params import preset
-from firmware_model.estimator import EstimatorParams
-from firmware_model.firmware import Firmware, FirmwareConfig
-from firmware_model.flight import Flight, FlightParams
+from firmware_model.app.estimator import EstimatorParams
+from firmware_model.app.firmware import Firmware, FirmwareConfig
+from firmware_model.app.flight import Flight, FlightParams
 from harness import InMemoryTransport, Lockstep
 from mavdialect.wire import FlightState, Result
 from sim.disturbance import Disturbance

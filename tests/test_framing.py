@@ -7,7 +7,7 @@ from typing import Any
 import numpy as np
 import pytest
 
-from firmware_model.vehicle_link import VehicleLink
+from firmware_model.app.vehicle_link import VehicleLink
 from mavdialect import mavlink as ml
 from mavdialect.framing import send_fields
 from mavdialect.wire import TELEMETRY_HZ, VEHICLE, SendTo

@@ -117,7 +117,7 @@ def test_fuzzing_every_socket_changes_nothing(tmp_path: Path, procs: dict[str, P
                 f"udpin:127.0.0.1:{bport}", "--speed", "4", "--sensors", "real", "--trace",
                 str(tmp_path / "trace.csv"))
     with Gcs(f"udpin:127.0.0.1:{vport}") as gcs, Gcs(f"udpout:127.0.0.1:{bport}", target=SIM) as bench:
-        fw = start(procs, tmp_path, "fw", "firmware_model.process", "--sim-port", str(hport), "--link",
+        fw = start(procs, tmp_path, "fw", "firmware_model.host.process", "--sim-port", str(hport), "--link",
                    f"udpout:127.0.0.1:{vport}", "--eeprom", str(tmp_path / "ee.bin"))
         assert gcs.wait_state(FlightState.DISARMED, 90), fw.text()
         assert gcs.command(ml.MAV_CMD_COMPONENT_ARM_DISARM, 1)[0] == ml.MAV_RESULT_ACCEPTED

@@ -17,7 +17,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from firmware_model.params import TABLE
+from firmware_model.app.params import TABLE
 from groundstation import record
 from groundstation.commands import FAILED, OK, USAGE, Commands
 from groundstation.station import Station
@@ -39,7 +39,7 @@ def vehicle(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Vehicle]:
         sim = start(procs, tmp, "sim", "sim.process", "--harness-port", str(h), "--bench",
                     f"udpin:127.0.0.1:{b}", "--speed", "0", "--sensors", "real")
         assert sim.wait_for("harness on udp", 30), sim.text()
-        start(procs, tmp, "fw", "firmware_model.process", "--sim-port", str(h), "--link",
+        start(procs, tmp, "fw", "firmware_model.host.process", "--sim-port", str(h), "--link",
               f"udpout:127.0.0.1:{v}", "--eeprom", str(tmp / "eeprom.bin"))
         yield Vehicle(v, b, tmp)
 

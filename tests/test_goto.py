@@ -10,9 +10,9 @@ from typing import Any
 import numpy as np
 
 from autopilot.params import preset
-from firmware_model.firmware import FirmwareConfig
-from firmware_model.params import Params
-from firmware_model.process import FirmwareHost
+from firmware_model.app.firmware import FirmwareConfig
+from firmware_model.app.params import Params
+from firmware_model.host.process import FirmwareHost
 from harness import InMemoryTransport, Lockstep
 from mavdialect import mavlink as ml
 from mavdialect import ned

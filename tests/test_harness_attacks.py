@@ -108,7 +108,7 @@ def _hover(tmp: Path, procs: dict[str, Proc], attack: Attack | None) -> tuple[di
                 "--start", "air", "--sensors", "ideal", "--bench", "none", "--speed", str(SPEED),
                 "--summary", str(out), "--trace", str(trace))
     assert sim.wait_for("harness on udp", 60), sim.text()
-    fw = start(procs, tmp, "fw", "firmware_model.process", "--sim-port", str(hport), "--autostart",
+    fw = start(procs, tmp, "fw", "firmware_model.host.process", "--sim-port", str(hport), "--autostart",
                "--link", "none", "--eeprom", str(tmp / "ee.bin"))
     assert fw.wait_for("lockstep client of", 60), fw.text()
     me = re.search(r"from 127\.0\.0\.1:(\d+)", fw.text())

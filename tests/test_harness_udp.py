@@ -17,14 +17,14 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from firmware_model.firmware import Firmware
+from firmware_model.app.firmware import Firmware
 from harness import ActuatorFrame, SensorFrame
 from harness.codec import WINDOW_FRAMES, Framer, SensorMessage, SensorWindow, parse, parse_window
 from harness.frames import RELEASE
 from harness.lockstep import HoldBrokenError, InMemoryTransport, Lockstep, Transport
 from harness.udp import UdpFirmwareEnd, UdpSimEnd
-from quadsitl.config import RunConfig
-from quadsitl.fw_engine import fly
+from quadsitl.engines.config import RunConfig
+from quadsitl.engines.firmware import fly
 
 CFG = RunConfig(engine="firmware", duration=8.0, boot_s=0.5, window_s=5.0)
 

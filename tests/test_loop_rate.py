@@ -9,8 +9,8 @@ import numpy as np
 import pytest
 
 from autopilot.params import preset
-from quadsitl.loop_rate import boundary, clipped_share, run_study
-from quadsitl.tune import largest_poles
+from quadsitl.studies.loop_rate import boundary, clipped_share, run_study
+from quadsitl.studies.tune import largest_poles
 from sim import QuadParams
 
 

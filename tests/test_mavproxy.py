@@ -12,7 +12,7 @@ from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
 
-from firmware_model.params import TABLE
+from firmware_model.app.params import TABLE
 from mavdialect.wire import GCS
 from tests.helpers import ROOT, free_udp_port, running, start_vehicle
 

@@ -14,7 +14,7 @@ from typing import Any
 import numpy as np
 import pytest
 
-from firmware_model.params import Params
+from firmware_model.app.params import Params
 from mavdialect.geo import Origin
 from tests.helpers import free_udp_port, running, start, start_vehicle
 
@@ -30,7 +30,7 @@ def test_mavsdk_finds_the_autopilot_and_streams_attitude_and_position(tmp_path: 
         assert m.add_any_connection(f"udpin://127.0.0.1:{vport}") == 0  # ConnectionResult.SUCCESS
         start(procs, tmp_path, "sim", "sim.process", "--harness-port", str(hport), "--bench", "none",
               "--speed", "1")
-        start(procs, tmp_path, "fw", "firmware_model.process", "--sim-port", str(hport), "--link",
+        start(procs, tmp_path, "fw", "firmware_model.host.process", "--sim-port", str(hport), "--link",
               f"udpout:127.0.0.1:{vport}", "--eeprom", str(tmp_path / "ee.bin"),
               "--home", "51.08,-114.13,1111")
         system = m.first_autopilot(30.0)
@@ -143,7 +143,7 @@ def test_mavsdk_uploads_downloads_and_flies_a_mission_of_three_global_waypoints(
     from mavsdk.plugins.mission_raw import MissionItem, MissionRaw
     from mavsdk.plugins.telemetry import Telemetry
 
-    from firmware_model.params import HOME_DEFAULT
+    from firmware_model.app.params import HOME_DEFAULT
     from mavdialect import geo
     from mavdialect import mavlink as ml
 

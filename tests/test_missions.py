@@ -10,18 +10,18 @@ from typing import Any
 
 import pytest
 
-from firmware_model.eeprom import Eeprom, ParamStore
-from firmware_model.flight import Flight, FlightParams, Refusal
-from firmware_model.mission import MissionStore, Step, StepKind, check_item
-from firmware_model.mission_protocol import RETRIES, TIMEOUT_US
-from firmware_model.params import MISSION_BASE, MISSION_LEN, TS_BASE, Params
-from firmware_model.vehicle_link import VehicleLink
+from firmware_model.app.flight import Flight, FlightParams, Refusal
+from firmware_model.app.mission import MissionStore, Step, StepKind, check_item
+from firmware_model.app.mission_protocol import RETRIES, TIMEOUT_US
+from firmware_model.app.params import MISSION_BASE, MISSION_LEN, TS_BASE, Params
+from firmware_model.app.vehicle_link import VehicleLink
+from firmware_model.chip.eeprom import Eeprom, ParamStore
 from groundstation.missions import load_plan
 from mavdialect import geo
 from mavdialect import mavlink as ml
 from mavdialect.mission_items import FENCE, MISSION, RALLY, Item
 from mavdialect.wire import GCS, VEHICLE, FlightState, Peer
-from quadsitl.config import RunConfig
+from quadsitl.engines.config import RunConfig
 from tests.helpers import (
     ROOT,
     ack_results,

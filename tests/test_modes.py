@@ -9,11 +9,11 @@ import math
 import pytest
 from pymavlink import mavutil
 
-from firmware_model.flight import Flight, Refusal
+from firmware_model.app.flight import Flight, Refusal
 from mavdialect import geo, modes
 from mavdialect import mavlink as ml
 from mavdialect.wire import MASK_POSITION, MASK_POSITION_YAW, MASK_VELOCITY, VEHICLE, FlightState, Result
-from quadsitl.config import RunConfig
+from quadsitl.engines.config import RunConfig
 from tests.helpers import (
     ack_results,
     command,

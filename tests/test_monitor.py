@@ -1,4 +1,4 @@
-"""The sensor and battery monitor's tick (`firmware_model.failsafe.Monitor`), compiled, against its rules
+"""The sensor and battery monitor's tick (`firmware_model.app.failsafe.Monitor`), compiled, against its rules
 written out in plain Python: the same faults, said the same way, on the same ticks."""
 
 from __future__ import annotations
@@ -9,8 +9,7 @@ import numpy as np
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from firmware_model.atd import FULL_SCALE
-from firmware_model.failsafe import (
+from firmware_model.app.failsafe import (
     ACC_MODEL_TAU_S,
     ACC_MOVE_CODES,
     ACC_STILL_S,
@@ -19,6 +18,7 @@ from firmware_model.failsafe import (
     FailsafeParams,
     Monitor,
 )
+from firmware_model.chip.atd import FULL_SCALE
 
 
 class Rules:

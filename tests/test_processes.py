@@ -8,8 +8,8 @@ from pathlib import Path
 
 import numpy as np
 
-from quadsitl.config import RunConfig
-from quadsitl.fw_engine import fly
+from quadsitl.engines.config import RunConfig
+from quadsitl.engines.firmware import fly
 from tests.helpers import free_udp_port, read_trace, running, start
 
 DURATION = 10.0
@@ -32,8 +32,8 @@ def _fly_processes(tmp: Path, *extra_sim: str, fw_extra: tuple[str, ...] = ()) -
                     "--trace", str(tmp / "trace.csv"), *SIM,
                     *extra_sim)
         assert sim.wait_for("harness on udp", 30), sim.text()
-        start(procs, tmp, "fw", "firmware_model.process", "--sim-port", str(hport), "--fix-latency-ms", "0",
-              *FW, "--eeprom", str(tmp / "eeprom.bin"), *fw_extra)
+        start(procs, tmp, "fw", "firmware_model.host.process", "--sim-port", str(hport),
+              "--fix-latency-ms", "0", *FW, "--eeprom", str(tmp / "eeprom.bin"), *fw_extra)
         assert sim.wait(120) == 0, sim.text()
     s: dict[str, object] = json.loads(out.read_text())
     return s
@@ -61,7 +61,7 @@ def test_five_percent_harness_loss_leaves_the_flight_unchanged(tmp_path: Path) -
 def test_a_restarted_sim_reboots_the_firmware(tmp_path: Path) -> None:
     hport = free_udp_port()
     with running(tmp_path) as procs:
-        fw = start(procs, tmp_path, "fw", "firmware_model.process", "--sim-port", str(hport), *FW,
+        fw = start(procs, tmp_path, "fw", "firmware_model.host.process", "--sim-port", str(hport), *FW,
                    "--eeprom", str(tmp_path / "eeprom.bin"))
         sim1 = start(procs, tmp_path, "sim1", "sim.process", "--harness-port", str(hport), "--duration", "3",
                      *SIM)
@@ -82,6 +82,6 @@ def test_a_missing_firmware_is_waited_for_and_reported(tmp_path: Path) -> None:
                     *SIM)
         assert sim.wait_for("waiting for the firmware", 15), sim.text()
         assert sim.p.poll() is None  # still there, waiting
-        start(procs, tmp_path, "fw", "firmware_model.process", "--sim-port", str(hport), *FW,
+        start(procs, tmp_path, "fw", "firmware_model.host.process", "--sim-port", str(hport), *FW,
               "--eeprom", str(tmp_path / "eeprom.bin"))
         assert sim.wait(60) == 0, sim.text()

@@ -7,7 +7,7 @@ from typing import Any
 import numpy as np
 import pytest
 
-from firmware_model.radio import Ac4490, RadioParams
+from firmware_model.devices.ac4490 import Ac4490, RadioParams
 from mavdialect import mavlink as ml
 from mavdialect.wire import VEHICLE
 from tests.helpers import command, decode, encoder
@@ -130,10 +130,10 @@ def test_telemetry_beyond_the_link_is_dropped_at_the_sci_and_counted() -> None:
     """Four streams at 500 Hz want ~85 kB/s of a 5.76 kB/s line: the SCI ring drops whole messages, counts
     them, and what gets through is intact; SYS_STATUS tells the GCS."""
     from autopilot.params import preset
-    from firmware_model.estimator import EstimatorParams
-    from firmware_model.firmware import FirmwareConfig
-    from firmware_model.params import Params
-    from firmware_model.process import FirmwareHost
+    from firmware_model.app.estimator import EstimatorParams
+    from firmware_model.app.firmware import FirmwareConfig
+    from firmware_model.app.params import Params
+    from firmware_model.host.process import FirmwareHost
     from harness import InMemoryTransport, Lockstep
     from sim.runner import SimRunner
     from sim.scenario import Scenario

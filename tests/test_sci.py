@@ -6,8 +6,8 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from firmware_model.mcu import BUS_HZ
-from firmware_model.sci import Sci
+from firmware_model.chip.mcu import BUS_HZ
+from firmware_model.chip.sci import Sci
 
 
 def test_n_bytes_take_n_times_ten_bit_times() -> None:

@@ -37,8 +37,8 @@ def test_the_vehicle_link_works_over_a_serial_device(tmp_path: Path) -> None:
         with running(tmp_path) as procs:
             start(procs, tmp_path, "sim", "sim.process", "--harness-port", str(hport), "--bench", "none",
                   "--speed", "2")
-            start(procs, tmp_path, "fw", "firmware_model.process", "--sim-port", str(hport), "--link", device,
-                  "--baud", "57600", "--eeprom", str(tmp_path / "ee.bin"))
+            start(procs, tmp_path, "fw", "firmware_model.host.process", "--sim-port", str(hport),
+                  "--link", device, "--baud", "57600", "--eeprom", str(tmp_path / "ee.bin"))
             hb = _read_until(master, rx, "HEARTBEAT", 30)
             assert hb is not None, procs["fw"].text()
             end = time.monotonic() + 20
@@ -93,7 +93,7 @@ def test_the_ground_station_flies_over_a_serial_device(tmp_path: Path) -> None:
         with running(tmp_path) as procs:
             start(procs, tmp_path, "sim", "sim.process", "--harness-port", str(hport), "--bench", "none",
                   "--speed", "2")
-            start(procs, tmp_path, "fw", "firmware_model.process", "--sim-port", str(hport), "--link",
+            start(procs, tmp_path, "fw", "firmware_model.host.process", "--sim-port", str(hport), "--link",
                   f"udpout:127.0.0.1:{vport}", "--radio", "ideal", "--eeprom", str(tmp_path / "ee.bin"))
             res = subprocess.run([sys.executable, "-m", "groundstation.shell", "--vehicle", device, "--baud",
                                   "57600", "--bench", "none", "--cmd",

@@ -7,7 +7,7 @@ import hashlib
 import time
 from pathlib import Path
 
-from firmware_model.process import build_parser
+from firmware_model.host.process import build_parser
 from mavdialect import mavlink as ml
 from mavdialect.wire import VEHICLE, FlightState, Peer
 from tests.helpers import Gcs, Proc, command, decode, encoder, free_udp_port, start, vehicle_link
@@ -56,7 +56,7 @@ def test_a_passphrase_signs_the_process_link(tmp_path: Path, procs: dict[str, Pr
     with Gcs(f"udpin:127.0.0.1:{vport}") as gcs:
         start(procs, tmp_path, "sim", "sim.process", "--harness-port", str(hport), "--bench", "none",
               "--speed", "5")
-        start(procs, tmp_path, "fw", "firmware_model.process", "--sim-port", str(hport), "--link",
+        start(procs, tmp_path, "fw", "firmware_model.host.process", "--sim-port", str(hport), "--link",
               f"udpout:127.0.0.1:{vport}", "--eeprom", str(tmp_path / "ee.bin"), "--radio", "ideal",
               "--signing-passphrase", "quadsitl")
         gcs.c.setup_signing(KEY, sign_outgoing=False)  # read-only: checks what comes, signs nothing
@@ -123,7 +123,7 @@ def test_an_unsigned_setup_signing_is_refused_unless_the_link_is_trusted(tmp_pat
 
 
 def test_a_flipped_byte_in_the_key_record_fails_closed(tmp_path: Path) -> None:
-    from firmware_model.params import KEY_BASE
+    from firmware_model.app.params import KEY_BASE
 
     link, _ = vehicle_link(tmp_path / "ee.bin")
     link.params.set_signing_key(KEY)

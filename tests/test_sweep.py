@@ -16,8 +16,8 @@ from typing import Any
 import pyarrow.parquet as pq
 import pytest
 
-from quadsitl import spec
-from quadsitl.results import TIMING
+from quadsitl.sweeps import spec
+from quadsitl.sweeps.results import TIMING
 from tests.helpers import ROOT, running, start
 
 # 16 firmware flights of 60 s (about half a second each): long enough to kill a worker among them
@@ -103,7 +103,7 @@ def test_a_sweep_flies_every_combination_and_draw_once(local: tuple[Path, dict[s
     one = next(iter(rows.values()))
     flight = next(f for f in spec.load(d / "spec.toml").flights()
                   if spec.run_id(spec.config(f)) == one["run_id"])
-    from quadsitl.engine import run
+    from quadsitl.engines import run
 
     summary, _ = run(spec.config(flight))
     assert summary["rms_m"]["x"] == one["rms_x_m"] and summary["max_abs_w"][3] == one["max_w4"]
@@ -261,7 +261,7 @@ def test_small_negative_values_and_draws_out_of_range_are_flights_not_refusals(t
     toml = ('[run]\npayload = -1e-5\nwindow = 0.5\n[random]\nsamples = 6\ndraw_seed = 4\n'
             'duration = { normal = [1.0, 1.0] }\nheading = { normal = [0.0, 1e-5] }\n')
     (tmp_path / "spec.toml").write_text(toml)
-    from quadsitl.sweep import sweep
+    from quadsitl.sweeps.sweep import sweep
 
     st = sweep(tmp_path / "spec.toml", tmp_path / "out", workers=1, progress=False)
     rows = _rows(tmp_path / "out")
@@ -282,7 +282,7 @@ def test_a_flight_whose_worker_dies_is_the_map_s_failure_not_the_end() -> None:
     caller's `failed` (the sweep makes it the flight's row) and goes on with the others."""
     import dask
 
-    from quadsitl.executor import Executor
+    from quadsitl.sweeps.executor import Executor
 
     with dask.config.set({"distributed.scheduler.allowed-failures": 0}), Executor(workers=1) as ex:
         got = dict(ex.map(_die, [1], failed=lambda i, e: -1 if type(e).__name__ == "KilledWorker" else -2))

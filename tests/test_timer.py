@@ -6,8 +6,8 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from firmware_model.mcu import BUS_HZ
-from firmware_model.timer import INNER_LOOP, OUTER_LOOP, PeriodicTask, Pit, TaskSchedule
+from firmware_model.chip.mcu import BUS_HZ
+from firmware_model.chip.pit import INNER_LOOP, OUTER_LOOP, PeriodicTask, Pit, TaskSchedule
 
 
 def test_twenty_ms_tick_registers() -> None:

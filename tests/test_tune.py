@@ -11,7 +11,7 @@ from pathlib import Path
 import pytest
 
 from autopilot.params import preset
-from quadsitl import tune
+from quadsitl.studies import tune
 from sim import QuadParams
 
 

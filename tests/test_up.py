@@ -109,19 +109,19 @@ def test_the_processes_run_the_launcher_s_packages_not_a_copy_in_the_working_dir
 def test_a_southern_home_reaches_the_firmware_as_given() -> None:
     """`quadsitl up --home=-35.36,...`: the launcher hands the firmware the same origin (its command line
     says --home=..., so a negative latitude is not read as an option)."""
-    from firmware_model.process import build_parser as fw_parser
+    from firmware_model.host.process import build_parser as fw_parser
     from mavdialect.geo import Origin
-    from quadsitl import launcher
     from quadsitl.cli import build_parser
+    from quadsitl.launch import up
 
     a = build_parser().parse_args(["up", "--home=-35.363261,149.16523,584"])
-    fw = launcher.commands(a, 9002, 14550, 14555)["fw"]
-    assert fw[:4] == [sys.executable, "-P", "-m", "firmware_model.process"]
+    fw = up.commands(a, 9002, 14550, 14555)["fw"]
+    assert fw[:4] == [sys.executable, "-P", "-m", "firmware_model.host.process"]
     assert fw_parser().parse_args(fw[4:]).home == Origin(-35.363261, 149.16523, 584.0)
     # with ArduPilot's HDG: the origin to the firmware, the heading to the sim (where the aircraft stands)
     from sim.process import build_parser as sim_parser
 
     a = build_parser().parse_args(["up", "--home=-35.363261,149.16523,584,90"])
-    cmds = launcher.commands(a, 9002, 14550, 14555)
+    cmds = up.commands(a, 9002, 14550, 14555)
     assert fw_parser().parse_args(cmds["fw"][4:]).home == Origin(-35.363261, 149.16523, 584.0)
     assert sim_parser().parse_args(cmds["sim"][4:]).heading == 90.0

@@ -8,7 +8,7 @@ import math
 import numpy as np
 import pytest
 
-from firmware_model.atd import CHANNEL_MAP, CHANNELS
+from firmware_model.chip.atd import CHANNEL_MAP, CHANNELS
 from sim import (
     ADC_CHANNELS,
     BatteryParams,

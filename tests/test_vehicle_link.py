@@ -14,9 +14,9 @@ from typing import Any
 import pytest
 
 from autopilot.law import M_PSI, M_VX, M_VY, M_VZ, M_X, M_Y, M_Z
-from firmware_model.controller_fx import FxController
-from firmware_model.params import TABLE, Params
-from firmware_model.vehicle_link import EPISODE_GAP_US, VehicleLink
+from firmware_model.app.controller_fx import FxController
+from firmware_model.app.params import TABLE, Params
+from firmware_model.app.vehicle_link import EPISODE_GAP_US, VehicleLink
 from mavdialect import mavlink as ml
 from mavdialect.wire import GCS, VEHICLE, FlightState, Peer
 from tests.helpers import ack_results, command, decode, encoder, heartbeat_state, vehicle_link

@@ -9,8 +9,8 @@ import numpy as np
 import pytest
 
 from autopilot.params import preset
-from firmware_model.estimator import EstimatorParams
-from firmware_model.firmware import Firmware, FirmwareConfig
+from firmware_model.app.estimator import EstimatorParams
+from firmware_model.app.firmware import Firmware, FirmwareConfig
 from harness import InMemoryTransport, Lockstep
 from mavdialect import mavlink as ml
 from mavdialect.wire import SIM

@@ -1,0 +1,1 @@
+"""Many flights: a sweep's spec, its executor on Dask distributed, its results table."""
