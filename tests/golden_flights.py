@@ -3,8 +3,8 @@
 Each scenario flies one flight and reduces it to hashes: of its trace.csv (as `quadsitl run` writes it),
 of the trace's float64 bytes (stricter than the CSV's nine digits), and of the summary's results
 (everything but the wall-clock figures and the configuration echo). `tests/golden/flights.json` holds
-the hashes recorded on the code before the refactor that gave every fact one home (commit 67c4baa);
-`test_golden.py` asserts them bit for bit.
+the hashes recorded on the code as it stood before the refactor that gave every fact one home (its
+history is in CHANGELOG.md); `test_golden.py` asserts them bit for bit.
 
     python3 -m tests.golden_flights            # print the hashes of this tree
     python3 -m tests.golden_flights --write    # record them (only where a flight is meant to change:
