@@ -27,7 +27,7 @@ from types import FrameType
 
 from groundstation.commands import FAILED, OK, USAGE, Commands, split_commands
 from groundstation.station import Station
-from harness.options import BENCH_PORT, VEHICLE_PORT, instance, port
+from harness.options import BENCH_PORT, VEHICLE_PORT, add_version, instance, port
 
 FIRST_PROMPT_WAIT_S = 5.0  # for the vehicle, before the first prompt (Ctrl-C skips it)
 HISTORY = Path(os.environ.get("QUADSITL_GCS_HISTORY", "~/.quadsitl_gcs_history")).expanduser()
@@ -67,6 +67,7 @@ def add_link_arguments(ap: argparse.ArgumentParser) -> None:
 def build_parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(prog="quadsitl-gcs", description=__doc__,
                                  formatter_class=argparse.RawDescriptionHelpFormatter)
+    add_version(ap)
     add_link_arguments(ap)
     ap.add_argument("--cmd", default=None, help="commands separated by ';': run them and exit")
     ap.add_argument("--script", type=Path, default=None, help="a file of commands, one a line: run it, exit")

@@ -16,11 +16,17 @@ import sys
 import threading
 
 from mavdialect.geo import Origin, check_heading, parse_home, parse_origin
+from mavdialect.wire import VERSION
 
 HARNESS_PORT = 9002  # sim's lockstep server
 VEHICLE_PORT = 14550  # the GCS listens; the firmware sends there
 BENCH_PORT = 14555  # the sim's bench endpoint: 5 off the vehicle port, so no two instances collide
 INSTANCE_STRIDE = 10
+
+
+def add_version(ap: argparse.ArgumentParser) -> None:
+    """`--version`: every command says which release it is."""
+    ap.add_argument("--version", action="version", version=f"%(prog)s {VERSION}")
 
 
 def port(base: int, instance: int) -> int:

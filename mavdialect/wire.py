@@ -9,11 +9,33 @@ values, as a check). docs/architecture.md has the table.
 
 from __future__ import annotations
 
+import re
 from collections.abc import Callable
 from enum import IntEnum
+from importlib import metadata
 from typing import NamedTuple
 
 from mavdialect import mavlink as ml
+
+
+def _installed_version() -> str:
+    try:
+        return metadata.version("quadsitl")
+    except metadata.PackageNotFoundError:  # a source tree that was never installed
+        return "0+unknown"
+
+
+# the release, written once (pyproject.toml) and read from the installed distribution: every command's
+# --version, AUTOPILOT_VERSION's flight_sw_version
+VERSION = _installed_version()
+
+
+def version_word(version: str = VERSION) -> int:
+    """A version as AUTOPILOT_VERSION's flight_sw_version packs it: major, minor, patch and the type
+    (FIRMWARE_VERSION_TYPE_OFFICIAL, 255) a byte each."""
+    parts = [int(p) for p in re.findall(r"\d+", version.split("+")[0])[:3]] + [0, 0, 0]
+    return (min(parts[0], 255) << 24 | min(parts[1], 255) << 16 | min(parts[2], 255) << 8
+            | int(ml.FIRMWARE_VERSION_TYPE_OFFICIAL))
 
 
 class Peer(NamedTuple):

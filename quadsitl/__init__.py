@@ -1,3 +1,7 @@
-"""quadsitl: the launcher, the headless runner and the paper study, over `sim` and `autopilot`."""
+"""quadsitl: the commands over the emulator (`quadsitl run`, `up`, `fly`, `sweep`, `reproduce`, `study`,
+`tune`, `fw-report`): the engines, the launcher, the sweeps and the studies."""
 
-__version__ = "0.1.0"
+from mavdialect.wire import VERSION
+
+__version__ = VERSION
+__all__ = ["__version__"]

@@ -10,6 +10,7 @@ from collections.abc import Sequence
 from pathlib import Path
 
 from autopilot.params import ADAPT_LAWS, DEFAULT_PRESET, PRESETS
+from harness.options import add_version
 from harness.options import positive as _positive
 from quadsitl.engines import options
 from quadsitl.launch import fly, up
@@ -17,6 +18,7 @@ from quadsitl.launch import fly, up
 
 def build_parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(prog="quadsitl", description=__doc__)
+    add_version(ap)
     sub = ap.add_subparsers(dest="cmd", required=True, metavar="COMMAND")
 
     r = sub.add_parser("run", help="fly one headless run; writes DIR/summary.json and DIR/trace.csv")

@@ -29,6 +29,7 @@ from harness.lockstep import Lockstep
 from harness.options import (
     BENCH_PORT,
     HARNESS_PORT,
+    add_version,
     exclusive,
     finite,
     fraction,
@@ -79,6 +80,7 @@ def _speed(text: str) -> float:
 def build_parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(prog="quadsitl-sim", description=__doc__,
                                  formatter_class=argparse.RawDescriptionHelpFormatter)
+    add_version(ap)
     ap.add_argument("--instance", type=instance, default=0, help="shifts every port by 10 per instance")
     ap.add_argument("--harness-port", type=int, default=None,
                     help=f"lockstep server port (default {HARNESS_PORT})")

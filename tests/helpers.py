@@ -23,6 +23,7 @@ from autopilot.params import preset
 from firmware_model.app.firmware import Firmware, FirmwareConfig
 from firmware_model.app.params import Params
 from firmware_model.app.vehicle_link import VehicleLink
+from firmware_model.host.lockstep import LockstepEnd
 from groundstation.link import Link
 from harness import InMemoryTransport, Lockstep
 from harness.frames import FRAME_US
@@ -232,7 +233,7 @@ def state_machine_flight(cfg: RunConfig, start: str = "air",
     scen = replace(scenario(cfg), start=start, heading_deg=heading_deg)
     fw = Firmware(replace(firmware_config(cfg, scen.sensor_params()), autostart=False))
     vehicle = scen.build()
-    runner = SimRunner(vehicle, Lockstep(InMemoryTransport(fw)), scen.hold_s, FRAME_US)
+    runner = SimRunner(vehicle, Lockstep(InMemoryTransport(LockstepEnd(fw))), scen.hold_s, FRAME_US)
     return fw, vehicle, runner, runner.boot_frames + round(cfg.duration * 1e6 / FRAME_US)
 
 

@@ -19,13 +19,8 @@ import pytest
 from autopilot import Controller, Measurement
 from autopilot.params import preset
 from firmware_model.app.control_task import mix_fixed, mix_float
-from firmware_model.app.controller_fx import (
-    F_W,
-    FxController,
-    FxMeasurement,
-    quantise_measurement,
-    quantise_wr,
-)
+from firmware_model.app.controller_fx import FxController, FxMeasurement
+from firmware_model.app.qformats import F_W, quantise_measurement, quantise_wr
 from sim import Disturbance, Plant
 from sim.mixer import rotor_rate_sum
 

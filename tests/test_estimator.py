@@ -10,9 +10,9 @@ import math
 
 import numpy as np
 
-from firmware_model.app.controller_fx import MEAS_FRAC
 from firmware_model.app.estimator import FINE, S_AOFF, S_BETA, S_GB, Estimator, EstimatorParams
 from firmware_model.app.fxmath import G_ONE
+from firmware_model.app.qformats import MEAS_FRAC
 from firmware_model.chip.cpu import N_COUNTERS
 
 NULL4 = 2048  # a four-sample sum at mid-scale (2.5 V)

@@ -13,6 +13,7 @@ from autopilot.params import preset
 from firmware_model.app.controller_fx import FxController
 from firmware_model.app.estimator import EstimatorParams
 from firmware_model.app.firmware import Firmware, FirmwareConfig, TickOverrunError
+from firmware_model.host.lockstep import LockstepEnd
 from harness import InMemoryTransport, SensorFrame
 from quadsitl.engines import run
 from quadsitl.engines.config import FW_TRACE_COLUMNS, RunConfig
@@ -100,17 +101,18 @@ def test_ticks_every_fourth_frame_and_the_outer_loop_every_tenth_tick() -> None:
 
 
 def test_frames_in_one_call_run_the_firmware_as_frames_one_at_a_time() -> None:
-    """`Firmware.on_frames` and `on_window` (a hold window's frames in one call, their ATD sequences
+    """`LockstepEnd.on_frames` and `on_window` (a hold window's frames in one call, their ATD sequences
     converted at once) leave the firmware as `on_frame` on each does: the same answers to the last frame
     (and with `on_window` the one before it) of every batch,
     the same ticks, registers, sums, fixes and cycle counts, over batches that end on a tick, before it
     and across it (those go frame by frame)."""
     rng = np.random.default_rng(4)
     cfg = FirmwareConfig(controller=preset("mcu"))
-    a, b = Firmware(cfg), Firmware(cfg)
+    a, fw_b = Firmware(cfg), Firmware(cfg)
+    b = LockstepEnd(fw_b)
     batched = []
-    convert_rows = b.atd.convert_rows
-    b.atd.convert_rows = lambda v, n, s: batched.append(len(v)) or convert_rows(v, n, s)  # type: ignore[method-assign]
+    convert_rows = fw_b.atd.convert_rows
+    fw_b.atd.convert_rows = lambda v, n, s: batched.append(len(v)) or convert_rows(v, n, s)  # type: ignore[method-assign]
     k, fix_seq = 0, 0
     while k < 1200:
         n = int(rng.integers(1, 7))
@@ -126,10 +128,10 @@ def test_frames_in_one_call_run_the_firmware_as_frames_one_at_a_time() -> None:
             assert b.on_window(batch) == (answers[-2], answers[-1])
         else:
             assert b.on_frames(batch) == answers[-1]
-        assert b.atd.results.tolist() == a.atd.results.tolist() and b.atd.clipped == a.atd.clipped
-        assert b._acc.tolist() == a._acc.tolist() and b.n_acc == a.n_acc
-        assert b.ctr.tolist() == a.ctr.tolist() and b.fix_g.tolist() == a.fix_g.tolist()
-    assert a.stats.ticks == b.stats.ticks > 150 and a.law.max_abs_w() == b.law.max_abs_w()
+        assert fw_b.atd.results.tolist() == a.atd.results.tolist() and fw_b.atd.clipped == a.atd.clipped
+        assert fw_b._acc.tolist() == a._acc.tolist() and fw_b.n_acc == a.n_acc
+        assert fw_b.ctr.tolist() == a.ctr.tolist() and fw_b.fix_g.tolist() == a.fix_g.tolist()
+    assert a.stats.ticks == fw_b.stats.ticks > 150 and a.law.max_abs_w() == fw_b.law.max_abs_w()
     assert len(batched) > 50  # the one-call path ran, as well as the frame-by-frame one
 
 
@@ -138,7 +140,7 @@ def test_frames_in_one_call_run_the_firmware_as_frames_one_at_a_time() -> None:
 def test_the_window_path_flies_as_the_frame_path(boot_s: float, theta0: float, duration: float,
                                                 monkeypatch: pytest.MonkeyPatch) -> None:
     """The firmware engine through its hold windows (`SimRunner.run_to`, `Vehicle.frames`,
-    `Firmware.on_frames`) flies the flight that frames made one at a time give, bit for bit: a payload
+    `LockstepEnd.on_frames`) flies the flight that frames made one at a time give, bit for bit: a payload
     picked up mid-flight (a window that falls back), real sensors, a boot that is not a whole number of
     ticks (windows cut at the trace's frames), and an aircraft lost on a window's last frame (the run
     stops there, not a frame later: a review found it did)."""
@@ -252,7 +254,7 @@ def _flown(cfg: RunConfig) -> tuple[dict[str, Any], Firmware]:
 
     def transport(fw: Firmware) -> InMemoryTransport:
         flown.append(fw)
-        return InMemoryTransport(fw)
+        return InMemoryTransport(LockstepEnd(fw))
 
     summary, _ = fly(cfg, transport=transport)
     return summary, flown[0]

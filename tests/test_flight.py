@@ -11,6 +11,7 @@ from autopilot.params import preset
 from firmware_model.app.estimator import EstimatorParams
 from firmware_model.app.firmware import Firmware, FirmwareConfig
 from firmware_model.app.flight import Flight, FlightParams
+from firmware_model.host.lockstep import LockstepEnd
 from harness import InMemoryTransport, Lockstep
 from mavdialect.wire import FlightState, Result
 from sim.disturbance import Disturbance
@@ -78,7 +79,7 @@ def test_a_flight_from_the_ground_in_the_paper_disturbance() -> None:
     v = scen.build()
     fw = Firmware(FirmwareConfig(controller=preset("mcu"), autostart=False,
                                  estimator=EstimatorParams(fix_latency_s=0.02)))
-    run = SimRunner(v, Lockstep(InMemoryTransport(fw)), scen.hold_s)
+    run = SimRunner(v, Lockstep(InMemoryTransport(LockstepEnd(fw))), scen.hold_s)
     states, rows = [], []
     for k in range(200 * 50):
         run.step()

@@ -18,6 +18,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from firmware_model.app.firmware import Firmware
+from firmware_model.host.lockstep import LockstepEnd
 from harness import ActuatorFrame, SensorFrame
 from harness.codec import WINDOW_FRAMES, Framer, SensorMessage, SensorWindow, parse, parse_window
 from harness.frames import RELEASE
@@ -43,7 +44,7 @@ def _udp(loss: float = 0.0, windows: bool = False,
         sim = UdpSimEnd(port=0, loss=loss, seed=11)
         fw_end = UdpFirmwareEnd(fw.on_frame, port=sim.address[1], loss=loss, seed=12)
         if windows:
-            fw_end.on_window = fw.window_answers
+            fw_end.on_window = LockstepEnd(fw).window_answers
         ends["sim"], ends["fw"] = sim, fw_end
         fw_ends.append(fw_end)
 
@@ -95,12 +96,12 @@ def test_udp_flight_is_the_in_memory_flight(in_memory: np.ndarray) -> None:
 
 def test_a_window_crosses_in_one_datagram_and_runs_in_one_call(in_memory: np.ndarray) -> None:
     """The frames up to the firmware's hold go in one datagram, and the firmware end runs them in one
-    call (`Firmware.window_answers`): the same flight, a datagram a control tick each way."""
+    call (`LockstepEnd.window_answers`): the same flight, a datagram a control tick each way."""
     calls = {"windows": 0}
     with _udp(windows=True) as (factory, ends):
         def counted(fw: Firmware) -> Transport:
             sim = factory(fw)
-            run = fw.window_answers
+            run = LockstepEnd(fw).window_answers
 
             def window(frames: Any) -> Any:
                 calls["windows"] += 1

@@ -9,8 +9,9 @@ import pytest
 from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
+from firmware_model.app.esc import EscDriver
 from firmware_model.chip.mcu import BUS_HZ
-from firmware_model.chip.pwm import EscDriver, Pwm
+from firmware_model.chip.pwm import Pwm
 
 
 def pair01(pwm: Pwm, per: int, dty: int, *, pol: int = 1, cae: int = 0, pcka: int = 0) -> None:

@@ -8,6 +8,7 @@ AUTOPILOT_VERSION (MAV_CMD_REQUEST_MESSAGE) and sets stream rates with SET_MESSA
 from __future__ import annotations
 
 import math
+from importlib import metadata
 from pathlib import Path
 from typing import Any
 
@@ -68,6 +69,9 @@ def test_autopilot_version_home_and_message_interval() -> None:
     got = _cmd(link, out, ml.MAV_CMD_REQUEST_MESSAGE, ml.MAVLINK_MSG_ID_AUTOPILOT_VERSION)
     av = next(m for m in got if m.get_type() == "AUTOPILOT_VERSION")
     assert av.capabilities & ml.MAV_PROTOCOL_CAPABILITY_MAVLINK2
+    # the release as the installed distribution names it (pyproject.toml), a byte each and the type
+    major, minor, patch = (int(p) for p in metadata.version("quadsitl").split(".")[:3])
+    assert av.flight_sw_version == major << 24 | minor << 16 | patch << 8 | ml.FIRMWARE_VERSION_TYPE_OFFICIAL
     assert [m.result for m in got if m.get_type() == "COMMAND_ACK"] == [ml.MAV_RESULT_ACCEPTED]
     got = _cmd(link, out, ml.MAV_CMD_GET_HOME_POSITION)
     assert [m.get_type() for m in got] == ["HOME_POSITION", "COMMAND_ACK"]

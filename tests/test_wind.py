@@ -11,6 +11,7 @@ import pytest
 from autopilot.params import preset
 from firmware_model.app.estimator import EstimatorParams
 from firmware_model.app.firmware import Firmware, FirmwareConfig
+from firmware_model.host.lockstep import LockstepEnd
 from harness import InMemoryTransport, Lockstep
 from mavdialect import mavlink as ml
 from mavdialect.wire import SIM
@@ -106,7 +107,7 @@ def test_a_hover_in_a_steady_wind_holds_its_position() -> None:
     scen = Scenario(sensors="real")
     v = scen.build()
     fw = Firmware(FirmwareConfig(controller=preset("mcu"), estimator=EstimatorParams(fix_latency_s=0.02)))
-    run = SimRunner(v, Lockstep(InMemoryTransport(fw)), scen.hold_s)
+    run = SimRunner(v, Lockstep(InMemoryTransport(LockstepEnd(fw))), scen.hold_s)
     wind = Wind(1)
     wind.set(WindSetting(speed=5.0, direction=270.0))
     rows = []

@@ -17,15 +17,9 @@ from numba import njit
 
 from autopilot import Controller, ControllerParams, Measurement, Mode, Setpoint
 from autopilot.law import ControlLaw
-from firmware_model.app.controller_fx import (
-    F_U,
-    F_WR,
-    FxController,
-    FxMeasurement,
-    control_step,
-    measurement_floats,
-)
+from firmware_model.app.controller_fx import FxController, FxMeasurement, control_step
 from firmware_model.app.fxmath import scale
+from firmware_model.app.qformats import F_U, F_WR, measurement_floats
 from firmware_model.chip.cpu import OP_STORE, add32, charge, ediv, emul, isqrt32, sat
 
 

@@ -39,8 +39,8 @@ from typing import Any
 import numpy as np
 from numba import njit
 
-from firmware_model.app.controller_fx import MEAS_FRAC
 from firmware_model.app.fxmath import G_FRAC, G_ONE, const, gasin, gcos, gdiv, gmul, gsin, gsqrt, gwrap, scale
+from firmware_model.app.qformats import MEAS_FRAC
 from firmware_model.chip.cpu import OP_ADD, OP_LOAD, OP_SHIFT, add32, charge, div32, emul, shift_round
 from harness.frames import AN_ACCEL, AN_BATTERY, AN_GYRO, AN_TEMP
 

@@ -17,19 +17,19 @@ The firmware and its vehicle link reach the controller only through its `Control
 from __future__ import annotations
 
 import math
-import operator
 from collections.abc import Callable, Sequence
 from dataclasses import asdict, dataclass, field, replace
 from typing import Any
 
 import numpy as np
-from numba import njit
 
 from autopilot import Mode, Setpoint
 from autopilot.law import ControlLaw, check_mode, to_flying_frame
 from autopilot.params import ControllerParams
 from firmware_model.app.control_task import check_arith, control_task
 from firmware_model.app.controller_fx import check_weight_bits
+from firmware_model.app.cycles import ATD_SEQUENCE, TASKS, TaskStats, atd_isr_cycles
+from firmware_model.app.esc import EscDriver
 from firmware_model.app.estimator import FAILED_ACCEL, FAILED_FIX, FAILED_GYRO, Estimator, EstimatorParams
 from firmware_model.app.failsafe import AXES, FailsafeParams, Monitor
 from firmware_model.app.flight import Flight, FlightParams
@@ -39,29 +39,20 @@ from firmware_model.chip.atd import Atd, check_bits
 from firmware_model.chip.cpu import N_COUNTERS, OPS
 from firmware_model.chip.mcu import BUS_HZ, RAM_BYTES
 from firmware_model.chip.pit import Pit
-from firmware_model.chip.pwm import EscDriver, Pwm
+from firmware_model.chip.pwm import Pwm
 from harness.frames import (
     AN_ACCEL,
     AN_BATTERY,
     AN_GYRO,
     AN_TEMP,
-    AN_WIRED,
     MAX_TICK_US,
     ActuatorFrame,
     SensorFrame,
 )
-from harness.lockstep import SensorRows
 from mavdialect.ned import wrap_pi
 from mavdialect.wire import FlightState
 
-TASKS = ("atd", "estimator", "outer+inner", "inner", "mixer")
 _DTY = ("PWMDTY01", "PWMDTY23", "PWMDTY45", "PWMDTY67")
-_TIME_US, _VOLTS = operator.attrgetter("time_us"), operator.attrgetter("volts")  # of a SensorFrame
-_FIX_SEQ, _FIX = operator.attrgetter("fix_seq"), operator.attrgetter("fix")
-ATD_SEQUENCE = AN_WIRED  # ATDCTL3 sequence length: AN0..AN9, the wired channels (AN10-15 are spare)
-# the sequence-complete ISR: per channel a load, an add, an add with carry and a store; entry and RTI
-ATD_ISR_CYCLES = ATD_SEQUENCE * (3 + 2 + 2 + 3) + 12
-ATD_ALIGN_CYCLES = 2  # per channel at 8 bits: two ASLD put the result in the 10-bit scale of the sums
 
 
 SAMPLES_PER_TICK = 4  # ATD sampling instants a tick (200 Hz frames at 50 Hz): the estimator's sums
@@ -86,11 +77,6 @@ def check_inner_hz(f_inner: float, samples: int = SAMPLES_PER_TICK) -> int:
                          f"number of us that its {samples} ATD samples a tick divide (e.g. 25, 40, 50, 100, "
                          f"125, 200, 250, 500 Hz)")
     return round(period)
-
-
-def atd_isr_cycles(bits: int) -> int:
-    """The sequence-complete ISR's cycles at the ATD's resolution."""
-    return ATD_ISR_CYCLES + (ATD_SEQUENCE * ATD_ALIGN_CYCLES if check_bits(bits) == 8 else 0)
 
 
 @dataclass(frozen=True)
@@ -136,81 +122,6 @@ class FirmwareConfig:
         d = asdict(self)
         d["controller"] = self.controller.to_dict()
         return d
-
-
-_ROW = {task: i for i, task in enumerate(TASKS)}  # TaskStats' rows: one a task, then whole ticks
-_ROW_ATD, _ROW_ESTIMATOR, _ROW_MIXER = _ROW["atd"], _ROW["estimator"], _ROW["mixer"]
-_TICK_ROW = len(TASKS)
-_WORST, _TOTAL, _RUNS = 0, 1, 2
-
-
-@njit(cache=True)
-def _book(rows: np.ndarray, i: int, cycles: int) -> None:
-    if cycles > rows[i, _WORST]:
-        rows[i, _WORST] = cycles
-    rows[i, _TOTAL] += cycles
-    rows[i, _RUNS] += 1
-
-
-@njit(cache=True)
-def _book_tick(rows: np.ndarray, atd: int, c_start: int, c0: int, c1: int, c_law: int, law_row: int,
-               c_end: int) -> None:
-    """A tick's bookings in one call: the ATD ISR's cost, the estimator (c0 to c1), the law (c1 to c_law,
-    on its row; -1: it did not run, and the mixer starts at c1), the mixer (to c_end), the whole tick."""
-    _book(rows, _ROW_ATD, atd)
-    _book(rows, _ROW_ESTIMATOR, c1 - c0)
-    if law_row >= 0:
-        _book(rows, law_row, c_law - c1)
-    _book(rows, _ROW_MIXER, c_end - c_law)
-    _book(rows, _TICK_ROW, c_end - c_start)
-
-
-class TaskStats:
-    """Cycles per task per tick: worst case and mean (a row a task, then whole ticks: worst, total, runs;
-    booked by a compiled call every tick)."""
-
-    def __init__(self, atd_cycles: int = ATD_ISR_CYCLES) -> None:
-        self.rows = np.zeros((len(TASKS) + 1, 3), dtype=np.int64)
-        self.atd_cycles = atd_cycles  # the sequence-complete ISR's, the same every sample
-
-    def add(self, task: str, cycles: int) -> None:
-        _book(self.rows, _ROW[task], cycles)
-
-    def add_tick(self, cycles: int) -> None:
-        _book(self.rows, _TICK_ROW, cycles)
-
-    def tick(self, c_start: int, c0: int, c1: int, c_law: int, law: str | None, c_end: int) -> None:
-        """A tick from c_start to c_end: the ATD, the estimator from c0 to c1, the law's task (None: it did
-        not run) to c_law, the mixer after it."""
-        _book_tick(self.rows, self.atd_cycles, c_start, c0, c1, c_law, -1 if law is None else _ROW[law],
-                   c_end)
-
-    def _column(self, col: int) -> dict[str, int]:
-        return {task: int(self.rows[i, col]) for i, task in enumerate(TASKS)}
-
-    @property
-    def worst(self) -> dict[str, int]:
-        return self._column(_WORST)
-
-    @property
-    def total(self) -> dict[str, int]:
-        return self._column(_TOTAL)
-
-    @property
-    def runs(self) -> dict[str, int]:
-        return self._column(_RUNS)
-
-    @property
-    def tick_worst(self) -> int:
-        return int(self.rows[_TICK_ROW, _WORST])
-
-    @property
-    def tick_total(self) -> int:
-        return int(self.rows[_TICK_ROW, _TOTAL])
-
-    @property
-    def ticks(self) -> int:
-        return int(self.rows[_TICK_ROW, _RUNS])
 
 
 def warm_up(cfg: FirmwareConfig) -> None:
@@ -299,35 +210,6 @@ class Firmware:
             self._take_fix(frame.fix_seq, frame.fix)
         return self.on_pit(t, frame.seq)
 
-    def on_frames(self, frames: Sequence[SensorFrame]) -> ActuatorFrame:
-        """Frames in order, as `on_frame` one after another; the answer to the last. When none but the last
-        can reach the PIT's time-out (a hold window: nothing writes the PWM between ticks), their ATD
-        sequences are converted in one call and only the last frame ticks; otherwise frame by frame."""
-        if not frames:
-            raise ValueError("on_frames needs at least one frame")
-        return self.on_window(frames)[1] if len(frames) > 1 else self.on_frame(frames[0])
-
-    def on_window(self, frames: Sequence[SensorFrame]) -> tuple[ActuatorFrame, ActuatorFrame]:
-        """At least two frames in order, as `on_frame` one after another: the answers to the last two (the
-        lockstep checks that the one before the tick kept the outputs it promised). A hold window and the
-        frame at its end go in one call, as in `on_frames`."""
-        answers = self.window_answers(frames)
-        return answers[-2], answers[-1]
-
-    def window_answers(self, frames: Sequence[SensorFrame]) -> list[ActuatorFrame]:
-        """`on_window`, with an answer for every frame. Those before the PIT's time-out share one: the
-        outputs as they are, numbered as the next-to-last frame (a frame's own seq and time go on when its
-        answer is sent)."""
-        n = len(frames)
-        if n < 2:
-            raise ValueError("on_window needs at least two frames")
-        times = list(map(_TIME_US, frames))
-        if not self.takes_window(times):
-            return [self.on_frame(f) for f in frames]
-        held = self.sample_window(frames, times)
-        last = frames[-1]
-        return [held] * (n - 1) + [self.on_pit(last.time_us, last.seq)]
-
     def takes_window(self, times: Sequence[int]) -> bool:
         """Whether frames at these times (two or more) can run as one window: the firmware booted, the
         times in order from now, and none before the last at or past the PIT's next time-out (nothing
@@ -335,27 +217,12 @@ class Firmware:
         return self.booted_us is not None and self.now_us <= times[0] and times[-2] < self._next_tick_us \
             and list(times) == sorted(times)
 
-    def on_rows(self, rows: SensorRows) -> tuple[ActuatorFrame, ActuatorFrame]:
-        """`on_window` of the frames of `rows` (the lockstep in one process hands a window over as arrays)."""
-        times = rows.times
-        if not self.takes_window(times):
-            answers = [self.on_frame(f) for f in rows.frames()]
-            return answers[-2], answers[-1]
-        n = len(times)
-        held = self._sample(times, rows.volts, rows.fix_seq, rows.fix, rows.seq0 + n - 2)
-        return held, self.on_pit(times[-1], rows.seq0 + n - 1)
-
-    def sample_window(self, frames: Sequence[SensorFrame], times: Sequence[int]) -> ActuatorFrame:
-        """The ATD sequences and the fixes of a window's frames (`takes_window`) in one call, as `on_frame`
-        samples each; returns the answer of every frame before the last: the outputs as they are. The
-        last frame's PIT (`on_pit`) comes after."""
-        return self._sample(times, np.array(list(map(_VOLTS, frames))), list(map(_FIX_SEQ, frames)),
-                            list(map(_FIX, frames)), frames[-2].seq)
-
-    def _sample(self, times: Sequence[int], volts: np.ndarray, fix_seq: Sequence[int],
+    def sample(self, times: Sequence[int], volts: np.ndarray, fix_seq: Sequence[int],
                 fixes: Sequence[Sequence[float]] | np.ndarray, prev_seq: int) -> ActuatorFrame:
-        """`sample_window` of frames at `times` with these rows of volts, fix_seq and fixes; prev_seq the
-        number of the next-to-last."""
+        """The ATD sequences and the fixes of a window's frames (`takes_window`: at `times`, with these rows
+        of volts, fix_seq and fixes) in one call, as `on_frame` samples each; returns the answer of every
+        frame before the last, numbered prev_seq: the outputs as they are. The last frame's PIT (`on_pit`)
+        comes after."""
         n = len(times)
         self.now_us = times[-1]
         self.atd.convert_rows(volts, ATD_SEQUENCE, self._acc)

@@ -17,12 +17,12 @@ from typing import Any
 
 from autopilot.law import M_DPHI, M_DPSI, M_DTHETA, M_PHI, M_PSI, M_THETA, M_VX, M_VY, M_VZ, M_X, M_Y, M_Z
 from firmware_model.app import mission
-from firmware_model.app.controller_fx import measurement_floats
 from firmware_model.app.firmware import Firmware
 from firmware_model.app.flight import Answer, Refusal
 from firmware_model.app.mission import MissionStore
 from firmware_model.app.mission_protocol import MissionProtocol
 from firmware_model.app.params import MISSION_BASE, MISSION_LEN, TABLE, ParamError, Params
+from firmware_model.app.qformats import measurement_floats
 from harness.frames import AN_ACCEL, AN_GYRO, AN_TEMP, RELEASE
 from mavdialect import geo, modes, ned
 from mavdialect import mavlink as ml
@@ -44,11 +44,11 @@ from mavdialect.wire import (
     Result,
     SendTo,
     param_name,
+    version_word,
 )
 
 log = logging.getLogger(__name__)
 
-VERSION = (0, 1, 0)
 # REQUEST_DATA_STREAM's groups, as ArduPilot maps them
 STREAMS: dict[int, tuple[int, ...]] = {
     ml.MAV_DATA_STREAM_RAW_SENSORS: (ml.MAVLINK_MSG_ID_RAW_IMU,),
@@ -438,9 +438,8 @@ class VehicleLink:
                                                     self.now_us)
 
     def autopilot_version(self) -> Any:
-        v = VERSION[0] << 24 | VERSION[1] << 16 | VERSION[2] << 8 | 0xFF  # FIRMWARE_VERSION_TYPE_OFFICIAL
-        return ml.MAVLink_autopilot_version_message(CAPABILITIES, v, 0, 0, 0, b"\0" * 8, b"\0" * 8,
-                                                    b"\0" * 8, 0, 0, 0x4D433953_31325844, b"\0" * 18)
+        return ml.MAVLink_autopilot_version_message(CAPABILITIES, version_word(), 0, 0, 0, b"\0" * 8,
+                                                    b"\0" * 8, b"\0" * 8, 0, 0, 0x4D433953_31325844, b"\0" * 18)
 
     # ---- in
     def receive(self, data: bytes) -> None:

@@ -27,9 +27,7 @@ bits are ignored. Wait and freeze modes (PSWAI, PFRZ) are stored but have no eff
 
 from __future__ import annotations
 
-import math
 from collections.abc import Sequence
-from dataclasses import dataclass
 from typing import NamedTuple
 
 import numpy as np
@@ -43,7 +41,7 @@ PAIRS = 4
 _CONTROL = ("PWME", "PWMPOL", "PWMCLK", "PWMPRCLK", "PWMCAE", "PWMCTL", "PWMSCLA", "PWMSCLB")
 _MASK = {"PWMPRCLK": 0x77, "PWMCTL": 0xFC}  # bits 7 and 3 / bits 1 and 0 are reserved
 _CLOCK_REGS = ("PWMCLK", "PWMPRCLK", "PWMSCLA", "PWMSCLB")
-_PAIR_NAMES = ("01", "23", "45", "67")
+PAIR_NAMES = ("01", "23", "45", "67")  # the concatenated 16-bit pairs
 
 
 class PwmRegisters(NamedTuple):
@@ -66,7 +64,7 @@ def _register_table() -> dict[str, tuple[str, tuple[int, ...], int]]:
     for kind in ("PWMCNT", "PWMPER", "PWMDTY"):
         for ch in range(CHANNELS):
             t[f"{kind}{ch}"] = (kind, (ch,), 8)
-        for pair in _PAIR_NAMES:
+        for pair in PAIR_NAMES:
             t[f"{kind}{pair}"] = (kind, (int(pair[0]), int(pair[1])), 16)
     return t
 
@@ -321,7 +319,7 @@ class Pwm:
                             self._dty_buf, self._per_lat, self._dty_lat, self._origin, self._pending)
         for k in range(done, PAIRS):  # not an enabled 16-bit output, or a value refused
             v = int(values[k]) if vals is values else values[k]  # (as write_reg takes it: an int)
-            _check_byte(f"PWM{kind}{_PAIR_NAMES[k]}", v, 16)  # raises with write_reg's message
+            _check_byte(f"PWM{kind}{PAIR_NAMES[k]}", v, 16)  # raises with write_reg's message
             self._write_bytes(per, (2 * k, 2 * k + 1), (v >> 8, v & 0xFF), cyc)
 
     def write_words_latch(self, kind: str, values: Sequence[int] | np.ndarray, t_us: int, at_us: int) -> int:
@@ -417,7 +415,7 @@ class Pwm:
             for k in range(PAIRS):
                 if (old ^ value) >> (4 + k) & 1:
                     if self._ctl["PWME"] >> (2 * k) & 3:
-                        raise ValueError(f"CON{_PAIR_NAMES[k]} may change only while PWM channels "
+                        raise ValueError(f"CON{PAIR_NAMES[k]} may change only while PWM channels "
                                          f"{2 * k} and {2 * k + 1} are disabled")
                     for ch in (2 * k, 2 * k + 1):
                         self._held[ch], self._pending[ch] = 0, False
@@ -448,7 +446,8 @@ class Pwm:
     # --- what the pins show -----------------------------------------------------------------------------
 
     @staticmethod
-    def _pin(ch16: int) -> int:
+    def pin(ch16: int) -> int:
+        """The odd channel that carries 16-bit output ch16 (ValueError outside 0..3)."""
         if isinstance(ch16, bool) or not isinstance(ch16, int) or not 0 <= ch16 < PAIRS:
             raise ValueError(f"16-bit PWM output must be 0..3 (pairs 01, 23, 45, 67), got {ch16!r}")
         return 2 * ch16 + 1
@@ -467,28 +466,28 @@ class Pwm:
 
     def pulse_s(self, ch16: int, t_us: int | None = None) -> float:
         """High time of 16-bit output ch16 (0..3 = pairs 01, 23, 45, 67) in the period running at t_us."""
-        o = self._pin(ch16)
+        o = self.pin(ch16)
         return self._wave(o, self._cycle(t_us))[0] * self._div(o) / self.bus_hz
 
     def period_s(self, ch16: int, t_us: int | None = None) -> float:
         """Frame of output ch16 in the period running at t_us (0 for PER 0, which has no period)."""
-        o = self._pin(ch16)
+        o = self.pin(ch16)
         return self._wave(o, self._cycle(t_us))[1] * self._div(o) / self.bus_hz
 
     def clock_hz(self, ch16: int) -> float:
         """The channel clock (A, SA, B or SB) that output ch16 counts."""
-        return self.bus_hz / self._div(self._pin(ch16))
+        return self.bus_hz / self._div(self.pin(ch16))
 
     def registers(self, t_us: int | None = None) -> PwmRegisters:
         """Duty, period and clock of the four 16-bit outputs as latched at t_us (default: now)."""
         cyc = self._cycle(t_us)
-        waves = [self._wave(self._pin(k), cyc) for k in range(PAIRS)]
+        waves = [self._wave(self.pin(k), cyc) for k in range(PAIRS)]
         return PwmRegisters([w[0] for w in waves], [w[1] for w in waves],
                             [self.clock_hz(k) for k in range(PAIRS)])
 
     def next_latch_us(self, ch16: int, t_us: int | None = None) -> int:
         """When a PER/DTY write made at t_us takes effect: at once if disabled, else at the period's end."""
-        o = self._pin(ch16)
+        o = self.pin(ch16)
         t = self.now_us if t_us is None else t_us
         cyc = self._cycle(t)
         if not self._en[o]:
@@ -496,85 +495,3 @@ class Pwm:
         origin, per, _, _ = self._view(o, cyc)
         _, div, k = self._geo[o]
         return self._us_ceil(origin + max(1, per * k) * div)  # `_ticks`, with the alignment derived once
-
-
-# --- driver ---------------------------------------------------------------------------------------------
-
-@dataclass(frozen=True)
-class EscConfig:
-    """The ESC frame as set up: clock, period in counts, the actual frame rate and the pulse resolution."""
-
-    clock_hz: float
-    period_counts: int
-    frame_hz: float
-    lsb_us: float
-
-
-class EscDriver:
-    """Firmware driver: four concatenated 16-bit channels as RC ESC outputs, through register writes only.
-
-    Default: 400 Hz frames on clock A = B = 40 MHz / 2^3 = 5 MHz, so PWMPERxy = 12500 counts, one count is
-    0.2 us, and 1000-2000 us (zero to full throttle) is PWMDTYxy 5000-10000. Left aligned, PPOL 1, so the
-    duty register is the high time.
-    """
-
-    def __init__(self, pwm: Pwm) -> None:
-        self.pwm = pwm
-        self.config: EscConfig | None = None
-
-    def configure_esc(self, frame_hz: float = 400.0, prescaler_exp: int = 3, initial_us: float = 1000.0,
-                      max_pulse_us: float = 2000.0, t_us: int | None = None) -> EscConfig:
-        """Set up all four outputs and start them together from a clean count.
-
-        Refuses (ValueError) a prescaler outside 0..7, a frame whose period does not fit the 16-bit PWMPERxy,
-        and a frame shorter than the full-throttle pulse max_pulse_us.
-        """
-        e = prescaler_exp
-        if isinstance(e, bool) or not isinstance(e, int) or not 0 <= e <= 7:
-            raise ValueError(f"prescaler_exp is PWMPRCLK's 3-bit PCKA/PCKB field, 0..7, got {e!r}")
-        if not (math.isfinite(frame_hz) and frame_hz > 0):
-            raise ValueError(f"frame rate must be a positive number of Hz, got {frame_hz!r}")
-        bus = self.pwm.bus_hz
-        clock = bus / (1 << prescaler_exp)
-        counts = math.floor(clock / frame_hz + 0.5)
-        if counts > 0xFFFF:
-            fits = [e for e in range(8) if bus / (1 << e) / frame_hz + 0.5 < 0x10000]
-            hint = f"use prescaler_exp >= {fits[0]}" if fits else "no prescaler reaches it"
-            raise ValueError(f"a {frame_hz:g} Hz frame at {clock / 1e6:g} MHz needs {counts} counts, more "
-                             f"than the 16-bit PWMPER's 65535; {hint}")
-        if counts < 1:
-            raise ValueError(f"a {frame_hz:g} Hz frame is shorter than one {clock / 1e6:g} MHz clock period")
-        period_us = counts / clock * 1e6
-        if period_us < max_pulse_us:
-            raise ValueError(f"a {frame_hz:g} Hz frame ({period_us:g} us) is shorter than the "
-                             f"{max_pulse_us:g} us full-throttle pulse")
-        w = self.pwm.write_reg
-        if t_us is not None:
-            self.pwm.advance(t_us)
-        w("PWME", 0)
-        w("PWMCTL", 0xF0)  # CON01, CON23, CON45, CON67
-        w("PWMPRCLK", prescaler_exp << 4 | prescaler_exp)
-        w("PWMCLK", 0)  # clocks A and B, not the scaled SA/SB
-        w("PWMPOL", 0xFF)  # high at the start of the period: the duty register is the pulse width
-        w("PWMCAE", 0)  # left aligned
-        self.config = EscConfig(clock, counts, clock / counts, 1e6 / clock)
-        for pair in _PAIR_NAMES:
-            w(f"PWMPER{pair}", counts)
-        for k in range(PAIRS):
-            self.set_pulse_us(k, initial_us)
-        for pair in _PAIR_NAMES:
-            w(f"PWMCNT{pair}", 0)
-        w("PWME", 0xAA)  # the odd (low-byte) channel enables a concatenated pair
-        return self.config
-
-    def set_pulse_us(self, ch16: int, us: float, t_us: int | None = None) -> int:
-        """Write output ch16's duty as the nearest whole clock period to `us`, saturating at 0 and the
-        period; returns the count written. It reaches the pin at the end of the running frame."""
-        if self.config is None:
-            raise ValueError("configure_esc() first")
-        if not math.isfinite(us):
-            raise ValueError(f"pulse width must be finite, got {us!r}")
-        Pwm._pin(ch16)
-        counts = min(max(math.floor(us * self.config.clock_hz / 1e6 + 0.5), 0), self.config.period_counts)
-        self.pwm.write_reg(f"PWMDTY{_PAIR_NAMES[ch16]}", counts, t_us)
-        return counts

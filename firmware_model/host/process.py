@@ -31,10 +31,12 @@ from firmware_model.app.params import Params
 from firmware_model.app.vehicle_link import VehicleLink
 from firmware_model.chip.sci import Sci
 from firmware_model.devices.ac4490 import Ac4490, RadioParams
+from firmware_model.host.lockstep import sample_window
 from harness.frames import FRAME_US, ActuatorFrame, SensorFrame
 from harness.options import (
     HARNESS_PORT,
     VEHICLE_PORT,
+    add_version,
     bind_towards,
     exclusive,
     fraction,
@@ -59,6 +61,7 @@ use()  # mavutil on the project's dialect
 def build_parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(prog="quadsitl-fw", description=__doc__,
                                  formatter_class=argparse.RawDescriptionHelpFormatter)
+    add_version(ap)
     ap.add_argument("--instance", type=instance, default=0, help="shifts every port by 10 per instance")
     ap.add_argument("--sim-port", type=int, default=None,
                     help=f"the sim's lockstep port (default {HARNESS_PORT})")
@@ -246,11 +249,11 @@ class FirmwareHost:
         return ans
 
     def answer_window(self, frames: Sequence[SensorFrame]) -> list[ActuatorFrame]:
-        """A window's frames, an answer each: sampled in one call (`Firmware.sample_window`), then the last
-        frame's PIT; their SCI and radio work and the tick's link work wait for `after_window`. A fault at
-        the PIT is a fault at the last frame (`answer`'s rule: the fresh firmware runs it again). Frames
-        that cannot run as a window (a tick before the last: a rebooted firmware's grid) go one by one,
-        each with its work after it (`on_frame`)."""
+        """A window's frames, an answer each: sampled in one call
+        (`firmware_model.host.lockstep.sample_window`), then the last frame's PIT; their SCI and radio work
+        and the tick's link work wait for `after_window`. A fault at the PIT is a fault at the last frame
+        (`answer`'s rule: the fresh firmware runs it again). Frames that cannot run as a window (a tick before
+        the last: a rebooted firmware's grid) go one by one, each with its work after it (`on_frame`)."""
         fw, last = self.fw, frames[-1]
         times = [f.time_us for f in frames]
         self._window = ()
@@ -258,7 +261,7 @@ class FirmwareHost:
             return [self.on_frame(f) for f in frames]
         self.t_us = max(self.t_us, last.time_us)
         try:
-            held = fw.sample_window(frames, times)
+            held = sample_window(fw, frames, times)
         except Exception as e:  # (frames within the harness's bounds do not fault the sampling)
             log.exception("firmware fault sampling the window to %d us", last.time_us)
             self.reboot(f"fault ({type(e).__name__}: {e})")

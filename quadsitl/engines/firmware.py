@@ -19,6 +19,7 @@ import numpy as np
 
 from firmware_model.app.estimator import EstimatorParams
 from firmware_model.app.firmware import Firmware, FirmwareConfig
+from firmware_model.host.lockstep import LockstepEnd
 from harness import InMemoryTransport, Lockstep
 from harness.frames import AN_WIRED
 from harness.lockstep import Transport
@@ -55,7 +56,12 @@ def run_firmware(cfg: RunConfig, warm: bool = True) -> tuple[dict[str, Any], np.
     return fly(cfg, time.perf_counter() - jit0)
 
 
-def fly(cfg: RunConfig, jit_s: float = 0.0, transport: Callable[[Firmware], Transport] = InMemoryTransport,
+def in_memory(fw: Firmware) -> Transport:
+    """The lockstep in one process: a hold window's frames to the firmware in one call."""
+    return InMemoryTransport(LockstepEnd(fw))
+
+
+def fly(cfg: RunConfig, jit_s: float = 0.0, transport: Callable[[Firmware], Transport] = in_memory,
         ) -> tuple[dict[str, Any], np.ndarray]:
     """One flight; `transport` joins the sim's lockstep end to the firmware (in memory by default; the
     UDP harness in the tests, to show both give the same flight)."""

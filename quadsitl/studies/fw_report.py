@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from typing import Any
 
-from firmware_model.app.firmware import ATD_SEQUENCE
+from firmware_model.app.cycles import ATD_SEQUENCE
 from firmware_model.chip.atd import ATD_CLOCK_HZ, Atd
 
 
