@@ -27,6 +27,22 @@ MAY_IMPORT = {
     "quadsitl": {"mavdialect", "autopilot", "harness", "sim", "firmware_model", "groundstation"},
 }
 GENERATED = {"mavdialect.quadsitl"}  # mavgen's output
+# inside a package, its rooms (docs/architecture.md, "Rooms"): which rooms of the same package each may
+# import. The chip is below the firmware, the firmware below the host; a device on the chip's pins is
+# neither. Every module of firmware_model lives in one of its rooms.
+ROOMS = {
+    "firmware_model.chip": set(),
+    "firmware_model.devices": set(),
+    "firmware_model.app": {"firmware_model.chip"},
+    "firmware_model.host": {"firmware_model.chip", "firmware_model.devices", "firmware_model.app"},
+    "quadsitl.engines": set(),
+    "quadsitl.sweeps": {"quadsitl.engines"},
+    "quadsitl.studies": {"quadsitl.engines", "quadsitl.sweeps"},
+    "quadsitl.launch": {"quadsitl.engines"},
+}
+# what the chip may import from outside firmware_model: the board's wiring, nothing of the controller
+# (autopilot) or of MAVLink, which are the firmware's
+CHIP_OUTSIDE = {"harness.frames"}
 
 
 def _modules() -> dict[str, Path]:
@@ -83,6 +99,32 @@ def test_the_packages_import_only_down_their_layers() -> None:
     wrong = sorted({(m, n) for m, ns in _imports().items() for n in ns
                     if pkg(n) != pkg(m) and pkg(n) not in MAY_IMPORT[pkg(m)]})
     assert not wrong, "imports across the layers: " + ", ".join(f"{m} -> {n}" for m, n in wrong)
+
+
+def _room(m: str) -> str | None:
+    return next((r for r in ROOMS if m == r or m.startswith(r + ".")), None)
+
+
+def test_the_rooms_import_only_down_their_layers() -> None:
+    """The chip imports nothing of the firmware or the host, the firmware nothing of the host; the same
+    for the command's rooms (the engines know nothing of sweeps, studies or the launcher)."""
+    wrong = []
+    for m, ns in _imports().items():
+        room = _room(m)
+        for n in ns:
+            other = _room(n)
+            if room is not None and other is not None and other != room and other.split(".")[0] == \
+                    room.split(".")[0] and other not in ROOMS[room]:
+                wrong.append(f"{m} -> {n}")
+            if room == "firmware_model.chip" and not n.startswith("firmware_model.") and not any(
+                    n == c or n.startswith(c + ".") for c in CHIP_OUTSIDE):
+                wrong.append(f"{m} -> {n} (the chip)")
+    assert not wrong, "imports across the rooms: " + ", ".join(sorted(wrong))
+
+
+def test_every_firmware_module_lives_in_a_room() -> None:
+    homeless = [m for m in _modules() if m.startswith("firmware_model.") and _room(m) is None]
+    assert not homeless, homeless
 
 
 def test_no_private_name_is_imported_from_another_module() -> None:
