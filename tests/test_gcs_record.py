@@ -199,10 +199,12 @@ def test_a_bad_parameter_file_is_refused_with_its_line(cmds: Commands, tmp_path:
 
 
 def test_help_lists_every_command_and_each_has_usage(cmds: Commands) -> None:
-    from groundstation.commands import COMMANDS
+    from groundstation.commands import COMMANDS, FAMILIES
 
     assert cmds.execute("help") == OK
     listing = cmds.said[-1]  # type: ignore[attr-defined]
+    for title, _ in FAMILIES:  # under a heading a family
+        assert f"\n {title}:\n" in listing
     for c in COMMANDS:
         assert f"  {c.name}" in listing
         assert cmds.execute(f"help {c.name}") == OK

@@ -50,6 +50,7 @@ class Table:
     commands: tuple[Command[Any], ...]  # in the order `help` lists them
     by_name: dict[str, Command[Any]]
     aliases: dict[str, str]
+    families: tuple[tuple[str, tuple[Command[Any], ...]], ...]  # `help`'s headings and their commands
 
 
 def refused(result: int, texts: list[str]) -> CommandError:

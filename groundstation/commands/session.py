@@ -21,9 +21,11 @@ class Session(Base):
             return f"usage: {c.usage}\n  {c.help}"
         width = max(len(c.usage) for c in self.table.commands if len(c.usage) < 40)
         lines = ["commands (`help COMMAND` for one):"]
-        for c in self.table.commands:
-            u = c.usage if len(c.usage) < 40 else f"{c.name} ..."
-            lines.append(f"  {u:<{width}}  {c.help.split(';')[0].split(':')[0]}")
+        for title, family in self.table.families:
+            lines.append(f" {title}:")
+            for c in family:
+                u = c.usage if len(c.usage) < 40 else f"{c.name} ..."
+                lines.append(f"  {u:<{width}}  {c.help.split(';')[0].split(':')[0]}")
         return "\n".join(lines)
 
     def c_quit(self, a: list[str]) -> str:
