@@ -5,17 +5,9 @@ given time), integrates (`advance`), then samples the ATD voltages (`adc_voltage
 (`position_fix`). All events (new pulses, the payload change, the fix sampling instants) fall on the
 physics-step grid t = k dt, so a run is the same whatever the harness's frame length.
 
-Speed: one compiled kernel (`_run`) does n RK4 steps (the plant's `sim.plant.rk4_step`) with the
-motor lag and the battery updated per step; Python is entered only at events and frames. Motor lag: exact
-first-order update of W per step with W_ss held, the plant sees the step mean of W^2 (see sim/esc.py).
-Battery: the bus voltage and current solved from the rotor speeds at each step start, the SoC integrated by
-the left-point rule (it changes by ~1e-6 per step). Numba's cache keys on this file only: after editing
-plant.py, esc.py, battery.py or sensors.py, the tests comparing this kernel with `Plant`, the stand-alone
-models and the frame-at-a-time path catch a stale cache (remove sim/__pycache__/vehicle.*.nb* to
-rebuild).
-
-A hold window's frames (`frames`, the kernel `_frames`) run the same `_steps` and `_felt` as `advance`
-and `adc_voltages` do one frame at a time, so the two paths give the same numbers (tests/test_vehicle.py).
+The physics between events, and a hold window's frames, are one compiled kernel (`sim.vehicle_kernel`) on
+the vehicle's packed arrays; this class builds them, keeps the events and the failures, and enters the
+kernel at events and frames.
 """
 
 from __future__ import annotations
@@ -24,196 +16,37 @@ import math
 from collections.abc import Sequence
 
 import numpy as np
-from numba import njit
 
 from harness.frames import AN_ACCEL, AN_BATTERY, AN_GYRO
-from sim.battery import BatteryParams, bus_point, ocv_from_tables
+from sim.battery import BatteryParams
 from sim.disturbance import AIR, D_DRAG, Disturbance, Payload
-from sim.esc import EscParams, lag_coeffs, lag_step, w_steady
-from sim.params import P_D, P_M, QuadParams
-from sim.plant import PHI, PSI, THETA, VX, VY, VZ, P, Plant, Q, R, X, Y, Z, lost, rk4_step, state_derivative
-from sim.sensors import (
-    FP_IDEAL,
-    FQ_SEQ,
-    FQ_X,
-    FQ_YAW,
-    FS_N,
-    FS_NEXT,
-    N_ACST,
-    N_ADC,
-    N_GCST,
-    N_ST,
-    Accel,
-    Fix,
-    Gyro,
-    PositionFix,
-    SensorParams,
-    fix_arrived,
-    fix_take,
-    imu_sample,
-    part_temperature,
-    specific_force,
+from sim.esc import EscParams
+from sim.params import P_M, QuadParams
+from sim.plant import PHI, PSI, THETA, VX, VY, VZ, Plant, X, Y, Z, lost
+from sim.sensors.analog import N_ADC, Accel, Gyro, imu_sample, specific_force
+from sim.sensors.fix import FS_N, Fix, PositionFix
+from sim.sensors.params import SensorParams
+from sim.vehicle_kernel import (
+    BAT_AMP,
+    BAT_CHARGE,
+    BAT_SOC,
+    BAT_VOLT,
+    LEG_TAU_S,
+    W_BAT,
+    W_END,
+    W_LEG,
+    W_THR,
+    W_W,
+    W_W2,
+    W_X,
+    W_XD,
+    pack_constants,
+    pack_imu,
+    run_frames,
+    run_packed,
 )
 
-# layout of the packed motor/battery constants handed to the kernel
-_KM, _A, _C1, _C2, _WMAX, _ETA, _IAV, _RTOT, _CAP, _CELLS, _GROUND = range(11)
-# layout of the battery state array: state of charge, terminal volts, current, charge drawn (C)
-_SOC, _VOLT, _AMP, _CHARGE = range(4)
-# the vehicle's one work array (fewer arguments = cheaper calls into the kernel, ~0.15 us each):
-# plant state, rotor speeds, W^2, plant derivative, battery state, throttles
-_WX, _WW, _WW2, _WXD, _WBAT, _WTHR, _WLEG, _WEND = 0, 12, 16, 20, 32, 36, 40, 41
-# a touchdown stops the airframe within one physics step, but the legs and frame spread the stop over tens
-# of milliseconds, and the accelerometers feel it so: the upward velocity change not yet felt decays
-# with this time constant, its rate added to what they read (it does not act on the dynamics)
-LEG_TAU_S = 0.05
-_NMC = 11  # the constants array: motor/battery constants and the ground flag, table length, SoC, OCV
-
-
-@njit(cache=True)
-def _on_ground(x: np.ndarray) -> None:
-    """Contact with flat ground at Z0 = 0: no sinking, the legs level the airframe, friction holds it."""
-    x[Z] = 0.0
-    if x[VZ] < 0.0:
-        x[VZ] = 0.0
-    for m in (VX, VY, PHI, THETA, P, Q, R):
-        x[m] = 0.0
-
-
-@njit(cache=True)
-def _steps(
-    x: np.ndarray, w: np.ndarray, w2: np.ndarray, bat: np.ndarray, thr: np.ndarray, leg: np.ndarray,
-    prm: np.ndarray, dist: np.ndarray, mc: np.ndarray, soc_tab: np.ndarray, ocv_tab: np.ndarray, k0: int,
-    n: int, dt: float, wn: np.ndarray, k1: np.ndarray, k2: np.ndarray, k3: np.ndarray, k4: np.ndarray,
-    tmp: np.ndarray,
-) -> None:
-    """n physics steps from step k0, in place: plant state x, rotor speeds w, battery bat, the touchdown's
-    velocity change not yet felt leg[0] (wn, k1..k4, tmp: scratch)."""
-    km, a, c1, c2, wmax = mc[_KM], mc[_A], mc[_C1], mc[_C2], mc[_WMAX]
-    eta, iav, rtot, cap, cells = mc[_ETA], mc[_IAV], mc[_RTOT], mc[_CAP], mc[_CELLS]
-    ground = mc[_GROUND] > 0.5
-    drag = prm[P_D]
-    soc, v, cur, q = bat[_SOC], bat[_VOLT], bat[_AMP], bat[_CHARGE]
-    for i in range(n):
-        t = (k0 + i) * dt
-        for j in range(4):
-            wn[j], w2[j] = lag_step(w[j], w_steady(thr[j], v, km, wmax), a, c1, c2)
-        airborne = x[Z] > 0.0
-        rk4_step(x, t, w2, prm, dist, dt, k1, k2, k3, k4, tmp)
-        leg[0] -= leg[0] * dt / LEG_TAU_S
-        if ground and x[Z] <= 0.0:
-            if airborne and x[VZ] < 0.0:
-                leg[0] -= x[VZ]
-            _on_ground(x)
-        q += cur * dt
-        soc = min(1.0, max(0.0, soc - cur * dt / cap))
-        for j in range(4):
-            w[j] = wn[j]
-        p_mech = drag * (w[0] ** 3 + w[1] ** 3 + w[2] ** 3 + w[3] ** 3)
-        v, cur = bus_point(cells * ocv_from_tables(soc, soc_tab, ocv_tab), rtot, p_mech / eta, iav)
-    bat[_SOC], bat[_VOLT], bat[_AMP], bat[_CHARGE] = soc, v, cur, q
-
-
-@njit(cache=True)
-def _felt(x: np.ndarray, w: np.ndarray, w2: np.ndarray, xdot: np.ndarray, leg: np.ndarray, prm: np.ndarray,
-          dist: np.ndarray, mc: np.ndarray, k: int, dt: float) -> None:
-    """At step k: W^2 now into w2, and into xdot the acceleration the accelerometers feel now (the plant
-    derivative, and the touchdown)."""
-    for j in range(4):
-        w2[j] = w[j] * w[j]
-    d = state_derivative(x, k * dt, w2, prm, dist)
-    if mc[_GROUND] > 0.5 and x[Z] <= 0.0 and d[VZ] <= 0.0:  # resting: the ground cancels the net force
-        for m in range(VX, R + 1):  # every rate
-            d[m] = 0.0
-    for m in range(12):
-        xdot[m] = d[m]
-    xdot[VZ] += leg[0] / LEG_TAU_S
-
-
-@njit(cache=True)
-def _run(
-    x: np.ndarray, w: np.ndarray, w2: np.ndarray, xdot: np.ndarray, bat: np.ndarray, thr: np.ndarray,
-    leg: np.ndarray, prm: np.ndarray, dist: np.ndarray, mc: np.ndarray, soc_tab: np.ndarray,
-    ocv_tab: np.ndarray, k0: int, n: int, dt: float,
-) -> None:
-    """n physics steps from step k0 (`_steps`); on return w2 and xdot are those of now (`_felt`). n = 0
-    only refreshes these, the bus solved for the present speeds."""
-    _steps(x, w, w2, bat, thr, leg, prm, dist, mc, soc_tab, ocv_tab, k0, n, dt, np.empty(4), np.empty(12),
-           np.empty(12), np.empty(12), np.empty(12), np.empty(12))
-    if n == 0:  # initial state or a parameter change: solve the bus for the present speeds
-        p_mech = prm[P_D] * (w[0] ** 3 + w[1] ** 3 + w[2] ** 3 + w[3] ** 3)
-        bat[_VOLT], bat[_AMP] = bus_point(mc[_CELLS] * ocv_from_tables(bat[_SOC], soc_tab, ocv_tab),
-                                          mc[_RTOT], p_mech / mc[_ETA], mc[_IAV])
-    _felt(x, w, w2, xdot, leg, prm, dist, mc, k0 + n, dt)
-
-
-@njit(cache=True)
-def _run_packed(work: np.ndarray, prm: np.ndarray, dist: np.ndarray, cst: np.ndarray, k0: int, n: int,
-                dt: float) -> None:
-    """`_run` on the vehicle's packed work and constants arrays (views, no copies)."""
-    nt = int(cst[_NMC])
-    _run(work[_WX:_WW], work[_WW:_WW2], work[_WW2:_WXD], work[_WXD:_WBAT], work[_WBAT:_WTHR],
-         work[_WTHR:_WLEG], work[_WLEG:_WEND], prm, dist, cst[:_NMC], cst[_NMC + 1:_NMC + 1 + nt],
-         cst[_NMC + 1 + nt:_NMC + 1 + 2 * nt], k0, n, dt)
-
-
-@njit(cache=True)
-def _frames(work: np.ndarray, prm: np.ndarray, dist: np.ndarray, cst: np.ndarray, k0: int, gap: int, n: int,
-            dt: float, ev: np.ndarray, n_pend: int, fix_sched: np.ndarray, fix_prm: np.ndarray,
-            fix_queue: np.ndarray, fix_latest: np.ndarray, fix_buf: np.ndarray, fix_i: int, imu: np.ndarray,
-            g_buf: np.ndarray, g_i: int, a_buf: np.ndarray, a_i: int, ideal: bool, temp_prm: np.ndarray,
-            t_held: float, g: float, ratio: float, out: np.ndarray, fixes: np.ndarray) -> int:
-    """n sampling instants `gap` steps apart after step k0, in one call, as `Vehicle.advance`,
-    `adc_voltages` and `position_fix` make them one at a time: the same `_steps` between the same events,
-    then `_felt` and the sample into its row of `out`, the newest fix into its row of `fixes` (seq, x, y, z,
-    yaw). The events: pulses (throttles ev[i, 1:5]) from step ev[i, 0] for the first n_pend rows of ev, and
-    the fix samples (`fix_take`, their noise from fix_buf at fix_i on). imu: the gyros' and accelerometers'
-    state and constants (`Vehicle._imu`). Stops after a frame that loses the aircraft; returns the frames
-    made."""
-    nt = int(cst[_NMC])
-    mc, soc_tab, ocv_tab = cst[:_NMC], cst[_NMC + 1:_NMC + 1 + nt], cst[_NMC + 1 + nt:_NMC + 1 + 2 * nt]
-    x, w, w2, xdot = work[_WX:_WW], work[_WW:_WW2], work[_WW2:_WXD], work[_WXD:_WBAT]
-    bat, thr, leg = work[_WBAT:_WTHR], work[_WTHR:_WLEG], work[_WLEG:_WEND]
-    g_st, g_cst, a_st, a_cst = imu[0, :N_ST], imu[1, :N_GCST], imu[2, :N_ST], imu[3, :N_ACST]
-    wn = np.empty(4)
-    k1, k2, k3, k4, tmp = np.empty(12), np.empty(12), np.empty(12), np.empty(12), np.empty(12)
-    k = k0
-    ip = 0
-    noisy = fix_prm[FP_IDEAL] == 0.0
-    for i in range(n):
-        k_end = k0 + (i + 1) * gap
-        while k < k_end:
-            nxt = k_end
-            if ip < n_pend and ev[ip, 0] < nxt:
-                nxt = int(ev[ip, 0])
-            if fix_sched[FS_NEXT] < nxt:
-                nxt = fix_sched[FS_NEXT]
-            _steps(x, w, w2, bat, thr, leg, prm, dist, mc, soc_tab, ocv_tab, k, nxt - k, dt, wn, k1, k2, k3,
-                   k4, tmp)
-            k = nxt
-            while ip < n_pend and ev[ip, 0] <= k:
-                for j in range(4):
-                    thr[j] = ev[ip, 1 + j]
-                ip += 1
-            if fix_sched[FS_NEXT] == k:
-                fix_take(fix_sched, fix_prm, fix_queue, fix_latest, fix_buf, fix_i, k, x[X], x[Y], x[Z],
-                         x[PSI])
-                if noisy:
-                    fix_i += 4
-        fix_arrived(fix_sched, fix_queue, fix_latest, k)
-        fixes[i, 0] = fix_latest[FQ_SEQ]
-        fixes[i, 1:5] = fix_latest[FQ_X:FQ_YAW + 1]
-        _felt(x, w, w2, xdot, leg, prm, dist, mc, k, dt)
-        row = out[i]
-        if i > 0:
-            row[:] = out[i - 1]
-        temp = part_temperature(k * dt + t_held, temp_prm)  # the sensors' power-on clock, as in `_sample`
-        imu_sample(row, g_st, g_cst, g_buf, g_i + 3 * i, a_st, a_cst, a_buf, a_i + 3 * i, ideal, temp, x,
-                   xdot, False, g)
-        row[AN_BATTERY] = bat[_VOLT] * ratio
-        if lost(x):
-            return i + 1
-    return n
-
+__all__ = ["FAIL_NONE", "FAIL_RAILED", "FAIL_STUCK", "LEG_TAU_S", "RAIL_V", "Vehicle"]
 
 FAIL_NONE, FAIL_STUCK, FAIL_RAILED = 0, 1, 2  # what a failed analog sensor's output does
 RAIL_V = 5.0  # the sensors' supply, the ATD's VRH: a railed output reads full scale
@@ -281,23 +114,18 @@ class Vehicle:
         self._g = self.params.g
 
         bp = self.battery_params
-        a, c1, c2 = lag_coeffs(dt, self.esc.tau_m_s)
-        soc_tab, ocv_tab = bp.tables()
-        self._cst = np.concatenate([
-            [self.esc.km_rad_s_per_v, a, c1, c2, self.params.w_max, self.esc.eta, self.esc.i_avionics_a,
-             bp.r_total_ohm, bp.capacity_c, float(bp.cells), 1.0 if ground else 0.0, float(len(soc_tab))],
-            soc_tab, ocv_tab])
-        self._work = np.zeros(_WEND)
-        self._work[_WX:_WW] = self.plant.x
-        self._work[_WW:_WW2] = w_init
-        self._work[_WBAT + _SOC] = bp.soc0
+        self._cst = pack_constants(self.esc, self.params.w_max, bp, dt, ground)
+        self._work = np.zeros(W_END)
+        self._work[W_X:W_W] = self.plant.x
+        self._work[W_W:W_W2] = w_init
+        self._work[W_BAT + BAT_SOC] = bp.soc0
         # views into the work array: the kernel updates them in place, the Plant sees its state and W^2
-        self._x = self.plant.x = self._work[_WX:_WW]
-        self._w = self._work[_WW:_WW2]
-        self._w2 = self.plant.w2 = self._work[_WW2:_WXD]
-        self._xdot = self._work[_WXD:_WBAT]
-        self._bat = self._work[_WBAT:_WTHR]
-        self._thr = self._work[_WTHR:_WLEG]
+        self._x = self.plant.x = self._work[W_X:W_W]
+        self._w = self._work[W_W:W_W2]
+        self._w2 = self.plant.w2 = self._work[W_W2:W_XD]
+        self._xdot = self._work[W_XD:W_BAT]
+        self._bat = self._work[W_BAT:W_THR]
+        self._thr = self._work[W_THR:W_LEG]
         self._pulses = (self.esc.pulse_min_us,) * 4
         self._k = 0
         self._pending: list[tuple[int, tuple[float, float, float, float], list[float]]] = []
@@ -315,15 +143,8 @@ class Vehicle:
         self._stuck: dict[int, float] = {}  # ATD channel: the voltage it is stuck at
         self._fix_on = True
         self._fix_frozen: Fix | None = None
-        # `frames`' arrays: the gyros' and accelerometers' state and constants in one (the parts keep views
-        # of their rows), its events
-        self._imu = np.zeros((4, max(N_ST, N_GCST, N_ACST)))
-        for row, (part, name, n) in enumerate(((self.gyro, "st", N_ST), (self.gyro, "cst", N_GCST),
-                                               (self.accel, "st", N_ST), (self.accel, "cst", N_ACST))):
-            arr = getattr(part, name)
-            assert arr.shape == (n,), (name, arr.shape)  # the kernel's slices of `_imu`
-            self._imu[row, :n] = arr
-            setattr(part, name, self._imu[row, :n])
+        # `frames`' arrays: the gyros' and accelerometers' state and constants in one, its events
+        self._imu = pack_imu(self.gyro, self.accel)
         self._ev = np.zeros((4, 5))
         self._integrate(0)
         self._events()
@@ -356,7 +177,7 @@ class Vehicle:
         dt = self.dt
         while self._k < k_end:
             nxt = self._next_event if self._next_event < k_end else k_end
-            _run_packed(self._work, self._prm, self._dist, self._cst, self._k, nxt - self._k, dt)
+            run_packed(self._work, self._prm, self._dist, self._cst, self._k, nxt - self._k, dt)
             self._k = nxt
             if nxt == self._next_event:
                 self._events()
@@ -379,7 +200,7 @@ class Vehicle:
         return self._sample(h, False)
 
     def frames(self, gap: int, n: int, out: np.ndarray, fixes: np.ndarray) -> int | None:
-        """n sampling instants `gap` physics steps apart from now, in one compiled call (`_frames`): each
+        """n sampling instants `gap` physics steps apart from now, in one compiled call (`run_frames`): each
         is `advance` to its step, then `adc_voltages` into its row of `out` and `position_fix` into its row
         of `fixes` (seq, x, y, z, yaw; 0 and zeros before the first fix), with the same numbers. Returns the
         frames made: it stops after a frame that loses the aircraft (`lost()` is then true; fewer than n
@@ -410,9 +231,9 @@ class Vehicle:
         taken = int(f.sched[FS_N])
         fi = 0 if f.ideal else f.noise.reserve(4 * n * gap)  # at most a sample a step
         out[0] = self._adc
-        m = _frames(self._work, self._prm, self._dist, self._cst, k0, gap, n, dt, ev, n_pend, f.sched,
-                    f.prm, f.queue, f.latest_row, f.noise.buf, fi, self._imu, g.noise.buf, gi, a.noise.buf,
-                    ai, g.ideal, g.temp_prm, self._t_held, self._g, self._divider_ratio, out, fixes)
+        m = run_frames(self._work, self._prm, self._dist, self._cst, k0, gap, n, dt, ev, n_pend, f.sched,
+                       f.prm, f.queue, f.latest_row, f.noise.buf, fi, self._imu, g.noise.buf, gi, a.noise.buf,
+                       ai, g.ideal, g.temp_prm, self._t_held, self._g, self._divider_ratio, out, fixes)
         if not f.ideal:
             f.noise.skip(4 * (int(f.sched[FS_N]) - taken))
         if not self._fix_on:  # the fix system runs on while off (its noise stays the same); a frame
@@ -446,7 +267,7 @@ class Vehicle:
         imu_sample(out, g.st, g.cst, g.noise.buf, gi, a.st, a.cst, a.noise.buf, ai, g.ideal,
                    g.temperature_c(t_on), self._x, self._xdot, held, self._g)
         volts = out.tolist()
-        volts[AN_BATTERY] = self._bat.item(_VOLT) * self._divider_ratio
+        volts[AN_BATTERY] = self._bat.item(BAT_VOLT) * self._divider_ratio
         out[AN_BATTERY] = volts[AN_BATTERY]
         if self._gyro_fail[0] or self._accel_fail:
             self._failed_outputs(volts)
@@ -491,7 +312,7 @@ class Vehicle:
         """The pack's state of charge, now (a drained pack, or a fresh one); its voltage follows."""
         if not (math.isfinite(soc) and 0.0 <= soc <= 1.0):
             raise ValueError(f"state of charge must be 0 .. 1, got {soc}")
-        self._bat[_SOC] = soc
+        self._bat[BAT_SOC] = soc
         self._integrate(0)
 
     # ------------------------------------------------------------------------------ the environment
@@ -566,19 +387,19 @@ class Vehicle:
 
     @property
     def battery_voltage(self) -> float:
-        return float(self._bat[_VOLT])
+        return float(self._bat[BAT_VOLT])
 
     @property
     def current(self) -> float:
-        return float(self._bat[_AMP])
+        return float(self._bat[BAT_AMP])
 
     @property
     def soc(self) -> float:
-        return float(self._bat[_SOC])
+        return float(self._bat[BAT_SOC])
 
     @property
     def charge_drawn_c(self) -> float:
-        return float(self._bat[_CHARGE])
+        return float(self._bat[BAT_CHARGE])
 
     @property
     def battery_empty(self) -> bool:
@@ -602,7 +423,7 @@ class Vehicle:
 
     # -------------------------------------------------------------------------------------- internals
     def _integrate(self, n: int) -> None:
-        _run_packed(self._work, self._prm, self._dist, self._cst, self._k, n, self.dt)
+        run_packed(self._work, self._prm, self._dist, self._cst, self._k, n, self.dt)
 
     def _apply_pulses(self) -> None:
         while self._pending and self._pending[0][0] <= self._k:
