@@ -7,7 +7,7 @@ REV is checked out into a temporary git worktree. `--without MODULE` (repeatable
 dependency brings: the "before" runs this tree with MODULE made unimportable (a stand-in on PYTHONPATH
 that raises ImportError, so a library that takes it when installed, as pymavlink takes fastcrc, falls
 back), against this tree as installed; with REV too, the before is REV without MODULE.
-Each round runs, for both trees in turn and each in a fresh process, the issue's flights: the ideal
+Each round runs, for both trees in turn and each in a fresh process, the speed goal's flights: the ideal
 engine (`--preset mcu --adapt alt --wind paper`, 120 s) and the firmware engine (`--engine firmware
 --arith fixed --sensors real`), three times each, keeping the best; with `--processes`, also that
 tree's own `bench_processes.py` at `--speed 0` (its first figure: the three processes through the AC4490

@@ -1,4 +1,4 @@
-"""Speed of the ideal engine: the issue's run (alternate weights, mcu preset, paper disturbance, 120 s).
+"""Speed of the ideal engine: the reference run (alternate weights, mcu preset, paper disturbance, 120 s).
 
     python benchmarks/bench_engine.py [--repeat N] [--profile N]
 

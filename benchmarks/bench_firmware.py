@@ -3,7 +3,7 @@
     python benchmarks/bench_firmware.py [--repeat N]
 
 One core, after the kernels are loaded. Prints the real-time factor of `--engine firmware --arith fixed`
-(the issue's bar: 50x) and, in the same run, of `--arith float` and of the ideal engine, so the ratios
+(the goal: 50x) and, in the same run, of `--arith float` and of the ideal engine, so the ratios
 come from one machine state.
 """
 

@@ -3,7 +3,7 @@
     python benchmarks/bench_lines.py [--engine firmware|ideal|processes] [--process fw|sim] [--top N]
                                      [--short S] [--long S] [--kernels]
 
-Flies the issue's flight (`--engine firmware --arith fixed --sensors real`, or the ideal engine's
+Flies the reference flight (`--engine firmware --arith fixed --sensors real`, or the ideal engine's
 `--preset mcu --adapt alt --wind paper`) twice under `sys.settrace`, for `--short` and `--long` seconds,
 and prints the difference divided by the difference in ticks: what one more tick of flight costs in
 Python, with the set-up and the boot counted out. Compiled kernels run no Python lines, so the count is

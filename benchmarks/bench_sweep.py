@@ -8,7 +8,7 @@ each into a fresh directory, twice each, interleaved (the machine's speed wander
 run: the flights' wall time (first flight handed out to the last result in), the command's whole time
 (the cluster's start and each worker's loading of the kernels included), the flights' own time summed,
 and the executor's own time a flight (the workers' time not spent flying: scheduling, transfers, the
-wait on the last flights); then the speed-up of the best wall times (the issue's bar: 1.7 on 2 workers).
+wait on the last flights); then the speed-up of the best wall times (the goal: 1.7 on 2 workers).
 """
 
 from __future__ import annotations

@@ -163,6 +163,16 @@ def test_nothing_points_outside_the_repository() -> None:
     assert not hits, hits
 
 
+def test_no_commit_or_issue_is_cited_outside_the_changelog() -> None:
+    """History lives in CHANGELOG.md and the commit messages: no comment, docstring or doc names a commit
+    id (seven to twelve hex digits, letters and digits both) or an issue, even across a line break."""
+    commit = re.compile(r"(?<![\w#./-])(?=[0-9a-f]*[a-f])(?=[0-9a-f]*\d)[0-9a-f]{7,12}(?![\w/.-])")
+    issue = re.compile(r"\bissues?\s+\d+", re.I)
+    hits = [f"{f.relative_to(ROOT)}: {m.group(0)}" for f in _tracked(*TEXT) if f.name != "CHANGELOG.md"
+            for rx in (commit, issue) for m in rx.finditer(_prose(f))]
+    assert not hits, hits
+
+
 def test_the_controllers_are_reached_only_through_their_law() -> None:
     assert not _grep(r"\bfw\.(fx|fl)\b|\.fx\.|\.fl\.", _tracked(".py"))
 

@@ -7,9 +7,9 @@ from LOCAL_POSITION_NED, must match the in-process firmware engine within 1 cm.
 It flies e-modification: the comparison needs a hover that does not depend on when the commands land.
 With alternate weights it does: arm at 40.0 s with the disturbance on at 47.5 s and the weights drift
 into a standing 4.7, -4.8 and -7.1 cm (RMS 4.9, 4.9, 7.3 cm over the window), in process as through
-the processes, on 9e0e2b9 as on 2b728fc (docs/reproduction.md, "A drift that comes and goes"; issue
-15's subject). With e-modification the same six timings (arm 5 to 40 s) give RMS 1.8-2.4, 2.0-2.6 and
-0.23-0.25 cm against the in-process 2.3, 2.3 and 0.24 cm.
+the processes (docs/reproduction.md, "A drift that comes and goes"). With e-modification the same six
+timings (arm 5 to 40 s) give RMS 1.8-2.4, 2.0-2.6 and 0.23-0.25 cm against the in-process 2.3, 2.3 and
+0.24 cm.
 """
 
 from __future__ import annotations

@@ -438,8 +438,9 @@ class VehicleLink:
                                                     self.now_us)
 
     def autopilot_version(self) -> Any:
-        return ml.MAVLink_autopilot_version_message(CAPABILITIES, version_word(), 0, 0, 0, b"\0" * 8,
-                                                    b"\0" * 8, b"\0" * 8, 0, 0, 0x4D433953_31325844, b"\0" * 18)
+        none = b"\0" * 8
+        return ml.MAVLink_autopilot_version_message(CAPABILITIES, version_word(), 0, 0, 0, none, none, none,
+                                                    0, 0, 0x4D433953_31325844, b"\0" * 18)
 
     # ---- in
     def receive(self, data: bytes) -> None:
