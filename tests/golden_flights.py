@@ -173,6 +173,7 @@ SCENARIOS: dict[str, Callable[[Path], dict[str, str]]] = {
                                      duration=15.0),
     "vehicle-link-in-process": _vehicle_link,
 }
+PROCESSES = {"three-processes-5pct-loss"}  # the scenarios that start real processes (the `system` tier)
 
 
 def compute(names: list[str] | None = None) -> dict[str, dict[str, str]]:

@@ -12,10 +12,13 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+import pytest
 
 from mavdialect import mavlink as ml
 from mavdialect.wire import SIM, VEHICLE, FlightState, Peer
 from tests.helpers import Gcs, Proc, encoder, free_udp_port, heartbeat_state, read_trace, start
+
+pytestmark = pytest.mark.system
 
 KEY = hashlib.sha256(b"quadsitl").digest()
 SETTLE_S = 40.0  # the CMAC learns the disturbance first: by then the hover is within 7.5 cm and closing

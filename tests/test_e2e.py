@@ -17,6 +17,7 @@ from __future__ import annotations
 from pathlib import Path
 
 import numpy as np
+import pytest
 
 from firmware_model.app.params import TABLE
 from mavdialect import mavlink as ml
@@ -24,6 +25,8 @@ from mavdialect.wire import ADAPT_CODES, SIM, TELEMETRY_HZ, VEHICLE, FlightState
 from quadsitl.engines.config import RunConfig
 from quadsitl.engines.firmware import run_firmware
 from tests.helpers import Gcs, free_udp_port, running, start
+
+pytestmark = pytest.mark.system
 
 
 def test_a_gcs_flies_the_paper_scenario_through_the_processes(tmp_path: Path) -> None:

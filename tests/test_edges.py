@@ -82,6 +82,7 @@ def test_bench_parameters_take_only_what_the_sim_runs_with(name: str, value: flo
     assert any(name in t and why in t for t in texts), texts
 
 
+@pytest.mark.system
 def test_the_sim_refuses_a_speed_it_cannot_run_at() -> None:
     p = subprocess.run([sys.executable, "-m", "sim.process", "--speed", "1e-45"], cwd=ROOT,
                        capture_output=True, text=True, timeout=60)
@@ -148,6 +149,7 @@ def test_the_bench_forgets_senders_it_no_longer_hears() -> None:
         conn.close()
 
 
+@pytest.mark.system
 def test_no_other_local_socket_can_fly_the_aircraft_or_take_its_ports(tmp_path: Path,
                                                                      procs: dict[str, Proc]) -> None:
     """The vehicle's socket is connected to its GCS: an ARM from a third socket reaches nothing; and the
@@ -178,6 +180,7 @@ def test_no_other_local_socket_can_fly_the_aircraft_or_take_its_ports(tmp_path: 
         assert gcs.command(ml.MAV_CMD_COMPONENT_ARM_DISARM, 1)[0] == ml.MAV_RESULT_ACCEPTED  # its GCS can
 
 
+@pytest.mark.system
 def test_the_firmware_process_refuses_a_rate_the_sim_process_s_frames_do_not_sample(tmp_path: Path) -> None:
     """The three processes fly the 50 Hz build: the paper preset's 1 kHz loop is refused, with where it
     flies instead, before a port or the EEPROM is touched."""

@@ -118,6 +118,7 @@ def test_the_radio_table_says_what_the_ground_station_saw_and_where_a_script_sto
     assert "| 0.6 | 2 | 3.00 | 3.00 | 4.00 | 0.00 | 10.0% | 1 | stopped at radio_hover.gcs:12> land |" in md
 
 
+@pytest.mark.system
 def test_a_radio_level_flies_the_three_processes(tmp_path: Path) -> None:
     """One radio level, a short hover: the real processes on loopback, the ground station's figures."""
     script = tmp_path / "radio_hover.gcs"
@@ -128,6 +129,7 @@ def test_a_radio_level_flies_the_three_processes(tmp_path: Path) -> None:
     assert (tmp_path / "radio_0.4_1" / "radio_hover.tlog").stat().st_size > 10_000
 
 
+@pytest.mark.system
 def test_a_factor_flies_end_to_end_on_the_executor(tmp_path: Path,
                                                     capsys: pytest.CaptureFixture[str]) -> None:
     """The ATD's two resolutions, two seeds each, and the baseline: five flights on a local cluster of two

@@ -16,6 +16,8 @@ from mavdialect import mavlink as ml
 from mavdialect.wire import SIM, FlightState
 from tests.helpers import Gcs, Proc, free_udp_port, heartbeat_state, read_trace, start
 
+pytestmark = pytest.mark.system
+
 
 def _hover(tmp: Path, procs: dict[str, Proc], gcs: Gcs, bench: Gcs, ports: tuple[int, int, int],
            wind: str = "paper") -> None:

@@ -31,6 +31,7 @@ def _system(tmp: Path, *fw_args: str) -> Iterator[tuple[dict[str, Proc], Gcs, li
         yield procs, gcs, fw_cmd
 
 
+@pytest.mark.system
 def test_parameters_survive_a_firmware_restart(tmp_path: Path) -> None:
     with _system(tmp_path, "--radio", "ideal") as (procs, gcs, fw_cmd):
         v, texts = gcs.set_param("CMAC_NU", 0.5)
@@ -45,6 +46,7 @@ def test_parameters_survive_a_firmware_restart(tmp_path: Path) -> None:
         assert gcs.params()["CMAC_NU"] == 0.5
 
 
+@pytest.mark.system
 def test_a_restarted_sim_reboots_the_firmware_which_says_so(tmp_path: Path) -> None:
     """Through the radio model (its SCI and radios restart with the firmware, on the new sim clock)."""
     with _system(tmp_path) as (procs, gcs, _):
@@ -62,6 +64,7 @@ def test_a_restarted_sim_reboots_the_firmware_which_says_so(tmp_path: Path) -> N
         assert procs["fw"].p.poll() is None
 
 
+@pytest.mark.system
 def test_commands_get_through_a_lossy_radio_and_the_loss_shows(tmp_path: Path) -> None:
     with _system(tmp_path, "--radio-loss", "0.2") as (_, gcs, _):
         assert gcs.wait_state(DISARMED, 30)

@@ -11,9 +11,12 @@ import sys
 from pathlib import Path
 
 import numpy as np
+import pytest
 
 from groundstation import record
 from tests.helpers import ROOT
+
+pytestmark = pytest.mark.system
 
 
 def _fly(*args: str, timeout: float = 300) -> subprocess.CompletedProcess[str]:

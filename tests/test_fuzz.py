@@ -19,6 +19,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+import pytest
 
 from harness.codec import Framer
 from harness.frames import ActuatorFrame, SensorFrame
@@ -26,6 +27,8 @@ from mavdialect import mavlink as ml
 from mavdialect import ned
 from mavdialect.wire import GCS, SIM, VEHICLE, FlightState
 from tests.helpers import Gcs, Proc, free_udp_port, read_trace, start
+
+pytestmark = pytest.mark.system
 
 FUZZ_S = 12.0  # wall seconds of fuzzing
 SETTLE_S = 10.0  # sim seconds of hover before the fuzz

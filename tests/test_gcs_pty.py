@@ -14,7 +14,11 @@ import termios
 import time
 from pathlib import Path
 
+import pytest
+
 from tests.helpers import ROOT
+
+pytestmark = pytest.mark.system
 
 INSTANCE = 39  # ports 9392, 14940, 14950: away from a real session's and test_up's
 

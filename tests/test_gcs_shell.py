@@ -23,6 +23,8 @@ from groundstation.commands import FAILED, OK, USAGE, Commands
 from groundstation.station import Station
 from tests.helpers import ROOT, free_udp_port, running, start
 
+pytestmark = pytest.mark.system
+
 
 @dataclass
 class Vehicle:

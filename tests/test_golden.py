@@ -7,7 +7,7 @@ from pathlib import Path
 
 import pytest
 
-from tests.golden_flights import RECORD, SCENARIOS
+from tests.golden_flights import PROCESSES, RECORD, SCENARIOS
 
 RECORDED: dict[str, dict[str, str]] = json.loads(RECORD.read_text())
 
@@ -16,6 +16,7 @@ def test_every_scenario_is_recorded() -> None:
     assert set(RECORDED) == set(SCENARIOS)
 
 
-@pytest.mark.parametrize("name", sorted(SCENARIOS))
+@pytest.mark.parametrize("name", [pytest.param(n, marks=pytest.mark.system) if n in PROCESSES else n
+                                  for n in sorted(SCENARIOS)])
 def test_the_flight_is_bit_identical(name: str, tmp_path: Path) -> None:
     assert SCENARIOS[name](tmp_path) == RECORDED[name]

@@ -149,6 +149,7 @@ def unattacked(tmp_path_factory: pytest.TempPathFactory) -> np.ndarray:
     return tr
 
 
+@pytest.mark.system
 @pytest.mark.parametrize("name", list(ATTACKS))
 def test_a_hostile_sender_cannot_touch_the_lockstep(name: str, tmp_path: Path, procs: dict[str, Proc],
                                                     unattacked: np.ndarray) -> None:

@@ -34,6 +34,7 @@ def test_a_command_the_rotors_cannot_give_is_counted_clipped() -> None:
     assert clipped_share(u) == 0.5
 
 
+@pytest.mark.system
 def test_flown_rates_on_both_sides_of_the_boundary(tmp_path: Path) -> None:
     """50 Hz (roll, pitch and yaw predicted unstable) is lost; 250 Hz (yaw alone outside) ends in a limit
     cycle held by the rotors' clip at zero; 1 kHz (all inside) flies clean. The table says which channels

@@ -12,9 +12,13 @@ from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
 
+import pytest
+
 from firmware_model.app.params import TABLE
 from mavdialect.wire import GCS
 from tests.helpers import ROOT, free_udp_port, running, start_vehicle
+
+pytestmark = pytest.mark.system
 
 MAVPROXY = shutil.which("mavproxy.py")
 

@@ -18,6 +18,8 @@ from firmware_model.app.params import Params
 from mavdialect.geo import Origin
 from tests.helpers import free_udp_port, running, start, start_vehicle
 
+pytestmark = pytest.mark.system
+
 
 def test_mavsdk_finds_the_autopilot_and_streams_attitude_and_position(tmp_path: Path) -> None:
     assert importlib.util.find_spec("mavsdk") is not None, "MAVSDK is not installed: pip install '.[test]'"

@@ -7,10 +7,13 @@ from functools import cache
 from pathlib import Path
 
 import numpy as np
+import pytest
 
 from quadsitl.engines.config import RunConfig
 from quadsitl.engines.firmware import fly
 from tests.helpers import free_udp_port, read_trace, running, start
+
+pytestmark = pytest.mark.system
 
 DURATION = 10.0
 FW = ("--autostart", "--link", "none")  # the paper's run: flying from the end of the calibration

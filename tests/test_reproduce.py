@@ -11,6 +11,8 @@ import matplotlib.image as mpimg
 import numpy as np
 import pytest
 
+pytestmark = pytest.mark.system
+
 
 @pytest.fixture(scope="module")
 def quick(tmp_path_factory: pytest.TempPathFactory) -> Path:

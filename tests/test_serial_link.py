@@ -9,8 +9,12 @@ import time
 import tty
 from pathlib import Path
 
+import pytest
+
 from mavdialect import mavlink as ml
 from tests.helpers import command, encoder, free_udp_port, running, start
+
+pytestmark = pytest.mark.system
 
 
 def _read_until(fd: int, rx: ml.MAVLink, want: str, timeout: float) -> object | None:

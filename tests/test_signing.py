@@ -7,6 +7,8 @@ import hashlib
 import time
 from pathlib import Path
 
+import pytest
+
 from firmware_model.host.process import build_parser
 from mavdialect import mavlink as ml
 from mavdialect.wire import VEHICLE, FlightState, Peer
@@ -51,6 +53,7 @@ def test_setup_signing_turns_it_on_and_unsigned_commands_are_refused(tmp_path: P
     assert not link2.signing and not vehicle_link(tmp_path / "ee.bin")[0].signing
 
 
+@pytest.mark.system
 def test_a_passphrase_signs_the_process_link(tmp_path: Path, procs: dict[str, Proc]) -> None:
     hport, vport = free_udp_port(), free_udp_port()
     with Gcs(f"udpin:127.0.0.1:{vport}") as gcs:

@@ -88,6 +88,7 @@ def local(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, dict[str, dic
     return d, _rows(d / "out")
 
 
+@pytest.mark.system
 def test_a_sweep_flies_every_combination_and_draw_once(local: tuple[Path, dict[str, dict[str, Any]]]) -> None:
     d, rows = local
     assert len(rows) == N_FLIGHTS and all(r["error"] == "" for r in rows.values())
@@ -115,6 +116,7 @@ def test_a_sweep_flies_every_combination_and_draw_once(local: tuple[Path, dict[s
         assert (d / "out" / fig).stat().st_size > 1000 and f"]({fig})" in md
 
 
+@pytest.mark.system
 def test_a_cluster_that_loses_a_worker_mid_sweep_still_gives_every_row(
         tmp_path: Path, local: tuple[Path, dict[str, dict[str, Any]]]) -> None:
     """`dask scheduler` and two `dask worker`s on 127.0.0.1; one is SIGKILLed once flights have finished:
@@ -161,6 +163,7 @@ def _interrupted(spec: Path, out: Path, sig: int) -> dict[str, dict[str, Any]]:
     return first
 
 
+@pytest.mark.system
 def test_an_interrupted_sweep_resumes_without_flying_a_finished_flight_again(
         tmp_path: Path, local: tuple[Path, dict[str, dict[str, Any]]]) -> None:
     """Ctrl-C: what has finished is written, and the same command again flies only the rest."""
@@ -179,6 +182,7 @@ def test_an_interrupted_sweep_resumes_without_flying_a_finished_flight_again(
     assert {k: _flight(r) for k, r in got.items()} == {k: _flight(r) for k, r in want.items()}
 
 
+@pytest.mark.system
 def test_a_batch_system_s_sigterm_stops_a_sweep_as_ctrl_c_does(
         tmp_path: Path, local: tuple[Path, dict[str, dict[str, Any]]]) -> None:
     d, want = local
@@ -226,6 +230,7 @@ def test_a_bad_spec_is_refused_before_anything_flies(text: str, needle: str, tmp
     assert not (tmp_path / "out").exists()
 
 
+@pytest.mark.system
 def test_a_combination_that_cannot_fly_is_a_row_and_traces_and_the_progress_bar(tmp_path: Path) -> None:
     """Every value is good alone; a CMAC table of 4096 slots does not fit the chip's RAM: that flight's
     row says so, and the sweep goes on. --traces writes each flown flight's trace as `quadsitl run` writes
@@ -249,6 +254,7 @@ def test_a_combination_that_cannot_fly_is_a_row_and_traces_and_the_progress_bar(
         assert lines[0].startswith("t,x,y,z") and lines[0].endswith("adc9") and len(lines) == 1 + 2 * 50
 
 
+@pytest.mark.system
 def test_small_negative_values_and_draws_out_of_range_are_flights_not_refusals(tmp_path: Path) -> None:
     """A value such as -1e-05 is a number on the command line, not an option; a draw out of its option's
     range (a negative duration from a normal) is that flight's row with the reason, and the rest fly."""
@@ -277,6 +283,7 @@ def _die(_: int) -> int:
     os._exit(3)  # a flight that takes its worker down with it
 
 
+@pytest.mark.system
 def test_a_flight_whose_worker_dies_is_the_map_s_failure_not_the_end() -> None:
     """Dask gives up on a task that kills its workers (KilledWorker); the executor hands that to the
     caller's `failed` (the sweep makes it the flight's row) and goes on with the others."""

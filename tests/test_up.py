@@ -12,6 +12,8 @@ from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
 
+import pytest
+
 from tests.helpers import ROOT, Gcs
 
 INSTANCE = 37  # ports 9372, 14920, 14930: away from a real session's
@@ -56,6 +58,7 @@ def _all_gone(kids: list[int]) -> bool:
     return not [k for k in kids if Path(f"/proc/{k}").exists()]
 
 
+@pytest.mark.system
 def test_up_starts_both_and_ctrl_c_stops_all(tmp_path: Path) -> None:
     with _up_running(tmp_path) as (p, kids):
         assert len(kids) == 2
@@ -67,6 +70,7 @@ def test_up_starts_both_and_ctrl_c_stops_all(tmp_path: Path) -> None:
         assert _all_gone(kids)
 
 
+@pytest.mark.system
 def test_a_dying_process_is_named_and_the_rest_stop(tmp_path: Path) -> None:
     with _up_running(tmp_path) as (p, kids):
         fw = [k for k in kids if "firmware_model" in Path(f"/proc/{k}/cmdline").read_text()]
@@ -77,6 +81,7 @@ def test_a_dying_process_is_named_and_the_rest_stop(tmp_path: Path) -> None:
         assert _all_gone(kids)
 
 
+@pytest.mark.system
 def test_the_processes_run_the_launcher_s_packages_not_a_copy_in_the_working_directory(
         tmp_path: Path) -> None:
     """Started from a directory holding other sources of the same packages (a clone next to an installed
