@@ -1,4 +1,5 @@
-"""The `quadsitl` command as a user runs it: real subprocesses, real files."""
+"""The `quadsitl` command as a user runs it: real subprocesses, real files; the table of command lines it
+refuses through its entry point in this process (`quadsitl.cli.main`)."""
 
 from __future__ import annotations
 
@@ -126,11 +127,21 @@ def test_unstable_run_ends_cleanly(tmp_path: Path) -> None:
         (["fly", "no/such/script.gcs"], "cannot read no/such/script.gcs: No such file"),
     ],
 )
-def test_bad_options_get_a_clear_error(args: list[str], needle: str, tmp_path: Path) -> None:
-    p = _quadsitl(*args, "--out", str(tmp_path)) if args[0] in ("run", "reproduce") else _quadsitl(*args)
-    assert p.returncode == 2
-    assert needle in p.stderr
-    assert "Traceback" not in p.stderr
+def test_bad_options_get_a_clear_error(args: list[str], needle: str, tmp_path: Path,
+                                      capsys: pytest.CaptureFixture[str]) -> None:
+    """The command's own entry point, in this process: argparse's refusals exit 2 (SystemExit), the
+    commands' own return 2; the reason on stderr either way."""
+    from quadsitl.cli import main
+
+    argv = [*args, "--out", str(tmp_path)] if args[0] in ("run", "reproduce") else args
+    try:
+        code = main(argv)
+    except SystemExit as e:
+        code = e.code
+    err = capsys.readouterr().err
+    assert code == 2, err
+    assert needle in err
+    assert "Traceback" not in err
 
 
 def test_run_on_the_firmware_engine_writes_the_fw_block_and_raw_columns(tmp_path: Path) -> None:
