@@ -27,7 +27,7 @@ def _fly_and_fail(mask: int, wind: str, t_fail: float = 12.0, act: int = 1, afte
     touchdown). Returns the firmware and the largest drift from where it was (m) and tilt (rad)."""
     cfg = RunConfig(engine="firmware", sensors="real", wind=wind, duration=t_fail + after_s, seed=3)
     fw, veh, runner, frames = state_machine_flight(cfg)
-    fw.flight.p = replace(fw.flight.p, imu_act=act)
+    fw.flight.set_params(replace(fw.flight.params, imu_act=act))
     fl, drift, tilt = fw.flight, 0.0, 0.0
     x0: np.ndarray | None = None  # where it was when the gyros stuck
     for _ in range(frames):

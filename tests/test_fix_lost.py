@@ -73,15 +73,15 @@ def test_blind_the_landing_leads_the_estimate_and_ground_contact_lands_it() -> N
     f.land()
     for _ in range(500):  # the estimate stuck at 0.8 m: the setpoint never more than 0.5 m below it
         f.tick(0.0, 0.0, 0.8, 0.0, 0.0)
-    assert f.sp[2] == pytest.approx(0.8 - f.p.land_lead_m)
+    assert f.sp[2] == pytest.approx(0.8 - f.params.land_lead_m)
     for _ in range(100):  # the estimate at the ground and still: blind, that is no touchdown
         f.tick(0.0, 0.0, 0.0, 0.0, 0.0)
     assert f.state == FlightState.LAND
     n = 0
     while f.state == FlightState.LAND:  # the accelerometer reads the ground's reaction: landed in 1 s
-        f.tick(0.0, 0.0, 0.4, -0.2, f.p.contact_mps2 + 0.1)
+        f.tick(0.0, 0.0, 0.4, -0.2, f.params.contact_mps2 + 0.1)
         n += 1
-    assert f.state == FlightState.DISARMED and n == round(f.p.touchdown_s / 0.02)
+    assert f.state == FlightState.DISARMED and n == round(f.params.touchdown_s / 0.02)
     # with the fix, the estimate lands it, as before; and so it does without the fix when the
     # accelerometers are not read (nan: failed too), nothing better being left
     for faults in ({}, {"fix": "position fix lost (0.6 s old)"}):

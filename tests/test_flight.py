@@ -138,7 +138,7 @@ def test_the_gcs_failsafe_flies_home_and_holds_when_the_gcs_goes_silent() -> Non
     assert g.goto(2.0, 1.0, 1.0, None).result == Result.ACCEPTED and not g.returning
     # off (the default, as ArduCopter's FS_GCS_ENABLE), or no GCS ever heard: it holds where it is
     for h in (_hovering(fs=False), _hovering()):
-        if not h.p.gcs_failsafe:
+        if not h.params.gcs_failsafe:
             h.gcs_seen()
         h.goto(2.0, 0.0, 1.0, None)
         for _ in range(1000):
@@ -172,7 +172,7 @@ def test_each_failsafe_acts_as_its_parameter_says() -> None:
         assert f.state == FlightState.LAND and f.alerts == ["what the monitor said", "failsafe: landing"]
     f = _in_hover()
     f.failsafe("fix", "position fix lost (0.5 s old)")
-    assert f.state == FlightState.HOVER and f.fix_hold == f.p.fix_hold_s
+    assert f.state == FlightState.HOVER and f.fix_hold == f.params.fix_hold_s
     for _ in range(100):
         f.tick(0.0, 0.0, f.sp[2], 0.0)
     f.fix_back()  # 2 s into the 5 s hold
@@ -185,7 +185,7 @@ def test_each_failsafe_acts_as_its_parameter_says() -> None:
     while f.state == FlightState.HOVER:
         f.tick(0.0, 0.0, f.sp[2], 0.0)
         n += 1
-    assert f.state == FlightState.LAND and abs(n - f.p.fix_hold_s / 0.02) <= 1  # within a tick
+    assert f.state == FlightState.LAND and abs(n - f.params.fix_hold_s / 0.02) <= 1  # within a tick
     assert f.alerts[-1] == "failsafe: no position fix: landing"
     for kind, off in (("gyro pitch", {"imu_act": 0}), ("fix", {"fix_act": 0}), ("battery", {"batt_act": 0})):
         f = _in_hover(**off)

@@ -82,7 +82,7 @@ def test_a_mission_uploads_downloads_back_identical_and_survives_a_reboot(tmp_pa
     got = _upload(link, out, items)
     assert [m.get_type() for m in got] == ["MISSION_ACK"] and got[0].type == ml.MAV_MISSION_ACCEPTED
     assert (got[0].target_system, got[0].target_component) == GCS  # answered to who uploaded
-    assert len(link.fw.flight.steps) == 5
+    assert link.fw.flight.mission_progress.total == 5
     # a reboot: the EEPROM holds it; the download gives back what was uploaded, field for field
     link2, out2 = vehicle_link(tmp_path / "ee.bin")
     got = _send(link2, out2, ml.MAVLink_mission_request_list_message(*VEHICLE, MISSION))
@@ -96,7 +96,7 @@ def test_a_mission_uploads_downloads_back_identical_and_survives_a_reboot(tmp_pa
     # the float MISSION_REQUEST gets MISSION_ITEM, degrees as floats
     back = _send(link2, out2, ml.MAVLink_mission_request_message(*VEHICLE, 1, MISSION))[0]
     assert back.get_type() == "MISSION_ITEM" and back.x == pytest.approx(items[1].x / 1e7)
-    assert len(link2.fw.flight.steps) == 5
+    assert link2.fw.flight.mission_progress.total == 5
 
 
 def test_qgroundcontrol_s_connect_sequence_gets_a_count_for_each_list() -> None:
@@ -197,7 +197,7 @@ def test_clear_and_set_current_and_no_upload_while_the_mission_flies() -> None:
                                                  0).pack(G))
     decode(out)
     got = _send(link, out, ml.MAVLink_mission_clear_all_message(*VEHICLE, ml.MAV_MISSION_TYPE_ALL))
-    assert got[0].type == ml.MAV_MISSION_ACCEPTED and link.fw.flight.steps == []
+    assert got[0].type == ml.MAV_MISSION_ACCEPTED and link.fw.flight.mission_progress.total == 0
 
 
 def test_a_fence_polygon_refuses_setpoints_and_items_outside_it() -> None:
@@ -383,7 +383,7 @@ def test_without_a_fix_no_mission_return_or_offboard_starts() -> None:
     f.failsafe("fix", "position fix lost")
     for a in (f.start_mission(1.0), f.rtl(), f.offboard()):
         assert a.result == ml.MAV_RESULT_DENIED and "position fix is lost" in a.text
-    _tick(f, f.p.fix_hold_s + 0.1)
+    _tick(f, f.params.fix_hold_s + 0.1)
     assert f.state == FlightState.LAND  # the failsafe's landing comes
 
 
@@ -421,7 +421,7 @@ def test_an_upload_begun_before_the_mission_started_is_refused_at_its_end() -> N
     decode(out)
     got = _send(link, out, items[1])
     assert got[0].type == ml.MAV_MISSION_DENIED and "being flown" in _said(got)
-    assert len(link.fw.flight.steps) == 5 and link.fw.flight.state == FlightState.MISSION
+    assert link.fw.flight.mission_progress.total == 5 and link.fw.flight.state == FlightState.MISSION
 
 
 def test_a_float_item_without_a_position_and_a_lost_final_ack() -> None:
@@ -458,11 +458,11 @@ def test_change_speed_keeps_or_resets_and_a_mission_from_its_start_resets_it() -
     f = _flight_with(steps)
     f.start_mission(1.0)
     _tick(f, 0.04)
-    assert f.mission_speed == 0.5  # -1: unchanged
+    assert f.mission.speed == 0.5  # -1: unchanged
     _tick(f, 5.0)
-    f.mission_speed = 0.3
+    f.mission.speed = 0.3
     f.start_mission(1.0)  # complete: from its first item again, at WPNAV_SPEED until it says otherwise
-    assert f.seq == 0 and f.mission_speed == 0.0
+    assert f.mission_progress.current == 0 and f.mission.speed == 0.0
     lim = vehicle_link()[0].mission_limits()
     for p2, ok in ((-2.0, True), (-3.0, False)):
         it = Item(ml.MAV_FRAME_MISSION, ml.MAV_CMD_DO_CHANGE_SPEED, 1, 1.0, p2, -1.0, 0.0, 0, 0, 0.0)
@@ -473,9 +473,9 @@ def test_mission_start_s_param1_is_the_first_item() -> None:
     link, out = vehicle_link()
     _flying(link)
     assert _upload(link, out, _three(link))[0].type == ml.MAV_MISSION_ACCEPTED
-    link.fw.flight.seq = 3
+    link.fw.flight.mission.seq = 3  # the mission complete
     link.receive(command(ml.MAV_CMD_MISSION_START, 0, 4))
-    assert ack_results(decode(out)) == [ml.MAV_RESULT_ACCEPTED] and link.fw.flight.seq == 0
+    assert ack_results(decode(out)) == [ml.MAV_RESULT_ACCEPTED] and link.fw.flight.mission.seq == 0
     link.receive(command(ml.MAV_CMD_MISSION_START, 9, 9))
     assert ack_results(decode(out)) == [ml.MAV_RESULT_DENIED]
 

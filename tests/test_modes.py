@@ -10,6 +10,7 @@ import pytest
 from pymavlink import mavutil
 
 from firmware_model.app.flight import Flight, Refusal
+from firmware_model.app.flight.modes import MODES
 from mavdialect import geo, modes
 from mavdialect import mavlink as ml
 from mavdialect.wire import MASK_POSITION, MASK_POSITION_YAW, MASK_VELOCITY, VEHICLE, FlightState, Result
@@ -30,6 +31,12 @@ G = encoder()
 
 
 # ---- the table
+def test_every_flight_state_has_its_handler() -> None:
+    """The state machine runs the handler of its state, from a table keyed by the state: every state has
+    one."""
+    assert list(MODES) == list(FlightState)
+
+
 @pytest.mark.parametrize("state", list(FlightState))
 def test_every_state_reads_back_from_its_heartbeat(state: FlightState) -> None:
     armed = state not in (FlightState.BOOT, FlightState.DISARMED)
@@ -98,7 +105,7 @@ def test_offboard_needs_a_stream_and_holds_when_it_stops() -> None:
     assert f.sp[:3] == [1.0, 0.0, 1.0] and f.state == FlightState.OFFBOARD
     assert f.turn is None and not any("turning" in e for e in f.events)  # the yaw held, repeated
     f.velocity(0.5, 0.0, 0.0)  # then a velocity, and the stream stops
-    _ticks(f, f.p.offboard_loss_s - 0.1)
+    _ticks(f, f.params.offboard_loss_s - 0.1)
     assert f.state == FlightState.OFFBOARD
     _ticks(f, 0.2)
     assert f.state == FlightState.HOVER and f.vel is None
@@ -114,7 +121,7 @@ def test_return_to_launch_flies_home_at_its_height_then_lands() -> None:
     assert f.rtl().result == Result.ACCEPTED and f.state == FlightState.RTL
     assert f.events[-1] == "returning to launch (5.0 m)"
     assert f.goto(0.0, 0.0, 1.0, None).cause == Refusal.NOT_HOVERING  # a return takes no setpoints
-    _ticks(f, 5.0 / f.p.return_mps - 0.1)
+    _ticks(f, 5.0 / f.params.return_mps - 0.1)
     assert f.state == FlightState.RTL and f.sp[2] == 2.0
     _ticks(f, 0.2)
     assert f.state == FlightState.LAND and f.sp[:2] == [0.0, 0.0] and f.events[-1] == "home: landing"

@@ -1,7 +1,7 @@
 """The firmware's sensor and battery monitor: what the real firmware can see of a failing part, once a tick.
 
 From the ATD's codes, the position fix's age and the bus voltage, nothing else (the flight state machine,
-`firmware_model.app.flight`, decides what to do about it, per the FS_* and BATT_* parameters):
+`firmware_model.app.flight.failsafes`, decides what to do about it, per the FS_* and BATT_* parameters):
 
 - **railed**: an analog output at either end of the ATD (within 2 codes of 0 or 1023) on all four
   samples of a tick. A gyro or accelerometer that works never reads there: the ADXRS150-class gyro spans

@@ -170,7 +170,7 @@ class Firmware:
         # the sensor and battery monitor runs with the flight state machine (the paper's runs have none)
         self.monitor = None if cfg.autostart else Monitor(cfg.failsafe, 1.0 / cp.f_inner)
         if self.monitor is not None:
-            self.flight.faults = self.monitor.faults
+            self.flight.use_faults(self.monitor.faults)
         self.on_tick: Callable[[int], None] | None = None  # after every 50 Hz tick: the vehicle link
         self.now_us = -1
         self._next_tick_us = 0  # the PIT's next time-out (us): before it, a frame only samples
@@ -296,7 +296,7 @@ class Firmware:
             fl.tick(e["x"], e["y"], e["z"], e["vz"], excess, math.hypot(e["vx"], e["vy"]))
         if not fl.controller_on:
             # on the ground: the controller does not run (nor learn); the ESCs get zero or idle throttle
-            idle = round(fl.p.idle_throttle * span) if fl.state == FlightState.ARMED else 0
+            idle = round(fl.params.idle_throttle * span) if fl.state == FlightState.ARMED else 0
             self.duty[:] = lo + idle
             self.wr_q6 = 0
             self.w_cmd[:] = 0
@@ -363,13 +363,13 @@ class Firmware:
         HOVER in the frame re-zeroed there, which holds that yaw."""
         law = self.law
         sp = law.setpoint
-        if fl.turn is not None:  # the controller's yaw errors wrap: it turns the short way round
-            sp.heading = wrap_pi(fl.turn)
-            fl.turn, fl.turning = None, True
+        heading = fl.take_turn()
+        if heading is not None:  # the controller's yaw errors wrap: it turns the short way round
+            sp.heading = wrap_pi(heading)
             law.set_mode(Mode.ORIENT)
         elif fl.turning and law.mode != Mode.ORIENT:
             fl.turned(law.frame_origin()[3])
-        sp.x, sp.y, sp.z = to_flying_frame(law.frame_origin(), fl.sp[0], fl.sp[1], fl.sp[2])
+        sp.x, sp.y, sp.z = to_flying_frame(law.frame_origin(), *fl.setpoint)
 
     def held_heading(self) -> float:
         """The yaw the controller holds (estimator frame): its flying frame's, or ORIENT's target."""

@@ -156,7 +156,7 @@ class VehicleLink:
         elif name == "CMAC_LEARN":
             fw.law.set_learning(v == 1.0)
         else:
-            fw.flight.p = self.params.flight()
+            fw.flight.set_params(self.params.flight())
 
     # ---- MAVLink 2 signing
     @property
@@ -250,14 +250,12 @@ class VehicleLink:
             self._send(self._param_value(self._param_queue.pop(0)))
         self.mission.tick(t_us)
         fl = self.fw.flight
-        for seq in fl.reached:
+        for seq in fl.take_reached():
             self._send(ml.MAVLink_mission_item_reached_message(seq))
-        fl.reached.clear()
-        for cmd, p1, p2 in fl.actions:  # the mission's DO items: the update law, learning, the payload
+        for cmd, p1, p2 in fl.take_actions():  # the mission's DO items: the update law, learning, the payload
             ans = self._action(cmd, p1, p2)
             ok = ans.result == Result.ACCEPTED
             self.statustext(ml.MAV_SEVERITY_INFO if ok else ml.MAV_SEVERITY_WARNING, f"mission: {ans.text}")
-        fl.actions.clear()
         now = self._mission_current_key()
         if now != self._current_sent:  # MISSION_CURRENT when it changes, besides its stream
             self._send_telemetry(ml.MAVLINK_MSG_ID_MISSION_CURRENT)
@@ -315,9 +313,8 @@ class VehicleLink:
             # the position flown to (the destination of a goto, as ArduPilot reports it), and the velocity
             # the setpoint moves at (a velocity setpoint's, or a goto's WPNAV_SPEED)
             fl = self.fw.flight
-            pos = fl.goal if fl.goal is not None else fl.sp
-            n, e, d = ned.to_ned(pos[0], pos[1], pos[2])
-            vel = fl.vel if fl.vel is not None else fl.goal_velocity()
+            n, e, d = ned.to_ned(*fl.target_position)
+            vel = fl.target_velocity
             vn, ve, vd = ned.to_ned(*vel) if vel is not None else (0.0, 0.0, 0.0)
             mask = MASK_POSITION_VELOCITY if vel is not None else MASK_POSITION  # + velocity while one moves
             return ml.MAVLink_position_target_local_ned_message, (
@@ -348,17 +345,17 @@ class VehicleLink:
 
     def _mission_current_key(self) -> tuple[int, int, int, int]:
         fl = self.fw.flight
-        total = len(fl.steps)
+        seq, total, started = fl.mission_progress
         if not total:
             state = ml.MISSION_STATE_NO_MISSION
-        elif fl.seq >= total:
+        elif seq >= total:
             state = ml.MISSION_STATE_COMPLETE
         elif fl.state == FlightState.MISSION:
             state = ml.MISSION_STATE_ACTIVE
         else:
-            state = ml.MISSION_STATE_PAUSED if fl.mission_started else ml.MISSION_STATE_NOT_STARTED
+            state = ml.MISSION_STATE_PAUSED if started else ml.MISSION_STATE_NOT_STARTED
         mode = 1 if fl.state == FlightState.MISSION else 2
-        return min(fl.seq, max(total - 1, 0)), total, state, mode
+        return min(seq, max(total - 1, 0)), total, state, mode
 
     def _mission_current_fields(self) -> tuple[type[ml.MAVLink_message], tuple[Any, ...]]:
         """MISSION_CURRENT: the item flown next (the last one once the mission is complete), the count, the
@@ -372,8 +369,9 @@ class VehicleLink:
         WPNAV_SPEED, the home origin and the takeoff point, the update law's codes and CMAC_NU's range."""
         fl = self.fw.flight
         nu = TABLE[self.params.index("CMAC_NU")]
-        return mission.Limits(self.origin, fl.home, fl.p.max_dist_m, fl.p.max_alt_m, fl.p.max_speed_mps,
-                              tuple(fl.zones), (nu.lo, nu.hi), tuple(float(k) for k in ADAPT_NAMES))
+        p = fl.params
+        return mission.Limits(self.origin, fl.home, p.max_dist_m, p.max_alt_m, p.max_speed_mps,
+                              fl.zones, (nu.lo, nu.hi), tuple(float(k) for k in ADAPT_NAMES))
 
     def _mission_changed(self, mtype: int) -> None:
         """A list stored (or read at boot): into the flight state machine, in the local frame."""
@@ -381,9 +379,9 @@ class VehicleLink:
         if mtype == MISSION:
             fl.set_mission([mission.to_step(it, self.origin) for it in items])
         elif mtype == FENCE:
-            fl.zones = mission.zones(items, self.origin)
+            fl.set_fence(mission.zones(items, self.origin))
         else:
-            fl.rally = mission.rally_points(items, self.origin)
+            fl.set_rally(mission.rally_points(items, self.origin))
 
     def _may_change(self, mtype: int) -> str:
         if mtype == MISSION and self.fw.flight.state == FlightState.MISSION:
@@ -393,26 +391,21 @@ class VehicleLink:
     def _mission_start(self, first: float) -> Answer:
         """MAV_CMD_MISSION_START: from item `first`; the current item stays as it was if the start is
         refused."""
-        fl = self.fw.flight
-        if not (math.isfinite(first) and first == int(first) and 0 <= first < max(len(fl.steps), 1)):
+        total = self.fw.flight.mission_progress.total
+        if not (math.isfinite(first) and first == int(first) and 0 <= first < max(total, 1)):
             return Answer(Result.DENIED, f"mission start: item {first:g} does not exist (the mission has "
-                                         f"{len(fl.steps)})")
-        was = fl.seq
-        fl.seq = int(first)
-        ans = self._start_mission()
-        if ans.result != Result.ACCEPTED:
-            fl.seq = was
-        return ans
+                                         f"{total})")
+        return self._start_mission(int(first))
 
-    def _start_mission(self) -> Answer:
-        """The mission mode: the stored items checked again against the fence and limits of now (a
-        parameter may have changed since the upload), then flown."""
+    def _start_mission(self, first: int | None = None) -> Answer:
+        """The mission mode (from item `first`, or the current one): the stored items checked again
+        against the fence and limits of now (a parameter may have changed since the upload), then flown."""
         lim = self.mission_limits()
         for seq, it in enumerate(self.missions.lists[MISSION]):
             bad = mission.check_item(MISSION, seq, it, lim)
             if bad is not None:
                 return Answer(Result.DENIED, f"mission refused: {bad.text}")
-        return self.fw.flight.start_mission(self.fw.est.state_float()["z"])
+        return self.fw.flight.start_mission(self.fw.est.state_float()["z"], first)
 
     def _cmac_fields(self, t_ms: int) -> tuple[type[ml.MAVLink_message], tuple[Any, ...]]:
         s = self.fw.law.status()

@@ -1,0 +1,162 @@
+"""The mission, fence and rally items at the vehicle: which commands each list takes and the checks each
+item must pass, answered with a MAV_MISSION_RESULT.
+
+The items are kept as they came (mavdialect.mission_items.Item: the fields of MISSION_ITEM_INT, 32 bytes
+each), so a download returns what was uploaded; they are converted to the local frame through the home
+origin when they are checked and when they are flown. docs/missions.md has the commands and frames.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import NamedTuple
+
+from firmware_model.app.mission.fence import Zone, outside
+from mavdialect import geo, ned
+from mavdialect import mavlink as ml
+from mavdialect.mission_items import (
+    ANY_FRAME,
+    FENCE,
+    GLOBAL_FRAMES,
+    MISSION,
+    POSITION_FRAMES,
+    RALLY,
+    TYPES,
+    Item,
+    here,
+    local_position,
+)
+
+C = ml  # the command numbers, by their MAVLink names
+NAV_POSITION = frozenset((C.MAV_CMD_NAV_WAYPOINT, C.MAV_CMD_NAV_LOITER_UNLIM, C.MAV_CMD_NAV_LOITER_TIME,
+                          C.MAV_CMD_NAV_LAND))
+MISSION_COMMANDS = frozenset((*NAV_POSITION, C.MAV_CMD_NAV_TAKEOFF, C.MAV_CMD_NAV_RETURN_TO_LAUNCH,
+                              C.MAV_CMD_DO_CHANGE_SPEED, C.MAV_CMD_QS_SET_ADAPT, C.MAV_CMD_QS_SET_LEARNING,
+                              C.MAV_CMD_DO_GRIPPER))
+FENCE_COMMANDS = frozenset((C.MAV_CMD_NAV_FENCE_CIRCLE_INCLUSION, C.MAV_CMD_NAV_FENCE_CIRCLE_EXCLUSION,
+                            C.MAV_CMD_NAV_FENCE_POLYGON_VERTEX_INCLUSION,
+                            C.MAV_CMD_NAV_FENCE_POLYGON_VERTEX_EXCLUSION))
+RALLY_COMMANDS = frozenset((C.MAV_CMD_NAV_RALLY_POINT,))
+COMMANDS = {MISSION: MISSION_COMMANDS, FENCE: FENCE_COMMANDS, RALLY: RALLY_COMMANDS}
+# the commands that take a position (the others are flown where the aircraft is, or take none)
+HAS_POSITION = NAV_POSITION | FENCE_COMMANDS | RALLY_COMMANDS
+
+
+@dataclass(frozen=True)
+class Limits:
+    """What an item is checked against: the home origin, the takeoff point (paper frame), FENCE_RADIUS,
+    FENCE_ALT_MAX, WPNAV_SPEED, the fence's zones, and the ranges of the project's own commands."""
+
+    origin: geo.Origin
+    home: tuple[float, float]
+    max_dist_m: float
+    max_alt_m: float
+    max_speed_mps: float
+    zones: tuple[Zone, ...] = ()
+    nu_range: tuple[float, float] = (0.0, 1000.0)
+    laws: tuple[float, ...] = (0.0, 1.0)
+
+
+class Refused(NamedTuple):
+    result: int  # MAV_MISSION_RESULT
+    text: str
+
+
+def check_item(mtype: int, seq: int, it: Item, lim: Limits) -> Refused | None:
+    """Why item `seq` of list `mtype` cannot be kept (its MAV_MISSION_RESULT and the reason), or None."""
+    name = ml.enums["MAV_CMD"].get(it.command)
+    what = f"{TYPES[mtype]} item {seq} ({name.name.removeprefix('MAV_CMD_') if name else it.command})"
+    if it.command not in COMMANDS[mtype]:
+        return Refused(ml.MAV_MISSION_UNSUPPORTED, f"{what}: not a {TYPES[mtype]} command this vehicle flies")
+    positioned = it.command in HAS_POSITION or it.command == C.MAV_CMD_NAV_TAKEOFF
+    if it.frame not in (POSITION_FRAMES if positioned else ANY_FRAME):
+        return Refused(ml.MAV_MISSION_UNSUPPORTED_FRAME, f"{what}: frame {it.frame} is not taken")
+    bad = _bad_param(it, lim)
+    if bad is not None:
+        k, why = bad
+        return Refused(ml.MAV_MISSION_INVALID_PARAM1 + k - 1, f"{what}: {why}")
+    if it.command in HAS_POSITION:
+        if it.frame in GLOBAL_FRAMES and not (abs(it.x) <= 90e7 and abs(it.y) <= 180e7):
+            return Refused(ml.MAV_MISSION_INVALID_PARAM5_X, f"{what}: not a latitude and longitude")
+        n, e, d = local_position(it, lim.origin)
+        x, y, z = ned.from_ned(n, e, d)
+        # "here" (latitude and longitude 0) is where the aircraft will be: its height is checked, not where
+        if mtype != FENCE and not (here(it) and it.command != C.MAV_CMD_NAV_RALLY_POINT):
+            far = math.hypot(x - lim.home[0], y - lim.home[1])
+            if far > lim.max_dist_m:
+                return Refused(ml.MAV_MISSION_INVALID_PARAM5_X,
+                               f"{what}: {far:.1f} m from home, past FENCE_RADIUS {lim.max_dist_m:g} m")
+            why = outside(lim.zones, x, y)
+            if why:
+                return Refused(ml.MAV_MISSION_INVALID_PARAM5_X, f"{what}: {why}")
+        if it.command in (C.MAV_CMD_NAV_WAYPOINT, C.MAV_CMD_NAV_LOITER_UNLIM, C.MAV_CMD_NAV_LOITER_TIME) \
+                and not 0.0 < z <= lim.max_alt_m:
+            return Refused(ml.MAV_MISSION_INVALID_PARAM7,
+                           f"{what}: altitude {z:.2f} m above home is outside (0, {lim.max_alt_m:g}] m")
+    if it.command == C.MAV_CMD_NAV_TAKEOFF:
+        z = -local_position(it, lim.origin)[2]
+        if not 0.0 < z <= lim.max_alt_m:
+            return Refused(ml.MAV_MISSION_INVALID_PARAM7,
+                           f"{what}: altitude {z:.2f} m above home is outside (0, {lim.max_alt_m:g}] m")
+    return None
+
+
+def _bad_param(it: Item, lim: Limits) -> tuple[int, str] | None:
+    """The first parameter (1-7) an item's command cannot take, and why."""
+    p = (it.param1, it.param2, it.param3, it.param4)
+    c = it.command
+    fin = math.isfinite
+    if not fin(it.z) and c in HAS_POSITION | {C.MAV_CMD_NAV_TAKEOFF}:
+        return 7, f"altitude {it.z} is not a finite number"
+    if c in (C.MAV_CMD_NAV_WAYPOINT, C.MAV_CMD_NAV_LOITER_TIME) and not (fin(p[0]) and 0 <= p[0] <= 3600):
+        return 1, f"hold time {p[0]} s is outside 0 .. 3600 s"
+    if c == C.MAV_CMD_NAV_WAYPOINT and not (fin(p[1]) and 0 <= p[1] <= lim.max_dist_m):
+        return 2, f"acceptance radius {p[1]} m is outside 0 .. {lim.max_dist_m:g} m"
+    if c in NAV_POSITION | {C.MAV_CMD_NAV_TAKEOFF} and c != C.MAV_CMD_NAV_LOITER_TIME and \
+            not (math.isnan(p[3]) or fin(p[3])):
+        return 4, f"yaw {p[3]} is neither a number of degrees nor NaN (keep the heading)"
+    speed_ok = p[1] in (-1, -2) or (fin(p[1]) and 0 < p[1] <= lim.max_speed_mps)
+    if c == C.MAV_CMD_DO_CHANGE_SPEED and not speed_ok:
+        return 2, (f"speed {p[1]} m/s is outside (0, WPNAV_SPEED {lim.max_speed_mps:g}] (or -1: unchanged, "
+                   "-2: WPNAV_SPEED)")
+    if c == C.MAV_CMD_QS_SET_ADAPT:
+        if p[0] not in lim.laws:
+            return 1, f"update law {p[0]} is not 0 (alternate weights) or 1 (e-modification)"
+        if not (math.isnan(p[1]) or lim.nu_range[0] <= p[1] <= lim.nu_range[1]):
+            return 2, f"nu {p[1]} is outside {lim.nu_range[0]:g} .. {lim.nu_range[1]:g} (NaN: unchanged)"
+    if c == C.MAV_CMD_QS_SET_LEARNING and p[0] not in (0.0, 1.0):
+        return 1, f"learning {p[0]} is not 0 (frozen) or 1 (learning)"
+    if c == C.MAV_CMD_DO_GRIPPER:
+        if p[0] not in (0.0, 1.0):
+            return 1, f"gripper {p[0]}: this aircraft has one payload release (1)"
+        if p[1] not in (C.GRIPPER_ACTION_RELEASE, C.GRIPPER_ACTION_GRAB):
+            return 2, f"gripper action {p[1]} is not 0 (release) or 1 (grab)"
+    if c in (C.MAV_CMD_NAV_FENCE_CIRCLE_INCLUSION, C.MAV_CMD_NAV_FENCE_CIRCLE_EXCLUSION) and \
+            not (fin(p[0]) and p[0] > 0):
+        return 1, f"circle radius {p[0]} m must be a positive number"
+    if c in (C.MAV_CMD_NAV_FENCE_POLYGON_VERTEX_INCLUSION, C.MAV_CMD_NAV_FENCE_POLYGON_VERTEX_EXCLUSION) and \
+            not (fin(p[0]) and p[0] == int(p[0]) and 3 <= p[0] <= 255):
+        return 1, f"polygon vertex count {p[0]} must be a whole number 3 .. 255"
+    return None
+
+
+def check_list(mtype: int, items: Sequence[Item]) -> Refused | None:
+    """What only the whole list shows: a fence polygon's vertices must come as many as each one says."""
+    if mtype != FENCE:
+        return None
+    k = 0
+    while k < len(items):
+        it = items[k]
+        if it.command in (C.MAV_CMD_NAV_FENCE_POLYGON_VERTEX_INCLUSION,
+                          C.MAV_CMD_NAV_FENCE_POLYGON_VERTEX_EXCLUSION):
+            n = int(it.param1)
+            run = items[k:k + n]
+            if len(run) != n or any((v.command, v.param1) != (it.command, it.param1) for v in run):
+                return Refused(ml.MAV_MISSION_INVALID_PARAM1,
+                               f"fence item {k}: a polygon of {n} vertices needs {n} such items in a row")
+            k += n
+        else:
+            k += 1
+    return None
