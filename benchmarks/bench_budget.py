@@ -37,8 +37,8 @@ from firmware_model.app.control_task import FixedPointTask, FloatTask  # noqa: E
 from firmware_model.app.estimator import Estimator  # noqa: E402
 from firmware_model.app.firmware import Firmware  # noqa: E402
 from firmware_model.app.flight import Flight  # noqa: E402
+from firmware_model.app.link import VehicleLink  # noqa: E402
 from firmware_model.app.params import Params  # noqa: E402
-from firmware_model.app.vehicle_link import VehicleLink  # noqa: E402
 from firmware_model.chip.atd import Atd  # noqa: E402
 from firmware_model.chip.sci import Sci  # noqa: E402
 from firmware_model.devices.ac4490 import Ac4490, RadioParams  # noqa: E402

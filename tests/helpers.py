@@ -21,8 +21,8 @@ import numpy as np
 
 from autopilot.params import preset
 from firmware_model.app.firmware import Firmware, FirmwareConfig
+from firmware_model.app.link import VehicleLink
 from firmware_model.app.params import Params
-from firmware_model.app.vehicle_link import VehicleLink
 from firmware_model.host.lockstep import LockstepEnd
 from groundstation.link import Link
 from harness import InMemoryTransport, Lockstep

@@ -7,7 +7,7 @@ from typing import Any
 import numpy as np
 import pytest
 
-from firmware_model.app.vehicle_link import VehicleLink
+from firmware_model.app.link import VehicleLink
 from mavdialect import mavlink as ml
 from mavdialect.framing import send_fields
 from mavdialect.wire import TELEMETRY_HZ, VEHICLE, SendTo
@@ -37,7 +37,7 @@ def test_every_telemetry_message_is_framed_as_pymavlink_frames_it() -> None:
     link.now_us = 123_456_789
     for seq in (0, 200, 255):
         for mid in TELEMETRY_HZ:
-            cls, args = link._fields(mid)
+            cls, args = link.telemetry.fields(mid)
             direct, pym = _both(cls, args, seq)
             assert direct == pym, cls.msgname
 
@@ -58,7 +58,7 @@ def test_a_signed_link_signs_its_telemetry() -> None:
     link: VehicleLink
     link, out = vehicle_link()
     key = bytes(range(32))
-    link.set_key(key)
+    link.signing.set_key(key)
     for k in range(10):
         link.tick(k * 20_000)
     signed = decode(list(out), key)

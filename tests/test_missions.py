@@ -11,10 +11,10 @@ from typing import Any
 import pytest
 
 from firmware_model.app.flight import Flight, FlightParams, Refusal
+from firmware_model.app.link import VehicleLink
+from firmware_model.app.link.mission_protocol import RETRIES, TIMEOUT_US
 from firmware_model.app.mission import MissionStore, Step, StepKind, check_item
-from firmware_model.app.mission_protocol import RETRIES, TIMEOUT_US
 from firmware_model.app.params import MISSION_BASE, MISSION_LEN, TS_BASE, Params
-from firmware_model.app.vehicle_link import VehicleLink
 from firmware_model.chip.eeprom import Eeprom, ParamStore
 from groundstation.missions import load_plan
 from mavdialect import geo
@@ -131,12 +131,13 @@ def test_every_item_refusal_gets_its_mission_result_and_keeps_the_list_before(
     got = _upload(link, out, [*items[:2], bad, *items[3:]])
     assert got[0].get_type() == "MISSION_ACK" and got[0].type == result
     assert why in _said(got) and "mission item 2" in _said(got)
-    assert len(link.missions.lists[MISSION]) == 5  # the list before stands
+    assert len(link.missions.store.lists[MISSION]) == 5  # the list before stands
 
 
 def test_the_list_level_refusals() -> None:
     link, out = vehicle_link()
-    got = _send(link, out, ml.MAVLink_mission_count_message(*VEHICLE, link.missions.capacity + 1, MISSION))
+    too_many = link.missions.store.capacity + 1
+    got = _send(link, out, ml.MAVLink_mission_count_message(*VEHICLE, too_many, MISSION))
     assert got[0].type == ml.MAV_MISSION_NO_SPACE and "holds 75 items" in _said(got)
     got = _send(link, out, ml.MAVLink_mission_count_message(*VEHICLE, 2, 7))  # no such mission type
     assert got[0].type == ml.MAV_MISSION_UNSUPPORTED
@@ -155,7 +156,7 @@ def test_the_list_level_refusals() -> None:
     assert _send(link, out, items[0])[0].seq == 1
     assert _send(link, out, items[0]) == []  # a duplicate (its request crossed it): ignored
     got = _send(link, out, items[3])  # one skipped
-    assert got[0].type == ml.MAV_MISSION_INVALID_SEQUENCE and link.missions.lists[MISSION] == []
+    assert got[0].type == ml.MAV_MISSION_INVALID_SEQUENCE and link.missions.store.lists[MISSION] == []
 
 
 def test_an_unanswered_request_is_sent_again_then_the_upload_is_cancelled() -> None:
@@ -174,7 +175,7 @@ def test_an_unanswered_request_is_sent_again_then_the_upload_is_cancelled() -> N
     assert [(m.get_type(), m.seq) for m in requests[:RETRIES]] == [("MISSION_REQUEST_INT", 1)] * RETRIES
     ack = requests[RETRIES]
     assert ack.get_type() == "MISSION_ACK" and ack.type == ml.MAV_MISSION_OPERATION_CANCELLED
-    assert link.missions.lists[MISSION] == []
+    assert link.missions.store.lists[MISSION] == []
     late = _send(link, out, items[1])  # too late: no upload is open, and it is said so
     assert late[0].type == ml.MAV_MISSION_ERROR and "no upload is open" in _said(late)
 
@@ -215,7 +216,7 @@ def test_a_fence_polygon_refuses_setpoints_and_items_outside_it() -> None:
     assert fl.goto(6.0, 0.0, 1.0, None).cause == Refusal.ZONE
     got = _upload(link, out, [_item(link, 0, 8, 0, 1.5)])
     assert got[0].type == ml.MAV_MISSION_INVALID_PARAM5_X and "outside the fence's inclusion" in _said(got)
-    assert link.missions.used() == 4  # the fence's four
+    assert link.missions.store.used() == 4  # the fence's four
 
 
 def test_a_return_goes_to_the_nearest_rally_point() -> None:
@@ -436,7 +437,7 @@ def test_a_float_item_without_a_position_and_a_lost_final_ack() -> None:
     assert got[0].type == ml.MAV_MISSION_ACCEPTED  # (its NaN param5/6 kept as INT32_MAX: no value)
     again = _send(link, out, speed)  # its ACK was lost: the item comes again, the ACK is said again
     assert [(m.get_type(), m.type) for m in again] == [("MISSION_ACK", ml.MAV_MISSION_ACCEPTED)]
-    assert len(link.missions.lists[MISSION]) == 1
+    assert len(link.missions.store.lists[MISSION]) == 1
 
 
 def test_a_corrupt_list_leaves_the_lists_after_it(tmp_path: Path) -> None:
@@ -463,7 +464,7 @@ def test_change_speed_keeps_or_resets_and_a_mission_from_its_start_resets_it() -
     f.mission.speed = 0.3
     f.start_mission(1.0)  # complete: from its first item again, at WPNAV_SPEED until it says otherwise
     assert f.mission_progress.current == 0 and f.mission.speed == 0.0
-    lim = vehicle_link()[0].mission_limits()
+    lim = vehicle_link()[0].missions.limits()
     for p2, ok in ((-2.0, True), (-3.0, False)):
         it = Item(ml.MAV_FRAME_MISSION, ml.MAV_CMD_DO_CHANGE_SPEED, 1, 1.0, p2, -1.0, 0.0, 0, 0, 0.0)
         assert (check_item(MISSION, 0, it, lim) is None) == ok

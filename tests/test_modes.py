@@ -189,7 +189,7 @@ def test_offboard_and_return_to_launch_flown_by_the_firmware() -> None:
     fly_link(link, runner, 0.5, setpoint)
     link.receive(command(ml.MAV_CMD_DO_SET_MODE, ARMED, 6, 0))
     fly_link(link, runner, 8.0, setpoint)
-    hb = link._message(ml.MAVLINK_MSG_ID_HEARTBEAT)
+    hb = link.telemetry.message(ml.MAVLINK_MSG_ID_HEARTBEAT)
     assert heartbeat_state(hb) == FlightState.OFFBOARD
     assert mavutil.interpret_px4_mode(hb.base_mode, hb.custom_mode) == "OFFBOARD"
     s = veh.state  # the true state, paper frame: north, west, up
@@ -209,7 +209,7 @@ def test_a_home_heading_east_is_held_and_a_goto_north_goes_north() -> None:
     first fix, the takeoff holds it, and a setpoint 1.5 m north, in the world's frame, is flown north."""
     cfg = RunConfig(engine="firmware", sensors="real", wind="none", duration=30.0, seed=3)
     link, veh, runner, _ = linked_flight(cfg, heading_deg=90.0)
-    att = link._message(ml.MAVLINK_MSG_ID_ATTITUDE)
+    att = link.telemetry.message(ml.MAVLINK_MSG_ID_ATTITUDE)
     assert math.degrees(att.yaw) == pytest.approx(90.0, abs=1.0)  # NED yaw: east
     link.receive(command(ml.MAV_CMD_COMPONENT_ARM_DISARM, 1))
     link.receive(command(ml.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, 0, 0, 0, 1.0))

@@ -16,8 +16,9 @@ import pytest
 
 from autopilot.law import M_PSI, M_VX, M_VY, M_VZ, M_X, M_Y, M_Z
 from firmware_model.app.controller_fx import FxController
+from firmware_model.app.link import VehicleLink
+from firmware_model.app.link.setpoints import EPISODE_GAP_US
 from firmware_model.app.params import TABLE, Params
-from firmware_model.app.vehicle_link import EPISODE_GAP_US, VehicleLink
 from mavdialect import mavlink as ml
 from mavdialect.wire import GCS, VEHICLE, FlightState, Peer
 from tests.helpers import ack_results, command, decode, encoder, heartbeat_state, vehicle_link
@@ -112,7 +113,7 @@ def test_the_estimate_on_the_map_through_the_home_origin(tmp_path: Path, monkeyp
     meas[M_X], meas[M_Y], meas[M_Z] = 10.0, 4.0, 2.0  # the estimate: above it, 2 m up
     meas[M_VX], meas[M_VY], meas[M_VZ] = 0.5, 0.25, 0.1  # north, west, up (paper frame)
     meas[M_PSI] = -math.pi / 2  # the paper's psi turns counter-clockwise: -90 deg is east, NED 90 deg
-    monkeypatch.setattr(link, "_meas", lambda: meas)
+    monkeypatch.setattr(link.telemetry, "measurement", lambda: meas)
     got = _cmd(link, out, ml.MAV_CMD_REQUEST_MESSAGE, ml.MAVLINK_MSG_ID_GLOBAL_POSITION_INT)
     g = next(m for m in got if m.get_type() == "GLOBAL_POSITION_INT")
     deg_m = 111_319.4908  # a degree of latitude, m

@@ -27,8 +27,8 @@ from autopilot.params import ADAPT_LAWS, DEFAULT_PRESET, PRESETS, preset
 from firmware_model.app.control_task import ARITHS
 from firmware_model.app.estimator import EstimatorParams
 from firmware_model.app.firmware import SAMPLES_PER_TICK, Firmware, FirmwareConfig, check_inner_hz, warm_up
+from firmware_model.app.link import VehicleLink
 from firmware_model.app.params import Params
-from firmware_model.app.vehicle_link import VehicleLink
 from firmware_model.chip.sci import Sci
 from firmware_model.devices.ac4490 import Ac4490, RadioParams
 from firmware_model.host.lockstep import sample_window
@@ -169,7 +169,7 @@ class FirmwareHost:
                 self.link.rx_dropped = lambda: ingress.dropped
             if self.boots > 1:
                 self.link.statustext(mavlink.MAV_SEVERITY_WARNING, f"rebooted: {why}")
-            for text in (*self.params.problems, *self.link.missions.problems):
+            for text in (*self.params.problems, *self.link.missions.store.problems):
                 self.link.statustext(mavlink.MAV_SEVERITY_ERROR, text)
         self.fw.on_tick = self._tick_later
         self._tick_us: int | None = None  # a tick whose link work `after_answer` has still to do

@@ -1,7 +1,7 @@
 """Missions, geofences and rally points at the vehicle: the items and the checks each must pass
 (`items`), the fence's zones and the rally points (`fence`), the EEPROM region that keeps the three lists
 (`store`), a mission item as the flight state machine flies it (`steps`) and the mission flown item by
-item (`execution`). The MAVLink mission protocol is `firmware_model.app.mission_protocol`;
+item (`execution`). The MAVLink mission protocol is `firmware_model.app.link.mission_protocol`;
 docs/missions.md has the commands, frames and the EEPROM layout."""
 
 from firmware_model.app.mission.execution import STILL_MPS, MissionRun, Outcome, Pilot, Progress
