@@ -82,19 +82,16 @@ def _engine(**kw: Any) -> Callable[[Path], dict[str, str]]:
 def _three_processes(tmp: Path) -> dict[str, str]:
     """quadsitl-sim and quadsitl-fw as processes on loopback UDP, 5% of the harness datagrams lost each
     way: the paper's start in the air, real sensors, the paper's disturbance."""
-    from tests.helpers import free_udp_port, read_trace, running, start
+    from tests.helpers import Stack, read_trace, running
 
-    hport = free_udp_port()
     out = tmp / "summary.json"
     with running(tmp) as procs:
-        sim = start(procs, tmp, "sim", "sim.process", "--harness-port", str(hport), "--duration", "20",
-                    "--sensors", "real", "--wind", "paper", "--start", "air", "--bench", "none",
-                    "--harness-loss", "0.05", "--seed", "7", "--summary", str(out),
-                    "--trace", str(tmp / "trace.csv"))
-        assert sim.wait_for("harness on udp", 60), sim.text()
-        start(procs, tmp, "fw", "firmware_model.host.process", "--sim-port", str(hport), "--autostart",
-              "--link", "none", "--harness-loss", "0.05", "--seed", "7", "--eeprom", str(tmp / "ee.bin"))
-        assert sim.wait(180) == 0, sim.text()
+        stack = Stack(procs, tmp, link="none", sim_first=True,
+                      sim_args=("--duration", "20", "--sensors", "real", "--wind", "paper", "--start", "air",
+                                "--harness-loss", "0.05", "--seed", "7", "--summary", str(out),
+                                "--trace", str(tmp / "trace.csv")),
+                      fw_args=("--autostart", "--harness-loss", "0.05", "--seed", "7"))
+        assert stack.sim.wait(180) == 0, stack.sim.text()
     s = json.loads(out.read_text())
     assert s["lockstep"]["resent"] > 0, s["lockstep"]  # the loss really happened
     return trace_hashes(read_trace(tmp / "trace.csv"), STATE_COLUMNS, tmp)

@@ -8,6 +8,7 @@ from __future__ import annotations
 import hashlib
 import math
 import time
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -16,7 +17,7 @@ import pytest
 
 from mavdialect import mavlink as ml
 from mavdialect.wire import SIM, VEHICLE, FlightState, Peer
-from tests.helpers import Gcs, Proc, encoder, free_udp_port, heartbeat_state, read_trace, start
+from tests.helpers import Gcs, Stack, encoder, heartbeat_state, read_trace
 
 pytestmark = pytest.mark.system
 
@@ -72,17 +73,15 @@ def _param(link: Gcs, name: str, timeout: float = 15.0) -> float:
     raise AssertionError(f"no PARAM_VALUE {name}")
 
 
-def test_the_link_attacks_thrown_at_a_hover_change_nothing(tmp_path: Path, procs: dict[str, Proc]) -> None:
-    hport, vport, bport = free_udp_port(), free_udp_port(), free_udp_port()
-    with Gcs(f"udpin:127.0.0.1:{vport}") as gcs, Gcs(f"udpout:127.0.0.1:{bport}", target=SIM) as bench:
-        start(procs, tmp_path, "sim", "sim.process", "--harness-port", str(hport), "--bench",
-              f"udpin:127.0.0.1:{bport}", "--speed", "8", "--wind", "paper", "--seed", "3", "--trace",
-              str(tmp_path / "trace.csv"))
-        start(procs, tmp_path, "fw", "firmware_model.host.process", "--sim-port", str(hport), "--link",
-              f"udpout:127.0.0.1:{vport}", "--eeprom", str(tmp_path / "ee.bin"), "--signing-passphrase",
-              "quadsitl")
+def test_the_link_attacks_thrown_at_a_hover_change_nothing(tmp_path: Path,
+                                                          vehicle_stack: Callable[..., Stack]) -> None:
+    stack = vehicle_stack(speed="8", bench=True, start=False,
+                          sim_args=("--wind", "paper", "--seed", "3", "--trace", str(tmp_path / "trace.csv")),
+                          fw_args=("--signing-passphrase", "quadsitl"))
+    with Gcs(stack.gcs_url) as gcs, Gcs(stack.bench_url, target=SIM) as bench:
+        stack.start()
         gcs.c.setup_signing(KEY, sign_outgoing=True)
-        assert gcs.wait_state(FlightState.DISARMED, 90), procs["fw"].text()
+        assert gcs.wait_state(FlightState.DISARMED, 90), stack.fw.text()
         assert gcs.command(ml.MAV_CMD_COMPONENT_ARM_DISARM, 1)[0] == ml.MAV_RESULT_ACCEPTED
         assert gcs.command(ml.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, 0, 0, 0, 1.0)[0] == ml.MAV_RESULT_ACCEPTED
         assert gcs.wait_state(FlightState.HOVER, 60)
@@ -149,9 +148,9 @@ def test_the_link_attacks_thrown_at_a_hover_change_nothing(tmp_path: Path, procs
         t_end = seen[-1].time_boot_ms / 1000
         hb = gcs.recv("HEARTBEAT", 10)
         assert hb is not None and heartbeat_state(hb) == FlightState.HOVER
-    for name in ("sim", "fw"):
-        assert procs[name].p.poll() is None and "Traceback" not in procs[name].text(), name
-    procs["sim"].stop()
+    for proc in (stack.sim, stack.fw):
+        assert proc.p.poll() is None and "Traceback" not in proc.text(), proc.name
+    stack.sim.stop()
     tr = read_trace(tmp_path / "trace.csv")
     win = tr[(tr[:, 0] >= SETTLE_S) & (tr[:, 0] <= t_end)]
     assert len(win) > 40 * (t_end - SETTLE_S), len(win)  # 50 Hz rows over the whole window

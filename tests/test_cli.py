@@ -15,14 +15,14 @@ import pytest
 from autopilot.params import preset
 from firmware_model.app.resources import ram_budget
 from quadsitl.engines.config import TRACE_COLUMNS
+from tests.helpers import run
 
 REQUIRED_TRACE = ("t", "x", "y", "z", "phi", "theta", "psi", "phi_d", "theta_d", "u1", "u2", "u3", "u4",
                   "z1", "z2", "z3", "z4", "wmax1", "wmax2", "wmax3", "wmax4")
 
 
 def _quadsitl(*args: str, timeout: float = 300) -> subprocess.CompletedProcess[str]:
-    return subprocess.run([sys.executable, "-m", "quadsitl.cli", *args], capture_output=True, text=True,
-                          timeout=timeout)
+    return run([sys.executable, "-m", "quadsitl.cli", *args], capture_output=True, text=True, timeout=timeout)
 
 
 def test_run_writes_summary_and_trace(tmp_path: Path) -> None:

@@ -14,7 +14,7 @@ timings (arm 5 to 40 s) give RMS 1.8-2.4, 2.0-2.6 and 0.23-0.25 cm against the i
 
 from __future__ import annotations
 
-from pathlib import Path
+from collections.abc import Callable
 
 import numpy as np
 import pytest
@@ -24,20 +24,16 @@ from mavdialect import mavlink as ml
 from mavdialect.wire import ADAPT_CODES, SIM, TELEMETRY_HZ, VEHICLE, FlightState
 from quadsitl.engines.config import RunConfig
 from quadsitl.engines.firmware import run_firmware
-from tests.helpers import Gcs, free_udp_port, running, start
+from tests.helpers import Gcs, Stack
 
 pytestmark = pytest.mark.system
 
 
-def test_a_gcs_flies_the_paper_scenario_through_the_processes(tmp_path: Path) -> None:
-    hport, vport, bport = free_udp_port(), free_udp_port(), free_udp_port()
-    with (running(tmp_path) as procs, Gcs(f"udpin:127.0.0.1:{vport}") as gcs,
-          Gcs(f"udpout:127.0.0.1:{bport}", target=SIM) as bench):
-        sim = start(procs, tmp_path, "sim", "sim.process", "--harness-port", str(hport), "--bench",
-                    f"udpin:127.0.0.1:{bport}", "--sensors", "real", "--speed", "0")
-        assert sim.wait_for("harness on udp", 30), sim.text()
-        start(procs, tmp_path, "fw", "firmware_model.host.process", "--sim-port", str(hport), "--link",
-              f"udpout:127.0.0.1:{vport}", "--eeprom", str(tmp_path / "eeprom.bin"), "--adapt", "emod")
+def test_a_gcs_flies_the_paper_scenario_through_the_processes(vehicle_stack: Callable[..., Stack]) -> None:
+    stack = vehicle_stack(speed="0", bench=True, sim_args=("--sensors", "real"), fw_args=("--adapt", "emod"),
+                          sim_first=True, start=False)
+    with stack, Gcs(stack.gcs_url) as gcs, Gcs(stack.bench_url, target=SIM) as bench:
+        stack.start()
         hb = gcs.wait_heartbeat()
         assert hb is not None and hb.type == ml.MAV_TYPE_QUADROTOR and hb.get_srcSystem() == VEHICLE.sysid
         params = gcs.params()

@@ -4,9 +4,9 @@ from __future__ import annotations
 
 import math
 import socket
-import subprocess
 import sys
 import time
+from collections.abc import Callable
 from pathlib import Path
 
 import pytest
@@ -25,7 +25,7 @@ from sim.bench import Bench
 from sim.process import BENCH_FORGET_S, bench_link
 from sim.scenario import Scenario
 from sim.wind import Wind
-from tests.helpers import ROOT, Gcs, Proc, command, decode, encoder, free_udp_port, start, vehicle_link
+from tests.helpers import ROOT, Gcs, Stack, command, decode, encoder, free_udp_port, run, vehicle_link
 
 VOLTS = tuple([2.5] * 6 + [2.5, 2.5, 3.5, 3.7] + [0.0] * 6)
 
@@ -84,8 +84,8 @@ def test_bench_parameters_take_only_what_the_sim_runs_with(name: str, value: flo
 
 @pytest.mark.system
 def test_the_sim_refuses_a_speed_it_cannot_run_at() -> None:
-    p = subprocess.run([sys.executable, "-m", "sim.process", "--speed", "1e-45"], cwd=ROOT,
-                       capture_output=True, text=True, timeout=60)
+    p = run([sys.executable, "-m", "sim.process", "--speed", "1e-45"], cwd=ROOT, capture_output=True,
+            text=True, timeout=60)
     assert p.returncode == 2 and "SIM_SPEED" in p.stderr
 
 
@@ -150,16 +150,14 @@ def test_the_bench_forgets_senders_it_no_longer_hears() -> None:
 
 
 @pytest.mark.system
-def test_no_other_local_socket_can_fly_the_aircraft_or_take_its_ports(tmp_path: Path,
-                                                                     procs: dict[str, Proc]) -> None:
+def test_no_other_local_socket_can_fly_the_aircraft_or_take_its_ports(
+        vehicle_stack: Callable[..., Stack]) -> None:
     """The vehicle's socket is connected to its GCS: an ARM from a third socket reaches nothing; and the
     ports our ends listen on cannot be bound a second time (mavutil sets SO_REUSEADDR; we clear it)."""
-    hport, vport, bport = free_udp_port(), free_udp_port(), free_udp_port()
-    with Gcs(f"udpin:127.0.0.1:{vport}") as gcs:
-        start(procs, tmp_path, "sim", "sim.process", "--harness-port", str(hport), "--bench",
-              f"udpin:127.0.0.1:{bport}", "--speed", "4")
-        start(procs, tmp_path, "fw", "firmware_model.host.process", "--sim-port", str(hport), "--link",
-              f"udpout:127.0.0.1:{vport}", "--eeprom", str(tmp_path / "ee.bin"), "--radio", "ideal")
+    stack = vehicle_stack(speed="4", bench=True, fw_args=("--radio", "ideal"), start=False)
+    vport, bport = stack.vehicle, stack.bench
+    with Gcs(stack.gcs_url) as gcs:
+        stack.start()
         assert gcs.wait_state(FlightState.DISARMED, 90)
         vehicle = next(iter(gcs.c.clients))
         intruder = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
@@ -184,7 +182,7 @@ def test_no_other_local_socket_can_fly_the_aircraft_or_take_its_ports(tmp_path: 
 def test_the_firmware_process_refuses_a_rate_the_sim_process_s_frames_do_not_sample(tmp_path: Path) -> None:
     """The three processes fly the 50 Hz build: the paper preset's 1 kHz loop is refused, with where it
     flies instead, before a port or the EEPROM is touched."""
-    p = subprocess.run([sys.executable, "-m", "firmware_model.host.process", "--preset", "paper"],
-                       cwd=tmp_path, capture_output=True, text=True, timeout=60)
+    p = run([sys.executable, "-m", "firmware_model.host.process", "--preset", "paper"], cwd=tmp_path,
+            capture_output=True, text=True, timeout=60)
     assert p.returncode == 2 and "preset paper asks 1000 Hz" in p.stderr and "--inner-hz" in p.stderr
     assert list(tmp_path.iterdir()) == []  # no EEPROM image made

@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import math
 import time
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -14,20 +15,20 @@ import pytest
 
 from mavdialect import mavlink as ml
 from mavdialect.wire import SIM, FlightState
-from tests.helpers import Gcs, Proc, free_udp_port, heartbeat_state, read_trace, start
+from tests.helpers import Gcs, Stack, heartbeat_state, read_trace
 
 pytestmark = pytest.mark.system
 
 
-def _hover(tmp: Path, procs: dict[str, Proc], gcs: Gcs, bench: Gcs, ports: tuple[int, int, int],
-           wind: str = "paper") -> None:
-    hport, vport, bport = ports
-    start(procs, tmp, "sim", "sim.process", "--harness-port", str(hport), "--bench",
-          f"udpin:127.0.0.1:{bport}", "--speed", "4", "--wind", wind, "--seed", "3", "--trace",
-          str(tmp / "trace.csv"))
-    start(procs, tmp, "fw", "firmware_model.host.process", "--sim-port", str(hport), "--link",
-          f"udpout:127.0.0.1:{vport}", "--eeprom", str(tmp / "ee.bin"), "--radio", "ideal")
-    assert gcs.wait_state(FlightState.DISARMED, 90), procs["fw"].text()
+def _stack(vehicle_stack: Callable[..., Stack], tmp: Path, wind: str = "paper") -> Stack:
+    """A hover's processes, not started: the GCS listens first."""
+    return vehicle_stack(speed="4", bench=True, start=False, fw_args=("--radio", "ideal"),
+                         sim_args=("--wind", wind, "--seed", "3", "--trace", str(tmp / "trace.csv")))
+
+
+def _hover(stack: Stack, gcs: Gcs, bench: Gcs) -> None:
+    stack.start()
+    assert gcs.wait_state(FlightState.DISARMED, 90), stack.fw.text()
     assert gcs.command(ml.MAV_CMD_COMPONENT_ARM_DISARM, 1)[0] == ml.MAV_RESULT_ACCEPTED
     assert gcs.command(ml.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, 0, 0, 0, 1.0)[0] == ml.MAV_RESULT_ACCEPTED
     assert gcs.wait_state(FlightState.HOVER, 60)
@@ -74,11 +75,11 @@ CASES = {
 
 @pytest.mark.parametrize("case", list(CASES))
 def test_a_failure_in_hover_ends_in_a_controlled_landing(case: str, tmp_path: Path,
-                                                        procs: dict[str, Proc]) -> None:
+                                                        vehicle_stack: Callable[..., Stack]) -> None:
     fail, said, bit = CASES[case]
-    hport, vport, bport = free_udp_port(), free_udp_port(), free_udp_port()
-    with Gcs(f"udpin:127.0.0.1:{vport}") as gcs, Gcs(f"udpout:127.0.0.1:{bport}", target=SIM) as bench:
-        _hover(tmp_path, procs, gcs, bench, (hport, vport, bport))
+    stack = _stack(vehicle_stack, tmp_path)
+    with Gcs(stack.gcs_url) as gcs, Gcs(stack.bench_url, target=SIM) as bench:
+        _hover(stack, gcs, bench)
         for name, value in fail.items():
             _fail(bench, name, value)
         landed, texts, status = _until(gcs, FlightState.DISARMED, 60)
@@ -94,10 +95,10 @@ def test_a_failure_in_hover_ends_in_a_controlled_landing(case: str, tmp_path: Pa
         # on the ground now: no arming until the fault is gone
         r, why = gcs.command(ml.MAV_CMD_COMPONENT_ARM_DISARM, 1)
         assert r == ml.MAV_RESULT_DENIED and any(said in t for t in why), why
-    assert procs["sim"].p.poll() is None and "lost" not in procs["sim"].text()
+    assert stack.sim.p.poll() is None and "lost" not in stack.sim.text()
     # what the aircraft did, from the sim's trace (t x y z phi theta psi, paper frame): one touchdown, soft,
     # near where it hovered, and on the ground from then on (the disarm came down there, not in the air)
-    procs["sim"].stop()
+    stack.sim.stop()
     tr = read_trace(tmp_path / "trace.csv")
     up = int(np.flatnonzero(tr[:, 3] > 0.5)[-1])  # the last row of the hover at 1 m
     down = up + int(np.argmax(tr[up:, 3] == 0.0))

@@ -3,9 +3,8 @@ firmware and it says so, a lossy radio still carries the commands and shows the 
 
 from __future__ import annotations
 
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from contextlib import contextmanager
-from pathlib import Path
 from typing import Any
 
 import pytest
@@ -13,47 +12,42 @@ import pytest
 from harness import ActuatorFrame, SensorFrame
 from mavdialect import mavlink as ml
 from mavdialect.wire import RADIO, FlightState
-from tests.helpers import Gcs, Proc, free_udp_port, running, start
+from tests.helpers import Gcs, Stack
 
 DISARMED = FlightState.DISARMED
 
 
 @contextmanager
-def _system(tmp: Path, *fw_args: str) -> Iterator[tuple[dict[str, Proc], Gcs, list[str]]]:
-    hport, vport = free_udp_port(), free_udp_port()
-    fw_cmd = ["firmware_model.host.process", "--sim-port", str(hport), "--link", f"udpout:127.0.0.1:{vport}",
-              "--eeprom", str(tmp / "eeprom.bin"), *fw_args]
-    sim_cmd = ["sim.process", "--harness-port", str(hport), "--bench", "none", "--speed", "5"]
-    with running(tmp) as procs, Gcs(f"udpin:127.0.0.1:{vport}") as gcs:
-        start(procs, tmp, "sim", *sim_cmd)
-        start(procs, tmp, "fw", *fw_cmd)
-        assert gcs.wait_heartbeat(30) is not None, procs["fw"].text()
-        yield procs, gcs, fw_cmd
+def _system(vehicle_stack: Callable[..., Stack], *fw_args: str) -> Iterator[tuple[Stack, Gcs]]:
+    stack = vehicle_stack(speed="5", fw_args=fw_args, start=False)
+    with stack, Gcs(stack.gcs_url) as gcs:
+        stack.start()
+        assert gcs.wait_heartbeat(30) is not None, stack.fw.text()
+        yield stack, gcs
 
 
 @pytest.mark.system
-def test_parameters_survive_a_firmware_restart(tmp_path: Path) -> None:
-    with _system(tmp_path, "--radio", "ideal") as (procs, gcs, fw_cmd):
+def test_parameters_survive_a_firmware_restart(vehicle_stack: Callable[..., Stack]) -> None:
+    with _system(vehicle_stack, "--radio", "ideal") as (stack, gcs):
         v, texts = gcs.set_param("CMAC_NU", 0.5)
         assert v == 0.5
         v, texts = gcs.set_param("FENCE_ALT_MAX", 1e9)  # out of range: refused with the reason
         assert v == 10.0 and any("outside" in t for t in texts)
         v, texts = gcs.set_param("NO_SUCH_PARAM", 1.0, timeout=3)
         assert v is None and any("no parameter named" in t for t in texts)
-        procs["fw"].stop()
-        start(procs, tmp_path, "fw2", *fw_cmd)
+        stack.fw.stop()
+        stack.start_fw("fw2")  # the same command line, the same EEPROM image
         assert gcs.wait_heartbeat(30) is not None
         assert gcs.params()["CMAC_NU"] == 0.5
 
 
 @pytest.mark.system
-def test_a_restarted_sim_reboots_the_firmware_which_says_so(tmp_path: Path) -> None:
+def test_a_restarted_sim_reboots_the_firmware_which_says_so(vehicle_stack: Callable[..., Stack]) -> None:
     """Through the radio model (its SCI and radios restart with the firmware, on the new sim clock)."""
-    with _system(tmp_path) as (procs, gcs, _):
+    with _system(vehicle_stack) as (stack, gcs):
         assert gcs.wait_state(DISARMED, 30)
-        sim_cmd = ["sim.process", "--harness-port", procs["fw"].p.args[4], "--bench", "none", "--speed", "5"]
-        procs["sim"].stop()
-        start(procs, tmp_path, "sim2", *sim_cmd)
+        stack.sim.stop()
+        stack.start_sim("sim2")
         end = len(gcs.texts)
         for _ in range(40):
             gcs.recv("STATUSTEXT", 1.0)
@@ -61,12 +55,12 @@ def test_a_restarted_sim_reboots_the_firmware_which_says_so(tmp_path: Path) -> N
                 break
         assert any("rebooted" in t and "sim" in t for t in gcs.texts[end:]), gcs.texts
         assert gcs.wait_state(DISARMED, 30)  # calibrated again, and the link alive
-        assert procs["fw"].p.poll() is None
+        assert stack.fw.p.poll() is None
 
 
 @pytest.mark.system
-def test_commands_get_through_a_lossy_radio_and_the_loss_shows(tmp_path: Path) -> None:
-    with _system(tmp_path, "--radio-loss", "0.2") as (_, gcs, _):
+def test_commands_get_through_a_lossy_radio_and_the_loss_shows(vehicle_stack: Callable[..., Stack]) -> None:
+    with _system(vehicle_stack, "--radio-loss", "0.2") as (_, gcs):
         assert gcs.wait_state(DISARMED, 30)
         for _ in range(5):  # each command and its ACK cross the air, retried when lost
             assert gcs.command(ml.MAV_CMD_COMPONENT_ARM_DISARM, 1)[0] == ml.MAV_RESULT_ACCEPTED

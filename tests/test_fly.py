@@ -14,13 +14,13 @@ import numpy as np
 import pytest
 
 from groundstation import record
-from tests.helpers import ROOT
+from tests.helpers import ROOT, run
 
 pytestmark = pytest.mark.system
 
 
 def _fly(*args: str, timeout: float = 300) -> subprocess.CompletedProcess[str]:
-    return subprocess.run([sys.executable, "-m", "quadsitl.cli", "fly", *args], cwd=ROOT, capture_output=True,
+    return run([sys.executable, "-m", "quadsitl.cli", "fly", *args], cwd=ROOT, capture_output=True,
                           text=True, timeout=timeout)
 
 

@@ -15,6 +15,7 @@ import re
 import socket
 import struct
 import time
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -26,7 +27,7 @@ from harness.frames import ActuatorFrame, SensorFrame
 from mavdialect import mavlink as ml
 from mavdialect import ned
 from mavdialect.wire import GCS, SIM, VEHICLE, FlightState
-from tests.helpers import Gcs, Proc, free_udp_port, read_trace, start
+from tests.helpers import Gcs, Stack, read_trace
 
 pytestmark = pytest.mark.system
 
@@ -113,15 +114,14 @@ def _requested(gcs: Gcs, msgid: int) -> Any:
     return m
 
 
-def test_fuzzing_every_socket_changes_nothing(tmp_path: Path, procs: dict[str, Proc]) -> None:
+def test_fuzzing_every_socket_changes_nothing(tmp_path: Path, vehicle_stack: Callable[..., Stack]) -> None:
     rng = random.Random(20261215)
-    hport, vport, bport = free_udp_port(), free_udp_port(), free_udp_port()
-    sim = start(procs, tmp_path, "sim", "sim.process", "--harness-port", str(hport), "--bench",
-                f"udpin:127.0.0.1:{bport}", "--speed", "4", "--sensors", "real", "--trace",
-                str(tmp_path / "trace.csv"))
-    with Gcs(f"udpin:127.0.0.1:{vport}") as gcs, Gcs(f"udpout:127.0.0.1:{bport}", target=SIM) as bench:
-        fw = start(procs, tmp_path, "fw", "firmware_model.host.process", "--sim-port", str(hport), "--link",
-                   f"udpout:127.0.0.1:{vport}", "--eeprom", str(tmp_path / "ee.bin"))
+    stack = vehicle_stack(speed="4", bench=True, sim_args=("--sensors", "real", "--trace",
+                                                           str(tmp_path / "trace.csv")), start=False)
+    hport, bport = stack.harness, stack.bench
+    sim = stack.start_sim()
+    with Gcs(stack.gcs_url) as gcs, Gcs(stack.bench_url, target=SIM) as bench:
+        fw = stack.start_fw()
         assert gcs.wait_state(FlightState.DISARMED, 90), fw.text()
         assert gcs.command(ml.MAV_CMD_COMPONENT_ARM_DISARM, 1)[0] == ml.MAV_RESULT_ACCEPTED
         assert gcs.command(ml.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, 0, 0, 0, 1.0)[0] == ml.MAV_RESULT_ACCEPTED

@@ -8,7 +8,6 @@ import os
 import pty
 import select
 import signal
-import subprocess
 import sys
 import termios
 import time
@@ -16,12 +15,9 @@ from pathlib import Path
 
 import pytest
 
-from tests.helpers import ROOT
+from tests.helpers import ROOT, free_instance, popen
 
 pytestmark = pytest.mark.system
-
-INSTANCE = 39  # ports 9392, 14940, 14950: away from a real session's and test_up's
-
 
 def _controlling_terminal() -> None:
     """In the child, a session leader: the pty becomes its terminal, so Ctrl-C sends SIGINT. SIGINT at its
@@ -35,8 +31,8 @@ def _controlling_terminal() -> None:
 class Terminal:
     def __init__(self, args: list[str], env: dict[str, str]) -> None:
         self.master, slave = pty.openpty()
-        self.p = subprocess.Popen(args, cwd=ROOT, stdin=slave, stdout=slave, stderr=slave, env=env,
-                                  start_new_session=True, preexec_fn=_controlling_terminal)
+        self.p = popen(args, cwd=ROOT, stdin=slave, stdout=slave, stderr=slave, env=env, new_session=True,
+                       preexec=_controlling_terminal)
         os.close(slave)
         self.out = ""
 
@@ -69,8 +65,8 @@ class Terminal:
 def test_a_person_flies_through_quadsitl_up(tmp_path: Path) -> None:
     env = dict(os.environ, TERM="xterm", QUADSITL_GCS_HISTORY=str(tmp_path / "history"),
                PYTHONUNBUFFERED="1")
-    term = Terminal([sys.executable, "-m", "quadsitl.cli", "up", "--instance", str(INSTANCE), "--speed", "0",
-                     "--eeprom", str(tmp_path / "ee.bin"), "--logs", str(tmp_path)], env)
+    term = Terminal([sys.executable, "-m", "quadsitl.cli", "up", "--instance", str(free_instance()),
+                     "--speed", "0", "--eeprom", str(tmp_path / "ee.bin"), "--logs", str(tmp_path)], env)
     try:
         at = term.expect("`quit` stops everything.")
         at = term.expect(" > ", since=at)

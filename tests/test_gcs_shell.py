@@ -21,7 +21,7 @@ from firmware_model.app.params import TABLE
 from groundstation import record
 from groundstation.commands import FAILED, OK, USAGE, Commands
 from groundstation.station import Station
-from tests.helpers import ROOT, free_udp_port, running, start
+from tests.helpers import ROOT, Stack, popen, run, running
 
 pytestmark = pytest.mark.system
 
@@ -36,14 +36,10 @@ class Vehicle:
 @pytest.fixture(scope="module")
 def vehicle(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Vehicle]:
     tmp = tmp_path_factory.mktemp("gcs")
-    h, v, b = free_udp_port(), free_udp_port(), free_udp_port()
-    with running(tmp) as procs:
-        sim = start(procs, tmp, "sim", "sim.process", "--harness-port", str(h), "--bench",
-                    f"udpin:127.0.0.1:{b}", "--speed", "0", "--sensors", "real")
-        assert sim.wait_for("harness on udp", 30), sim.text()
-        start(procs, tmp, "fw", "firmware_model.host.process", "--sim-port", str(h), "--link",
-              f"udpout:127.0.0.1:{v}", "--eeprom", str(tmp / "eeprom.bin"))
-        yield Vehicle(v, b, tmp)
+    with running(tmp) as procs:  # the `vehicle_stack` fixture's stack, for the module
+        stack = Stack(procs, tmp, speed="0", bench=True, sim_args=("--sensors", "real"), sim_first=True)
+        assert stack.vehicle is not None and stack.bench is not None
+        yield Vehicle(stack.vehicle, stack.bench, tmp)
 
 
 @pytest.fixture
@@ -124,9 +120,9 @@ def test_a_scripted_flight_in_wind_ends_landed_with_its_log_and_plot(gcs: Comman
     assert gcs.st.vehicle.state == "disarmed"
     # the tlog is MAVProxy's format: pymavlink's mavlogdump.py reads it (run as its module, so that no
     # PATH is needed)
-    res = subprocess.run([sys.executable, "-m", "pymavlink.tools.mavlogdump", "--types",
-                          "LOCAL_POSITION_NED,COMMAND_LONG,HEARTBEAT", str(log)],
-                         capture_output=True, text=True, timeout=120)
+    res = run([sys.executable, "-m", "pymavlink.tools.mavlogdump", "--types",
+               "LOCAL_POSITION_NED,COMMAND_LONG,HEARTBEAT", str(log)], capture_output=True, text=True,
+              timeout=120)
     assert res.returncode == 0, res.stderr
     assert res.stdout.count("LOCAL_POSITION_NED") > 100 and "COMMAND_LONG" in res.stdout
     rec = record.load(log)
@@ -144,10 +140,9 @@ def test_a_scripted_flight_in_wind_ends_landed_with_its_log_and_plot(gcs: Comman
 
 
 def _gcs(vehicle: Vehicle, *args: str) -> subprocess.Popen[str]:
-    return subprocess.Popen([sys.executable, "-m", "groundstation.shell",
-                             "--vehicle", f"udpin:127.0.0.1:{vehicle.vport}",
-                             "--bench", f"udpout:127.0.0.1:{vehicle.bport}", *args],
-                            cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    return popen([sys.executable, "-m", "groundstation.shell", "--vehicle",
+                  f"udpin:127.0.0.1:{vehicle.vport}", "--bench", f"udpout:127.0.0.1:{vehicle.bport}", *args],
+                 cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
 
 
 def test_quadsitl_gcs_exit_codes(vehicle: Vehicle) -> None:

@@ -23,7 +23,7 @@ from harness.codec import Framer, SensorMessage, parse
 from harness.frames import ActuatorFrame, SensorFrame
 from mavdialect import mavlink as ml
 from mavdialect.wire import SIM, VEHICLE
-from tests.helpers import Proc, free_udp_port, read_trace, running, start
+from tests.helpers import Proc, Stack, read_trace, running
 
 VOLTS = tuple([2.5] * 16)
 FLIGHT_S, SPEED, BOOT_S = 16.0, 4.0, 2.0  # a 16 s hover in the air (the paper's start) at 4x, after the
@@ -102,14 +102,11 @@ ATTACKS: dict[str, Attack] = {
 
 
 def _hover(tmp: Path, procs: dict[str, Proc], attack: Attack | None) -> tuple[dict[str, object], np.ndarray]:
-    hport = free_udp_port()
     out, trace = tmp / "summary.json", tmp / "trace.csv"
-    sim = start(procs, tmp, "sim", "sim.process", "--harness-port", str(hport), "--duration", str(FLIGHT_S),
-                "--start", "air", "--sensors", "ideal", "--bench", "none", "--speed", str(SPEED),
-                "--summary", str(out), "--trace", str(trace))
-    assert sim.wait_for("harness on udp", 60), sim.text()
-    fw = start(procs, tmp, "fw", "firmware_model.host.process", "--sim-port", str(hport), "--autostart",
-               "--link", "none", "--eeprom", str(tmp / "ee.bin"))
+    stack = Stack(procs, tmp, speed=str(SPEED), link="none", sim_first=True, fw_args=("--autostart",),
+                  sim_args=("--duration", str(FLIGHT_S), "--start", "air", "--sensors", "ideal",
+                            "--summary", str(out), "--trace", str(trace)))
+    sim, fw, hport = stack.sim, stack.fw, stack.harness
     assert fw.wait_for("lockstep client of", 60), fw.text()
     me = re.search(r"from 127\.0\.0\.1:(\d+)", fw.text())
     assert me, fw.text()

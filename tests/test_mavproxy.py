@@ -8,7 +8,7 @@ from __future__ import annotations
 import shutil
 import subprocess
 import time
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from pathlib import Path
 
@@ -16,7 +16,7 @@ import pytest
 
 from firmware_model.app.params import TABLE
 from mavdialect.wire import GCS
-from tests.helpers import ROOT, free_udp_port, running, start_vehicle
+from tests.helpers import ROOT, Stack, popen, stop_process
 
 pytestmark = pytest.mark.system
 
@@ -36,26 +36,22 @@ def _wait_for(log: Path, needle: str, mp: subprocess.Popen[str], timeout: float)
 
 
 @contextmanager
-def _mavproxy(tmp_path: Path, speed: str) -> Iterator[tuple[subprocess.Popen[str], Path]]:
+def _mavproxy(vehicle_stack: Callable[..., Stack], tmp_path: Path,
+              speed: str) -> Iterator[tuple[subprocess.Popen[str], Path]]:
     """The sim and the firmware at `speed`, MAVProxy headless on their vehicle link (its output in
     mavproxy.log); MAVProxy ends at the end of its input, or is killed."""
     assert MAVPROXY is not None, "MAVProxy is not installed: the README's test command installs it headless"
-    vport = free_udp_port()
     log = tmp_path / "mavproxy.log"
-    with running(tmp_path) as procs, log.open("w") as out:
-        start_vehicle(procs, tmp_path, vport, speed=speed)
-        mp = subprocess.Popen([MAVPROXY, f"--master=udpin:127.0.0.1:{vport}", f"--source-system={GCS.sysid}"],
-                              cwd=tmp_path, stdin=subprocess.PIPE, stdout=out, stderr=subprocess.STDOUT,
-                              text=True)
+    with vehicle_stack(speed=speed) as stack, log.open("w") as out:
+        mp = popen([MAVPROXY, f"--master={stack.gcs_url}", f"--source-system={GCS.sysid}"], cwd=tmp_path,
+                   stdin=subprocess.PIPE, stdout=out, stderr=subprocess.STDOUT, text=True)
         try:
             assert mp.stdin is not None
             yield mp, log
             mp.stdin.close()  # MAVProxy leaves at the end of its input
             mp.wait(timeout=30)
         finally:
-            if mp.poll() is None:
-                mp.kill()
-                mp.wait(timeout=10)
+            stop_process(mp)
 
 
 def _steps(mp: subprocess.Popen[str], log: Path, steps: tuple[tuple[str | None, str], ...],
@@ -69,8 +65,8 @@ def _steps(mp: subprocess.Popen[str], log: Path, steps: tuple[tuple[str | None, 
         _wait_for(log, needle, mp, timeout)
 
 
-def test_mavproxy_flies_the_vehicle(tmp_path: Path) -> None:
-    with _mavproxy(tmp_path, "1") as (mp, log):
+def test_mavproxy_flies_the_vehicle(tmp_path: Path, vehicle_stack: Callable[..., Stack]) -> None:
+    with _mavproxy(vehicle_stack, tmp_path, "1") as (mp, log):
         _wait_for(log, "Detected vehicle 1:1", mp, 30)
         _wait_for(log, f"Received {len(TABLE)} parameters", mp, 60)
         _steps(mp, log, ((None, "calibrated: ready to arm"),
@@ -79,11 +75,12 @@ def test_mavproxy_flies_the_vehicle(tmp_path: Path) -> None:
                          (None, "takeoff complete")), 30)
 
 
-def test_mavproxy_loads_lists_and_flies_a_wpl_mission(tmp_path: Path) -> None:
+def test_mavproxy_loads_lists_and_flies_a_wpl_mission(tmp_path: Path,
+                                                      vehicle_stack: Callable[..., Stack]) -> None:
     """`wp load` of examples/square.waypoints (QGC WPL 110), `wp list` gives the seven items back (its
     way.txt holds them), `arm throttle` and `mode auto` (ArduCopter's AUTO, 3, for a generic quadrotor)
     fly the square to its landing. The sim runs at 4x: MAVProxy keeps up."""
-    with _mavproxy(tmp_path, "4") as (mp, log):
+    with _mavproxy(vehicle_stack, tmp_path, "4") as (mp, log):
         _wait_for(log, f"Received {len(TABLE)} parameters", mp, 60)
         wpl = ROOT / "examples/square.waypoints"
         _steps(mp, log, ((f"wp load {wpl}", "Got MISSION_ACK: TYPE_MISSION: ACCEPTED"),

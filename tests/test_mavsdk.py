@@ -8,7 +8,6 @@ import math
 import time
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
-from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -16,25 +15,22 @@ import pytest
 
 from firmware_model.app.params import Params
 from mavdialect.geo import Origin
-from tests.helpers import free_udp_port, running, start, start_vehicle
+from tests.helpers import Stack
 
 pytestmark = pytest.mark.system
 
 
-def test_mavsdk_finds_the_autopilot_and_streams_attitude_and_position(tmp_path: Path) -> None:
+def test_mavsdk_finds_the_autopilot_and_streams_attitude_and_position(
+        vehicle_stack: Callable[..., Stack]) -> None:
     assert importlib.util.find_spec("mavsdk") is not None, "MAVSDK is not installed: pip install '.[test]'"
     from mavsdk import ComponentType, Configuration, Mavsdk
     from mavsdk.plugins.telemetry import Telemetry
 
-    hport, vport = free_udp_port(), free_udp_port()
-    with running(tmp_path) as procs:
+    stack = vehicle_stack(speed="1", fw_args=("--home", "51.08,-114.13,1111"), start=False)
+    with stack:
         m = Mavsdk(Configuration.create_with_component_type(ComponentType.GROUND_STATION))
-        assert m.add_any_connection(f"udpin://127.0.0.1:{vport}") == 0  # ConnectionResult.SUCCESS
-        start(procs, tmp_path, "sim", "sim.process", "--harness-port", str(hport), "--bench", "none",
-              "--speed", "1")
-        start(procs, tmp_path, "fw", "firmware_model.host.process", "--sim-port", str(hport), "--link",
-              f"udpout:127.0.0.1:{vport}", "--eeprom", str(tmp_path / "ee.bin"),
-              "--home", "51.08,-114.13,1111")
+        assert m.add_any_connection(f"udpin://127.0.0.1:{stack.vehicle}") == 0  # ConnectionResult.SUCCESS
+        stack.start()
         system = m.first_autopilot(30.0)
         assert system is not None and system.has_autopilot() and system.get_system_id() == 1
         tel = Telemetry(system)
@@ -54,20 +50,20 @@ def test_mavsdk_finds_the_autopilot_and_streams_attitude_and_position(tmp_path: 
         assert abs(pos.relative_altitude_m) < 0.1
         m.destroy()
         # --home is kept in the EEPROM's parameters: a run without it has the same home
-        assert Params(tmp_path / "ee.bin").origin() == Origin(*(float(np.float32(v))
+        assert Params(stack.eeprom).origin() == Origin(*(float(np.float32(v))
                                                                 for v in (51.08, -114.13, 1111.0)))
 
 
 @contextmanager
-def _vehicle(tmp_path: Path) -> Iterator[Any]:
+def _vehicle(vehicle_stack: Callable[..., Stack]) -> Iterator[Any]:
     """The sim and the firmware in real time, and MAVSDK's System for them (MAVSDK destroyed after)."""
     from mavsdk import ComponentType, Configuration, Mavsdk
 
-    vport = free_udp_port()
-    with running(tmp_path) as procs:
+    stack = vehicle_stack(speed="1", start=False)
+    with stack:
         m = Mavsdk(Configuration.create_with_component_type(ComponentType.GROUND_STATION))
-        assert m.add_any_connection(f"udpin://127.0.0.1:{vport}") == 0
-        start_vehicle(procs, tmp_path, vport)
+        assert m.add_any_connection(f"udpin://127.0.0.1:{stack.vehicle}") == 0
+        stack.start()
         try:
             system = m.first_autopilot(30.0)
             assert system is not None
@@ -98,14 +94,14 @@ def _wait(cond: Callable[[], bool], timeout: float, what: str) -> None:
         time.sleep(0.2)
 
 
-def test_mavsdk_offboard_reaches_a_position_setpoint_and_stops(tmp_path: Path) -> None:
+def test_mavsdk_offboard_reaches_a_position_setpoint_and_stops(vehicle_stack: Callable[..., Stack]) -> None:
     """As a MAVSDK user flies: arm, take off (MAVSDK's 2 m), a position setpoint, Offboard.start(), the
     position reached within 10 cm, Offboard.stop() (hold), land, disarmed on the ground."""
     from mavsdk.plugins.action import Action
     from mavsdk.plugins.offboard import Offboard, PositionNedYaw
     from mavsdk.plugins.telemetry import FlightMode, Telemetry
 
-    with _vehicle(tmp_path) as system:
+    with _vehicle(vehicle_stack) as system:
         tel, action, offboard = Telemetry(system), Action(system), Offboard(system)
         _ready(action)
         action.takeoff()
@@ -137,7 +133,8 @@ def test_mavsdk_offboard_reaches_a_position_setpoint_and_stops(tmp_path: Path) -
         _wait(lambda: not tel.armed(), 40, "the landing did not disarm")
 
 
-def test_mavsdk_uploads_downloads_and_flies_a_mission_of_three_global_waypoints(tmp_path: Path) -> None:
+def test_mavsdk_uploads_downloads_and_flies_a_mission_of_three_global_waypoints(
+        vehicle_stack: Callable[..., Stack]) -> None:
     """MissionRaw: a takeoff, three waypoints in GLOBAL_RELATIVE_ALT_INT about the vehicle's home, a land;
     uploaded, downloaded back identical, started armed on the ground; the progress runs to the end, the
     mission is finished and the aircraft lands and disarms."""
@@ -161,7 +158,7 @@ def test_mavsdk_uploads_downloads_and_flies_a_mission_of_three_global_waypoints(
     items = [wp(0, ml.MAV_CMD_NAV_TAKEOFF, 0, 0, 1.5), wp(1, ml.MAV_CMD_NAV_WAYPOINT, 2, 0, 1.5),
              wp(2, ml.MAV_CMD_NAV_WAYPOINT, 2, 2, 2.0), wp(3, ml.MAV_CMD_NAV_WAYPOINT, 0, 2, 1.5),
              wp(4, ml.MAV_CMD_NAV_LAND, 0, 0, 0.0)]
-    with _vehicle(tmp_path) as system:
+    with _vehicle(vehicle_stack) as system:
         tel, action, mission = Telemetry(system), Action(system), MissionRaw(system)
         mission.upload_mission(items)
         back = mission.download_mission()

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+from collections.abc import Callable
 from functools import cache
 from pathlib import Path
 
@@ -11,13 +12,13 @@ import pytest
 
 from quadsitl.engines.config import RunConfig
 from quadsitl.engines.firmware import fly
-from tests.helpers import free_udp_port, read_trace, running, start
+from tests.helpers import Stack, read_trace
 
 pytestmark = pytest.mark.system
 
 DURATION = 10.0
-FW = ("--autostart", "--link", "none")  # the paper's run: flying from the end of the calibration
-SIM = ("--start", "air", "--drag", "0", "--bench", "none")
+FW = ("--autostart",)  # the paper's run: flying from the end of the calibration (no vehicle link, no bench)
+SIM = ("--start", "air", "--drag", "0")
 
 
 @cache
@@ -26,24 +27,21 @@ def _in_process() -> np.ndarray:
     return fly(cfg)[1][:, :7]
 
 
-def _fly_processes(tmp: Path, *extra_sim: str, fw_extra: tuple[str, ...] = ()) -> dict[str, object]:
-    hport = free_udp_port()
+def _fly_processes(vehicle_stack: Callable[..., Stack], tmp: Path, *extra_sim: str,
+                   fw_extra: tuple[str, ...] = ()) -> dict[str, object]:
     out = tmp / "summary.json"
-    with running(tmp) as procs:
-        sim = start(procs, tmp, "sim", "sim.process", "--harness-port", str(hport), "--duration",
-                    str(DURATION), "--sensors", "ideal", "--wind", "paper", "--summary", str(out),
-                    "--trace", str(tmp / "trace.csv"), *SIM,
-                    *extra_sim)
-        assert sim.wait_for("harness on udp", 30), sim.text()
-        start(procs, tmp, "fw", "firmware_model.host.process", "--sim-port", str(hport),
-              "--fix-latency-ms", "0", *FW, "--eeprom", str(tmp / "eeprom.bin"), *fw_extra)
-        assert sim.wait(120) == 0, sim.text()
+    with vehicle_stack(link="none", sim_first=True,
+                       sim_args=("--duration", str(DURATION), "--sensors", "ideal", "--wind", "paper",
+                                 "--summary", str(out), "--trace", str(tmp / "trace.csv"), *SIM, *extra_sim),
+                       fw_args=("--fix-latency-ms", "0", *FW, *fw_extra)) as stack:
+        assert stack.sim.wait(120) == 0, stack.sim.text()
     s: dict[str, object] = json.loads(out.read_text())
     return s
 
 
-def test_the_processes_fly_the_in_process_flight_exactly(tmp_path: Path) -> None:
-    s = _fly_processes(tmp_path)
+def test_the_processes_fly_the_in_process_flight_exactly(tmp_path: Path,
+                                                         vehicle_stack: Callable[..., Stack]) -> None:
+    s = _fly_processes(vehicle_stack, tmp_path)
     tr = read_trace(tmp_path / "trace.csv")
     ref = _in_process()
     assert tr.shape == ref.shape
@@ -54,23 +52,20 @@ def test_the_processes_fly_the_in_process_flight_exactly(tmp_path: Path) -> None
     assert st["sent"] - st["resent"] < round(2.0 * 200 + DURATION * 50) + 20, st  # type: ignore[index,operator]
 
 
-def test_five_percent_harness_loss_leaves_the_flight_unchanged(tmp_path: Path) -> None:
-    s = _fly_processes(tmp_path, "--harness-loss", "0.05", fw_extra=("--harness-loss", "0.05"))
+def test_five_percent_harness_loss_leaves_the_flight_unchanged(tmp_path: Path,
+                                                               vehicle_stack: Callable[..., Stack]) -> None:
+    s = _fly_processes(vehicle_stack, tmp_path, "--harness-loss", "0.05", fw_extra=("--harness-loss", "0.05"))
     assert np.array_equal(read_trace(tmp_path / "trace.csv"), _in_process())
     st = s["lockstep"]
     assert st["resent"] > 0.05 * st["frames"] and st["dropped"] > 0  # type: ignore[index,operator]
 
 
-def test_a_restarted_sim_reboots_the_firmware(tmp_path: Path) -> None:
-    hport = free_udp_port()
-    with running(tmp_path) as procs:
-        fw = start(procs, tmp_path, "fw", "firmware_model.host.process", "--sim-port", str(hport), *FW,
-                   "--eeprom", str(tmp_path / "eeprom.bin"))
-        sim1 = start(procs, tmp_path, "sim1", "sim.process", "--harness-port", str(hport), "--duration", "3",
-                     *SIM)
+def test_a_restarted_sim_reboots_the_firmware(tmp_path: Path, vehicle_stack: Callable[..., Stack]) -> None:
+    with vehicle_stack(link="none", fw_args=FW, start=False) as stack:
+        fw = stack.start_fw()
+        sim1 = stack.start_sim("sim1", "--duration", "3", *SIM)
         assert sim1.wait(60) == 0, sim1.text()
-        sim2 = start(procs, tmp_path, "sim2", "sim.process", "--harness-port", str(hport), "--duration", "1",
-                     "--summary", str(tmp_path / "s2.json"), *SIM)
+        sim2 = stack.start_sim("sim2", "--duration", "1", "--summary", str(tmp_path / "s2.json"), *SIM)
         assert sim2.wait(60) == 0, sim2.text()
         assert fw.wait_for("rebooting the firmware", 10), fw.text()
         s2 = json.loads((tmp_path / "s2.json").read_text())
@@ -78,13 +73,10 @@ def test_a_restarted_sim_reboots_the_firmware(tmp_path: Path) -> None:
         assert "the sim restarted" in fw.text() or "backwards" in fw.text()
 
 
-def test_a_missing_firmware_is_waited_for_and_reported(tmp_path: Path) -> None:
-    hport = free_udp_port()
-    with running(tmp_path) as procs:
-        sim = start(procs, tmp_path, "sim", "sim.process", "--harness-port", str(hport), "--duration", "1",
-                    *SIM)
+def test_a_missing_firmware_is_waited_for_and_reported(vehicle_stack: Callable[..., Stack]) -> None:
+    with vehicle_stack(link="none", sim_args=("--duration", "1", *SIM), fw_args=FW, start=False) as stack:
+        sim = stack.start_sim()
         assert sim.wait_for("waiting for the firmware", 15), sim.text()
         assert sim.p.poll() is None  # still there, waiting
-        start(procs, tmp_path, "fw", "firmware_model.host.process", "--sim-port", str(hport), *FW,
-              "--eeprom", str(tmp_path / "eeprom.bin"))
+        stack.start_fw()
         assert sim.wait(60) == 0, sim.text()

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import json
-import subprocess
 import sys
 from pathlib import Path
 
@@ -11,14 +10,16 @@ import matplotlib.image as mpimg
 import numpy as np
 import pytest
 
+from tests.helpers import run
+
 pytestmark = pytest.mark.system
 
 
 @pytest.fixture(scope="module")
 def quick(tmp_path_factory: pytest.TempPathFactory) -> Path:
     out = tmp_path_factory.mktemp("reproduce")
-    p = subprocess.run([sys.executable, "-m", "quadsitl.cli", "reproduce", "--quick", "--out", str(out)],
-                       capture_output=True, text=True, timeout=600)
+    p = run([sys.executable, "-m", "quadsitl.cli", "reproduce", "--quick", "--out", str(out)],
+            capture_output=True, text=True, timeout=600)
     assert p.returncode == 0, p.stderr
     assert "20/20" in p.stderr  # the progress bar reached the end
     return out

@@ -7,12 +7,12 @@ import os
 import select
 import time
 import tty
-from pathlib import Path
+from collections.abc import Callable
 
 import pytest
 
 from mavdialect import mavlink as ml
-from tests.helpers import command, encoder, free_udp_port, running, start
+from tests.helpers import Stack, command, encoder, run
 
 pytestmark = pytest.mark.system
 
@@ -29,22 +29,17 @@ def _read_until(fd: int, rx: ml.MAVLink, want: str, timeout: float) -> object | 
     return None
 
 
-def test_the_vehicle_link_works_over_a_serial_device(tmp_path: Path) -> None:
+def test_the_vehicle_link_works_over_a_serial_device(vehicle_stack: Callable[..., Stack]) -> None:
     master, slave = os.openpty()
     tty.setraw(master)
     device = os.ttyname(slave)
-    hport = free_udp_port()
     rx = ml.MAVLink(None)
     rx.robust_parsing = True
     gcs = encoder()
     try:
-        with running(tmp_path) as procs:
-            start(procs, tmp_path, "sim", "sim.process", "--harness-port", str(hport), "--bench", "none",
-                  "--speed", "2")
-            start(procs, tmp_path, "fw", "firmware_model.host.process", "--sim-port", str(hport),
-                  "--link", device, "--baud", "57600", "--eeprom", str(tmp_path / "ee.bin"))
+        with vehicle_stack(speed="2", link=device, fw_args=("--baud", "57600")) as stack:
             hb = _read_until(master, rx, "HEARTBEAT", 30)
-            assert hb is not None, procs["fw"].text()
+            assert hb is not None, stack.fw.text()
             end = time.monotonic() + 20
             while time.monotonic() < end:  # arm once the calibration is over
                 os.write(master, command(ml.MAV_CMD_COMPONENT_ARM_DISARM, 1, mav=gcs))
@@ -58,11 +53,10 @@ def test_the_vehicle_link_works_over_a_serial_device(tmp_path: Path) -> None:
         os.close(slave)
 
 
-def test_the_ground_station_flies_over_a_serial_device(tmp_path: Path) -> None:
+def test_the_ground_station_flies_over_a_serial_device(vehicle_stack: Callable[..., Stack]) -> None:
     """quadsitl-gcs on a serial device: the firmware's UDP link is bridged to a pseudo-terminal, whose
     device the ground station opens as it would a USB radio."""
     import socket
-    import subprocess
     import sys
     import threading
 
@@ -72,9 +66,9 @@ def test_the_ground_station_flies_over_a_serial_device(tmp_path: Path) -> None:
     tty.setraw(master)
     tty.setraw(slave)
     device = os.ttyname(slave)
-    hport, vport = free_udp_port(), free_udp_port()
+    stack = vehicle_stack(speed="2", fw_args=("--radio", "ideal"), start=False)
     sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-    sock.bind(("127.0.0.1", vport))
+    sock.bind(("127.0.0.1", stack.vehicle))
     sock.settimeout(0.1)
     stop = threading.Event()
     peer: list[tuple[str, int]] = []
@@ -94,15 +88,10 @@ def test_the_ground_station_flies_over_a_serial_device(tmp_path: Path) -> None:
     t = threading.Thread(target=bridge, daemon=True)
     t.start()
     try:
-        with running(tmp_path) as procs:
-            start(procs, tmp_path, "sim", "sim.process", "--harness-port", str(hport), "--bench", "none",
-                  "--speed", "2")
-            start(procs, tmp_path, "fw", "firmware_model.host.process", "--sim-port", str(hport), "--link",
-                  f"udpout:127.0.0.1:{vport}", "--radio", "ideal", "--eeprom", str(tmp_path / "ee.bin"))
-            res = subprocess.run([sys.executable, "-m", "groundstation.shell", "--vehicle", device, "--baud",
-                                  "57600", "--bench", "none", "--cmd",
-                                  "wait until disarmed timeout 30; arm; status; disarm"],
-                                 cwd=ROOT, capture_output=True, text=True, timeout=90)
+        with stack.start():
+            res = run([sys.executable, "-m", "groundstation.shell", "--vehicle", device, "--baud", "57600",
+                       "--bench", "none", "--cmd", "wait until disarmed timeout 30; arm; status; disarm"],
+                      cwd=ROOT, capture_output=True, text=True, timeout=90)
             assert res.returncode == 0, res.stdout + res.stderr
             assert "arm: ACCEPTED" in res.stdout and "vehicle  armed" in res.stdout
             assert "disarm: ACCEPTED" in res.stdout

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import hashlib
 import time
+from collections.abc import Callable
 from pathlib import Path
 
 import pytest
@@ -12,7 +13,7 @@ import pytest
 from firmware_model.host.process import build_parser
 from mavdialect import mavlink as ml
 from mavdialect.wire import VEHICLE, FlightState, Peer
-from tests.helpers import Gcs, Proc, command, decode, encoder, free_udp_port, start, vehicle_link
+from tests.helpers import Gcs, Stack, command, decode, encoder, vehicle_link
 
 KEY = hashlib.sha256(b"quadsitl").digest()
 
@@ -54,14 +55,11 @@ def test_setup_signing_turns_it_on_and_unsigned_commands_are_refused(tmp_path: P
 
 
 @pytest.mark.system
-def test_a_passphrase_signs_the_process_link(tmp_path: Path, procs: dict[str, Proc]) -> None:
-    hport, vport = free_udp_port(), free_udp_port()
-    with Gcs(f"udpin:127.0.0.1:{vport}") as gcs:
-        start(procs, tmp_path, "sim", "sim.process", "--harness-port", str(hport), "--bench", "none",
-              "--speed", "5")
-        start(procs, tmp_path, "fw", "firmware_model.host.process", "--sim-port", str(hport), "--link",
-              f"udpout:127.0.0.1:{vport}", "--eeprom", str(tmp_path / "ee.bin"), "--radio", "ideal",
-              "--signing-passphrase", "quadsitl")
+def test_a_passphrase_signs_the_process_link(vehicle_stack: Callable[..., Stack]) -> None:
+    stack = vehicle_stack(speed="5", fw_args=("--radio", "ideal", "--signing-passphrase", "quadsitl"),
+                          start=False)
+    with Gcs(stack.gcs_url) as gcs:
+        stack.start()
         gcs.c.setup_signing(KEY, sign_outgoing=False)  # read-only: checks what comes, signs nothing
         hb = gcs.wait_heartbeat(30)
         assert hb is not None and hb.get_signed()

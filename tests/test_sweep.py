@@ -6,7 +6,6 @@ from __future__ import annotations
 import math
 import os
 import signal
-import socket
 import subprocess
 import sys
 import time
@@ -18,7 +17,7 @@ import pytest
 
 from quadsitl.sweeps import spec
 from quadsitl.sweeps.results import TIMING
-from tests.helpers import ROOT, running, start
+from tests.helpers import ROOT, free_tcp_port, popen, running, start
 
 # 16 firmware flights of 60 s (about half a second each): long enough to kill a worker among them
 SPEC = """
@@ -45,10 +44,9 @@ NOT_THE_FLIGHT = {*TIMING, "flight_s", "session"}  # the machine's speed and the
 def _sweep(*args: str) -> subprocess.Popen[str]:
     # SIGINT as a terminal's Ctrl-C finds it, even when the suite runs in the background (where the
     # shell starts it, and so every child, with SIGINT ignored)
-    return subprocess.Popen([sys.executable, "-m", "quadsitl.cli", "sweep", *args], cwd=ROOT, text=True,
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                            env=dict(os.environ, PYTHONUNBUFFERED="1"),
-                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
+    return popen([sys.executable, "-m", "quadsitl.cli", "sweep", *args], cwd=ROOT, text=True,
+                 stdout=subprocess.PIPE, stderr=subprocess.PIPE, env=dict(os.environ, PYTHONUNBUFFERED="1"),
+                 preexec=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
 
 
 def _rows(out: Path) -> dict[str, dict[str, Any]]:
@@ -57,12 +55,6 @@ def _rows(out: Path) -> dict[str, dict[str, Any]]:
 
 def _flight(row: dict[str, Any]) -> dict[str, Any]:
     return {k: v for k, v in row.items() if k not in NOT_THE_FLIGHT}
-
-
-def _free_tcp_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return int(s.getsockname()[1])
 
 
 def _wait_rows(out: Path, n: int, p: subprocess.Popen[str], timeout: float) -> None:
@@ -122,7 +114,7 @@ def test_a_cluster_that_loses_a_worker_mid_sweep_still_gives_every_row(
     """`dask scheduler` and two `dask worker`s on 127.0.0.1; one is SIGKILLed once flights have finished:
     Dask flies its flights again on the other, and every row equals the local cluster's."""
     d, want = local
-    port = _free_tcp_port()
+    port = free_tcp_port()
     addr = f"tcp://127.0.0.1:{port}"
     with running(tmp_path) as procs:
         sched = start(procs, tmp_path, "scheduler", "dask", "scheduler", "--host", "127.0.0.1", "--port",

@@ -13,11 +13,11 @@ import pytest
 from autopilot.params import preset
 from quadsitl.studies import tune
 from sim import QuadParams
+from tests.helpers import run
 
 
 def _quadsitl(*args: str) -> subprocess.CompletedProcess[str]:
-    return subprocess.run([sys.executable, "-m", "quadsitl.cli", *args], capture_output=True, text=True,
-                          timeout=300)
+    return run([sys.executable, "-m", "quadsitl.cli", *args], capture_output=True, text=True, timeout=300)
 
 
 def test_the_held_error_loop_is_one_minus_t_b_k_over_b_hat() -> None:

@@ -14,38 +14,26 @@ from pathlib import Path
 
 import pytest
 
-from tests.helpers import ROOT, Gcs
-
-INSTANCE = 37  # ports 9372, 14920, 14930: away from a real session's
-
-
-def _up(tmp: Path) -> subprocess.Popen[str]:
-    cmd = [sys.executable, "-m", "quadsitl.cli", "up", "--no-shell", "--instance", str(INSTANCE), "--speed",
-           "2", "--eeprom", str(tmp / "ee.bin")]
-    return subprocess.Popen(cmd, cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+from harness.options import VEHICLE_PORT, port
+from tests.helpers import ROOT, Gcs, children, free_instance, popen
 
 
-def _children(pid: int) -> list[int]:
-    kids = []
-    for d in Path("/proc").iterdir():
-        if d.name.isdigit():
-            try:
-                stat = (d / "stat").read_text()
-            except OSError:
-                continue
-            if int(stat.rsplit(")", 1)[1].split()[1]) == pid:
-                kids.append(int(d.name))
-    return kids
+def _up(tmp: Path, n: int) -> subprocess.Popen[str]:
+    cmd = [sys.executable, "-m", "quadsitl.cli", "up", "--no-shell", "--instance", str(n), "--speed", "2",
+           "--eeprom", str(tmp / "ee.bin")]
+    return popen(cmd, cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
 
 
 @contextmanager
-def _up_running(tmp: Path) -> Iterator[tuple[subprocess.Popen[str], list[int]]]:
-    """`quadsitl up` with a GCS seeing the vehicle: the launcher and its two children's pids."""
-    gcs = Gcs(f"udpin:127.0.0.1:{14550 + 10 * INSTANCE}")
-    p = _up(tmp)
+def _up_running(tmp: Path) -> Iterator[tuple[subprocess.Popen[str], list[int], int]]:
+    """`quadsitl up` with a GCS seeing the vehicle: the launcher, its two children's pids, the instance
+    (no other run of the suite uses its ports)."""
+    n = free_instance()
+    gcs = Gcs(f"udpin:127.0.0.1:{port(VEHICLE_PORT, n)}")
+    p = _up(tmp, n)
     try:
         assert gcs.wait_heartbeat(30) is not None
-        yield p, _children(p.pid)
+        yield p, children(p.pid), n
     finally:
         gcs.close()
         if p.poll() is None:
@@ -60,22 +48,22 @@ def _all_gone(kids: list[int]) -> bool:
 
 @pytest.mark.system
 def test_up_starts_both_and_ctrl_c_stops_all(tmp_path: Path) -> None:
-    with _up_running(tmp_path) as (p, kids):
+    with _up_running(tmp_path) as (p, kids, n):
         assert len(kids) == 2
         p.send_signal(signal.SIGINT)
         out, _ = p.communicate(timeout=30)
         assert p.returncode == 0
-        assert f"udpin:127.0.0.1:{14550 + 10 * INSTANCE}" in out and "[sim]" in out and "[fw]" in out
+        assert f"udpin:127.0.0.1:{port(VEHICLE_PORT, n)}" in out and "[sim]" in out and "[fw]" in out
         assert "stopped" in out
         assert _all_gone(kids)
 
 
 @pytest.mark.system
 def test_a_dying_process_is_named_and_the_rest_stop(tmp_path: Path) -> None:
-    with _up_running(tmp_path) as (p, kids):
+    with _up_running(tmp_path) as (p, kids, _):
         fw = [k for k in kids if "firmware_model" in Path(f"/proc/{k}/cmdline").read_text()]
         assert len(fw) == 1
-        subprocess.run(["kill", "-9", str(fw[0])], check=True)
+        os.kill(fw[0], signal.SIGKILL)
         out, _ = p.communicate(timeout=30)
         assert p.returncode == 1 and "quadsitl-fw exited with code -9" in out
         assert _all_gone(kids)
@@ -92,11 +80,11 @@ def test_the_processes_run_the_launcher_s_packages_not_a_copy_in_the_working_dir
     (decoy / "__init__.py").write_text("")
     (decoy / "process.py").write_text("import sys\nsys.exit(99)\n")
     env = dict(os.environ, PYTHONPATH=str(ROOT))
-    cmd = [sys.executable, "-P", "-m", "quadsitl.cli", "up", "--no-shell", "--instance", str(INSTANCE),
-           "--speed", "2", "--eeprom", str(tmp_path / "ee.bin")]
-    p = subprocess.Popen(cmd, cwd=tmp_path, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
-                         text=True)
-    gcs = Gcs(f"udpin:127.0.0.1:{14550 + 10 * INSTANCE}")
+    n = free_instance()
+    cmd = [sys.executable, "-P", "-m", "quadsitl.cli", "up", "--no-shell", "--instance", str(n), "--speed",
+           "2", "--eeprom", str(tmp_path / "ee.bin")]
+    p = popen(cmd, cwd=tmp_path, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    gcs = Gcs(f"udpin:127.0.0.1:{port(VEHICLE_PORT, n)}")
     try:
         if gcs.wait_heartbeat(60) is None:
             p.kill()
