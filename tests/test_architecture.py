@@ -127,6 +127,19 @@ def test_every_firmware_module_lives_in_a_room() -> None:
     assert not homeless, homeless
 
 
+MAX_LINES = 600
+# the two files a reader meets whole: mavgen's output, and the fixed-point port, which follows the float
+# controller kernel by kernel (so that the two can be compared step by step)
+LONG_ALLOWED = {"mavdialect/quadsitl.py", "firmware_model/app/controller_fx.py"}
+
+
+def test_no_product_file_does_several_jobs_in_over_600_lines() -> None:
+    long = {f"{f.relative_to(ROOT)}: {n}" for f in _tracked(".py") if f.relative_to(ROOT).parts[0] in PACKAGES
+            and f.relative_to(ROOT).as_posix() not in LONG_ALLOWED
+            and (n := len(f.read_text().splitlines())) > MAX_LINES}
+    assert not long, sorted(long)
+
+
 def test_no_private_name_is_imported_from_another_module() -> None:
     """Tests and benchmarks included: what one module imports of another is its public surface."""
     files = [f for f in _tracked(".py") if f.relative_to(ROOT).parts[0] in (*PACKAGES, "tests", "benchmarks")]
