@@ -75,10 +75,11 @@ def test_the_processes_run_the_launcher_s_packages_not_a_copy_in_the_working_dir
     """Started from a directory holding other sources of the same packages (a clone next to an installed
     copy), the sim and the firmware import what the launcher imports: here a decoy quadsitl-fw that
     would exit with code 99 is never run."""
-    decoy = tmp_path / "firmware_model"
-    decoy.mkdir()
-    (decoy / "__init__.py").write_text("")
-    (decoy / "process.py").write_text("import sys\nsys.exit(99)\n")
+    decoy = tmp_path / "firmware_model" / "host"
+    decoy.mkdir(parents=True)
+    for d in (decoy, decoy.parent):
+        (d / "__init__.py").write_text("")
+    (decoy / "process.py").write_text("import sys\nsys.exit(99)\n")  # where quadsitl-fw's module is
     env = dict(os.environ, PYTHONPATH=str(ROOT))
     n = free_instance()
     cmd = [sys.executable, "-P", "-m", "quadsitl.cli", "up", "--no-shell", "--instance", str(n), "--speed",
