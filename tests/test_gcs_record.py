@@ -349,9 +349,12 @@ def test_the_readme_lists_every_command_as_help_does() -> None:
     from tests.helpers import ROOT
 
     readme = (ROOT / "README.md").read_text()
+    at = []
     for c in COMMANDS:
         usage, text = c.usage.replace("|", "\\|"), c.help.replace("|", "\\|")
         assert f"| `{usage}` | {text} |" in readme, c.name
+        at.append(readme.index(f"| `{usage}` | {text} |"))
+    assert at == sorted(at)  # in help's order
 
 
 def test_what_the_vehicle_says_is_said_once_with_the_reply_or_after_it(cmds: Commands) -> None:
