@@ -335,8 +335,8 @@ class UdpFirmwareEnd(_Endpoint):
         # after an answer is sent: the work that can wait until then (the firmware's vehicle link, its
         # radio), off the path the sim waits on
         self.after_answer: Callable[[], object] = lambda: None
-        # a window's frames in one call (`LockstepEnd.window_answers`), an answer each, then the work after
-        # them; None: frame by frame
+        # a window's frames in one call (quadsitl-fw's `FirmwareHost.answer_window`), an answer each, then
+        # the work after them; None: frame by frame
         self.on_window: Callable[[Sequence[SensorFrame]], Sequence[ActuatorFrame]] | None = None
         self.after_window: Callable[[], object] = lambda: None
         self.fw_boot = 0

@@ -1,7 +1,6 @@
 """The airframe model that stands in for a failed gyro or accelerometer (firmware_model.app.estimator), and
 the monitor's thrust plausibility check (firmware_model.app.failsafe), in process: the sim's vehicle, the
-firmware
-with its flight state machine, the lockstep in memory."""
+firmware with its flight state machine, the lockstep in memory."""
 
 from __future__ import annotations
 

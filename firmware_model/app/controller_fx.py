@@ -1,9 +1,9 @@
 """The fixed-point port of `autopilot.Controller`: CMAC, e-modification, alternate weights, both loops.
 
-Integers only, through the HCS12X primitives of `fixedpoint` (each charges its cycles, every clamp is an
-overflow counted). It implements `autopilot.law.ControlLaw` on the estimator's Q formats and imports the
-rules of `autopilot.law` (modes, the end of ORIENT, the flying frame, the CMAC's signal vector), the
-CMAC's hash and the slot rule of the update laws; the algorithm and its order of operations are the float
+Integers only, through the HCS12X primitives of `firmware_model.chip.cpu` (each charges its cycles, every
+clamp is an overflow counted). It implements `autopilot.law.ControlLaw` on the estimator's Q formats and
+imports the rules of `autopilot.law` (modes, the end of ORIENT, the flying frame, the CMAC's signal vector),
+the CMAC's hash and the slot rule of the update laws; the algorithm and its order of operations are the float
 reference's, so the two can be compared step by step; `docs/firmware.md` has the table of Q formats (also in
 `firmware_model.app.qformats`) and the error bound they give.
 

@@ -1,11 +1,10 @@
 """What a run is and what it yields, for both engines: `RunConfig` and its checks, the trace's columns,
 and the summary.
 
-The ideal engine (`quadsitl.engines.ideal`) and the firmware engine (`quadsitl.engines.firmware`) both import
-this and nothing of each other. A trace row is the state (`sim.plant.TRACE_STATE`) after its time, then what
-the
-controller writes (`autopilot.law.CONTROLLER_COLUMNS`), then, for the firmware engine, the PWM duty registers
-and the raw ATD codes. The aircraft is lost by `sim.plant.lost`.
+The ideal engine (`quadsitl.engines.ideal`) and the firmware engine (`quadsitl.engines.firmware`) both
+import this and nothing of each other. A trace row is the state (`sim.plant.TRACE_STATE`) after its time,
+then what the controller writes (`autopilot.law.CONTROLLER_COLUMNS`), then, for the firmware engine, the
+PWM duty registers and the raw ATD codes. The aircraft is lost by `sim.plant.lost`.
 """
 
 from __future__ import annotations
