@@ -10,24 +10,35 @@ values, as a check). docs/architecture.md has the table.
 from __future__ import annotations
 
 import re
+import tomllib
 from collections.abc import Callable
 from enum import IntEnum
 from importlib import metadata
+from pathlib import Path
 from typing import NamedTuple
 
 from mavdialect import mavlink as ml
 
 
-def _installed_version() -> str:
+def _release() -> str:
+    """pyproject.toml's version: read from the source tree when this module runs from one (so a version
+    bumped there holds before any reinstall), else from the installed distribution's metadata."""
+    source = Path(__file__).resolve().parents[1] / "pyproject.toml"
+    try:
+        project = tomllib.loads(source.read_text())["project"]
+        if project.get("name") == "quadsitl":
+            return str(project["version"])
+    except (OSError, KeyError, tomllib.TOMLDecodeError):
+        pass
     try:
         return metadata.version("quadsitl")
-    except metadata.PackageNotFoundError:  # a source tree that was never installed
+    except metadata.PackageNotFoundError:
         return "0+unknown"
 
 
-# the release, written once (pyproject.toml) and read from the installed distribution: every command's
-# --version, AUTOPILOT_VERSION's flight_sw_version
-VERSION = _installed_version()
+# the release, written once (pyproject.toml): every command's --version, AUTOPILOT_VERSION's
+# flight_sw_version
+VERSION = _release()
 
 
 def version_word(version: str = VERSION) -> int:

@@ -18,13 +18,14 @@ from groundstation.shell import build_parser as gcs_parser
 from mavdialect.wire import VERSION, version_word
 from quadsitl.cli import build_parser as quadsitl_parser
 from sim.process import build_parser as sim_parser
-from tests.helpers import ROOT
+from tests import ROOT
 
 
 def test_the_version_is_pyproject_s_and_written_nowhere_else() -> None:
     declared = tomllib.loads((ROOT / "pyproject.toml").read_text())["project"]["version"]
     assert VERSION == metadata.version("quadsitl") == declared == quadsitl.__version__
-    # no second copy of the number in the code (CITATION.cff and CHANGELOG.md name releases, as they must)
+    # no second copy of the number in the code or the citation (CHANGELOG.md names releases, as it must)
+    assert not any(line.startswith("version:") for line in (ROOT / "CITATION.cff").read_text().splitlines())
     as_text = r"""["']""" + re.escape(declared) + r"""["']"""  # "0.1.0"
     as_tuple = r"\(\s*" + r",\s*".join(declared.split(".")) + r"\s*\)"  # (0, 1, 0)
     code = [p for p in ROOT.rglob("*.py") if ".git" not in p.parts and p.name != "quadsitl.py"
