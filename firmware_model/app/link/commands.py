@@ -12,7 +12,7 @@ from firmware_model.app.flight import Answer
 from firmware_model.app.link.missions import MissionLink
 from firmware_model.app.link.out import Out
 from firmware_model.app.link.parameters import ParamProtocol
-from firmware_model.app.link.setpoints import same
+from firmware_model.app.link.repetition import same
 from firmware_model.app.link.telemetry import Telemetry
 from harness.frames import RELEASE
 from mavdialect import mavlink as ml

@@ -11,6 +11,7 @@ from typing import Any
 from firmware_model.app.firmware import Firmware
 from firmware_model.app.flight import Answer, Refusal
 from firmware_model.app.link.out import Out
+from firmware_model.app.link.repetition import same
 from mavdialect import mavlink as ml
 from mavdialect import ned
 from mavdialect.geo import Origin
@@ -20,12 +21,6 @@ from mavdialect.wire import POS_IGNORED, VEL_IGNORED, YAW_IGNORED, Result
 EPISODE_GAP_US = 2_000_000  # refused setpoints this far apart are a new episode (a person, not a stream)
 SETPOINT_FIELDS = ("coordinate_frame", "type_mask", "x", "y", "z", "lat_int", "lon_int", "alt", "vx", "vy",
                    "vz", "yaw")
-
-
-def same(v: float) -> float | str:
-    """A field as a repetition is compared: NaN (a "leave as is" parameter, as ground stations send it) is
-    the same as NaN."""
-    return "nan" if v != v else v
 
 
 class Setpoints:
