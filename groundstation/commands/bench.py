@@ -1,5 +1,5 @@
-"""The sim's bench: the wind, the payload and the sim's speed, the environment the vehicle cannot set
-(and the gripper, which lets the payload fall)."""
+"""The sim's bench: the wind, the payload and the sim's speed, the environment the vehicle cannot set (the
+vehicle's own payload release is `gripper`, with the flying commands)."""
 
 from __future__ import annotations
 
@@ -74,13 +74,6 @@ class Bench(Base):
         kg = number(a[0], "KG")
         return self._bcmd(f"payload {kg:g} kg", ml.MAV_CMD_QS_SIM_PAYLOAD, kg)
 
-    def c_gripper(self, a: list[str]) -> str:
-        self._argc(a, 1)
-        actions = {"release": ml.GRIPPER_ACTION_RELEASE, "grab": ml.GRIPPER_ACTION_GRAB}
-        if a[0].lower() not in actions:
-            raise UsageError(f"'{a[0]}' is not a gripper action (release, grab)")
-        return self._vcmd(f"gripper {a[0].lower()}", ml.MAV_CMD_DO_GRIPPER, 1, actions[a[0].lower()])
-
     def c_speed(self, a: list[str]) -> str:
         self._argc(a, 1)
         x = number(a[0], "X")
@@ -95,9 +88,6 @@ COMMANDS: tuple[Command[Bench], ...] = (
             "time constant in s), all off, or what is set", ("paper", "set", "off", "show")),
     Command("payload", Bench.c_payload, "payload KG",
             "the sim bench hangs a payload of KG on the aircraft's release (0 takes it off)"),
-    Command("gripper", Bench.c_gripper, "gripper release|grab",
-            "the vehicle opens its payload release (what hangs from it falls) or closes it",
-            ("release", "grab")),
     Command("speed", Bench.c_speed, "speed X",
             "the sim's target speed: 1 real time, N times faster, 0 as fast as it goes"),
 )

@@ -1,4 +1,5 @@
-"""Flying the aircraft: arming, the takeoff and landing, modes, setpoints and the CMAC's law.
+"""Flying the aircraft: arming, the takeoff and landing, modes, setpoints, the CMAC's law and the payload
+release.
 
 A setpoint has no COMMAND_ACK, so it counts as done only when the vehicle reports holding it.
 """
@@ -131,6 +132,13 @@ class Flying(Base):
             raise UsageError(f"on or off, got '{a[0]}'")
         return self._vcmd(f"learning {a[0].lower()}", ml.MAV_CMD_QS_SET_LEARNING, on)
 
+    def c_gripper(self, a: list[str]) -> str:
+        self._argc(a, 1)
+        actions = {"release": ml.GRIPPER_ACTION_RELEASE, "grab": ml.GRIPPER_ACTION_GRAB}
+        if a[0].lower() not in actions:
+            raise UsageError(f"'{a[0]}' is not a gripper action (release, grab)")
+        return self._vcmd(f"gripper {a[0].lower()}", ml.MAV_CMD_DO_GRIPPER, 1, actions[a[0].lower()])
+
 
 COMMANDS: tuple[Command[Flying], ...] = (
     Command("arm", Flying.c_arm, "arm", "arm the motors (on the ground, after the boot calibration)"),
@@ -152,4 +160,7 @@ COMMANDS: tuple[Command[Flying], ...] = (
             "the CMAC's update law: alternate weights, or e-modification with gain NU", tuple(ADAPT_CODES)),
     Command("learn", Flying.c_learn, "learn on|off", "let the weights learn, or freeze them",
             ("on", "off")),
+    Command("gripper", Flying.c_gripper, "gripper release|grab",
+            "the vehicle opens its payload release (what hangs from it falls) or closes it",
+            ("release", "grab")),
 )
