@@ -82,7 +82,8 @@ def chain(duration: float) -> dict[str, float]:
     """The median of each link of a tick's chain, µs, and the windows it is taken over."""
     from benchmarks.bench_processes import hover_in_disturbance
     from mavdialect.wire import SIM, FlightState
-    from tests.helpers import Gcs, free_udp_port, running, start
+    from tests.helpers import Gcs
+    from tests.processes import free_udp_port, running, start
 
     with tempfile.TemporaryDirectory() as d, running(Path(d)) as procs:
         tmp = Path(d)

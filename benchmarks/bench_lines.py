@@ -116,7 +116,8 @@ def count_processes(duration: float, which: str = "fw") -> Counts:
 
     from benchmarks.bench_processes import hover_in_disturbance
     from mavdialect.wire import SIM, FlightState
-    from tests.helpers import Gcs, free_udp_port, running, start
+    from tests.helpers import Gcs
+    from tests.processes import free_udp_port, running, start
 
     with tempfile.TemporaryDirectory() as d, running(Path(d)) as procs:
         tmp = Path(d)

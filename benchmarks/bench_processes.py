@@ -30,7 +30,8 @@ from groundstation.link import Link  # noqa: E402
 from mavdialect import mavlink as ml  # noqa: E402
 from mavdialect.wire import SIM, FlightState  # noqa: E402
 from quadsitl.launch.up import load_kernels  # noqa: E402
-from tests.helpers import Gcs, Proc, free_udp_port, running, start  # noqa: E402
+from tests.helpers import Gcs  # noqa: E402
+from tests.processes import Proc, free_udp_port, running, start  # noqa: E402
 
 
 def hover_in_disturbance(procs: dict[str, Proc], gcs: Gcs, bench: Gcs) -> int:

@@ -25,7 +25,8 @@ sys.path.insert(0, str(ROOT))
 
 from mavdialect import mavlink as ml  # noqa: E402
 from mavdialect.wire import SIM, FlightState  # noqa: E402
-from tests.helpers import Gcs, free_udp_port, running, start  # noqa: E402
+from tests.helpers import Gcs  # noqa: E402
+from tests.processes import free_udp_port, running, start  # noqa: E402
 
 MARKS_S = (100.0, 900.0)
 

@@ -1,7 +1,7 @@
 """The suite's shared fixtures, and what makes sure no process a test starts outlives the run: a SIGTERM to
 pytest or to one of its xdist workers stops them (the fixtures' own stops then run, as on Ctrl-C), and
-a worker ends with its controller, however that ends. The functions they build on are in tests/helpers.py;
-tests/README.md says what runs in which tier."""
+a worker ends with its controller, however that ends. The functions they build on are in
+tests/processes.py and tests/helpers.py; tests/README.md says what runs in which tier."""
 
 from __future__ import annotations
 
@@ -15,7 +15,7 @@ from typing import Any
 
 import pytest
 
-from tests.helpers import Proc, Stack, children, die_with_parent, running, stop_all
+from tests.processes import Proc, Stack, children, die_with_parent, running, stop_all
 
 _TERMINATED: list[int] = []
 
@@ -55,14 +55,14 @@ def pytest_runtest_setup(item: pytest.Item) -> None:
 
 @pytest.fixture
 def procs(tmp_path: Path) -> Iterator[dict[str, Proc]]:
-    """The processes a test starts (`helpers.start(procs, tmp_path, ...)`), all stopped when it ends."""
+    """The processes a test starts (`processes.start(procs, tmp_path, ...)`), all stopped when it ends."""
     with running(tmp_path) as registry:
         yield registry
 
 
 @pytest.fixture
 def vehicle_stack(procs: dict[str, Proc], tmp_path: Path) -> Callable[..., Stack]:
-    """Starts quadsitl-sim and quadsitl-fw with the options a test gives (`helpers.Stack`: speed, bench,
+    """Starts quadsitl-sim and quadsitl-fw with the options a test gives (`processes.Stack`: speed, bench,
     link, eeprom, sim_args, fw_args, sim_first, start), on ports of this worker's block; stopped when the
     test ends, or earlier by `Stack.stop` or its `with`."""
 

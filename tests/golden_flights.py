@@ -82,7 +82,8 @@ def _engine(**kw: Any) -> Callable[[Path], dict[str, str]]:
 def _three_processes(tmp: Path) -> dict[str, str]:
     """quadsitl-sim and quadsitl-fw as processes on loopback UDP, 5% of the harness datagrams lost each
     way: the paper's start in the air, real sensors, the paper's disturbance."""
-    from tests.helpers import Stack, read_trace, running
+    from tests.helpers import read_trace
+    from tests.processes import Stack, running
 
     out = tmp / "summary.json"
     with running(tmp) as procs:

@@ -15,7 +15,8 @@ from pathlib import Path
 
 import pytest
 
-from tests.helpers import ROOT, Stack, children, free_instance, popen
+from tests import ROOT
+from tests.processes import Stack, children, free_instance, popen
 
 PIDS_ENV = "QUADSITL_TEST_PIDS"
 

@@ -12,7 +12,7 @@ import tokenize
 from collections import defaultdict
 from pathlib import Path
 
-from tests.helpers import ROOT
+from tests import ROOT
 
 PACKAGES = ("mavdialect", "autopilot", "harness", "sim", "firmware_model", "groundstation", "quadsitl")
 # what each package may import (docs/architecture.md, "Packages"); everything may import the standard

@@ -17,7 +17,8 @@ import pytest
 
 from mavdialect import mavlink as ml
 from mavdialect.wire import SIM, VEHICLE, FlightState, Peer
-from tests.helpers import Gcs, Stack, encoder, heartbeat_state, read_trace
+from tests.helpers import Gcs, encoder, heartbeat_state, read_trace
+from tests.processes import Stack
 
 pytestmark = pytest.mark.system
 

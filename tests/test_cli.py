@@ -15,7 +15,7 @@ import pytest
 from autopilot.params import preset
 from firmware_model.app.resources import ram_budget
 from quadsitl.engines.config import TRACE_COLUMNS
-from tests.helpers import run
+from tests.processes import run
 
 REQUIRED_TRACE = ("t", "x", "y", "z", "phi", "theta", "psi", "phi_d", "theta_d", "u1", "u2", "u3", "u4",
                   "z1", "z2", "z3", "z4", "wmax1", "wmax2", "wmax3", "wmax4")
@@ -142,6 +142,15 @@ def test_bad_options_get_a_clear_error(args: list[str], needle: str, tmp_path: P
     assert code == 2, err
     assert needle in err
     assert "Traceback" not in err
+
+
+@pytest.mark.parametrize("args,needle", [(["run", "--duration", "-1"], "--duration"),
+                                         (["fly", "no/such/script.gcs"], "cannot read no/such/script.gcs")])
+def test_a_refusal_from_the_command_itself_exits_2_without_a_traceback(args: list[str], needle: str) -> None:
+    """The refusal table above runs `main` in this process; here the installed command's own exit path
+    (`sys.exit(main())`), once for argparse's refusal and once for a command's."""
+    p = _quadsitl(*args, timeout=60)
+    assert p.returncode == 2 and needle in p.stderr and "Traceback" not in p.stderr, p.stderr
 
 
 def test_run_on_the_firmware_engine_writes_the_fw_block_and_raw_columns(tmp_path: Path) -> None:

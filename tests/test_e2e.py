@@ -24,7 +24,8 @@ from mavdialect import mavlink as ml
 from mavdialect.wire import ADAPT_CODES, SIM, TELEMETRY_HZ, VEHICLE, FlightState
 from quadsitl.engines.config import RunConfig
 from quadsitl.engines.firmware import run_firmware
-from tests.helpers import Gcs, Stack
+from tests.helpers import Gcs
+from tests.processes import Stack
 
 pytestmark = pytest.mark.system
 

@@ -25,7 +25,9 @@ from sim.bench import Bench
 from sim.process import BENCH_FORGET_S, bench_link
 from sim.scenario import Scenario
 from sim.wind import Wind
-from tests.helpers import ROOT, Gcs, Stack, command, decode, encoder, free_udp_port, run, vehicle_link
+from tests import ROOT
+from tests.helpers import Gcs, command, decode, encoder, vehicle_link
+from tests.processes import Stack, free_udp_port, run
 
 VOLTS = tuple([2.5] * 6 + [2.5, 2.5, 3.5, 3.7] + [0.0] * 6)
 

@@ -15,7 +15,8 @@ import pytest
 
 from mavdialect import mavlink as ml
 from mavdialect.wire import SIM, FlightState
-from tests.helpers import Gcs, Stack, heartbeat_state, read_trace
+from tests.helpers import Gcs, heartbeat_state, read_trace
+from tests.processes import Stack
 
 pytestmark = pytest.mark.system
 

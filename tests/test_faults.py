@@ -12,7 +12,8 @@ import pytest
 from harness import ActuatorFrame, SensorFrame
 from mavdialect import mavlink as ml
 from mavdialect.wire import RADIO, FlightState
-from tests.helpers import Gcs, Stack
+from tests.helpers import Gcs
+from tests.processes import Stack
 
 DISARMED = FlightState.DISARMED
 

@@ -14,7 +14,8 @@ import numpy as np
 import pytest
 
 from groundstation import record
-from tests.helpers import ROOT, run
+from tests import ROOT
+from tests.processes import run
 
 pytestmark = pytest.mark.system
 

@@ -27,7 +27,8 @@ from harness.frames import ActuatorFrame, SensorFrame
 from mavdialect import mavlink as ml
 from mavdialect import ned
 from mavdialect.wire import GCS, SIM, VEHICLE, FlightState
-from tests.helpers import Gcs, Stack, read_trace
+from tests.helpers import Gcs, read_trace
+from tests.processes import Stack
 
 pytestmark = pytest.mark.system
 

@@ -15,7 +15,8 @@ from pathlib import Path
 
 import pytest
 
-from tests.helpers import ROOT, free_instance, popen
+from tests import ROOT
+from tests.processes import free_instance, popen
 
 pytestmark = pytest.mark.system
 

@@ -19,7 +19,8 @@ from mavdialect import mavlink as ml
 from mavdialect.modes import custom_mode
 from mavdialect.wire import GCS as GCS_ID
 from mavdialect.wire import SIM, VEHICLE, FlightState
-from tests.helpers import encoder, free_udp_port
+from tests.helpers import encoder
+from tests.processes import free_udp_port
 
 VEH, BENCH, GCS = encoder(VEHICLE), encoder(SIM), encoder(GCS_ID)
 
@@ -346,7 +347,7 @@ def test_heartbeats_go_once_a_second_before_the_vehicle_has_a_clock() -> None:
 
 def test_the_readme_lists_every_command_as_help_does() -> None:
     from groundstation.commands import COMMANDS
-    from tests.helpers import ROOT
+    from tests import ROOT
 
     readme = (ROOT / "README.md").read_text()
     at = []

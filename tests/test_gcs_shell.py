@@ -21,7 +21,8 @@ from firmware_model.app.params import TABLE
 from groundstation import record
 from groundstation.commands import FAILED, OK, USAGE, Commands
 from groundstation.station import Station
-from tests.helpers import ROOT, Stack, popen, run, running
+from tests import ROOT
+from tests.processes import Stack, popen, run, running
 
 pytestmark = pytest.mark.system
 

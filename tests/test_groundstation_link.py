@@ -7,7 +7,7 @@ import socket
 from groundstation.link import Link, Reply
 from mavdialect import mavlink as ml
 from mavdialect.wire import VEHICLE
-from tests.helpers import free_udp_port
+from tests.processes import free_udp_port
 
 
 def test_an_unanswered_command_is_resent_with_its_confirmation_counting_up() -> None:

@@ -23,7 +23,8 @@ from harness.codec import Framer, SensorMessage, parse
 from harness.frames import ActuatorFrame, SensorFrame
 from mavdialect import mavlink as ml
 from mavdialect.wire import SIM, VEHICLE
-from tests.helpers import Proc, Stack, read_trace, running
+from tests.helpers import read_trace
+from tests.processes import Proc, Stack, running
 
 VOLTS = tuple([2.5] * 16)
 FLIGHT_S, SPEED, BOOT_S = 16.0, 4.0, 2.0  # a 16 s hover in the air (the paper's start) at 4x, after the

@@ -4,7 +4,8 @@ from __future__ import annotations
 
 import sys
 
-from tests.helpers import ROOT, run
+from tests import ROOT
+from tests.processes import run
 
 
 def test_ruff_clean() -> None:

@@ -16,7 +16,8 @@ import pytest
 
 from firmware_model.app.params import TABLE
 from mavdialect.wire import GCS
-from tests.helpers import ROOT, Stack, popen, stop_process
+from tests import ROOT
+from tests.processes import Stack, popen, stop_process
 
 pytestmark = pytest.mark.system
 

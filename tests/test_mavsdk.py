@@ -15,7 +15,7 @@ import pytest
 
 from firmware_model.app.params import Params
 from mavdialect.geo import Origin
-from tests.helpers import Stack
+from tests.processes import Stack
 
 pytestmark = pytest.mark.system
 

@@ -22,16 +22,8 @@ from mavdialect import mavlink as ml
 from mavdialect.mission_items import FENCE, MISSION, RALLY, Item
 from mavdialect.wire import GCS, VEHICLE, FlightState, Peer
 from quadsitl.engines.config import RunConfig
-from tests.helpers import (
-    ROOT,
-    ack_results,
-    command,
-    decode,
-    encoder,
-    fly_link,
-    linked_flight,
-    vehicle_link,
-)
+from tests import ROOT
+from tests.helpers import ack_results, command, decode, encoder, fly_link, linked_flight, vehicle_link
 
 G = encoder()
 REL = ml.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT

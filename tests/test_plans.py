@@ -12,7 +12,7 @@ import pytest
 from groundstation.missions import FENCE, MISSION, RALLY, PlanError, load_plan, wpl_text
 from mavdialect import mavlink as ml
 from mavdialect.mission_items import Item
-from tests.helpers import ROOT
+from tests import ROOT
 
 
 def _same(a: list[Item], b: list[Item]) -> bool:

@@ -12,7 +12,8 @@ import pytest
 
 from quadsitl.engines.config import RunConfig
 from quadsitl.engines.firmware import fly
-from tests.helpers import Stack, read_trace
+from tests.helpers import read_trace
+from tests.processes import Stack
 
 pytestmark = pytest.mark.system
 

@@ -10,7 +10,7 @@ import matplotlib.image as mpimg
 import numpy as np
 import pytest
 
-from tests.helpers import run
+from tests.processes import run
 
 pytestmark = pytest.mark.system
 

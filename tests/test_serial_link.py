@@ -12,7 +12,8 @@ from collections.abc import Callable
 import pytest
 
 from mavdialect import mavlink as ml
-from tests.helpers import Stack, command, encoder, run
+from tests.helpers import command, encoder
+from tests.processes import Stack, run
 
 pytestmark = pytest.mark.system
 
@@ -60,7 +61,7 @@ def test_the_ground_station_flies_over_a_serial_device(vehicle_stack: Callable[.
     import sys
     import threading
 
-    from tests.helpers import ROOT
+    from tests import ROOT
 
     master, slave = os.openpty()
     tty.setraw(master)

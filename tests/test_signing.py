@@ -13,7 +13,8 @@ import pytest
 from firmware_model.host.process import build_parser
 from mavdialect import mavlink as ml
 from mavdialect.wire import VEHICLE, FlightState, Peer
-from tests.helpers import Gcs, Stack, command, decode, encoder, vehicle_link
+from tests.helpers import Gcs, command, decode, encoder, vehicle_link
+from tests.processes import Stack
 
 KEY = hashlib.sha256(b"quadsitl").digest()
 

@@ -16,7 +16,8 @@ from pathlib import Path
 import pytest
 
 from harness.options import BENCH_PORT, HARNESS_PORT, VEHICLE_PORT, port
-from tests.helpers import BLOCK_PORTS, ROOT, PortBlock, popen, port_block, stop_process
+from tests import ROOT
+from tests.processes import BLOCK_PORTS, PortBlock, popen, port_block, stop_process
 
 
 def test_two_blocks_are_disjoint_and_a_block_is_free_again_when_its_holder_ends(tmp_path: Path) -> None:
@@ -34,7 +35,7 @@ def test_two_blocks_are_disjoint_and_a_block_is_free_again_when_its_holder_ends(
             s.bind(("127.0.0.1", b.first))
             assert b.port() == b.first + 1
         # another process, holding its block: not ours to take; ended, its block is
-        code = ("import sys, time; from pathlib import Path; from tests.helpers import PortBlock; "
+        code = ("import sys, time; from pathlib import Path; from tests.processes import PortBlock; "
                 f"b = PortBlock(Path({str(tmp_path)!r})); print(b.index, flush=True); time.sleep(60)")
         other = popen([sys.executable, "-c", code], cwd=ROOT, stdout=subprocess.PIPE, text=True)
         try:
@@ -61,7 +62,7 @@ def test_two_blocks_are_disjoint_and_a_block_is_free_again_when_its_holder_ends(
 def test_this_process_hands_out_ports_of_its_block() -> None:
     block = port_block()
     assert block is port_block()
-    from tests.helpers import free_instance, free_udp_port
+    from tests.processes import free_instance, free_udp_port
 
     assert free_udp_port() in block.ports and free_instance() == block.instance
 

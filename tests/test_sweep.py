@@ -17,7 +17,8 @@ import pytest
 
 from quadsitl.sweeps import spec
 from quadsitl.sweeps.results import TIMING
-from tests.helpers import ROOT, free_tcp_port, popen, running, start
+from tests import ROOT
+from tests.processes import free_tcp_port, popen, running, start
 
 # 16 firmware flights of 60 s (about half a second each): long enough to kill a worker among them
 SPEC = """

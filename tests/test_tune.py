@@ -13,7 +13,7 @@ import pytest
 from autopilot.params import preset
 from quadsitl.studies import tune
 from sim import QuadParams
-from tests.helpers import run
+from tests.processes import run
 
 
 def _quadsitl(*args: str) -> subprocess.CompletedProcess[str]:

@@ -14,8 +14,10 @@ from pathlib import Path
 
 import pytest
 
-from harness.options import VEHICLE_PORT, port
-from tests.helpers import ROOT, Gcs, children, free_instance, popen
+from harness.options import BENCH_PORT, HARNESS_PORT, VEHICLE_PORT, port
+from tests import ROOT
+from tests.helpers import Gcs
+from tests.processes import children, free_instance, popen
 
 
 def _up(tmp: Path, n: int) -> subprocess.Popen[str]:
@@ -119,3 +121,13 @@ def test_a_southern_home_reaches_the_firmware_as_given() -> None:
     cmds = up.commands(a, 9002, 14550, 14555)
     assert fw_parser().parse_args(cmds["fw"][4:]).home == Origin(-35.363261, 149.16523, 584.0)
     assert sim_parser().parse_args(cmds["sim"][4:]).heading == 90.0
+
+
+def test_instance_n_adds_10_n_to_every_port() -> None:
+    """As ArduPilot SITL numbers its instances (docs/architecture.md): the tests that start `--instance N`
+    read its ports through `harness.options.port`, so the stride is checked here, against the numbers."""
+    for n in (0, 1, 7, 100):
+        assert (port(HARNESS_PORT, n), port(VEHICLE_PORT, n), port(BENCH_PORT, n)) == \
+            (9002 + 10 * n, 14550 + 10 * n, 14555 + 10 * n)
+    with pytest.raises(ValueError, match=r"instance must be 0\.\.100"):
+        port(VEHICLE_PORT, 101)
