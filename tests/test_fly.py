@@ -53,7 +53,9 @@ def test_out_of_range_the_link_is_lost_the_failsafe_brings_it_home_and_the_fligh
     script.write_text("wait until disarmed timeout 60\nparam set FS_GCS_ENABLE 1\narm\ntakeoff 1\n"
                       "wait until hover timeout 30\nvel 0.5 0 0\nwait 40\nwait until n < 0.3 timeout 60\n"
                       "status\nland\nwait until disarmed timeout 60\n")
-    res = _fly(str(script), "--out", str(tmp_path), "--radio-range", "5")
+    # at a paced speed: as fast as it goes, a ground station starved of the CPU for a moment (the other
+    # worker's flight) is silent for seconds of the vehicle's time, and its failsafe fires in range
+    res = _fly(str(script), "--out", str(tmp_path), "--radio-range", "5", "--speed", "4")
     out = res.stdout
     assert res.returncode == 0, out[-3000:] + res.stderr[-3000:]
     lost, back = out.find("vehicle link lost"), out.find("vehicle link back after")
