@@ -25,6 +25,8 @@ from mavdialect import use
 from mavdialect.modes import state_label
 from mavdialect.wire import GCS, Peer, result_name
 
+REASON_WAIT_MAX_S = 3.0  # the longest a refusal's reason is waited for, whatever the vehicle's clock does
+
 
 @dataclass
 class Reply:
@@ -173,10 +175,21 @@ class Link:
 
     def reason(self, timeout: float = 0.3) -> list[str]:
         """A refusal's reason: the STATUSTEXT that follows the refusal just read (COMMAND_ACK,
-        QS_SETPOINT_ACK), perhaps in chunks, waited for whole up to `timeout` s."""
-        n0, until = len(self.texts), time.monotonic() + timeout
-        while (len(self.texts) == n0 or self._chunks) and time.monotonic() < until:
-            self.pump(until - time.monotonic(), "STATUSTEXT")
+        QS_SETPOINT_ACK), perhaps in chunks, waited for whole up to `timeout` s of wall time and of the
+        vehicle's own (its radio delivers the text after the ACK on the vehicle's clock, which a loaded
+        machine slows), and never past REASON_WAIT_MAX_S of wall time."""
+        n0, t0, v0 = len(self.texts), time.monotonic(), self.vtime
+        cap = t0 + max(timeout, REASON_WAIT_MAX_S)
+
+        def waiting() -> bool:
+            now = time.monotonic()
+            if now >= cap:
+                return False
+            vehicle_short = not math.isnan(v0) and self.vtime - v0 < timeout  # (NaN: no clock yet)
+            return now - t0 < timeout or vehicle_short
+
+        while (len(self.texts) == n0 or self._chunks) and waiting():
+            self.pump(min(0.05, cap - time.monotonic()), "STATUSTEXT")
         return self.carried(n0)
 
     def carried(self, n0: int) -> list[str]:
