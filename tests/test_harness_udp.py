@@ -445,7 +445,9 @@ def test_a_window_with_a_resend_or_another_run_in_it_runs_frame_by_frame() -> No
         windows.append([f.seq for f in frames])
         return [on_frame(f) for f in frames]
 
-    sim = UdpSimEnd(port=0, sim_boot=5)
+    # a second before a resend (the default is 5 ms): the duplicates counted are the two the test sends,
+    # not one a loaded machine's late answer drew
+    sim = UdpSimEnd(port=0, sim_boot=5, timeout_s=1.0)
     fw = UdpFirmwareEnd(on_frame, port=sim.address[1])
     fw.on_window = on_window
     fw.on_restart = restarts.append
