@@ -164,7 +164,7 @@ def test_duplicates_and_restarts_are_detected() -> None:
         runs.append(f.seq)
         return ActuatorFrame(f.seq, f.time_us, (5000,) * 4, (12500,) * 4, (5e6,) * 4, f.time_us)
 
-    sim = UdpSimEnd(port=0, sim_boot=1)
+    sim = UdpSimEnd(port=0, sim_boot=1, timeout_s=1.0)  # the one duplicate counted is the test's own
     fw = UdpFirmwareEnd(on_frame, port=sim.address[1])
     restarts: list[str] = []
     fw.on_restart = restarts.append
