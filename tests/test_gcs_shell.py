@@ -67,6 +67,12 @@ def _run(cmds: Commands, *lines: str) -> str:
     return "\n".join(said[n0:])
 
 
+def _answer(said: str) -> list[str]:
+    """The command's own lines: what the vehicle says unasked ("vehicle: ...", such as the GCS back after a
+    silence that a loaded machine gives a sim 50 times faster than real time) may come between them."""
+    return [line for line in said.splitlines() if not line.startswith("vehicle: ")]
+
+
 def _fails(cmds: Commands, line: str) -> str:
     said: list[str] = cmds.said  # type: ignore[attr-defined]
     n0 = len(said)
@@ -95,8 +101,7 @@ def test_parameters_are_saved_and_loaded(gcs: Commands, vehicle: Vehicle) -> Non
     f.write_text(text.replace("CMAC_NU          0.05", "CMAC_NU          0.2"))
     assert f"1 set, {len(TABLE) - 1} unchanged" in _run(gcs, f"param load {f}")
     assert "CMAC_NU = 0.2" in _run(gcs, "param get CMAC_NU")
-    listing = _run(gcs, "param list cmac")
-    assert listing.splitlines() == ["CMAC_ADAPT       0", "CMAC_NU          0.2", "CMAC_LEARN       1"]
+    assert _answer(_run(gcs, "param list cmac")) == ["CMAC_ADAPT       0", "CMAC_NU          0.2", "CMAC_LEARN       1"]
     assert "SIM_WIND_SPD" in _run(gcs, "param list SIM_WIND*")
     f.write_text("CMAC_NU 0.05\nFENCE_RADIUS 5000\n")
     out = _fails(gcs, f"param load {f}")
@@ -206,7 +211,7 @@ def test_a_plan_is_uploaded_listed_saved_flown_and_cleared(gcs: Commands, vehicl
     out = _run(gcs, "wait until disarmed timeout 120")
     assert "mission item 5 reached" in out and "landed: disarmed" in out
     assert "mission, fence and rally cleared" in _run(gcs, "wp clear all")
-    assert _run(gcs, "wp list").splitlines() == ["mission: 0 items"]
+    assert _answer(_run(gcs, "wp list")) == ["mission: 0 items"]
 
 
 def test_the_vehicle_releases_a_payload_the_bench_hung_on_it(gcs: Commands) -> None:
