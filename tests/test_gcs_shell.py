@@ -101,7 +101,8 @@ def test_parameters_are_saved_and_loaded(gcs: Commands, vehicle: Vehicle) -> Non
     f.write_text(text.replace("CMAC_NU          0.05", "CMAC_NU          0.2"))
     assert f"1 set, {len(TABLE) - 1} unchanged" in _run(gcs, f"param load {f}")
     assert "CMAC_NU = 0.2" in _run(gcs, "param get CMAC_NU")
-    assert _answer(_run(gcs, "param list cmac")) == ["CMAC_ADAPT       0", "CMAC_NU          0.2", "CMAC_LEARN       1"]
+    assert _answer(_run(gcs, "param list cmac")) == [
+        "CMAC_ADAPT       0", "CMAC_NU          0.2", "CMAC_LEARN       1"]
     assert "SIM_WIND_SPD" in _run(gcs, "param list SIM_WIND*")
     f.write_text("CMAC_NU 0.05\nFENCE_RADIUS 5000\n")
     out = _fails(gcs, f"param load {f}")
