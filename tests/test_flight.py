@@ -20,7 +20,7 @@ from sim.scenario import Scenario
 
 
 def test_refusals_say_why() -> None:
-    f = Flight(0.02)
+    f = Flight(0.02, FlightParams(fence=True))
     assert f.state == FlightState.BOOT
     a = f.arm(True)
     assert a.result == Result.TEMPORARILY_REJECTED and "calibrating" in a.text
@@ -30,9 +30,10 @@ def test_refusals_say_why() -> None:
     assert a.result == Result.DENIED and "disarmed" in a.text
     assert f.land().result == Result.DENIED
     assert f.arm(True).result == Result.ACCEPTED and f.state == FlightState.ARMED
-    for bad in (float("nan"), -1.0, 0.0, 11.0, float("inf")):
+    for bad in (-1.0, 0.0, 11.0, float("inf")):  # NaN: MIS_TAKEOFF_ALT (tests/test_offboard_ground.py)
         assert f.takeoff(bad, 0.0).result == Result.DENIED
-    assert f.goto(1.0, 0.0, 1.0, None).result == Result.DENIED  # not hovering yet
+    assert f.goto(1.0, 0.0, 1.0, None).result == Result.ACCEPTED  # armed: a stream for offboard, not flown
+    assert f.state == FlightState.ARMED
     assert f.takeoff(1.0, 0.0).result == Result.ACCEPTED and f.state == FlightState.TAKEOFF
     a = f.arm(False)
     assert a.result == Result.DENIED and "in flight" in a.text
@@ -54,7 +55,8 @@ def test_refusals_say_why() -> None:
     for _ in range(100):
         f.tick(*start, 0.0)
     assert f.sp == [1.0, -0.5, 1.5, 0.3] and f.goal is None
-    assert f.velocity(5.0, 0.0, 0.0).result == Result.DENIED
+    a = f.velocity(20.0, 0.0, 0.0)  # faster than the airframe: flown at its top speed, and said
+    assert a.result == Result.ACCEPTED and f.vel == (12.0, 0.0, 0.0) and "capped at 12 m/s" in a.text
     assert f.velocity(0.5, 0.0, 0.0).result == Result.ACCEPTED
     f.tick(1.0, -0.5, 1.5, 0.0)
     assert f.sp[0] == pytest.approx(1.0 + 0.5 * 0.02)

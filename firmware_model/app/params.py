@@ -16,7 +16,7 @@ from pathlib import Path
 from autopilot.params import ControllerParams
 from firmware_model.app.estimator import EstimatorParams
 from firmware_model.app.failsafe import FailsafeParams
-from firmware_model.app.flight import FlightParams
+from firmware_model.app.flight import TOP_SPEED_MPS, FlightParams
 from firmware_model.chip.eeprom import (
     EEPROM_SIZE,
     HEADER_SIZE,
@@ -52,10 +52,22 @@ TABLE: tuple[Param, ...] = (
     Param("OUT_K1", 0.1, 0.01, 2, False, False, "outer loop position gain (5)-(6), rad/m"),
     Param("OUT_K2", 0.14, 0.01, 2, False, False, "outer loop velocity gain, rad/(m/s)"),
     Param("TKOFF_SPD", 0.5, 0.05, 2, False, True, "takeoff climb rate of the setpoint, m/s"),
+    Param("MIS_TAKEOFF_ALT", 2.5, 0.2, 100, False, True,
+          "takeoff altitude when the command gives none (param7 NaN, as PX4), m"),
     Param("LAND_SPEED", 0.3, 0.05, 1.5, False, True, "landing descent rate of the setpoint, m/s"),
-    Param("FENCE_ALT_MAX", 10, 0.5, 100, False, True, "highest takeoff or setpoint altitude, m"),
-    Param("FENCE_RADIUS", 20, 1, 1000, False, True, "furthest setpoint from the takeoff point, m"),
-    Param("WPNAV_SPEED", 2, 0.1, 5, False, True, "fastest velocity setpoint, m/s"),
+    # the fence is off by default, as on ArduPilot (FENCE_ENABLE 0) and PX4 (GF_MAX_HOR_DIST 0)
+    Param("FENCE_ENABLE", 0, 0, 1, True, True,
+          "1: the fence (FENCE_ALT_MAX, FENCE_RADIUS, the fence items) is kept to; 0: none"),
+    Param("FENCE_ACTION", 1, 0, 1, True, True,
+          "the aircraft outside the fence: 0 say so, 1 return (or land)"),
+    Param("FENCE_ALT_MAX", 10, 0.5, 1000, False, True,
+          "the fence on: highest takeoff or setpoint altitude, m"),
+    Param("FENCE_RADIUS", 20, 1, 10000, False, True,
+          "the fence on: furthest setpoint from the takeoff point, m"),
+    Param("WPNAV_SPEED", 2, 0.1, TOP_SPEED_MPS, False, True,
+          "a goto's and a mission's speed, m/s (a speed asked above the top is flown at the top)"),
+    Param("MPC_THR_HOVER", 0.5, 0.1, 0.9, False, True,
+          "attitude setpoints: the thrust that holds the height (above climbs, below descends)"),
     Param("COM_OF_LOSS_T", 1.0, 0.2, 60, False, True, "offboard: s without a setpoint before it holds"),
     Param("FS_GCS_ENABLE", 0, 0, 1, True, True, "GCS failsafe: 1 flies home and holds there"),
     Param("FS_GCS_TIMEOUT", 5, 1, 120, False, True, "GCS failsafe: seconds without a GCS HEARTBEAT"),
@@ -74,6 +86,8 @@ TABLE: tuple[Param, ...] = (
     Param("EST_FIX_HZ", 1.0, 0.2, 3, False, False, "position filter pole, Hz"),
     Param("EST_FIX_LAT", 0.02, 0, 0.3, False, False, "age of the position fix the estimator allows for, s"),
     Param("EST_CAL_TIME", 2.0, 0.1, 30, False, False, "gyro calibration at boot, s (keep still)"),
+    Param("FIX_TYPE", 1, 0, 1, True, False,
+          "the position fix reported as: 0 vision / motion capture, 1 a GPS receiver (GPS_RAW_INT)"),
     # the home origin: where the local frame's (0, 0, 0) is on the map (mavdialect.geo); by default
     # ArduPilot SITL's, the Canberra Model Aircraft Club's field
     Param("HOME_LAT", HOME_DEFAULT[0], -MAX_ABS_LAT_DEG, MAX_ABS_LAT_DEG, False, False,
@@ -233,16 +247,20 @@ class Params:
     def estimator(self, base: EstimatorParams) -> EstimatorParams:
         v = self.values
         return replace(base, tau_tilt_s=v["EST_TAU_TILT"], tau_gbias_s=2 * v["EST_TAU_TILT"],
-                       fix_hz=v["EST_FIX_HZ"], fix_latency_s=v["EST_FIX_LAT"], calib_s=v["EST_CAL_TIME"])
+                       fix_hz=v["EST_FIX_HZ"], fix_latency_s=v["EST_FIX_LAT"], calib_s=v["EST_CAL_TIME"],
+                       fix_gps=v["FIX_TYPE"] == 1.0)
 
     def flight(self) -> FlightParams:
         v = self.values
         return FlightParams(climb_mps=v["TKOFF_SPD"], descend_mps=v["LAND_SPEED"],
+                            fence=v["FENCE_ENABLE"] == 1.0, fence_action=int(v["FENCE_ACTION"]),
                             max_alt_m=v["FENCE_ALT_MAX"], max_dist_m=v["FENCE_RADIUS"],
+                            takeoff_alt_m=v["MIS_TAKEOFF_ALT"],
                             max_speed_mps=v["WPNAV_SPEED"], gcs_failsafe=v["FS_GCS_ENABLE"] == 1.0,
                             gcs_timeout_s=v["FS_GCS_TIMEOUT"], imu_act=int(v["FS_IMU_ACT"]),
                             fix_act=int(v["FS_FIX_ACT"]), fix_hold_s=v["FS_FIX_HOLD"],
-                            batt_act=int(v["BATT_FS_LOW_ACT"]), offboard_loss_s=v["COM_OF_LOSS_T"])
+                            batt_act=int(v["BATT_FS_LOW_ACT"]), offboard_loss_s=v["COM_OF_LOSS_T"],
+                            hover_thrust=v["MPC_THR_HOVER"])
 
     def origin(self) -> Origin:
         """The home origin as its float32 parameters hold it: within half a float32 step of what was set,

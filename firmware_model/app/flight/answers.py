@@ -23,6 +23,10 @@ class Refusal(IntEnum):
     EMPTY = 8  # neither position nor velocity given
     TURN_MOVING = 9  # a velocity with a new heading: the law turns level and still (ORIENT)
     ZONE = 10  # outside the fence's inclusion zones, or in an exclusion zone
+    YAW_RATE = 11  # a yaw rate: the law turns to a heading only, level and still (ORIENT)
+    TILT = 12  # an attitude past the tilt the outer loop keeps the airframe within
+    ATTITUDE = 13  # an attitude setpoint the law cannot follow: body rates, rates only, thrust outside 0..1
+    TURN_GROUND = 14  # a new heading on the ground: the law turns in the air (ORIENT)
 
 
 @dataclass

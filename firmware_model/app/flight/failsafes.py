@@ -35,7 +35,7 @@ class Failsafes:
         act = p.fix_act if kind == "fix" else p.batt_act if kind == "battery" else p.imu_act
         if not act:
             return
-        if v.state == FlightState.ARMED:  # on the ground, rotors idling: stop them
+        if v.on_ground:  # on the ground, rotors idling (armed, or offboard before it rises): stop them
             v.switch(FlightState.DISARMED)
             v.alerts.append("failsafe: disarmed")
         elif v.state == FlightState.TAKEOFF or v.state in AIRBORNE:
@@ -43,7 +43,7 @@ class Failsafes:
                 if v.state == FlightState.TAKEOFF:
                     v.target_z = v.sp[2]
                 v.switch(FlightState.HOVER)
-                v.vel, v.goal, v.returning = None, None, False
+                v.vel, v.goal, v.att, v.returning = None, None, None, False
                 v.fix_hold = p.fix_hold_s
                 v.alerts.append(f"failsafe: holding on the estimator, landing in {p.fix_hold_s:g} s")
             else:
@@ -69,21 +69,23 @@ class Failsafes:
                 v.land()
                 v.alerts.append("failsafe: no position fix: landing")
         if v.state == FlightState.OFFBOARD and (v.setpoint_age or 0.0) > p.offboard_loss_s:
-            v.switch(FlightState.HOVER)  # the stream stopped: hold where the setpoint is
+            ground = v.on_ground  # the stream stopped: hold where the setpoint is, or stay on the ground
+            v.switch(FlightState.ARMED if ground else FlightState.HOVER)
             v.vel = v.goal = None
-            v.alerts.append(f"offboard: no setpoint for {p.offboard_loss_s:g} s: holding")
+            v.alerts.append(f"offboard: no setpoint for {p.offboard_loss_s:g} s: "
+                            + ("on the ground" if ground else "holding"))
 
     def _gcs(self) -> None:
         if self.gcs_silent_s is None:
             return
         v, p = self.vehicle, self.vehicle.params
         self.gcs_silent_s += v.dt
-        if (p.gcs_failsafe and v.state in TAKES_SETPOINTS and not v.returning
+        if (p.gcs_failsafe and v.state in TAKES_SETPOINTS and not v.on_ground and not v.returning
                 and not self.gcs_acted and self.gcs_silent_s > p.gcs_timeout_s):
             self.gcs_acted = True  # once per silence: it acts on entering hover or offboard, too
             v.switch(FlightState.HOVER)  # offboard's stream came from the GCS too
             far = math.hypot(v.sp[0] - v.home[0], v.sp[1] - v.home[1])
-            v.vel = None
+            v.vel = v.att = None
             v.goal = None
             v.returning = far > 0.0
             v.say(f"GCS lost for {p.gcs_timeout_s:g} s: "

@@ -6,10 +6,21 @@ from __future__ import annotations
 
 import math
 
-from firmware_model.app.flight.params import FlightParams
+from firmware_model.app.flight.params import TOP_SPEED_MPS, FlightParams
 from mavdialect import ned
 
 HEADING_TOL_RAD = math.radians(1.0)  # a heading this close to the one held is no turn (a stream repeats it)
+FLOOR_M = 0.1  # the lowest height setpoint hover flies (a velocity's floor); offboard goes on to the ground
+TILT_SLEW_RAD_S = 1.0  # an attitude setpoint's roll and pitch are flown towards at this rate, never a step
+
+
+def thrust_climb(thrust: float, hover: float, speed: float) -> float:
+    """The climb rate (m/s, up) a normalized thrust asks: MPC_THR_HOVER holds the height, 1 climbs and 0
+    descends at `speed`, linearly between, as ArduPilot reads SET_ATTITUDE_TARGET's thrust by default (the
+    paper's height loop keeps the height; it is handed a climb, not a collective)."""
+    if thrust >= hover:
+        return (thrust - hover) / (1.0 - hover) * speed
+    return (thrust - hover) / hover * speed
 
 
 class Guidance:
@@ -21,6 +32,11 @@ class Guidance:
         self.sp = [0.0, 0.0, 0.0, 0.0]  # x, y, z, heading: what the controller holds now
         self.vel: tuple[float, float, float] | None = None  # a velocity setpoint moves sp at this rate
         self.goal: tuple[float, float, float] | None = None  # a position: sp moves to it at WPNAV_SPEED
+        self.goal_mps = 0.0  # a reposition's ground speed for its goal (0: WPNAV_SPEED); a new state ends it
+        # an attitude setpoint: phi, theta (paper frame, rad) and the climb (m/s) its thrust asks; the
+        # position is not held, and the tilt flown (phi, theta) moves to the one asked at TILT_SLEW_RAD_S
+        self.att: tuple[float, float, float] | None = None
+        self.tilt = (0.0, 0.0)
         self.turn: float | None = None  # a heading asked for: the firmware turns to it (ORIENT), holds it
         self.turning = False
         self.events: list[str] = []  # STATUSTEXT for the vehicle link to send
@@ -50,6 +66,17 @@ class Guidance:
         """How the setpoint moves now: a velocity setpoint's, or towards a goto's position at WPNAV_SPEED
         (None: it does not move)."""
         return self.vel if self.vel is not None else self.goal_velocity()
+
+    @property
+    def attitude_target(self) -> tuple[float, float] | None:
+        """The roll and pitch the controller flies instead of its outer loop's (None: the outer loop's)."""
+        return self.tilt if self.att is not None else None
+
+    def tilt_step(self, phi: float, theta: float) -> None:
+        """The tilt flown one control period towards (phi, theta), at TILT_SLEW_RAD_S."""
+        step = TILT_SLEW_RAD_S * self.dt
+        self.tilt = (self.tilt[0] + max(-step, min(step, phi - self.tilt[0])),
+                     self.tilt[1] + max(-step, min(step, theta - self.tilt[1])))
 
     def take_turn(self) -> float | None:
         """The heading a turn asks for, handed to the controller (its ORIENT): from now on the flight is
@@ -95,17 +122,26 @@ class Guidance:
         n = math.sqrt(d[0] * d[0] + d[1] * d[1] + d[2] * d[2])
         if n == 0.0:
             return None
-        k = self._params.max_speed_mps / n
+        k = (self.goal_mps or self._params.max_speed_mps) / n
         return d[0] * k, d[1] * k, d[2] * k
 
+    def capped_speed(self, speed: float) -> float:
+        """A speed a mission asks for (DO_CHANGE_SPEED), flown at most at the airframe's top speed; a cap
+        is said, as PX4 caps at MPC_XY_VEL_MAX rather than refuse."""
+        if speed <= TOP_SPEED_MPS:
+            return speed
+        self.say(f"speed {speed:g} m/s capped at {TOP_SPEED_MPS:g} m/s, the airframe's top speed")
+        return TOP_SPEED_MPS
+
     def goal_step(self, speed: float = 0.0) -> None:
-        """The setpoint towards the position asked for, in a straight line at WPNAV_SPEED (or `speed`): the
+        """The setpoint towards the position asked for, in a straight line at WPNAV_SPEED (or `speed`, or a
+        reposition's): the
         paper's controller, designed for hover, is never handed a step of metres (with the disturbance one
         such step rolled it past 1.2 rad)."""
         assert self.goal is not None
         d = [g - s for g, s in zip(self.goal, self.sp[:3], strict=True)]
         n = math.sqrt(d[0] * d[0] + d[1] * d[1] + d[2] * d[2])
-        step = (speed or self._params.max_speed_mps) * self.dt
+        step = (speed or self.goal_mps or self._params.max_speed_mps) * self.dt
         if n <= step:
             self.sp[0], self.sp[1], self.sp[2] = self.goal
             self.goal = None

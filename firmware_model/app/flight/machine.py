@@ -15,15 +15,24 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 
-from firmware_model.app.flight.answers import Answer
+from firmware_model.app.flight.answers import Answer, Refusal
 from firmware_model.app.flight.failsafes import Failsafes
-from firmware_model.app.flight.guidance import Guidance
-from firmware_model.app.flight.limits import position_refused, setpoint_refused, velocity_refused
+from firmware_model.app.flight.guidance import FLOOR_M, Guidance, thrust_climb
+from firmware_model.app.flight.limits import (
+    attitude_refused,
+    breach,
+    position_refused,
+    setpoint_refused,
+    velocity_capped,
+    velocity_refused,
+)
 from firmware_model.app.flight.modes import MODES, Estimate, Mode
 from firmware_model.app.flight.modes import mission as mission_mode
+from firmware_model.app.flight.modes.offboard import LIFT_M
+from firmware_model.app.flight.modes.orbit import Orbit
 from firmware_model.app.flight.modes.rtl import destination
 from firmware_model.app.flight.params import FlightParams
-from firmware_model.app.flight.vehicle import AIRBORNE
+from firmware_model.app.flight.vehicle import AIRBORNE, TAKES_SETPOINTS
 from firmware_model.app.mission import MissionRun, Progress, Step, Zone
 from mavdialect.wire import FlightState, Result
 
@@ -42,7 +51,12 @@ class Flight(Guidance):
         self._faults: dict[str, str] = {}  # the monitor's faults now: arming waits
         self.fix_hold: float | None = None  # seconds left holding without a fix before landing
         self.setpoint_age: float | None = None  # s since a position or velocity setpoint was taken
+        self.grounded = False  # offboard on the ground: armed, rotors idling, until the stream lifts it
+        self.lifting = False  # offboard rising from the ground (a takeoff's, for the landed state)
+        self.settling = False  # offboard coming down onto the ground (a landing's: against it at the end)
         self._zones: tuple[Zone, ...] = ()  # the geofence's zones (fence items), besides FENCE_RADIUS
+        self.breached = ""  # why the aircraft is outside the fence now, said once ("": inside, or no fence)
+        self.capped = ""  # the last velocity setpoint's cap, said once while it lasts
         self._rally: tuple[tuple[float, float], ...] = ()  # where a return may go instead of home
         self.rtl_to = (0.0, 0.0)
         self.mission = MissionRun()
@@ -57,8 +71,9 @@ class Flight(Guidance):
 
     @property
     def zones(self) -> tuple[Zone, ...]:
-        """The geofence's zones (the fence items), besides FENCE_RADIUS."""
-        return self._zones
+        """The geofence's zones (the fence items), besides FENCE_RADIUS: none with FENCE_ENABLE 0 (the
+        items stay stored, as ArduPilot keeps a fence it does not enforce)."""
+        return self._zones if self._params.fence else ()
 
     def set_fence(self, zones: Sequence[Zone]) -> None:
         """The geofence's zones, as the fence list stored now gives them."""
@@ -99,11 +114,17 @@ class Flight(Guidance):
 
     @property
     def armed(self) -> bool:
-        return self.state == FlightState.ARMED or self.controller_on
+        return self.state not in (FlightState.BOOT, FlightState.DISARMED)
 
     @property
     def controller_on(self) -> bool:
-        return self.state in (FlightState.TAKEOFF, FlightState.LAND) or self.state in AIRBORNE
+        return (self.state in (FlightState.TAKEOFF, FlightState.LAND) or self.state in AIRBORNE) \
+            and not self.grounded
+
+    @property
+    def on_ground(self) -> bool:
+        """Armed on the ground, the controller off: armed, or offboard before the stream lifts it."""
+        return self.state == FlightState.ARMED or (self.state == FlightState.OFFBOARD and self.grounded)
 
     @property
     def name(self) -> str:
@@ -111,15 +132,20 @@ class Flight(Guidance):
 
     @property
     def airborne(self) -> bool:
-        """In the air on the controller's hover (not climbing from the ground: a mission's takeoff)."""
+        """In the air on the controller's hover (not climbing from the ground: a mission's takeoff, or
+        offboard's rising from it or coming down onto it)."""
         climbing = self.state == FlightState.MISSION and self.mission.climbing
-        return self.state in AIRBORNE and not climbing
+        near = self.grounded or self.lifting or self.settling  # offboard's ground
+        return self.state in AIRBORNE and not climbing and not near
 
     # ---- the transitions
     def switch(self, state: FlightState) -> None:
         """To `state`: the handler of the state left exits, the new one enters."""
         if state != self.state:
             self._modes[self.state].exit()
+            if state not in TAKES_SETPOINTS:  # an attitude is flown in hover and offboard only
+                self.att = None
+            self.goal_mps = 0.0  # a reposition's speed ends with its state
             self.state = state
             self._modes[state].enter()
 
@@ -159,7 +185,21 @@ class Flight(Guidance):
         if self.setpoint_age is not None:
             self.setpoint_age += self.dt
         self._failsafes.tick()
+        self._fence(x, y, z)
         self._modes[self.state].run(Estimate(x, y, z, vz, excess, vxy))
+
+    def _fence(self, x: float, y: float, z: float) -> None:
+        """The aircraft found outside the fence (`limits.breach`, the estimate) in the air: said once per
+        breach, and with FENCE_ACTION 1 a return (a landing if the return is refused), as ArduPilot's
+        FENCE_ACTION 1 does. A return or a landing under way is left to fly on."""
+        flying = self.state in AIRBORNE and self.state != FlightState.RTL
+        why = breach(self, x, y, z) if flying else ""
+        if why and not self.breached:
+            act = self._params.fence_action == 1
+            self.alerts.append(f"fence breached: {why}" + ("; returning" if act else ""))
+            if act and self.rtl().result != Result.ACCEPTED:
+                self.land()
+        self.breached = why if flying else ""
 
     # ---- commands
     def arm(self, on: bool, force: bool = False) -> Answer:
@@ -175,7 +215,7 @@ class Flight(Guidance):
             return Answer(Result.ACCEPTED, "armed")
         if not self.armed:
             return Answer(Result.ACCEPTED, "already disarmed")
-        in_flight = self.state != FlightState.ARMED
+        in_flight = not self.on_ground
         if in_flight and not force:
             return Answer(Result.DENIED, f"disarm refused: in flight ({self.name}); land first, or force")
         self.switch(FlightState.DISARMED)
@@ -183,24 +223,32 @@ class Flight(Guidance):
         return Answer(Result.ACCEPTED, "disarmed")
 
     def takeoff(self, alt: float, z_now: float) -> Answer:
+        """Climb to `alt` m above the takeoff point: the command's param7, as ArduPilot takes it; NaN (no
+        altitude given, as MAVSDK sends it to PX4) climbs to MIS_TAKEOFF_ALT, as PX4 does."""
         p = self._params
-        if not math.isfinite(alt) or alt <= 0.0 or alt > p.max_alt_m:
+        source = " (MIS_TAKEOFF_ALT)" if math.isnan(alt) else ""
+        alt = p.takeoff_alt_m if source else alt
+        if not math.isfinite(alt) or alt <= 0.0 or (p.fence and alt > p.max_alt_m):
             return Answer(Result.DENIED,
-                          f"takeoff refused: altitude {alt} m is outside (0, {p.max_alt_m:g}] m")
+                          f"takeoff refused: altitude {alt} m{source} is outside (0, {p.max_alt_m:g}] m")
         if self.state == FlightState.BOOT:
             return Answer(Result.TEMPORARILY_REJECTED, "takeoff refused: calibrating the gyros")
         if self.state == FlightState.DISARMED:
             return Answer(Result.DENIED, "takeoff refused: disarmed; arm first")
-        if self.state != FlightState.ARMED:
+        if not self.on_ground:
             return Answer(Result.DENIED, f"takeoff refused: already flying ({self.name})")
         self.sp[2] = max(0.0, z_now)
         self.target_z = alt
-        self.vel = None
+        self.vel = self.goal = None  # what a stream on the ground left is not flown after a takeoff
         self.switch(FlightState.TAKEOFF)
-        self.say(f"taking off to {alt:.2f} m")
-        return Answer(Result.ACCEPTED, f"taking off to {alt:.2f} m")
+        self.say(f"taking off to {alt:.2f} m{source}")
+        return Answer(Result.ACCEPTED, f"taking off to {alt:.2f} m{source}")
 
     def land(self) -> Answer:
+        if self.grounded and self.state == FlightState.OFFBOARD:  # offboard on the ground: landed already
+            self.switch(FlightState.DISARMED)
+            self.say("landed: disarmed")
+            return Answer(Result.ACCEPTED, "landed: disarmed")
         if self.state == FlightState.TAKEOFF or self.state in AIRBORNE:
             self.switch(FlightState.LAND)
             self.say("landing")
@@ -210,41 +258,119 @@ class Flight(Guidance):
         return Answer(Result.DENIED, f"land refused: not flying ({self.name})")
 
     def goto(self, x: float, y: float, z: float, heading: float | None) -> Answer:
+        """A position to fly to. Offboard, and armed for it, a height at or below the takeoff point's is the
+        ground: offboard descends to it and stays there, armed (modes/offboard.py)."""
         vals = (x, y, z) if heading is None else (x, y, z, heading)
-        refused = setpoint_refused(self, "setpoint", vals) or position_refused(self, x, y, z)
+        ground = z <= 0.0 and self.state in (FlightState.OFFBOARD, FlightState.ARMED)
+        refused = setpoint_refused(self, "setpoint", vals) \
+            or position_refused(self, x, y, FLOOR_M if ground else z) or self._turn_refused(heading)
         if refused is not None:
             return refused
         self.returning = False
-        self.vel = None
-        self.goal = (x, y, z)
+        self.vel = self.att = None
+        self.goal = (x, y, 0.0 if ground else z)
         self.setpoint_age = 0.0
         if heading is None or not self.new_heading(heading):
             return Answer(Result.ACCEPTED, "position setpoint")
         return Answer(Result.ACCEPTED, f"position setpoint; {self.turn_to(heading)}")
 
+    def reposition(self, x: float, y: float, z: float, heading: float | None, speed: float,
+                   change_mode: bool) -> Answer:
+        """MAV_CMD_DO_REPOSITION: fly to (x, y, z) in hover at `speed` (0: WPNAV_SPEED), turning to
+        `heading` first (None: the heading held), as PX4 flies it in Hold. From another flying state only with
+        MAV_DO_REPOSITION_FLAGS_CHANGE_MODE, which PX4 asks to switch to Hold; the place is checked first, so
+        a refusal changes nothing."""
+        if not (self.state == FlightState.TAKEOFF or self.state in AIRBORNE) or self.on_ground:
+            return Answer(Result.DENIED, f"reposition refused: not flying ({self.name})")
+        if self.state != FlightState.HOVER and not change_mode:
+            return Answer(Result.DENIED, f"reposition refused: {self.name}, not hover (set param2 "
+                                         "MAV_DO_REPOSITION_FLAGS_CHANGE_MODE to switch to hover)")
+        if "fix" in self._faults:
+            return Answer(Result.DENIED, "reposition refused: the position fix is lost")
+        refused = position_refused(self, x, y, z)
+        if refused is not None:
+            return Answer(refused.result, refused.text.replace("setpoint refused", "reposition refused"),
+                          refused.cause)
+        speed = self.capped_speed(speed) if speed > 0.0 else 0.0
+        if self.state != FlightState.HOVER:  # the setpoint stops where it is: the line starts there
+            self.hold(*self.setpoint)
+        ans = self.goto(x, y, z, heading)
+        if ans.result == Result.ACCEPTED:
+            self.goal_mps = speed
+            far = math.dist(self.setpoint, (x, y, z))
+            ans.text = f"repositioning {far:.1f} m" + ans.text.removeprefix("position setpoint")
+        return ans
+
+    def orbit(self, radius: float, speed: float, yaw: float, angle: float,
+              centre: tuple[float, float] | None, z: float) -> Answer:
+        """MAV_CMD_DO_ORBIT (modes/orbit.py): a circle about `centre` (None: where the aircraft is) at a
+        radius (positive clockwise), a speed, a yaw behaviour, for `angle` rad (0: on until stopped), at
+        height `z`; NaN keeps the orbit's own while orbiting, else takes the vehicle's default."""
+        mode = self._modes[FlightState.ORBIT]
+        assert isinstance(mode, Orbit)
+        return mode.start(radius, speed, yaw, angle, centre, z)
+
     def velocity(self, vx: float, vy: float, vz: float, heading: float | None = None) -> Answer:
         vals = (vx, vy, vz) if heading is None else (vx, vy, vz, heading)
-        refused = setpoint_refused(self, "velocity", vals) \
-            or velocity_refused(self, vx, vy, vz, heading)
+        refused = setpoint_refused(self, "velocity", vals)
+        capped = ""
+        if refused is None:
+            (vx, vy, vz), capped = velocity_capped(vx, vy, vz)
+            refused = velocity_refused(self, vx, vy, vz, heading)
         if refused is not None:
             return refused
+        if capped and capped != self.capped:  # a stream says it once, not at its rate
+            self.say(capped)
+        self.capped = capped
         self.returning = False
-        self.goal = None
+        self.goal = self.att = None
         self.vel = None if vx == vy == vz == 0.0 else (vx, vy, vz)
         self.setpoint_age = 0.0
-        return Answer(Result.ACCEPTED, "velocity setpoint")
+        return Answer(Result.ACCEPTED, "velocity setpoint" + (f"; {capped}" if capped else ""))
+
+    def attitude(self, phi: float, theta: float, heading: float, thrust: float, tilt_max: float) -> Answer:
+        """An attitude and a normalized thrust (SET_ATTITUDE_TARGET), flown in hover and offboard as PX4's
+        offboard attitude: roll and pitch replace the outer loop's (5)-(6), slewed to at TILT_SLEW_RAD_S, so
+        the position is not held; the thrust is a climb about MPC_THR_HOVER (`thrust_climb`). A new yaw is
+        turned to level (ORIENT); roll and pitch past `tilt_max`, the outer loop's clip, are refused."""
+        refused = setpoint_refused(self, "attitude", (phi, theta, heading, thrust)) \
+            or attitude_refused(self, phi, theta, heading, thrust, tilt_max) or self._turn_refused(heading)
+        if refused is not None:
+            return refused
+        if self.att is None:
+            self.tilt = (0.0, 0.0)
+        self.returning = False
+        self.vel = self.goal = None
+        p = self._params
+        self.att = (phi, theta, thrust_climb(thrust, p.hover_thrust, p.max_speed_mps))
+        self.setpoint_age = 0.0
+        if not self.new_heading(heading):
+            return Answer(Result.ACCEPTED, "attitude setpoint")
+        return Answer(Result.ACCEPTED, f"attitude setpoint; {self.turn_to(heading)}")
+
+    def _turn_refused(self, heading: float | None) -> Answer | None:
+        """A new heading on the ground, or offboard's setpoint within LIFT_M of it: the law turns in the air
+        (ORIENT: the rotors' thrust changing against the ground reads as a stuck accelerometer)."""
+        low = self.on_ground or (self.state == FlightState.OFFBOARD and self.sp[2] < LIFT_M)
+        if heading is None or not low or not self.new_heading(heading):
+            return None
+        return Answer(Result.DENIED, "setpoint refused: a new heading near the ground", Refusal.TURN_GROUND)
 
     def hold(self, x: float, y: float, z: float) -> Answer:
         """Hold where the aircraft is (hover): a takeoff, a velocity, a goto, a mission, offboard or a
         return stop."""
         if self.state not in AIRBORNE and self.state != FlightState.TAKEOFF:
             return Answer(Result.DENIED, f"hold refused: not flying ({self.name})")
+        if self.on_ground:  # offboard on the ground stops there: armed, the rotors idling
+            self.switch(FlightState.ARMED)
+            self.say("offboard stopped: on the ground")
+            return Answer(Result.ACCEPTED, "on the ground")
         if self.state == FlightState.TAKEOFF:  # the climb stops where the setpoint is
             z = self.target_z = self.sp[2]
         was = self.state
         self.switch(FlightState.HOVER)
         self.returning = False
-        self.vel = None
+        self.vel = self.att = None
         self.goal = None
         self.sp[0], self.sp[1], self.sp[2] = x, y, max(0.1, z)
         if was != FlightState.HOVER:
@@ -256,7 +382,7 @@ class Flight(Guidance):
         then land."""
         if self.state == FlightState.RTL:
             return Answer(Result.ACCEPTED, "already returning")
-        if not (self.state == FlightState.TAKEOFF or self.state in AIRBORNE):
+        if not (self.state == FlightState.TAKEOFF or self.state in AIRBORNE) or self.on_ground:
             return Answer(Result.DENIED, f"return refused: not flying ({self.name})")
         if "fix" in self._faults:  # the fix failsafe holds, then lands: a return would fly on dead reckoning
             return Answer(Result.DENIED, "return refused: the position fix is lost")
@@ -269,11 +395,12 @@ class Flight(Guidance):
 
     def offboard(self) -> Answer:
         """Follow a setpoint stream; entered only while one streams (a setpoint within COM_OF_LOSS_T), as PX4
-        asks, so the aircraft is never left in offboard with nothing to follow."""
+        asks, so the aircraft is never left in offboard with nothing to follow. Armed on the ground, as PX4
+        too: it stays there until the stream asks it up (modes/offboard.py)."""
         if self.state == FlightState.OFFBOARD:
             return Answer(Result.ACCEPTED, "already offboard")
-        if self.state not in AIRBORNE:
-            return Answer(Result.DENIED, f"offboard refused: not flying ({self.name})")
+        if self.state not in AIRBORNE and self.state != FlightState.ARMED:
+            return Answer(Result.DENIED, f"offboard refused: not flying or armed ({self.name})")
         if "fix" in self._faults:
             return Answer(Result.DENIED, "offboard refused: the position fix is lost")
         loss_s = self._params.offboard_loss_s
@@ -283,8 +410,10 @@ class Flight(Guidance):
         if self.state != FlightState.HOVER:  # from a mission or a return: the stream's setpoint is taken next
             self.vel = self.goal = None
             self.returning = False
+        ground = self.state == FlightState.ARMED
         self.switch(FlightState.OFFBOARD)
-        self.say("offboard")
+        self.grounded = ground
+        self.say("offboard on the ground: the stream takes it off" if ground else "offboard")
         return Answer(Result.ACCEPTED, "offboard")
 
     # ---- the mission (the mission mode's: firmware_model/app/flight/modes/mission.py)

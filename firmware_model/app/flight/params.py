@@ -4,14 +4,27 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+# the fastest this airframe flies under the paper's controller (measured, docs/envelope.md): at 12 m/s
+# the outer loop's tilt is at its 30 deg clip and 100 m legs are flown clean at 25 m and 50 m in the
+# paper's disturbance; at 15 m/s it overshoots its speed, at 20 m/s it is lost. A speed asked above it
+# (a velocity setpoint, a mission's DO_CHANGE_SPEED) is flown at it and said, as PX4 caps at
+# MPC_XY_VEL_MAX (also 12 m/s)
+TOP_SPEED_MPS = 12.0
+# the fastest climb or descent a velocity setpoint flies (capped and said likewise): PX4's
+# MPC_Z_VEL_MAX_UP; 5 m/s is flown clean, at 12 m/s up the climb tilts the airframe 28 deg, down it is lost
+TOP_VZ_MPS = 3.0
+
 
 @dataclass(frozen=True)
 class FlightParams:
     climb_mps: float = 0.5  # takeoff: height setpoint rate
     descend_mps: float = 0.3  # land: height setpoint rate
-    max_alt_m: float = 10.0  # takeoff and setpoints above this are refused
-    max_dist_m: float = 20.0  # horizontal setpoints further than this from the takeoff point are refused
-    max_speed_mps: float = 2.0  # velocity setpoints
+    fence: bool = False  # FENCE_ENABLE: the fence (max_alt_m, max_dist_m, the fence items' zones) kept to
+    fence_action: int = 1  # FENCE_ACTION: a breach 0 is said, 1 returns (lands if it cannot)
+    max_alt_m: float = 10.0  # the fence on: takeoff and setpoints above this are refused
+    takeoff_alt_m: float = 2.5  # MIS_TAKEOFF_ALT: a takeoff command without an altitude climbs to this
+    max_dist_m: float = 20.0  # the fence on: horizontal setpoints further from the takeoff point refused
+    max_speed_mps: float = 2.0  # WPNAV_SPEED: a goto's and a mission's speed
     touchdown_alt_m: float = 0.05  # land: below this estimate, still for touchdown_s, is landed
     touchdown_s: float = 1.0
     # land without a position fix: the height estimate (accelerometers alone) drifts, so the setpoint
@@ -23,6 +36,7 @@ class FlightParams:
     gcs_failsafe: bool = False  # GCS silent for gcs_timeout_s while hovering: fly home and hold there
     gcs_timeout_s: float = 5.0
     return_mps: float = 0.5  # the failsafe's and return-to-launch's speed home
+    hover_thrust: float = 0.5  # MPC_THR_HOVER: an attitude setpoint's thrust at this holds the height
     offboard_loss_s: float = 1.0  # COM_OF_LOSS_T: offboard without a setpoint this long holds
     # what a failsafe does (firmware_model.app.failsafe detects): 0 only says so, 1 acts
     imu_act: int = 1  # FS_IMU_ACT: a failed gyro or accelerometer lands (disarms on the ground)

@@ -12,19 +12,26 @@ from firmware_model.app.mission import MissionRun, Pilot
 from mavdialect.wire import FlightState
 
 # in the air holding a setpoint the controller flies: where position and velocity setpoints act (hover,
-# offboard), a mission flies its items, a return flies home
-AIRBORNE = frozenset((FlightState.HOVER, FlightState.MISSION, FlightState.RTL, FlightState.OFFBOARD))
+# offboard), a mission flies its items, a return flies home, an orbit flies its circle
+AIRBORNE = frozenset((FlightState.HOVER, FlightState.MISSION, FlightState.RTL, FlightState.OFFBOARD,
+                      FlightState.ORBIT))
 TAKES_SETPOINTS = frozenset((FlightState.HOVER, FlightState.OFFBOARD))
 
 
 class Vehicle(Pilot, Protocol):
     """The state and the setpoint (paper frame) the modes share, and the transitions they make. Besides a
-    mission's `Pilot`: the state, the velocity a setpoint moves at, the return home (the GCS failsafe's),
-    the height a takeoff climbs to, the fix failsafe's hold, the age of the last setpoint taken, where a
-    return goes, and the STATUSTEXT said."""
+    mission's `Pilot`: the state, the velocity a setpoint moves at, an attitude setpoint (phi, theta, the
+    climb its thrust asks) and the tilt flown towards it, offboard's ground (armed on it, rising from it),
+    the return home (the GCS failsafe's), the height a takeoff climbs to, the fix failsafe's hold, the age
+    of the last setpoint taken, where a return goes, and the STATUSTEXT said."""
 
     state: FlightState
     vel: tuple[float, float, float] | None
+    att: tuple[float, float, float] | None
+    tilt: tuple[float, float]
+    grounded: bool
+    lifting: bool
+    settling: bool
     returning: bool
     target_z: float
     fix_hold: float | None
@@ -46,11 +53,16 @@ class Vehicle(Pilot, Protocol):
     def faults(self) -> dict[str, str]: ...
 
     @property
+    def on_ground(self) -> bool: ...
+
+    @property
     def name(self) -> str: ...
 
     def switch(self, state: FlightState) -> None: ...
 
     def return_step(self, to: tuple[float, float]) -> bool: ...
+
+    def tilt_step(self, phi: float, theta: float) -> None: ...
 
     def goal_step(self, speed: float = ...) -> None: ...
 

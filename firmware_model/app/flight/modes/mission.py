@@ -53,7 +53,7 @@ def start(v: Vehicle, z_now: float, first: int | None) -> Answer:
         return Answer(Result.DENIED, "mission refused: the position fix is lost")
     seq = run.seq if first is None else first
     seq = 0 if seq >= len(run.steps) else seq
-    if v.state == FlightState.ARMED:
+    if v.on_ground:  # armed, or offboard on the ground
         if not run.takes_off_from(seq):
             return Answer(Result.DENIED, "mission refused: on the ground it must start with a takeoff item")
         v.sp[2] = max(0.0, z_now)
