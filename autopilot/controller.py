@@ -225,6 +225,8 @@ class Controller:
         if self.tick % prm.outer_ratio == 0:
             if self.mode == Mode.ORIENT:
                 self.ref = AttitudeRef()
+            elif sp.attitude is not None:  # an attitude setpoint replaces (5)-(6): held to the next
+                self.ref = AttitudeRef(phi=sp.attitude[0], theta=sp.attitude[1])
             else:
                 a = v.tolist()
                 x, y, vx, vy = self._frame_xy(a)

@@ -52,6 +52,7 @@ class Setpoint:
     z: float = 0.0
     vx: float | None = None  # forward speed for FLY (eq. 40)
     heading: float = 0.0  # world yaw the ORIENT mode turns to
+    attitude: tuple[float, float] | None = None  # phi_d, theta_d flown instead of the outer loop's (5)-(6)
 
 
 @dataclass(frozen=True)

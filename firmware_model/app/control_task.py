@@ -55,7 +55,9 @@ def _step_mix_fixed(m: np.ndarray, wr: int, k: int, orient: bool, fly: bool, sp:
                     state: tuple[Any, ...], u: np.ndarray, vq10: int, km_m: int, km_e: int, span: int,
                     lo: int, duty: np.ndarray, w: np.ndarray, w_cmd: np.ndarray,
                     ctr: np.ndarray) -> tuple[int, int]:
-    """`FixedPointTask.step_mix` in one compiled call: the law's step, the cycle count there, the mixer."""
+    """`FixedPointTask.step_mix` in one compiled call: the law's step, the cycle count there, the mixer.
+    Numba's cache keys on this file only: after editing controller_fx's kernels, edit this one too (or
+    remove firmware_model/app/__pycache__/control_task.*.nb*), or it runs the kernels it was built with."""
     control_step(m, wr, k, orient, fly, sp, t, t2h, *state, ctr)  # type: ignore[call-arg]  # (the stub)
     c_law = ctr[0]
     kmv = full_speed_q6(vq10, km_m, km_e, ctr)

@@ -466,10 +466,16 @@ def control_step(
     of the outer period, k = 0 runs the outer loop first (ORIENT has none: its reference is zero); the
     reference extrapolated to the tick (t and t^2/2 since the outer loop, G) or held; then `_inner`. The
     arrays after `t2h` are the controller's `kernel_state`, so the firmware's control task can run this in
-    its own compiled tick. `sp`: the setpoint in G (x, y, z, heading, ORIENT's yaw step, vx)."""
+    its own compiled tick. `sp`: the setpoint in G (x, y, z, heading, ORIENT's yaw step, vx, then 1 with an
+    attitude setpoint's phi_d, theta_d, which replace the outer loop's, held to the next)."""
     if k == 0:
         if orient:
             ref[:] = 0
+        elif sp[6] == 1:  # its cycles: the test and the six stores of the reference
+            ref[:] = 0
+            ref[0], ref[3] = sp[7], sp[8]
+            charge(ctr, OP_BRANCH, 1)
+            charge(ctr, OP_STORE, 6)
         else:
             x, y, vx, vy = _frame_xy(m, origin, ctr)
             _outer(x, y, vx, vy, m[M_PHI] << 3, m[M_THETA] << 3, m[M_DPHI] << 4, m[M_DTHETA] << 4, sp[0],
@@ -587,9 +593,9 @@ class FxController:
         self.tick = 0
         dt = 1.0 / params.f_inner
         self._age = [(_g(k * dt), _g(0.5 * (k * dt) ** 2)) for k in range(params.outer_ratio)]
-        self._sp_key: tuple[float | None, ...] = ()
-        self.setpoint_g = np.zeros(6, dtype=np.int64)  # the setpoint in G: x, y, z, heading, ORIENT's
-        # yaw step, vx (`prepare` converts it when it changes)
+        self._sp_key: tuple[object, ...] = ()
+        self.setpoint_g = np.zeros(9, dtype=np.int64)  # the setpoint in G: x, y, z, heading, ORIENT's
+        # yaw step, vx, an attitude's flag, phi_d and theta_d (`prepare` converts it when it changes)
         # the arrays `control_step` works on, in its order (created here once: never rebound)
         self.kernel_state = (self.origin, self.K, self.idx, self.n_in, self.invw, self.qsh, self.offs, self.w,
                              self.pw, self.tags, self.shared, self.n_alloc, self.slots, self.gam, self.graw,
@@ -685,11 +691,13 @@ class FxController:
             if orient_done(yaw_err, int(m[M_DPSI]), self._tol, self._tol_rate):
                 self.set_mode(Mode.HOVER, meas)
         sp = self.setpoint
-        key = (sp.x, sp.y, sp.z, sp.heading, sp.vx)
+        key = (sp.x, sp.y, sp.z, sp.heading, sp.vx, sp.attitude)
         if key != self._sp_key:  # the setpoint in G, converted when it changes
             self._sp_key = key
+            att = sp.attitude
             self.setpoint_g[:] = (_g(sp.x), _g(sp.y), _g(sp.z), _g(sp.heading), _g(self.p.orient_yaw_step),
-                            _g(sp.vx or 0.0))
+                                  _g(sp.vx or 0.0), 0 if att is None else 1, 0 if att is None else _g(att[0]),
+                                  0 if att is None else _g(att[1]))
         k = self.tick % len(self._age)  # the age table has a row a tick of the outer period
         t, t2h = self._age[k]
         return k, self.mode == Mode.ORIENT, self.mode == Mode.FLY, t, t2h

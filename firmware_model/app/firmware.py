@@ -370,6 +370,7 @@ class Firmware:
         elif fl.turning and law.mode != Mode.ORIENT:
             fl.turned(law.frame_origin()[3])
         sp.x, sp.y, sp.z = to_flying_frame(law.frame_origin(), *fl.setpoint)
+        sp.attitude = fl.attitude_target  # an attitude setpoint's roll and pitch, instead of (5)-(6)'s
 
     def held_heading(self) -> float:
         """The yaw the controller holds (estimator frame): its flying frame's, or ORIENT's target."""
