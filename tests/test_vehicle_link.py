@@ -21,7 +21,7 @@ from firmware_model.app.link.setpoints import EPISODE_GAP_US
 from firmware_model.app.params import TABLE, Params
 from mavdialect import mavlink as ml
 from mavdialect.wire import GCS, VEHICLE, FlightState, Peer
-from tests.helpers import ack_results, command, decode, encoder, heartbeat_state, vehicle_link
+from tests.helpers import ack_results, command, decode, encoder, fence_on, heartbeat_state, vehicle_link
 
 G = encoder()
 
@@ -232,10 +232,10 @@ def test_mode_adaptation_law_learning_and_velocity_commands() -> None:
     assert (tgt.x, tgt.y, tgt.vy) == (0.0, 0.0, 0.5) and tgt.z == pytest.approx(-fw.flight.sp[2])
     assert tgt.coordinate_frame == ml.MAV_FRAME_LOCAL_NED and not tgt.type_mask & 0x38
     link.receive(ml.MAVLink_set_position_target_local_ned_message(
-        0, *VEHICLE, ml.MAV_FRAME_BODY_NED, 0x0DF8, 1, 0, -1, 0, 0, 0, 0, 0, 0, 0, 0).pack(G))
+        0, *VEHICLE, ml.MAV_FRAME_BODY_FRD, 0x0DF8, 1, 0, -1, 0, 0, 0, 0, 0, 0, 0, 0).pack(G))
     got = decode(out)
     assert [m.get_type() for m in got] == ["QS_SETPOINT_ACK", "STATUSTEXT"]  # the result, then why
-    assert got[0].result == ml.MAV_RESULT_DENIED and got[0].coordinate_frame == ml.MAV_FRAME_BODY_NED
+    assert got[0].result == ml.MAV_RESULT_DENIED and got[0].coordinate_frame == ml.MAV_FRAME_BODY_FRD
     assert "use LOCAL_NED" in got[1].text
     link.receive(ml.MAVLink_set_position_target_local_ned_message(
         0, *VEHICLE, ml.MAV_FRAME_LOCAL_NED, 0x0DF8, 1, 0, -1, 0, 0, 0, 0, 0, 0, 0, 0).pack(G))
@@ -249,6 +249,8 @@ def test_a_stream_of_refused_setpoints_is_said_once_per_cause_and_episode() -> N
     the reason comes once. A new cause, flight state or setpoint, or a pause of more than EPISODE_GAP_US
     (a person typing, not a stream) says it again; a setpoint taken ends the episode."""
     link, out = vehicle_link()
+    fence_on(link)
+    decode(out)
     fl = link.fw.flight
     fl.booted(0.0, 0.0, 0.0, 0.0)
     fl.state = FlightState.LAND

@@ -1,6 +1,7 @@
-"""The vehicle link: bytes in (`receive`), bytes out (the `send` callable), each message handed to its
-sub-protocol by a table keyed by message id. Whatever carries the bytes (a UDP socket, a serial port, the
-AC4490 radio model) is not this package's business."""
+"""The vehicle link: bytes in (`receive`), bytes out (the `send` callable, paced by the `room` the host's
+transmit path has: `out.Out`), each message handed to its sub-protocol by a table keyed by message id.
+Whatever carries the bytes (a UDP socket, a serial port, the AC4490 radio model) is not this package's
+business."""
 
 from __future__ import annotations
 
@@ -21,7 +22,7 @@ from firmware_model.app.link.telemetry import Telemetry
 from firmware_model.app.params import Params
 from mavdialect import mavlink as ml
 from mavdialect.receiver import VerifyingMAVLink
-from mavdialect.wire import VEHICLE, Result, SendTo
+from mavdialect.wire import VEHICLE, Result
 
 log = logging.getLogger(__name__)
 
@@ -41,17 +42,20 @@ class VehicleLink:
     `signing`, `setpoints`, `missions`; each reaches the firmware through its public surface only."""
 
     def __init__(self, fw: Firmware, params: Params, send: Callable[[bytes], None],
-                 apply: Callable[[str, float], None] | None = None, setup_signing: bool = False) -> None:
+                 apply: Callable[[str, float], None] | None = None, setup_signing: bool = False,
+                 room: Callable[[], float] | None = None) -> None:
         self.fw = fw
         self.params = params
         self.origin = params.origin()  # read at boot, as the HOME_* parameters say
         self.sysid = int(params.values["SYSID_THISMAV"])
-        self.out = Out(ml.MAVLink(SendTo(send), srcSystem=self.sysid, srcComponent=VEHICLE.compid))
+        self.out = Out(send, self.sysid, VEHICLE.compid, room)
         self.rx = VerifyingMAVLink(None)
         self.rx.robust_parsing = True
         self.rx_messages = 0
         self.rx_errors = 0  # bytes that did not make a valid frame (bad CRC, garbage)
         self.gcs_seen_us: int | None = None
+        self.gcs_heartbeats = 0  # GCS HEARTBEATs taken (the host sees one arrive and be taken)
+        self.gcs_gap_us: int | None = None  # between the last two of them, vehicle time
         self.tx_dropped: Callable[[], int] = lambda: 0  # the host's SCI: messages dropped at its TX ring
         self.rx_dropped: Callable[[], int] = lambda: 0  # the host's datagram filter: datagrams not whole
         self._events_sent = 0
@@ -74,6 +78,7 @@ class VehicleLink:
             ((ml.MAVLINK_MSG_ID_PARAM_SET,), self.parameters.set, To.VEHICLE),
             ((ml.MAVLINK_MSG_ID_SETUP_SIGNING,), self.signing.setup, To.VEHICLE),
             (setpoints, self.setpoints.position_target, To.VEHICLE),
+            ((ml.MAVLINK_MSG_ID_SET_ATTITUDE_TARGET,), self.setpoints.attitude_target, To.VEHICLE),
             ((ml.MAVLINK_MSG_ID_SET_MODE,), self.commands.set_mode_message, To.SYSTEM),
             (MISSION_MESSAGES, self.missions.handle, To.VEHICLE),
             ((ml.MAVLINK_MSG_ID_MISSION_SET_CURRENT,), self._mission_set_current, To.VEHICLE),
@@ -98,30 +103,41 @@ class VehicleLink:
         self.out.statustext(severity, text)
 
     def _errors(self) -> tuple[int, int, int]:
-        return self.rx_errors + self.rx_dropped(), self.tx_dropped(), self.signing.refused_unsigned
+        """SYS_STATUS's: frames that failed here; telemetry shed for want of room and messages dropped on
+        the way out (the queue's, the SCI's); messages refused for their signature."""
+        out = self.out
+        return (self.rx_errors + self.rx_dropped(), out.shed + out.asked_dropped + self.tx_dropped(),
+                self.signing.refused_unsigned)
 
     # ---- out
     def tick(self, t_us: int) -> None:
-        self.out.now_us = t_us
+        """A control tick's output, in the order the link's room goes: what waits from before, the
+        HEARTBEAT, the flight's texts and the parameter list (each only while nothing waits: the flight's
+        lists and the list's cursor hold the rest), the missions' and the commands' messages, then the
+        other telemetry with the room that is left."""
+        out = self.out
+        out.now_us = t_us
         self.signing.tick(t_us)
+        out.flush()
+        self.telemetry.tick(t_us, ml.MAVLINK_MSG_ID_HEARTBEAT)
         fl = self.fw.flight
         ev = fl.events
-        while self._events_sent < len(ev):
-            self.out.statustext(ml.MAV_SEVERITY_INFO, ev[self._events_sent])
+        while self._events_sent < len(ev) and not out.backlogged:
+            out.statustext(ml.MAV_SEVERITY_INFO, ev[self._events_sent])
             self._events_sent += 1
         al = fl.alerts
-        while self._alerts_sent < len(al):
-            self.out.statustext(ml.MAV_SEVERITY_CRITICAL, al[self._alerts_sent])
+        while self._alerts_sent < len(al) and not out.backlogged:
+            out.statustext(ml.MAV_SEVERITY_CRITICAL, al[self._alerts_sent])
             self._alerts_sent += 1
-        self.telemetry.tick(t_us)
         self.parameters.tick()
         self.missions.tick(t_us)
         for cmd, p1, p2 in fl.take_actions():  # the mission's DO items: the update law, learning, the payload
             ans = self.commands.action(cmd, p1, p2)
             severity = ml.MAV_SEVERITY_INFO if ans.result == Result.ACCEPTED else ml.MAV_SEVERITY_WARNING
-            self.out.statustext(severity, f"mission: {ans.text}")
+            out.statustext(severity, f"mission: {ans.text}")
         if self.missions.current_changed():  # MISSION_CURRENT when it changes, besides its stream
             self.telemetry.send_now(ml.MAVLINK_MSG_ID_MISSION_CURRENT)
+        self.telemetry.tick(t_us)
 
     # ---- in
     def receive(self, data: bytes) -> None:
@@ -155,7 +171,10 @@ class VehicleLink:
 
     def _heartbeat(self, m: Any) -> None:
         if m.type == ml.MAV_TYPE_GCS:
+            if self.gcs_seen_us is not None:
+                self.gcs_gap_us = self.out.now_us - self.gcs_seen_us
             self.gcs_seen_us = self.out.now_us
+            self.gcs_heartbeats += 1
             self.fw.flight.gcs_seen()
 
     def _mission_set_current(self, m: Any) -> None:
