@@ -65,6 +65,8 @@ class EstimatorParams:
     tau_gbias_s: float = 2.0  # its integral: the roll and pitch gyro nulls (critically damped at 2 x tilt)
     fix_latency_s: float = 0.02  # age of a position fix when it arrives
     fix_rate_hz: float = 50.0  # how often the position system sends a fix
+    fix_sigma_m: float = 1e-3  # its specified noise, 1 sigma per axis: the accuracy GPS_RAW_INT reports
+    fix_gps: bool = True  # FIX_TYPE: it is a GPS-like receiver (else vision / motion capture), as reported
     calib_s: float = 2.0  # boot calibration time, aircraft held still
     accel_bias_tau_s: float = 5.0  # in flight: time constant of the x and y zero-g offset learning
     bias_avg_s: float = 2.0  # the acceleration bias's average, dead reckoned on without a fix
@@ -84,6 +86,8 @@ class EstimatorParams:
             v = getattr(self, name)
             if not (v > 0 and math.isfinite(v)):
                 raise ValueError(f"estimator {name} must be positive, got {v}")
+        if not (self.fix_sigma_m >= 0 and math.isfinite(self.fix_sigma_m)):
+            raise ValueError(f"estimator fix_sigma_m must be >= 0, got {self.fix_sigma_m}")
         if len(self.inertia) != 3 or not all(j > 0 and math.isfinite(j) for j in self.inertia):
             raise ValueError(f"estimator inertia must be three positive moments, got {self.inertia}")
 
