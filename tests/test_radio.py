@@ -126,9 +126,10 @@ def test_bad_settings_are_refused() -> None:
             RadioParams(**kw)  # type: ignore[arg-type]
 
 
-def test_telemetry_beyond_the_link_is_dropped_at_the_sci_and_counted() -> None:
-    """Four streams at 500 Hz want ~85 kB/s of a 5.76 kB/s line: the SCI ring drops whole messages, counts
-    them, and what gets through is intact; SYS_STATUS tells the GCS."""
+def test_telemetry_beyond_the_link_is_shed_and_counted() -> None:
+    """Four streams at 500 Hz want ~85 kB/s of a 5.76 kB/s line: the link sends telemetry only as the SCI
+    ring has room (firmware_model/app/link/out.py), so it sheds periods, counts them, and drops nothing at
+    the ring; what gets through is intact; SYS_STATUS tells the GCS."""
     from autopilot.params import preset
     from firmware_model.app.estimator import EstimatorParams
     from firmware_model.app.firmware import FirmwareConfig
@@ -152,7 +153,8 @@ def test_telemetry_beyond_the_link_is_dropped_at_the_sci_and_counted() -> None:
         run.step()
     data = b"".join(out)
     msgs = decode(out)
-    assert host.sci.messages_dropped > 100 and _parse(data)[1] == 0  # what got through is whole
+    assert host.link is not None and host.link.out.shed > 100 and host.sci.messages_dropped == 0
+    assert _parse(data)[1] == 0  # what got through is whole
     status = [m for m in msgs if m.get_type() == "SYS_STATUS"]
     assert status and status[-1].errors_count1 > 0
 

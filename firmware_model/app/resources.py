@@ -3,8 +3,9 @@
 Counted item by item as the firmware lays it out: per CMAC slot a w and a p of the weights' storage word
 (32 or 16 bits), a 16-bit cell tag and one bit of the "shared" map; per layer the activated slot and its
 Gamma; the estimator's state and position history; the controller's signals; the ATD accumulators; the
-SCI buffers to the radio; MAVLink's packet buffers and the parameter table; a stack reserve. Constants
-and tables live in flash (512 KB).
+SCI buffers to the radio (on the TX side, the SCI's ring and the vehicle link's queue of asked-for
+messages in front of it: firmware_model/app/link/out.py); MAVLink's packet buffers and the parameter
+table; a stack reserve. Constants and tables live in flash (512 KB).
 """
 
 from __future__ import annotations
@@ -12,7 +13,7 @@ from __future__ import annotations
 from autopilot.params import ControllerParams
 from firmware_model.app.estimator import N_STATE
 
-SCI_TX_BYTES = 512
+SCI_TX_BYTES = 512  # the TX ring and the link's queue (out.QUEUE_BYTES) share it: the host splits it
 SCI_RX_BYTES = 256
 MAVLINK_BUFFERS = 2 * 280  # one frame being parsed, one being built (MAVLink 2's largest is 280 bytes)
 PARAM_TABLE = 96 * 4  # float values of the parameters; names are in flash

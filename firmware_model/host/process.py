@@ -16,6 +16,7 @@ import math
 import select
 import socket
 import sys
+import time
 from collections.abc import Callable, Sequence
 from dataclasses import replace
 from pathlib import Path
@@ -28,7 +29,9 @@ from firmware_model.app.control_task import ARITHS
 from firmware_model.app.estimator import EstimatorParams
 from firmware_model.app.firmware import SAMPLES_PER_TICK, Firmware, FirmwareConfig, check_inner_hz, warm_up
 from firmware_model.app.link import VehicleLink
+from firmware_model.app.link.out import QUEUE_BYTES
 from firmware_model.app.params import Params
+from firmware_model.app.resources import SCI_RX_BYTES, SCI_TX_BYTES
 from firmware_model.chip.sci import Sci
 from firmware_model.devices.ac4490 import Ac4490, RadioParams
 from firmware_model.host.lockstep import sample_window
@@ -56,6 +59,15 @@ from mavdialect.wire import ADAPT_CODES, VEHICLE
 
 log = logging.getLogger("quadsitl-fw")
 use()  # mavutil on the project's dialect
+
+# The firmware's TX side: the SCI's ring, and the vehicle link's queue of asked-for messages in front of it
+SCI_TX_RING = SCI_TX_BYTES - QUEUE_BYTES
+# Faster than real time, a ground station descheduled for a tenth of a wall second is silent for seconds
+# of the vehicle's: near FS_GCS_TIMEOUT of the vehicle's silence, a GCS that keeps the vehicle's time and
+# was heard within GCS_GRACE_S of wall time holds the lockstep (`FirmwareHost.gcs_hold_s`) until its next
+# HEARTBEAT comes in
+GCS_GRACE_S = 1.5
+GCS_MARGIN_US = 500_000  # of vehicle time before the timeout: its HEARTBEAT's way in (radio, a tick)
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -136,7 +148,9 @@ class FirmwareHost:
         # with the radio: telemetry through the SCI's TX ring into the AC4490 and over the air
         self.radio_params = radio if send is not None else None
         self.radio: Ac4490 | None = None
-        self.sci = Sci()
+        self.sci = Sci(tx_ring=SCI_TX_RING, rx_ring=SCI_RX_BYTES)
+        self.gcs_heard_wall: float | None = None  # wall time a GCS HEARTBEAT last came in (datagrams only)
+        self._gcs_taken_wall = -math.inf  # wall time the firmware last took one
         self.t_us = 0  # the latest frame's time: the SCI and radio run on it
         self.send = self._sci_send if self.radio_params is not None else send
         self.fw: Firmware
@@ -156,13 +170,16 @@ class FirmwareHost:
         # a power cycle: the SCI and the radios start again, with the sim's clock
         self.radio = Ac4490(self.radio_params) if self.radio_params is not None else None
         radio = self.radio
-        self.sci = Sci(cts=(lambda t_us: radio.vehicle_room(t_us / 1e6)) if radio is not None else None)
+        self.sci = Sci(tx_ring=SCI_TX_RING, rx_ring=SCI_RX_BYTES,
+                       cts=(lambda t_us: radio.vehicle_room(t_us / 1e6)) if radio is not None else None)
         self.t_us = 0
         self.fw = Firmware(self._config())
         self.fw.law.set_learning(self.params.values["CMAC_LEARN"] == 1.0)
         self.boots += 1
         if self.send is not None:
-            self.link = VehicleLink(self.fw, self.params, self.send, setup_signing=self.setup_signing)
+            room = (lambda: self.sci.tx_free(self.t_us)) if self.radio is not None else None
+            self.link = VehicleLink(self.fw, self.params, self.send, setup_signing=self.setup_signing,
+                                    room=room)
             self.link.tx_dropped = lambda: self.sci.messages_dropped
             ingress = self.ingress
             if ingress is not None:
@@ -175,7 +192,8 @@ class FirmwareHost:
         self._tick_us: int | None = None  # a tick whose link work `after_answer` has still to do
 
     def _sci_send(self, msg: bytes) -> None:
-        self.sci.send(msg, self.t_us)  # dropped whole (and counted) if the ring is full
+        self.sci.send(msg, self.t_us)  # dropped whole (and counted) if the ring is full (the link paces by
+        # its room, so only what the radio's CTS holds back between the room asked and the send could be)
 
     def gcs_in(self, data: bytes) -> None:
         """Bytes from the GCS: over the air with the radio, else straight into the SCI's receive buffer."""
@@ -183,6 +201,8 @@ class FirmwareHost:
             data = self.ingress.frames(data)
             if not data:
                 return
+            if gcs_heartbeat_in(data):
+                self.gcs_heard_wall = time.monotonic()
         if self.radio is not None:
             self.radio.from_gcs(data, self.t_us / 1e6)
         else:
@@ -217,6 +237,7 @@ class FirmwareHost:
         if self.radio is not None and math.isfinite(self.radio.p.range_m):
             e, home = self.fw.est.state_float(), self.fw.flight.home
             self.radio.set_distance(math.dist((e["x"], e["y"], e["z"]), (home[0], home[1], 0.0)))
+        heartbeats = self.link.gcs_heartbeats
         if self.radio is not None:
             data = self.sci.read()
             if data:
@@ -224,7 +245,32 @@ class FirmwareHost:
         elif self.rx:
             data, self.rx = b"".join(self.rx), []
             self.link.receive(data)
+        if self.link.gcs_heartbeats != heartbeats:
+            self._gcs_taken_wall = time.monotonic()
         self.link.tick(t_us)
+
+    def gcs_hold_s(self, now: float) -> float:
+        """Wall seconds the lockstep should wait for the ground station before the next frame (0: none).
+
+        At --speed 0 the vehicle's clock runs some 50 times the wall's, so a GCS process that the machine
+        deschedules for 0.1 s misses FS_GCS_TIMEOUT of vehicle time while it is there. When the vehicle's
+        silence nears the timeout (within GCS_MARGIN_US), no HEARTBEAT is on its way in, and the GCS's last
+        came in less than GCS_GRACE_S of wall time ago, the host holds its answers (the sim waits, as on any
+        lockstep frame) until one comes or the grace ends: a GCS that is there is never lost for its
+        scheduling, and one that is gone is lost after the grace, at its timeout of vehicle time. Only a
+        GCS that keeps the vehicle's time is waited for: its last two HEARTBEATs came within half the
+        timeout of the vehicle's (quadsitl-gcs sends one a vehicle second); one that sends a HEARTBEAT a
+        wall second (MAVProxy, MAVSDK) is as silent as the sim's speed makes it, and is not slowed down
+        to its pace. The flight does not depend on wall timing, so the hold changes no flight. At real time
+        the GCS's last HEARTBEAT is seconds of wall time old by then, and nothing is held."""
+        link, heard = self.link, self.gcs_heard_wall
+        if link is None or link.gcs_seen_us is None or heard is None or heard > self._gcs_taken_wall:
+            return 0.0  # no GCS yet, or its HEARTBEAT is on its way to the firmware
+        timeout_us = self.fw.flight.params.gcs_timeout_s * 1e6
+        gap = link.gcs_gap_us
+        if gap is None or gap > timeout_us / 2 or self.t_us - link.gcs_seen_us < timeout_us - GCS_MARGIN_US:
+            return 0.0
+        return max(0.0, heard + GCS_GRACE_S - now)
 
     def on_frame(self, frame: SensorFrame) -> ActuatorFrame:
         """A frame, then what the firmware does around its tick (`after_answer`)."""
@@ -330,6 +376,26 @@ class FirmwareHost:
             return ActuatorFrame(frame.seq, frame.time_us, (0,) * 4, (0,) * 4, (1.0,) * 4, frame.time_us)
 
 
+def gcs_heartbeat_in(frames: bytes) -> bool:
+    """Whether whole MAVLink frames (a datagram the ingress filter passed) hold a GCS's HEARTBEAT: read
+    from the frames' headers, before the firmware parses them at its tick."""
+    i, n = 0, len(frames)
+    while i + 8 <= n:
+        if frames[i] == 0xFD and i + 10 <= n:  # MAVLink 2: len, incompat flags, ..., 24-bit id at 7..9
+            size, msgid, at = 12 + frames[i + 1] + (13 if frames[i + 2] & 1 else 0), \
+                frames[i + 7] | frames[i + 8] << 8 | frames[i + 9] << 16, i + 10
+        elif frames[i] == 0xFE:  # MAVLink 1: len, seq, sys, comp, id
+            size, msgid, at = 8 + frames[i + 1], frames[i + 5], i + 6
+        else:
+            return False
+        # HEARTBEAT's payload: custom_mode (4 bytes), then type; a GCS's is never cut short (version 3 last)
+        if (msgid == mavlink.MAVLINK_MSG_ID_HEARTBEAT and frames[i + 1] > 4 and at + 4 < n
+                and frames[at + 4] == mavlink.MAV_TYPE_GCS):
+            return True
+        i += size
+    return False
+
+
 def _frames_fit(name: str) -> None:
     """The preset's inner loop is the one whose four ATD samples a tick are the sim process's frames."""
     f = preset(name).f_inner
@@ -404,8 +470,14 @@ def main(argv: Sequence[str] | None = None) -> int:
           f"({'AC4490 radio model' if host.radio else 'no radio model'}); EEPROM {eeprom}", flush=True)
     settle_heap()
     fds: list[Any] = [end.sock] + ([conn.fd] if conn is not None and conn.fd is not None else [])
+    holds, held_s, was = 0, 0.0, 0.0  # the waits for the GCS: how many, how long (wall)
     while not stopping.is_set():
-        r, _, _ = select.select(fds, [], [], 0.2)
+        hold = host.gcs_hold_s(now := time.monotonic())  # waiting for the GCS: its socket alone, a while
+        if hold and not was:
+            holds, was = holds + 1, now
+        elif was and not hold:
+            held_s, was = held_s + now - was, 0.0
+        r, _, _ = select.select(fds[1:] if hold else fds, [], [], min(hold, 0.2) if hold else 0.2)
         if conn is not None and conn.fd in r:
             try:
                 data = conn.recv(4096)
@@ -413,8 +485,8 @@ def main(argv: Sequence[str] | None = None) -> int:
                 data = b""
             if data:
                 host.gcs_in(bytes(data) if not isinstance(data, str) else data.encode("latin-1"))
-        if end.sock in r or not r:
-            while end.poll(0.0):
+        if not hold and (end.sock in r or not r):
+            while end.poll(0.0) and not host.gcs_hold_s(time.monotonic()):
                 pass
     end.close()
     if conn is not None:
@@ -422,6 +494,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     st = end.stats
     log.info("stopped: %d frames answered, %d repeats answered from the cache, %d sim restarts", st.frames,
              st.duplicates, st.restarts)
+    if holds:
+        log.info("the lockstep waited %d times for the GCS's HEARTBEAT near FS_GCS_TIMEOUT, %.2f s in all",
+                 holds, held_s)
     if host.radio is not None:
         log.info("radio: %s; SCI: %d messages sent, %d dropped at the full TX ring", host.radio.stats(),
                  host.sci.messages_sent, host.sci.messages_dropped)

@@ -1,6 +1,8 @@
 """The parameter protocol's vehicle end (as ArduPilot's GCS_Param): the list streamed as the link has
-room, reads by name or index, sets checked against each parameter's range and kept in the EEPROM, and a
-live parameter put into the running firmware at once."""
+room (the indices still to send, not messages: each goes out only while nothing waits in the link's
+queue, so a list asked for once arrives whole on a clean link), reads by name or index, sets checked
+against each parameter's range and kept in the EEPROM, and a live parameter put into the running
+firmware at once."""
 
 from __future__ import annotations
 
@@ -14,7 +16,7 @@ from firmware_model.app.params import TABLE, ParamError, Params
 from mavdialect import mavlink as ml
 from mavdialect.wire import ADAPT_NAMES, Result, param_name
 
-PARAMS_PER_TICK = 5  # PARAM_VALUE messages per 20 ms tick while a list is streamed: 250/s
+PARAMS_PER_TICK = 5  # at most, per 20 ms tick while a list is streamed (250/s), where the link has room
 
 
 def apply_live(fw: Firmware, params: Params, name: str, v: float) -> None:
@@ -38,7 +40,11 @@ class ParamProtocol:
         self._queue: list[int] = []
 
     def tick(self) -> None:
+        """The list's next values, while the link has room: the one that finds none waits in its queue and
+        holds the rest back."""
         for _ in range(min(PARAMS_PER_TICK, len(self._queue))):
+            if self.out.backlogged:
+                return
             self.out.send(self.value(self._queue.pop(0)))
 
     def value(self, i: int) -> Any:

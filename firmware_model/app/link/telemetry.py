@@ -5,8 +5,10 @@ GPS_GLOBAL_ORIGIN). Positions and angles go out in NED (mavdialect.ned)."""
 
 from __future__ import annotations
 
+import functools
 import math
-from collections.abc import Callable
+from collections.abc import Callable, Iterable
+from pathlib import Path
 from typing import Any
 
 from autopilot.law import M_DPHI, M_DPSI, M_DTHETA, M_PHI, M_PSI, M_THETA, M_VX, M_VY, M_VZ, M_X, M_Y, M_Z
@@ -35,7 +37,8 @@ Fields = tuple[type[ml.MAVLink_message], tuple[Any, ...]]
 STREAMS: dict[int, tuple[int, ...]] = {
     ml.MAV_DATA_STREAM_RAW_SENSORS: (ml.MAVLINK_MSG_ID_RAW_IMU,),
     ml.MAV_DATA_STREAM_EXTENDED_STATUS: (ml.MAVLINK_MSG_ID_SYS_STATUS, ml.MAVLINK_MSG_ID_HOME_POSITION,
-                                         ml.MAVLINK_MSG_ID_MISSION_CURRENT),
+                                         ml.MAVLINK_MSG_ID_MISSION_CURRENT, ml.MAVLINK_MSG_ID_GPS_RAW_INT,
+                                         ml.MAVLINK_MSG_ID_EXTENDED_SYS_STATE),
     ml.MAV_DATA_STREAM_RC_CHANNELS: (ml.MAVLINK_MSG_ID_SERVO_OUTPUT_RAW,),
     ml.MAV_DATA_STREAM_POSITION: (ml.MAVLINK_MSG_ID_LOCAL_POSITION_NED, ml.MAVLINK_MSG_ID_GLOBAL_POSITION_INT,
                                   ml.MAVLINK_MSG_ID_POSITION_TARGET_LOCAL_NED),
@@ -43,9 +46,13 @@ STREAMS: dict[int, tuple[int, ...]] = {
     ml.MAV_DATA_STREAM_EXTRA2: (ml.MAVLINK_MSG_ID_QS_CMAC_STATUS,),
 }
 STREAMS[ml.MAV_DATA_STREAM_ALL] = tuple(m for g in STREAMS.values() for m in g)
-# the monitor's faults (firmware_model.app.failsafe), by name, and the SYS_STATUS sensor each one is
+# the monitor's faults (firmware_model.app.failsafe), by name, and the SYS_STATUS sensor each one is; the
+# fix's ("fix") is the sensor of its kind, FIX_SENSOR (MAVSDK's global position health is the GPS bit, its
+# local position health the GPS or the vision bit)
 FAULT_BITS = {"gyro": ml.MAV_SYS_STATUS_SENSOR_3D_GYRO, "accelerometer": ml.MAV_SYS_STATUS_SENSOR_3D_ACCEL,
-              "fix": ml.MAV_SYS_STATUS_SENSOR_VISION_POSITION, "battery": ml.MAV_SYS_STATUS_SENSOR_BATTERY}
+              "battery": ml.MAV_SYS_STATUS_SENSOR_BATTERY}
+FIX_SENSOR = {True: ml.MAV_SYS_STATUS_SENSOR_GPS, False: ml.MAV_SYS_STATUS_SENSOR_VISION_POSITION}  # fix_gps
+U8_UNKNOWN, U16_UNKNOWN = 0xFF, 0xFFFF  # GPS_RAW_INT's "unknown"
 # what AUTOPILOT_VERSION says the vehicle does, exactly: no FTP, no terrain, no attitude targets
 CAPABILITIES = (ml.MAV_PROTOCOL_CAPABILITY_MAVLINK2 | ml.MAV_PROTOCOL_CAPABILITY_PARAM_FLOAT
                 | ml.MAV_PROTOCOL_CAPABILITY_SET_POSITION_TARGET_LOCAL_NED
@@ -72,26 +79,43 @@ class Telemetry:
         self.next_us = dict.fromkeys(TELEMETRY_HZ, 0)
         self._due_us = 0  # the earliest of next_us: before it, a tick sends no telemetry
 
-    def tick(self, t_us: int) -> None:
-        """Every stream whose time has come."""
-        if t_us < self._due_us:
+    def tick(self, t_us: int, only: int | None = None) -> None:
+        """Every stream whose time has come (only the stream `only`, if given), as the link has room after
+        what was asked for (`Out.fits`): one without room waits for the next tick, and each whole period
+        it waits through is shed, counted in `out.shed`; when it goes, its period's grid holds."""
+        if only is not None:
+            self._streams(t_us, (only,))
             return
+        self.landed_changed(t_us)
+        if t_us >= self._due_us:
+            self._due_us = self._streams(t_us, self.interval_us)
+
+    def _streams(self, t_us: int, mids: Iterable[int]) -> int:
+        """`tick`'s streams; returns the earliest time one of them is due next."""
+        out = self.out
         nxt_due = t_us + 1_000_000_000
-        for mid, iv in self.interval_us.items():
-            nxt = self.next_us[mid]
+        for mid in mids:
+            iv, nxt = self.interval_us[mid], self.next_us[mid]
             if iv > 0 and t_us >= nxt:
-                cls, args = self.fields(mid)
-                self.out.send_fields(cls, *args)
-                nxt += iv
-                nxt = self.next_us[mid] = nxt if nxt > t_us else t_us + iv
+                if out.fits(ml.mavlink_map[mid]):
+                    cls, args = self.fields(mid)
+                    out.send_fields(cls, *args)
+                    out.deferred.discard(mid)
+                    nxt += iv
+                    nxt = self.next_us[mid] = nxt if nxt > t_us else t_us + iv
+                elif mid in out.deferred and t_us >= nxt + iv:  # waited a whole period: that one is shed
+                    out.shed += 1
+                    nxt = self.next_us[mid] = nxt + iv
+                else:
+                    out.deferred.add(mid)
             if iv > 0 and nxt < nxt_due:
                 nxt_due = nxt
-        self._due_us = nxt_due
+        return nxt_due
 
     def send_now(self, mid: int) -> None:
-        """A telemetry message now, outside its stream."""
-        cls, args = self.fields(mid)
-        self.out.send_fields(cls, *args)
+        """A telemetry message now, outside its stream: news (a change), so it goes as an asked-for
+        message does, ahead of the streams (`Out.send`)."""
+        self.out.send(self.message(mid))
 
     def message(self, mid: int) -> Any:
         cls, args = self.fields(mid)
@@ -142,11 +166,14 @@ class Telemetry:
             return self._heartbeat_fields()
         if mid == ml.MAVLINK_MSG_ID_SYS_STATUS:
             load = fw.cpu_load()[1]
-            sensors = (ml.MAV_SYS_STATUS_SENSOR_3D_GYRO | ml.MAV_SYS_STATUS_SENSOR_3D_ACCEL
-                       | ml.MAV_SYS_STATUS_SENSOR_VISION_POSITION | ml.MAV_SYS_STATUS_SENSOR_BATTERY)
+            fix_bit = FIX_SENSOR[fw.cfg.estimator.fix_gps]
+            sensors = (ml.MAV_SYS_STATUS_SENSOR_3D_GYRO | ml.MAV_SYS_STATUS_SENSOR_3D_ACCEL | fix_bit
+                       | ml.MAV_SYS_STATUS_SENSOR_BATTERY)
             healthy = sensors if fw.calibrated else 0
+            if not self.fix_ok():
+                healthy &= ~fix_bit
             for key, bit in FAULT_BITS.items():  # the monitor's faults clear the sensor's health bit
-                if fw.monitor is not None and any(k.startswith(key) for k in fw.monitor.faults):
+                if self.faulty(key):
                     healthy &= ~bit
             # errors_comm: frames that failed their CRC here; errors_count1: telemetry dropped at the full SCI
             # ring; errors_count2: messages refused for their signature
@@ -165,6 +192,10 @@ class Telemetry:
             return ml.MAVLink_servo_output_raw_message, (now_us & 0xFFFFFFFF, 0, *us, 0, 0, 0, 0)
         if mid == ml.MAVLINK_MSG_ID_QS_CMAC_STATUS:
             return self._cmac_fields(t_ms)
+        if mid == ml.MAVLINK_MSG_ID_GPS_RAW_INT:
+            return self._gps_raw_fields(now_us)
+        if mid == ml.MAVLINK_MSG_ID_EXTENDED_SYS_STATE:
+            return ml.MAVLink_extended_sys_state_message, (ml.MAV_VTOL_STATE_UNDEFINED, self.landed_state())
         if mid == ml.MAVLINK_MSG_ID_POSITION_TARGET_LOCAL_NED:
             # the position flown to (the destination of a goto, as ArduPilot reports it), and the velocity
             # the setpoint moves at (a velocity setpoint's, or a goto's WPNAV_SPEED)
@@ -198,6 +229,61 @@ class Telemetry:
         if mid == ml.MAVLINK_MSG_ID_MISSION_CURRENT:
             return self.mission_current()
         raise KeyError(mid)
+
+    def faulty(self, key: str) -> bool:
+        """The monitor holds a fault of this name ("fix", "gyro", ...)."""
+        mon = self.fw.monitor
+        return mon is not None and any(k.startswith(key) for k in mon.faults)
+
+    def fix_ok(self) -> bool:
+        """A position fix has come and is not lost."""
+        return self.fw.last_fix_seq != 0 and not self.faulty("fix")
+
+    def landed_state(self) -> int:
+        """MAV_LANDED_STATE from the flight state: on the ground until the controller flies (boot, disarmed,
+        armed), taking off until it hovers (a takeoff, a mission's climb), landing until the touchdown
+        disarms it, in the air otherwise (hover, mission, return, offboard)."""
+        fl = self.fw.flight
+        if not fl.controller_on:
+            return int(ml.MAV_LANDED_STATE_ON_GROUND)
+        if fl.state == FlightState.LAND:
+            return int(ml.MAV_LANDED_STATE_LANDING)
+        return int(ml.MAV_LANDED_STATE_IN_AIR if fl.airborne else ml.MAV_LANDED_STATE_TAKEOFF)
+
+    _landed = -1  # the landed state last sent (-1: none yet)
+
+    def landed_changed(self, t_us: int) -> None:
+        """EXTENDED_SYS_STATE at once when the landed state changes (its stream's next a period later), unless
+        a ground station stopped the stream."""
+        mid = ml.MAVLINK_MSG_ID_EXTENDED_SYS_STATE
+        landed = self.landed_state()
+        if landed != self._landed and self.interval_us[mid] > 0:
+            self._landed = landed
+            self.send_now(mid)
+            self.next_us[mid] = t_us + self.interval_us[mid]
+
+    def _gps_raw_fields(self, now_us: int) -> Fields:
+        """The fix as a GPS receiver reports it (the raw fix, not the estimate): the last fix on the map, its
+        accuracy the position system's specified noise (h_acc the horizontal RMS error, sqrt(2) sigma, v_acc
+        sigma, rounded up to a mm); no satellites, dilution of precision or velocity to tell, so those are
+        "unknown". With the vision kind: no GPS."""
+        fw = self.fw
+        est = fw.cfg.estimator
+        if not est.fix_gps:
+            unknown = (U16_UNKNOWN,) * 4  # eph, epv, vel, cog
+            return ml.MAVLink_gps_raw_int_message, (now_us, ml.GPS_FIX_TYPE_NO_GPS, 0, 0, 0, *unknown, 0,
+                                                    0, 0, 0, 0, 0, 0)
+        lat_e7 = lon_e7 = alt_mm = 0
+        if fw.last_fix_seq != 0:
+            g = 1 << 16
+            n, e, d = ned.to_ned(*(v / g for v in fw.fix_g[:3].tolist()))
+            lat, lon, alt = geo.to_global(self.origin, n, e, d)
+            lat_e7, lon_e7, alt_mm = geo.to_e7(lat), geo.to_e7(lon), round(alt * 1000)
+        fix = ml.GPS_FIX_TYPE_3D_FIX if self.fix_ok() else ml.GPS_FIX_TYPE_NO_FIX
+        sigma_mm = est.fix_sigma_m * 1000
+        h_acc, v_acc = math.ceil(round(math.sqrt(2) * sigma_mm, 6)), math.ceil(round(sigma_mm, 6))
+        return ml.MAVLink_gps_raw_int_message, (now_us, fix, lat_e7, lon_e7, alt_mm, *(U16_UNKNOWN,) * 4,
+                                                U8_UNKNOWN, 0, h_acc, v_acc, 0, 0, 0)
 
     def measurement(self) -> list[float]:
         """The estimator's output as floats (MEASURED's order, the paper's frame)."""
@@ -237,6 +323,42 @@ class Telemetry:
                                                     self.out.now_us)
 
     def autopilot_version(self) -> Any:
-        none = b"\0" * 8
-        return ml.MAVLink_autopilot_version_message(CAPABILITIES, version_word(), 0, 0, 0, none, none, none,
-                                                    0, 0, 0x4D433953_31325844, b"\0" * 18)
+        """The release (flight_sw_version), and in flight_custom_version the source's revision as PX4 puts
+        its git hash there: the hash's first 16 hex digits as a little-endian 64-bit word, so a ground
+        station that reads the bytes from the last shows the short hash (zeros where the source is not a
+        git checkout: an installed package). No middleware or OS: zeros."""
+        none = bytes(8)
+        return ml.MAVLink_autopilot_version_message(CAPABILITIES, version_word(), 0, 0, 0, source_revision(),
+                                                    none, none, 0, 0, 0x4D433953_31325844, bytes(18))
+
+
+SOURCE_ROOT = Path(__file__).resolve().parents[3]  # where the project's pyproject.toml is, in a checkout
+
+
+@functools.cache
+def source_revision(root: Path = SOURCE_ROOT) -> bytes:
+    """The revision of the source tree this code runs from, as AUTOPILOT_VERSION's flight_custom_version
+    carries it (8 bytes; zeros when there is none to read). Read at run time from the checkout's git
+    files, as mavdialect.wire reads the release from pyproject.toml: a real firmware has it compiled in
+    at its build, and here the build is the source tree. Only a tree that is the project's own (its
+    pyproject.toml names it) is asked, never a git repository that merely encloses an installed copy."""
+    try:
+        if 'name = "quadsitl"' not in (root / "pyproject.toml").read_text():
+            return bytes(8)
+        git = root / ".git"
+        if git.is_file():  # a worktree: "gitdir: <path>"
+            git = (root / git.read_text().split(":", 1)[1].strip()).resolve()
+        head = (git / "HEAD").read_text().strip()
+        if head.startswith("ref:"):
+            ref = head[4:].strip()
+            common = git / "commondir"
+            base = (git / common.read_text().strip()).resolve() if common.is_file() else git
+            loose = base / ref
+            if loose.is_file():
+                head = loose.read_text().strip()
+            else:
+                packed = (base / "packed-refs").read_text().splitlines()
+                head = next(line.split()[0] for line in packed if line.endswith(" " + ref))
+        return int(head[:16], 16).to_bytes(8, "little")
+    except (OSError, ValueError, IndexError, StopIteration):
+        return bytes(8)
