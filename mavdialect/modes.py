@@ -29,6 +29,7 @@ from mavdialect.wire import FlightState
 class Main(IntEnum):
     """PX4's main modes this vehicle flies (px4_custom_mode.h)."""
 
+    POSCTL = 3
     AUTO = 4
     OFFBOARD = 6
 
@@ -45,16 +46,22 @@ class Sub(IntEnum):
     LAND = 6
 
 
+class PosctlSub(IntEnum):
+    """PX4's POSCTL sub modes this vehicle flies: its Orbit (MAV_CMD_DO_ORBIT) is one."""
+
+    ORBIT = 1
+
+
 @dataclass(frozen=True)
 class Mode:
     """One flight state on the wire: PX4's (main, sub), the name MAVSDK and pymavlink's PX4 table give it,
-    the ArduCopter numbers MAVProxy sends for it, and whether a ground station may select it (takeoff is a
-    command, and the ground states follow arming)."""
+    the ArduCopter numbers MAVProxy sends for it, and whether a ground station may select it (takeoff and
+    orbit are commands, and the ground states follow arming)."""
 
     state: FlightState
     name: str
     main: Main
-    sub: Sub
+    sub: Sub | PosctlSub
     copter: tuple[int, ...] = ()
     selectable: bool = False
 
@@ -74,6 +81,7 @@ TABLE: tuple[Mode, ...] = (
     Mode(FlightState.MISSION, "MISSION", Main.AUTO, Sub.MISSION, (3,), True),
     Mode(FlightState.RTL, "RTL", Main.AUTO, Sub.RTL, (), True),
     Mode(FlightState.OFFBOARD, "OFFBOARD", Main.OFFBOARD, Sub.NONE, (), True),
+    Mode(FlightState.ORBIT, "POSCTL", Main.POSCTL, PosctlSub.ORBIT),  # a command: DO_ORBIT
 )
 BY_STATE = {m.state: m for m in TABLE}
 _PX4: dict[tuple[int, int], Mode] = {(m.main, m.sub): m for m in TABLE if m.selectable}

@@ -389,8 +389,10 @@ QS_FLIGHT_STATE_RTL = 7
 enums["QS_FLIGHT_STATE"][7] = EnumEntry("QS_FLIGHT_STATE_RTL", """Returning to the takeoff point at its height, then landing.""")
 QS_FLIGHT_STATE_OFFBOARD = 8
 enums["QS_FLIGHT_STATE"][8] = EnumEntry("QS_FLIGHT_STATE_OFFBOARD", """Following a stream of setpoints; holds where it is when the stream stops for OFFB_TIMEOUT.""")
-QS_FLIGHT_STATE_ENUM_END = 9
-enums["QS_FLIGHT_STATE"][9] = EnumEntry("QS_FLIGHT_STATE_ENUM_END", """""")
+QS_FLIGHT_STATE_ORBIT = 9
+enums["QS_FLIGHT_STATE"][9] = EnumEntry("QS_FLIGHT_STATE_ORBIT", """Flying a circle (MAV_CMD_DO_ORBIT) at a radius, a speed and a height, holding its heading; a new mode, land or return ends it.""")
+QS_FLIGHT_STATE_ENUM_END = 10
+enums["QS_FLIGHT_STATE"][10] = EnumEntry("QS_FLIGHT_STATE_ENUM_END", """""")
 
 # MAV_CMD
 enums["MAV_CMD"] = Enum()

@@ -48,6 +48,9 @@
       <entry value="8" name="QS_FLIGHT_STATE_OFFBOARD">
         <description>Following a stream of setpoints; holds where it is when the stream stops for OFFB_TIMEOUT.</description>
       </entry>
+      <entry value="9" name="QS_FLIGHT_STATE_ORBIT">
+        <description>Flying a circle (MAV_CMD_DO_ORBIT) at a radius, a speed and a height, holding its heading; a new mode, land or return ends it.</description>
+      </entry>
     </enum>
     <enum name="MAV_CMD">
       <entry value="46000" name="MAV_CMD_QS_SIM_DISTURBANCE" hasLocation="false" isDestination="false">

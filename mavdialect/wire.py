@@ -75,6 +75,7 @@ class FlightState(IntEnum):
     MISSION = ml.QS_FLIGHT_STATE_MISSION
     RTL = ml.QS_FLIGHT_STATE_RTL
     OFFBOARD = ml.QS_FLIGHT_STATE_OFFBOARD
+    ORBIT = ml.QS_FLIGHT_STATE_ORBIT
 
     @property
     def label(self) -> str:
@@ -114,6 +115,9 @@ TELEMETRY_HZ: dict[int, float] = {
     ml.MAVLINK_MSG_ID_GLOBAL_POSITION_INT: 2.0,  # the estimate on a map (the home origin's, mavdialect.geo)
     ml.MAVLINK_MSG_ID_HOME_POSITION: 0.5,  # where a map puts home, and MAVSDK's Telemetry.home()
     ml.MAVLINK_MSG_ID_MISSION_CURRENT: 1.0,  # the mission's progress (also sent when it changes)
+    # the position fix as a GPS receiver reports it (FIX_TYPE 1; fix type 0, no GPS, with the vision kind)
+    ml.MAVLINK_MSG_ID_GPS_RAW_INT: 5.0,
+    ml.MAVLINK_MSG_ID_EXTENDED_SYS_STATE: 1.0,  # the landed state: MAVSDK's in_air (also on change)
 }
 TELEMETRY = tuple(ml.mavlink_map[mid].msgname for mid in TELEMETRY_HZ)  # by name
 

@@ -49,7 +49,7 @@ def test_px4_s_readers_name_the_modes_as_the_table_does() -> None:
     """pymavlink's PX4 decoding gives each state the table's name (it has none for READY, which MAVSDK
     names: the ground states)."""
     for m in modes.TABLE:
-        want = "UNKNOWN" if m.sub == modes.Sub.READY else m.name
+        want = "UNKNOWN" if (m.main, m.sub) == (modes.Main.AUTO, modes.Sub.READY) else m.name
         assert mavutil.interpret_px4_mode(0, m.custom_mode) == want, m.state
 
 

@@ -16,7 +16,8 @@ from firmware_model.app.link.repetition import same
 from firmware_model.app.link.telemetry import Telemetry
 from harness.frames import RELEASE
 from mavdialect import mavlink as ml
-from mavdialect import modes
+from mavdialect import modes, ned
+from mavdialect.mission_items import GLOBAL_FRAMES, INT32_MAX, global_to_ned
 from mavdialect.wire import ADAPT_NAMES, FORCE_DISARM, FlightState, Result
 
 SENDERS_KEPT = 8  # the senders whose last COMMAND_LONG is kept for its retransmissions
@@ -86,6 +87,10 @@ class Commands:
             ans = fl.land()
         elif c == ml.MAV_CMD_NAV_RETURN_TO_LAUNCH:
             ans = fl.rtl()
+        elif c == ml.MAV_CMD_DO_REPOSITION:
+            ans = self._reposition(m, p, p7)
+        elif c == ml.MAV_CMD_DO_ORBIT:
+            ans = self._orbit(m, p, p7)
         elif c == ml.MAV_CMD_MISSION_START:  # param1: the first item to fly
             ans = self.missions.start(p[0])
         elif c == ml.MAV_CMD_DO_SET_MISSION_CURRENT:
@@ -113,6 +118,64 @@ class Commands:
             self._unsupported_said.add(c)
         self.ack(c, ans)
         return int(ans.result)
+
+    # ---- guided commands: a place on the map
+    def _place(self, m: Any, alt: float, msl: bool) -> tuple[tuple[float, float] | None, float, str]:
+        """A command's latitude, longitude (COMMAND_INT's x, y in degE7 in its frame, or COMMAND_LONG's
+        param5, param6 in degrees) and altitude as the paper's x, y (None: not given, INT32_MAX or NaN) and
+        height z (NaN: not given), or why not. The altitude is above mean sea level if `msl` or in
+        COMMAND_LONG (MAV_FRAME_GLOBAL, as PX4 reads it), else as COMMAND_INT's frame says."""
+        if m.get_type() == "COMMAND_INT":
+            if m.frame not in GLOBAL_FRAMES:
+                return None, math.nan, f"frame {m.frame} is not a global frame (use MAV_FRAME_GLOBAL_INT)"
+            frame, kept = (ml.MAV_FRAME_GLOBAL if msl else m.frame), (m.x == INT32_MAX, m.y == INT32_MAX)
+            lat_e7, lon_e7 = m.x, m.y
+        else:
+            frame, kept = ml.MAV_FRAME_GLOBAL, (math.isnan(m.param5), math.isnan(m.param6))
+            if not all(math.isfinite(v) for v, k in zip((m.param5, m.param6), kept, strict=True) if not k):
+                return None, math.nan, "latitude or longitude is infinite"
+            lat_e7, lon_e7 = (0 if k else round(v * 1e7) for v, k in zip((m.param5, m.param6), kept,
+                                                                          strict=True))
+        if kept[0] != kept[1]:
+            return None, math.nan, "latitude and longitude: give both, or neither (to keep the place)"
+        if not kept[0] and not (abs(lat_e7) <= 900_000_000 and abs(lon_e7) <= 1_800_000_000):
+            return None, math.nan, f"latitude {lat_e7 / 1e7:g}, longitude {lon_e7 / 1e7:g} are not on Earth"
+        if math.isinf(alt):
+            return None, math.nan, "the altitude is infinite"
+        n, e, d = global_to_ned(self.missions.origin, frame, lat_e7, lon_e7, 0.0 if math.isnan(alt) else alt)
+        x, y, z = ned.from_ned(n, e, d)
+        return (None if kept[0] else (x, y)), (math.nan if math.isnan(alt) else z), ""
+
+    def _reposition(self, m: Any, p: tuple[float, float, float, float], alt: float) -> Answer:
+        """MAV_CMD_DO_REPOSITION (MAVSDK's goto_location, QGroundControl's go to location): param1 the
+        ground speed (-1, 0 or NaN: WPNAV_SPEED), param2 the flags (CHANGE_MODE: switch to hover), param4 the
+        yaw (NED, rad; NaN keeps the heading); a place not given is the one flown to now. All of them NaN
+        stops where the setpoint is, as PX4 pauses."""
+        fl = self.fw.flight
+        flags = 0.0 if math.isnan(p[1]) else p[1]
+        if not (math.isfinite(flags) and flags == int(flags) and 0 <= flags < 1 << 16):
+            return Answer(Result.DENIED, f"reposition refused: param2 {p[1]:g} is not a flags bitmask")
+        if not (math.isfinite(p[0]) or math.isnan(p[0])) or not (math.isfinite(p[3]) or math.isnan(p[3])):
+            return Answer(Result.DENIED, "reposition refused: the speed or the yaw is infinite")
+        xy, z, why = self._place(m, alt, msl=False)
+        if why:
+            return Answer(Result.DENIED, f"reposition refused: {why}")
+        pause = xy is None and math.isnan(z) and math.isnan(p[3])
+        tx, ty, tz = fl.target_position if fl.state == FlightState.HOVER and not pause else fl.setpoint
+        heading = None if math.isnan(p[3]) else ned.yaw_from_ned(p[3])
+        return fl.reposition(*(xy or (tx, ty)), tz if math.isnan(z) else z, heading,
+                             0.0 if math.isnan(p[0]) else p[0],
+                             bool(int(flags) & ml.MAV_DO_REPOSITION_FLAGS_CHANGE_MODE))
+
+    def _orbit(self, m: Any, p: tuple[float, float, float, float], alt: float) -> Answer:
+        """MAV_CMD_DO_ORBIT: param1 the radius (positive clockwise), param2 the speed, param3 the yaw
+        behaviour, param4 the angle to fly (rad; 0 on until stopped); the centre and its altitude above mean
+        sea level in every frame, as PX4 reads param7 (MAVSDK's do_orbit sends an AMSL altitude in
+        GLOBAL_RELATIVE_ALT), NaN or INT32_MAX: the orbit's own, or where the aircraft is."""
+        xy, z, why = self._place(m, alt, msl=True)
+        if why:
+            return Answer(Result.DENIED, f"orbit refused: {why}")
+        return self.fw.flight.orbit(p[0], p[1], p[2], p[3], xy, z)
 
     # ---- flight modes
     def _set_mode(self, base: float, custom: float, sub: float) -> Answer:

@@ -1,6 +1,6 @@
 """The flight states' handlers, one per state (`MODES`, keyed by `mavdialect.wire.FlightState`): the
-ground states, takeoff, hover, land, mission, rtl and offboard. The state machine dispatches its control
-period to the handler of its state."""
+ground states, takeoff, hover, land, mission, rtl, offboard and orbit. The state machine dispatches its
+control period to the handler of its state."""
 
 from firmware_model.app.flight.modes.base import Estimate, Mode
 from firmware_model.app.flight.modes.ground import Disarmed, Ground
@@ -8,6 +8,7 @@ from firmware_model.app.flight.modes.hover import Hover
 from firmware_model.app.flight.modes.land import Land
 from firmware_model.app.flight.modes.mission import Mission
 from firmware_model.app.flight.modes.offboard import Offboard
+from firmware_model.app.flight.modes.orbit import Orbit
 from firmware_model.app.flight.modes.rtl import Rtl
 from firmware_model.app.flight.modes.takeoff import Takeoff
 from mavdialect.wire import FlightState
@@ -22,7 +23,8 @@ MODES: dict[FlightState, type[Mode]] = {
     FlightState.MISSION: Mission,
     FlightState.RTL: Rtl,
     FlightState.OFFBOARD: Offboard,
+    FlightState.ORBIT: Orbit,
 }
 
-__all__ = ["MODES", "Disarmed", "Estimate", "Ground", "Hover", "Land", "Mission", "Mode", "Offboard", "Rtl",
-           "Takeoff"]
+__all__ = ["MODES", "Disarmed", "Estimate", "Ground", "Hover", "Land", "Mission", "Mode", "Offboard", "Orbit",
+           "Rtl", "Takeoff"]
