@@ -87,6 +87,23 @@ def _land(link: Any, runner: Any, out: list[bytes], veh: Any) -> list[str]:
     return [m.text for m in decode(out) if m.get_type() == "STATUSTEXT"]
 
 
+def test_a_takeoff_to_mis_takeoff_alt_reaches_it_in_the_seconds_mavsdk_s_example_waits() -> None:
+    """MAVSDK's telemetry_takeoff_and_land sets 10 m, takes off and lands 10 s later. The altitude is
+    honoured (param7, or MIS_TAKEOFF_ALT for a NaN one), but at the default TKOFF_SPD, 0.5 m/s, the
+    aircraft is only about 5 m up when the land comes; at PX4's MPC_TKO_SPEED, 1.5 m/s (TKOFF_SPD is
+    live), it is at 10 m."""
+    link, veh, runner, _, _ = _start()
+    fl = link.fw.flight
+    for name, value in (("MIS_TAKEOFF_ALT", 10.0), ("TKOFF_SPD", 1.5)):
+        link.receive(ml.MAVLink_param_set_message(*VEHICLE, name.encode(), value, ml.MAV_PARAM_TYPE_REAL32)
+                     .pack(G))
+        assert link.params.values[name] == value
+    link.receive(command(ml.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, 0, 0, 0, math.nan))
+    assert fl.state == FlightState.TAKEOFF and fl.target_z == 10.0
+    fly_link(link, runner, 10.0)
+    assert fl.state == FlightState.HOVER and abs(veh.state[2] - 10.0) < 0.2, veh.state[:3]
+
+
 def test_offboard_from_the_ground_by_position_up_over_and_back_down() -> None:
     """MAVSDK's offboard_position_ned, scaled to the sim's minutes: (0, 0, 0) streamed on the ground, offboard
     started there (PX4 takes off by the stream); 1 m north 2 m up reached; (1, 0, 0) brings it down onto the
