@@ -23,18 +23,36 @@ TRACE_STATE = (X, Y, Z, PHI, THETA, PSI)  # what a trace row records of the stat
 TRACE_STATE_NAMES = tuple(STATE_NAMES[i] for i in TRACE_STATE)
 
 ANGLE_LIMIT = 1.2  # rad: past this roll or pitch the B(phi, theta) of (7) is near singular
-POSITION_LIMIT = 100.0  # m from the origin along any axis
+# a numerical bound, not a fence: kilometres past any flight of a battery of minutes (the fence is the
+# firmware's, FENCE_ENABLE and the FENCE_* parameters; the sim does not know it)
+POSITION_LIMIT = 50_000.0  # m from the origin along any axis
+# a touchdown that wrecks the airframe (the paper's aluminium frame is "strong enough to survive rough
+# landings"; it gives no figures, so these are a small quadrotor's): faster than CRASH_MPS, a drop from
+# about 0.46 m, down or along the ground; or tilted past CRASH_TILT, where a rotor disc about 0.36 m
+# from the centre (L 0.232 m and a 10-inch propeller's 0.127 m) on legs about 0.17 m tall strikes first
+CRASH_MPS = 3.0
+CRASH_TILT = 0.5  # rad
 
 
 @njit(cache=True)
 def lost(s: np.ndarray) -> bool:
     """The aircraft is lost: a state not finite, a roll or pitch past ANGLE_LIMIT, or a position past
-    POSITION_LIMIT. The run stops there, cleanly. (Compiled: every frame of a run asks.)"""
+    POSITION_LIMIT. A crash on the ground is lost too, found where the ground is (`crash`, in
+    sim/vehicle_kernel.py; `sim.vehicle.Vehicle.lost` asks both). The run stops there, cleanly.
+    (Compiled: every frame of a run asks.)"""
     for i in range(s.shape[0]):
         if not np.isfinite(s[i]):
             return True
     return bool(abs(s[PHI]) > ANGLE_LIMIT or abs(s[THETA]) > ANGLE_LIMIT or abs(s[X]) > POSITION_LIMIT
                 or abs(s[Y]) > POSITION_LIMIT or abs(s[Z]) > POSITION_LIMIT)
+
+
+@njit(cache=True)
+def crash(s: np.ndarray) -> bool:
+    """A touchdown in state `s` (at the ground's contact) wrecks the airframe: faster than CRASH_MPS or
+    tilted past CRASH_TILT."""
+    v2 = s[VX] * s[VX] + s[VY] * s[VY] + s[VZ] * s[VZ]
+    return bool(v2 > CRASH_MPS * CRASH_MPS or abs(s[PHI]) > CRASH_TILT or abs(s[THETA]) > CRASH_TILT)
 
 
 @njit(cache=True)

@@ -47,7 +47,7 @@ from mavdialect import use
 from mavdialect.wire import SIM
 from sim.bench import BY_NAME, Bench
 from sim.disturbance import Disturbance
-from sim.plant import TRACE_STATE, TRACE_STATE_NAMES, lost
+from sim.plant import TRACE_STATE, TRACE_STATE_NAMES
 from sim.runner import SimRunner
 from sim.scenario import SENSOR_MODES, Scenario
 from sim.wind import DRAG_N_PER_MPS2, Wind
@@ -233,7 +233,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         if not runner.flying:
             continue
         s = vehicle.state
-        if lost(s):
+        if vehicle.lost():
             why_lost = f"the aircraft is lost at t = {runner.t:.3f} s (state {np.round(s[:9], 3).tolist()})"
             log.error(why_lost)
             break

@@ -33,6 +33,7 @@ from sim.vehicle_kernel import (
     BAT_VOLT,
     LEG_TAU_S,
     W_BAT,
+    W_CRASH,
     W_END,
     W_LEG,
     W_THR,
@@ -358,8 +359,8 @@ class Vehicle:
         return self._k * self.dt
 
     def lost(self) -> bool:
-        """The aircraft is lost now (`sim.plant.lost`)."""
-        return lost(self._x)
+        """The aircraft is lost now: `sim.plant.lost`, or crashed on the ground (`sim.plant.crash`)."""
+        return bool(lost(self._x) or self._work[W_CRASH] > 0.0)
 
     @property
     def step_index(self) -> int:

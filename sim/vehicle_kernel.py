@@ -24,7 +24,7 @@ from harness.frames import AN_BATTERY
 from sim.battery import BatteryParams, bus_point, ocv_from_tables
 from sim.esc import EscParams, lag_coeffs, lag_step, w_steady
 from sim.params import P_D
-from sim.plant import PHI, PSI, THETA, VX, VY, VZ, P, Q, R, X, Y, Z, lost, rk4_step, state_derivative
+from sim.plant import PHI, PSI, THETA, VX, VY, VZ, P, Q, R, X, Y, Z, crash, lost, rk4_step, state_derivative
 from sim.sensors.analog import N_ACST, N_GCST, N_ST, Accel, Gyro, imu_sample, part_temperature
 from sim.sensors.fix import FP_IDEAL, FQ_SEQ, FQ_X, FQ_YAW, FS_NEXT, fix_arrived, fix_take
 
@@ -33,8 +33,10 @@ _KM, _A, _C1, _C2, _WMAX, _ETA, _IAV, _RTOT, _CAP, _CELLS, _GROUND = range(11)
 # layout of the battery state array: state of charge, terminal volts, current, charge drawn (C)
 BAT_SOC, BAT_VOLT, BAT_AMP, BAT_CHARGE = range(4)
 # the vehicle's one work array (fewer arguments = cheaper calls into the kernel, ~0.15 us each):
-# plant state, rotor speeds, W^2, plant derivative, battery state, throttles
-W_X, W_W, W_W2, W_XD, W_BAT, W_THR, W_LEG, W_END = 0, 12, 16, 20, 32, 36, 40, 41
+# plant state, rotor speeds, W^2, plant derivative, battery state, throttles, the touchdown's velocity
+# change not yet felt and the wreck flag (1: crashed on the ground, `sim.plant.crash`)
+W_X, W_W, W_W2, W_XD, W_BAT, W_THR, W_LEG, W_END = 0, 12, 16, 20, 32, 36, 40, 42
+W_CRASH = W_LEG + 1
 # a touchdown stops the airframe within one physics step, but the legs and frame spread the stop over tens
 # of milliseconds, and the accelerometers feel it so: the upward velocity change not yet felt decays
 # with this time constant, its rate added to what they read (it does not act on the dynamics)
@@ -60,7 +62,8 @@ def _steps(
     tmp: np.ndarray,
 ) -> None:
     """n physics steps from step k0, in place: plant state x, rotor speeds w, battery bat, the touchdown's
-    velocity change not yet felt leg[0] (wn, k1..k4, tmp: scratch)."""
+    velocity change not yet felt leg[0], the wreck flag leg[1] (wn, k1..k4, tmp: scratch). A touchdown
+    that `crash`es sets the flag and leaves the state as it struck: the run stops at that frame."""
     km, a, c1, c2, wmax = mc[_KM], mc[_A], mc[_C1], mc[_C2], mc[_WMAX]
     eta, iav, rtot, cap, cells = mc[_ETA], mc[_IAV], mc[_RTOT], mc[_CAP], mc[_CELLS]
     ground = mc[_GROUND] > 0.5
@@ -74,9 +77,12 @@ def _steps(
         rk4_step(x, t, w2, prm, dist, dt, k1, k2, k3, k4, tmp)
         leg[0] -= leg[0] * dt / LEG_TAU_S
         if ground and x[Z] <= 0.0:
-            if airborne and x[VZ] < 0.0:
-                leg[0] -= x[VZ]
-            _on_ground(x)
+            if leg[1] > 0.0 or (airborne and crash(x)):
+                leg[1] = 1.0
+            else:
+                if airborne and x[VZ] < 0.0:
+                    leg[0] -= x[VZ]
+                _on_ground(x)
         q += cur * dt
         soc = min(1.0, max(0.0, soc - cur * dt / cap))
         for j in range(4):
@@ -141,8 +147,8 @@ def run_frames(work: np.ndarray, prm: np.ndarray, dist: np.ndarray, cst: np.ndar
     then `_felt` and the sample into its row of `out`, the newest fix into its row of `fixes` (seq, x, y, z,
     yaw). The events: pulses (throttles ev[i, 1:5]) from step ev[i, 0] for the first n_pend rows of ev, and
     the fix samples (`fix_take`, their noise from fix_buf at fix_i on). imu: the gyros' and accelerometers'
-    state and constants (`Vehicle._imu`). Stops after a frame that loses the aircraft; returns the frames
-    made."""
+    state and constants (`Vehicle._imu`). Stops after a frame that loses the aircraft (`lost`, or a crash);
+    returns the frames made."""
     nt = int(cst[_NMC])
     mc, soc_tab, ocv_tab = cst[:_NMC], cst[_NMC + 1:_NMC + 1 + nt], cst[_NMC + 1 + nt:_NMC + 1 + 2 * nt]
     x, w, w2, xdot = work[W_X:W_W], work[W_W:W_W2], work[W_W2:W_XD], work[W_XD:W_BAT]
@@ -184,7 +190,7 @@ def run_frames(work: np.ndarray, prm: np.ndarray, dist: np.ndarray, cst: np.ndar
         imu_sample(row, g_st, g_cst, g_buf, g_i + 3 * i, a_st, a_cst, a_buf, a_i + 3 * i, ideal, temp, x,
                    xdot, False, g)
         row[AN_BATTERY] = bat[BAT_VOLT] * ratio
-        if lost(x):
+        if lost(x) or leg[1] > 0.0:
             return i + 1
     return n
 

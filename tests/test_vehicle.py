@@ -335,10 +335,10 @@ def test_ground_holds_the_aircraft_until_thrust_lifts_it_and_takes_it_back() -> 
     v.set_pulses([pw] * 4, v.t)
     v.advance(3.0)
     assert v.state[2] > 0.1 and v.state[5] > 0.0
-    # motors cut: it falls, lands, and stays down
-    v.set_pulses([esc.pulse_min_us] * 4, v.t)
+    # thrust well under the weight: it sinks, lands (slower than a crash, sim.plant.CRASH_MPS), stays down
+    v.set_pulses([esc.pulse_for_speed(0.8 * WH, v.battery_voltage)] * 4, v.t)
     v.advance(6.0)
-    assert v.state[2] == 0.0 and v.state[5] == 0.0
+    assert v.state[2] == 0.0 and v.state[5] == 0.0 and not v.lost()
     # without ground (the paper's runs) the same cut falls through Z0 = 0
     w = hovering(sensors=IDEAL)
     w.set_pulses([esc.pulse_min_us] * 4, 0.0)
@@ -352,8 +352,8 @@ def test_the_accelerometers_feel_the_touchdown_as_the_stop_it_is() -> None:
     esc = EscParams()
     v = Vehicle(sensors=IDEAL, ground=True, battery=STIFF)
     v.set_pulses([esc.pulse_for_speed(1.05 * WH, v.battery_voltage)] * 4, 0.0)
-    v.advance(2.0)
-    v.set_pulses([esc.pulse_min_us] * 4, v.t)  # cut: it falls
+    v.advance(1.0)
+    v.set_pulses([esc.pulse_for_speed(0.8 * WH, v.battery_voltage)] * 4, v.t)  # it sinks (no crash)
     felt, vz_hit, landed_at = 0.0, 0.0, None
     while v.t < 5.0:
         vz = v.state[5]

@@ -4,7 +4,7 @@ and the summary.
 The ideal engine (`quadsitl.engines.ideal`) and the firmware engine (`quadsitl.engines.firmware`) both
 import this and nothing of each other. A trace row is the state (`sim.plant.TRACE_STATE`) after its time,
 then what the controller writes (`autopilot.law.CONTROLLER_COLUMNS`), then, for the firmware engine, the
-PWM duty registers and the raw ATD codes. The aircraft is lost by `sim.plant.lost`.
+PWM duty registers and the raw ATD codes. The aircraft is lost by `sim.vehicle.Vehicle.lost`.
 """
 
 from __future__ import annotations

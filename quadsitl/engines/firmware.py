@@ -25,7 +25,6 @@ from harness.frames import AN_WIRED
 from harness.lockstep import Transport
 from quadsitl.engines.config import ADC, CONTROLLER, FW_TRACE_COLUMNS, PWM, RunConfig, state_into, summarise
 from sim import Disturbance, Payload
-from sim.plant import lost
 from sim.runner import SimRunner
 from sim.scenario import Scenario
 from sim.sensors import SensorParams
@@ -104,7 +103,7 @@ def fly(cfg: RunConfig, jit_s: float = 0.0, transport: Callable[[Firmware], Tran
             raise RuntimeError("the firmware did not answer a frame")
         t = runner.t
         s = vehicle.state
-        if lost(s):
+        if vehicle.lost():
             unstable, t_unstable = True, t
             break
         k = runner.k - 1  # the frame just made
