@@ -152,6 +152,19 @@ def vehicle_link(eeprom: Path | None = None, setup_signing: bool = True) -> tupl
     return VehicleLink(fw, Params(eeprom), out.append, setup_signing=setup_signing), out
 
 
+def set_param(link: VehicleLink, name: str, value: float) -> None:
+    """A PARAM_SET through an in-process vehicle link, as a ground station sends it (what it answers is
+    left in the link's output)."""
+    link.receive(bytes(ml.MAVLink_param_set_message(*VEHICLE, name.encode(), value, ml.MAV_PARAM_TYPE_REAL32)
+                       .pack(encoder())))
+    assert link.params.values[name] == value, f"{name} {value} was refused"
+
+
+def fence_on(link: VehicleLink) -> None:
+    """FENCE_ENABLE 1 (the fence is off by default, as on ArduPilot and PX4): the tests of the fence."""
+    set_param(link, "FENCE_ENABLE", 1)
+
+
 # ---- an in-process flight
 def state_machine_flight(cfg: RunConfig, start: str = "air",
                          heading_deg: float = 0.0) -> tuple[Firmware, Vehicle, SimRunner, int]:

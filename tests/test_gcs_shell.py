@@ -89,7 +89,7 @@ def test_refused_commands_are_reported_with_the_vehicles_reason(gcs: Commands) -
     assert "no parameter NOT_A_PARAM" in _fails(gcs, "param get NOT_A_PARAM")
     assert "wind: DENIED: disturbance D1 50 outside -20..20" in _fails(gcs, "wind paper 50 0.5 6")
     assert "payload: DENIED: payload 5 outside 0..2" in _fails(gcs, "payload 5")
-    assert "DENIED: message interval: message 24 is not streamed" in _fails(gcs, "stream GPS_RAW_INT 1")
+    assert "DENIED: message interval: message 74 is not streamed" in _fails(gcs, "stream VFR_HUD 1")
     assert "not recorded" in _run(gcs, "phase x")  # no log: said, not failed
 
 
@@ -104,10 +104,10 @@ def test_parameters_are_saved_and_loaded(gcs: Commands, vehicle: Vehicle) -> Non
     assert _answer(_run(gcs, "param list cmac")) == [
         "CMAC_ADAPT       0", "CMAC_NU          0.2", "CMAC_LEARN       1"]
     assert "SIM_WIND_SPD" in _run(gcs, "param list SIM_WIND*")
-    f.write_text("CMAC_NU 0.05\nFENCE_RADIUS 5000\n")
+    f.write_text("CMAC_NU 0.05\nFENCE_RADIUS 50000\n")
     out = _fails(gcs, f"param load {f}")
-    assert "1 set, 0 unchanged, 1 refused: FENCE_RADIUS stays 20: param set refused: FENCE_RADIUS = 5000 is "\
-        "outside 1 .. 1000" in out
+    assert "1 set, 0 unchanged, 1 refused: FENCE_RADIUS stays 20: param set refused: FENCE_RADIUS = 50000 "\
+        "is outside 1 .. 10000" in out
 
 
 def test_a_scripted_flight_in_wind_ends_landed_with_its_log_and_plot(gcs: Commands, vehicle: Vehicle) -> None:
@@ -202,6 +202,7 @@ def test_a_plan_is_uploaded_listed_saved_flown_and_cleared(gcs: Commands, vehicl
     from groundstation.missions import MISSION, load_plan
 
     assert len(load_plan(saved).lists[MISSION]) == 7
+    _run(gcs, "param set FENCE_ENABLE 1")  # the fence kept to (off by default, as on ArduPilot and PX4)
     far = vehicle.tmp / "far.waypoints"  # 30 m north: past FENCE_RADIUS, and outside the 12 m circle
     far.write_text("QGC WPL 110\n0\t1\t1\t16\t0\t0\t0\t0\t30\t0\t-1.5\t1\n")
     out = _fails(gcs, f"wp load {far}")

@@ -23,7 +23,16 @@ from mavdialect.mission_items import FENCE, MISSION, RALLY, Item
 from mavdialect.wire import GCS, VEHICLE, FlightState, Peer
 from quadsitl.engines.config import RunConfig
 from tests import ROOT
-from tests.helpers import ack_results, command, decode, encoder, fly_link, linked_flight, vehicle_link
+from tests.helpers import (
+    ack_results,
+    command,
+    decode,
+    encoder,
+    fence_on,
+    fly_link,
+    linked_flight,
+    vehicle_link,
+)
 
 G = encoder()
 REL = ml.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT
@@ -114,6 +123,8 @@ def test_qgroundcontrol_s_connect_sequence_gets_a_count_for_each_list() -> None:
 def test_every_item_refusal_gets_its_mission_result_and_keeps_the_list_before(
         change: dict[str, float], result: int, why: str) -> None:
     link, out = vehicle_link()
+    fence_on(link)
+    decode(out)
     items = _three(link)
     assert _upload(link, out, items)[0].type == ml.MAV_MISSION_ACCEPTED
     n = change.pop("n", None)
@@ -195,6 +206,8 @@ def test_clear_and_set_current_and_no_upload_while_the_mission_flies() -> None:
 
 def test_a_fence_polygon_refuses_setpoints_and_items_outside_it() -> None:
     link, out = vehicle_link()
+    fence_on(link)
+    decode(out)
     _flying(link)
     square = [_item(link, k, n, e, 0.0, ml.MAV_CMD_NAV_FENCE_POLYGON_VERTEX_INCLUSION, p1=4.0, mtype=FENCE)
               for k, (n, e) in enumerate(((-5, -5), (-5, 5), (5, 5), (5, -5)))]
@@ -364,6 +377,8 @@ def _tick(f: Flight, seconds: float, vxy: float = 0.0) -> None:
 
 def test_a_waypoint_where_the_aircraft_is_still_has_its_height_checked() -> None:
     link, out = vehicle_link()
+    fence_on(link)
+    decode(out)
     here = _item(link, 1, 0, 0, 30.0)
     here.x = here.y = 0  # latitude and longitude 0: "where it is", 30 m up
     got = _upload(link, out, [_item(link, 0, 0, 0, 1.0, TAKEOFF), here])
@@ -475,6 +490,8 @@ def test_mission_start_s_param1_is_the_first_item() -> None:
 
 def test_the_fence_holds_along_the_way_and_at_its_edge_a_stream_is_said_once() -> None:
     link, out = vehicle_link()
+    fence_on(link)
+    decode(out)
     _flying(link)
     ring = _item(link, 0, 5, 0, 0, ml.MAV_CMD_NAV_FENCE_CIRCLE_EXCLUSION, p1=1.0, mtype=FENCE)
     assert _upload(link, out, [ring], FENCE)[0].type == ml.MAV_MISSION_ACCEPTED

@@ -43,13 +43,14 @@ class MissionLink:
         self._current_sent: tuple[int, int, int, int] | None = None
 
     def limits(self) -> mission.Limits:
-        """What a mission item is checked against now: the fence (FENCE_RADIUS, FENCE_ALT_MAX, the zones),
-        WPNAV_SPEED, the home origin and the takeoff point, the update law's codes and CMAC_NU's range."""
+        """What a mission item is checked against now: the fence if FENCE_ENABLE is 1 (FENCE_RADIUS,
+        FENCE_ALT_MAX, the zones), the home origin and the takeoff point, the update law's codes and
+        CMAC_NU's range."""
         fl = self.fw.flight
         nu = TABLE[self.params.index("CMAC_NU")]
         p = fl.params
-        return mission.Limits(self.origin, fl.home, p.max_dist_m, p.max_alt_m, p.max_speed_mps,
-                              fl.zones, (nu.lo, nu.hi), tuple(float(k) for k in ADAPT_NAMES))
+        return mission.Limits(self.origin, fl.home, p.max_dist_m, p.max_alt_m, p.fence, fl.zones,
+                              (nu.lo, nu.hi), tuple(float(k) for k in ADAPT_NAMES))
 
     def _changed(self, mtype: int) -> None:
         """A list stored (or read at boot): into the flight state machine, in the local frame."""

@@ -53,6 +53,8 @@ class Pilot(Protocol):
 
     def goal_step(self, speed: float) -> None: ...
 
+    def capped_speed(self, speed: float) -> float: ...
+
 
 class Outcome(IntEnum):
     """What a mission's control period asks of the flight state machine."""
@@ -148,8 +150,8 @@ class MissionRun:
         while self.seq < len(self.steps):
             s = self.steps[self.seq]
             if s.kind == StepKind.SPEED:
-                if s.speed >= 0.0:  # (0: WPNAV_SPEED again; below 0: unchanged)
-                    self.speed = s.speed
+                if s.speed >= 0.0:  # (0: WPNAV_SPEED again; below 0: unchanged; above the top: the top)
+                    self.speed = pilot.capped_speed(s.speed)
             elif s.kind == StepKind.ACTION:
                 self.actions.append(s.action)
             elif s.kind == StepKind.RTL:

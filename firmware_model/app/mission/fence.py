@@ -61,14 +61,16 @@ def crossing(zones: Sequence[Zone], x0: float, y0: float, x: float, y: float) ->
 
 
 def zones(items: Sequence[Item], origin: geo.Origin) -> list[Zone]:
-    """The fence items as zones, in the paper frame (checked whole by `check_list` before they are kept)."""
+    """The fence items as zones, in the paper frame (checked whole by `check_list` before they are kept);
+    a circle of radius 0 is none (kept as sent, so a download gives it back)."""
     out: list[Zone] = []
     k = 0
     while k < len(items):
         it = items[k]
         xy = _paper_xy(it, origin)
         if it.command in (C.MAV_CMD_NAV_FENCE_CIRCLE_INCLUSION, C.MAV_CMD_NAV_FENCE_CIRCLE_EXCLUSION):
-            out.append(Zone(it.command == C.MAV_CMD_NAV_FENCE_CIRCLE_INCLUSION, (xy,), float(it.param1)))
+            if it.param1 > 0.0:  # radius 0 is no circle: what MAVSDK's geofence example sends for none
+                out.append(Zone(it.command == C.MAV_CMD_NAV_FENCE_CIRCLE_INCLUSION, (xy,), float(it.param1)))
             k += 1
         else:
             n = int(it.param1)

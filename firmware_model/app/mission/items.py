@@ -47,13 +47,14 @@ HAS_POSITION = NAV_POSITION | FENCE_COMMANDS | RALLY_COMMANDS
 @dataclass(frozen=True)
 class Limits:
     """What an item is checked against: the home origin, the takeoff point (paper frame), FENCE_RADIUS,
-    FENCE_ALT_MAX, WPNAV_SPEED, the fence's zones, and the ranges of the project's own commands."""
+    FENCE_ALT_MAX, whether they are kept to (FENCE_ENABLE), the fence's zones (none with the fence off),
+    and the ranges of the project's own commands."""
 
     origin: geo.Origin
     home: tuple[float, float]
     max_dist_m: float
     max_alt_m: float
-    max_speed_mps: float
+    fence: bool = True
     zones: tuple[Zone, ...] = ()
     nu_range: tuple[float, float] = (0.0, 1000.0)
     laws: tuple[float, ...] = (0.0, 1.0)
@@ -85,22 +86,28 @@ def check_item(mtype: int, seq: int, it: Item, lim: Limits) -> Refused | None:
         # "here" (latitude and longitude 0) is where the aircraft will be: its height is checked, not where
         if mtype != FENCE and not (here(it) and it.command != C.MAV_CMD_NAV_RALLY_POINT):
             far = math.hypot(x - lim.home[0], y - lim.home[1])
-            if far > lim.max_dist_m:
+            if lim.fence and far > lim.max_dist_m:
                 return Refused(ml.MAV_MISSION_INVALID_PARAM5_X,
                                f"{what}: {far:.1f} m from home, past FENCE_RADIUS {lim.max_dist_m:g} m")
             why = outside(lim.zones, x, y)
             if why:
                 return Refused(ml.MAV_MISSION_INVALID_PARAM5_X, f"{what}: {why}")
         if it.command in (C.MAV_CMD_NAV_WAYPOINT, C.MAV_CMD_NAV_LOITER_UNLIM, C.MAV_CMD_NAV_LOITER_TIME) \
-                and not 0.0 < z <= lim.max_alt_m:
-            return Refused(ml.MAV_MISSION_INVALID_PARAM7,
-                           f"{what}: altitude {z:.2f} m above home is outside (0, {lim.max_alt_m:g}] m")
-    if it.command == C.MAV_CMD_NAV_TAKEOFF:
-        z = -local_position(it, lim.origin)[2]
-        if not 0.0 < z <= lim.max_alt_m:
-            return Refused(ml.MAV_MISSION_INVALID_PARAM7,
-                           f"{what}: altitude {z:.2f} m above home is outside (0, {lim.max_alt_m:g}] m")
+                and (why := _altitude(z, lim)):
+            return Refused(ml.MAV_MISSION_INVALID_PARAM7, f"{what}: {why}")
+    if it.command == C.MAV_CMD_NAV_TAKEOFF and (why := _altitude(-local_position(it, lim.origin)[2], lim)):
+        return Refused(ml.MAV_MISSION_INVALID_PARAM7, f"{what}: {why}")
     return None
+
+
+def _altitude(z: float, lim: Limits) -> str:
+    """Why an item's height above home is not flown to ("" if it is): not above home, or with the fence
+    on above FENCE_ALT_MAX."""
+    if lim.fence and not 0.0 < z <= lim.max_alt_m:
+        return f"altitude {z:.2f} m above home is outside (0, {lim.max_alt_m:g}] m"
+    if not z > 0.0:
+        return f"altitude {z:.2f} m above home is not above the ground"
+    return ""
 
 
 def _bad_param(it: Item, lim: Limits) -> tuple[int, str] | None:
@@ -117,10 +124,9 @@ def _bad_param(it: Item, lim: Limits) -> tuple[int, str] | None:
     if c in NAV_POSITION | {C.MAV_CMD_NAV_TAKEOFF} and c != C.MAV_CMD_NAV_LOITER_TIME and \
             not (math.isnan(p[3]) or fin(p[3])):
         return 4, f"yaw {p[3]} is neither a number of degrees nor NaN (keep the heading)"
-    speed_ok = p[1] in (-1, -2) or (fin(p[1]) and 0 < p[1] <= lim.max_speed_mps)
-    if c == C.MAV_CMD_DO_CHANGE_SPEED and not speed_ok:
-        return 2, (f"speed {p[1]} m/s is outside (0, WPNAV_SPEED {lim.max_speed_mps:g}] (or -1: unchanged, "
-                   "-2: WPNAV_SPEED)")
+    speed_ok = p[1] in (-1, -2) or (fin(p[1]) and 0 < p[1])
+    if c == C.MAV_CMD_DO_CHANGE_SPEED and not speed_ok:  # (above the airframe's top it is flown at the top)
+        return 2, f"speed {p[1]} m/s is not a positive number of m/s (or -1: unchanged, -2: WPNAV_SPEED)"
     if c == C.MAV_CMD_QS_SET_ADAPT:
         if p[0] not in lim.laws:
             return 1, f"update law {p[0]} is not 0 (alternate weights) or 1 (e-modification)"
@@ -134,8 +140,8 @@ def _bad_param(it: Item, lim: Limits) -> tuple[int, str] | None:
         if p[1] not in (C.GRIPPER_ACTION_RELEASE, C.GRIPPER_ACTION_GRAB):
             return 2, f"gripper action {p[1]} is not 0 (release) or 1 (grab)"
     if c in (C.MAV_CMD_NAV_FENCE_CIRCLE_INCLUSION, C.MAV_CMD_NAV_FENCE_CIRCLE_EXCLUSION) and \
-            not (fin(p[0]) and p[0] > 0):
-        return 1, f"circle radius {p[0]} m must be a positive number"
+            not (fin(p[0]) and p[0] >= 0):  # 0: no circle (kept as sent, no zone: `fence.zones`)
+        return 1, f"circle radius {p[0]} m must be a number of metres, 0 or more (0: no circle)"
     if c in (C.MAV_CMD_NAV_FENCE_POLYGON_VERTEX_INCLUSION, C.MAV_CMD_NAV_FENCE_POLYGON_VERTEX_EXCLUSION) and \
             not (fin(p[0]) and p[0] == int(p[0]) and 3 <= p[0] <= 255):
         return 1, f"polygon vertex count {p[0]} must be a whole number 3 .. 255"
