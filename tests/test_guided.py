@@ -14,7 +14,7 @@ from firmware_model.app.flight.modes.orbit import ORBIT_RATE_MAX_RAD_S
 from mavdialect import geo, modes, ned
 from mavdialect import mavlink as ml
 from mavdialect.mission_items import INT32_MAX
-from mavdialect.wire import VEHICLE, FlightState, Result
+from mavdialect.wire import MASK_POSITION, VEHICLE, FlightState, Result
 from quadsitl.engines.config import RunConfig
 from tests.helpers import command, decode, encoder, fly_link, heartbeat_state, linked_flight
 
@@ -283,3 +283,18 @@ def test_a_reposition_with_change_mode_ends_an_orbit_and_all_nan_pauses_it() -> 
     assert f.send(command(ml.MAV_CMD_DO_ORBIT, 3, 1, 1, 0, NAN, NAN, NAN)) == Result.ACCEPTED
     assert f.send(command(ml.MAV_CMD_DO_SET_MODE, 1, 4, 3)) == Result.ACCEPTED
     assert f.state() == FlightState.HOVER and fl.vel is None and fl.goal is None
+
+
+def test_offboard_takes_over_from_an_orbit_once_a_stream_is_seen() -> None:
+    """In an orbit a setpoint is refused (QS_SETPOINT_ACK) but counts as the stream seen, as in a mission
+    or a return: MAVSDK's Offboard.start() (a setpoint, then DO_SET_MODE 6/0) takes over."""
+    f = Flight()
+    assert f.send(command(ml.MAV_CMD_DO_ORBIT, 3, 1, 1, 0, NAN, NAN, NAN)) == Result.ACCEPTED
+    f.fly(2.0)
+    assert f.send(command(ml.MAV_CMD_DO_SET_MODE, 129, 6, 0)) == Result.DENIED  # no stream yet
+    f.link.receive(bytes(ml.MAVLink_set_position_target_local_ned_message(
+        0, *VEHICLE, ml.MAV_FRAME_LOCAL_NED, MASK_POSITION, 0.0, 0.0, -2.0, 0, 0, 0, 0, 0, 0, 0, 0).pack(G)))
+    acks = [m for m in decode(f.out) if m.get_type() == "QS_SETPOINT_ACK"]
+    assert [a.result for a in acks] == [Result.DENIED] and f.state() == FlightState.ORBIT
+    assert f.send(command(ml.MAV_CMD_DO_SET_MODE, 129, 6, 0)) == Result.ACCEPTED
+    assert f.state() == FlightState.OFFBOARD and f.link.fw.flight.vel is None

@@ -18,11 +18,11 @@ from mavdialect.wire import FlightState, Result
 
 def setpoint_refused(v: Vehicle, what: str, vals: tuple[float, ...]) -> Answer | None:
     """What refuses any setpoint, position or velocity: not a number, a state that takes none (a
-    mission or a return still sees the stream, for offboard), no position fix."""
+    mission, a return or an orbit still sees the stream, for offboard), no position fix."""
     if not all(math.isfinite(x) for x in vals):
         return Answer(Result.DENIED, f"{what} refused: not a finite number", Refusal.NOT_FINITE)
     if v.state not in TAKES_SETPOINTS and v.state != FlightState.ARMED:  # armed: a stream for offboard
-        if v.state in (FlightState.MISSION, FlightState.RTL):
+        if v.state in (FlightState.MISSION, FlightState.RTL, FlightState.ORBIT):
             v.setpoint_age = 0.0
         return Answer(Result.DENIED, f"{what} refused: not hovering or offboard ({v.name})",
                       Refusal.NOT_HOVERING)

@@ -1,7 +1,8 @@
 """The flight state machine: what the firmware does with its controller, and what commands it takes when.
 
     boot -> disarmed -> armed -> takeoff -> hover (position or velocity setpoints) -> land -> disarmed
-                                            hover <-> offboard (a setpoint stream), mission, rtl -> land
+                                            hover <-> offboard (a setpoint stream), mission, orbit,
+                                                      rtl -> land
 
 Pure logic on the estimator's state (paper frame, Z0 up), run once per 50 Hz tick: the failsafes first,
 then the handler of the state (`firmware_model.app.flight.modes`, a table keyed by the state). The
