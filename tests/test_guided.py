@@ -298,3 +298,20 @@ def test_offboard_takes_over_from_an_orbit_once_a_stream_is_seen() -> None:
     assert [a.result for a in acks] == [Result.DENIED] and f.state() == FlightState.ORBIT
     assert f.send(command(ml.MAV_CMD_DO_SET_MODE, 129, 6, 0)) == Result.ACCEPTED
     assert f.state() == FlightState.OFFBOARD and f.link.fw.flight.vel is None
+
+
+def test_the_gcs_failsafe_ends_an_orbit_and_flies_home() -> None:
+    """FS_GCS_ENABLE 1: the ground station silent for FS_GCS_TIMEOUT in an orbit (a GCS's command, as
+    hover's and offboard's setpoints are) flies home and holds there, as in hover."""
+    f = Flight()
+    f.link.receive(bytes(ml.MAVLink_param_set_message(*VEHICLE, b"FS_GCS_ENABLE", 1.0,
+                                                      ml.MAV_PARAM_TYPE_REAL32).pack(G)))
+    f.link.receive(bytes(ml.MAVLink_heartbeat_message(ml.MAV_TYPE_GCS, ml.MAV_AUTOPILOT_INVALID, 0, 0, 0,
+                                                      3).pack(G)))
+    assert f.send(command(ml.MAV_CMD_DO_ORBIT, 3, 1, 1, 0, NAN, NAN, NAN)) == Result.ACCEPTED
+    f.fly(4.0)
+    assert f.state() == FlightState.ORBIT
+    f.fly(3.0)  # 7 s since the GCS's HEARTBEAT
+    fl = f.link.fw.flight
+    assert f.state() == FlightState.HOVER and fl.returning and fl.vel is None
+    assert any(t.startswith("GCS lost for 5 s: returning home") for t in f.texts())

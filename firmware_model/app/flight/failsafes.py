@@ -80,10 +80,11 @@ class Failsafes:
             return
         v, p = self.vehicle, self.vehicle.params
         self.gcs_silent_s += v.dt
-        if (p.gcs_failsafe and v.state in TAKES_SETPOINTS and not v.on_ground and not v.returning
+        guided = v.state in TAKES_SETPOINTS or v.state == FlightState.ORBIT  # what the GCS flies
+        if (p.gcs_failsafe and guided and not v.on_ground and not v.returning
                 and not self.gcs_acted and self.gcs_silent_s > p.gcs_timeout_s):
-            self.gcs_acted = True  # once per silence: it acts on entering hover or offboard, too
-            v.switch(FlightState.HOVER)  # offboard's stream came from the GCS too
+            self.gcs_acted = True  # once per silence: it acts on entering hover, offboard or an orbit, too
+            v.switch(FlightState.HOVER)  # offboard's stream came from the GCS too, an orbit's command
             far = math.hypot(v.sp[0] - v.home[0], v.sp[1] - v.home[1])
             v.vel = v.att = None
             v.goal = None
