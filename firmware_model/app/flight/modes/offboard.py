@@ -32,9 +32,10 @@ def rises(v: Vehicle) -> bool:
     return v.att is not None and v.att[2] > 0.0
 
 
-def sinks(v: Vehicle) -> bool:  # (not `airborne` meanwhile: the thrust model holds in the air only)
+def sinks(v: Vehicle) -> bool:
     """The stream asks the aircraft down to the ground: above a position on it, or at the lowest setpoint
-    hover flies descending."""
+    hover flies descending. Meanwhile it is not `airborne`, as a landing is not: the monitor's thrust
+    model holds in the air, not against the ground."""
     if v.goal is not None and v.goal[2] <= 0.0:
         return (v.sp[0], v.sp[1]) == v.goal[:2]
     if v.sp[2] > FLOOR_M:
