@@ -2,6 +2,7 @@
 
     python benchmarks/bench_envelope.py [--speeds 2,5,8,10,12,15,20] [--heights 25,50] [--leg 100]
                                         [--seeds 4] [--climbs 2,5,12]
+    python benchmarks/bench_envelope.py --plan FILE.plan [--seeds 4]
 
 The fixed-point firmware with real sensors in the paper's disturbance (d_i = 1 + 0.5 sin 2 pi t on all
 four channels), on the ground at the start: armed, a takeoff to the height (TKOFF_SPD 0.5 m/s), 10 s of
@@ -13,11 +14,17 @@ fastest speed, the time from the leg's start until it stays within 0.5 m of the 
 largest |weight| (against its value at the end of the climb: bounded or growing), the fixed-point
 overflows counted, and whether it was lost. Then the climbs and descents: a velocity setpoint straight up
 or down for 2.5 s at 40 m, the height error and tilt it gives.
+
+With --plan, a QGroundControl `.plan` instead (MAVSDK-Python's examples/example-mission.plan: a takeoff to
+50 m, legs of about 100 m, a return): the home origin at its planned home, its fence, rally points and
+mission uploaded through the vehicle link, flown from the ground (MISSION_START armed) to its landing; what
+the vehicle said, when, and how far, high and fast the aircraft went.
 """
 
 from __future__ import annotations
 
 import argparse
+import json
 import math
 import sys
 from dataclasses import replace
@@ -29,11 +36,15 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
 from firmware_model.app.firmware import Firmware
-from mavdialect.wire import FlightState
+from firmware_model.app.link import VehicleLink
+from firmware_model.app.params import Params
+from groundstation.missions import load_plan
+from mavdialect import mavlink as ml
+from mavdialect.wire import VEHICLE, FlightState
 from quadsitl.engines.config import RunConfig
 from sim.runner import SimRunner
 from sim.vehicle import Vehicle
-from tests.helpers import state_machine_flight
+from tests.helpers import command, decode, encoder, fly_link, state_machine_flight
 
 SETTLE_M = 0.5
 
@@ -123,6 +134,42 @@ def vertical(vz: float, seed: int, h: float = 40.0) -> dict[str, Any]:
             "tilt": math.degrees(float(np.abs(r[:, 7:9]).max())), "lost": f.lost}
 
 
+def fly_plan(path: Path, seed: int) -> None:
+    """A `.plan` flown through the vehicle link in process, its home origin at the plan's planned home."""
+    lat, lon, alt = json.loads(path.read_text())["mission"]["plannedHomePosition"]
+    cfg = RunConfig(engine="firmware", sensors="real", wind="paper", duration=3600.0, seed=seed)
+    fw, veh, runner, _ = state_machine_flight(cfg, start="ground")
+    out: list[bytes] = []
+    home = {"HOME_LAT": lat, "HOME_LON": lon, **({"HOME_ALT": alt} if alt is not None else {})}
+    link = VehicleLink(fw, Params(None, home), out.append)
+    g = encoder()
+    while fw.flight.state == FlightState.BOOT:
+        fly_link(link, runner, 0.1)
+    decode(out)
+    for mtype, items in load_plan(path).lists.items():
+        link.receive(ml.MAVLink_mission_count_message(*VEHICLE, len(items), mtype).pack(g))
+        got = decode(out)
+        while got and got[0].get_type() == "MISSION_REQUEST_INT":
+            link.receive(items[got[0].seq].int_message(got[0].seq, mtype, VEHICLE, False).pack(g))
+            got = decode(out)
+        acks = [ml.enums["MAV_MISSION_RESULT"][m.type].name for m in got if m.get_type() == "MISSION_ACK"]
+        print(f"{ml.enums['MAV_MISSION_TYPE'][mtype].name}: {len(items)} items, {acks}")
+    link.receive(command(ml.MAV_CMD_COMPONENT_ARM_DISARM, 1))
+    link.receive(command(ml.MAV_CMD_MISSION_START, 0, 0))
+    far = high = fast = 0.0
+    while runner.t < cfg.duration and not veh.lost() and fw.flight.state != FlightState.DISARMED:
+        fly_link(link, runner, 1.0)
+        s = veh.state
+        far, high, fast = max(far, math.hypot(s[0], s[1])), max(high, s[2]), max(fast, math.hypot(s[3], s[4]))
+        for m in decode(out):
+            if m.get_type() == "STATUSTEXT":
+                print(f"  {runner.t:6.1f} s  {m.text}")
+    s = veh.state
+    print(f"lost: {veh.lost()}; {fw.flight.name} at {runner.t:.1f} s; furthest {far:.1f} m from home, "
+          f"highest {high:.2f} m, fastest {fast:.2f} m/s; ended at x {s[0]:.2f} y {s[1]:.2f} z {s[2]:.2f} m "
+          "(paper frame)")
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--speeds", default="2,5,8,10,12,15,20")
@@ -130,7 +177,11 @@ def main() -> int:
     ap.add_argument("--leg", type=float, default=100.0)
     ap.add_argument("--seeds", default="4")
     ap.add_argument("--climbs", default="2,5,12")
+    ap.add_argument("--plan", type=Path, help="a QGroundControl .plan to fly instead")
     a = ap.parse_args()
+    if a.plan is not None:
+        fly_plan(a.plan, int(a.seeds.split(",")[0]))
+        return 0
     print("| speed m/s | height m | seed | lag m | cross-track m | overshoot m | height err m | tilt deg | "
           "fastest m/s | settled s (leg s) | max abs w (after climb) | overflows | lost |")
     print("|---" * 13 + "|")
