@@ -38,7 +38,7 @@ def test_a_gcs_flies_the_paper_scenario_through_the_processes(vehicle_stack: Cal
         hb = gcs.wait_heartbeat()
         assert hb is not None and hb.type == ml.MAV_TYPE_QUADROTOR and hb.get_srcSystem() == VEHICLE.sysid
         params = gcs.params()
-        assert len(params) == len(TABLE) == 30 and params["CMAC_ADAPT"] == ADAPT_CODES["emod"]
+        assert len(params) == len(TABLE) == 35 and params["CMAC_ADAPT"] == ADAPT_CODES["emod"]
         assert gcs.wait_state(FlightState.DISARMED, 30)  # calibrated on the ground
         res, texts = gcs.command(ml.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, 0, 0, 0, 1.0)
         assert res == ml.MAV_RESULT_DENIED and any("disarmed" in t for t in texts)
