@@ -97,6 +97,9 @@ def test_offboard_from_the_ground_takes_off_by_the_stream_and_comes_back_down() 
     assert a.result == Result.DENIED and "no setpoint" in a.text  # a stream first, as PX4 asks
     assert f.goto(0.0, 0.0, 0.0, 0.0).result == Result.ACCEPTED  # MAVSDK's first setpoint: on the ground
     assert f.state == FlightState.ARMED and f.goal == (0.0, 0.0, 0.0)
+    assert f.events[-1] == "setpoint kept for offboard: armed on the ground"
+    f.goto(0.0, 0.0, 0.0, 0.0)
+    assert f.events.count("setpoint kept for offboard: armed on the ground") == 1  # a stream: said once
     assert f.offboard().result == Result.ACCEPTED
     assert f.state == FlightState.OFFBOARD and f.grounded and f.on_ground
     assert f.armed and not f.controller_on and not f.airborne  # the rotors idle: the controller is off

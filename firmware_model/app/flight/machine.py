@@ -55,6 +55,7 @@ class Flight(Guidance):
         self.grounded = False  # offboard on the ground: armed, rotors idling, until the stream lifts it
         self.lifting = False  # offboard rising from the ground (a takeoff's, for the landed state)
         self.settling = False  # offboard coming down onto the ground (a landing's: against it at the end)
+        self._kept_said = False  # armed: a setpoint kept for offboard has been said
         self._zones: tuple[Zone, ...] = ()  # the geofence's zones (fence items), besides FENCE_RADIUS
         self.breached = ""  # why the aircraft is outside the fence now, said once ("": inside, or no fence)
         self.capped = ""  # the last velocity setpoint's cap, said once while it lasts
@@ -147,6 +148,7 @@ class Flight(Guidance):
             if state not in TAKES_SETPOINTS:  # an attitude is flown in hover and offboard only
                 self.att = None
             self.goal_mps = 0.0  # a reposition's speed ends with its state
+            self._kept_said = False
             self.state = state
             self._modes[state].enter()
 
@@ -270,7 +272,7 @@ class Flight(Guidance):
         self.returning = False
         self.vel = self.att = None
         self.goal = (x, y, 0.0 if ground else z)
-        self.setpoint_age = 0.0
+        self._taken()
         if heading is None or not self.new_heading(heading):
             return Answer(Result.ACCEPTED, "position setpoint")
         return Answer(Result.ACCEPTED, f"position setpoint; {self.turn_to(heading)}")
@@ -326,7 +328,7 @@ class Flight(Guidance):
         self.returning = False
         self.goal = self.att = None
         self.vel = None if vx == vy == vz == 0.0 else (vx, vy, vz)
-        self.setpoint_age = 0.0
+        self._taken()
         return Answer(Result.ACCEPTED, "velocity setpoint" + (f"; {capped}" if capped else ""))
 
     def attitude(self, phi: float, theta: float, heading: float, thrust: float, tilt_max: float) -> Answer:
@@ -344,10 +346,18 @@ class Flight(Guidance):
         self.vel = self.goal = None
         p = self._params
         self.att = (phi, theta, thrust_climb(thrust, p.hover_thrust, p.max_speed_mps))
-        self.setpoint_age = 0.0
+        self._taken()
         if not self.new_heading(heading):
             return Answer(Result.ACCEPTED, "attitude setpoint")
         return Answer(Result.ACCEPTED, f"attitude setpoint; {self.turn_to(heading)}")
+
+    def _taken(self) -> None:
+        """A setpoint taken: the stream's age restarts. Armed on the ground it is kept for offboard, not
+        flown: said once (a stream repeats it)."""
+        self.setpoint_age = 0.0
+        if self.state == FlightState.ARMED and not self._kept_said:
+            self._kept_said = True
+            self.say("setpoint kept for offboard: armed on the ground")
 
     def _turn_refused(self, heading: float | None) -> Answer | None:
         """A new heading on the ground, or offboard's setpoint within LIFT_M of it: the law turns in the air
