@@ -113,6 +113,7 @@ def test_reposition_as_command_int_and_long_flies_there_and_holds() -> None:
                      f.amsl(3.0))
     assert f.send(goto) == Result.ACCEPTED
     f.fly(20.0)  # 10.1 m at 2 m/s, then the paper's law settles in: 0.25 m off at 6 s, 0.09 m at 20 s
+    assert "repositioning 7.3 m" in f.texts()
     assert math.dist(f.ned(), (6.0, -4.0, -3.0)) < REACHED_M and f.state() == FlightState.HOVER
     long = f.cmd_long(ml.MAV_CMD_DO_REPOSITION, (1.0, 0, 0, math.radians(90)), -3.0, 5.0, f.amsl(2.5))
     assert f.send(long) == Result.ACCEPTED

@@ -302,6 +302,7 @@ class Flight(Guidance):
             self.goal_mps = speed
             far = math.dist(self.setpoint, (x, y, z))
             ans.text = f"repositioning {far:.1f} m" + ans.text.removeprefix("position setpoint")
+            self.say(ans.text.split(";")[0])  # a command, not a stream's setpoint: said (a turn says itself)
         return ans
 
     def orbit(self, radius: float, speed: float, yaw: float, angle: float,
