@@ -64,7 +64,7 @@ def _until(gcs: Gcs, state: FlightState, timeout: float) -> tuple[bool, list[str
 GYRO, ACCEL = ml.MAV_SYS_STATUS_SENSOR_3D_GYRO, ml.MAV_SYS_STATUS_SENSOR_3D_ACCEL
 CASES = {
     # the bench parameters set, what the vehicle says first, the SYS_STATUS sensor it marks unhealthy
-    "fix-lost": ({"SIM_GPS_DISABLE": 1}, "position fix lost", ml.MAV_SYS_STATUS_SENSOR_VISION_POSITION),
+    "fix-lost": ({"SIM_GPS_DISABLE": 1}, "position fix lost", ml.MAV_SYS_STATUS_SENSOR_GPS),  # FIX_TYPE 1
     "battery-low": ({"SIM_BATT_SOC": 0.03}, "battery low", ml.MAV_SYS_STATUS_SENSOR_BATTERY),
     "gyro-stuck": ({"SIM_GYR_FAIL": 1}, "gyro roll stuck at code", GYRO),
     "gyro-railed": ({"SIM_GYR_FAIL": 2}, "gyro roll railed (ATD code 1023)", GYRO),
