@@ -15,10 +15,10 @@ largest |weight| (against its value at the end of the climb: bounded or growing)
 overflows counted, and whether it was lost. Then the climbs and descents: a velocity setpoint straight up
 or down for 2.5 s at 40 m, the height error and tilt it gives.
 
-With --plan, a QGroundControl `.plan` instead (MAVSDK-Python's examples/example-mission.plan: a takeoff to
-50 m, legs of about 100 m, a return): the home origin at its planned home, its fence, rally points and
-mission uploaded through the vehicle link, flown from the ground (MISSION_START armed) to its landing; what
-the vehicle said, when, and how far, high and fast the aircraft went.
+With --plan, a QGroundControl `.plan` instead (MAVSDK-Python's example-mission.plan, in its examples
+folder: a takeoff to 50 m, legs of about 100 m, a return): the home origin at its planned home, its
+fence, rally points and mission uploaded through the vehicle link, flown from the ground (MISSION_START
+armed) to its landing; what the vehicle said, when, and how far, high and fast the aircraft went.
 """
 
 from __future__ import annotations
@@ -55,10 +55,10 @@ class Flyer:
     def __init__(self, seed: int) -> None:
         cfg = RunConfig(engine="firmware", sensors="real", wind="paper", duration=3600.0, seed=seed)
         self.fw, self.veh, self.runner, _ = state_machine_flight(cfg, start="ground")
-        self.fl = self.fw.flight
+        self.flight = self.fw.flight
         self.rows: list[tuple[float, ...]] = []
         self.fly(0.1, record=False)
-        while self.fl.state == FlightState.BOOT:
+        while self.flight.state == FlightState.BOOT:
             self.fly(0.1, record=False)
 
     @property
@@ -74,30 +74,30 @@ class Flyer:
                 runner.step()
             if record:
                 s = veh.state
-                self.rows.append((runner.t, *s[:9], *self.fl.sp[:3], max(fw.law.max_abs_w()), fw.ctr[1]))
+                self.rows.append((runner.t, *s[:9], *self.flight.sp[:3], max(fw.law.max_abs_w()), fw.ctr[1]))
             if veh.lost():
                 return
 
     def climb(self, h: float) -> None:
-        self.fl.arm(True)
-        self.fl.takeoff(h, 0.0)
-        while self.fl.state != FlightState.HOVER and not self.lost:
+        self.flight.arm(True)
+        self.flight.takeoff(h, 0.0)
+        while self.flight.state != FlightState.HOVER and not self.lost:
             self.fly(0.2, record=False)
         self.fly(10.0, record=False)
 
 
 def rectangle(v: float, h: float, leg: float, seed: int) -> dict[str, Any]:
     f = Flyer(seed)
-    f.fl.set_params(replace(f.fl.params, max_speed_mps=v))
+    f.flight.set_params(replace(f.flight.params, max_speed_mps=v))
     f.climb(h)
     w_climb = max(f.fw.law.max_abs_w())
     corners = [(0.0, 0.0), (leg, 0.0), (leg, -leg / 2), (0.0, -leg / 2), (0.0, 0.0)]
     worst: dict[str, float] = {}
     for k in range(1, len(corners)):
         (x0, y0), (x, y) = corners[k - 1], corners[k]
-        assert f.fl.goto(x, y, h, None).result == 0
+        assert f.flight.goto(x, y, h, None).result == 0
         t0, n0 = f.runner.t, len(f.rows)
-        while f.fl.goal is not None and not f.lost:
+        while f.flight.goal is not None and not f.lost:
             f.fly(0.02)
         f.fly(15.0)
         seg = np.array(f.rows[n0:])
@@ -122,12 +122,12 @@ def rectangle(v: float, h: float, leg: float, seed: int) -> dict[str, Any]:
 
 def vertical(vz: float, seed: int, h: float = 40.0) -> dict[str, Any]:
     f = Flyer(seed)
-    f.fl.set_params(replace(f.fl.params, climb_mps=2.0))
+    f.flight.set_params(replace(f.flight.params, climb_mps=2.0))
     f.climb(h)
-    f.fl.vel = (0.0, 0.0, vz)  # past the cap on purpose (a velocity setpoint is capped at TOP_VZ_MPS)
-    f.fl.returning = False
+    f.flight.vel = (0.0, 0.0, vz)  # past the cap on purpose (a velocity setpoint is capped at TOP_VZ_MPS)
+    f.flight.returning = False
     f.fly(2.5)
-    f.fl.vel = None
+    f.flight.vel = None
     f.fly(10.0)
     r = np.array(f.rows)
     return {"vz_max": float(np.abs(r[:, 6]).max()), "dz": float(np.abs(r[:, 3] - r[:, 12]).max()),
