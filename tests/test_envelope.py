@@ -93,6 +93,7 @@ def _upload(link: VehicleLink, out: list[bytes], items: list[Any], mtype: int = 
 
 
 def test_the_fence_off_takes_a_50_m_takeoff_and_an_item_150_m_away_and_on_refuses_them() -> None:
+    """Off, only the aircraft's reach (10 km) and ceiling (1000 m) hold; on, the fence's limits."""
     link, out = vehicle_link()
     assert link.params.values["FENCE_ENABLE"] == 0.0 and not link.fw.flight.params.fence
     far = [_item(link, 0, 0, 0, 50.0, TAKEOFF), _item(link, 1, 150.0, 0.0, 50.0)]
@@ -100,10 +101,22 @@ def test_the_fence_off_takes_a_50_m_takeoff_and_an_item_150_m_away_and_on_refuse
     assert ack.type == ml.MAV_MISSION_ACCEPTED
     ack, said = _upload(link, out, [_item(link, 0, 0, 0, 50.0, TAKEOFF), _item(link, 1, 1.0, 0.0, -1.0)])
     assert ack.type == ml.MAV_MISSION_INVALID_PARAM7 and "is not above the ground" in said  # still: no
+    ack, said = _upload(link, out, [_item(link, 0, 0, 0, 50.0, TAKEOFF), _item(link, 1, 20_000.0, 0.0, 50.0)])
+    assert ack.type == ml.MAV_MISSION_INVALID_PARAM5_X and "past the aircraft's reach 10000 m" in said
+    ack, said = _upload(link, out, [_item(link, 0, 0, 0, 1500.0, TAKEOFF)])
+    assert ack.type == ml.MAV_MISSION_INVALID_PARAM7 and "above the aircraft's ceiling, 1000 m" in said
     fl = link.fw.flight
     fl.booted(0.0, 0.0, 0.0, 0.0)
     fl.arm(True)
+    assert fl.takeoff(1500.0, 0.0).result == Result.DENIED  # the ceiling holds without the fence
     assert fl.takeoff(50.0, 0.0).result == Result.ACCEPTED
+    fl.state = FlightState.HOVER
+    for x, z, why in ((3.4e38, 50.0, "past the aircraft's reach"),
+                      (0.0, 2000.0, "above the aircraft's ceiling")):
+        a = fl.goto(x, 0.0, z, None)  # finite, but no aircraft flies there (a fuzzed setpoint's)
+        assert a.result == Result.DENIED and why in a.text, a.text
+    assert fl.goto(300.0, 0.0, 50.0, None).result == Result.ACCEPTED
+    fl.state = FlightState.ARMED
     fence_on(link)
     ack, said = _upload(link, out, far)
     assert ack.type == ml.MAV_MISSION_INVALID_PARAM7 and "altitude 50.00 m above home is outside (0, 10] m" \

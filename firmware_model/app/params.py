@@ -16,7 +16,7 @@ from pathlib import Path
 from autopilot.params import ControllerParams
 from firmware_model.app.estimator import EstimatorParams
 from firmware_model.app.failsafe import FailsafeParams
-from firmware_model.app.flight import TOP_SPEED_MPS, FlightParams
+from firmware_model.app.flight import CEILING_M, REACH_M, TOP_SPEED_MPS, FlightParams
 from firmware_model.chip.eeprom import (
     EEPROM_SIZE,
     HEADER_SIZE,
@@ -60,9 +60,9 @@ TABLE: tuple[Param, ...] = (
           "1: the fence (FENCE_ALT_MAX, FENCE_RADIUS, the fence items) is kept to; 0: none"),
     Param("FENCE_ACTION", 1, 0, 1, True, True,
           "the aircraft outside the fence: 0 say so, 1 return (or land)"),
-    Param("FENCE_ALT_MAX", 10, 0.5, 1000, False, True,
+    Param("FENCE_ALT_MAX", 10, 0.5, CEILING_M, False, True,
           "the fence on: highest takeoff or setpoint altitude, m"),
-    Param("FENCE_RADIUS", 20, 1, 10000, False, True,
+    Param("FENCE_RADIUS", 20, 1, REACH_M, False, True,
           "the fence on: furthest setpoint from the takeoff point, m"),
     Param("WPNAV_SPEED", 2, 0.1, TOP_SPEED_MPS, False, True,
           "a goto's and a mission's speed, m/s (a speed asked above the top is flown at the top)"),

@@ -10,7 +10,7 @@ from __future__ import annotations
 import math
 
 from firmware_model.app.flight.answers import Answer, Refusal
-from firmware_model.app.flight.params import TOP_SPEED_MPS, TOP_VZ_MPS, FlightParams
+from firmware_model.app.flight.params import CEILING_M, REACH_M, TOP_SPEED_MPS, TOP_VZ_MPS, FlightParams
 from firmware_model.app.flight.vehicle import TAKES_SETPOINTS, Vehicle
 from firmware_model.app.mission import crossing, outside
 from mavdialect.wire import FlightState, Result
@@ -37,6 +37,9 @@ def position_refused(v: Vehicle, x: float, y: float, z: float) -> Answer | None:
     p = v.params
     if why := altitude_refused(p, z):
         return Answer(Result.DENIED, f"setpoint refused: {why}", Refusal.ALTITUDE)
+    if math.hypot(x - v.home[0], y - v.home[1]) > REACH_M:
+        return Answer(Result.DENIED, f"setpoint refused: more than {REACH_M:g} m from the takeoff point, "
+                                     "past the aircraft's reach", Refusal.DISTANCE)
     if p.fence and math.hypot(x - v.home[0], y - v.home[1]) > p.max_dist_m:
         return Answer(Result.DENIED, f"setpoint refused: more than {p.max_dist_m:g} m from the "
                                      "takeoff point", Refusal.DISTANCE)
@@ -48,13 +51,22 @@ def position_refused(v: Vehicle, x: float, y: float, z: float) -> Answer | None:
 
 
 def altitude_refused(p: FlightParams, z: float) -> str:
-    """Why a height above the takeoff point is not flown to ("" if it is): not above it, or, with the
-    fence on, above FENCE_ALT_MAX."""
+    """Why a height above the takeoff point is not flown to ("" if it is): not above it, above the
+    aircraft's CEILING_M, or, with the fence on, above FENCE_ALT_MAX."""
     if p.fence and not 0.0 < z <= p.max_alt_m:
         return f"altitude {z:.2f} m is outside (0, {p.max_alt_m:g}] m"
     if not z > 0.0:
         return f"altitude {z:.2f} m is not above the ground"
+    if z > CEILING_M:
+        return f"altitude {z:.2f} m is above the aircraft's ceiling, {CEILING_M:g} m"
     return ""
+
+
+def radius(p: FlightParams) -> tuple[float, str]:
+    """How far from the takeoff point a velocity may take the setpoint, and what that edge is called:
+    FENCE_RADIUS with the fence on, else the aircraft's reach."""
+    return (p.max_dist_m, f"the {p.max_dist_m:g} m fence") if p.fence else \
+        (REACH_M, f"the aircraft's {REACH_M:g} m reach")
 
 
 def velocity_capped(vx: float, vy: float, vz: float) -> tuple[tuple[float, float, float], str]:
@@ -82,9 +94,9 @@ def velocity_refused(v: Vehicle, vx: float, vy: float, vz: float, heading: float
                                      "level and still: give a position with the heading)",
                       Refusal.TURN_MOVING)
     nx, ny = v.sp[0] + vx * v.dt, v.sp[1] + vy * v.dt
-    if (vx or vy) and p.fence and math.hypot(nx - v.home[0], ny - v.home[1]) > p.max_dist_m:
-        return Answer(Result.DENIED, f"velocity refused: at the {p.max_dist_m:g} m fence",
-                      Refusal.DISTANCE)
+    far, edge = radius(p)
+    if (vx or vy) and math.hypot(nx - v.home[0], ny - v.home[1]) > far:
+        return Answer(Result.DENIED, f"velocity refused: at {edge}", Refusal.DISTANCE)
     if (vx or vy) and (why := outside(v.zones, nx, ny)):
         return Answer(Result.DENIED, f"velocity refused: {why}", Refusal.ZONE)
     return None
@@ -113,8 +125,9 @@ def attitude_refused(v: Vehicle, phi: float, theta: float, heading: float, thrus
 
 def velocity_stop(v: Vehicle, nx: float, ny: float) -> str:
     """Why a velocity setpoint's next step to (nx, ny) stops at the fence, as said ("" if it does not)."""
-    if v.params.fence and math.hypot(nx - v.home[0], ny - v.home[1]) > v.params.max_dist_m:
-        return f"velocity stopped at the {v.params.max_dist_m:g} m fence"
+    far, edge = radius(v.params)
+    if math.hypot(nx - v.home[0], ny - v.home[1]) > far:
+        return f"velocity stopped at {edge}"
     if v.zones and (why := outside(v.zones, nx, ny)):
         return f"velocity stopped: {why}"
     return ""

@@ -32,7 +32,7 @@ from firmware_model.app.flight.modes import mission as mission_mode
 from firmware_model.app.flight.modes.offboard import LIFT_M
 from firmware_model.app.flight.modes.orbit import Orbit
 from firmware_model.app.flight.modes.rtl import destination
-from firmware_model.app.flight.params import FlightParams
+from firmware_model.app.flight.params import CEILING_M, FlightParams
 from firmware_model.app.flight.vehicle import AIRBORNE, TAKES_SETPOINTS
 from firmware_model.app.mission import MissionRun, Progress, Step, Zone
 from mavdialect.wire import FlightState, Result
@@ -231,9 +231,10 @@ class Flight(Guidance):
         p = self._params
         source = " (MIS_TAKEOFF_ALT)" if math.isnan(alt) else ""
         alt = p.takeoff_alt_m if source else alt
-        if not math.isfinite(alt) or alt <= 0.0 or (p.fence and alt > p.max_alt_m):
+        top = p.max_alt_m if p.fence else CEILING_M  # FENCE_ALT_MAX, or the aircraft's ceiling
+        if not math.isfinite(alt) or alt <= 0.0 or alt > top:
             return Answer(Result.DENIED,
-                          f"takeoff refused: altitude {alt} m{source} is outside (0, {p.max_alt_m:g}] m")
+                          f"takeoff refused: altitude {alt} m{source} is outside (0, {top:g}] m")
         if self.state == FlightState.BOOT:
             return Answer(Result.TEMPORARILY_REJECTED, "takeoff refused: calibrating the gyros")
         if self.state == FlightState.DISARMED:

@@ -13,6 +13,11 @@ TOP_SPEED_MPS = 12.0
 # the fastest climb or descent a velocity setpoint flies (capped and said likewise): PX4's
 # MPC_Z_VEL_MAX_UP; 5 m/s is flown clean, at 12 m/s up the climb tilts the airframe 28 deg, down it is lost
 TOP_VZ_MPS = 3.0
+# what the aircraft can reach at all, fence or none (the tops of FENCE_RADIUS and FENCE_ALT_MAX): a battery
+# of minutes at the top speed flies a few km, and Q15.16 positions hold +-32 km; a setpoint or a mission
+# item past these is refused, not flown
+REACH_M = 10_000.0  # from the takeoff point
+CEILING_M = 1_000.0  # above it
 
 
 @dataclass(frozen=True)

@@ -9,7 +9,7 @@ from typing import Any
 
 from firmware_model.app import mission
 from firmware_model.app.firmware import Firmware
-from firmware_model.app.flight import Answer
+from firmware_model.app.flight import CEILING_M, REACH_M, Answer
 from firmware_model.app.link.mission_protocol import MissionProtocol
 from firmware_model.app.link.out import Out
 from firmware_model.app.link.telemetry import Fields
@@ -50,7 +50,7 @@ class MissionLink:
         nu = TABLE[self.params.index("CMAC_NU")]
         p = fl.params
         return mission.Limits(self.origin, fl.home, p.max_dist_m, p.max_alt_m, p.fence, fl.zones,
-                              (nu.lo, nu.hi), tuple(float(k) for k in ADAPT_NAMES))
+                              REACH_M, CEILING_M, (nu.lo, nu.hi), tuple(float(k) for k in ADAPT_NAMES))
 
     def _changed(self, mtype: int) -> None:
         """A list stored (or read at boot): into the flight state machine, in the local frame."""

@@ -56,6 +56,8 @@ class Limits:
     max_alt_m: float
     fence: bool = True
     zones: tuple[Zone, ...] = ()
+    reach_m: float = math.inf  # fence or none, no further from home (the flight's REACH_M)
+    ceiling_m: float = math.inf  # nor higher above it (CEILING_M)
     nu_range: tuple[float, float] = (0.0, 1000.0)
     laws: tuple[float, ...] = (0.0, 1.0)
 
@@ -86,6 +88,9 @@ def check_item(mtype: int, seq: int, it: Item, lim: Limits) -> Refused | None:
         # "here" (latitude and longitude 0) is where the aircraft will be: its height is checked, not where
         if mtype != FENCE and not (here(it) and it.command != C.MAV_CMD_NAV_RALLY_POINT):
             far = math.hypot(x - lim.home[0], y - lim.home[1])
+            if far > lim.reach_m:
+                return Refused(ml.MAV_MISSION_INVALID_PARAM5_X,
+                               f"{what}: {far:.1f} m from home, past the aircraft's reach {lim.reach_m:g} m")
             if lim.fence and far > lim.max_dist_m:
                 return Refused(ml.MAV_MISSION_INVALID_PARAM5_X,
                                f"{what}: {far:.1f} m from home, past FENCE_RADIUS {lim.max_dist_m:g} m")
@@ -101,12 +106,14 @@ def check_item(mtype: int, seq: int, it: Item, lim: Limits) -> Refused | None:
 
 
 def _altitude(z: float, lim: Limits) -> str:
-    """Why an item's height above home is not flown to ("" if it is): not above home, or with the fence
-    on above FENCE_ALT_MAX."""
+    """Why an item's height above home is not flown to ("" if it is): not above home, above the
+    aircraft's ceiling, or with the fence on above FENCE_ALT_MAX."""
     if lim.fence and not 0.0 < z <= lim.max_alt_m:
         return f"altitude {z:.2f} m above home is outside (0, {lim.max_alt_m:g}] m"
     if not z > 0.0:
         return f"altitude {z:.2f} m above home is not above the ground"
+    if z > lim.ceiling_m:
+        return f"altitude {z:.2f} m above home is above the aircraft's ceiling, {lim.ceiling_m:g} m"
     return ""
 
 

@@ -10,6 +10,7 @@ import math
 from firmware_model.app.flight.guidance import FLOOR_M
 from firmware_model.app.flight.limits import velocity_stop
 from firmware_model.app.flight.modes.base import Estimate, Mode
+from firmware_model.app.flight.params import CEILING_M
 from firmware_model.app.flight.vehicle import Vehicle
 
 
@@ -24,7 +25,7 @@ def follow_velocity(v: Vehicle) -> None:
         v.say(why)
     else:
         v.sp[0], v.sp[1] = nx, ny
-        top = v.params.max_alt_m if v.params.fence else math.inf  # the fence on: FENCE_ALT_MAX
+        top = v.params.max_alt_m if v.params.fence else CEILING_M  # FENCE_ALT_MAX, or the ceiling
         v.sp[2] = min(top, max(FLOOR_M, v.sp[2] + vz_sp * v.dt))
 
 
