@@ -1,0 +1,37 @@
+"""MAVSDK-Python's examples' client flows, as scripts of our own (tests/client_flows.py), flown with the
+native binding `mavsdk` 4.x (synchronous, in this process, as tests/test_mavsdk.py uses it) against the
+fixed-point firmware with real sensors in the paper's disturbance, at PX4 SITL's home: the same flows as
+tests/test_client_flows_grpc.py, one file a binding so that the suite's two workers share them."""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+import pytest
+
+from tests import client_flows as f
+from tests.mavsdk_clients import SPEED, SPEED_STREAM, fly
+from tests.processes import Stack
+
+pytestmark = pytest.mark.system
+BINDING = "mavsdk"
+
+
+def test_info_params_gripper_geofence_takeoff_land_goto_orbit(vehicle_stack: Callable[..., Stack]) -> None:
+    fly(vehicle_stack, BINDING, SPEED, [f.info_params_gripper, f.geofence, f.takeoff_and_land,
+                                        f.goto_and_orbit], 240)
+
+
+def test_offboard_from_the_ground(vehicle_stack: Callable[..., Stack]) -> None:
+    fly(vehicle_stack, BINDING, SPEED_STREAM, [f.offboard_loss_for_speed, f.offboard_position,
+                                               f.offboard_velocity_ned, f.offboard_velocity_body,
+                                               f.offboard_attitude], 240, radio="ideal")
+
+
+@pytest.mark.xfail(strict=True, reason=f.MISSION_ON_THE_GROUND)
+def test_mission_at_25_m_with_10_m_s_legs(vehicle_stack: Callable[..., Stack]) -> None:
+    fly(vehicle_stack, BINDING, SPEED, [f.mission_speeds, f.mission], 180)
+
+
+def test_qgroundcontrol_plan_imported_and_flown(vehicle_stack: Callable[..., Stack]) -> None:
+    fly(vehicle_stack, BINDING, SPEED, [f.mission_speeds, f.plan], 180)
