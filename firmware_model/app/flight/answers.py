@@ -18,7 +18,7 @@ class Refusal(IntEnum):
     NO_FIX = 3
     ALTITUDE = 4  # outside (0, FENCE_ALT_MAX]
     DISTANCE = 5  # past FENCE_RADIUS from the takeoff point
-    SPEED = 6  # faster than WPNAV_SPEED
+    SPEED = 6  # not given: a speed above the airframe's top is flown at it (limits.velocity_capped)
     FRAME = 7  # a coordinate frame the vehicle does not take
     EMPTY = 8  # neither position nor velocity given
     TURN_MOVING = 9  # a velocity with a new heading: the law turns level and still (ORIENT)
