@@ -254,3 +254,5 @@ def test_at_full_speed_a_stalled_gcs_is_not_lost_and_a_gone_one_is(
         back = _back_texts(gcs)
         assert back, (gcs.texts, stack.fw.text())
         assert float(back[0].split()[3]) > 5.0, back  # "GCS back after N s": it had been lost
+        stack.fw.stop()
+        assert "the lockstep waited" in stack.fw.text(), stack.fw.text()  # what held, and says so
