@@ -120,9 +120,12 @@ def test_offboard_from_the_ground_by_position_up_over_and_back_down() -> None:
     assert math.dist((s[0], s[1], s[2]), (1.0, 0.0, 2.0)) < 0.2, s[:3]
     assert fl.state == FlightState.OFFBOARD and fl.airborne
     stream.msg = _position(1.0, 0.0, 0.0)
-    fly_link(link, runner, 10.0, stream)
+    fly_link(link, runner, 3.0, stream)
+    assert fl.settling and link.telemetry.landed_state() == ml.MAV_LANDED_STATE_LANDING  # coming down
+    fly_link(link, runner, 7.0, stream)
     s = veh.state
     assert fl.grounded and fl.state == FlightState.OFFBOARD and fl.armed and s[2] < 0.01
+    assert link.telemetry.landed_state() == ml.MAV_LANDED_STATE_ON_GROUND
     assert math.hypot(s[0] - 1.0, s[1]) < 0.3, s[:3]  # straight down from above it
     texts = _land(link, runner, out, veh)
     assert "offboard: taking off" in texts and "offboard: on the ground, armed" in texts, texts

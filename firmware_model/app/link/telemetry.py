@@ -241,12 +241,13 @@ class Telemetry:
 
     def landed_state(self) -> int:
         """MAV_LANDED_STATE from the flight state: on the ground until the controller flies (boot, disarmed,
-        armed), taking off until it hovers (a takeoff, a mission's climb), landing until the touchdown
-        disarms it, in the air otherwise (hover, mission, return, offboard)."""
+        armed), taking off until it hovers (a takeoff, a mission's climb, offboard rising from the ground),
+        landing until the touchdown disarms it (or offboard coming down onto the ground), in the air otherwise
+        (hover, mission, return, offboard, orbit)."""
         fl = self.fw.flight
         if not fl.controller_on:
             return int(ml.MAV_LANDED_STATE_ON_GROUND)
-        if fl.state == FlightState.LAND:
+        if fl.state == FlightState.LAND or fl.settling:
             return int(ml.MAV_LANDED_STATE_LANDING)
         return int(ml.MAV_LANDED_STATE_IN_AIR if fl.airborne else ml.MAV_LANDED_STATE_TAKEOFF)
 
