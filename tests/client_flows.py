@@ -385,14 +385,26 @@ async def mission_speeds(c: Client) -> Figures:
 PLAN = ROOT / "tests/plans/box_at_px4_home.plan"
 
 # mission.py's three waypoints (its coordinates are about PX4 SITL's home), ours at 25 m and 10 m/s
+FLY_THROUGH_M = 3.0  # the acceptance radius MAVSDK's Mission sends for a fly-through waypoint (param2)
 MISSION_WPS = ((47.398039859999997, 8.5455725400000002), (47.398036222362471, 8.5450146439425509),
                (47.397825620791885, 8.5450092830163271))
 
 
-async def mission(c: Client, alt: float = 25.0, speed: float = 10.0) -> Figures:
+async def mission(c: Client) -> Figures:
     """mission: three fly-through waypoints at 25 m and 10 m/s, return to launch after; armed on the
-    ground and started; the progress runs to the end, each waypoint passed within 2 m, the legs flown
-    at 10 m/s (within 1 m/s); home, landed, disarmed."""
+    ground and started there, as the example starts it; the progress runs to the end, each waypoint
+    passed within MAVSDK's fly-through acceptance radius (3 m), the legs flown at 10 m/s (a top speed
+    of 8.5 - 10.5 m/s: legs of 23 to 44 m leave little to cruise); home, landed, disarmed."""
+    return await _mission(c, airborne=False)
+
+
+async def mission_after_takeoff(c: Client) -> Figures:
+    """`mission`, started after Action.takeoff() (MAVSDK's 2 m), as a vehicle that will not take off
+    for a mission (ArduPilot without a takeoff item) is flown: the same legs, the same checks."""
+    return await _mission(c, airborne=True)
+
+
+async def _mission(c: Client, airborne: bool, alt: float = 25.0, speed: float = 10.0) -> Figures:
     m, o = c.mod("mission"), await home(c)
     nan = float("nan")
     items = [m.MissionItem(lat, lon, alt, speed, True, nan, nan, m.MissionItem.CameraAction.NONE, nan, nan,
@@ -402,17 +414,22 @@ async def mission(c: Client, alt: float = 25.0, speed: float = 10.0) -> Figures:
     c.watch_progress("mission")
     f = await ready(c)
     await c.call("action", "arm")
+    if airborne:
+        await c.call("action", "takeoff")
+        await c.settle(lambda n: n.mode == "HOLD" and n.alt_rel > 1.5, 2, 40, "held after the takeoff")
     await c.call("mission", "start_mission")
     wps = [to_local(o, lat, lon, o.alt + alt) for lat, lon in MISSION_WPS]
-    f |= await _track(c, wps, "progress", len(items), 600)
-    assert abs(f["top_speed_m_s"] - speed) < 1.0, c.fail(f"the legs flown at {f['top_speed_m_s']} m/s")
+    f |= await _track(c, wps, "progress", len(items), 600, FLY_THROUGH_M)
+    top = f["top_speed_m_s"]
+    assert speed - 1.5 < top < speed + 0.5, c.fail(f"the legs flown at {top} m/s, not {speed}")
     return f | await landed_and_disarmed(c, 400, at=(0.0, 0.0))
 
 
 async def _track(c: Client, wps: list[tuple[float, float, float]], which: str, total: int,
-                 within: float) -> Figures:
-    """The flight until the vehicle is back on the ground: the closest pass to each waypoint, the
-    highest speed, and the progress seen (`which`: Mission's or MissionRaw's) reaching `total`."""
+                 within: float, accept: float = 2.0) -> Figures:
+    """The flight until the vehicle is back on the ground: the closest pass to each waypoint (within
+    `accept`), the highest speed, and the progress seen (`which`: Mission's or MissionRaw's) reaching
+    `total`."""
     closest, top, seen = [math.inf] * len(wps), 0.0, []
     t0 = c.now().t
     while True:
@@ -427,7 +444,7 @@ async def _track(c: Client, wps: list[tuple[float, float, float]], which: str, t
         if n.t - t0 > within:
             raise c.fail(f"the mission did not end in {within:g} s: progress {seen}")
     assert seen[-1][0] == total, c.fail(f"the progress ended at {seen[-1]}, not {total}: {seen}")
-    assert max(closest) < 2.0, c.fail(f"waypoints passed at {[round(d, 1) for d in closest]} m")
+    assert max(closest) < accept, c.fail(f"waypoints passed at {[round(d, 1) for d in closest]} m")
     return {"closest_m": [round(d, 2) for d in closest], "top_speed_m_s": round(top, 2),
             "progress_last": seen[-1], "mission_s": round(c.now().t - t0, 1)}
 

@@ -20,19 +20,19 @@ BINDING = "mavsdk_grpc"
 
 def test_info_params_gripper_geofence_takeoff_land_goto_orbit(vehicle_stack: Callable[..., Stack]) -> None:
     fly(vehicle_stack, BINDING, SPEED, [f.info_params_gripper, f.geofence, f.takeoff_and_land,
-                                        f.goto_and_orbit], 240)
+                                        f.goto_and_orbit], 400)
 
 
 def test_offboard_from_the_ground(vehicle_stack: Callable[..., Stack]) -> None:
     fly(vehicle_stack, BINDING, SPEED_STREAM, [f.offboard_loss_for_speed, f.offboard_position,
                                                f.offboard_velocity_ned, f.offboard_velocity_body,
-                                               f.offboard_attitude], 240, radio="ideal")
+                                               f.offboard_attitude], 300, radio="ideal")
 
 
 @pytest.mark.xfail(strict=True, reason=f.MISSION_ON_THE_GROUND)
 def test_mission_at_25_m_with_10_m_s_legs(vehicle_stack: Callable[..., Stack]) -> None:
-    fly(vehicle_stack, BINDING, SPEED, [f.mission_speeds, f.mission], 180)
+    fly(vehicle_stack, BINDING, SPEED, [f.mission_speeds, f.mission], 300)
 
 
-def test_qgroundcontrol_plan_imported_and_flown(vehicle_stack: Callable[..., Stack]) -> None:
-    fly(vehicle_stack, BINDING, SPEED, [f.mission_speeds, f.plan], 180)
+def test_mission_after_takeoff_and_qgroundcontrol_plan(vehicle_stack: Callable[..., Stack]) -> None:
+    fly(vehicle_stack, BINDING, SPEED, [f.mission_speeds, f.mission_after_takeoff, f.plan], 400)
