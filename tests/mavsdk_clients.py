@@ -379,8 +379,20 @@ async def native_client(stack: Stack, speed: float) -> AsyncIterator[NativeClien
     try:
         assert m.add_any_connection(f"udpin://127.0.0.1:{stack.vehicle}") == 0  # ConnectionResult.SUCCESS
         stack.start()
-        system = bounded(lambda: m.first_autopilot(CONNECT_S), CONNECT_S + 5, "first_autopilot")
-        assert system is not None, "no autopilot heard"
+        def autopilot() -> Any:
+            """first_autopilot, asked again until CONNECT_S, and the systems heard looked through
+            (the radio, 51:68, is a system too): one early run got None from a single wait."""
+            end = time.monotonic() + CONNECT_S
+            while time.monotonic() < end:
+                found = m.first_autopilot(5.0)
+                if found is None:
+                    found = next((x for x in m.get_systems() if x.has_autopilot()), None)
+                if found is not None:
+                    return found
+            return None
+
+        system = bounded(autopilot, CONNECT_S + 10, "first_autopilot")
+        assert system is not None, f"no autopilot heard in {CONNECT_S:g} s"
         client = NativeClient(system, speed)
         await client.until(lambda n: n.t > 0, 30, "telemetry to stream")
         yield client
