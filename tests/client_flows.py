@@ -108,13 +108,17 @@ async def geofence(c: Client) -> Figures:
         raise
     except Exception as e:
         plugin = result_name(e)
+    before = await _fence_items(c)
+    expect = {"SUCCESS": len(pts) + 1, "INVALID_ARGUMENT": 0}  # the refusal is MAVSDK's: nothing sent
+    assert expect.get(plugin) == len(before), c.fail(f"Geofence.upload_geofence: {plugin}, the vehicle "
+                                                     f"holds {len(before)} fence items")
     r = c.mod("mission_raw")
     fence = 1  # MAV_MISSION_TYPE_FENCE
     items = [r.MissionItem(k, 5, 5001, int(k == 0), 0, 4.0, 0.0, 0.0, 0.0, round(lat * 1e7), round(lon * 1e7),
                            0.0, fence) for k, (lat, lon) in enumerate(pts)]
     items.append(r.MissionItem(4, 5, 5003, 0, 0, 0.0, 0.0, 0.0, 0.0, 0, 0, 0.0, fence))
     await c.call("mission_raw", "upload_geofence", items, timeout=60)
-    back = await c.call("mission_raw", "download_geofence", timeout=60)
+    back = await _fence_items(c)
     fields = ("seq", "command", "param1", "x", "y")
 
     def rows(its: Any) -> list[list[Any]]:
@@ -141,10 +145,22 @@ async def geofence(c: Client) -> Figures:
     assert refused == "COMMAND_DENIED", c.fail(f"a goto outside the fence: {refused}")
     assert dist(c.now().ned[:2], (5.0, 3.0)) < 0.5, c.fail("moved after the refused goto")
     await c.call("action", "land")
-    f |= await landed_and_disarmed(c, 60)
+    f |= await landed_and_disarmed(c, 60, at=(5.0, 3.0))
     await c.call("param", "set_param_float", "FENCE_ENABLE", 0.0)
     return f | {"plugin_zero_circle": plugin, "fence_items": len(back), "goto_outside": refused,
                 "inside_error_m": round(dist(n.ned[:2], (5.0, 3.0)), 2)}
+
+
+async def _fence_items(c: Client) -> list[Any]:
+    """The fence the vehicle holds (MissionRaw.download_geofence; none is an empty list)."""
+    try:
+        return list(await c.do("mission_raw", "download_geofence", timeout=60))
+    except FlowError:
+        raise
+    except Exception as e:
+        if result_name(e) == "NO_MISSION_AVAILABLE":
+            return []
+        raise c.fail(f"download_geofence -> {result_name(e)}") from e
 
 
 # --- arm, take off, land ----------------------------------------------------------------------------
