@@ -400,10 +400,9 @@ async def mission_speeds(c: Client) -> Figures:
 # return; two rally points
 PLAN = ROOT / "tests/plans/box_at_px4_home.plan"
 
-# mission.py's three waypoints (its coordinates are about PX4 SITL's home), ours at 25 m and 10 m/s
+# mission.py's three waypoints (about PX4 SITL's home, to 8 decimals: a millimetre), ours at 25 m and 10 m/s
 FLY_THROUGH_M = 3.0  # the acceptance radius MAVSDK's Mission sends for a fly-through waypoint (param2)
-MISSION_WPS = ((47.398039859999997, 8.5455725400000002), (47.398036222362471, 8.5450146439425509),
-               (47.397825620791885, 8.5450092830163271))
+MISSION_WPS = ((47.39803986, 8.54557254), (47.39803622, 8.54501464), (47.39782562, 8.54500928))
 
 
 async def mission(c: Client) -> Figures:

@@ -178,8 +178,8 @@ def mavsdk_server() -> str:
 
 
 class GrpcClient(Client):
-    """mavsdk_grpc's `System` on a mavsdk_server started here, as tests/processes.popen starts every
-    child (its own group, dying with this process), rather than by `System.connect()`, which would
+    """mavsdk_grpc's `System` on a mavsdk_server started here, as tests/processes.py's `popen` starts
+    every child (its own group, dying with this process), rather than by `System.connect()`, which would
     leave it to an atexit hook: the same server, the same gRPC calls. Telemetry streams into `state`."""
 
     def __init__(self, drone: Any, speed: float) -> None:
