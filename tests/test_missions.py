@@ -525,3 +525,35 @@ def test_the_gcs_failsafe_acts_when_a_mission_it_was_silent_through_ends() -> No
     _tick(f, 10.0)
     assert f.returning or f.sp[:2] == [0.0, 0.0]  # complete: then the failsafe brings it home
     assert any("GCS lost" in e for e in f.events)
+
+
+def test_a_mission_without_a_takeoff_started_on_the_ground_climbs_to_mis_takeoff_alt_first() -> None:
+    """MAVSDK's mission example: waypoints only, started armed on the ground. PX4 takes off to
+    MIS_TAKEOFF_ALT first, then flies the first waypoint; so does this vehicle. With the fence on, a
+    MIS_TAKEOFF_ALT above FENCE_ALT_MAX refuses the start and changes nothing."""
+    f = Flight(0.02, FlightParams(takeoff_alt_m=3.0, climb_mps=1.0))
+    f.booted(0.0, 0.0, 0.0, 0.0)
+    f.arm(True)
+    f.set_mission([Step(StepKind.SPEED, speed=4.0), Step(StepKind.WAYPOINT, 2.0, 0.0, 5.0)])
+    ans = f.start_mission(0.0)
+    assert ans.result == ml.MAV_RESULT_ACCEPTED and f.state == FlightState.MISSION
+    assert "after a takeoff to 3.00 m (MIS_TAKEOFF_ALT)" in f.events[-1]
+    assert f.mission.climbing and not f.airborne  # taking off: EXTENDED_SYS_STATE says so
+    _tick(f, 1.5)
+    assert f.sp[:3] == [0.0, 0.0, pytest.approx(1.5)] and f.goal is None  # straight up, the waypoint waits
+    while "takeoff complete: 3.00 m" not in f.events:
+        assert f.goal is None and f.sp[2] < 3.0
+        _tick(f, 0.02)
+    assert f.sp[2] == 3.0 and not f.mission.climbing and f.mission.progress.current == 0
+    _tick(f, 0.1)
+    assert f.goal == (2.0, 0.0, 5.0) and f.mission.speed == 4.0  # then the waypoint, at the item's speed
+    _tick(f, 10.0)
+    assert "mission item 1 reached" in f.events and f.mission.progress.current == 2
+
+    g = Flight(0.02, FlightParams(takeoff_alt_m=12.0, fence=True, max_alt_m=10.0))
+    g.booted(0.0, 0.0, 0.0, 0.0)
+    g.arm(True)
+    g.set_mission([Step(StepKind.WAYPOINT, 2.0, 0.0, 5.0)])
+    ans = g.start_mission(0.0)
+    assert ans.result == ml.MAV_RESULT_DENIED and g.state == FlightState.ARMED
+    assert ans.text == "mission refused: its takeoff to MIS_TAKEOFF_ALT, 12 m, is above 10 m"

@@ -88,7 +88,8 @@ class MissionRun:
         self.speed = 0.0
         self.started = False  # flown since it was stored (MISSION_CURRENT: paused, not not started)
         self.pending_turn: float | None = None  # a takeoff item's heading, turned to once at its height
-        self.reached: list[int] = []
+        self.lift_to: float | None = None  # a climb before the current item: started on the ground without
+        self.reached: list[int] = []  # a takeoff item, as PX4 climbs to MIS_TAKEOFF_ALT first
         self.actions: list[tuple[int, float, float]] = []
 
     def load(self, steps: list[Step]) -> None:
@@ -98,6 +99,7 @@ class MissionRun:
         self.entered = False
         self.speed = 0.0
         self.started = False
+        self.lift_to = None
 
     @property
     def progress(self) -> Progress:
@@ -105,8 +107,10 @@ class MissionRun:
 
     @property
     def climbing(self) -> bool:
-        """The current item is a takeoff (its climb is not over)."""
-        return self.seq < len(self.steps) and self.steps[self.seq].kind == StepKind.TAKEOFF
+        """A takeoff climbs (a takeoff item's, or the one before a mission started on the ground without
+        one)."""
+        return self.lift_to is not None or (self.seq < len(self.steps)
+                                            and self.steps[self.seq].kind == StepKind.TAKEOFF)
 
     def takes_off_from(self, seq: int) -> bool:
         """The first item from `seq` that flies (not a speed or a command) is a takeoff."""
@@ -114,12 +118,14 @@ class MissionRun:
         first = next(flying, None)
         return first is not None and first.kind == StepKind.TAKEOFF
 
-    def begin(self, seq: int) -> None:
-        """Flown from item `seq`: from its first, at WPNAV_SPEED until a DO_CHANGE_SPEED."""
+    def begin(self, seq: int, lift_to: float | None = None) -> None:
+        """Flown from item `seq`: from its first, at WPNAV_SPEED until a DO_CHANGE_SPEED; after a climb to
+        `lift_to` (paper frame z) if given."""
         if seq == 0:
             self.speed = 0.0
         self.seq = seq
         self.started = True
+        self.lift_to = lift_to
 
     def jump(self, seq: int) -> None:
         """Item `seq` next, begun again."""
@@ -147,6 +153,11 @@ class MissionRun:
     def tick(self, pilot: Pilot, x: float, y: float, z: float, vxy: float) -> Outcome:
         """One control period of the mission: the steps that take no time, then the current item. (x, y, z)
         is the estimate, `vxy` the horizontal speed."""
+        if self.lift_to is not None:  # the climb before the first item, straight up
+            if self._climb(pilot, self.lift_to):
+                pilot.say(f"takeoff complete: {self.lift_to:.2f} m")
+                self.lift_to = None
+            return Outcome.FLYING
         while self.seq < len(self.steps):
             s = self.steps[self.seq]
             if s.kind == StepKind.SPEED:
@@ -169,10 +180,7 @@ class MissionRun:
         sp = pilot.sp
         if s.kind == StepKind.TAKEOFF:
             assert s.z is not None
-            rate = pilot.params.climb_mps if s.z >= sp[2] else pilot.params.descend_mps
-            dz = s.z - sp[2]
-            sp[2] = s.z if abs(dz) <= rate * pilot.dt else sp[2] + math.copysign(rate * pilot.dt, dz)
-            if sp[2] == s.z:
+            if self._climb(pilot, s.z):
                 pilot.say(f"takeoff complete: {s.z:.2f} m")
                 self.next()
                 self.pending_turn = s.heading  # a takeoff's heading: turned to at the height, still
@@ -193,6 +201,15 @@ class MissionRun:
             pilot.say(f"mission item {self.seq} reached")
             self.next()
         return Outcome.FLYING
+
+    @staticmethod
+    def _climb(pilot: Pilot, z: float) -> bool:
+        """The height setpoint a control period on towards `z` at TKOFF_SPD (LAND_SPEED down); there yet."""
+        sp = pilot.sp
+        rate = pilot.params.climb_mps if z >= sp[2] else pilot.params.descend_mps
+        dz = z - sp[2]
+        sp[2] = z if abs(dz) <= rate * pilot.dt else sp[2] + math.copysign(rate * pilot.dt, dz)
+        return sp[2] == z
 
     def _enter(self, pilot: Pilot, s: Step, x: float, y: float, z: float, vxy: float) -> Outcome | None:
         """An item begins: its heading first (the paper's ORIENT turns level and still, so a turn waits for

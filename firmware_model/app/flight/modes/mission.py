@@ -6,6 +6,7 @@ from __future__ import annotations
 
 from firmware_model.app.flight.answers import Answer
 from firmware_model.app.flight.modes.base import Estimate, Mode
+from firmware_model.app.flight.params import CEILING_M
 from firmware_model.app.flight.vehicle import AIRBORNE, Vehicle
 from firmware_model.app.mission import Outcome
 from mavdialect.wire import FlightState, Result
@@ -40,8 +41,9 @@ class Mission(Mode):
 
 def start(v: Vehicle, z_now: float, first: int | None) -> Answer:
     """The mission flown from item `first`, or from its current item (from the first once it is
-    complete); a refusal leaves the current item as it was. Armed on the ground, its first flying item must
-    be a takeoff (from `z_now`, the height estimate); in the air it starts where the aircraft is."""
+    complete); a refusal leaves the current item as it was. Armed on the ground it takes off from `z_now`
+    (the height estimate): by its takeoff item, or, if the first item that flies is not one, straight up to
+    MIS_TAKEOFF_ALT first, as PX4 does; in the air it starts where the aircraft is."""
     run = v.mission
     if not run.steps:
         return Answer(Result.DENIED, "mission refused: no mission stored (upload one first)")
@@ -53,15 +55,22 @@ def start(v: Vehicle, z_now: float, first: int | None) -> Answer:
         return Answer(Result.DENIED, "mission refused: the position fix is lost")
     seq = run.seq if first is None else first
     seq = 0 if seq >= len(run.steps) else seq
+    lift_to = None
     if v.on_ground:  # armed, or offboard on the ground
-        if not run.takes_off_from(seq):
-            return Answer(Result.DENIED, "mission refused: on the ground it must start with a takeoff item")
         v.sp[2] = max(0.0, z_now)
+        if not run.takes_off_from(seq):
+            p = v.params
+            lift_to = v.sp[2] + p.takeoff_alt_m
+            top = p.max_alt_m if p.fence else CEILING_M
+            if lift_to > top:
+                return Answer(Result.DENIED, f"mission refused: its takeoff to MIS_TAKEOFF_ALT, "
+                                             f"{p.takeoff_alt_m:g} m, is above {top:g} m")
     elif v.state not in AIRBORNE:
         return Answer(Result.DENIED, f"mission refused: not armed or flying ({v.name})")
-    run.begin(seq)
+    run.begin(seq, lift_to)
     v.switch(FlightState.MISSION)
-    v.say(f"mission: item {run.seq} of {len(run.steps)}")
+    v.say(f"mission: item {run.seq} of {len(run.steps)}"
+          + ("" if lift_to is None else f", after a takeoff to {lift_to:.2f} m (MIS_TAKEOFF_ALT)"))
     return Answer(Result.ACCEPTED, "mission")
 
 
