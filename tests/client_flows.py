@@ -374,12 +374,6 @@ async def _orbit(c: Client, centre: tuple[float, float], alt: float) -> Figures:
 
 # --- missions ---------------------------------------------------------------------------------------
 
-# What the vehicle lacks for mission.py's flow, said where the tests expect it to fail (strict: once the
-# vehicle takes off itself the tests fail until the mark goes).
-MISSION_ON_THE_GROUND = ("the vehicle refuses a mission started on the ground that has no takeoff item "
-                         "(COMMAND_ACK DENIED for DO_SET_MODE 1/4/4, 'mission refused: on the ground it must "
-                         "start with a takeoff item'); PX4 takes off to MIS_TAKEOFF_ALT first")
-
 # The paper's aircraft climbs at 0.5 m/s, lands at 0.3 m/s and flies at 2 m/s by default: a 50 m plan is
 # seven minutes of flight. The mission flights first set the climb to its upper bound and the descent
 # to 1 m/s, as a user sets PX4's MPC_* speeds, and the speed to the plan's hoverSpeed (a .plan carries
@@ -405,21 +399,12 @@ FLY_THROUGH_M = 3.0  # the acceptance radius MAVSDK's Mission sends for a fly-th
 MISSION_WPS = ((47.39803986, 8.54557254), (47.39803622, 8.54501464), (47.39782562, 8.54500928))
 
 
-async def mission(c: Client) -> Figures:
+async def mission(c: Client, alt: float = 25.0, speed: float = 10.0) -> Figures:
     """mission: three fly-through waypoints at 25 m and 10 m/s, return to launch after; armed on the
-    ground and started there, as the example starts it; the progress runs to the end, each waypoint
-    passed within MAVSDK's fly-through acceptance radius (3 m), the legs flown at 10 m/s (a top speed
-    of 8.5 - 10.5 m/s: legs of 23 to 44 m leave little to cruise); home, landed, disarmed."""
-    return await _mission(c, airborne=False)
-
-
-async def mission_after_takeoff(c: Client) -> Figures:
-    """`mission`, started after Action.takeoff() (MAVSDK's 2 m), as a vehicle that will not take off
-    for a mission (ArduPilot without a takeoff item) is flown: the same legs, the same checks."""
-    return await _mission(c, airborne=True)
-
-
-async def _mission(c: Client, airborne: bool, alt: float = 25.0, speed: float = 10.0) -> Figures:
+    ground and started there (the vehicle climbs to MIS_TAKEOFF_ALT first, as PX4); the progress runs
+    to the end, each waypoint passed within MAVSDK's fly-through acceptance radius (3 m), the legs
+    flown at 10 m/s (a top speed of 8.5 - 10.5 m/s: legs of 23 to 44 m leave little to cruise); home,
+    landed, disarmed."""
     m, o = c.mod("mission"), await home(c)
     nan = float("nan")
     items = [m.MissionItem(lat, lon, alt, speed, True, nan, nan, m.MissionItem.CameraAction.NONE, nan, nan,
@@ -429,9 +414,6 @@ async def _mission(c: Client, airborne: bool, alt: float = 25.0, speed: float = 
     c.watch_progress("mission")
     f = await ready(c)
     await c.call("action", "arm")
-    if airborne:
-        await c.call("action", "takeoff")
-        await c.settle(lambda n: n.mode == "HOLD" and n.alt_rel > 1.5, 2, 40, "held after the takeoff")
     await c.call("mission", "start_mission")
     wps = [to_local(o, lat, lon, o.alt + alt) for lat, lon in MISSION_WPS]
     f |= await _track(c, wps, "progress", len(items), 600, FLY_THROUGH_M)

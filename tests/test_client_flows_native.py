@@ -28,10 +28,5 @@ def test_offboard_from_the_ground(vehicle_stack: Callable[..., Stack]) -> None:
                                                f.offboard_attitude], 300, radio="ideal")
 
 
-@pytest.mark.xfail(strict=True, reason=f.MISSION_ON_THE_GROUND)
-def test_mission_at_25_m_with_10_m_s_legs(vehicle_stack: Callable[..., Stack]) -> None:
-    fly(vehicle_stack, BINDING, SPEED, [f.mission_speeds, f.mission], 300)
-
-
-def test_mission_after_takeoff_and_qgroundcontrol_plan(vehicle_stack: Callable[..., Stack]) -> None:
-    fly(vehicle_stack, BINDING, SPEED, [f.mission_speeds, f.mission_after_takeoff, f.plan], 400)
+def test_mission_at_25_m_at_10_m_s_and_qgroundcontrol_plan(vehicle_stack: Callable[..., Stack]) -> None:
+    fly(vehicle_stack, BINDING, SPEED, [f.mission_speeds, f.mission, f.plan], 400)
