@@ -186,6 +186,7 @@ class GrpcClient(Client):
         super().__init__("mavsdk_grpc", speed)
         self.drone = drone
         self.tasks: list[asyncio.Task[None]] = []
+        self.progress: asyncio.Task[None] | None = None
         self.errors: list[str] = []
 
     def mod(self, plugin: str) -> ModuleType:
@@ -205,8 +206,9 @@ class GrpcClient(Client):
         return f"; streams ended: {self.errors}" if self.errors else ""
 
     def watch(self) -> None:
-        """The telemetry streams every flow reads, each into `state`: six, no more (mavsdk_server stops
-        feeding some streams when a dozen are open at once: the others are read once, when needed)."""
+        """The telemetry streams every flow reads, each into `state`: six, and a mission's progress, no
+        more (mavsdk_server stopped feeding some streams in one start of six when thirteen were open at
+        once: the others are read once, when needed)."""
         tel, s = self.drone.telemetry, self.state
 
         def pv(x: Any) -> None:
@@ -225,10 +227,14 @@ class GrpcClient(Client):
             self.tasks.append(asyncio.ensure_future(self._feed(stream, put)))
 
     def watch_progress(self, plugin: str) -> None:
+        """One progress stream at a time: a new one ends the last (the streams stay few)."""
         field = "progress" if plugin == "mission" else "raw_progress"
-        self.tasks.append(asyncio.ensure_future(self._feed(
+        if self.progress is not None:
+            self.progress.cancel()
+        self.progress = asyncio.ensure_future(self._feed(
             getattr(self.drone, plugin).mission_progress,
-            lambda x: setattr(self.state, field, (x.current, x.total)))))
+            lambda x: setattr(self.state, field, (x.current, x.total))))
+        self.tasks.append(self.progress)
 
     async def _first(self, stream: Callable[[], AsyncIterator[Any]]) -> Any:
         async def first() -> Any:
