@@ -187,8 +187,8 @@ async def takeoff_and_land(c: Client, alt: float = 10.0) -> Figures:
 
 async def offboard_loss_for_speed(c: Client) -> Figures:
     """COM_OF_LOSS_T for a sim faster than real time: MAVSDK streams at 20 Hz of wall time, so at N x
-    the vehicle sees 20 / N setpoints a second; PX4's 1 s, N times over, keeps the wall-time margin
-    (tests/mavsdk_clients.py, SPEED_STREAM)."""
+    the vehicle sees 20 / N setpoints a second, and its 1 s is 1 / N s of wall time; 0.6 N s keeps
+    0.6 s of wall time and 12 setpoints (tests/mavsdk_clients.py, SPEED_STREAM)."""
     loss = max(1.0, c.speed * 0.6)
     await c.call("param", "set_param_float", "COM_OF_LOSS_T", loss)
     got = await c.call("param", "get_param_float", "COM_OF_LOSS_T")

@@ -23,16 +23,15 @@ from typing import Any
 
 from tests.processes import Stack, free_tcp_port, popen, stop_process
 
-# The sim's speed for these flights. MAVSDK's clocks are wall clocks; the vehicle's and its radio's are
-# the sim's. A flight with no stream from the client (takeoff, goto, orbit, missions) runs at SPEED over
-# the AC4490, as `quadsitl up` flies: MAVSDK's requests and their retries are answered within a few
+# The sim's speed for these flights, over the AC4490 as `quadsitl up` flies. MAVSDK's clocks are wall
+# clocks; the vehicle's and its radio's are the sim's. A flight with no stream from the client (takeoff,
+# goto, orbit, missions) runs at SPEED: MAVSDK's requests and their retries are answered within a few
 # ticks; its heartbeats (1 Hz wall) reach the vehicle every SPEED sim seconds, beyond FS_GCS_TIMEOUT
 # (5 s), so the vehicle says "GCS back after 8.0 s", which only a failsafe would act on (FS_GCS_ENABLE is
-# off). Offboard runs at SPEED_STREAM on the ideal radio: MAVSDK resends the setpoint at 20 Hz of wall
-# time, which is 20 x speed a sim second, and at 5x that filled the AC4490's 57600 baud (about 63 bytes
-# each, besides the telemetry down) and the vehicle held; the offboard flights first set COM_OF_LOSS_T
-# for the same margin in wall time as its 1 s at 1x (client_flows.offboard_loss_for_speed).
-# tests/test_mavsdk.py flies offboard over the AC4490 in real time.
+# off). Offboard runs at SPEED_STREAM: MAVSDK resends the setpoint at 20 Hz of wall time, 4 a second of
+# the vehicle's at 5x, and COM_OF_LOSS_T's 1 s is then 0.2 s of wall time, within a loaded machine's
+# jitter: the vehicle held. The offboard flights first set it to 3 s (client_flows.offboard_loss_for_speed),
+# 12 setpoints, 0.6 s of wall time. tests/test_mavsdk.py flies offboard in real time at 1 s.
 SPEED = 8.0
 SPEED_STREAM = 5.0
 # PX4 SITL's default home (MAVSDK-Python's examples' coordinates are about it), as a new user starts
@@ -44,12 +43,12 @@ CALL_S = 20.0  # wall seconds a single request may take (MAVSDK's own retries en
 CONNECT_S = 30.0
 
 
-def flight_stack(vehicle_stack: Callable[..., Stack], speed: float, radio: str = "ac4490") -> Stack:
+def flight_stack(vehicle_stack: Callable[..., Stack], speed: float) -> Stack:
     """The sim and the fixed-point firmware at PX4 SITL's home, in the paper's disturbance, with real
-    sensors, at `speed`, the vehicle link through `radio`; started by the client (it must listen
-    first)."""
+    sensors, at `speed`, the vehicle link through the AC4490 model (quadsitl-fw's default); started by
+    the client (it must listen first)."""
     return vehicle_stack(speed=repr(speed), sim_args=SIM_ARGS, start=False,
-                         fw_args=(f"--home={HOME[0]!r},{HOME[1]!r},{HOME[2]!r}", "--radio", radio))
+                         fw_args=(f"--home={HOME[0]!r},{HOME[1]!r},{HOME[2]!r}",))
 
 
 @dataclass
@@ -411,12 +410,12 @@ Flow = Callable[[Client], Awaitable[dict[str, Any]]]
 
 
 def fly(vehicle_stack: Callable[..., Stack], binding: str, speed: float, flows: list[Flow],
-        wall_s: float, radio: str = "ac4490") -> list[dict[str, Any]]:
+        wall_s: float) -> list[dict[str, Any]]:
     """One stack (`flight_stack`), one client of `binding`, the flows one after another, the whole at
     most `wall_s` of wall time; each flow's figures printed (shown with -s or on a failure) and
     returned."""
     assert importlib.util.find_spec(binding) is not None, f"{binding} is not installed: pip install '.[test]'"
-    stack = flight_stack(vehicle_stack, speed, radio)
+    stack = flight_stack(vehicle_stack, speed)
 
     async def flight() -> list[dict[str, Any]]:
         out = []

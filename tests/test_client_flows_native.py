@@ -25,7 +25,7 @@ def test_info_params_gripper_geofence_takeoff_land_goto_orbit(vehicle_stack: Cal
 def test_offboard_from_the_ground(vehicle_stack: Callable[..., Stack]) -> None:
     fly(vehicle_stack, BINDING, SPEED_STREAM, [f.offboard_loss_for_speed, f.offboard_position,
                                                f.offboard_velocity_ned, f.offboard_velocity_body,
-                                               f.offboard_attitude], 300, radio="ideal")
+                                               f.offboard_attitude], 300)
 
 
 def test_mission_at_25_m_at_10_m_s_and_qgroundcontrol_plan(vehicle_stack: Callable[..., Stack]) -> None:
