@@ -210,8 +210,11 @@ async def offboard_position(c: Client) -> Figures:
     for ned, yaw in (((0.0, 0.0, -3.0), 0.0), ((4.0, 0.0, -3.0), 90.0), ((4.0, 4.0, -3.0), 90.0),
                      ((0.0, 0.0, -3.0), 0.0)):
         await c.call("offboard", "set_position_ned", o.PositionNedYaw(*ned, yaw))
-        n = await c.settle(lambda n, p=ned, y=yaw: dist(n.ned, p) < POS_TOL and yaw_err(n.yaw, y) < YAW_TOL,
-                           2, 60, f"{ned} yaw {yaw:g} reached")
+
+        def there(n: Now, p: tuple[float, float, float] = ned, y: float = yaw) -> bool:
+            return dist(n.ned, p) < POS_TOL and yaw_err(n.yaw, y) < YAW_TOL
+
+        n = await c.settle(there, 2, 60, f"{ned} yaw {yaw:g} reached")
         worst = max(worst, dist(n.ned, ned))
     return {"worst_error_m": round(worst, 3)} | await hold_then_land(c, 60, at=(0.0, 0.0))
 
@@ -226,7 +229,10 @@ async def _velocity(c: Client, legs: list[tuple[Any, float, tuple[float, float, 
         if expect is None:
             await c.fly(seconds)
             continue
-        a = await c.settle(lambda n, e=expect: dist(n.vel, e) < VEL_TOL, 1, seconds, f"{sp}: {expect} m/s")
+        def flying(n: Now, e: tuple[float, float, float] = expect) -> bool:
+            return dist(n.vel, e) < VEL_TOL
+
+        a = await c.settle(flying, 1, seconds, f"{sp}: {expect} m/s")
         b = await c.fly(2.0)
         v = tuple((q - p) / (b.t - a.t) for p, q in zip(a.ned, b.ned, strict=True))
         err = dist(v, expect)
@@ -272,9 +278,9 @@ async def offboard_velocity_body(c: Client) -> Figures:
     n = await c.settle(lambda n: yaw_err(n.yaw, 90.0) < YAW_TOL and math.hypot(*n.vel) < 0.1, 1, 30,
                        "turned to face east")
     r = math.radians(n.yaw)
-    fwd, right = (math.cos(r), math.sin(r), 0.0), (-math.sin(r), math.cos(r), 0.0)
-    f |= await _velocity(c, [(B(1.5, 0.0, 0.0, 0.0), 10, tuple(1.5 * x for x in fwd)),  # type: ignore[list-item]
-                             (B(0.0, 1.5, 0.0, 0.0), 10, tuple(1.5 * x for x in right)),
+    fwd, right = (1.5 * math.cos(r), 1.5 * math.sin(r), 0.0), (-1.5 * math.sin(r), 1.5 * math.cos(r), 0.0)
+    f |= await _velocity(c, [(B(1.5, 0.0, 0.0, 0.0), 10, fwd),
+                             (B(0.0, 1.5, 0.0, 0.0), 10, right),
                              (B(0.0, 0.0, 0.0, 0.0), 10, (0.0, 0.0, 0.0))], "set_velocity_body")
     await c.call("offboard", "set_position_ned", P(0.0, 0.0, here[2], 0.0))
     await c.settle(lambda n: math.hypot(*n.ned[:2]) < POS_TOL and yaw_err(n.yaw, 0.0) < YAW_TOL, 1, 40,
@@ -427,7 +433,7 @@ async def _track(c: Client, wps: list[tuple[float, float, float]], which: str, t
     """The flight until the vehicle is back on the ground: the closest pass to each waypoint (within
     `accept`), the highest speed, and the progress seen (`which`: Mission's or MissionRaw's) reaching
     `total`."""
-    closest, top, seen = [math.inf] * len(wps), 0.0, []
+    closest, top, seen = [math.inf] * len(wps), 0.0, list[tuple[int, int]]()
     t0 = c.now().t
     while True:
         n = await c.fly(0.2)
