@@ -9,11 +9,11 @@ from __future__ import annotations
 import asyncio
 import math
 from pathlib import Path
-from typing import Any
+from typing import Any, NamedTuple
 
 from mavdialect.geo import Origin, to_global, to_local
 from tests import ROOT
-from tests.mavsdk_clients import Client, FlowError, Now, result_name
+from tests.mavsdk_clients import SPEED, SPEED_STREAM, Client, FlowError, Now, result_name
 
 Figures = dict[str, Any]
 
@@ -477,3 +477,23 @@ async def plan(c: Client, path: Path = PLAN) -> Figures:
     assert dist(n.ned[:2], goal) < HOME_TOL, c.fail(f"landed at {n.ned[:2]}, not at {goal}")
     return f | {"items": len(out.mission_items), "rally": len(out.rally_items),
                 "landed_from_return_point_m": round(dist(n.ned[:2], goal), 2)}
+
+
+class Flight(NamedTuple):
+    """One vehicle flown through a run of flows: the sim's speed, the flows, the flight's wall limit."""
+
+    speed: float
+    flows: list[Any]
+    wall_s: float
+
+
+# the flights each binding's test file flies (tests/test_client_flows_grpc.py, _native.py): a few vehicles
+# each flying several flows end to end, rather than one per check
+FLIGHTS = {
+    "info_params_gripper_geofence_takeoff_land_goto_orbit": Flight(
+        SPEED, [info_params_gripper, geofence, takeoff_and_land, goto_and_orbit], 400),
+    "offboard_from_the_ground": Flight(
+        SPEED_STREAM, [offboard_loss_for_speed, offboard_position, offboard_velocity_ned,
+                       offboard_velocity_body, offboard_attitude], 300),
+    "mission_at_25_m_at_10_m_s_and_qgroundcontrol_plan": Flight(SPEED, [mission_speeds, mission, plan], 400),
+}

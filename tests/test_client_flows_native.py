@@ -10,23 +10,14 @@ from collections.abc import Callable
 import pytest
 
 from tests import client_flows as f
-from tests.mavsdk_clients import SPEED, SPEED_STREAM, fly
+from tests.mavsdk_clients import fly
 from tests.processes import Stack
 
 pytestmark = pytest.mark.system
 BINDING = "mavsdk"
 
 
-def test_info_params_gripper_geofence_takeoff_land_goto_orbit(vehicle_stack: Callable[..., Stack]) -> None:
-    fly(vehicle_stack, BINDING, SPEED, [f.info_params_gripper, f.geofence, f.takeoff_and_land,
-                                        f.goto_and_orbit], 400)
-
-
-def test_offboard_from_the_ground(vehicle_stack: Callable[..., Stack]) -> None:
-    fly(vehicle_stack, BINDING, SPEED_STREAM, [f.offboard_loss_for_speed, f.offboard_position,
-                                               f.offboard_velocity_ned, f.offboard_velocity_body,
-                                               f.offboard_attitude], 300)
-
-
-def test_mission_at_25_m_at_10_m_s_and_qgroundcontrol_plan(vehicle_stack: Callable[..., Stack]) -> None:
-    fly(vehicle_stack, BINDING, SPEED, [f.mission_speeds, f.mission, f.plan], 400)
+@pytest.mark.parametrize("name", list(f.FLIGHTS))
+def test_client_flight(vehicle_stack: Callable[..., Stack], name: str) -> None:
+    flight = f.FLIGHTS[name]
+    fly(vehicle_stack, BINDING, flight.speed, flight.flows, flight.wall_s)
