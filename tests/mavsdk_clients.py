@@ -15,8 +15,9 @@ import os
 import subprocess
 import threading
 import time
-from collections.abc import AsyncIterator, Awaitable, Callable
-from contextlib import asynccontextmanager, suppress
+from abc import ABC, abstractmethod
+from collections.abc import AsyncIterator, Awaitable, Callable, Iterator
+from contextlib import asynccontextmanager, contextmanager, suppress
 from dataclasses import dataclass, field, replace
 from types import ModuleType
 from typing import Any
@@ -87,34 +88,38 @@ def result_name(exc: BaseException) -> str:
 
 
 @dataclass
-class Client:
-    """What a flow asks of a binding. `texts` are the vehicle's STATUSTEXTs as the binding received
-    them (the reason of a refusal is in them)."""
+class Client(ABC):
+    """What a flow asks of a binding (GrpcClient and NativeClient say how). `texts` are the vehicle's
+    STATUSTEXTs as the binding received them (the reason of a refusal is in them)."""
 
     name: str
     speed: float
     texts: list[str] = field(default_factory=list)
     state: Now = field(default_factory=Now)
 
+    @abstractmethod
     async def do(self, plugin: str, method: str, *args: Any, timeout: float = CALL_S) -> Any:
-        raise NotImplementedError
+        """The binding's own."""
 
+    @abstractmethod
     def mod(self, plugin: str) -> ModuleType:
-        raise NotImplementedError
+        """The binding's own."""
 
+    @abstractmethod
     def now(self) -> Now:
-        raise NotImplementedError
+        """The binding's own."""
 
+    @abstractmethod
     async def health(self) -> tuple[bool, bool]:
         """MAVSDK's health: (is_global_position_ok, is_home_position_ok)."""
-        raise NotImplementedError
 
+    @abstractmethod
     async def home(self) -> tuple[float, float, float]:
         """HOME_POSITION as the binding has it: lat, lon (deg), alt (m AMSL); NaN before one came."""
-        raise NotImplementedError
 
-    def watch_progress(self, plugin: str) -> None:
-        """Keep `Now.progress` (plugin "mission") or `Now.raw_progress` ("mission_raw") current."""
+    def watch_progress(self, plugin: str) -> None:  # noqa: B027 (a hook: a binding that polls needs none)
+        """Keep `Now.progress` (plugin "mission") or `Now.raw_progress` ("mission_raw") current; the native
+        binding reads both each time it is asked (`now`), so only a streaming one does anything here."""
 
     def fail(self, what: str) -> FlowError:
         return FlowError(f"[{self.name}] {what}; {self.now().brief()}; vehicle said: {self.texts[-6:]}"
@@ -432,3 +437,21 @@ def fly(vehicle_stack: Callable[..., Stack], binding: str, speed: float, flows: 
         return await asyncio.wait_for(flight(), wall_s)
 
     return asyncio.run(bounded_flight())
+
+
+@contextmanager
+def native_system(vehicle_stack: Callable[..., Stack], **stack: Any) -> Iterator[Any]:
+    """The sim and the firmware in real time (the `vehicle_stack` options `stack`), and the native
+    binding's System for the autopilot it finds on them (MAVSDK destroyed after)."""
+    from mavsdk import ComponentType, Configuration, Mavsdk
+
+    with vehicle_stack(speed="1", start=False, **stack) as st:
+        m = Mavsdk(Configuration.create_with_component_type(ComponentType.GROUND_STATION))
+        assert m.add_any_connection(f"udpin://127.0.0.1:{st.vehicle}") == 0  # ConnectionResult.SUCCESS
+        st.start()
+        try:
+            system = m.first_autopilot(30.0)
+            assert system is not None
+            yield system
+        finally:
+            m.destroy()

@@ -121,7 +121,9 @@ def test_a_list_asked_for_once_arrives_whole_through_the_radio(stream_attitude: 
 
 
 # ---- AUTOPILOT_VERSION
-def test_autopilot_version_carries_the_source_s_revision(tmp_path: Path) -> None:
+def test_autopilot_version_carries_the_source_s_revision() -> None:
+    """From a git checkout (CI's clean clone is one), the revision in PX4's layout; a source tree without
+    git has nothing to compare with."""
     rev = subprocess.run(["git", "rev-parse", "HEAD"], cwd=ROOT, capture_output=True, text=True,
                          check=False).stdout.strip()
     if not rev:
@@ -136,7 +138,10 @@ def test_autopilot_version_carries_the_source_s_revision(tmp_path: Path) -> None
     custom = bytes(av[0].flight_custom_version)
     assert custom[::-1].hex() == rev[:16]  # PX4's layout: a ground station reads it from the last byte
     assert list(av[0].middleware_custom_version) == [0] * 8 and list(av[0].os_custom_version) == [0] * 8
-    # a tree that is not a checkout of the project (an installed package): zeros, not text
+
+
+def test_autopilot_version_outside_a_checkout_is_zeros(tmp_path: Path) -> None:
+    """A tree that is not a checkout of the project (an installed package): zeros, not text."""
     (tmp_path / "pyproject.toml").write_text('[project]\nname = "quadsitl"\n')
     assert source_revision(tmp_path) == bytes(8)
     assert source_revision(tmp_path / "nowhere") == bytes(8)

@@ -6,8 +6,7 @@ from __future__ import annotations
 import importlib.util
 import math
 import time
-from collections.abc import Callable, Iterator
-from contextlib import contextmanager
+from collections.abc import Callable
 from typing import Any
 
 import numpy as np
@@ -15,6 +14,7 @@ import pytest
 
 from firmware_model.app.params import Params
 from mavdialect.geo import Origin
+from tests.mavsdk_clients import native_system
 from tests.processes import Stack
 
 pytestmark = pytest.mark.system
@@ -54,24 +54,6 @@ def test_mavsdk_finds_the_autopilot_and_streams_attitude_and_position(
                                                                 for v in (51.08, -114.13, 1111.0)))
 
 
-@contextmanager
-def _vehicle(vehicle_stack: Callable[..., Stack]) -> Iterator[Any]:
-    """The sim and the firmware in real time, and MAVSDK's System for them (MAVSDK destroyed after)."""
-    from mavsdk import ComponentType, Configuration, Mavsdk
-
-    stack = vehicle_stack(speed="1", start=False)
-    with stack:
-        m = Mavsdk(Configuration.create_with_component_type(ComponentType.GROUND_STATION))
-        assert m.add_any_connection(f"udpin://127.0.0.1:{stack.vehicle}") == 0
-        stack.start()
-        try:
-            system = m.first_autopilot(30.0)
-            assert system is not None
-            yield system
-        finally:
-            m.destroy()
-
-
 def _ready(action: Any, timeout: float = 30.0) -> None:
     """Arm once the boot calibration is over (arming is TEMPORARILY_REJECTED while it lasts)."""
     from mavsdk.plugins.action import ActionError
@@ -101,7 +83,7 @@ def test_mavsdk_offboard_reaches_a_position_setpoint_and_stops(vehicle_stack: Ca
     from mavsdk.plugins.offboard import Offboard, PositionNedYaw
     from mavsdk.plugins.telemetry import FlightMode, Telemetry
 
-    with _vehicle(vehicle_stack) as system:
+    with native_system(vehicle_stack) as system:
         tel, action, offboard = Telemetry(system), Action(system), Offboard(system)
         _ready(action)
         action.takeoff()
@@ -158,7 +140,7 @@ def test_mavsdk_uploads_downloads_and_flies_a_mission_of_three_global_waypoints(
     items = [wp(0, ml.MAV_CMD_NAV_TAKEOFF, 0, 0, 1.5), wp(1, ml.MAV_CMD_NAV_WAYPOINT, 2, 0, 1.5),
              wp(2, ml.MAV_CMD_NAV_WAYPOINT, 2, 2, 2.0), wp(3, ml.MAV_CMD_NAV_WAYPOINT, 0, 2, 1.5),
              wp(4, ml.MAV_CMD_NAV_LAND, 0, 0, 0.0)]
-    with _vehicle(vehicle_stack) as system:
+    with native_system(vehicle_stack) as system:
         tel, action, mission = Telemetry(system), Action(system), MissionRaw(system)
         mission.upload_mission(items)
         back = mission.download_mission()

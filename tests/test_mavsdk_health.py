@@ -14,6 +14,7 @@ from typing import Any
 import pytest
 
 from firmware_model.app.params import Params
+from tests.mavsdk_clients import native_system
 from tests.processes import Stack
 
 pytestmark = pytest.mark.system
@@ -22,21 +23,11 @@ pytestmark = pytest.mark.system
 @contextmanager
 def _telemetry(vehicle_stack: Callable[..., Stack], eeprom: Path) -> Iterator[tuple[Any, Any]]:
     """The sim and the firmware in real time (its EEPROM image `eeprom`), MAVSDK's Telemetry and Action."""
-    from mavsdk import ComponentType, Configuration, Mavsdk
     from mavsdk.plugins.action import Action
     from mavsdk.plugins.telemetry import Telemetry
 
-    stack = vehicle_stack(speed="1", eeprom=eeprom, start=False)
-    with stack:
-        m = Mavsdk(Configuration.create_with_component_type(ComponentType.GROUND_STATION))
-        assert m.add_any_connection(f"udpin://127.0.0.1:{stack.vehicle}") == 0
-        stack.start()
-        try:
-            system = m.first_autopilot(30.0)
-            assert system is not None
-            yield Telemetry(system), Action(system)
-        finally:
-            m.destroy()
+    with native_system(vehicle_stack, eeprom=eeprom) as system:
+        yield Telemetry(system), Action(system)
 
 
 def _wait(cond: Callable[[], bool], timeout: float, what: str) -> None:
