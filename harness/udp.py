@@ -23,6 +23,10 @@ frame); the fix crosses in NED. What the protocol guarantees, on a lossy, duplic
   frame the sim waits on times out once and its resend is answered from the cache.
 - The firmware says hello (a HEARTBEAT) until frames come, so a sim started later, or restarted, learns
   where it is.
+- Pairing (harness.pairing): given a token, the firmware's hello is a QS_HARNESS_PAIR challenge instead;
+  the sim answers with its proof and a challenge of its own, and sends frames only to the address whose
+  answer proves the token too. A firmware with a token serves only the frames of the run whose sim proved
+  it. Without a token on either end, the hello is the HEARTBEAT and whoever says it first is served.
 
 Only the peer is heard (docs/processes.md, "Who may speak"). The firmware's socket is connected to the sim's
 address, so the kernel hands it nothing from anyone else. The sim draws a random `nonce` per run and
@@ -44,6 +48,7 @@ import secrets
 import select
 import socket
 import time
+from collections import deque
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Any
@@ -52,6 +57,7 @@ from harness.codec import WINDOW_FRAMES, ActuatorMessage, Framer, SensorMessage,
 from harness.codec import parse as codec_parse
 from harness.frames import ActuatorFrame, SensorFrame, actuator_fault, sensor_fault
 from harness.options import HARNESS_PORT
+from harness.pairing import OPEN, Pairing, challenge
 from mavdialect import mavlink
 from mavdialect.receiver import parse_datagram
 from mavdialect.wire import SIM, VEHICLE
@@ -59,6 +65,9 @@ from mavdialect.wire import SIM, VEHICLE
 log = logging.getLogger(__name__)
 
 ANSWER_CACHE = 64  # answers the firmware end keeps for resends: more than the frames in flight
+PENDING = 16  # challenges the sim keeps open at once (one per address asking): a flood cannot grow it
+SAID = 64  # addresses an end names in its log; past that, one line says more came
+_PAIR = mavlink.MAVLink_qs_harness_pair_message
 
 
 @dataclass
@@ -74,12 +83,13 @@ class LinkStats:
     foreign: int = 0  # datagrams from a sender that is not the peer, or without this run's nonce
     refused: int = 0  # frames outside what the hardware can send (harness.frames): dropped
     sent: int = 0  # datagrams this end sent (with those its loss injection dropped)
+    unpaired: int = 0  # hellos, answers and frames of a peer that has not proven the token: not served
 
     def as_dict(self) -> dict[str, int]:
         return {"frames": self.frames, "resent": self.resent, "duplicates": self.duplicates,
                 "stale": self.stale, "dropped": self.dropped, "bad": self.bad, "waits": self.waits,
                 "restarts": self.restarts, "foreign": self.foreign, "refused": self.refused,
-                "sent": self.sent}
+                "sent": self.sent, "unpaired": self.unpaired}
 
 
 class _Endpoint:
@@ -94,6 +104,7 @@ class _Endpoint:
         self._rng = random.Random(seed)
         self.stats = LinkStats()
         self._said: set[str] = set()  # the causes of refusal already logged
+        self._named: set[tuple[str, tuple[str, int] | None]] = set()  # (what, who) already logged
 
     def _refuse(self, why: str, addr: tuple[str, int] | None) -> None:
         """A frame that fails its check: counted, logged once per cause, dropped."""
@@ -102,6 +113,23 @@ class _Endpoint:
         if key not in self._said:
             self._said.add(key)
             log.warning("refused a harness frame from %s: %s (counted in 'refused'; said once)", addr, why)
+
+    def _unpaired(self, what: str, addr: tuple[str, int] | None, text: str) -> None:
+        """A peer that has not proven the token: counted, and named in the log once per address and cause
+        (SAID addresses at most, then once that more came)."""
+        self.stats.unpaired += 1
+        key = (what, addr)
+        if key in self._named:
+            return
+        if len(self._named) < SAID:
+            self._named.add(key)
+            log.warning("%s", text)
+        elif ("more", None) not in self._named:
+            self._named.add(("more", None))
+            log.warning("more senders failed the pairing: counted in 'unpaired', no longer named")
+
+    def _pair(self, stage: int, nonce: int, chal: bytes, proof: bytes) -> mavlink.MAVLink_message:
+        return _PAIR(stage, nonce, list(chal), list(proof))
 
     def _send(self, msg: mavlink.MAVLink_message | bytes, addr: tuple[str, int] | None) -> None:
         buf = msg if isinstance(msg, bytes) else msg.pack(self.mav)
@@ -161,11 +189,14 @@ class UdpSimEnd(_Endpoint):
 
     def __init__(self, host: str = "127.0.0.1", port: int = HARNESS_PORT, timeout_s: float = 0.005,
                  loss: float = 0.0, seed: int = 1, sim_boot: int | None = None,
-                 say_every_s: float = 5.0, rebind_s: float = 2.0) -> None:
+                 say_every_s: float = 5.0, rebind_s: float = 2.0, pairing: Pairing | None = None) -> None:
         sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         sock.bind((host, port))
         sock.setblocking(False)
         super().__init__(sock, SIM.sysid, SIM.compid, loss, seed)
+        self.pairing = pairing
+        # the challenges sent and not yet answered: address -> (its challenge, the sim's)
+        self._pending: dict[tuple[str, int], tuple[bytes, bytes]] = {}
         self.address = sock.getsockname()
         self.timeout_s = timeout_s
         self.say_every_s = say_every_s
@@ -225,18 +256,71 @@ class UdpSimEnd(_Endpoint):
         self.post(frame)
         return self._wait(frame.seq, frame.time_us)
 
-    def _hello(self, m: Any, addr: tuple[str, int]) -> bool:
-        """A firmware's hello from a new address: frames go there if the sim has no peer, or its peer has
-        been silent for rebind_s (a firmware restarted on a new port). True if they now do."""
-        if isinstance(m, SensorMessage | ActuatorMessage | SensorWindow) or m.get_type() != "HEARTBEAT" or \
-                (m.get_srcSystem(), m.get_srcComponent()) != VEHICLE:
+    @property
+    def pairing_said(self) -> str:
+        """How this end pairs, for its first line."""
+        return OPEN if self.pairing is None else f"pairing by token ({self.pairing.source})"
+
+    def _may_take(self, addr: tuple[str, int]) -> bool:
+        """Whether a firmware at `addr` may have the stream: the sim has no peer, the address is its own,
+        or its peer has been silent for rebind_s while the sim waited (a firmware restarted on a new port)."""
+        return self.fw_addr is None or addr in (self.fw_addr, self._to) or \
+            time.monotonic() - max(self._heard, self._wait_start) >= self.rebind_s
+
+    def _contact(self, m: Any, addr: tuple[str, int]) -> bool | None:
+        """A firmware's hello, or a step of the pairing, from an address that is not the peer's stream.
+        True if frames now go there; False if it was one (answered or refused as the pairing says); None
+        if it was not: the caller counts a stray datagram."""
+        if isinstance(m, SensorMessage | ActuatorMessage | SensorWindow):
+            return None
+        kind = m.get_type()
+        if kind == "QS_HARNESS_PAIR":
+            if self.pairing is None:  # an open sim takes a pairing firmware's hello as a hello
+                return m.stage == mavlink.QS_PAIR_STAGE_HELLO and self._take(addr, "says hello")
+            return self._pair_step(m, addr)
+        if kind != "HEARTBEAT" or (m.get_srcSystem(), m.get_srcComponent()) != VEHICLE:
+            return None
+        if self.pairing is not None:
+            self._unpaired("hello", addr, f"a firmware at {addr[0]}:{addr[1]} says hello without pairing: "
+                           f"not served (this sim pairs by token: give the firmware the same one)")
             return False
-        if self.fw_addr is not None and time.monotonic() - max(self._heard, self._wait_start) < self.rebind_s:
+        return self._take(addr, "says hello")
+
+    def _take(self, addr: tuple[str, int], how: str) -> bool:
+        if not self._may_take(addr):
             return False  # the peer answers, or the sim has not waited long for it: nobody takes the stream
         if addr != self._to:
-            log.info("a firmware says hello from %s:%d", addr[0], addr[1])
+            log.info("a firmware %s from %s:%d", how, addr[0], addr[1])
             self._to = addr
         return True
+
+    def _pair_step(self, m: Any, addr: tuple[str, int]) -> bool:
+        """HELLO: answer with the sim's proof and challenge. PROOF: frames go there if it proves the token
+        against the challenge sent to that address."""
+        assert self.pairing is not None
+        chal, proof = bytes(m.challenge), bytes(m.proof)
+        if m.stage == mavlink.QS_PAIR_STAGE_HELLO:
+            if not self._may_take(addr):
+                return False
+            mine = challenge()
+            self._pending.pop(addr, None)
+            if len(self._pending) >= PENDING:
+                self._pending.pop(next(iter(self._pending)))  # the oldest open challenge goes
+            self._pending[addr] = (chal, mine)
+            self._send(self._pair(mavlink.QS_PAIR_STAGE_CHALLENGE, self.nonce, mine,
+                                  self.pairing.sim_proof(chal, mine, self.nonce)), addr)
+            return False
+        if m.stage != mavlink.QS_PAIR_STAGE_PROOF:
+            self._unpaired("stage", addr, f"{addr[0]}:{addr[1]} sent a pairing message of stage {m.stage} to "
+                           f"the sim: ignored")
+            return False
+        sent = self._pending.get(addr)
+        if sent is None or not Pairing.matches(proof, self.pairing.fw_proof(sent[1], sent[0])):
+            self._unpaired("proof", addr, f"a firmware at {addr[0]}:{addr[1]} failed the pairing (its proof "
+                           f"does not match this run's token): not served")
+            return False
+        del self._pending[addr]
+        return self._take(addr, "proved the token")
 
     def _wait(self, want: int, t_us: int = 0) -> ActuatorFrame | None:
         out = self._outstanding
@@ -251,13 +335,15 @@ class UdpSimEnd(_Endpoint):
                 m, addr = self._recv(left)
                 if m is None or addr is None:
                     continue
-                if addr != self.fw_addr:
+                if addr != self.fw_addr or _pairing_step(m):
                     if addr == self._to and isinstance(m, ActuatorMessage) and m.nonce == self.nonce:
                         pass  # the firmware that said hello answers: it becomes the peer below
-                    elif self._hello(m, addr):
-                        break  # send the outstanding frames there now
                     else:
-                        self.stats.foreign += 1  # not the firmware: a stray sender does not take the stream
+                        took = self._contact(m, addr)
+                        if took:
+                            break  # send the outstanding frames there now
+                        if took is None:
+                            self.stats.foreign += 1  # not the firmware: a stray sender takes nothing
                         continue
                 if not isinstance(m, ActuatorMessage):
                     continue
@@ -324,11 +410,14 @@ class UdpFirmwareEnd(_Endpoint):
 
     def __init__(self, on_frame: Callable[[SensorFrame], ActuatorFrame], host: str = "127.0.0.1",
                  port: int = HARNESS_PORT, loss: float = 0.0, seed: int = 2,
-                 hello_every_s: float = 0.5) -> None:
+                 hello_every_s: float = 0.5, pairing: Pairing | None = None) -> None:
         sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         sock.connect((socket.gethostbyname(host), port))  # binds to the interface that reaches the sim
         sock.setblocking(False)
         super().__init__(sock, VEHICLE.sysid, VEHICLE.compid, loss, seed)
+        self.pairing = pairing
+        self._challenges: deque[bytes] = deque(maxlen=4)  # the last hellos' (a late answer still counts)
+        self._proven: int | None = None  # the nonce of the run whose sim proved the token
         self.sim_addr = sock.getpeername()
         self.on_frame = on_frame
         self.on_restart: Callable[[str], None] = lambda why: None
@@ -354,11 +443,47 @@ class UdpFirmwareEnd(_Endpoint):
         # the answer to the last frame the sim waited on: its outputs hold until its hold_us
         self._promised: ActuatorFrame | None = None
 
+    @property
+    def pairing_said(self) -> str:
+        if self.pairing is None:
+            return "pairing open (no token): any sim on that port is served"
+        return f"pairing by token ({self.pairing.source})"
+
     def hello(self) -> None:
-        hb = mavlink.MAVLink_heartbeat_message(mavlink.MAV_TYPE_QUADROTOR, mavlink.MAV_AUTOPILOT_GENERIC,
-                                               0, 0, mavlink.MAV_STATE_BOOT, 3)
-        self._send(hb, None)
+        """Serve me: a HEARTBEAT, or with a token a pairing challenge."""
+        if self.pairing is not None:
+            mine = challenge()
+            self._challenges.append(mine)
+            self._send(self._pair(mavlink.QS_PAIR_STAGE_HELLO, 0, mine, bytes(16)), None)
+        else:
+            hb = mavlink.MAVLink_heartbeat_message(mavlink.MAV_TYPE_QUADROTOR, mavlink.MAV_AUTOPILOT_GENERIC,
+                                                   0, 0, mavlink.MAV_STATE_BOOT, 3)
+            self._send(hb, None)
         self._last_hello = time.monotonic()
+
+    def _sim_proves(self, m: Any) -> None:
+        """The sim's answer to a hello: if it proves the token, its run is served and it gets ours."""
+        assert self.pairing is not None
+        sim_chal, proof = bytes(m.challenge), bytes(m.proof)
+        for mine in self._challenges:
+            if Pairing.matches(proof, self.pairing.sim_proof(mine, sim_chal, m.nonce)):
+                if self._proven != m.nonce:
+                    log.info("the sim proved the token (run nonce %08x)", m.nonce)
+                self._proven = m.nonce
+                self._send(self._pair(mavlink.QS_PAIR_STAGE_PROOF, 0, bytes(16),
+                                      self.pairing.fw_proof(sim_chal, mine)), None)
+                return
+        self._unpaired("sim-proof", self.sim_addr, f"the sim at {self.sim_addr[0]}:{self.sim_addr[1]} failed "
+                       f"the pairing (its proof does not match this firmware's token): not served")
+
+    def _run_proven(self, m: SensorMessage | SensorWindow) -> bool:
+        """Whether a frame (or every frame of a window) is of the run whose sim proved the token."""
+        msgs = m.messages if isinstance(m, SensorWindow) else (m,)
+        if all(one.nonce == self._proven for one in msgs) and self._proven is not None:
+            return True
+        self._unpaired("frames", self.sim_addr, f"frames from {self.sim_addr[0]}:{self.sim_addr[1]} of a run "
+                       f"whose sim has not proven the token: not served (is the sim started without it?)")
+        return False
 
     def poll(self, timeout: float) -> bool:
         """Serve at most one datagram within `timeout` seconds; True if a frame was answered."""
@@ -366,10 +491,16 @@ class UdpFirmwareEnd(_Endpoint):
         if now - self._last_rx > self.hello_every_s and now - self._last_hello > self.hello_every_s:
             self.hello()
         m, addr = self._recv(timeout)
-        if not isinstance(m, SensorMessage | SensorWindow):
+        if m is None:
             return False
         if addr != self.sim_addr:  # the kernel filters a connected socket; this says so in the code too
             self.stats.foreign += 1
+            return False
+        if not isinstance(m, SensorMessage | SensorWindow):
+            if self.pairing is not None and _pairing_step(m) and m.stage == mavlink.QS_PAIR_STAGE_CHALLENGE:
+                self._sim_proves(m)
+            return False
+        if self.pairing is not None and not self._run_proven(m):
             return False
         if isinstance(m, SensorWindow):
             if self.on_window is not None and self._in_order(m.messages):
@@ -474,6 +605,11 @@ class UdpFirmwareEnd(_Endpoint):
             self._send(self.framer.actuators(_numbered(ans, seq, t), self.fw_boot, nonce), None)
         elif (ans.duty, ans.apply_us) != (promised.duty, promised.apply_us):
             self._send(self.framer.actuators(_numbered(ans, seq, t), self.fw_boot, nonce), None)
+
+
+def _pairing_step(m: Any) -> bool:
+    return not isinstance(m, SensorMessage | ActuatorMessage | SensorWindow) and \
+        m.get_type() == "QS_HARNESS_PAIR"
 
 
 def _numbered(ans: ActuatorFrame, seq: int, t: int) -> ActuatorFrame:

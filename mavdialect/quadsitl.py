@@ -394,6 +394,18 @@ enums["QS_FLIGHT_STATE"][9] = EnumEntry("QS_FLIGHT_STATE_ORBIT", """Flying a cir
 QS_FLIGHT_STATE_ENUM_END = 10
 enums["QS_FLIGHT_STATE"][10] = EnumEntry("QS_FLIGHT_STATE_ENUM_END", """""")
 
+# QS_PAIR_STAGE
+enums["QS_PAIR_STAGE"] = Enum()
+enums["QS_PAIR_STAGE"].bitmask = False
+QS_PAIR_STAGE_HELLO = 0
+enums["QS_PAIR_STAGE"][0] = EnumEntry("QS_PAIR_STAGE_HELLO", """Firmware to sim: serve me; `challenge` is the firmware's.""")
+QS_PAIR_STAGE_CHALLENGE = 1
+enums["QS_PAIR_STAGE"][1] = EnumEntry("QS_PAIR_STAGE_CHALLENGE", """Sim to firmware: `proof` answers the firmware's challenge, `challenge` is the sim's, `nonce` the run's.""")
+QS_PAIR_STAGE_PROOF = 2
+enums["QS_PAIR_STAGE"][2] = EnumEntry("QS_PAIR_STAGE_PROOF", """Firmware to sim: `proof` answers the sim's challenge; the sim serves this address from now on.""")
+QS_PAIR_STAGE_ENUM_END = 3
+enums["QS_PAIR_STAGE"][3] = EnumEntry("QS_PAIR_STAGE_ENUM_END", """""")
+
 # MAV_CMD
 enums["MAV_CMD"] = Enum()
 enums["MAV_CMD"].bitmask = False
@@ -6416,6 +6428,7 @@ MAVLINK_MSG_ID_QS_HARNESS_ACTUATORS = 61001
 MAVLINK_MSG_ID_QS_CMAC_STATUS = 61002
 MAVLINK_MSG_ID_QS_LOCKSTEP_STATUS = 61003
 MAVLINK_MSG_ID_QS_SETPOINT_ACK = 61004
+MAVLINK_MSG_ID_QS_HARNESS_PAIR = 61005
 MAVLINK_MSG_ID_SYS_STATUS = 1
 MAVLINK_MSG_ID_SYSTEM_TIME = 2
 MAVLINK_MSG_ID_PING = 4
@@ -6857,6 +6870,51 @@ class MAVLink_qs_setpoint_ack_message(MAVLink_message):
 # Define name on the class for backwards compatibility (it is now msgname).
 # Done with setattr to hide the class variable from mypy.
 setattr(MAVLink_qs_setpoint_ack_message, "name", mavlink_msg_deprecated_name_property())
+
+
+class MAVLink_qs_harness_pair_message(MAVLink_message):
+    """
+    Lockstep pairing, before any frame: a challenge and an answer each
+    way, keyed by a token both ends were given (HMAC-SHA256 truncated
+    to 16 bytes). The sim sends frames only to a firmware that
+    answered its challenge; a firmware with a token serves only frames
+    of the run whose sim answered its own.
+    """
+
+    id = MAVLINK_MSG_ID_QS_HARNESS_PAIR
+    msgname = "QS_HARNESS_PAIR"
+    fieldnames = ["stage", "nonce", "challenge", "proof"]
+    ordered_fieldnames = ["nonce", "stage", "challenge", "proof"]
+    fieldtypes = ["uint8_t", "uint32_t", "uint8_t", "uint8_t"]
+    fielddisplays_by_name: Dict[str, str] = {}
+    fieldenums_by_name: Dict[str, str] = {"stage": "QS_PAIR_STAGE"}
+    fieldunits_by_name: Dict[str, str] = {}
+    native_format = bytearray(b"<IBBB")
+    orders = [1, 0, 2, 3]
+    lengths = [1, 1, 16, 16]
+    array_lengths = [0, 0, 16, 16]
+    crc_extra = 85
+    unpacker = struct.Struct("<IB16B16B")
+    instance_field = None
+    instance_offset = -1
+
+    def __init__(self, stage: int, nonce: int, challenge: Sequence[int], proof: Sequence[int]):
+        MAVLink_message.__init__(self, MAVLink_qs_harness_pair_message.id, MAVLink_qs_harness_pair_message.msgname)
+        self._fieldnames = MAVLink_qs_harness_pair_message.fieldnames
+        self._instance_field = MAVLink_qs_harness_pair_message.instance_field
+        self._instance_offset = MAVLink_qs_harness_pair_message.instance_offset
+        self.stage = stage
+        self.nonce = nonce
+        self.challenge = challenge
+        self.proof = proof
+
+    def pack(self, mav: "MAVLink", force_mavlink1: bool = False) -> bytes:
+        return self._pack(mav, self.crc_extra, self.unpacker.pack(self.nonce, self.stage, self.challenge[0], self.challenge[1], self.challenge[2], self.challenge[3], self.challenge[4], self.challenge[5], self.challenge[6], self.challenge[7], self.challenge[8], self.challenge[9], self.challenge[10], self.challenge[11], self.challenge[12], self.challenge[13], self.challenge[14], self.challenge[15], self.proof[0], self.proof[1], self.proof[2], self.proof[3], self.proof[4], self.proof[5], self.proof[6], self.proof[7], self.proof[8], self.proof[9], self.proof[10], self.proof[11], self.proof[12], self.proof[13], self.proof[14], self.proof[15]), force_mavlink1=force_mavlink1)
+
+
+# Define name on the class for backwards compatibility (it is now msgname).
+# Done with setattr to hide the class variable from mypy.
+setattr(MAVLink_qs_harness_pair_message, "name", mavlink_msg_deprecated_name_property())
 
 
 class MAVLink_sys_status_message(MAVLink_message):
@@ -16937,6 +16995,7 @@ mavlink_map: Dict[int, Type[MAVLink_message]] = {
     MAVLINK_MSG_ID_QS_CMAC_STATUS: MAVLink_qs_cmac_status_message,
     MAVLINK_MSG_ID_QS_LOCKSTEP_STATUS: MAVLink_qs_lockstep_status_message,
     MAVLINK_MSG_ID_QS_SETPOINT_ACK: MAVLink_qs_setpoint_ack_message,
+    MAVLINK_MSG_ID_QS_HARNESS_PAIR: MAVLink_qs_harness_pair_message,
     MAVLINK_MSG_ID_SYS_STATUS: MAVLink_sys_status_message,
     MAVLINK_MSG_ID_SYSTEM_TIME: MAVLink_system_time_message,
     MAVLINK_MSG_ID_PING: MAVLink_ping_message,
@@ -17714,6 +17773,38 @@ class MAVLink(object):
 
         """
         self.send(self.qs_setpoint_ack_encode(time_boot_ms, result, coordinate_frame, type_mask), force_mavlink1=force_mavlink1)
+
+    def qs_harness_pair_encode(self, stage: int, nonce: int, challenge: Sequence[int], proof: Sequence[int]) -> MAVLink_qs_harness_pair_message:
+        """
+        Lockstep pairing, before any frame: a challenge and an answer each
+        way, keyed by a token both ends were given (HMAC-SHA256
+        truncated to 16 bytes). The sim sends frames only to a
+        firmware that answered its challenge; a firmware with a token
+        serves only frames of the run whose sim answered its own.
+
+        stage                     : Which step this is. (type:uint8_t, values:QS_PAIR_STAGE)
+        nonce                     : The run's nonce (CHALLENGE; 0 otherwise): the frames that follow carry it. (type:uint32_t)
+        challenge                 : Random bytes the other end must answer (HELLO, CHALLENGE). (type:uint8_t)
+        proof                     : The answer to the other end's challenge (CHALLENGE, PROOF). (type:uint8_t)
+
+        """
+        return MAVLink_qs_harness_pair_message(stage, nonce, challenge, proof)
+
+    def qs_harness_pair_send(self, stage: int, nonce: int, challenge: Sequence[int], proof: Sequence[int], force_mavlink1: bool = False) -> None:
+        """
+        Lockstep pairing, before any frame: a challenge and an answer each
+        way, keyed by a token both ends were given (HMAC-SHA256
+        truncated to 16 bytes). The sim sends frames only to a
+        firmware that answered its challenge; a firmware with a token
+        serves only frames of the run whose sim answered its own.
+
+        stage                     : Which step this is. (type:uint8_t, values:QS_PAIR_STAGE)
+        nonce                     : The run's nonce (CHALLENGE; 0 otherwise): the frames that follow carry it. (type:uint32_t)
+        challenge                 : Random bytes the other end must answer (HELLO, CHALLENGE). (type:uint8_t)
+        proof                     : The answer to the other end's challenge (CHALLENGE, PROOF). (type:uint8_t)
+
+        """
+        self.send(self.qs_harness_pair_encode(stage, nonce, challenge, proof), force_mavlink1=force_mavlink1)
 
     def sys_status_encode(self, onboard_control_sensors_present: int, onboard_control_sensors_enabled: int, onboard_control_sensors_health: int, load: int, voltage_battery: int, current_battery: int, battery_remaining: int, drop_rate_comm: int, errors_comm: int, errors_count1: int, errors_count2: int, errors_count3: int, errors_count4: int, onboard_control_sensors_present_extended: int = 0, onboard_control_sensors_enabled_extended: int = 0, onboard_control_sensors_health_extended: int = 0) -> MAVLink_sys_status_message:
         """

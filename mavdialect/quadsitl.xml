@@ -52,6 +52,18 @@
         <description>Flying a circle (MAV_CMD_DO_ORBIT) at a radius, a speed and a height, holding its heading; a new mode, land or return ends it.</description>
       </entry>
     </enum>
+    <enum name="QS_PAIR_STAGE">
+      <description>The lockstep's pairing (QS_HARNESS_PAIR): the firmware and the sim prove to each other that they hold the run's token.</description>
+      <entry value="0" name="QS_PAIR_STAGE_HELLO">
+        <description>Firmware to sim: serve me; `challenge` is the firmware's.</description>
+      </entry>
+      <entry value="1" name="QS_PAIR_STAGE_CHALLENGE">
+        <description>Sim to firmware: `proof` answers the firmware's challenge, `challenge` is the sim's, `nonce` the run's.</description>
+      </entry>
+      <entry value="2" name="QS_PAIR_STAGE_PROOF">
+        <description>Firmware to sim: `proof` answers the sim's challenge; the sim serves this address from now on.</description>
+      </entry>
+    </enum>
     <enum name="MAV_CMD">
       <entry value="46000" name="MAV_CMD_QS_SIM_DISTURBANCE" hasLocation="false" isDestination="false">
         <description>Sim bench: the paper's disturbance d_i(t) = D1 + D2 sin(w t), eq. (29), on Z0, roll, pitch and yaw.</description>
@@ -162,6 +174,13 @@
       <field type="uint8_t" name="result" enum="MAV_RESULT">Why not: MAV_RESULT_DENIED (not hovering, out of the fence, too fast, not finite, not LOCAL_NED, neither position nor velocity).</field>
       <field type="uint8_t" name="coordinate_frame" enum="MAV_FRAME">The setpoint's frame, as received.</field>
       <field type="uint16_t" name="type_mask" enum="POSITION_TARGET_TYPEMASK" display="bitmask">The setpoint's type mask, as received.</field>
+    </message>
+    <message id="61005" name="QS_HARNESS_PAIR">
+      <description>Lockstep pairing, before any frame: a challenge and an answer each way, keyed by a token both ends were given (HMAC-SHA256 truncated to 16 bytes). The sim sends frames only to a firmware that answered its challenge; a firmware with a token serves only frames of the run whose sim answered its own.</description>
+      <field type="uint8_t" name="stage" enum="QS_PAIR_STAGE">Which step this is.</field>
+      <field type="uint32_t" name="nonce">The run's nonce (CHALLENGE; 0 otherwise): the frames that follow carry it.</field>
+      <field type="uint8_t[16]" name="challenge">Random bytes the other end must answer (HELLO, CHALLENGE).</field>
+      <field type="uint8_t[16]" name="proof">The answer to the other end's challenge (CHALLENGE, PROOF).</field>
     </message>
   </messages>
 </mavlink>

@@ -42,6 +42,9 @@ from harness.options import (
     setup_logging,
     stop_on_signals,
 )
+from harness.pairing import ENV as PAIR_ENV
+from harness.pairing import PairingError
+from harness.pairing import load as load_pairing
 from harness.udp import UdpSimEnd
 from mavdialect import use
 from mavdialect.wire import SIM
@@ -113,6 +116,8 @@ def build_parser() -> argparse.ArgumentParser:
     ap.add_argument("--trace", type=Path, default=None, metavar="FILE",
                     help="the 50 Hz state trace as CSV (t and the plant's state), written as it flies")
     ap.add_argument("--window", type=positive, default=30.0, help="RMS window of the summary, s")
+    ap.add_argument("--pair-file", type=Path, default=None, metavar="FILE",
+                    help=f"the lockstep's pairing token (its first line; default ${PAIR_ENV}, else open)")
     ap.add_argument("--log-level", default="INFO", choices=("DEBUG", "INFO", "WARNING", "ERROR"))
     return ap
 
@@ -155,8 +160,15 @@ def main(argv: Sequence[str] | None = None) -> int:
     vehicle = scen.build()
     hport = a.harness_port if a.harness_port is not None else port(HARNESS_PORT, a.instance)
     try:
+        pairing, warnings = load_pairing(a.pair_file)
+    except PairingError as e:
+        log.error("%s", e)
+        return 2
+    for w in warnings:
+        log.warning("%s", w)
+    try:
         end = UdpSimEnd("127.0.0.1", hport, timeout_s=a.harness_timeout_ms / 1e3, loss=a.harness_loss,
-                        seed=a.seed + 101)
+                        seed=a.seed + 101, pairing=pairing)
     except OSError as e:
         log.error("cannot listen on udp 127.0.0.1:%d: %s", hport, e)
         return 2
@@ -199,8 +211,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     t_start = time.monotonic()
     wait_s = 0.0
     why_lost = ""
-    print(f"quadsitl-sim: harness on udp 127.0.0.1:{end.address[1]}; bench link {burl}; speed "
-          f"{'as fast as possible' if a.speed == 0 else f'{a.speed:g}x'}", flush=True)
+    print(f"quadsitl-sim: harness on udp 127.0.0.1:{end.address[1]}, {end.pairing_said}; bench link {burl}; "
+          f"speed {'as fast as possible' if a.speed == 0 else f'{a.speed:g}x'}", flush=True)
     while not stopping.is_set():
         try:
             if bconn is not None and (bconn.fd is None or select.select([bconn.fd], [], [], 0.0)[0]):

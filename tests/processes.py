@@ -19,6 +19,7 @@ from pathlib import Path
 from typing import Any
 
 from harness.options import BENCH_PORT, HARNESS_PORT, VEHICLE_PORT, port
+from harness.pairing import new_token
 from tests import ROOT
 
 # Ports. Each test process (an xdist worker, or pytest itself with -n 0) holds one block under an
@@ -282,13 +283,21 @@ class Stack:
     GCS listens: `gcs_url`) with link="udp", nowhere with "none", or to any other mavutil string (a
     serial device); its EEPROM image is `eeprom` (default TMP/ee.bin). `speed` is the sim's --speed
     (None: its default); `sim_args` and `fw_args` go after the rest. `sim_first`: the firmware starts
-    once the sim serves the harness. Started at once unless `start=False` (then `start()`: say when a GCS
-    must listen before the firmware talks); a context manager that stops both."""
+    once the sim serves the harness. Both pair by a token in TMP/pair.token, as `quadsitl up`'s do, unless
+    `pair=False` (open). Started at once unless `start=False` (then `start()`: say when a GCS must listen
+    before the firmware talks); a context manager that stops both."""
 
     def __init__(self, procs: dict[str, Proc], tmp: Path, *, speed: str | None = None, bench: bool = False,
                  link: str = "udp", eeprom: Path | None = None, sim_args: tuple[str, ...] = (),
-                 fw_args: tuple[str, ...] = (), sim_first: bool = False, start: bool = True) -> None:
+                 fw_args: tuple[str, ...] = (), sim_first: bool = False, start: bool = True,
+                 pair: bool = True) -> None:
         self.procs, self.tmp = procs, tmp
+        self.pairing: tuple[str, ...] = ()
+        if pair:
+            token = tmp / "pair.token"
+            token.write_text(new_token() + "\n")
+            token.chmod(0o600)
+            self.pairing = ("--pair-file", str(token))
         self.harness = free_udp_port()
         self.vehicle = free_udp_port() if link == "udp" else None
         self.bench = free_udp_port() if bench else None
@@ -330,13 +339,13 @@ class Stack:
         """A sim on the stack's ports: the stack's options, or these `args` instead of `sim_args`."""
         bench = f"udpin:127.0.0.1:{self.bench}" if self.bench is not None else "none"
         return self._start(name, "sim.process", "--harness-port", str(self.harness), "--bench", bench,
-                           *(args or self.sim_args))
+                           *self.pairing, *(args or self.sim_args))
 
     def start_fw(self, name: str = "fw", *args: str) -> Proc:
         """A firmware on the stack's ports and EEPROM: the stack's options, or these `args` instead of
         `fw_args`."""
         return self._start(name, "firmware_model.host.process", "--sim-port", str(self.harness), "--link",
-                           self.link, "--eeprom", str(self.eeprom), *(args or self.fw_args))
+                           self.link, "--eeprom", str(self.eeprom), *self.pairing, *(args or self.fw_args))
 
     def _start(self, name: str, module: str, *args: str) -> Proc:
         assert name not in self.procs, f"a process named {name} runs already"

@@ -52,6 +52,9 @@ from harness.options import (
     setup_logging,
     stop_on_signals,
 )
+from harness.pairing import ENV as PAIR_ENV
+from harness.pairing import PairingError
+from harness.pairing import load as load_pairing
 from harness.udp import UdpFirmwareEnd
 from mavdialect import mavlink, use
 from mavdialect.receiver import DatagramFilter
@@ -111,6 +114,8 @@ def build_parser() -> argparse.ArgumentParser:
                     help="fly from the end of the boot calibration (the paper's runs), no arming")
     ap.add_argument("--harness-loss", type=fraction, default=0.0, help="drop this fraction of answers sent")
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--pair-file", type=Path, default=None, metavar="FILE",
+                    help=f"the lockstep's pairing token (its first line; default ${PAIR_ENV}, else open)")
     ap.add_argument("--log-level", default="INFO", choices=("DEBUG", "INFO", "WARNING", "ERROR"))
     return ap
 
@@ -460,13 +465,22 @@ def main(argv: Sequence[str] | None = None) -> int:
         log.error("%s", e)
         return 2
     sport = a.sim_port if a.sim_port is not None else port(HARNESS_PORT, a.instance)
-    end = UdpFirmwareEnd(host.answer, "127.0.0.1", sport, loss=a.harness_loss, seed=a.seed + 202)
+    try:
+        pairing, warnings = load_pairing(a.pair_file)
+    except PairingError as e:
+        log.error("%s", e)
+        return 2
+    for w in warnings:
+        log.warning("%s", w)
+    end = UdpFirmwareEnd(host.answer, "127.0.0.1", sport, loss=a.harness_loss, seed=a.seed + 202,
+                         pairing=pairing)
     end.on_restart = host.reboot
     end.after_answer = host.after_answer
     end.on_window, end.after_window = host.answer_window, host.after_window
     stopping = stop_on_signals()
     me = end.sock.getsockname()
-    print(f"quadsitl-fw: lockstep client of udp 127.0.0.1:{sport} from {me[0]}:{me[1]}; vehicle link {url} "
+    print(f"quadsitl-fw: lockstep client of udp 127.0.0.1:{sport} from {me[0]}:{me[1]}, {end.pairing_said}; "
+          f"vehicle link {url} "
           f"({'AC4490 radio model' if host.radio else 'no radio model'}); EEPROM {eeprom}", flush=True)
     settle_heap()
     fds: list[Any] = [end.sock] + ([conn.fd] if conn is not None and conn.fd is not None else [])

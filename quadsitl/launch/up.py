@@ -36,6 +36,8 @@ from harness.options import (
     positive,
     stop_on_signals,
 )
+from harness.pairing import ENV as PAIR_ENV
+from harness.pairing import new_token
 from sim.scenario import SENSOR_MODES
 
 PR_SET_PDEATHSIG = 1
@@ -91,11 +93,21 @@ def _child_env() -> dict[str, str]:
     return dict(os.environ, PYTHONPATH=root + os.pathsep + rest if rest else root)
 
 
+def _pairing_env() -> dict[str, str]:
+    """The children's environment with the lockstep's pairing token: the one given (a person's
+    $QUADSITL_PAIR_TOKEN), else one drawn for this run. In the environment, not on the command line,
+    which every user's `ps` shows."""
+    env = _child_env()
+    if not env.get(PAIR_ENV, "").strip():
+        env[PAIR_ENV] = new_token()
+    return env
+
+
 class Processes:
     """quadsitl-sim and quadsitl-fw as children: logs forwarded (or to DIR/NAME.log), stopped together."""
 
     def __init__(self, cmds: dict[str, list[str]], logdir: Path | None = None) -> None:
-        env = _child_env()
+        env = _pairing_env()  # the sim and the firmware pair by it: no third process takes the lockstep
         self.procs: dict[str, subprocess.Popen[str]] = {}
         self.logs: dict[str, Path] = {}
         self._files: list[IO[str]] = []
@@ -207,7 +219,7 @@ def main(a: argparse.Namespace) -> int:
         a.eeprom = "eeprom.bin" if n == 0 else f"eeprom-{n}.bin"
     h, v, b = port(HARNESS_PORT, n), port(VEHICLE_PORT, n), port(BENCH_PORT, n)
     print(f"quadsitl up (instance {n}): vehicle link udpin:127.0.0.1:{v} (a GCS listens there), sim bench "
-          f"udpout:127.0.0.1:{b}, harness udp 127.0.0.1:{h}", flush=True)
+          f"udpout:127.0.0.1:{b}, harness udp 127.0.0.1:{h} (paired by a token for this run)", flush=True)
     try:
         load_kernels(a.arith)
     except KeyboardInterrupt:  # a first run's compile is long enough to want out of
