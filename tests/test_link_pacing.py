@@ -77,7 +77,7 @@ def test_the_tx_side_s_ram_is_the_ring_and_the_queue() -> None:
 
 
 # ---- in process, through the SCI and the AC4490 model
-def _host_flight(stream_attitude: bool) -> tuple[Any, list[Any]]:
+def _host_flight(stream_attitude: bool, rf_loss: float = 0.0, ask_at: int = 80) -> tuple[Any, list[Any]]:
     from autopilot.params import preset
     from firmware_model.app.firmware import FirmwareConfig
     from firmware_model.app.params import Params
@@ -89,13 +89,13 @@ def _host_flight(stream_attitude: bool) -> tuple[Any, list[Any]]:
 
     out: list[bytes] = []
     host = FirmwareHost(Params(None), FirmwareConfig(controller=preset("mcu"), autostart=False), out.append,
-                        RadioParams())
+                        RadioParams(loss=rf_loss, seed=7))
     run = SimRunner(Scenario(start="ground").build(), Lockstep(InMemoryTransport(host)), 0.0)
     g = encoder()
     for k in range(200 * 3):  # 3 s
         if k == 40 and stream_attitude:
             host.gcs_in(command(ml.MAV_CMD_SET_MESSAGE_INTERVAL, ml.MAVLINK_MSG_ID_ATTITUDE, 20000, mav=g))
-        if k == 80:
+        if k == ask_at:
             host.gcs_in(bytes(ml.MAVLink_param_request_list_message(*VEHICLE).pack(g)))
         run.step()
     return host, decode(out)
@@ -118,6 +118,21 @@ def test_a_list_asked_for_once_arrives_whole_through_the_radio(stream_attitude: 
     vehicle_seqs = [m.get_seq() for m in msgs if m.get_srcComponent() == VEHICLE.compid]
     gaps = sum((b - a - 1) % 256 for a, b in itertools.pairwise(vehicle_seqs))
     assert gaps == 0  # nothing the vehicle sent was lost on the way (a clean radio)
+
+
+def test_a_list_asked_for_once_arrives_whole_through_a_radio_losing_five_percent_at_50_hz() -> None:
+    """Under load: ATTITUDE at 50 Hz with the rest of the telemetry, 5% of the RF attempts lost each way.
+    What the RF loses the AC4490 sends again (addressed mode, four retries, as the vehicle's radio does)
+    and the link never drops a value at the SCI's ring: every index arrives from the one request. (A
+    packet lost five times over, 3e-7 at 5%, would be gone: a ground station's read by index, as
+    QGroundControl and MAVProxy send for the gaps, gets it.)"""
+    host, msgs = _host_flight(stream_attitude=True, rf_loss=0.05, ask_at=60)
+    got = {m.param_index for m in msgs if m.get_type() == "PARAM_VALUE"}
+    assert got == set(range(N_PARAMS)), sorted(set(range(N_PARAMS)) - got)
+    radio = host.radio.stats()
+    assert radio["up_fixed"] > 0 and radio["up_lost"] == 0, radio  # the RF lost some: retried, none lost
+    assert host.sci.messages_dropped == 0 and host.link.out.asked_dropped == 0
+    assert host.link.out.shed > 0  # the telemetry gave way, not the list
 
 
 # ---- AUTOPILOT_VERSION
@@ -200,12 +215,14 @@ def _list_once(conn: Any, timeout: float = 20.0) -> set[int]:
 
 
 @pytest.mark.system
-@pytest.mark.parametrize("speed", ["1", "10"])
-@pytest.mark.parametrize("radio", ["ideal", "ac4490"])
+@pytest.mark.parametrize(("speed", "radio"), [("1", "ideal"), ("10", "ideal"), ("1", "ac4490"),
+                                              ("10", "ac4490"), ("1", "ac4490-loss-5%")])
 def test_a_pymavlink_client_asking_once_gets_every_parameter(vehicle_stack: Callable[..., Stack], speed: str,
                                                             radio: str) -> None:
-    """Asked once, no retries: every index, at the default rates and with ATTITUDE at 50 Hz besides."""
-    stack = vehicle_stack(speed=speed, fw_args=("--radio", radio), start=False)
+    """Asked once, no retries: every index, at the default rates and with ATTITUDE at 50 Hz besides; also
+    through a radio that loses 5% of its RF attempts (its retries carry them)."""
+    loss = ("--radio-loss", "0.05") if radio.endswith("5%") else ()
+    stack = vehicle_stack(speed=speed, fw_args=("--radio", radio.split("-")[0], *loss), start=False)
     conn = mavutil.mavlink_connection(stack.gcs_url, source_system=GCS.sysid, source_component=GCS.compid)
     try:
         stack.start()
