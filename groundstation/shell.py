@@ -26,6 +26,7 @@ from pathlib import Path
 from types import FrameType
 
 from groundstation.commands import FAILED, OK, USAGE, Commands, split_commands
+from groundstation.files import read_text
 from groundstation.station import Station
 from harness.options import BENCH_PORT, VEHICLE_PORT, add_version, instance, port
 
@@ -113,13 +114,9 @@ def run_lines(cmds: Commands, lines: Iterable[tuple[str, str]]) -> int:
 
 
 def script_lines(path: Path) -> list[tuple[str, str]]:
-    """(where, line) for each line of a script; ValueError if it cannot be read as text."""
-    try:
-        text = path.read_text()
-    except UnicodeDecodeError:
-        raise ValueError(f"{path} is not a text file") from None
-    except OSError as e:
-        raise ValueError(f"cannot read {path}: {e.strerror}") from None
+    """(where, line) for each line of a script; ValueError (files.FileError) if it cannot be read as text
+    within groundstation.files' bounds."""
+    text = read_text(path, "a script")
     return [(f"{path}:{k}", line) for k, line in enumerate(text.splitlines(), 1)]
 
 

@@ -1,6 +1,8 @@
 """Parameters (the vehicle's, and the sim's SIM_*), telemetry rates and the link's statistics.
 
-Parameter files are NAME VALUE lines as MAVProxy writes them, so the two read each other's.
+Parameter files are NAME VALUE lines as MAVProxy writes them, so the two read each other's. A file is
+read within groundstation.files' bounds and to at most MAX_PARAMS parameters, each line checked before
+any is set.
 """
 
 from __future__ import annotations
@@ -11,8 +13,13 @@ import time
 from pathlib import Path
 
 from groundstation.commands.base import Base, Command, CommandError, UsageError, number
+from groundstation.files import FileError, read_text
 from mavdialect import mavlink as ml
 from mavdialect.wire import TELEMETRY
+
+# A parameter file's parameters: the ground station's own bound, far above the vehicle's parameter store
+# and the sim's parameters together, and above a whole ArduPilot list as MAVProxy saves it
+MAX_PARAMS = 4000
 
 
 class Params(Base):
@@ -69,23 +76,32 @@ class Params(Base):
         return vals
 
     def _load_params(self, path: Path) -> str:
-        lines = _read_text(path).splitlines()
+        try:
+            lines = read_text(path, "a parameter file").splitlines()
+        except FileError as e:
+            raise CommandError(str(e)) from None
         todo: list[tuple[str, float]] = []
         for k, raw in enumerate(lines, 1):
             line = raw.split("#", 1)[0].strip()
             if not line:
                 continue
+            if len(todo) == MAX_PARAMS:
+                raise UsageError(f"{path}:{k}: more than {MAX_PARAMS} parameters (no vehicle this ground "
+                                 f"station flies has that many); none set")
             parts = line.replace(",", " ").split()
             if len(parts) != 2:
-                raise UsageError(f"{path}:{k}: expected NAME VALUE, got '{raw.strip()}'")
+                raise UsageError(f"{path}:{k}: expected NAME VALUE, got '{raw.strip()[:40]}'")
             try:
-                todo.append((_pname(parts[0]), number(parts[1], f"{path}:{k}: the value")))
+                todo.append((_pname(parts[0]), number(parts[1], "the value")))
             except UsageError as e:
                 raise UsageError(f"{path}:{k}: {e}") from None
-        current = self.st.vehicle.params(timeout=20.0)
+        current = self._all_params()
         changed, same, refused = 0, 0, []
         for name, value in todo:
-            if name in current and math.isclose(current[name], value, rel_tol=1e-6, abs_tol=1e-6):
+            if name not in current:  # refused here: not asked for the whole list again, name by name
+                refused.append(f"no parameter {name}")
+                continue
+            if math.isclose(current[name], value, rel_tol=1e-6, abs_tol=1e-6):
                 same += 1
                 continue
             try:
@@ -142,18 +158,9 @@ class Params(Base):
 
 def _pname(name: str) -> str:
     n = name.upper()
-    if len(n) > 16 or not n.replace("_", "").isalnum():
-        raise UsageError(f"'{name}' is not a parameter name (letters, digits and _, at most 16)")
+    if len(n) > 16 or not n.isascii() or not n.replace("_", "").isalnum():
+        raise UsageError(f"'{name[:40]}' is not a parameter name (letters, digits and _, at most 16)")
     return n
-
-
-def _read_text(path: Path) -> str:
-    try:
-        return path.read_text()
-    except UnicodeDecodeError:
-        raise CommandError(f"{path} is not a text file") from None
-    except OSError as e:
-        raise CommandError(f"cannot read {path}: {e.strerror}") from None
 
 
 COMMANDS: tuple[Command[Params], ...] = (
