@@ -13,7 +13,9 @@ import stat
 import time
 from pathlib import Path
 
-MAX_BYTES = 4 << 20  # a plan of the most items a plan may have, as QGroundControl writes it, is under 1 MiB
+# A plan of the most items a plan may have, as QGroundControl writes it, is about a third of this; the
+# worst JSON of this size parses in well under a second, during which the links are not read.
+MAX_BYTES = 1 << 20
 PIPE_WAIT_S = 2.0  # a pipe or a device not at its end after this long is given up on
 _CHUNK = 1 << 16
 _BOM = "\ufeff"
