@@ -6,7 +6,15 @@ from __future__ import annotations
 from pathlib import Path
 
 from groundstation.commands.base import Base, Command, CommandError, UsageError, number
-from groundstation.missions import MISSION, TYPES, MissionClient, PlanError, load_plan, wpl_text
+from groundstation.missions import (
+    MISSION,
+    TYPES,
+    MissionClient,
+    PlanError,
+    PlanUpload,
+    load_plan,
+    wpl_text,
+)
 from groundstation.missions import result_name as mission_result
 from mavdialect import mavlink as ml
 from mavdialect.mission_items import GLOBAL_FRAMES, Item, xy_scale
@@ -30,14 +38,10 @@ class Missions(Base):
                 plan = load_plan(Path(rest[0]))
             except PlanError as e:
                 raise CommandError(str(e)) from None
-            done: list[str] = []
-            for mtype, items in plan.lists.items():
-                r = client.upload(mtype, items)
-                if not r.ok:
-                    raise CommandError(f"{TYPES[mtype]} upload: {mission_result(r.result)}"
-                                       + (f" ({'; '.join(r.texts)})" if r.texts else "")
-                                       + (f"; uploaded before it: {', '.join(done)}" if done else ""))
-                done.append(f"{TYPES[mtype]} {len(items)} item{'s' if len(items) != 1 else ''}")
+            up = client.upload_plan(plan)
+            if not up.ok:
+                raise CommandError(_not_loaded(up))
+            done = [f"{TYPES[t]} {n} item{'s' if n != 1 else ''}" for t, n in up.sent]
             return f"wp load {rest[0]}: uploaded {', '.join(done)}"
         if sub in ("list", "save"):
             self._argc(rest, 0 if sub == "list" else 1)
@@ -74,6 +78,28 @@ class Missions(Base):
             n = number(rest[0], "N")
             return self._vcmd(f"next item {n:g}", ml.MAV_CMD_DO_SET_MISSION_CURRENT, n)
         raise UsageError(f"unknown wp command '{a[0]}'")
+
+
+def _not_loaded(up: PlanUpload) -> str:
+    """A plan not loaded: the vehicle's refusal, and what it holds now (all of what it held before, unless
+    a list could not be put back)."""
+    assert up.refused is not None and up.answer is not None
+    r, what = up.answer, TYPES[up.refused]
+    why = mission_result(r.result) + (f" ({'; '.join(r.texts)})" if r.texts else "")
+    if up.before:
+        return (f"nothing uploaded: the vehicle's {what} could not be read first ({why}), to be put back "
+                f"if a later list of the plan were refused")
+    text = f"{what} upload: {why}"
+    if not up.sent:
+        return f"{text}; nothing of the plan was uploaded"
+    if up.restored:
+        text += (f"; the plan is not loaded: {' and '.join(TYPES[t] for t in up.restored)} put back as the "
+                 f"vehicle held them (read from it before the upload)")
+    for t, back in up.not_restored:
+        text += (f"; the {TYPES[t]} could NOT be put back ({mission_result(back.result)}"
+                 + (f": {'; '.join(back.texts)}" if back.texts else "") + f"): the vehicle holds this plan's "
+                 f"{TYPES[t]}")
+    return text
 
 
 def _item_line(k: int, it: Item) -> str:
