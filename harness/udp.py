@@ -195,8 +195,9 @@ class UdpSimEnd(_Endpoint):
         sock.setblocking(False)
         super().__init__(sock, SIM.sysid, SIM.compid, loss, seed)
         self.pairing = pairing
-        # the challenges sent and not yet answered: address -> (its challenge, the sim's)
-        self._pending: dict[tuple[str, int], tuple[bytes, bytes]] = {}
+        # the challenges sent and not yet answered: address -> its last hellos' (its challenge, the sim's); a
+        # firmware's hellos can queue while the sim is busy, and its answer to any of them counts
+        self._pending: dict[tuple[str, int], deque[tuple[bytes, bytes]]] = {}
         self.address = sock.getsockname()
         self.timeout_s = timeout_s
         self.say_every_s = say_every_s
@@ -269,14 +270,16 @@ class UdpSimEnd(_Endpoint):
 
     def _contact(self, m: Any, addr: tuple[str, int]) -> bool | None:
         """A firmware's hello, or a step of the pairing, from an address that is not the peer's stream.
-        True if frames now go there; False if it was one (answered or refused as the pairing says); None
-        if it was not: the caller counts a stray datagram."""
+        True if frames now go there; False if it was a step the pairing answered or refused (counted in
+        `unpaired`); None if it was neither, or a hello while the peer answers: the caller counts a stray
+        datagram."""
         if isinstance(m, SensorMessage | ActuatorMessage | SensorWindow):
             return None
         kind = m.get_type()
         if kind == "QS_HARNESS_PAIR":
             if self.pairing is None:  # an open sim takes a pairing firmware's hello as a hello
-                return m.stage == mavlink.QS_PAIR_STAGE_HELLO and self._take(addr, "says hello")
+                return True if m.stage == mavlink.QS_PAIR_STAGE_HELLO and self._take(addr, "says hello") \
+                    else None
             return self._pair_step(m, addr)
         if kind != "HEARTBEAT" or (m.get_srcSystem(), m.get_srcComponent()) != VEHICLE:
             return None
@@ -284,7 +287,7 @@ class UdpSimEnd(_Endpoint):
             self._unpaired("hello", addr, f"a firmware at {addr[0]}:{addr[1]} says hello without pairing: "
                            f"not served (this sim pairs by token: give the firmware the same one)")
             return False
-        return self._take(addr, "says hello")
+        return True if self._take(addr, "says hello") else None
 
     def _take(self, addr: tuple[str, int], how: str) -> bool:
         if not self._may_take(addr):
@@ -294,19 +297,20 @@ class UdpSimEnd(_Endpoint):
             self._to = addr
         return True
 
-    def _pair_step(self, m: Any, addr: tuple[str, int]) -> bool:
+    def _pair_step(self, m: Any, addr: tuple[str, int]) -> bool | None:
         """HELLO: answer with the sim's proof and challenge. PROOF: frames go there if it proves the token
         against the challenge sent to that address."""
         assert self.pairing is not None
         chal, proof = bytes(m.challenge), bytes(m.proof)
         if m.stage == mavlink.QS_PAIR_STAGE_HELLO:
             if not self._may_take(addr):
-                return False
+                return None  # the peer answers: nobody else is challenged
             mine = challenge()
-            self._pending.pop(addr, None)
+            sent = self._pending.pop(addr, None) or deque(maxlen=4)
             if len(self._pending) >= PENDING:
-                self._pending.pop(next(iter(self._pending)))  # the oldest open challenge goes
-            self._pending[addr] = (chal, mine)
+                self._pending.pop(next(iter(self._pending)))  # the oldest address asking goes
+            sent.append((chal, mine))
+            self._pending[addr] = sent  # (last in the order: the newest asking)
             self._send(self._pair(mavlink.QS_PAIR_STAGE_CHALLENGE, self.nonce, mine,
                                   self.pairing.sim_proof(chal, mine, self.nonce)), addr)
             return False
@@ -314,13 +318,15 @@ class UdpSimEnd(_Endpoint):
             self._unpaired("stage", addr, f"{addr[0]}:{addr[1]} sent a pairing message of stage {m.stage} to "
                            f"the sim: ignored")
             return False
-        sent = self._pending.get(addr)
-        if sent is None or not Pairing.matches(proof, self.pairing.fw_proof(sent[1], sent[0])):
+        sent = self._pending.get(addr) or deque()
+        if not any(Pairing.matches(proof, self.pairing.fw_proof(mine, theirs)) for theirs, mine in sent):
+            if addr == self._to and not sent:
+                return False  # the firmware served answers a challenge of before: nothing to do
             self._unpaired("proof", addr, f"a firmware at {addr[0]}:{addr[1]} failed the pairing (its proof "
                            f"does not match this run's token): not served")
             return False
         del self._pending[addr]
-        return self._take(addr, "proved the token")
+        return True if self._take(addr, "proved the token") else None
 
     def _wait(self, want: int, t_us: int = 0) -> ActuatorFrame | None:
         out = self._outstanding

@@ -142,6 +142,21 @@ def test_a_stranger_that_says_hello_first_is_never_served_and_the_real_firmware_
     assert "proved the token" in caplog.text
 
 
+def test_hellos_queued_while_the_sim_is_busy_pair_without_a_false_alarm(
+        caplog: pytest.LogCaptureFixture) -> None:
+    """Several hellos wait in the sim's socket (it was busy): it answers each, the firmware answers each
+    challenge, and the answers to the older ones are no failure to report."""
+    sim = UdpSimEnd(port=0, pairing=TOKEN, timeout_s=0.05)
+    fw = UdpFirmwareEnd(lambda f: _answer(f), port=sim.address[1], pairing=TOKEN, hello_every_s=0.05)
+    for _ in range(4):
+        fw.hello()
+    with caplog.at_level(logging.INFO), _serving(fw):
+        _stop_after(sim, 10.0)
+        assert all(sim.exchange(_frame(k)) is not None for k in range(1, 20))
+    sim.close()
+    assert "failed" not in caplog.text and sim.stats.unpaired == 0 and fw.stats.unpaired == 0, caplog.text
+
+
 def test_a_firmware_with_another_token_is_not_served_and_says_so(caplog: pytest.LogCaptureFixture) -> None:
     sim = UdpSimEnd(port=0, pairing=TOKEN, timeout_s=0.05)
     fw = UdpFirmwareEnd(lambda f: _answer(f), port=sim.address[1], pairing=OTHER, hello_every_s=0.05)
