@@ -16,6 +16,7 @@ import math
 from dataclasses import dataclass
 
 EARTH_RADIUS_M = 6_378_137.0  # WGS-84's equatorial radius
+LAT_DEG, LON_DEG = 90.0, 180.0  # a latitude and a longitude are within +- these: past them no place is
 MAX_ABS_LAT_DEG = 89.0  # nearer the poles a metre east is too many degrees of longitude to convert this way
 ALT_RANGE_M = (-500.0, 9000.0)  # a home origin's altitude above mean sea level
 
@@ -40,11 +41,23 @@ def check_origin(lat: float, lon: float, alt: float) -> str:
         return f"a home origin must be finite numbers, got {lat:g}, {lon:g}, {alt:g}"
     if abs(lat) > MAX_ABS_LAT_DEG:
         return f"home latitude {lat:g} is outside +-{MAX_ABS_LAT_DEG:g} deg"
-    if abs(lon) > 180.0:
-        return f"home longitude {lon:g} is outside +-180 deg"
+    if not is_longitude(lon):
+        return f"home longitude {lon:g} is outside +-{LON_DEG:g} deg"
     if not ALT_RANGE_M[0] <= alt <= ALT_RANGE_M[1]:
         return f"home altitude {alt:g} m is outside {ALT_RANGE_M[0]:g} .. {ALT_RANGE_M[1]:g} m"
     return ""
+
+
+def is_latitude(deg: float) -> bool:
+    """A number of degrees that is a latitude: finite, within +-LAT_DEG. Past it a position is no place,
+    and converting it would fly a wrapped or mirrored one, so a field carrying it is refused."""
+    return math.isfinite(deg) and abs(deg) <= LAT_DEG
+
+
+def is_longitude(deg: float) -> bool:
+    """A number of degrees that is a longitude: finite, within +-LON_DEG (`to_local` wraps a longitude the
+    short way round, so one past it would be taken as a place 360 degrees off)."""
+    return math.isfinite(deg) and abs(deg) <= LON_DEG
 
 
 def parse_origin(text: str) -> Origin:

@@ -27,6 +27,11 @@ POSITION_FRAMES = frozenset((*GLOBAL_FRAMES, ml.MAV_FRAME_LOCAL_NED))
 ANY_FRAME = frozenset((*POSITION_FRAMES, ml.MAV_FRAME_MISSION))
 LOCAL_SCALE = 1e4  # MISSION_ITEM_INT's x and y in a local frame: metres * 1e4
 INT32_MAX = (1 << 31) - 1
+# how far from its zero a coordinate in metres (a local frame's x, y and down, an altitude in any frame)
+# may be and still be a place: where the sim calls an aircraft lost (docs/envelope.md), kilometres past the
+# aircraft's reach and ceiling and the highest home origin. Past it an item is refused as it comes; what
+# is flown to is held to the envelope's own limits after that
+COORD_LIMIT_M = 50_000.0
 
 
 class Item(NamedTuple):
@@ -65,6 +70,36 @@ class Item(NamedTuple):
         return ml.MAVLink_mission_item_message(*target, seq, self.frame, self.command, int(current),
                                                self.autocontinue, self.param1, self.param2, self.param3,
                                                self.param4, self.x / k, self.y / k, self.z, mtype)
+
+
+def whole(v: float) -> bool:
+    """A float parameter that carries a whole number (an item index, a count, a message id, a mode):
+    finite, without a fraction. One with a fraction is refused, not truncated (DO_SET_MISSION_CURRENT's
+    0.5 is no item; truncated, it would be item 0, the takeoff)."""
+    return math.isfinite(v) and v == int(v)
+
+
+def position_refused(item: Item) -> tuple[int, str] | None:
+    """The first coordinate of an item's position that is no place (5: x, 6: y, 7: z, as
+    MAV_MISSION_INVALID_PARAM5_X .. PARAM7 number them) and why, or None: in a global frame a latitude
+    or longitude off the Earth (x = INT32_MAX is 214.7 degrees), in the local one an x or y past
+    COORD_LIMIT_M, and in any an altitude not finite or past it."""
+    k = xy_scale(item.frame)
+    x, y = item.x / k, item.y / k
+    if item.frame in GLOBAL_FRAMES:
+        if not geo.is_latitude(x):
+            return 5, f"latitude {x:.10g} is outside +-{geo.LAT_DEG:g} deg: not a latitude and longitude"
+        if not geo.is_longitude(y):
+            return 6, f"longitude {y:.10g} is outside +-{geo.LON_DEG:g} deg: not a latitude and longitude"
+    else:
+        for n, (name, v) in enumerate((("x", x), ("y", y)), start=5):
+            if not abs(v) <= COORD_LIMIT_M:
+                return n, f"{name} {v:.7g} m is past +-{COORD_LIMIT_M:g} m: not a place"
+    if not math.isfinite(item.z):
+        return 7, f"altitude {item.z} is not a finite number"
+    if abs(item.z) > COORD_LIMIT_M:
+        return 7, f"altitude {item.z:g} m is past +-{COORD_LIMIT_M:g} m: not a place"
+    return None
 
 
 def _f32(v: float) -> float:

@@ -15,6 +15,9 @@ from __future__ import annotations
 
 import math
 
+TURN_RAD = 2.0 * math.pi  # one turn: the largest yaw, either way, a field may carry (`is_yaw`)
+F32_EPS = 2.0 ** -23  # float32's relative rounding: a float32 field's one turn (6.2831855) is one turn
+
 
 def to_ned(x: float, y: float, z: float) -> tuple[float, float, float]:
     """A position or velocity in the paper's frame as north, east, down."""
@@ -42,6 +45,13 @@ def yaw_to_ned(psi: float) -> float:
 
 def yaw_from_ned(yaw: float) -> float:
     return wrap_pi(-yaw)
+
+
+def is_yaw(yaw: float, turn: float = TURN_RAD) -> bool:
+    """A yaw a field may carry: finite and within one turn either way (`turn`: 360.0 for a field in
+    degrees). Past it a number is no heading a client means (3.4e38 is float32's largest, not a direction),
+    and wrapping it would fly an arbitrary one, so it is refused."""
+    return math.isfinite(yaw) and abs(yaw) <= turn * (1.0 + F32_EPS)
 
 
 def wrap_pi(a: float) -> float:
