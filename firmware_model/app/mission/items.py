@@ -19,7 +19,6 @@ from mavdialect import mavlink as ml
 from mavdialect.mission_items import (
     ANY_FRAME,
     FENCE,
-    GLOBAL_FRAMES,
     MISSION,
     POSITION_FRAMES,
     RALLY,
@@ -27,6 +26,7 @@ from mavdialect.mission_items import (
     Item,
     here,
     local_position,
+    position_refused,
 )
 
 C = ml  # the command numbers, by their MAVLink names
@@ -42,6 +42,7 @@ RALLY_COMMANDS = frozenset((C.MAV_CMD_NAV_RALLY_POINT,))
 COMMANDS = {MISSION: MISSION_COMMANDS, FENCE: FENCE_COMMANDS, RALLY: RALLY_COMMANDS}
 # the commands that take a position (the others are flown where the aircraft is, or take none)
 HAS_POSITION = NAV_POSITION | FENCE_COMMANDS | RALLY_COMMANDS
+TURN_DEG = math.degrees(ned.TURN_RAD)  # a mission item's yaw (param4) is in degrees
 
 
 @dataclass(frozen=True)
@@ -81,8 +82,6 @@ def check_item(mtype: int, seq: int, it: Item, lim: Limits) -> Refused | None:
         k, why = bad
         return Refused(ml.MAV_MISSION_INVALID_PARAM1 + k - 1, f"{what}: {why}")
     if it.command in HAS_POSITION:
-        if it.frame in GLOBAL_FRAMES and not (abs(it.x) <= 90e7 and abs(it.y) <= 180e7):
-            return Refused(ml.MAV_MISSION_INVALID_PARAM5_X, f"{what}: not a latitude and longitude")
         n, e, d = local_position(it, lim.origin)
         x, y, z = ned.from_ned(n, e, d)
         # "here" (latitude and longitude 0) is where the aircraft will be: its height is checked, not where
@@ -122,15 +121,15 @@ def _bad_param(it: Item, lim: Limits) -> tuple[int, str] | None:
     p = (it.param1, it.param2, it.param3, it.param4)
     c = it.command
     fin = math.isfinite
-    if not fin(it.z) and c in HAS_POSITION | {C.MAV_CMD_NAV_TAKEOFF}:
-        return 7, f"altitude {it.z} is not a finite number"
+    if c in HAS_POSITION | {C.MAV_CMD_NAV_TAKEOFF} and (bad := position_refused(it)):
+        return bad  # a takeoff's too: flown where the aircraft is, it is still kept and downloaded
     if c in (C.MAV_CMD_NAV_WAYPOINT, C.MAV_CMD_NAV_LOITER_TIME) and not (fin(p[0]) and 0 <= p[0] <= 3600):
         return 1, f"hold time {p[0]} s is outside 0 .. 3600 s"
     if c == C.MAV_CMD_NAV_WAYPOINT and not (fin(p[1]) and 0 <= p[1] <= lim.max_dist_m):
         return 2, f"acceptance radius {p[1]} m is outside 0 .. {lim.max_dist_m:g} m"
     if c in NAV_POSITION | {C.MAV_CMD_NAV_TAKEOFF} and c != C.MAV_CMD_NAV_LOITER_TIME and \
-            not (math.isnan(p[3]) or fin(p[3])):
-        return 4, f"yaw {p[3]} is neither a number of degrees nor NaN (keep the heading)"
+            not (math.isnan(p[3]) or ned.is_yaw(p[3], TURN_DEG)):
+        return 4, f"yaw {p[3]} is neither a heading within +-{TURN_DEG:g} deg nor NaN (keep the heading)"
     speed_ok = p[1] in (-1, -2) or (fin(p[1]) and 0 < p[1])
     if c == C.MAV_CMD_DO_CHANGE_SPEED and not speed_ok:  # (above the airframe's top it is flown at the top)
         return 2, f"speed {p[1]} m/s is not a positive number of m/s (or -1: unchanged, -2: WPNAV_SPEED)"
