@@ -15,9 +15,9 @@ from firmware_model.app.link.parameters import ParamProtocol
 from firmware_model.app.link.repetition import same
 from firmware_model.app.link.telemetry import Telemetry
 from harness.frames import RELEASE
+from mavdialect import geo, modes, ned
 from mavdialect import mavlink as ml
-from mavdialect import modes, ned
-from mavdialect.mission_items import GLOBAL_FRAMES, INT32_MAX, global_to_ned
+from mavdialect.mission_items import GLOBAL_FRAMES, INT32_MAX, global_to_ned, whole
 from mavdialect.wire import ADAPT_NAMES, FORCE_DISARM, FlightState, Result
 
 SENDERS_KEPT = 8  # the senders whose last COMMAND_LONG is kept for its retransmissions
@@ -82,7 +82,7 @@ class Commands:
             ans = fl.arm(p[0] == 1.0, force=p[1] == FORCE_DISARM) if p[0] in (0.0, 1.0) else \
                 Answer(Result.DENIED, f"arm/disarm: param1 must be 0 or 1, got {p[0]}")
         elif c == ml.MAV_CMD_NAV_TAKEOFF:
-            ans = fl.takeoff(p7, est["z"])
+            ans = self._takeoff(m, p, p7, est["z"])
         elif c == ml.MAV_CMD_NAV_LAND:
             ans = fl.land()
         elif c == ml.MAV_CMD_NAV_RETURN_TO_LAUNCH:
@@ -94,7 +94,7 @@ class Commands:
         elif c == ml.MAV_CMD_MISSION_START:  # param1: the first item to fly
             ans = self.missions.start(p[0])
         elif c == ml.MAV_CMD_DO_SET_MISSION_CURRENT:
-            ans = fl.set_current(int(p[0]) if math.isfinite(p[0]) else -1)
+            ans = self._set_current(p[0])
             self.telemetry.send_now(ml.MAVLINK_MSG_ID_MISSION_CURRENT)
         elif c == ml.MAV_CMD_DO_SET_MODE:
             ans = self._set_mode(p[0], p[1], p[2])
@@ -119,32 +119,46 @@ class Commands:
         self.ack(c, ans)
         return int(ans.result)
 
+    def _set_current(self, seq: float) -> Answer:
+        """DO_SET_MISSION_CURRENT's param1: the item flown next (-1 or NaN keeps the current one); one with
+        a fraction is no item, refused rather than truncated (0.5 would send the mission back to item 0)."""
+        if math.isnan(seq):
+            return self.fw.flight.set_current(-1)
+        if not whole(seq):
+            return Answer(Result.DENIED, f"mission item {seq:g} is not a whole number: no item")
+        return self.fw.flight.set_current(int(seq))
+
     # ---- guided commands: a place on the map
     def _place(self, m: Any, alt: float, msl: bool) -> tuple[tuple[float, float] | None, float, str]:
         """A command's latitude, longitude (COMMAND_INT's x, y in degE7 in its frame, or COMMAND_LONG's
         param5, param6 in degrees) and altitude as the paper's x, y (None: not given, INT32_MAX or NaN) and
         height z (NaN: not given), or why not. The altitude is above mean sea level if `msl` or in
         COMMAND_LONG (MAV_FRAME_GLOBAL, as PX4 reads it), else as COMMAND_INT's frame says."""
-        if m.get_type() == "COMMAND_INT":
-            if m.frame not in GLOBAL_FRAMES:
-                return None, math.nan, f"frame {m.frame} is not a global frame (use MAV_FRAME_GLOBAL_INT)"
-            frame, kept = (ml.MAV_FRAME_GLOBAL if msl else m.frame), (m.x == INT32_MAX, m.y == INT32_MAX)
-            lat_e7, lon_e7 = m.x, m.y
-        else:
-            frame, kept = ml.MAV_FRAME_GLOBAL, (math.isnan(m.param5), math.isnan(m.param6))
-            if not all(math.isfinite(v) for v, k in zip((m.param5, m.param6), kept, strict=True) if not k):
-                return None, math.nan, "latitude or longitude is infinite"
-            lat_e7, lon_e7 = (0 if k else round(v * 1e7) for v, k in zip((m.param5, m.param6), kept,
-                                                                          strict=True))
-        if kept[0] != kept[1]:
-            return None, math.nan, "latitude and longitude: give both, or neither (to keep the place)"
-        if not kept[0] and not (abs(lat_e7) <= 900_000_000 and abs(lon_e7) <= 1_800_000_000):
-            return None, math.nan, f"latitude {lat_e7 / 1e7:g}, longitude {lon_e7 / 1e7:g} are not on Earth"
+        if m.get_type() == "COMMAND_INT" and m.frame not in GLOBAL_FRAMES:
+            return None, math.nan, f"frame {m.frame} is not a global frame (use MAV_FRAME_GLOBAL_INT)"
+        frame = ml.MAV_FRAME_GLOBAL if msl or m.get_type() == "COMMAND_LONG" else m.frame
+        latlon, why = _lat_lon(m)
+        if why:
+            return None, math.nan, why
         if math.isinf(alt):
             return None, math.nan, "the altitude is infinite"
+        lat_e7, lon_e7 = latlon or (0, 0)
         n, e, d = global_to_ned(self.missions.origin, frame, lat_e7, lon_e7, 0.0 if math.isnan(alt) else alt)
         x, y, z = ned.from_ned(n, e, d)
-        return (None if kept[0] else (x, y)), (math.nan if math.isnan(alt) else z), ""
+        return (None if latlon is None else (x, y)), (math.nan if math.isnan(alt) else z), ""
+
+    def _takeoff(self, m: Any, p: tuple[float, float, float, float], alt: float, z_now: float) -> Answer:
+        """MAV_CMD_NAV_TAKEOFF: straight up from where the aircraft is, to param7 above it; the yaw
+        (param4) and the place (param5, param6, or COMMAND_INT's x, y in a global frame) are not flown, but
+        one that is no yaw or no place is refused, as an item carrying them is."""
+        if not (math.isnan(p[3]) or ned.is_yaw(p[3])):
+            return Answer(Result.DENIED, f"takeoff refused: yaw {p[3]:g} rad is not a heading within one "
+                                         "turn (NaN: keep the heading)")
+        if m.get_type() == "COMMAND_LONG" or m.frame in GLOBAL_FRAMES:
+            _, why = _lat_lon(m)
+            if why:
+                return Answer(Result.DENIED, f"takeoff refused: {why}")
+        return self.fw.flight.takeoff(alt, z_now)
 
     def _reposition(self, m: Any, p: tuple[float, float, float, float], alt: float) -> Answer:
         """MAV_CMD_DO_REPOSITION (MAVSDK's goto_location, QGroundControl's go to location): param1 the
@@ -157,6 +171,9 @@ class Commands:
             return Answer(Result.DENIED, f"reposition refused: param2 {p[1]:g} is not a flags bitmask")
         if not (math.isfinite(p[0]) or math.isnan(p[0])) or not (math.isfinite(p[3]) or math.isnan(p[3])):
             return Answer(Result.DENIED, "reposition refused: the speed or the yaw is infinite")
+        if not (math.isnan(p[3]) or ned.is_yaw(p[3])):
+            return Answer(Result.DENIED, f"reposition refused: yaw {p[3]:g} rad is not a heading within one "
+                                         "turn (NaN: keep the heading)")
         xy, z, why = self._place(m, alt, msl=False)
         if why:
             return Answer(Result.DENIED, f"reposition refused: {why}")
@@ -180,7 +197,9 @@ class Commands:
     # ---- flight modes
     def _set_mode(self, base: float, custom: float, sub: float) -> Answer:
         """DO_SET_MODE: the custom mode and sub mode through the mode table (mavdialect.modes)."""
-        if not math.isfinite(base) or not int(base) & ml.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED:
+        if not (whole(base) and 0 <= base <= 0xFF):
+            return Answer(Result.DENIED, f"set mode: base mode {base:g} is not a MAV_MODE_FLAG bitmask")
+        if not int(base) & ml.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED:
             return Answer(Result.DENIED, "set mode: only custom modes (base mode flag 1)")
         state = modes.selected(custom, sub)
         if state is None:
@@ -242,3 +261,24 @@ class Commands:
             if a.result != Result.ACCEPTED:
                 return a
         return self.parameters.set_live("CMAC_ADAPT", law, "adaptation law")
+
+
+def _lat_lon(m: Any) -> tuple[tuple[int, int] | None, str]:
+    """A command's latitude and longitude in degE7 (COMMAND_INT's x, y; COMMAND_LONG's param5, param6 in
+    degrees), None if not given (INT32_MAX or NaN, both), or why they are no place: one given without the
+    other, or either off the Earth."""
+    if m.get_type() == "COMMAND_INT":
+        kept = (m.x == INT32_MAX, m.y == INT32_MAX)
+        lat, lon = m.x / 1e7, m.y / 1e7
+    else:
+        kept = (math.isnan(m.param5), math.isnan(m.param6))
+        lat, lon = m.param5, m.param6
+    if kept[0] != kept[1]:
+        return None, "latitude and longitude: give both, or neither (to keep the place)"
+    if kept[0]:
+        return None, ""
+    if not (geo.is_latitude(lat) and geo.is_longitude(lon)):
+        return None, f"latitude {lat:g}, longitude {lon:g} are not on Earth"
+    if m.get_type() == "COMMAND_INT":
+        return (m.x, m.y), ""
+    return (geo.to_e7(lat), geo.to_e7(lon)), ""

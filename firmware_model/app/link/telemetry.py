@@ -20,6 +20,7 @@ from harness.frames import AN_ACCEL, AN_GYRO, AN_TEMP
 from mavdialect import geo, modes, ned
 from mavdialect import mavlink as ml
 from mavdialect.geo import Origin
+from mavdialect.mission_items import whole
 from mavdialect.wire import (
     ADAPT_CODES,
     MASK_POSITION,
@@ -129,7 +130,9 @@ class Telemetry:
         self._due_us = 0  # the streams' next times are looked at again
 
     def set_interval(self, mid: float, interval: float) -> Answer:
-        if not (math.isfinite(mid) and int(mid) in TELEMETRY_HZ):
+        if not whole(mid):  # a message id with a fraction is none, not the one below it
+            return Answer(Result.DENIED, f"message interval: message {mid:g} is not a message id")
+        if int(mid) not in TELEMETRY_HZ:
             return Answer(Result.DENIED, f"message interval: message {mid:g} is not streamed by this vehicle")
         k = int(mid)
         if interval == -1:
@@ -146,7 +149,9 @@ class Telemetry:
 
     def request(self, mid: float) -> Answer:
         """REQUEST_MESSAGE: a streamed message now, or one sent only on request."""
-        k = int(mid) if math.isfinite(mid) else -1
+        if not whole(mid):  # a message id with a fraction is none, not the one below it
+            return Answer(Result.DENIED, f"request message: {mid:g} is not a message id")
+        k = int(mid)
         if k == ml.MAVLINK_MSG_ID_AUTOPILOT_VERSION:
             self.out.send(self.autopilot_version())
         elif k == ml.MAVLINK_MSG_ID_GPS_GLOBAL_ORIGIN:
