@@ -27,6 +27,7 @@ class Refusal(IntEnum):
     TILT = 12  # an attitude past the tilt the outer loop keeps the airframe within
     ATTITUDE = 13  # an attitude setpoint the law cannot follow: body rates, rates only, thrust outside 0..1
     TURN_GROUND = 14  # a new heading on the ground: the law turns in the air (ORIENT)
+    OUT_OF_RANGE = 15  # a value past what its field means: a yaw past a turn, a latitude off the Earth
 
 
 @dataclass

@@ -8,8 +8,9 @@ the taken ones: clients stream setpoints, and the radio is 57.6 kbps).
 The local frames as common.xml defines them, as PX4 and ArduPilot take them: LOCAL_NED; LOCAL_OFFSET_NED,
 a position from where the aircraft is; BODY_NED, a position as LOCAL_NED and a velocity forward, right,
 down along the aircraft's heading (MAVSDK's set_velocity_body); BODY_OFFSET_NED, both from the aircraft
-along its heading. A yaw is the heading in NED in every frame. A yaw rate is refused: the paper's law
-turns only to a heading, level and still (ORIENT)."""
+along its heading. A yaw is the heading in NED in every frame, within one turn (one past it is refused, not
+wrapped); a global position's latitude and longitude are on the Earth. A yaw rate is refused: the paper's
+law turns only to a heading, level and still (ORIENT)."""
 
 from __future__ import annotations
 
@@ -20,8 +21,8 @@ from firmware_model.app.firmware import Firmware
 from firmware_model.app.flight import Answer, Refusal
 from firmware_model.app.link.out import Out
 from firmware_model.app.link.repetition import same
+from mavdialect import geo, ned
 from mavdialect import mavlink as ml
-from mavdialect import ned
 from mavdialect.geo import Origin
 from mavdialect.mission_items import GLOBAL_FRAMES, global_to_ned
 from mavdialect.wire import POS_IGNORED, VEL_IGNORED, YAW_IGNORED, YAW_RATE_IGNORED, Result
@@ -102,6 +103,13 @@ class Setpoints:
                 return Answer(Result.DENIED, "setpoint refused: not a finite number", Refusal.NOT_FINITE)
             return Answer(Result.DENIED, "setpoint refused: a yaw rate; the law takes a yaw",  # (ORIENT's)
                           Refusal.YAW_RATE)
+        if not mask & YAW_IGNORED and math.isfinite(m.yaw) and not ned.is_yaw(m.yaw):  # (NaN: NOT_FINITE)
+            return Answer(Result.DENIED, f"setpoint refused: yaw {m.yaw:.3g} rad, past a turn",
+                          Refusal.OUT_OF_RANGE)
+        if not local and not mask & POS_IGNORED and not (geo.is_latitude(m.lat_int / 1e7)
+                                                         and geo.is_longitude(m.lon_int / 1e7)):
+            return Answer(Result.DENIED, f"setpoint refused: latitude {m.lat_int / 1e7:.7g}, longitude "
+                                         f"{m.lon_int / 1e7:.7g} are not on Earth", Refusal.OUT_OF_RANGE)
         e = self.fw.est.state_float()
         here = ned.to_ned(e["x"], e["y"], e["z"])
         yaw = ned.yaw_to_ned(e["psi"])  # where the aircraft's nose points: the body frames' forward
