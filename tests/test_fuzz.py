@@ -58,7 +58,7 @@ def _well_formed_but_bad(rng: random.Random, mav: Any, target: tuple[int, int]) 
         vals = [_bad(rng) if rng.random() < 0.5 else rng.uniform(-1, 1) for _ in range(10)]
         frame = ml.MAV_FRAME_LOCAL_NED if rng.random() < 0.7 else rng.choice([0, 3, 6, 11])
         if frame == ml.MAV_FRAME_LOCAL_NED:
-            vals[rng.randrange(3)] = _bad(rng)  # a bad position (a yaw of 1e30 rad is still a heading)
+            vals[rng.randrange(3)] = _bad(rng)  # a bad position too (a yaw of 1e30 rad alone is refused)
         msg = ml.MAVLink_set_position_target_local_ned_message(0, *target, frame, 0x09F8, *vals[:9],
                                                                vals[9], 0)
     elif kind == 3:  # reads: harmless, answered
