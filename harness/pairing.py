@@ -17,14 +17,20 @@ import hmac
 import os
 import secrets
 import stat
+from collections import deque
 from collections.abc import Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
+
+from mavdialect import mavlink
 
 ENV = "QUADSITL_PAIR_TOKEN"
 CHALLENGE_BYTES = 16
 MAX_TOKEN_FILE = 4096  # a token is a line; a bigger file is not one
-OPEN = "pairing open (no token): the first firmware to say hello is served"
+PENDING = 16  # addresses the sim keeps a challenge open for at once: a flood of hellos cannot grow it
+KEPT = 4  # challenges kept per asker: its hellos can queue while the other end is busy
+Addr = tuple[str, int]
 
 
 class PairingError(ValueError):
@@ -60,6 +66,73 @@ class Pairing:
     @staticmethod
     def matches(proof: bytes, expected: bytes) -> bool:
         return hmac.compare_digest(proof, expected)
+
+
+def pair_message(stage: int, nonce: int, chal: bytes, proof: bytes) -> mavlink.MAVLink_message:
+    return mavlink.MAVLink_qs_harness_pair_message(stage, nonce, list(chal), list(proof))
+
+
+def is_pair_step(m: Any) -> bool:
+    """A pymavlink QS_HARNESS_PAIR (the harness codec's own messages have no get_type)."""
+    return hasattr(m, "get_type") and m.get_type() == "QS_HARNESS_PAIR"
+
+
+def said(pairing: Pairing | None, served: str) -> str:
+    """How an end pairs, for its first line; `served`: who an open end serves."""
+    return f"pairing open (no token): {served}" if pairing is None else f"pairing by token ({pairing.source})"
+
+
+@dataclass
+class SimSide:
+    """The sim's challenges: one answered for each firmware that says hello, kept until it proves the
+    token (at most PENDING askers, KEPT challenges each)."""
+
+    pairing: Pairing
+    nonce: int
+    pending: dict[Addr, deque[tuple[bytes, bytes]]] = field(default_factory=dict)
+
+    def hello(self, addr: Addr, theirs: bytes) -> tuple[bytes, bytes]:
+        """A hello's challenge: the sim's challenge and its proof, to send back."""
+        mine = challenge()
+        sent = self.pending.pop(addr, None) or deque(maxlen=KEPT)
+        if len(self.pending) >= PENDING:
+            self.pending.pop(next(iter(self.pending)))  # the oldest asker goes
+        sent.append((theirs, mine))
+        self.pending[addr] = sent  # (last in the order: the newest asker)
+        return mine, self.pairing.sim_proof(theirs, mine, self.nonce)
+
+    def proves(self, addr: Addr, proof: bytes) -> bool | None:
+        """Whether an answer proves the token against a challenge sent to `addr`; None if none is open
+        there (a late answer of a firmware already served, when it is the one served)."""
+        sent = self.pending.get(addr)
+        if not sent:
+            return None
+        if any(Pairing.matches(proof, self.pairing.fw_proof(mine, theirs)) for theirs, mine in sent):
+            del self.pending[addr]
+            return True
+        return False
+
+
+@dataclass
+class FirmwareSide:
+    """The firmware's hellos and the run whose sim proved the token."""
+
+    pairing: Pairing
+    challenges: deque[bytes] = field(default_factory=lambda: deque(maxlen=KEPT))
+    proven: int | None = None  # the nonce of the run whose sim proved the token
+
+    def hello(self) -> bytes:
+        mine = challenge()
+        self.challenges.append(mine)
+        return mine
+
+    def answer(self, theirs: bytes, proof: bytes, nonce: int) -> bytes | None:
+        """The proof to send if the sim's answers one of our hellos (its run is then served), else None."""
+        for mine in self.challenges:
+            if Pairing.matches(proof, self.pairing.sim_proof(mine, theirs, nonce)):
+                self.proven = nonce
+                return self.pairing.fw_proof(theirs, mine)
+        return None
 
 
 def load(pair_file: Path | None, env: Mapping[str, str] | None = None) -> tuple[Pairing | None, list[str]]:

@@ -48,7 +48,6 @@ import secrets
 import select
 import socket
 import time
-from collections import deque
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Any
@@ -57,7 +56,7 @@ from harness.codec import WINDOW_FRAMES, ActuatorMessage, Framer, SensorMessage,
 from harness.codec import parse as codec_parse
 from harness.frames import ActuatorFrame, SensorFrame, actuator_fault, sensor_fault
 from harness.options import HARNESS_PORT
-from harness.pairing import OPEN, Pairing, challenge
+from harness.pairing import FirmwareSide, Pairing, SimSide, is_pair_step, pair_message, said
 from mavdialect import mavlink
 from mavdialect.receiver import parse_datagram
 from mavdialect.wire import SIM, VEHICLE
@@ -65,9 +64,7 @@ from mavdialect.wire import SIM, VEHICLE
 log = logging.getLogger(__name__)
 
 ANSWER_CACHE = 64  # answers the firmware end keeps for resends: more than the frames in flight
-PENDING = 16  # challenges the sim keeps open at once (one per address asking): a flood cannot grow it
 SAID = 64  # addresses an end names in its log; past that, one line says more came
-_PAIR = mavlink.MAVLink_qs_harness_pair_message
 
 
 @dataclass
@@ -127,9 +124,6 @@ class _Endpoint:
         elif ("more", None) not in self._named:
             self._named.add(("more", None))
             log.warning("more senders failed the pairing: counted in 'unpaired', no longer named")
-
-    def _pair(self, stage: int, nonce: int, chal: bytes, proof: bytes) -> mavlink.MAVLink_message:
-        return _PAIR(stage, nonce, list(chal), list(proof))
 
     def _send(self, msg: mavlink.MAVLink_message | bytes, addr: tuple[str, int] | None) -> None:
         buf = msg if isinstance(msg, bytes) else msg.pack(self.mav)
@@ -195,9 +189,6 @@ class UdpSimEnd(_Endpoint):
         sock.setblocking(False)
         super().__init__(sock, SIM.sysid, SIM.compid, loss, seed)
         self.pairing = pairing
-        # the challenges sent and not yet answered: address -> its last hellos' (its challenge, the sim's); a
-        # firmware's hellos can queue while the sim is busy, and its answer to any of them counts
-        self._pending: dict[tuple[str, int], deque[tuple[bytes, bytes]]] = {}
         self.address = sock.getsockname()
         self.timeout_s = timeout_s
         self.say_every_s = say_every_s
@@ -208,6 +199,7 @@ class UdpSimEnd(_Endpoint):
         self._wait_start = -1e9  # when the sim began to wait for the answers outstanding
         self.sim_boot = (sim_boot if sim_boot is not None else int(time.time() * 1000)) & 0xFFFF
         self.nonce = _nonce()
+        self.challenges = SimSide(pairing, self.nonce) if pairing is not None else None
         self.fw_boot: int | None = None
         self.connected = False
         self.stop: Callable[[], bool] = lambda: False  # the sim's shutdown flag: stop waiting when true
@@ -259,8 +251,7 @@ class UdpSimEnd(_Endpoint):
 
     @property
     def pairing_said(self) -> str:
-        """How this end pairs, for its first line."""
-        return OPEN if self.pairing is None else f"pairing by token ({self.pairing.source})"
+        return said(self.pairing, "the first firmware to say hello is served")
 
     def _may_take(self, addr: tuple[str, int]) -> bool:
         """Whether a firmware at `addr` may have the stream: the sim has no peer, the address is its own,
@@ -300,32 +291,24 @@ class UdpSimEnd(_Endpoint):
     def _pair_step(self, m: Any, addr: tuple[str, int]) -> bool | None:
         """HELLO: answer with the sim's proof and challenge. PROOF: frames go there if it proves the token
         against the challenge sent to that address."""
-        assert self.pairing is not None
-        chal, proof = bytes(m.challenge), bytes(m.proof)
+        assert self.challenges is not None
         if m.stage == mavlink.QS_PAIR_STAGE_HELLO:
             if not self._may_take(addr):
                 return None  # the peer answers: nobody else is challenged
-            mine = challenge()
-            sent = self._pending.pop(addr, None) or deque(maxlen=4)
-            if len(self._pending) >= PENDING:
-                self._pending.pop(next(iter(self._pending)))  # the oldest address asking goes
-            sent.append((chal, mine))
-            self._pending[addr] = sent  # (last in the order: the newest asking)
-            self._send(self._pair(mavlink.QS_PAIR_STAGE_CHALLENGE, self.nonce, mine,
-                                  self.pairing.sim_proof(chal, mine, self.nonce)), addr)
+            mine, proof = self.challenges.hello(addr, bytes(m.challenge))
+            self._send(pair_message(mavlink.QS_PAIR_STAGE_CHALLENGE, self.nonce, mine, proof), addr)
             return False
         if m.stage != mavlink.QS_PAIR_STAGE_PROOF:
             self._unpaired("stage", addr, f"{addr[0]}:{addr[1]} sent a pairing message of stage {m.stage} to "
                            f"the sim: ignored")
             return False
-        sent = self._pending.get(addr) or deque()
-        if not any(Pairing.matches(proof, self.pairing.fw_proof(mine, theirs)) for theirs, mine in sent):
-            if addr == self._to and not sent:
-                return False  # the firmware served answers a challenge of before: nothing to do
+        proves = self.challenges.proves(addr, bytes(m.proof))
+        if proves is None and addr == self._to:
+            return False  # the firmware served answers a challenge of before: nothing to do
+        if not proves:
             self._unpaired("proof", addr, f"a firmware at {addr[0]}:{addr[1]} failed the pairing (its proof "
                            f"does not match this run's token): not served")
             return False
-        del self._pending[addr]
         return True if self._take(addr, "proved the token") else None
 
     def _wait(self, want: int, t_us: int = 0) -> ActuatorFrame | None:
@@ -341,7 +324,7 @@ class UdpSimEnd(_Endpoint):
                 m, addr = self._recv(left)
                 if m is None or addr is None:
                     continue
-                if addr != self.fw_addr or _pairing_step(m):
+                if addr != self.fw_addr or is_pair_step(m):
                     if addr == self._to and isinstance(m, ActuatorMessage) and m.nonce == self.nonce:
                         pass  # the firmware that said hello answers: it becomes the peer below
                     else:
@@ -422,8 +405,7 @@ class UdpFirmwareEnd(_Endpoint):
         sock.setblocking(False)
         super().__init__(sock, VEHICLE.sysid, VEHICLE.compid, loss, seed)
         self.pairing = pairing
-        self._challenges: deque[bytes] = deque(maxlen=4)  # the last hellos' (a late answer still counts)
-        self._proven: int | None = None  # the nonce of the run whose sim proved the token
+        self.hellos = FirmwareSide(pairing) if pairing is not None else None
         self.sim_addr = sock.getpeername()
         self.on_frame = on_frame
         self.on_restart: Callable[[str], None] = lambda why: None
@@ -451,16 +433,12 @@ class UdpFirmwareEnd(_Endpoint):
 
     @property
     def pairing_said(self) -> str:
-        if self.pairing is None:
-            return "pairing open (no token): any sim on that port is served"
-        return f"pairing by token ({self.pairing.source})"
+        return said(self.pairing, "any sim on that port is served")
 
     def hello(self) -> None:
         """Serve me: a HEARTBEAT, or with a token a pairing challenge."""
-        if self.pairing is not None:
-            mine = challenge()
-            self._challenges.append(mine)
-            self._send(self._pair(mavlink.QS_PAIR_STAGE_HELLO, 0, mine, bytes(16)), None)
+        if self.hellos is not None:
+            self._send(pair_message(mavlink.QS_PAIR_STAGE_HELLO, 0, self.hellos.hello(), bytes(16)), None)
         else:
             hb = mavlink.MAVLink_heartbeat_message(mavlink.MAV_TYPE_QUADROTOR, mavlink.MAV_AUTOPILOT_GENERIC,
                                                    0, 0, mavlink.MAV_STATE_BOOT, 3)
@@ -469,23 +447,22 @@ class UdpFirmwareEnd(_Endpoint):
 
     def _sim_proves(self, m: Any) -> None:
         """The sim's answer to a hello: if it proves the token, its run is served and it gets ours."""
-        assert self.pairing is not None
-        sim_chal, proof = bytes(m.challenge), bytes(m.proof)
-        for mine in self._challenges:
-            if Pairing.matches(proof, self.pairing.sim_proof(mine, sim_chal, m.nonce)):
-                if self._proven != m.nonce:
-                    log.info("the sim proved the token (run nonce %08x)", m.nonce)
-                self._proven = m.nonce
-                self._send(self._pair(mavlink.QS_PAIR_STAGE_PROOF, 0, bytes(16),
-                                      self.pairing.fw_proof(sim_chal, mine)), None)
-                return
+        assert self.hellos is not None
+        was = self.hellos.proven
+        proof = self.hellos.answer(bytes(m.challenge), bytes(m.proof), m.nonce)
+        if proof is not None:
+            if was != m.nonce:
+                log.info("the sim proved the token (run nonce %08x)", m.nonce)
+            self._send(pair_message(mavlink.QS_PAIR_STAGE_PROOF, 0, bytes(16), proof), None)
+            return
         self._unpaired("sim-proof", self.sim_addr, f"the sim at {self.sim_addr[0]}:{self.sim_addr[1]} failed "
                        f"the pairing (its proof does not match this firmware's token): not served")
 
     def _run_proven(self, m: SensorMessage | SensorWindow) -> bool:
         """Whether a frame (or every frame of a window) is of the run whose sim proved the token."""
         msgs = m.messages if isinstance(m, SensorWindow) else (m,)
-        if all(one.nonce == self._proven for one in msgs) and self._proven is not None:
+        proven = self.hellos.proven if self.hellos is not None else None
+        if proven is not None and all(one.nonce == proven for one in msgs):
             return True
         self._unpaired("frames", self.sim_addr, f"frames from {self.sim_addr[0]}:{self.sim_addr[1]} of a run "
                        f"whose sim has not proven the token: not served (is the sim started without it?)")
@@ -503,7 +480,7 @@ class UdpFirmwareEnd(_Endpoint):
             self.stats.foreign += 1
             return False
         if not isinstance(m, SensorMessage | SensorWindow):
-            if self.pairing is not None and _pairing_step(m) and m.stage == mavlink.QS_PAIR_STAGE_CHALLENGE:
+            if self.pairing is not None and is_pair_step(m) and m.stage == mavlink.QS_PAIR_STAGE_CHALLENGE:
                 self._sim_proves(m)
             return False
         if self.pairing is not None and not self._run_proven(m):
@@ -611,11 +588,6 @@ class UdpFirmwareEnd(_Endpoint):
             self._send(self.framer.actuators(_numbered(ans, seq, t), self.fw_boot, nonce), None)
         elif (ans.duty, ans.apply_us) != (promised.duty, promised.apply_us):
             self._send(self.framer.actuators(_numbered(ans, seq, t), self.fw_boot, nonce), None)
-
-
-def _pairing_step(m: Any) -> bool:
-    return not isinstance(m, SensorMessage | ActuatorMessage | SensorWindow) and \
-        m.get_type() == "QS_HARNESS_PAIR"
 
 
 def _numbered(ans: ActuatorFrame, seq: int, t: int) -> ActuatorFrame:

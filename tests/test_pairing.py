@@ -20,8 +20,8 @@ import pytest
 
 from harness import ActuatorFrame, SensorFrame
 from harness.codec import Framer, SensorMessage, parse
-from harness.pairing import ENV, MAX_TOKEN_FILE, Pairing, PairingError, load, new_token
-from harness.udp import PENDING, UdpFirmwareEnd, UdpSimEnd
+from harness.pairing import ENV, MAX_TOKEN_FILE, PENDING, Pairing, PairingError, load, new_token
+from harness.udp import UdpFirmwareEnd, UdpSimEnd
 from mavdialect import mavlink as ml
 from mavdialect.wire import SIM, VEHICLE
 from tests.processes import Proc, Stack
@@ -249,7 +249,7 @@ def test_a_flood_of_hellos_from_many_ports_keeps_the_sim_s_open_challenges_bound
         s.hello()
     _stop_after(sim, 0.3)
     assert sim.exchange(_frame(1)) is None
-    assert len(sim._pending) <= PENDING
+    assert sim.challenges is not None and len(sim.challenges.pending) <= PENDING
     for s in socks:
         s.close()
     sim.close()
