@@ -7,6 +7,7 @@ from __future__ import annotations
 import argparse
 import sys
 from collections.abc import Sequence
+from contextlib import AbstractContextManager
 from pathlib import Path
 
 from autopilot.params import ADAPT_LAWS, DEFAULT_PRESET, PRESETS
@@ -14,6 +15,32 @@ from harness.options import add_version
 from harness.options import positive as _positive
 from quadsitl.engines import options
 from quadsitl.launch import fly, up
+
+
+def add_scheduler_arguments(p: argparse.ArgumentParser) -> None:
+    """--scheduler and the certificates a tls:// one asks of its clients (dask scheduler's own names)."""
+    p.add_argument("--scheduler", default=None, metavar="ADDR",
+                   help="a running Dask scheduler (tls://HOST:PORT with the certificates below; tcp:// is "
+                        "open to anyone who can reach it); default: a local cluster")
+    p.add_argument("--tls-ca-file", type=Path, default=None, metavar="PEM",
+                   help="the CA that signed the scheduler's and workers' certificates")
+    p.add_argument("--tls-cert", type=Path, default=None, metavar="PEM", help="this client's certificate")
+    p.add_argument("--tls-key", type=Path, default=None, metavar="PEM",
+                   help="its private key (if not in --tls-cert's file)")
+
+
+def _cluster_config(a: argparse.Namespace) -> AbstractContextManager[object]:
+    """The certificate options as Dask's config, where the executor's Security reads them (a Dask
+    config file may hold them instead)."""
+    import dask
+
+    from quadsitl.sweeps.executor import tls_config
+
+    tls = tls_config(a.tls_ca_file, a.tls_cert, a.tls_key)
+    if tls and a.scheduler is None:
+        raise ValueError("--tls-ca-file, --tls-cert and --tls-key are for a --scheduler; the local cluster "
+                         "makes its own certificate")
+    return dask.config.set(tls)
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -41,14 +68,13 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", type=Path, default=Path("out/reproduce"), metavar="DIR")
     p.add_argument("--workers", "--jobs", type=int, default=None, dest="workers",
                    help="the local cluster's workers (default: a core each)")
-    p.add_argument("--scheduler", default=None, metavar="ADDR", help="a running Dask scheduler (tcp://HOST:PORT)")
+    add_scheduler_arguments(p)
     p.add_argument("--no-progress", action="store_true")
 
     w = sub.add_parser("sweep", help="fly a spec's grid and random draws on Dask; a table, statistics, plots")
     w.add_argument("spec", type=Path, metavar="SPEC.toml")
     w.add_argument("--out", type=Path, required=True, metavar="DIR")
-    w.add_argument("--scheduler", default=None, metavar="ADDR",
-                   help="a running Dask scheduler (tcp://HOST:PORT); default: a local cluster")
+    add_scheduler_arguments(w)
     w.add_argument("--workers", type=int, default=None,
                    help="the local cluster's workers (default: a core each)")
     w.add_argument("--traces", action="store_true", help="also write each flight's trace")
@@ -64,8 +90,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help="only this factor (repeatable; an unknown name is refused with the list)")
     e.add_argument("--workers", type=int, default=None,
                    help="the local cluster's workers (default: a core each)")
-    e.add_argument("--scheduler", default=None, metavar="ADDR",
-                   help="a running Dask scheduler (tcp://HOST:PORT)")
+    add_scheduler_arguments(e)
     e.add_argument("--no-progress", action="store_true")
 
     t = sub.add_parser("tune", help="the inner loop's B^ for a loop rate (ZOH analysis) and its poles")
@@ -181,13 +206,14 @@ def main(argv: Sequence[str] | None = None) -> int:
             from quadsitl.studies import tune
 
             return tune.main(preset(a.preset), a.inner_hz, a.pole, a.json)
-        if a.cmd == "study":
-            return _cmd_study(a)
-        if a.cmd == "sweep":
-            from quadsitl.sweeps import sweep
+        with _cluster_config(a):
+            if a.cmd == "study":
+                return _cmd_study(a)
+            if a.cmd == "sweep":
+                from quadsitl.sweeps import sweep
 
-            return sweep.main(a.spec, a.out, a.scheduler, a.workers, a.traces, not a.no_progress)
-        return _cmd_reproduce(a)
+                return sweep.main(a.spec, a.out, a.scheduler, a.workers, a.traces, not a.no_progress)
+            return _cmd_reproduce(a)
     except (ValueError, OSError) as e:
         print(f"quadsitl {a.cmd}: error: {e}", file=sys.stderr)
         return 2

@@ -1,10 +1,13 @@
 """Many flights on Dask distributed: the executor of `quadsitl sweep` and `quadsitl reproduce`.
 
 By default a `LocalCluster` on this machine: one worker process a core, one thread each (a flight is
-single-threaded, compiled numba and Python). With a scheduler address, the cluster that scheduler runs
-(started with Dask's own `dask scheduler` and `dask worker` commands, on any number of machines with this
-package installed). Every worker loads the compiled kernels once, when it joins (`WarmKernels`), not at
-each flight. Dask runs again, elsewhere, the flights of a worker that is lost.
+single-threaded, compiled numba and Python). A Dask cluster runs whatever code a client it accepts sends,
+so the local one accepts only this process and its own workers: TLS with a certificate made for it
+(`Security.temporary`), which every member must present, and no HTTP server. With a scheduler address,
+the cluster that scheduler runs (started with Dask's own `dask scheduler` and `dask worker` commands, on
+any number of machines with this package installed): tls:// with the cluster's certificates (`TLS_CONFIG`),
+or plain tcp:// with a warning. Every worker loads the compiled kernels once, when it joins
+(`WarmKernels`), not at each flight. Dask runs again, elsewhere, the flights of a worker that is lost.
 """
 
 from __future__ import annotations
@@ -14,18 +17,67 @@ import os
 import sys
 import time
 from collections.abc import Callable, Iterator, Sequence
+from pathlib import Path
 from types import TracebackType
 from typing import Any, TypeVar
 
 import dask
 from distributed import Client, LocalCluster, as_completed
 from distributed.diagnostics.plugin import WorkerPlugin
+from distributed.security import Security
 
 T = TypeVar("T")
 R = TypeVar("R")
 # a worker's statistical profiler samples its task thread's stack every 10 ms, taking the GIL from the
 # flight each time: off (`DASK_DISTRIBUTED__WORKER__PROFILE__ENABLED=False` does it for `dask worker`)
 WORKER_CONFIG = {"distributed.worker.profile.enabled": False}
+# the local cluster's HTTP servers (the scheduler's /info and /json, a worker's /metrics) answer anyone
+# without a certificate: no routes while they start, and closed once they have (Dask always starts them)
+NO_HTTP: dict[str, list[str]] = {"distributed.scheduler.http.routes": [],
+                                 "distributed.worker.http.routes": []}
+# ... and the scheduler's on a loopback port of its own while it is open, not 8787 (a dashboard's)
+SCHEDULER_HTTP = {"dashboard": False, "dashboard_address": "127.0.0.1:0"}
+# where Dask's `Security()` reads a client's certificates, as --tls-ca-file, --tls-cert and --tls-key set
+# them (a Dask config file or DASK_DISTRIBUTED__COMM__TLS__CA_FILE, ... set the same)
+TLS_CONFIG = {"--tls-ca-file": "distributed.comm.tls.ca-file",
+              "--tls-cert": "distributed.comm.tls.client.cert",
+              "--tls-key": "distributed.comm.tls.client.key"}
+ENCRYPTED = ("tls", "wss")  # Dask's schemes whose comms are TLS
+_warned: set[str] = set()  # the plain-TCP addresses already warned of, in this process
+
+
+def tls_config(ca_file: Path | None, cert: Path | None, key: Path | None) -> dict[str, str]:
+    """The Dask config of the certificate options given (for `dask.config.set`)."""
+    given = zip(TLS_CONFIG.values(), (ca_file, cert, key), strict=True)
+    return {k: str(v) for k, v in given if v is not None}
+
+
+def remote_security(address: str) -> Security | None:
+    """The client's Security for a scheduler's address (ValueError: certificates missing, absent, or given
+    for a plain address); a plain address is warned of once, not refused: a private network or an SSH
+    tunnel may be all the protection a cluster needs, and that is the user's call."""
+    scheme = (address.split("://", 1)[0] if "://" in address
+              else dask.config.get("distributed.comm.default-scheme"))
+    files = {opt: dask.config.get(key, None) for opt, key in TLS_CONFIG.items()}
+    if scheme not in ENCRYPTED:
+        if any(files.values()):
+            raise ValueError(f"{address} is plain {scheme}://, not TLS: the certificates "
+                             f"({', '.join(o for o, f in files.items() if f)}) are for a tls:// scheduler")
+        if address not in _warned:
+            _warned.add(address)
+            print(f"quadsitl: warning: {address} is plain {scheme}://: whoever can reach the scheduler or "
+                  "its workers can run any code as their users and read every flight; a tls:// scheduler "
+                  "with certificates (docs/sweeps.md) admits only their holders", file=sys.stderr, flush=True)
+        return None
+    missing = [opt for opt in ("--tls-ca-file", "--tls-cert") if not files[opt]]
+    if missing:
+        raise ValueError(f"{address}: a tls:// scheduler needs the cluster's CA and this client's "
+                         f"certificate: {' and '.join(missing)} (or Dask's config "
+                         f"{', '.join(TLS_CONFIG[o] for o in missing)})")
+    for opt, f in files.items():
+        if f and "\n" not in f and not Path(f).is_file():  # (Dask's config may hold the PEM itself)
+            raise ValueError(f"{opt} {f}: no such file")
+    return Security(require_encryption=True)
 
 
 def warm_kernels() -> None:
@@ -40,6 +92,19 @@ def warm_kernels() -> None:
                       boot_s=0.04))
 
 
+async def _close_http(server: Any) -> None:
+    server.http_server.stop()
+
+
+class NoHttp(WorkerPlugin):
+    """Closes each local worker's HTTP server as it joins (a worker restarted by its nanny too)."""
+
+    name = "quadsitl-no-http"
+
+    def setup(self, worker: Any) -> None:
+        worker.http_server.stop()
+
+
 class WarmKernels(WorkerPlugin):
     """Loads the kernels on each worker as it joins the cluster, before its first flight."""
 
@@ -52,14 +117,17 @@ class WarmKernels(WorkerPlugin):
 class Executor:
     """A Dask client on a local cluster or on a scheduler's; `map` runs a function on many items."""
 
-    def __init__(self, scheduler: str | None = None, workers: int | None = None) -> None:
+    def __init__(self, scheduler: str | None = None, workers: int | None = None, port: int = 0) -> None:
+        """`port`: the local cluster's scheduler's (0: any free one)."""
         if workers is not None and workers < 1:
             raise ValueError(f"--workers must be at least 1, got {workers}")
         if scheduler is not None and workers is not None:
             raise ValueError("--workers is the local cluster's size; a scheduler's cluster has the workers "
                              "started for it")
+        self.security = remote_security(scheduler) if scheduler is not None else None
         self.scheduler = scheduler
         self.workers = workers or os.cpu_count() or 1
+        self.port = port
         self.cluster: LocalCluster | None = None
         self.client: Client | None = None
 
@@ -75,14 +143,17 @@ class Executor:
         if self.scheduler is None:
             # the nannies hand the config to the workers they start; a flight's errors are its row's, and
             # the workers' own at shutdown (a heartbeat to a scheduler already closed) are noise
-            with dask.config.set(WORKER_CONFIG):
+            with dask.config.set(WORKER_CONFIG | NO_HTTP):
                 self.cluster = LocalCluster(n_workers=self.workers, threads_per_worker=1, processes=True,
-                                            host="127.0.0.1", dashboard_address=None,
-                                            silence_logs=logging.CRITICAL)
+                                            host="127.0.0.1", scheduler_port=self.port, protocol="tls://",
+                                            security=Security.temporary(), dashboard_address=None,
+                                            scheduler_kwargs=SCHEDULER_HTTP, silence_logs=logging.CRITICAL)
+            self.cluster.sync(_close_http, self.cluster.scheduler)
             self.client = Client(self.cluster)
+            self.client.register_plugin(NoHttp())
         else:
             try:
-                self.client = Client(self.scheduler, timeout=10)
+                self.client = Client(self.scheduler, timeout=10, security=self.security)
             except OSError as e:
                 raise OSError(f"no Dask scheduler at {self.scheduler}: {e}") from None
         self.client.register_plugin(WarmKernels())
