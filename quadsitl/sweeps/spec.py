@@ -11,6 +11,10 @@ Each value is checked alone as the command line checks it (`quadsitl.engines.opt
 wrong type, a value out of its range, an empty list, a bad distribution refuse the spec, naming the key
 and the reason. A combination that cannot fly (a table too big for the chip's RAM, say) is not the
 spec's fault: it becomes that flight's row, with its error.
+
+A spec is also bounded before anything is built from it: its file (`MAX_SPEC_BYTES`), its flights
+(`MAX_FLIGHTS`: the grid's product times `samples`, counted, not listed) and how deep its values nest
+(`MAX_DEPTH`), so that no spec grows the sweep's memory or its stack without bound.
 """
 
 from __future__ import annotations
@@ -33,6 +37,9 @@ from quadsitl.engines.config import RunConfig
 SET = "set."  # a controller parameter's key: "set.K1"
 DISTRIBUTIONS = ("uniform", "normal", "integers", "choice")
 _NOT_OPTIONS = {"out"}  # where a flight's files go is the sweep's business
+MAX_SPEC_BYTES = 256 * 1024  # a spec is a few hundred bytes; its values are each checked, ~0.2 ms each
+MAX_FLIGHTS = 100_000  # a list of them in memory (~1 kB each) and a day or more of flights on a few cores
+MAX_DEPTH = 8  # a table, a distribution, its list, a value's list, its channels' lists, a number: 6 deep
 
 
 class SpecError(ValueError):
@@ -112,16 +119,42 @@ def run_id(cfg: RunConfig) -> str:
 
 
 def load(path: Path) -> Spec:
+    """The spec in a file: at most MAX_SPEC_BYTES read (a device such as /dev/zero ends there too)."""
+    with open(path, "rb") as f:
+        data = f.read(MAX_SPEC_BYTES + 1)
+    if len(data) > MAX_SPEC_BYTES:
+        raise SpecError(f"{path}: larger than {MAX_SPEC_BYTES} bytes, the most a spec can be "
+                        "(quadsitl.sweeps.spec.MAX_SPEC_BYTES)")
     try:
-        with open(path, "rb") as f:
-            doc = tomllib.load(f)
+        doc = tomllib.loads(data.decode("utf-8"))
+    except UnicodeDecodeError as e:
+        raise SpecError(f"{path}: not TOML: not UTF-8 text ({e})") from None
     except tomllib.TOMLDecodeError as e:
         raise SpecError(f"{path}: not TOML: {e}") from None
+    except RecursionError:  # the parser recurses a level a bracket
+        raise SpecError(f"{path}: nested deeper than a spec can be ({MAX_DEPTH} levels, "
+                        "quadsitl.sweeps.spec.MAX_DEPTH)") from None
     return parse(doc)
+
+
+def _depth(doc: Any) -> int:
+    """How deep tables, lists and values nest ([run]'s values are 2 deep), counted without recursing."""
+    deepest, stack = 0, [(doc, 0)]
+    while stack:
+        v, d = stack.pop()
+        deepest = max(deepest, d)
+        if isinstance(v, dict):
+            stack += [(x, d + 1) for x in v.values()]
+        elif isinstance(v, list):
+            stack += [(x, d + 1) for x in v]
+    return deepest
 
 
 def parse(doc: dict[str, Any]) -> Spec:
     """A spec from its TOML document, every key and value checked."""
+    if _depth(doc) > MAX_DEPTH:
+        raise SpecError(f"values nested {_depth(doc)} deep; a spec nests at most {MAX_DEPTH} "
+                        "(quadsitl.sweeps.spec.MAX_DEPTH)")
     for table in doc:
         if table not in ("run", "grid", "random"):
             raise SpecError(f"[{table}]: unknown table; a spec has [run], [grid] and [random]")
@@ -150,8 +183,6 @@ def parse(doc: dict[str, Any]) -> Spec:
     for k, vs in grid.items():
         if not isinstance(vs, list) or not vs:
             raise SpecError(f"[grid] {k}: needs a non-empty list of values, got {vs!r}")
-        for v in vs:
-            _check_value("grid", k, v)
     if not isinstance(draw_seed, int) or isinstance(draw_seed, bool) or draw_seed < 0:
         raise SpecError(f"[random] draw_seed: needs a whole number >= 0, got {draw_seed!r}")
     if random and samples is None:
@@ -163,6 +194,14 @@ def parse(doc: dict[str, Any]) -> Spec:
     if samples > 1 and not random:
         raise SpecError("[random] samples: draws of nothing (no option has a distribution) would fly one "
                         "flight several times")
+    n = samples * math.prod(len(vs) for vs in grid.values())
+    if n > MAX_FLIGHTS:
+        sizes = " x ".join([*(f"{len(vs)} {k}" for k, vs in grid.items()), f"{samples} samples"])
+        raise SpecError(f"{n} flights ({sizes}); a sweep flies at most {MAX_FLIGHTS} "
+                        "(quadsitl.sweeps.spec.MAX_FLIGHTS): split it into several specs")
+    for k, vs in grid.items():  # (after the count: a list too long is refused before each value is tried)
+        for v in vs:
+            _check_value("grid", k, v)
     for k, (dist, args) in random.items():  # what each can draw: its choices, its ends or its mean
         for v in args if dist == "choice" else args[:1] if dist == "normal" else args:
             _check_value("random", k, float(v) if dist == "uniform" else v)

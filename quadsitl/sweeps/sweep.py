@@ -84,6 +84,7 @@ def main(spec_path: Path, out: Path, scheduler: str | None = None, workers: int 
     """The command: 0 when every flight is in the table, 130 if interrupted by Ctrl-C or SIGTERM (the
     table resumes)."""
     signal.signal(signal.SIGTERM, signal.default_int_handler)  # a batch system's stop is a Ctrl-C
+    out = out.resolve()
     st = sweep(spec_path, out, scheduler, workers, traces, progress)
     if st.interrupted:
         print(f"\nquadsitl sweep: interrupted; {st.in_table} of {st.flights} flights in "
@@ -101,8 +102,12 @@ def main(spec_path: Path, out: Path, scheduler: str | None = None, workers: int 
 
 def sweep(spec_path: Path, out: Path, scheduler: str | None = None, workers: int | None = None,
           traces: bool = False, progress: bool = True) -> Stats:
-    """Fly what the spec has and the table in `out` has not; the table and the summary written."""
+    """Fly what the spec has and the table in `out` has not; the table and the summary written. Where
+    that is, is said (resolved: `--out ../x` or a symlink may lead outside the working directory, which is
+    the user's to choose; a spec cannot choose it)."""
     sp = spec.load(spec_path)
+    out = out.resolve()
+    print(f"quadsitl sweep: writing to {out}", flush=True)
     flights = sp.flights()
     rows = results.read(out)
     done = {r["run_id"] for r in rows}
