@@ -1,10 +1,11 @@
-"""`quadsitl sweep` as a user runs it: a real Dask scheduler and workers on 127.0.0.1, the local cluster,
-a worker killed mid-sweep, a sweep interrupted and resumed, and the specs it refuses."""
+"""`quadsitl sweep` as a user runs it: a real Dask scheduler and workers on 127.0.0.1 (on TLS), the local
+cluster, a worker killed mid-sweep, a sweep interrupted and resumed, and the specs it refuses."""
 
 from __future__ import annotations
 
 import math
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -18,7 +19,7 @@ import pytest
 from quadsitl.sweeps import spec
 from quadsitl.sweeps.results import TIMING
 from tests import ROOT
-from tests.processes import free_tcp_port, popen, running, start
+from tests.processes import free_tcp_port, popen, run, running, start
 
 # 16 firmware flights of 60 s (about half a second each): long enough to kill a worker among them
 SPEC = """
@@ -109,24 +110,40 @@ def test_a_sweep_flies_every_combination_and_draw_once(local: tuple[Path, dict[s
         assert (d / "out" / fig).stat().st_size > 1000 and f"]({fig})" in md
 
 
+def recipe_certificates(tmp: Path) -> list[str]:
+    """docs/sweeps.md's openssl commands, as written there, run in `tmp`: the --tls-* options of the
+    files they make."""
+    text = (ROOT / "docs" / "sweeps.md").read_text()
+    commands = [c.replace("\\\n", " ") for c in re.findall(r"^openssl (?:[^\n]*\\\n)*[^\n]*", text, re.M)]
+    assert len(commands) == 2, commands
+    for c in commands:
+        r = run(["sh", "-c", c], timeout=30, capture_output=True, text=True, cwd=tmp)
+        assert r.returncode == 0, (c, r.stderr)
+    return ["--tls-ca-file", str(tmp / "ca.pem"), "--tls-cert", str(tmp / "node.pem"), "--tls-key",
+            str(tmp / "node.key")]
+
+
 @pytest.mark.system
 def test_a_cluster_that_loses_a_worker_mid_sweep_still_gives_every_row(
         tmp_path: Path, local: tuple[Path, dict[str, dict[str, Any]]]) -> None:
-    """`dask scheduler` and two `dask worker`s on 127.0.0.1; one is SIGKILLed once flights have finished:
-    Dask flies its flights again on the other, and every row equals the local cluster's."""
+    """`dask scheduler` and two `dask worker`s on 127.0.0.1, on TLS with docs/sweeps.md's certificates;
+    one is SIGKILLed once flights have finished: Dask flies its flights again on the other, and every row
+    equals the local cluster's."""
     d, want = local
+    tls = recipe_certificates(tmp_path)
     port = free_tcp_port()
-    addr = f"tcp://127.0.0.1:{port}"
+    addr = f"tls://127.0.0.1:{port}"
     with running(tmp_path) as procs:
         sched = start(procs, tmp_path, "scheduler", "dask", "scheduler", "--host", "127.0.0.1", "--port",
-                      str(port), "--no-dashboard")
+                      str(port), "--no-dashboard", "--dashboard-address", f"127.0.0.1:{free_tcp_port()}",
+                      *tls)
         assert sched.wait_for("Scheduler at", 60), sched.text()
         workers = [start(procs, tmp_path, f"worker{i}", "dask", "worker", addr, "--nthreads", "1",
-                         "--no-nanny", "--host", "127.0.0.1", "--no-dashboard") for i in range(2)]
+                         "--no-nanny", "--host", "127.0.0.1", "--no-dashboard", *tls) for i in range(2)]
         for w in workers:
             assert w.wait_for("Registered to", 60), w.text()
         out = tmp_path / "out"
-        p = _sweep(str(d / "spec.toml"), "--out", str(out), "--scheduler", addr, "--no-progress")
+        p = _sweep(str(d / "spec.toml"), "--out", str(out), "--scheduler", addr, "--no-progress", *tls)
         try:
             _wait_rows(out, 3, p, 120)
             workers[0].p.send_signal(signal.SIGKILL)
@@ -137,7 +154,7 @@ def test_a_cluster_that_loses_a_worker_mid_sweep_still_gives_every_row(
                 p.kill()
         assert workers[0].p.wait(10) == -signal.SIGKILL
         assert p.returncode == 0, stderr
-        assert "on 2 workers" in stdout
+        assert "on 2 workers" in stdout and "warning" not in stderr
     got = _rows(out)
     assert len(got) == N_FLIGHTS
     assert {k: _flight(r) for k, r in got.items()} == {k: _flight(r) for k, r in want.items()}
