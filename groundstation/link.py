@@ -5,10 +5,19 @@ HEARTBEAT and its flight state, the last of every message, the STATUSTEXTs (MAVL
 RADIO_STATUS, and whether the link is alive. `command` sends COMMAND_LONG and returns the COMMAND_ACK's
 result with the vehicle's reasons; `params`, `get_param` and `set_param` speak the parameter protocol.
 Nothing here prints: the shell decides what to say.
+
+A link has one peer, and hears and answers nobody else. On UDP the peer is an address: an `udpout` link's
+destination (its socket bound to the interface that reaches it), an `udpin` link's first sender that speaks
+with the target's system and component ids (`follow` changes it, on a person's word). Datagrams from any
+other address never reach the peer's parser; they and the peer's messages with other ids (but the
+radio's RADIO_STATUS) are dropped, counted and named in `others` (mavutil's udpin would have answered
+every sender). On a stream (serial, TCP) the peer is the target's ids. The peer's clock must also be one
+it can have (`PeerClock`).
 """
 
 from __future__ import annotations
 
+import collections
 import errno
 import math
 import socket
@@ -19,13 +28,99 @@ from typing import Any
 
 from pymavlink import mavutil
 
-from harness.options import exclusive
+from harness.options import bind_towards, exclusive
 from mavdialect import mavlink as ml
 from mavdialect import use
 from mavdialect.modes import state_label
-from mavdialect.wire import GCS, Peer, result_name
+from mavdialect.receiver import parse_datagram
+from mavdialect.wire import GCS, RADIO, Peer, result_name
 
 REASON_WAIT_MAX_S = 3.0  # the longest a refusal's reason is waited for, whatever the vehicle's clock does
+LEAP_S = 5.0  # how far past the reach of its clock (`PeerClock`) a peer's time may come
+FASTEST_SPEED = 1000.0  # peer seconds a wall second that no run reaches (--speed 0 runs some 20 to 50x)
+OTHERS_NAMED = 64  # other senders named one by one; past that they are only counted
+DATAGRAMS_A_READ = 64  # a flood of others' datagrams cannot hold one read for ever
+
+Address = tuple[str, int]
+
+
+def peer_time(m: Any) -> float | None:
+    """The peer's clock in a message, s: time_boot_ms (the vehicle's), or the lockstep time the sim's
+    bench sends in QS_LOCKSTEP_STATUS; None if it carries neither."""
+    tb = getattr(m, "time_boot_ms", None)
+    if tb is not None:
+        return float(tb) / 1000.0
+    if m.get_type() == "QS_LOCKSTEP_STATUS":
+        return float(m.time_usec) / 1e6
+    return None
+
+
+def sender_ids(m: Any) -> Peer:
+    return Peer(m.get_srcSystem(), m.get_srcComponent())
+
+
+def address_name(a: Address) -> str:
+    return f"{a[0]}:{a[1]}"
+
+
+def parse_address(text: str) -> Address:
+    """HOST:PORT as a person types it, resolved as datagrams name their sender; ValueError if not one."""
+    host, _, port = text.rpartition(":")
+    if not host or not port.isdigit() or not 0 < int(port) < 65536:
+        raise ValueError(f"'{text}' is not HOST:PORT")
+    try:
+        return socket.gethostbyname(host), int(port)
+    except OSError:
+        raise ValueError(f"'{host}' is not a host this machine knows") from None
+
+
+class PeerClock:
+    """The peer's clock as the ground station tracks it, and the one rule a new reading of it must pass.
+
+    A reading is taken if it is the first, if it goes back (the peer booted again: its clock restarts), or
+    if it is at most LEAP_S past the clock's reach, the last reading taken plus FASTEST_SPEED times the
+    wall seconds since it was taken. A reading further ahead than that is no clock the peer can have (a
+    forged or corrupted value: one ATTITUDE stamped 4294967295 ms): its message is dropped, so it neither
+    ends a wait nor shows. The bound is generous so that the peer's true clock always passes, however
+    fast the run and however late the ground station reads; what it rules out is the leap."""
+
+    def __init__(self) -> None:
+        self.t = math.nan  # the last reading taken, s
+        self.wall = math.nan  # when it was taken (time.monotonic)
+        self.refused = 0  # readings refused, in all
+
+    def reach(self, now: float) -> float:
+        """The furthest the peer's clock can be at wall time `now` (NaN before the first reading)."""
+        return self.t + LEAP_S + FASTEST_SPEED * max(0.0, now - self.wall)
+
+    def take(self, t: float, now: float) -> bool:
+        """Whether reading t at wall time `now` is the peer's clock (and then it is the clock)."""
+        if math.isfinite(t) and (math.isnan(self.t) or t <= self.t or t <= self.reach(now)):
+            self.t, self.wall = t, now
+            return True
+        self.refused += 1
+        return False
+
+
+@dataclass
+class Sender:
+    """Someone on a link that is not its peer: ignored, and counted."""
+
+    name: str  # HOST:PORT, or with the ids when they are not the target's on the peer's own address
+    address: Address | None  # None on a stream
+    ids: Peer | None  # the ids of its last message (None: nothing it sent parsed)
+    first: str  # the type of the first message it sent (JUNK: none parsed)
+    messages: int = 0
+    as_target: bool = False  # it spoke with the target's ids: a vehicle, or one posing as it
+
+
+@dataclass(frozen=True)
+class LinkEvent:
+    """What the link has to say about its peers (the station puts it in words): another sender heard the
+    first time, or the first reading of the peer's clock that it refused."""
+
+    other: Sender | None = None
+    leap: tuple[float, float] | None = None  # (the reading refused, the clock then), s
 
 
 @dataclass
@@ -59,9 +154,36 @@ class Link:
         if url.startswith("udpin:"):
             _refuse_a_shared_port(url)
         self.c = mavutil.mavlink_connection(url, source_system=GCS.sysid, source_component=GCS.compid, **kw)
-        if url.startswith("udpin:"):
-            exclusive(self.c.port)  # no other process may bind it and take the vehicle's replies
         self.target = target
+        self.peer: Address | None = None  # the address heard and answered (datagram links)
+        self.others: dict[str, Sender] = {}  # everyone else, by name
+        self.ignored = 0  # their messages (datagrams that parsed to none count one)
+        self.unnamed = 0  # of those, the messages of senders past OTHERS_NAMED
+        self.events: collections.deque[LinkEvent] = collections.deque(maxlen=OTHERS_NAMED)
+        self.pclock = PeerClock()
+        self._inbox: collections.deque[Any] = collections.deque()
+        self._others_rx = ml.MAVLink(None)  # others' datagrams parsed apart: they never touch ours
+        self._others_rx.robust_parsing = True
+        self._sock: socket.socket | None = self.c.port if isinstance(self.c, mavutil.mavudp) else None
+        if self._sock is not None:
+            if self.c.udp_server:
+                exclusive(self._sock)  # no other process may bind it and take the vehicle's replies
+            elif not self.c.broadcast:  # udpout: the peer is where it sends, on the interface towards it
+                host, port = self.c.destination_addr
+                self.peer = (socket.gethostbyname(host), int(port))
+                bind_towards(self._sock, host)
+            self.c.recv_msg = self._recv_datagrams  # every datagram sorted by its sender before it is parsed
+        else:
+            stream_recv = self.c.recv_msg
+
+            def recv_stream() -> Any:
+                for _ in range(DATAGRAMS_A_READ):
+                    m = stream_recv()
+                    if m is None or m.get_type() == "BAD_DATA" or self._admit(m, None):
+                        return m
+                return None
+
+            self.c.recv_msg = recv_stream
         self.lost_after_s = lost_after_s
         self.last: dict[str, Any] = {}
         self.texts: list[str] = []
@@ -82,6 +204,109 @@ class Link:
 
     def close(self) -> None:
         self.c.close()
+
+    # ---- who is heard
+    @property
+    def datagrams(self) -> bool:
+        """A UDP link: its peer is an address."""
+        return self._sock is not None
+
+    def follow(self, address: Address) -> None:
+        """Hear and answer the peer at `address` from now on (a person's choice: `vehicle switch`); what
+        was known of the one before goes."""
+        self._pin(address)
+        self.others.pop(address_name(address), None)
+        self.pclock = PeerClock()
+        self.last.clear()
+        self.heard_at = None
+        self.vtime = self.heard_vtime = self.heard_clock = math.nan
+        self._ping_vtime = math.nan
+        self._chunks.clear()
+        self.outages.clear()
+        self._inbox.clear()
+        parse_datagram(self.c.mav, b"")  # a clean parser: an unfinished frame of the one before goes
+
+    def _pin(self, address: Address) -> None:
+        self.peer = address
+        if self.c.udp_server:  # mavutil's udpin answers every address it heard: only this one now
+            self.c.clients = {address}
+            self.c.clients_last_alive = {address: time.time()}
+        elif self.c.broadcast:  # udpbcast: mavutil sends to the last address it was told of
+            self.c.last_address = address
+        else:
+            self.c.destination_addr = address
+
+    def _recv_datagrams(self) -> Any:
+        """mavutil's recv_msg for a UDP link: each datagram sorted by its sender before it is parsed, so
+        that nobody else's bytes reach the peer's parser or the link's state."""
+        assert self._sock is not None
+        for _ in range(DATAGRAMS_A_READ):
+            if self._inbox:
+                break
+            try:
+                data, (host, port, *_) = self._sock.recvfrom(65535)
+            except (BlockingIOError, InterruptedError, ConnectionRefusedError):  # (an ICMP for an udpout)
+                return None
+            self._datagram(data, (host, port))
+        return self._inbox.popleft() if self._inbox else None
+
+    def _datagram(self, data: bytes, sender: Address) -> None:
+        """The peer's bytes are a stream (behind the radio model a frame may span datagrams); anyone
+        else's are parsed a datagram at a time on a parser of their own, only to name them."""
+        if self.peer is None:  # nobody followed yet: the first to speak as the target is the peer
+            msgs = parse_datagram(self._others_rx, data)
+            if not any(sender_ids(m) == self.target for m in msgs if m.get_type() != "BAD_DATA"):
+                return
+            self._pin(sender)
+        if sender != self.peer:
+            named = [m for m in parse_datagram(self._others_rx, data) if m.get_type() != "BAD_DATA"]
+            for m in named or [None]:
+                self._other(sender, m)
+            return
+        if self.c.first_byte:
+            self.c.auto_mavlink_version(data)
+        try:
+            msgs = self.c.mav.parse_buffer(data) or []
+        except ml.MAVError:  # (robust parsing returns BAD_DATA instead; a parser set otherwise raises)
+            msgs = []
+        for m in msgs:
+            if m.get_type() != "BAD_DATA" and self._admit(m, sender):
+                self.c.post_message(m)
+                self._inbox.append(m)
+
+    def _admit(self, m: Any, sender: Address | None) -> bool:
+        """Whether a message from the peer's address (or a stream) is the peer's: its ids are the target's
+        (RADIO_STATUS: the radio's), and its clock is one the peer can have."""
+        ids = sender_ids(m)
+        if ids != self.target and not (ids == RADIO and m.get_type() == "RADIO_STATUS"):
+            self._other(sender, m)
+            return False
+        t = peer_time(m)
+        if t is not None and not self.pclock.take(t, time.monotonic()):
+            if self.pclock.refused == 1:  # said once a peer; counted after
+                self.events.append(LinkEvent(leap=(t, self.pclock.t)))
+            return False
+        return True
+
+    def _other(self, sender: Address | None, m: Any) -> None:
+        ids = None if m is None else sender_ids(m)
+        if sender is not None and sender != self.peer:
+            name = address_name(sender)
+        else:  # other ids on the peer's own address (or on a stream)
+            name = ("" if sender is None else address_name(sender) + " ") + \
+                ("junk" if ids is None else f"sys {ids.sysid} comp {ids.compid}")
+        self.ignored += 1
+        s = self.others.get(name)
+        if s is None:
+            if len(self.others) >= OTHERS_NAMED:
+                self.unnamed += 1
+                return
+            s = self.others[name] = Sender(name, sender, ids, "JUNK" if m is None else m.get_type())
+            self.events.append(LinkEvent(other=s))
+        s.messages += 1
+        if ids is not None:
+            s.ids = ids
+            s.as_target = s.as_target or ids == self.target
 
     # ---- what came in
     @property

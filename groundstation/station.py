@@ -2,14 +2,18 @@
 telemetry log, and waiting on the vehicle's clock.
 
 `pump` reads both links (select on their sockets), notes link loss and return, and hands every new
-STATUSTEXT and link event to `say`. The shell's reader thread pumps while a person types; a command holds
-`lock` while it runs and pumps itself. `wait` counts the vehicle's time (sim time), so a script means the
-same at `--speed 0` and at real time; while the vehicle is silent it counts wall time, so no wait hangs.
+STATUSTEXT and link event to `say`: another sender heard the first time (said once, and logged; counted
+in `status`), a clock reading its link refused. Each link hears only its peer (`link.Link`): the vehicle
+first heard, whom `switch_vehicle` changes on a person's word, and the sim's bench address. The shell's
+reader thread pumps while a person types; a command holds `lock` while it runs and pumps itself. `wait`
+counts the vehicle's time (sim time), so a script means the same at `--speed 0` and at real time; while
+the vehicle is silent it counts wall time, so no wait hangs.
 """
 
 from __future__ import annotations
 
 import collections
+import logging
 import math
 import select
 import threading
@@ -19,11 +23,12 @@ from pathlib import Path
 from typing import Any
 
 from groundstation import record, tlog
-from groundstation.link import Link
+from groundstation.link import FASTEST_SPEED, LEAP_S, Address, Link, LinkEvent, address_name
 from groundstation.seq import LossCounter
 from mavdialect.wire import SIM, VEHICLE, param_name
 
 Say = Callable[[str], None]
+log = logging.getLogger("quadsitl-gcs")
 
 
 class Station:
@@ -148,6 +153,10 @@ class Station:
                              f"{'listening' if link.url.startswith('udpin') else 'retrying'}")
                     self.say(f"{name} link back after {v1 - v0:.1f} s: {link.state}")
                 link.outages.clear()
+            while link.events:
+                text = self._event(name, link, link.events.popleft())
+                log.warning("%s", text)
+                self.say(text)
             if alive != self._was_alive[name]:
                 self._was_alive[name] = alive
                 if alive:
@@ -166,6 +175,30 @@ class Station:
                     self.say(f"{name} link lost: no HEARTBEAT for {link.lost_after_s:g} s; "
                              f"{'listening' if link.url.startswith('udpin') else 'retrying'}")
         self.flush_texts()
+
+    def _event(self, name: str, link: Link, e: LinkEvent) -> str:
+        peer = f" at {address_name(link.peer)}" if link.peer is not None else ""
+        who = "the vehicle" if name == "vehicle" else "the sim's bench"
+        if e.other is not None:
+            o = e.other
+            ids = "nothing that parses" if o.ids is None else f"sys {o.ids.sysid} comp {o.ids.compid}"
+            switch = f"; `vehicle switch {o.name}` follows it instead" \
+                if name == "vehicle" and o.address is not None and o.address != link.peer and o.as_target \
+                else ""
+            return f"{name} link: ignoring {o.name} ({ids}, {o.first}): not {who}{peer}{switch}"
+        assert e.leap is not None
+        t, clock = e.leap
+        return (f"{name} link: ignoring messages stamped {t:.3f} s from {who}{peer}: its clock was at "
+                f"{clock:.3f} s, and runs at most {FASTEST_SPEED:g}x wall time (+{LEAP_S:g} s)")
+
+    def switch_vehicle(self, address: Address) -> None:
+        """Follow the vehicle at `address` from now on: a new peer, heard as connected when it speaks."""
+        with self.lock:
+            self.vehicle.follow(address)
+            self.loss = LossCounter()
+            self._quality.clear()
+            self._was_alive["vehicle"] = False
+            self._lost_at.pop("vehicle", None)
 
     def flush_texts(self) -> None:
         """Say the STATUSTEXTs not said yet, but those a command's reply carried (`Link.replied`): it says

@@ -69,6 +69,18 @@ class Gcs(Link):
     def wait_heartbeat(self, timeout: float = 30.0) -> Any:
         return self.recv("HEARTBEAT", timeout)
 
+    def follow_another(self, timeout: float = 30.0) -> bool:
+        """Follow the next sender heard speaking as the target (a firmware restarted as a new process has
+        a new address, which the link hears only on purpose, as `vehicle switch` does)."""
+        end = time.monotonic() + timeout
+        while time.monotonic() < end:
+            self.pump(0.1)
+            heard = [o.address for o in self.others.values() if o.as_target and o.address is not None]
+            if heard:
+                self.follow(heard[-1])
+                return True
+        return False
+
     def command(self, cmd: int, *params: float, timeout: float = 10.0,  # type: ignore[override]
                 retries: int = 0) -> tuple[int | None, list[str]]:
         r = super().command(cmd, *params, timeout=timeout, retries=retries)

@@ -38,6 +38,7 @@ def test_parameters_survive_a_firmware_restart(vehicle_stack: Callable[..., Stac
         assert v is None and any("no parameter named" in t for t in texts)
         stack.fw.stop()
         stack.start_fw("fw2")  # the same command line, the same EEPROM image
+        assert gcs.follow_another(30)  # a new process: a new address, followed on purpose
         assert gcs.wait_heartbeat(30) is not None
         assert gcs.params()["CMAC_NU"] == 0.5
 
