@@ -12,7 +12,7 @@ and the mixins into `Commands`.
 
 from __future__ import annotations
 
-from groundstation.commands import bench, flying, logs, missions, params, session, waits
+from groundstation.commands import bench, flying, logs, missions, params, peers, session, waits
 from groundstation.commands.base import (
     FAILED,
     OK,
@@ -40,17 +40,17 @@ __all__ = [
 ]
 
 # the families in the order `help` lists them: the look at the vehicle, a flight in the order it is flown,
-# its missions, the bench, the settings, the logs, the shell
+# its missions, the bench, the settings, who is heard, the logs, the shell
 FAMILIES = (("status and waits", waits.COMMANDS), ("flying", flying.COMMANDS),
             ("missions", missions.COMMANDS), ("the bench", bench.COMMANDS),
-            ("parameters, streams and the link", params.COMMANDS), ("logs and plots", logs.COMMANDS),
-            ("the shell", session.COMMANDS))
+            ("parameters, streams and the link", params.COMMANDS), ("who the links hear", peers.COMMANDS),
+            ("logs and plots", logs.COMMANDS), ("the shell", session.COMMANDS))
 # the shell's command table: what `help` lists, what Tab completes, and the method that runs each
 COMMANDS: tuple[Command[Commands], ...] = tuple(c for _, family in FAMILIES for c in family)
 BY_NAME = {c.name: c for c in COMMANDS}
 ALIASES = session.ALIASES
 
 
-class Commands(flying.Flying, bench.Bench, params.Params, missions.Missions, logs.Logs, waits.Waits,
-               session.Session):
+class Commands(flying.Flying, bench.Bench, params.Params, peers.Peers, missions.Missions, logs.Logs,
+               waits.Waits, session.Session):
     table = Table(COMMANDS, BY_NAME, ALIASES, tuple((title, tuple(f)) for title, f in FAMILIES))

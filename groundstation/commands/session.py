@@ -61,6 +61,9 @@ class Session(Base):
             return _paths(text)
         if cmd.name == "wait" and sub == "until" and len(words) == 3:
             return [o + " " for o in (*STATE_LABELS, *WAIT_VARS, "mode") if o.startswith(text.lower())]
+        if cmd.name == "vehicle" and sub == "switch" and len(words) == 3:
+            heard = [o.name for o in self.st.vehicle.others.values() if o.as_target and o.address]
+            return [n + " " for n in heard if n.startswith(text)]
         if cmd.name == "wind" and sub == "set" and len(words) > 4:
             return [o + " " for o in ("gust", "turb", "tc") if o.startswith(text.lower())]
         return []

@@ -10,6 +10,7 @@ from collections.abc import Callable
 
 from groundstation import record
 from groundstation.commands.base import Base, Command, CommandError, UsageError, number
+from groundstation.commands.peers import ignored_note
 from mavdialect import mavlink as ml
 from mavdialect.wire import STATE_LABELS
 
@@ -63,7 +64,7 @@ class Waits(Base):
         qs = f"{q * 100:.1f}% of packets ({st.loss.lost} lost)" if q is not None else "no packets yet"
         r = st.vehicle.last.get("RADIO_STATUS")
         rs = f", rssi {r.rssi}/{r.remrssi}" if r is not None else ""
-        return qs + rs
+        return qs + rs + ignored_note(st.vehicle)
 
     def _sim_line(self) -> str:
         b = self.st.bench
@@ -71,9 +72,10 @@ class Waits(Base):
             return "no bench link"
         ls = b.last.get("QS_LOCKSTEP_STATUS")
         if ls is None or not b.alive:
-            return "bench silent"
+            return "bench silent" + ignored_note(b)
         tgt = "as fast as it goes" if ls.speed_target == 0 else f"target {ls.speed_target:g}x"
-        return f"speed {self.st.sim_speed() or ls.speed:.1f}x ({tgt}); {self.st.env.label or 'calm'}"
+        return f"speed {self.st.sim_speed() or ls.speed:.1f}x ({tgt}); {self.st.env.label or 'calm'}" + \
+            ignored_note(b)
 
     def status_line(self) -> str:
         """The prompt's one line: mode, armed state, position error, link quality, sim speed."""
