@@ -5,6 +5,7 @@ MISSION_SET_CURRENT, MISSION_CURRENT when it changes and MISSION_ITEM_REACHED as
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 from typing import Any
 
 from firmware_model.app import mission
@@ -35,7 +36,7 @@ class MissionLink:
         self.fw = fw
         self.params = params
         self.origin = origin
-        self.store = MissionStore(params.eeprom, MISSION_BASE, MISSION_LEN)
+        self.store = MissionStore(params.eeprom, MISSION_BASE, MISSION_LEN, self.stored_limits())
         self.protocol = MissionProtocol(self.store, out.send, out.warn, self.limits, self._changed,
                                         self._may_change)
         for t in TYPES:
@@ -51,6 +52,13 @@ class MissionLink:
         p = fl.params
         return mission.Limits(self.origin, fl.home, p.max_dist_m, p.max_alt_m, p.fence, fl.zones,
                               REACH_M, CEILING_M, (nu.lo, nu.hi), tuple(float(k) for k in ADAPT_NAMES))
+
+    def stored_limits(self) -> mission.Limits:
+        """What the lists read back at boot are checked against, item by item: an upload's checks with
+        the fence off. The fence of now (FENCE_ENABLE, FENCE_RADIUS, FENCE_ALT_MAX, the zones) is the
+        mission's start's check, so a fence set after the upload refuses the start rather than drops the
+        mission's items."""
+        return replace(self.limits(), fence=False, zones=())
 
     def _changed(self, mtype: int) -> None:
         """A list stored (or read at boot): into the flight state machine, in the local frame."""

@@ -5,18 +5,30 @@ item (`execution`). The MAVLink mission protocol is `firmware_model.app.link.mis
 docs/missions.md has the commands, frames and the EEPROM layout."""
 
 from firmware_model.app.mission.execution import STILL_MPS, MissionRun, Outcome, Pilot, Progress
-from firmware_model.app.mission.fence import ZONE_STEP_M, Zone, crossing, outside, rally_points, zones
+from firmware_model.app.mission.fence import (
+    POLYGON_COMMANDS,
+    ZONE_STEP_M,
+    Zone,
+    crossing,
+    outside,
+    rally_points,
+    zone_runs,
+    zones,
+)
 from firmware_model.app.mission.items import (
     COMMANDS,
     FENCE_COMMANDS,
+    FIELDS,
     HAS_POSITION,
     MISSION_COMMANDS,
     NAV_POSITION,
     RALLY_COMMANDS,
+    Dropped,
     Limits,
     Refused,
     check_item,
     check_list,
+    usable,
 )
 from firmware_model.app.mission.steps import ACCEPT_RADIUS_M, Step, StepKind, to_step
 from firmware_model.app.mission.store import MissionStore, NoSpaceError
@@ -25,12 +37,15 @@ __all__ = [
     "ACCEPT_RADIUS_M",
     "COMMANDS",
     "FENCE_COMMANDS",
+    "FIELDS",
     "HAS_POSITION",
     "MISSION_COMMANDS",
     "NAV_POSITION",
+    "POLYGON_COMMANDS",
     "RALLY_COMMANDS",
     "STILL_MPS",
     "ZONE_STEP_M",
+    "Dropped",
     "Limits",
     "MissionRun",
     "MissionStore",
@@ -48,5 +63,7 @@ __all__ = [
     "outside",
     "rally_points",
     "to_step",
+    "usable",
+    "zone_runs",
     "zones",
 ]

@@ -60,23 +60,54 @@ def crossing(zones: Sequence[Zone], x0: float, y0: float, x: float, y: float) ->
     return ""
 
 
-def zones(items: Sequence[Item], origin: geo.Origin) -> list[Zone]:
-    """The fence items as zones, in the paper frame (checked whole by `check_list` before they are kept);
-    a circle of radius 0 is none (kept as sent, so a download gives it back)."""
-    out: list[Zone] = []
+POLYGON_COMMANDS = frozenset((C.MAV_CMD_NAV_FENCE_POLYGON_VERTEX_INCLUSION,
+                              C.MAV_CMD_NAV_FENCE_POLYGON_VERTEX_EXCLUSION))
+
+
+def vertex_count(it: Item) -> int:
+    """The vertex count a polygon's vertex says (param1), 0 if it is not a whole number above 0."""
+    p = it.param1
+    return int(p) if math.isfinite(p) and p == int(p) and p > 0 else 0
+
+
+def zone_runs(items: Sequence[Item]) -> list[tuple[int, int]]:
+    """The fence list cut into its zones, each as its first index and its number of items: a circle (or
+    any other item) is one item, a polygon its vertices in a row that say the same (command and count),
+    at most as many as the count says (all of them if it says no whole number). Each run is at least one
+    item long, so no count (0, NaN) stalls the cut; a polygon whose run is not as long as its count
+    cannot stand (`items.check_list`)."""
+    out: list[tuple[int, int]] = []
     k = 0
     while k < len(items):
+        it, m = items[k], 1
+        if it.command in POLYGON_COMMANDS:
+            n = vertex_count(it) or len(items)
+            while m < n and k + m < len(items) and _same_polygon(it, items[k + m]):
+                m += 1
+        out.append((k, m))
+        k += m
+    return out
+
+
+def _same_polygon(a: Item, b: Item) -> bool:
+    both_nan = math.isnan(a.param1) and math.isnan(b.param1)
+    return b.command == a.command and (b.param1 == a.param1 or both_nan)
+
+
+def zones(items: Sequence[Item], origin: geo.Origin) -> list[Zone]:
+    """The fence items as zones, in the paper frame (checked whole by `check_list` before they are kept);
+    a circle of radius 0 is none (kept as sent, so a download gives it back), and so is a polygon cut
+    short or of fewer than 3 vertices (which `check_list` never lets in)."""
+    out: list[Zone] = []
+    for k, m in zone_runs(items):
         it = items[k]
-        xy = _paper_xy(it, origin)
         if it.command in (C.MAV_CMD_NAV_FENCE_CIRCLE_INCLUSION, C.MAV_CMD_NAV_FENCE_CIRCLE_EXCLUSION):
             if it.param1 > 0.0:  # radius 0 is no circle: what MAVSDK's geofence example sends for none
-                out.append(Zone(it.command == C.MAV_CMD_NAV_FENCE_CIRCLE_INCLUSION, (xy,), float(it.param1)))
-            k += 1
-        else:
-            n = int(it.param1)
+                out.append(Zone(it.command == C.MAV_CMD_NAV_FENCE_CIRCLE_INCLUSION, (_paper_xy(it, origin),),
+                                float(it.param1)))
+        elif it.command in POLYGON_COMMANDS and m == vertex_count(it) >= 3:
             out.append(Zone(it.command == C.MAV_CMD_NAV_FENCE_POLYGON_VERTEX_INCLUSION,
-                            tuple(_paper_xy(v, origin) for v in items[k:k + n])))
-            k += n
+                            tuple(_paper_xy(v, origin) for v in items[k:k + m])))
     return out
 
 

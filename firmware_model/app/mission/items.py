@@ -13,7 +13,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import NamedTuple
 
-from firmware_model.app.mission.fence import Zone, outside
+from firmware_model.app.mission.fence import POLYGON_COMMANDS, Zone, outside, vertex_count, zone_runs
 from mavdialect import geo, ned
 from mavdialect import mavlink as ml
 from mavdialect.mission_items import (
@@ -148,8 +148,7 @@ def _bad_param(it: Item, lim: Limits) -> tuple[int, str] | None:
     if c in (C.MAV_CMD_NAV_FENCE_CIRCLE_INCLUSION, C.MAV_CMD_NAV_FENCE_CIRCLE_EXCLUSION) and \
             not (fin(p[0]) and p[0] >= 0):  # 0: no circle (kept as sent, no zone: `fence.zones`)
         return 1, f"circle radius {p[0]} m must be a number of metres, 0 or more (0: no circle)"
-    if c in (C.MAV_CMD_NAV_FENCE_POLYGON_VERTEX_INCLUSION, C.MAV_CMD_NAV_FENCE_POLYGON_VERTEX_EXCLUSION) and \
-            not (fin(p[0]) and p[0] == int(p[0]) and 3 <= p[0] <= 255):
+    if c in POLYGON_COMMANDS and not (fin(p[0]) and p[0] == int(p[0]) and 3 <= p[0] <= 255):
         return 1, f"polygon vertex count {p[0]} must be a whole number 3 .. 255"
     return None
 
@@ -158,17 +157,62 @@ def check_list(mtype: int, items: Sequence[Item]) -> Refused | None:
     """What only the whole list shows: a fence polygon's vertices must come as many as each one says."""
     if mtype != FENCE:
         return None
-    k = 0
-    while k < len(items):
-        it = items[k]
-        if it.command in (C.MAV_CMD_NAV_FENCE_POLYGON_VERTEX_INCLUSION,
-                          C.MAV_CMD_NAV_FENCE_POLYGON_VERTEX_EXCLUSION):
-            n = int(it.param1)
-            run = items[k:k + n]
-            if len(run) != n or any((v.command, v.param1) != (it.command, it.param1) for v in run):
-                return Refused(ml.MAV_MISSION_INVALID_PARAM1,
-                               f"fence item {k}: a polygon of {n} vertices needs {n} such items in a row")
-            k += n
-        else:
-            k += 1
+    for k, m in zone_runs(items):
+        bad = _zone_refused(k, items[k], m)
+        if bad is not None:
+            return bad
     return None
+
+
+def _zone_refused(seq: int, first: Item, m: int) -> Refused | None:
+    """Why the fence zone of `m` items from item `seq` cannot stand (`fence.zone_runs` cut it), or None."""
+    if first.command in POLYGON_COMMANDS and m != vertex_count(first):
+        n = f"{first.param1:g}"
+        return Refused(ml.MAV_MISSION_INVALID_PARAM1,
+                       f"fence item {seq}: a polygon of {n} vertices needs {n} such items in a row")
+    return None
+
+
+# the item's field a MAV_MISSION_RESULT refuses
+FIELDS = {ml.MAV_MISSION_UNSUPPORTED: "command", ml.MAV_MISSION_UNSUPPORTED_FRAME: "frame",
+          ml.MAV_MISSION_INVALID_PARAM1: "param1", ml.MAV_MISSION_INVALID_PARAM2: "param2",
+          ml.MAV_MISSION_INVALID_PARAM3: "param3", ml.MAV_MISSION_INVALID_PARAM4: "param4",
+          ml.MAV_MISSION_INVALID_PARAM5_X: "x", ml.MAV_MISSION_INVALID_PARAM6_Y: "y",
+          ml.MAV_MISSION_INVALID_PARAM7: "z"}
+
+
+@dataclass(frozen=True)
+class Dropped:
+    """Items a stored list could not keep: the list, their indices as stored, the refusal an upload of
+    them would have had (its MAV_MISSION_RESULT names the field)."""
+
+    mtype: int
+    indices: tuple[int, ...]
+    refused: Refused
+
+    @property
+    def field(self) -> str:
+        return FIELDS.get(self.refused.result, "item")
+
+    def said(self) -> str:
+        which = "" if len(self.indices) == 1 else f"items {', '.join(map(str, self.indices))} "
+        return f"EEPROM {self.refused.text} ({self.field}): {which}dropped"
+
+
+def usable(mtype: int, items: Sequence[Item], lim: Limits) -> tuple[list[Item], list[Dropped]]:
+    """What of a list read back can be flown: each item checked as an upload checks it (`check_item`),
+    and each fence zone as a whole (`check_list`'s cut and rule): a polygon with any vertex refused, or
+    cut short, goes whole, the other zones stay. What passes is kept in its order, numbered again from 0;
+    what does not is returned, named by its index as stored."""
+    runs = zone_runs(items) if mtype == FENCE else [(k, 1) for k in range(len(items))]
+    kept: list[Item] = []
+    dropped: list[Dropped] = []
+    for k, m in runs:
+        run = items[k:k + m]
+        bad = next((r for seq, it in enumerate(run, k) if (r := check_item(mtype, seq, it, lim)) is not None),
+                   None) or _zone_refused(k, items[k], m)
+        if bad is None:
+            kept += run
+        else:
+            dropped.append(Dropped(mtype, tuple(range(k, k + m)), bad))
+    return kept, dropped

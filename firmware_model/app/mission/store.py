@@ -2,11 +2,15 @@
 
 from __future__ import annotations
 
+import logging
 import struct
 from collections.abc import Iterable
 
+from firmware_model.app.mission.items import Dropped, Limits, usable
 from firmware_model.chip.eeprom import Eeprom, crc16_ccitt_false
 from mavdialect.mission_items import TYPES, Item
+
+log = logging.getLogger(__name__)
 
 MAGIC = b"QSMS"
 VERSION = 1
@@ -23,30 +27,38 @@ class MissionStore:
     """The mission, fence and rally lists in an EEPROM region: a header, a count and a CRC per list, then
     the lists' 32-byte records one after the other. A change rewrites the region in one EEPROM write (the
     file image is replaced whole, so a crash leaves the old lists or the new ones). A list whose CRC fails
-    is dropped and said (`problems`); a region that holds something else is reformatted."""
+    is dropped; with `limits`, each item of the others is checked as an upload checks it and those that
+    fail are dropped (`items.usable`: a file the user edits must not stop the boot); a region that holds
+    something else is reformatted. What is dropped is logged and said (`problems`, `dropped`); the
+    EEPROM keeps it until the next change rewrites the region."""
 
-    def __init__(self, eeprom: Eeprom, base: int, length: int) -> None:
+    def __init__(self, eeprom: Eeprom, base: int, length: int, limits: Limits | None = None) -> None:
         self.eeprom, self.base, self.length = eeprom, base, length
         self.capacity = (length - HEADER.size - len(TYPES) * ENTRY.size) // RECORD.size
         self.problems: list[str] = []
+        self.dropped: list[Dropped] = []  # the items that failed their checks, as `problems` says them
         self.lists: dict[int, list[Item]] = {t: [] for t in TYPES}
         raw = eeprom.read(base, length)
         head = raw[:HEADER.size]
         if head == _header():
-            self._load(raw)
+            self._load(raw, limits)
         elif head != bytes([0xFF]) * HEADER.size:
-            self.problems.append("EEPROM held no mission store: reformatted, no mission, fence or rally")
+            self._problem("EEPROM held no mission store: reformatted, no mission, fence or rally")
             self._write()
         else:
             self._write()  # a fresh EEPROM: formatted
 
-    def _load(self, raw: bytes) -> None:
+    def _problem(self, text: str) -> None:
+        log.warning("%s", text)
+        self.problems.append(text)
+
+    def _load(self, raw: bytes, limits: Limits | None) -> None:
         off = HEADER.size + len(TYPES) * ENTRY.size
         for k, t in enumerate(TYPES):
             count, crc = ENTRY.unpack_from(raw, HEADER.size + k * ENTRY.size)
             body = raw[off:off + count * RECORD.size]
             if count > self.capacity or len(body) != count * RECORD.size or crc16_ccitt_false(body) != crc:
-                self.problems.append(f"EEPROM {TYPES[t]} list fails its check: dropped")
+                self._problem(f"EEPROM {TYPES[t]} list fails its check: dropped")
                 if count <= self.capacity:
                     off += count * RECORD.size  # the lists after it are where its count says
                 continue
@@ -54,6 +66,14 @@ class MissionStore:
             for i in range(count):
                 cmd, frame, auto, p1, p2, p3, p4, x, y, z = RECORD.unpack_from(body, i * RECORD.size)
                 items.append(Item(frame, cmd, auto, p1, p2, p3, p4, x, y, z))
+            if limits is not None:
+                items, dropped = usable(t, items, limits)
+                for d in dropped:
+                    self._problem(d.said())
+                if dropped:
+                    self._problem(f"EEPROM {TYPES[t]} list: {len(items)} of its {count} items kept, in their "
+                                  f"order, numbered from 0")
+                self.dropped += dropped
             self.lists[t] = items
             off += count * RECORD.size
 
