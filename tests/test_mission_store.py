@@ -27,7 +27,7 @@ from firmware_model.app.mission import check_item, check_list, zones
 from firmware_model.app.mission.store import ENTRY, HEADER, MAGIC, RECORD, VERSION
 from firmware_model.app.params import MISSION_BASE, MISSION_LEN, Params
 from firmware_model.chip.eeprom import crc16_ccitt_false
-from firmware_model.host.process import FirmwareHost
+from firmware_model.host.process import BOOT_TEXTS, FirmwareHost
 from harness.frames import SensorFrame
 from mavdialect import geo
 from mavdialect import mavlink as ml
@@ -145,8 +145,13 @@ def _said_at_boot(link: VehicleLink, out: list[bytes], caplog: pytest.LogCapture
     """What the store dropped, as the log and the boot's STATUSTEXTs (severity ERROR) say it."""
     problems = link.missions.store.problems
     errors = [t for sev, t in _texts(decode(out)) if sev == ml.MAV_SEVERITY_ERROR]
-    for p in problems:
-        assert p in caplog.text and p in errors, (p, errors)
+    for k, p in enumerate(problems):
+        assert p in caplog.text, p
+        shown = len(problems) <= BOOT_TEXTS or k < BOOT_TEXTS - 1
+        assert (p in errors) == shown, (p, errors)
+    if len(problems) > BOOT_TEXTS:  # the rest in the log only, and the last STATUSTEXT says how many
+        more = len(problems) - BOOT_TEXTS + 1
+        assert len(errors) == BOOT_TEXTS and errors[-1].startswith(f"and {more} more"), errors
     return problems
 
 
@@ -188,6 +193,16 @@ def test_a_mission_item_of_an_unknown_command_is_named_dropped_and_the_rest_renu
     kept = mission[:2] + mission[3:]
     assert link.fw.flight.mission_progress.total == 4
     assert _same(_download(link, out, MISSION), kept)  # in their order, numbered from 0
+
+
+def test_many_items_dropped_are_all_in_the_log_and_a_few_statustexts_say_so(
+        tmp_path: Path, caplog: pytest.LogCaptureFixture) -> None:
+    """Twenty bad items: a STATUSTEXT each would fill the radio's queue at boot; the log has them all."""
+    mission = [_at(0, 0, 1.5, TAKEOFF)] + [_at(3, 0, 1.5)._replace(command=31337)] * 20 + [_at(0, 0, 0, LAND)]
+    with caplog.at_level("WARNING"):
+        link, out = _image_boot(tmp_path, {MISSION: mission})
+    said = _said_at_boot(link, out, caplog)
+    assert len(said) == 21 and len(_dropped(link)) == 20
 
 
 def test_a_fence_circle_in_the_mission_list_is_dropped_and_the_fence_list_kept(
@@ -340,5 +355,8 @@ def test_any_image_with_valid_crcs_boots_flies_its_ticks_and_keeps_what_is_valid
         assert check_list(t, kept) is None
         assert _in_order(valid[t], kept), TYPES[t]
     texts = [t for sev, t in _texts(decode(out)) if sev == ml.MAV_SEVERITY_ERROR]
-    assert all(d.said() in texts for d in store.dropped)
+    if len(store.problems) <= BOOT_TEXTS:  # (more: the first few, and how many more the log has)
+        assert all(d.said() in texts for d in store.dropped)
+    else:
+        assert len(texts) == BOOT_TEXTS and texts[:-1] == store.problems[:BOOT_TEXTS - 1]
     assert link.fw.flight.mission_progress.total == len(store.lists[MISSION])

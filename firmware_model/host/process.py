@@ -61,6 +61,7 @@ from mavdialect.receiver import DatagramFilter
 from mavdialect.wire import ADAPT_CODES, VEHICLE
 
 log = logging.getLogger("quadsitl-fw")
+BOOT_TEXTS = 8  # STATUSTEXTs of EEPROM problems at boot, at most: the log keeps every one
 use()  # mavutil on the project's dialect
 
 # The firmware's TX side: the SCI's ring, and the vehicle link's queue of asked-for messages in front of it
@@ -191,8 +192,13 @@ class FirmwareHost:
                 self.link.rx_dropped = lambda: ingress.dropped
             if self.boots > 1:
                 self.link.statustext(mavlink.MAV_SEVERITY_WARNING, f"rebooted: {why}")
-            for text in (*self.params.problems, *self.link.missions.store.problems):
+            problems = [*self.params.problems, *self.link.missions.store.problems]
+            shown = problems if len(problems) <= BOOT_TEXTS else problems[:BOOT_TEXTS - 1]
+            for text in shown:
                 self.link.statustext(mavlink.MAV_SEVERITY_ERROR, text)
+            if len(shown) < len(problems):
+                self.link.statustext(mavlink.MAV_SEVERITY_ERROR, f"and {len(problems) - len(shown)} more "
+                                     f"EEPROM problems at boot: the firmware's log has them all")
         self.fw.on_tick = self._tick_later
         self._tick_us: int | None = None  # a tick whose link work `after_answer` has still to do
 
