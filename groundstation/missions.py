@@ -22,6 +22,7 @@ from typing import Any
 
 from groundstation.files import FileError, read_text
 from groundstation.link import Link
+from mavdialect import geo
 from mavdialect import mavlink as ml
 from mavdialect.mission_items import FENCE, GLOBAL_FRAMES, MISSION, RALLY, TYPES, Item, xy_scale
 
@@ -55,7 +56,7 @@ class Plan:
 
 def _xy(frame: int, a: float, b: float, where: str) -> tuple[int, int]:
     """Params 5 and 6 as MISSION_ITEM_INT's x and y (mission_items.xy_scale)."""
-    lat_ok, lon_ok = abs(a) <= 90.0 or math.isnan(a), abs(b) <= 180.0 or math.isnan(b)
+    lat_ok, lon_ok = geo.is_latitude(a) or math.isnan(a), geo.is_longitude(b) or math.isnan(b)
     if frame in GLOBAL_FRAMES and not (lat_ok and lon_ok):
         raise PlanError(f"{where}: {a}, {b} is not a latitude and longitude")
     k = xy_scale(frame)
