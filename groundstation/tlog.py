@@ -16,10 +16,12 @@ from collections.abc import Iterator
 from pathlib import Path
 from typing import IO, Any
 
+from groundstation.files import read_bytes
 from mavdialect import mavlink as ml
 from mavdialect.wire import GCS
 
 _STAMP = struct.Struct(">Q")
+MAX_TLOG_BYTES = 256 << 20  # a tlog `plot` reads: a day of this vehicle's telemetry at the default rates
 MARK_PREFIX = "gcs: "  # the ground station's own marks in the log
 
 
@@ -59,8 +61,10 @@ class TlogWriter:
 
 
 def read(path: Path) -> Iterator[tuple[float, Any]]:
-    """(wall time s, message) for every frame of a tlog that parses; a truncated tail is ignored."""
-    data = path.read_bytes()
+    """(wall time s, message) for every frame of a tlog that parses; a truncated tail is ignored. At most
+    MAX_TLOG_BYTES (FileError past it, said with the size), and bytes that are no frame are skipped to the
+    next frame start by a search, not byte by byte."""
+    data = read_bytes(path, "a tlog", MAX_TLOG_BYTES)
     mav = ml.MAVLink(None)
     mav.robust_parsing = True
     i = 0
@@ -75,8 +79,11 @@ def read(path: Path) -> Iterator[tuple[float, Any]]:
             size = 12 + data[i + 1] + (13 if data[i + 2] & 0x01 else 0)
         elif magic == 0xFE and i + 6 <= n:
             size = 8 + data[i + 1]
-        else:  # not a frame start: resynchronise one byte on
-            i -= 7
+        else:  # not a frame start: resynchronise at the next byte that can start one, its stamp before it
+            starts = [j for j in (data.find(b"\xfd", i + 1), data.find(b"\xfe", i + 1)) if j >= 0]
+            if not starts:
+                break
+            i = max(min(starts) - 8, i - 7)
             continue
         frame = data[i:i + size]
         i += size

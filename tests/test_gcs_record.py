@@ -13,6 +13,7 @@ import pytest
 
 from groundstation import record, tlog
 from groundstation.commands import BY_NAME, OK, USAGE, Commands, split_commands
+from groundstation.files import FileError
 from groundstation.plot import plot
 from groundstation.station import Station
 from mavdialect import mavlink as ml
@@ -73,6 +74,23 @@ def test_a_tlog_reads_back_with_its_marks_and_a_torn_tail_is_ignored(tmp_path: P
     msgs = [m for _, m in tlog.read(p)]
     assert [m.get_type() for m in msgs] == ["HEARTBEAT", "STATUSTEXT"]
     assert msgs[1].text == "gcs: phase calm" and msgs[1].get_srcSystem() == GCS_ID.sysid
+
+
+def test_a_tlog_past_its_limit_is_refused_by_its_size_and_junk_is_skipped_to_the_next_frame(
+        tmp_path: Path) -> None:
+    """A sparse file past MAX_TLOG_BYTES: refused by its size, nothing read (before, it was read whole and
+    stepped through byte by byte: minutes). A megabyte that is no frame before one that is: found."""
+    big = tmp_path / "big.tlog"
+    with big.open("wb") as f:
+        f.truncate(tlog.MAX_TLOG_BYTES + 1)
+    with pytest.raises(FileError, match=r"big\.tlog: .* bytes .*more than a tlog may have"):
+        list(tlog.read(big))
+    p = tmp_path / "junk.tlog"
+    w = tlog.TlogWriter(p)
+    _write(w, VEH, ml.MAVLink_heartbeat_message(2, 0, 0, 1, 3, 3))
+    w.close()
+    p.write_bytes(b"\x00" * (1 << 20) + p.read_bytes())
+    assert [m.get_type() for _, m in tlog.read(p)] == ["HEARTBEAT"]
 
 
 def test_the_record_knows_its_phases_wind_rms_and_losses(tmp_path: Path) -> None:
