@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import hashlib
 import hmac
+import logging
 import os
 import secrets
 import stat
@@ -133,6 +134,18 @@ class FirmwareSide:
                 self.proven = nonce
                 return self.pairing.fw_proof(theirs, mine)
         return None
+
+
+def load_said(pair_file: Path | None, log: logging.Logger) -> Pairing | None:
+    """`load` for a process: its warnings logged; PairingError (logged as an error) for a bad file."""
+    try:
+        pairing, warnings = load(pair_file)
+    except PairingError as e:
+        log.error("%s", e)
+        raise
+    for w in warnings:
+        log.warning("%s", w)
+    return pairing
 
 
 def load(pair_file: Path | None, env: Mapping[str, str] | None = None) -> tuple[Pairing | None, list[str]]:

@@ -44,7 +44,7 @@ from harness.options import (
 )
 from harness.pairing import ENV as PAIR_ENV
 from harness.pairing import PairingError
-from harness.pairing import load as load_pairing
+from harness.pairing import load_said as load_pairing
 from harness.udp import UdpSimEnd
 from mavdialect import use
 from mavdialect.wire import SIM
@@ -160,12 +160,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     vehicle = scen.build()
     hport = a.harness_port if a.harness_port is not None else port(HARNESS_PORT, a.instance)
     try:
-        pairing, warnings = load_pairing(a.pair_file)
-    except PairingError as e:
-        log.error("%s", e)
+        pairing = load_pairing(a.pair_file, log)
+    except PairingError:
         return 2
-    for w in warnings:
-        log.warning("%s", w)
     try:
         end = UdpSimEnd("127.0.0.1", hport, timeout_s=a.harness_timeout_ms / 1e3, loss=a.harness_loss,
                         seed=a.seed + 101, pairing=pairing)

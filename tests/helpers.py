@@ -5,8 +5,10 @@
 
 from __future__ import annotations
 
+import threading
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
 from dataclasses import replace
 from pathlib import Path
 from typing import Any
@@ -21,6 +23,7 @@ from firmware_model.host.lockstep import LockstepEnd
 from groundstation.link import Link
 from harness import InMemoryTransport, Lockstep
 from harness.frames import FRAME_US
+from harness.udp import UdpFirmwareEnd, UdpSimEnd
 from mavdialect import mavlink as ml
 from mavdialect.modes import state_of
 from mavdialect.wire import GCS, VEHICLE, FlightState, Peer
@@ -214,3 +217,35 @@ def linked_flight(cfg: RunConfig,
         fly_link(link, runner, 0.1)
     return link, veh, runner, out
 
+
+def run_ok(cmds: Any, *lines: str) -> str:
+    """Run ground-station command lines that must succeed (`cmds.said`: what was said); what they said."""
+    from groundstation.commands import OK
+
+    said: list[str] = cmds.said
+    n0 = len(said)
+    for line in lines:
+        assert cmds.execute(line) == OK, (line, said[n0:])
+    return "\n".join(said[n0:])
+
+
+@contextmanager
+def serving(fw: UdpFirmwareEnd, sim: UdpSimEnd | None = None) -> Iterator[None]:
+    """The lockstep's firmware end answering in a thread for the duration of the block; it (and `sim`)
+    closed after."""
+    stop = threading.Event()
+
+    def serve() -> None:
+        while not stop.is_set():
+            fw.poll(0.01)
+
+    th = threading.Thread(target=serve, daemon=True)
+    th.start()
+    try:
+        yield
+    finally:
+        stop.set()
+        th.join(timeout=5)
+        fw.close()
+        if sim is not None:
+            sim.close()

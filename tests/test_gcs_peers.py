@@ -21,7 +21,7 @@ from groundstation.station import Station
 from mavdialect import mavlink as ml
 from mavdialect.modes import custom_mode
 from mavdialect.wire import GCS, SIM, VEHICLE, FlightState
-from tests.helpers import encoder
+from tests.helpers import encoder, run_ok
 from tests.processes import Stack, free_udp_port, running
 
 FORGED_MS = 4294967295  # the largest time_boot_ms: 49.7 days, the leap the attack used
@@ -83,7 +83,7 @@ class _Vehicle:
             self.sock.sendto(m.pack(self.mav), self.dest)
             self.mav.seq = (self.mav.seq + 1) % 256
 
-    def _run(self) -> None:
+    def run_ok(self) -> None:
         while not self.stop.wait(0.1):
             with self.lock:
                 t_ms = round((self.t0 + time.monotonic() - self.w0) * 1000)
@@ -208,13 +208,6 @@ def gcs(stack: Stack) -> Iterator[Commands]:
         st.close()
 
 
-def _run(cmds: Commands, *lines: str) -> str:
-    said: list[str] = cmds.said  # type: ignore[attr-defined]
-    n0 = len(said)
-    for line in lines:
-        assert cmds.execute(line) == OK, (line, said[n0:])
-    return "\n".join(said[n0:])
-
 
 @pytest.mark.system
 def test_a_stranger_speaking_as_the_vehicle_gets_no_command_until_a_person_follows_it(
@@ -231,7 +224,7 @@ def test_a_stranger_speaking_as_the_vehicle_gets_no_command_until_a_person_follo
         for _ in range(5):
             bad.sendto(_heartbeat(FlightState.DISARMED).pack(mav), ("127.0.0.1", stack.vehicle))
             st.pump(0.05)
-        out = _run(gcs, "arm")
+        out = run_ok(gcs, "arm")
         assert "arm: ACCEPTED" in out, out
         got = _received(bad, 1.2)  # a second and more: a HEARTBEAT of the ground station's would have come
         assert [m.get_type() for m in got if m.get_type() == "COMMAND_LONG"] == [], got
@@ -240,15 +233,15 @@ def test_a_stranger_speaking_as_the_vehicle_gets_no_command_until_a_person_follo
         named = [s for s in said if _name(bad) in s]
         assert named == [f"vehicle link: ignoring {_name(bad)} (sys 1 comp 1, HEARTBEAT): not the vehicle at "
                          f"127.0.0.1:{firmware[1]}; `vehicle switch {_name(bad)}` follows it instead"], said
-        assert "ignored 5 messages from 1 other sender" in _run(gcs, "status")
+        assert "ignored 5 messages from 1 other sender" in run_ok(gcs, "status")
         assert f"ignored {_name(bad)}: 5 messages (sys 1 comp 1, first HEARTBEAT, speaks as the vehicle)" \
-            in _run(gcs, "vehicle")
-        assert f"following the vehicle at {_name(bad)}" in _run(gcs, f"vehicle switch {_name(bad)}")
+            in run_ok(gcs, "vehicle")
+        assert f"following the vehicle at {_name(bad)}" in run_ok(gcs, f"vehicle switch {_name(bad)}")
         st.pump(1.2)
         assert any(m.get_type() == "HEARTBEAT" and (m.get_srcSystem(), m.get_srcComponent()) == GCS
                    for m in _received(bad, 1.0))
         st.pump(0.3)  # the firmware, now another sender, is heard: it may be followed again
-        _run(gcs, f"vehicle switch 127.0.0.1:{firmware[1]}", "wait until armed timeout 10", "disarm",
+        run_ok(gcs, f"vehicle switch 127.0.0.1:{firmware[1]}", "wait until armed timeout 10", "disarm",
              "wait until disarmed timeout 30")
     finally:
         bad.close()
@@ -274,11 +267,11 @@ def test_a_stranger_s_clock_leap_ends_no_wait_against_the_real_vehicle(gcs: Comm
     th.start()
     try:
         t0, w0 = st.vtime, time.monotonic()
-        _run(gcs, "wait 60")
+        run_ok(gcs, "wait 60")
         print(f"wait 60: {time.monotonic() - w0:.2f} s of wall time, the vehicle's clock {t0:.1f} -> "
               f"{st.vtime:.1f} s")
         assert 60.0 <= st.vtime - t0 < 90.0, (t0, st.vtime)
-        status = _run(gcs, "status")
+        status = run_ok(gcs, "status")
         assert "28.65" not in status and "ignored" in status, status
     finally:
         stop.set()
@@ -316,6 +309,6 @@ def test_a_stranger_s_sim_clock_and_text_on_the_bench_socket_are_not_taken(gcs: 
         assert [s for s in lines if _name(bad) in s] == [
             f"sim link: ignoring {_name(bad)} (sys 1 comp 25, QS_LOCKSTEP_STATUS): not the sim's bench at "
             f"127.0.0.1:{st.bench.peer[1] if st.bench.peer else '?'}"], lines
-        assert "ignored" in _run(gcs, "status").split("sim      ", 1)[1]
+        assert "ignored" in run_ok(gcs, "status").split("sim      ", 1)[1]
     finally:
         bad.close()

@@ -22,6 +22,7 @@ from groundstation import record
 from groundstation.commands import FAILED, OK, USAGE, Commands
 from groundstation.station import Station
 from tests import ROOT
+from tests.helpers import run_ok
 from tests.processes import Stack, popen, run, running
 
 pytestmark = pytest.mark.system
@@ -58,14 +59,6 @@ def gcs(vehicle: Vehicle) -> Iterator[Commands]:
         st.close()
 
 
-def _run(cmds: Commands, *lines: str) -> str:
-    """Run lines that must succeed; what was said."""
-    said: list[str] = cmds.said  # type: ignore[attr-defined]
-    n0 = len(said)
-    for line in lines:
-        assert cmds.execute(line) == OK, (line, said[n0:])
-    return "\n".join(said[n0:])
-
 
 def _answer(said: str) -> list[str]:
     """The command's own lines: what the vehicle says unasked ("vehicle: ...", such as the GCS back after a
@@ -90,20 +83,20 @@ def test_refused_commands_are_reported_with_the_vehicles_reason(gcs: Commands) -
     assert "wind: DENIED: disturbance D1 50 outside -20..20" in _fails(gcs, "wind paper 50 0.5 6")
     assert "payload: DENIED: payload 5 outside 0..2" in _fails(gcs, "payload 5")
     assert "DENIED: message interval: message 74 is not streamed" in _fails(gcs, "stream VFR_HUD 1")
-    assert "not recorded" in _run(gcs, "phase x")  # no log: said, not failed
+    assert "not recorded" in run_ok(gcs, "phase x")  # no log: said, not failed
 
 
 def test_parameters_are_saved_and_loaded(gcs: Commands, vehicle: Vehicle) -> None:
     f = vehicle.tmp / "saved.param"
-    assert f"saved {len(TABLE)} parameters" in _run(gcs, f"param save {f}")
+    assert f"saved {len(TABLE)} parameters" in run_ok(gcs, f"param save {f}")
     text = f.read_text()
     assert "CMAC_NU          0.05" in text
     f.write_text(text.replace("CMAC_NU          0.05", "CMAC_NU          0.2"))
-    assert f"1 set, {len(TABLE) - 1} unchanged" in _run(gcs, f"param load {f}")
-    assert "CMAC_NU = 0.2" in _run(gcs, "param get CMAC_NU")
-    assert _answer(_run(gcs, "param list cmac")) == [
+    assert f"1 set, {len(TABLE) - 1} unchanged" in run_ok(gcs, f"param load {f}")
+    assert "CMAC_NU = 0.2" in run_ok(gcs, "param get CMAC_NU")
+    assert _answer(run_ok(gcs, "param list cmac")) == [
         "CMAC_ADAPT       0", "CMAC_NU          0.2", "CMAC_LEARN       1"]
-    assert "SIM_WIND_SPD" in _run(gcs, "param list SIM_WIND*")
+    assert "SIM_WIND_SPD" in run_ok(gcs, "param list SIM_WIND*")
     f.write_text("CMAC_NU 0.05\nFENCE_RADIUS 50000\n")
     out = _fails(gcs, f"param load {f}")
     assert "1 set, 0 unchanged, 1 refused: FENCE_RADIUS stays 20: param set refused: FENCE_RADIUS = 50000 "\
@@ -112,7 +105,7 @@ def test_parameters_are_saved_and_loaded(gcs: Commands, vehicle: Vehicle) -> Non
 
 def test_a_scripted_flight_in_wind_ends_landed_with_its_log_and_plot(gcs: Commands, vehicle: Vehicle) -> None:
     log = vehicle.tmp / "flight.tlog"
-    out = _run(gcs, f"log start {log}", "arm", "takeoff 1", "wait until hover timeout 30",
+    out = run_ok(gcs, f"log start {log}", "arm", "takeoff 1", "wait until hover timeout 30",
                "goto 0 0 -1", "wait until err < 0.1 timeout 30", "phase calm", "wait 5",
                "wind set 2 90 gust 0.5 0.5 turb 0.2 tc 3", "phase windy settle 2", "wait 10", "wind show",
                "wind paper", "adapt emod 0.5", "phase paper", "wait 10", "learn off", "learn on",
@@ -193,35 +186,35 @@ def test_a_plan_is_uploaded_listed_saved_flown_and_cleared(gcs: Commands, vehicl
     back; a mission past the fence is refused with the vehicle's reason; `wp start` flies the square to its
     landing, the status line showing the progress; the lists cleared after."""
     plan = ROOT / "examples/square.plan"
-    assert "uploaded fence 1 item, rally 1 item, mission 7 items" in _run(gcs, f"wp load {plan}")
-    listing = _run(gcs, "wp list").splitlines()
+    assert "uploaded fence 1 item, rally 1 item, mission 7 items" in run_ok(gcs, f"wp load {plan}")
+    listing = run_ok(gcs, "wp list").splitlines()
     assert listing[0] == "mission: 7 items" and len(listing) == 8
     assert "NAV_TAKEOFF" in listing[1] and "DO_CHANGE_SPEED" in listing[2] and "p1=2" in listing[3]
     saved = vehicle.tmp / "square.waypoints"
-    assert "saved 7 mission items" in _run(gcs, f"wp save {saved}")
+    assert "saved 7 mission items" in run_ok(gcs, f"wp save {saved}")
     from groundstation.missions import MISSION, load_plan
 
     assert len(load_plan(saved).lists[MISSION]) == 7
-    _run(gcs, "param set FENCE_ENABLE 1")  # the fence kept to (off by default, as on ArduPilot and PX4)
+    run_ok(gcs, "param set FENCE_ENABLE 1")  # the fence kept to (off by default, as on ArduPilot and PX4)
     far = vehicle.tmp / "far.waypoints"  # 30 m north: past FENCE_RADIUS, and outside the 12 m circle
     far.write_text("QGC WPL 110\n0\t1\t1\t16\t0\t0\t0\t0\t30\t0\t-1.5\t1\n")
     out = _fails(gcs, f"wp load {far}")
     assert "mission upload: INVALID_PARAM5_X (mission item 0 (NAV_WAYPOINT): 30.0 m from home" in out
     assert "cannot read" in _fails(gcs, "wp load /nonexistent.plan")
-    _run(gcs, "arm", "wp start", "wait 3")  # 3 s of the vehicle's time: climbing
+    run_ok(gcs, "arm", "wp start", "wait 3")  # 3 s of the vehicle's time: climbing
     assert " wp " in gcs.status_line() and gcs.status_line().startswith("mission")
-    out = _run(gcs, "wait until disarmed timeout 120")
+    out = run_ok(gcs, "wait until disarmed timeout 120")
     assert "mission item 5 reached" in out and "landed: disarmed" in out
-    assert "mission, fence and rally cleared" in _run(gcs, "wp clear all")
-    assert _answer(_run(gcs, "wp list")) == ["mission: 0 items"]
+    assert "mission, fence and rally cleared" in run_ok(gcs, "wp clear all")
+    assert _answer(run_ok(gcs, "wp list")) == ["mission: 0 items"]
 
 
 def test_the_vehicle_releases_a_payload_the_bench_hung_on_it(gcs: Commands) -> None:
     """Across the processes: the bench hangs 0.2 kg; `gripper release` (DO_GRIPPER) opens PORTA0, the
     harness frame carries the pin, the sim drops the mass and its bench says so; SIM_PAYLOAD reads 0."""
-    _run(gcs, "arm", "takeoff 1", "wait until hover timeout 30", "payload 0.2", "wait 3")
-    out = _run(gcs, "gripper release", "wait 2", "param get SIM_PAYLOAD")
+    run_ok(gcs, "arm", "takeoff 1", "wait until hover timeout 30", "payload 0.2", "wait 3")
+    out = run_ok(gcs, "gripper release", "wait 2", "param get SIM_PAYLOAD")
     assert "gripper release: ACCEPTED" in out and "sim: payload released: 0.20 kg fell" in out
     assert "SIM_PAYLOAD = 0" in out
     assert gcs.execute("gripper drop") == USAGE
-    _run(gcs, "gripper grab", "land", "wait until disarmed timeout 60")
+    run_ok(gcs, "gripper grab", "land", "wait until disarmed timeout 60")

@@ -26,6 +26,7 @@ from harness.lockstep import HoldBrokenError, InMemoryTransport, Lockstep, Trans
 from harness.udp import UdpFirmwareEnd, UdpSimEnd
 from quadsitl.engines.config import RunConfig
 from quadsitl.engines.firmware import fly
+from tests.helpers import serving
 
 CFG = RunConfig(engine="firmware", duration=8.0, boot_s=0.5, window_s=5.0)
 
@@ -133,26 +134,6 @@ def test_five_percent_loss_each_way_changes_nothing(in_memory: np.ndarray, windo
     assert st.dropped > 0
 
 
-@contextmanager
-def _serving(fw: UdpFirmwareEnd, sim: UdpSimEnd) -> Iterator[None]:
-    """The firmware end answering in a thread for the duration of the block; both ends closed after."""
-    stop = threading.Event()
-
-    def serve() -> None:
-        while not stop.is_set():
-            fw.poll(0.02)
-
-    th = threading.Thread(target=serve, daemon=True)
-    th.start()
-    try:
-        yield
-    finally:
-        stop.set()
-        th.join(timeout=5)
-        fw.close()
-        sim.close()
-
-
 def _frame(seq: int, t_us: int) -> SensorFrame:
     return SensorFrame(seq, t_us, tuple([2.5] * 16), 0, (0.0, 0.0, 0.0, 0.0))
 
@@ -168,7 +149,7 @@ def test_duplicates_and_restarts_are_detected() -> None:
     fw = UdpFirmwareEnd(on_frame, port=sim.address[1])
     restarts: list[str] = []
     fw.on_restart = restarts.append
-    with _serving(fw, sim):
+    with serving(fw, sim):
         lock = Lockstep(sim)
         for k in range(5):
             assert lock.step(k * 5000, tuple([2.5] * 16), 0, (0.0, 0.0, 0.0, 0.0)) is not None
@@ -245,7 +226,7 @@ def test_a_firmware_end_that_starts_mid_run_answers_the_frames_before_its_first(
 
     sim = UdpSimEnd(port=0, sim_boot=9)
     fw = UdpFirmwareEnd(on_frame, port=sim.address[1])
-    with _serving(fw, sim):
+    with serving(fw, sim):
         fw.hello()
         sim.fw_addr = sim._to = fw.sock.getsockname()
         sim._outstanding[101] = (500000, sim._encode(_frame(101, 500000)))  # posted, its datagram lost
@@ -270,7 +251,7 @@ def test_an_answer_that_breaks_the_hold_is_sent_and_the_hold_stays_the_sims() ->
 
     sim = UdpSimEnd(port=0, sim_boot=4, timeout_s=5.0)  # a resend would show as a 5 s wait
     fw = UdpFirmwareEnd(on_frame, port=sim.address[1])
-    with _serving(fw, sim):
+    with serving(fw, sim):
         fw.hello()
         sim.fw_addr = sim._to = fw.sock.getsockname()
         first = sim.exchange(_frame(1, 0))
@@ -451,7 +432,7 @@ def test_a_window_with_a_resend_or_another_run_in_it_runs_frame_by_frame() -> No
     fw = UdpFirmwareEnd(on_frame, port=sim.address[1])
     fw.on_window = on_window
     fw.on_restart = restarts.append
-    with _serving(fw, sim):
+    with serving(fw, sim):
         fw.hello()
         sim.fw_addr = sim._to = fw.sock.getsockname()
         assert sim.exchange(_frame(1, 0)) is not None

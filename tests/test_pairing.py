@@ -12,8 +12,6 @@ import re
 import socket
 import threading
 import time
-from collections.abc import Iterator
-from contextlib import contextmanager
 from pathlib import Path
 
 import pytest
@@ -24,6 +22,7 @@ from harness.pairing import ENV, MAX_TOKEN_FILE, PENDING, Pairing, PairingError,
 from harness.udp import UdpFirmwareEnd, UdpSimEnd
 from mavdialect import mavlink as ml
 from mavdialect.wire import SIM, VEHICLE
+from tests.helpers import serving
 from tests.processes import Proc, Stack
 
 TOKEN = Pairing(b"the run's token", "test")
@@ -37,24 +36,6 @@ def _frame(seq: int) -> SensorFrame:
 
 def _answer(f: SensorFrame) -> ActuatorFrame:
     return ActuatorFrame(f.seq, f.time_us, (5000,) * 4, (12500,) * 4, (5e6,) * 4, f.time_us)
-
-
-@contextmanager
-def _serving(fw: UdpFirmwareEnd) -> Iterator[None]:
-    stop = threading.Event()
-
-    def serve() -> None:
-        while not stop.is_set():
-            fw.poll(0.01)
-
-    th = threading.Thread(target=serve, daemon=True)
-    th.start()
-    try:
-        yield
-    finally:
-        stop.set()
-        th.join(timeout=5)
-        fw.close()
 
 
 def _stop_after(sim: UdpSimEnd, seconds: float) -> None:
@@ -126,7 +107,7 @@ def test_a_stranger_that_says_hello_first_is_never_served_and_the_real_firmware_
             assert sim.exchange(_frame(1)) is None  # the stranger alone: nobody served
             assert stranger.frames == 0 and sim.fw_addr is None
             fw = UdpFirmwareEnd(lambda f: _answer(f), port=sim.address[1], pairing=TOKEN, hello_every_s=0.05)
-            with _serving(fw):
+            with serving(fw):
                 _stop_after(sim, 10.0)
                 for k in range(1, 40):
                     assert sim.exchange(_frame(k)) is not None
@@ -150,7 +131,7 @@ def test_hellos_queued_while_the_sim_is_busy_pair_without_a_false_alarm(
     fw = UdpFirmwareEnd(lambda f: _answer(f), port=sim.address[1], pairing=TOKEN, hello_every_s=0.05)
     for _ in range(4):
         fw.hello()
-    with caplog.at_level(logging.INFO), _serving(fw):
+    with caplog.at_level(logging.INFO), serving(fw):
         _stop_after(sim, 10.0)
         assert all(sim.exchange(_frame(k)) is not None for k in range(1, 20))
     sim.close()
@@ -160,7 +141,7 @@ def test_hellos_queued_while_the_sim_is_busy_pair_without_a_false_alarm(
 def test_a_firmware_with_another_token_is_not_served_and_says_so(caplog: pytest.LogCaptureFixture) -> None:
     sim = UdpSimEnd(port=0, pairing=TOKEN, timeout_s=0.05)
     fw = UdpFirmwareEnd(lambda f: _answer(f), port=sim.address[1], pairing=OTHER, hello_every_s=0.05)
-    with caplog.at_level(logging.INFO), _serving(fw):
+    with caplog.at_level(logging.INFO), serving(fw):
         _stop_after(sim, 0.8)
         assert sim.exchange(_frame(1)) is None
     sim.close()
@@ -181,7 +162,7 @@ def test_a_firmware_with_a_token_serves_no_frame_of_a_sim_that_has_not_proven_it
     f = Framer(*SIM)
     mav = ml.MAVLink(None, srcSystem=SIM.sysid, srcComponent=SIM.compid)
     me = fw.sock.getsockname()
-    with caplog.at_level(logging.INFO), _serving(fw):
+    with caplog.at_level(logging.INFO), serving(fw):
         for k in range(1, 30):
             forged = ml.MAVLink_qs_harness_pair_message(ml.QS_PAIR_STAGE_CHALLENGE, 77, [3] * 16, [9] * 16)
             fake.sendto(forged.pack(mav), me)
@@ -199,7 +180,7 @@ def test_the_paired_ends_fly_and_a_restarted_sim_pairs_again() -> None:
     fw = UdpFirmwareEnd(lambda f: (runs.append(f.seq), _answer(f))[1], port=sim.address[1], pairing=TOKEN,
                         hello_every_s=0.05)
     fw.on_restart = restarts.append
-    with _serving(fw):
+    with serving(fw):
         _stop_after(sim, 10.0)
         for k in range(1, 6):
             assert sim.exchange(_frame(k)) is not None
@@ -216,7 +197,7 @@ def test_open_ends_pair_as_before_and_say_so() -> None:
     fw = UdpFirmwareEnd(lambda f: _answer(f), port=sim.address[1], hello_every_s=0.05)
     assert "pairing open" in sim.pairing_said and "pairing open" in fw.pairing_said
     me = fw.sock.getsockname()
-    with _serving(fw):
+    with serving(fw):
         _stop_after(sim, 10.0)
         assert all(sim.exchange(_frame(k)) is not None for k in range(1, 6))
     sim.close()
@@ -228,14 +209,14 @@ def test_one_end_with_a_token_and_one_without_do_not_pair_and_each_says_why(
     with caplog.at_level(logging.INFO):
         sim = UdpSimEnd(port=0, pairing=TOKEN, timeout_s=0.05)
         fw = UdpFirmwareEnd(lambda f: _answer(f), port=sim.address[1], hello_every_s=0.05)
-        with _serving(fw):
+        with serving(fw):
             _stop_after(sim, 0.5)
             assert sim.exchange(_frame(1)) is None
         sim.close()
         assert "says hello without pairing" in caplog.text
         sim = UdpSimEnd(port=0, timeout_s=0.05)
         fw = UdpFirmwareEnd(lambda f: _answer(f), port=sim.address[1], pairing=TOKEN, hello_every_s=0.05)
-        with _serving(fw):
+        with serving(fw):
             _stop_after(sim, 0.5)
             assert sim.exchange(_frame(1)) is None
         sim.close()

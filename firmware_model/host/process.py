@@ -54,7 +54,7 @@ from harness.options import (
 )
 from harness.pairing import ENV as PAIR_ENV
 from harness.pairing import PairingError
-from harness.pairing import load as load_pairing
+from harness.pairing import load_said as load_pairing
 from harness.udp import UdpFirmwareEnd
 from mavdialect import mavlink, use
 from mavdialect.receiver import DatagramFilter
@@ -472,12 +472,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 2
     sport = a.sim_port if a.sim_port is not None else port(HARNESS_PORT, a.instance)
     try:
-        pairing, warnings = load_pairing(a.pair_file)
-    except PairingError as e:
-        log.error("%s", e)
+        pairing = load_pairing(a.pair_file, log)
+    except PairingError:
         return 2
-    for w in warnings:
-        log.warning("%s", w)
     end = UdpFirmwareEnd(host.answer, "127.0.0.1", sport, loss=a.harness_loss, seed=a.seed + 202,
                          pairing=pairing)
     end.on_restart = host.reboot
