@@ -85,11 +85,9 @@ def test_a_tlog_past_its_limit_is_refused_by_its_size_and_junk_is_skipped_to_the
         f.truncate(tlog.MAX_TLOG_BYTES + 1)
     with pytest.raises(FileError, match=r"big\.tlog: .* bytes .*more than a tlog may have"):
         list(tlog.read(big))
-    p = tmp_path / "junk.tlog"
-    w = tlog.TlogWriter(p)
-    _write(w, VEH, ml.MAVLink_heartbeat_message(2, 0, 0, 1, 3, 3))
-    w.close()
-    p.write_bytes(b"\x00" * (1 << 20) + p.read_bytes())
+    p = tmp_path / "junk.tlog"  # (the record's stamp set: a wall clock's bytes could read as a frame start)
+    hb = ml.MAVLink_heartbeat_message(2, 0, 0, 1, 3, 3).pack(VEH)
+    p.write_bytes(b"\x00" * (1 << 20) + (1_000_000).to_bytes(8, "big") + hb)
     assert [m.get_type() for _, m in tlog.read(p)] == ["HEARTBEAT"]
 
 
