@@ -83,7 +83,7 @@ class _Vehicle:
             self.sock.sendto(m.pack(self.mav), self.dest)
             self.mav.seq = (self.mav.seq + 1) % 256
 
-    def run_ok(self) -> None:
+    def _run(self) -> None:
         while not self.stop.wait(0.1):
             with self.lock:
                 t_ms = round((self.t0 + time.monotonic() - self.w0) * 1000)
@@ -281,8 +281,9 @@ def test_a_stranger_s_clock_leap_ends_no_wait_against_the_real_vehicle(gcs: Comm
 
 @pytest.mark.system
 def test_a_stranger_s_sim_clock_and_text_on_the_bench_socket_are_not_taken(gcs: Commands) -> None:
-    """A sim clock 100 s ahead and a STATUSTEXT, from another socket to the ground station's bench socket
-    for 1.5 s: the text is not shown, the sim's clock stays the sim's, and no "vehicle link lost"."""
+    """A sim clock 10,000 s ahead and a STATUSTEXT, from another socket to the ground station's bench
+    socket for 1.5 s: the text is not shown, the sim's clock stays the sim's (which at --speed 0 goes on
+    some tens of seconds in that time), and no "vehicle link lost"."""
     st = gcs.st
     assert st.bench is not None
     bench_socket = st.bench.c.port.getsockname()
@@ -294,7 +295,7 @@ def test_a_stranger_s_sim_clock_and_text_on_the_bench_socket_are_not_taken(gcs: 
         assert t0 == t0, "no sim clock yet"
         end, k = time.monotonic() + 1.5, 0
         while time.monotonic() < end:
-            forged = ml.MAVLink_qs_lockstep_status_message(round((t0 + 100 + 0.01 * k) * 1e6), 0, 0, 0, 0,
+            forged = ml.MAVLink_qs_lockstep_status_message(round((t0 + 1e4 + 0.01 * k) * 1e6), 0, 0, 0, 0,
                                                            1.0, 0.0, 1)
             bad.sendto(forged.pack(mav), ("127.0.0.1", bench_socket[1]))
             if k % 20 == 0:
@@ -305,7 +306,7 @@ def test_a_stranger_s_sim_clock_and_text_on_the_bench_socket_are_not_taken(gcs: 
         lines = said[n0:]
         print(f"{k} forged lockstep statuses; the sim's clock {t0:.1f} -> {st.sim_time:.1f} s")
         assert not [s for s in lines if "forged" in s or "vehicle link lost" in s], lines
-        assert st.sim_time < t0 + 60 and st.vehicle.alive, (t0, st.sim_time)
+        assert st.sim_time < t0 + 1e3 and st.vehicle.alive, (t0, st.sim_time)
         assert [s for s in lines if _name(bad) in s] == [
             f"sim link: ignoring {_name(bad)} (sys 1 comp 25, QS_LOCKSTEP_STATUS): not the sim's bench at "
             f"127.0.0.1:{st.bench.peer[1] if st.bench.peer else '?'}"], lines
