@@ -285,14 +285,14 @@ def test_a_stranger_before_the_firmware_and_while_it_is_stopped_never_becomes_th
     assert "pairing by token" in sim.text()
     stranger = _Stranger(("127.0.0.1", stack.harness)).run()
     try:
-        time.sleep(1.0)
+        time.sleep(0.5)
         fw = stack.start_fw()
         first = _port_of(fw)
         assert sim.wait_for(f"proved the token from 127.0.0.1:{first[1]}", 30), sim.text()
         assert "pairing by token" in fw.text()
-        time.sleep(1.0)
+        time.sleep(0.5)
         fw.stop()
-        time.sleep(3.0)  # past the 2 s after which a new firmware's hello may take the stream
+        time.sleep(2.5)  # past the 2 s after which a new firmware's hello may take the stream
         fw2 = stack.start_fw("fw2")
         second = _port_of(fw2)
         assert sim.wait_for(f"proved the token from 127.0.0.1:{second[1]}", 30), sim.text()
