@@ -52,8 +52,8 @@ class Pairing:
     """A run's token and the proofs made with it. The sim's proof covers the firmware's challenge, its own
     and the run's nonce; the firmware's covers both challenges: neither can stand for the other."""
 
-    token: bytes
-    source: str  # where it came from, for the log (never the token itself)
+    token: bytes = field(repr=False)  # (a repr in a log or a traceback does not show it)
+    source: str = ""  # where it came from, for the log (never the token itself)
 
     def sim_proof(self, fw_challenge: bytes, sim_challenge: bytes, nonce: int) -> bytes:
         return self._mac(b"sim", fw_challenge, sim_challenge, nonce.to_bytes(4, "little"))

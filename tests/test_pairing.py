@@ -243,6 +243,7 @@ def test_the_token_comes_from_the_file_s_first_line_or_the_environment(tmp_path:
     f.chmod(0o600)
     p, warnings = load(f, {})
     assert p is not None and p.token == b"s3cret" and not warnings and str(f) in p.source
+    assert "s3cret" not in repr(p)  # a repr in a log or a traceback does not show it
     f.chmod(0o644)
     assert "chmod 600" in load(f, {})[1][0]
     p, _ = load(None, {ENV: "from-env"})
