@@ -17,6 +17,12 @@ import pytest
 
 from tests.processes import Proc, Stack, children, die_with_parent, running, stop_all
 
+# The MAVSDK client flows run gRPC in a worker that then forks the next tests' processes with a
+# preexec_fn, which runs gRPC's after-fork hook in the child before exec; with a call in flight on
+# another thread, that hook aborted the child (SIGABRT, "epoll_wait error: Bad file descriptor").
+# Without fork support gRPC installs no hook: the child only execs. Set before anything imports grpc.
+os.environ.setdefault("GRPC_ENABLE_FORK_SUPPORT", "false")
+
 _TERMINATED: list[int] = []
 
 
