@@ -4,12 +4,14 @@ pytest)."""
 
 from __future__ import annotations
 
+import fcntl
 import json
 import os
 import signal
 import socket
 import subprocess
 import sys
+import tempfile
 import time
 from pathlib import Path
 
@@ -17,10 +19,36 @@ import pytest
 
 from harness.options import BENCH_PORT, HARNESS_PORT, VEHICLE_PORT, port
 from tests import ROOT
-from tests.processes import BLOCK_PORTS, PortBlock, popen, port_block, stop_process
+from tests.processes import BLOCK_PORTS, BLOCKS, LOCK_NAME, PortBlock, popen, port_block, stop_process
+
+
+def _held_here_too(lock_dir: Path) -> list[int]:
+    """The blocks that live runs hold in the real lock directory (this run's workers among them), held in
+    `lock_dir` as well, so that the blocks the test takes there have ports no running test uses; the open
+    lock files (kept by the caller)."""
+    fds = []
+    for k in range(BLOCKS):
+        real = Path(tempfile.gettempdir()) / LOCK_NAME.format(k)
+        try:
+            fd = os.open(real, os.O_RDWR | os.O_CLOEXEC)
+        except OSError:
+            continue
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            fcntl.flock(fd, fcntl.LOCK_UN)
+            held = False
+        except OSError:
+            held = True
+        os.close(fd)
+        if held:
+            mine = os.open(lock_dir / LOCK_NAME.format(k), os.O_RDWR | os.O_CREAT | os.O_CLOEXEC, 0o600)
+            fcntl.flock(mine, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            fds.append(mine)
+    return fds
 
 
 def test_two_blocks_are_disjoint_and_a_block_is_free_again_when_its_holder_ends(tmp_path: Path) -> None:
+    live = _held_here_too(tmp_path)  # (else block 0 here is a running worker's block 0, ports in use)
     a, b = PortBlock(tmp_path), PortBlock(tmp_path)
     try:
         assert a.index != b.index and not set(a.ports) & set(b.ports)
@@ -57,6 +85,8 @@ def test_two_blocks_are_disjoint_and_a_block_is_free_again_when_its_holder_ends(
     finally:
         a.close()
         b.close()
+        for fd in live:
+            os.close(fd)
 
 
 def test_this_process_hands_out_ports_of_its_block() -> None:
