@@ -260,56 +260,55 @@ class _Vehicle:
         self._sock.close()
 
 
+@pytest.fixture
+def flown() -> Iterator[tuple[Commands, _Vehicle, list[str]]]:
+    """The ground station's commands against the firmware's vehicle link on loopback UDP, and what the
+    ground station said."""
+    port = free_udp_port()
+    said: list[str] = []
+    st = Station(f"udpin:127.0.0.1:{port}", None, said.append)
+    vehicle = _Vehicle(port)
+    try:
+        assert wait_for_vehicle(st, 10.0), said
+        yield Commands(st, said.append), vehicle, said
+    finally:
+        vehicle.close()
+        st.close()
+
+
 def test_a_plan_whose_mission_the_vehicle_refuses_leaves_its_fence_and_rally_as_they_were(
-        tmp_path: Path) -> None:
-    port = free_udp_port()
-    said: list[str] = []
-    st = Station(f"udpin:127.0.0.1:{port}", None, said.append)
-    vehicle = _Vehicle(port)
-    cmds = Commands(st, said.append)
-    try:
-        assert wait_for_vehicle(st, 10.0), said
-        assert cmds.execute(f"wp load {SQUARE}") == OK, said
-        before = vehicle.lists()
-        doc = json.loads(SQUARE.read_text())
-        doc["geoFence"]["circles"][0]["circle"]["radius"] = 30  # another fence, two rally points
-        first = doc["rallyPoints"]["points"][0]
-        doc["rallyPoints"]["points"] = [[first[0] + 1e-4, first[1], 2.0], first]
-        doc["mission"]["items"][3]["params"][4] += 0.2  # a waypoint 22 km north: past the aircraft's reach
-        f = tmp_path / "far.plan"
-        f.write_text(json.dumps(doc))
-        assert load_plan(f).lists[FENCE] != before[FENCE] and load_plan(f).lists[RALLY] != before[RALLY]
-        n0 = len(said)
-        assert cmds.execute(f"wp load {f}") == FAILED
-        out = "\n".join(said[n0:])
-        assert "mission upload: INVALID_PARAM5_X (mission item 3 (NAV_WAYPOINT): " in out, out
-        assert "past the aircraft's reach" in out, out
-        assert "the plan is not loaded: rally and fence put back as the vehicle held them" in out, out
-        assert vehicle.lists() == before  # the fence and rally too, not only the mission
-        assert cmds.execute("wp list") == OK and said[-1].startswith("mission: 7 items")
-    finally:
-        vehicle.close()
-        st.close()
+        flown: tuple[Commands, _Vehicle, list[str]], tmp_path: Path) -> None:
+    cmds, vehicle, said = flown
+    assert cmds.execute(f"wp load {SQUARE}") == OK, said
+    before = vehicle.lists()
+    doc = json.loads(SQUARE.read_text())
+    doc["geoFence"]["circles"][0]["circle"]["radius"] = 30  # another fence, two rally points
+    first = doc["rallyPoints"]["points"][0]
+    doc["rallyPoints"]["points"] = [[first[0] + 1e-4, first[1], 2.0], first]
+    doc["mission"]["items"][3]["params"][4] += 0.2  # a waypoint 22 km north: past the aircraft's reach
+    f = tmp_path / "far.plan"
+    f.write_text(json.dumps(doc))
+    assert load_plan(f).lists[FENCE] != before[FENCE] and load_plan(f).lists[RALLY] != before[RALLY]
+    n0 = len(said)
+    assert cmds.execute(f"wp load {f}") == FAILED
+    out = "\n".join(said[n0:])
+    assert "mission upload: INVALID_PARAM5_X (mission item 3 (NAV_WAYPOINT): " in out, out
+    assert "past the aircraft's reach" in out, out
+    assert "the plan is not loaded: rally and fence put back as the vehicle held them" in out, out
+    assert vehicle.lists() == before  # the fence and rally too, not only the mission
+    assert cmds.execute("wp list") == OK and said[-1].startswith("mission: 7 items")
 
 
-def test_a_parameter_file_of_unknown_names_is_refused_without_asking_for_each(tmp_path: Path) -> None:
-    port = free_udp_port()
-    said: list[str] = []
-    st = Station(f"udpin:127.0.0.1:{port}", None, said.append)
-    vehicle = _Vehicle(port)
-    cmds = Commands(st, said.append)
-    try:
-        assert wait_for_vehicle(st, 10.0), said
-        f = tmp_path / "ardupilot.param"
-        f.write_text("CMAC_NU 0.1\n" + "".join(f"NOT_HERE_{k} 1\n" for k in range(100)))
-        assert cmds.execute(f"param load {f}") == FAILED
-        assert "1 set, 0 unchanged, 100 refused: no parameter NOT_HERE_0; " in said[-1], said[-1]
-        with vehicle.lock:
-            assert vehicle.link.params.values["CMAC_NU"] == pytest.approx(0.1)
-            assert vehicle.heard["PARAM_REQUEST_LIST"] < 5, vehicle.heard  # the list once, not per name
-    finally:
-        vehicle.close()
-        st.close()
+def test_a_parameter_file_of_unknown_names_is_refused_without_asking_for_each(
+        flown: tuple[Commands, _Vehicle, list[str]], tmp_path: Path) -> None:
+    cmds, vehicle, said = flown
+    f = tmp_path / "ardupilot.param"
+    f.write_text("CMAC_NU 0.1\n" + "".join(f"NOT_HERE_{k} 1\n" for k in range(100)))
+    assert cmds.execute(f"param load {f}") == FAILED
+    assert "1 set, 0 unchanged, 100 refused: no parameter NOT_HERE_0; " in said[-1], said[-1]
+    with vehicle.lock:
+        assert vehicle.link.params.values["CMAC_NU"] == pytest.approx(0.1)
+        assert vehicle.heard["PARAM_REQUEST_LIST"] < 5, vehicle.heard  # the list once, not per name
 
 
 def test_a_parameter_name_of_100000_letters_is_refused_in_a_line(cmds: Commands, tmp_path: Path) -> None:
