@@ -307,9 +307,9 @@ def test_a_command_or_setpoint_off_the_earth_is_refused_not_wrapped_onto_home() 
 # ---- the wider rule: yaws
 def test_a_yaw_within_a_turn_or_nan_is_taken_and_one_past_it_refused() -> None:
     """A mission item's yaw (degrees): 360 and NaN (keep the heading) taken, 360.5 refused
-    (MAV_MISSION_INVALID_PARAM4). A command's (radians): a reposition's or a takeoff's 7 rad refused, NaN
-    keeps the heading held; a setpoint's one turn (float32's 2 pi) is north, no turn; an ignored yaw
-    (type_mask) is ignored, whatever it says."""
+    (MAV_MISSION_INVALID_PARAM4). A takeoff's (degrees too): 360.5 refused, 90 taken. A reposition's
+    (radians, as PX4 reads it): 7 rad refused, NaN keeps the heading held; a setpoint's one turn
+    (float32's 2 pi) is north, no turn; an ignored yaw (type_mask) is ignored, whatever it says."""
     link, out = _link()
     for yaw, result in ((360.0, ml.MAV_MISSION_ACCEPTED), (-360.0, ml.MAV_MISSION_ACCEPTED),
                         (NAN, ml.MAV_MISSION_ACCEPTED), (360.5, ml.MAV_MISSION_INVALID_PARAM4),
@@ -319,8 +319,10 @@ def test_a_yaw_within_a_turn_or_nan_is_taken_and_one_past_it_refused() -> None:
         got = _upload(link, out, items)
         assert got[0].type == result, (yaw, _said(got))
     assert link.fw.flight.mission.steps[1].heading is None  # the NaN upload stands: the heading kept
-    result, said = _cmd(link, out, _long(TAKEOFF, 0, 0, 0, 7.0, NAN, NAN, 2.0))
-    assert result == ml.MAV_RESULT_DENIED and "takeoff refused: yaw 7 rad" in said  # disarmed: the yaw first
+    result, said = _cmd(link, out, _long(TAKEOFF, 0, 0, 0, 360.5, NAN, NAN, 2.0))  # (degrees, as common.xml)
+    assert result == ml.MAV_RESULT_DENIED and "takeoff refused: yaw 360.5 deg" in said  # disarmed: yaw first
+    result, said = _cmd(link, out, _long(TAKEOFF, 0, 0, 0, 90.0, NAN, NAN, 2.0))
+    assert "yaw" not in said, said  # 90 degrees is a heading (refused as disarmed, not for its yaw)
     link, out = _hovering()
     fl = link.fw.flight
     for m in (_long(ml.MAV_CMD_DO_REPOSITION, -1, 1, 0, 7.0, NAN, NAN, NAN),

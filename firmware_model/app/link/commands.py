@@ -14,6 +14,7 @@ from firmware_model.app.link.out import Out
 from firmware_model.app.link.parameters import ParamProtocol
 from firmware_model.app.link.repetition import same
 from firmware_model.app.link.telemetry import Telemetry
+from firmware_model.app.mission.items import TURN_DEG
 from harness.frames import RELEASE
 from mavdialect import geo, modes, ned
 from mavdialect import mavlink as ml
@@ -151,8 +152,8 @@ class Commands:
         """MAV_CMD_NAV_TAKEOFF: straight up from where the aircraft is, to param7 above it; the yaw
         (param4) and the place (param5, param6, or COMMAND_INT's x, y in a global frame) are not flown, but
         one that is no yaw or no place is refused, as an item carrying them is."""
-        if not (math.isnan(p[3]) or ned.is_yaw(p[3])):
-            return Answer(Result.DENIED, f"takeoff refused: yaw {p[3]:g} rad is not a heading within one "
+        if not (math.isnan(p[3]) or ned.is_yaw(p[3], TURN_DEG)):  # (common.xml: degrees, as an item's)
+            return Answer(Result.DENIED, f"takeoff refused: yaw {p[3]:g} deg is not a heading within one "
                                          "turn (NaN: keep the heading)")
         if m.get_type() == "COMMAND_LONG" or m.frame in GLOBAL_FRAMES:
             _, why = _lat_lon(m)
