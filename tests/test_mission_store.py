@@ -32,7 +32,7 @@ from harness.frames import SensorFrame
 from mavdialect import geo
 from mavdialect import mavlink as ml
 from mavdialect.mission_items import FENCE, INT32_MAX, MISSION, RALLY, TYPES, Item
-from mavdialect.wire import VEHICLE
+from mavdialect.wire import VEHICLE, Result
 from tests.helpers import decode, encoder
 
 C = ml
@@ -203,6 +203,18 @@ def test_many_items_dropped_are_all_in_the_log_and_a_few_statustexts_say_so(
         link, out = _image_boot(tmp_path, {MISSION: mission})
     said = _said_at_boot(link, out, caplog)
     assert len(said) == 21 and len(_dropped(link)) == 20
+
+
+def test_a_mission_past_the_reach_of_now_is_kept_and_its_start_refused(
+        tmp_path: Path) -> None:
+    """Where the aircraft may go is the start's check, not the boot's: a waypoint 15 km from home (a home
+    moved since the upload, or a mission made for another field) stays in the EEPROM, and flying it is
+    refused with the reach, as an upload of it would be."""
+    mission = [_at(0, 0, 1.5, TAKEOFF), _at(15_000, 0, 1.5), _at(0, 0, 0, LAND)]
+    link, _ = _image_boot(tmp_path, {MISSION: mission})
+    assert not link.missions.store.problems and _same(link.missions.store.lists[MISSION], mission)
+    ans = link.missions.fly(0)
+    assert ans.result == Result.DENIED and "past the aircraft's reach" in ans.text, ans
 
 
 def test_a_fence_circle_in_the_mission_list_is_dropped_and_the_fence_list_kept(

@@ -54,11 +54,11 @@ class MissionLink:
                               REACH_M, CEILING_M, (nu.lo, nu.hi), tuple(float(k) for k in ADAPT_NAMES))
 
     def stored_limits(self) -> mission.Limits:
-        """What the lists read back at boot are checked against, item by item: an upload's checks with
-        the fence off. The fence of now (FENCE_ENABLE, FENCE_RADIUS, FENCE_ALT_MAX, the zones) is the
-        mission's start's check, so a fence set after the upload refuses the start rather than drops the
-        mission's items."""
-        return replace(self.limits(), fence=False, zones=())
+        """What the lists read back at boot are checked against, item by item: an upload's checks less
+        those that depend on where the aircraft is and what is set now (the fence, FENCE_*, the reach and
+        ceiling from home). Those are the mission's start's check (`fly`), so a fence set after the upload,
+        or a home moved, refuses the start rather than drops items the EEPROM keeps."""
+        return replace(self.limits(), fence=False, zones=(), reach_m=math.inf, ceiling_m=math.inf)
 
     def _changed(self, mtype: int) -> None:
         """A list stored (or read at boot): into the flight state machine, in the local frame."""
