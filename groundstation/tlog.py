@@ -9,6 +9,7 @@ without the project dialect it shows the QS_* messages as UNKNOWN_<id>, and `rea
 
 from __future__ import annotations
 
+import re
 import struct
 import threading
 import time
@@ -21,6 +22,7 @@ from mavdialect import mavlink as ml
 from mavdialect.wire import GCS
 
 _STAMP = struct.Struct(">Q")
+_FRAME_START = re.compile(b"[\xfd\xfe]")  # MAVLink 2 and 1 frames begin with one of these
 MAX_TLOG_BYTES = 256 << 20  # a tlog `plot` reads: a day of this vehicle's telemetry at the default rates
 MARK_PREFIX = "gcs: "  # the ground station's own marks in the log
 
@@ -80,10 +82,10 @@ def read(path: Path) -> Iterator[tuple[float, Any]]:
         elif magic == 0xFE and i + 6 <= n:
             size = 8 + data[i + 1]
         else:  # not a frame start: resynchronise at the next byte that can start one, its stamp before it
-            starts = [j for j in (data.find(b"\xfd", i + 1), data.find(b"\xfe", i + 1)) if j >= 0]
-            if not starts:
+            start = _FRAME_START.search(data, i + 1)  # one scan for either magic byte
+            if start is None:
                 break
-            i = max(min(starts) - 8, i - 7)
+            i = max(start.start() - 8, i - 7)
             continue
         frame = data[i:i + size]
         i += size
