@@ -168,7 +168,7 @@ class Commands:
         stops where the setpoint is, as PX4 pauses."""
         fl = self.fw.flight
         flags = 0.0 if math.isnan(p[1]) else p[1]
-        if not (math.isfinite(flags) and flags == int(flags) and 0 <= flags < 1 << 16):
+        if not (whole(flags) and 0 <= flags < 1 << 16):
             return Answer(Result.DENIED, f"reposition refused: param2 {p[1]:g} is not a flags bitmask")
         if not (math.isfinite(p[0]) or math.isnan(p[0])) or not (math.isfinite(p[3]) or math.isnan(p[3])):
             return Answer(Result.DENIED, "reposition refused: the speed or the yaw is infinite")

@@ -18,7 +18,7 @@ from firmware_model.app.mission import MissionStore
 from firmware_model.app.params import MISSION_BASE, MISSION_LEN, TABLE, Params
 from mavdialect import mavlink as ml
 from mavdialect.geo import Origin
-from mavdialect.mission_items import FENCE, MISSION, TYPES
+from mavdialect.mission_items import FENCE, MISSION, TYPES, whole
 from mavdialect.wire import ADAPT_NAMES, FlightState, Result
 
 MESSAGES = (  # the mission protocol's
@@ -89,7 +89,7 @@ class MissionLink:
         """MAV_CMD_MISSION_START: from item `first`; the current item stays as it was if the start is
         refused."""
         total = self.fw.flight.mission_progress.total
-        if not (math.isfinite(first) and first == int(first) and 0 <= first < max(total, 1)):
+        if not (whole(first) and 0 <= first < max(total, 1)):
             return Answer(Result.DENIED, f"mission start: item {first:g} does not exist (the mission has "
                                          f"{total})")
         return self.fly(int(first))

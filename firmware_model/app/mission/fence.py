@@ -10,7 +10,7 @@ from dataclasses import dataclass
 
 from mavdialect import geo, ned
 from mavdialect import mavlink as ml
-from mavdialect.mission_items import Item, local_position
+from mavdialect.mission_items import Item, local_position, whole
 
 C = ml  # the command numbers, by their MAVLink names
 ZONE_STEP_M = 0.1  # a straight way is checked against the fence's zones every this far
@@ -67,7 +67,7 @@ POLYGON_COMMANDS = frozenset((C.MAV_CMD_NAV_FENCE_POLYGON_VERTEX_INCLUSION,
 def vertex_count(it: Item) -> int:
     """The vertex count a polygon's vertex says (param1), 0 if it is not a whole number above 0."""
     p = it.param1
-    return int(p) if math.isfinite(p) and p == int(p) and p > 0 else 0
+    return int(p) if whole(p) and p > 0 else 0
 
 
 def zone_runs(items: Sequence[Item]) -> list[tuple[int, int]]:

@@ -27,6 +27,7 @@ from mavdialect.mission_items import (
     here,
     local_position,
     position_refused,
+    whole,
 )
 
 C = ml  # the command numbers, by their MAVLink names
@@ -148,7 +149,7 @@ def _bad_param(it: Item, lim: Limits) -> tuple[int, str] | None:
     if c in (C.MAV_CMD_NAV_FENCE_CIRCLE_INCLUSION, C.MAV_CMD_NAV_FENCE_CIRCLE_EXCLUSION) and \
             not (fin(p[0]) and p[0] >= 0):  # 0: no circle (kept as sent, no zone: `fence.zones`)
         return 1, f"circle radius {p[0]} m must be a number of metres, 0 or more (0: no circle)"
-    if c in POLYGON_COMMANDS and not (fin(p[0]) and p[0] == int(p[0]) and 3 <= p[0] <= 255):
+    if c in POLYGON_COMMANDS and not (whole(p[0]) and 3 <= p[0] <= 255):
         return 1, f"polygon vertex count {p[0]} must be a whole number 3 .. 255"
     return None
 
