@@ -17,12 +17,12 @@ zero and a main mode above them). docs/modes.md has the table.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 from enum import IntEnum
 from typing import Any
 
 from mavdialect import mavlink as ml
+from mavdialect.mission_items import whole
 from mavdialect.wire import FlightState
 
 
@@ -124,7 +124,7 @@ def state_label(hb: Any) -> str:
 def selected(param2: float, param3: float) -> FlightState | None:
     """The state DO_SET_MODE's custom mode (param2) and sub mode (param3) select, in PX4's layout or as
     ArduCopter's number with sub mode 0; None if neither names a selectable mode."""
-    if not all(math.isfinite(p) and p == int(p) for p in (param2, param3)):
+    if not (whole(param2) and whole(param3)):
         return None
     key = (int(param2), int(param3))
     if key in _PX4:
