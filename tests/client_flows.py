@@ -42,6 +42,16 @@ async def ready(c: Client) -> Figures:
     return {"ready_t_s": round(c.now().t, 1)}
 
 
+async def offboard_on_the_ground(c: Client, setter: str, still: Any) -> None:
+    """As the examples begin offboard: ready, armed on the ground, a first setpoint that keeps it still
+    (`setter` with `still`), Offboard.start(), and the vehicle in OFFBOARD."""
+    await ready(c)
+    await c.call("action", "arm")
+    await c.call("offboard", setter, still)
+    await c.call("offboard", "start")
+    await c.until(lambda n: n.mode == "OFFBOARD", 5, "OFFBOARD after Offboard.start() on the ground")
+
+
 async def home(c: Client) -> Origin:
     """The home the vehicle reports (HOME_POSITION), the origin of its local frame."""
     t0 = c.now().t
@@ -201,11 +211,7 @@ async def offboard_position(c: Client) -> Figures:
     north turning east (yaw 90), 4 m east, back over home facing north; each reached within POS_TOL
     (and YAW_TOL); stop, land."""
     o = c.mod("offboard")
-    await ready(c)
-    await c.call("action", "arm")
-    await c.call("offboard", "set_position_ned", o.PositionNedYaw(0.0, 0.0, 0.0, 0.0))
-    await c.call("offboard", "start")
-    await c.until(lambda n: n.mode == "OFFBOARD", 5, "OFFBOARD after Offboard.start() on the ground")
+    await offboard_on_the_ground(c, "set_position_ned", o.PositionNedYaw(0.0, 0.0, 0.0, 0.0))
     worst = 0.0
     for ned, yaw in (((0.0, 0.0, -3.0), 0.0), ((4.0, 0.0, -3.0), 90.0), ((4.0, 4.0, -3.0), 90.0),
                      ((0.0, 0.0, -3.0), 0.0)):
@@ -246,11 +252,7 @@ async def offboard_velocity_ned(c: Client) -> Figures:
     stopped, down at 0.5 m/s; each velocity measured from the positions; stop, land."""
     o = c.mod("offboard")
     V = o.VelocityNedYaw
-    await ready(c)
-    await c.call("action", "arm")
-    await c.call("offboard", "set_velocity_ned", V(0.0, 0.0, 0.0, 0.0))
-    await c.call("offboard", "start")
-    await c.until(lambda n: n.mode == "OFFBOARD", 5, "OFFBOARD after Offboard.start() on the ground")
+    await offboard_on_the_ground(c, "set_velocity_ned", V(0.0, 0.0, 0.0, 0.0))
     f = await _velocity(c, [(V(0.0, 0.0, -1.0, 0.0), 10, (0.0, 0.0, -1.0)),
                             (V(1.5, 0.0, 0.0, 0.0), 10, (1.5, 0.0, 0.0)),
                             (V(0.0, 1.5, 0.0, 0.0), 10, (0.0, 1.5, 0.0)),
@@ -266,11 +268,7 @@ async def offboard_velocity_body(c: Client) -> Figures:
     at 1.5 m/s, which must be east and south; back over home facing north; stop, land."""
     o = c.mod("offboard")
     B, P = o.VelocityBodyYawspeed, o.PositionNedYaw
-    await ready(c)
-    await c.call("action", "arm")
-    await c.call("offboard", "set_velocity_body", B(0.0, 0.0, 0.0, 0.0))
-    await c.call("offboard", "start")
-    await c.until(lambda n: n.mode == "OFFBOARD", 5, "OFFBOARD after Offboard.start() on the ground")
+    await offboard_on_the_ground(c, "set_velocity_body", B(0.0, 0.0, 0.0, 0.0))
     f = await _velocity(c, [(B(0.0, 0.0, -1.0, 0.0), 10, (0.0, 0.0, -1.0)),
                             (B(0.0, 0.0, 0.0, 0.0), 10, (0.0, 0.0, 0.0))], "set_velocity_body")
     here = c.now().ned
@@ -294,11 +292,7 @@ async def offboard_attitude(c: Client) -> Figures:
     land."""
     o = c.mod("offboard")
     A = o.Attitude
-    await ready(c)
-    await c.call("action", "arm")
-    await c.call("offboard", "set_attitude", A(0.0, 0.0, 0.0, 0.0))
-    await c.call("offboard", "start")
-    await c.until(lambda n: n.mode == "OFFBOARD", 5, "OFFBOARD after Offboard.start() on the ground")
+    await offboard_on_the_ground(c, "set_attitude", A(0.0, 0.0, 0.0, 0.0))
     await c.call("offboard", "set_attitude", A(0.0, 0.0, 0.0, 0.7))
     n = await c.until(lambda n: n.alt_rel > 3.0, 20, "a climb at thrust 0.7")
     f: Figures = {"climbed_m": round(n.alt_rel, 2)}
